@@ -1,0 +1,78 @@
+"""Conversion and validation of array arguments at public boundaries.
+
+Public functions accept numpy or torch and answer in the caller's type: numpy in -> numpy out, torch in
+-> torch out. Floats stay float64 when given as float64; everything else becomes float32.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from .errors import DofMismatchError, InvalidInputError, NonFiniteInputError, PointDimensionError, ShapeError
+
+
+@dataclass(frozen=True)
+class ArrayKind:
+    """How to give a result back: as numpy or torch, squeezing a batch axis the caller did not pass."""
+
+    is_numpy: bool
+    squeeze: bool
+    device: torch.device
+
+    def out(self, x: torch.Tensor) -> Any:
+        if self.squeeze:
+            x = x[0]
+        if self.is_numpy:
+            return x.detach().cpu().numpy()
+        return x
+
+
+def _float_dtype(x: Any) -> torch.dtype:
+    dt = x.dtype if isinstance(x, (np.ndarray, torch.Tensor)) else None
+    return torch.float64 if dt in (np.float64, torch.float64) else torch.float32
+
+
+def as_tensor(x: Any, name: str) -> tuple[torch.Tensor, bool]:
+    """``x`` as a float tensor (no copy for float torch input) and whether it came as numpy."""
+    if isinstance(x, torch.Tensor):
+        t = x if x.dtype in (torch.float32, torch.float64) else x.to(torch.float32)
+        return t, False
+    try:
+        arr = np.asarray(x)
+    except Exception as exc:  # ragged lists and the like
+        raise InvalidInputError(f"{name} must be an array of numbers, got {type(x).__name__}") from exc
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
+        raise InvalidInputError(f"{name} must be an array of numbers, got dtype {arr.dtype}")
+    return torch.as_tensor(arr, dtype=_float_dtype(arr)), True
+
+
+def check_finite(t: torch.Tensor, name: str) -> None:
+    if not bool(torch.isfinite(t).all()):
+        raise NonFiniteInputError(f"{name} contains NaN or inf")
+
+
+def as_configurations(q: Any, dof: int, name: str = "q") -> tuple[torch.Tensor, ArrayKind]:
+    """Validate ``q: (dof,)`` or ``(B, dof)``; return ``(B, dof)`` and how to shape the answer."""
+    t, is_numpy = as_tensor(q, name)
+    if t.ndim not in (1, 2):
+        raise ShapeError(f"{name} must have shape (dof,) or (B, dof), got {tuple(t.shape)}")
+    if t.shape[-1] != dof:
+        raise DofMismatchError(f"{name} has {t.shape[-1]} joints, the robot has {dof}")
+    check_finite(t, name)
+    kind = ArrayKind(is_numpy=is_numpy, squeeze=t.ndim == 1, device=t.device)
+    return (t[None] if t.ndim == 1 else t), kind
+
+
+def as_points(p: Any, dim: int, name: str = "points") -> tuple[torch.Tensor, bool]:
+    """Validate ``points: (N, dim)``; return the tensor and whether it came as numpy."""
+    t, is_numpy = as_tensor(p, name)
+    if t.ndim != 2:
+        raise ShapeError(f"{name} must have shape (N, {dim}), got {tuple(t.shape)}")
+    if t.shape[-1] != dim:
+        raise PointDimensionError(f"{name} are {t.shape[-1]}-D, the robot's workspace is {dim}-D")
+    check_finite(t, name)
+    return t, is_numpy

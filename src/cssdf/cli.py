@@ -1,0 +1,91 @@
+"""The ``cssdf`` command line: ``cssdf info ROBOT``, ``cssdf spherize URDF``, ``cssdf demo``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .errors import CssdfError
+
+
+def _info(args: argparse.Namespace) -> int:
+    from .robots.registry import load_robot
+
+    print(load_robot(args.robot, srdf=args.srdf, spheres=args.spheres).summary())
+    return 0
+
+
+def _spherize(args: argparse.Namespace) -> int:
+    from .geometry.spherize import SphereFitConfig, fit_link_spheres
+    from .robots.sphere_file import write_spheres
+    from .robots.urdf import load_urdf_model
+
+    cfg = SphereFitConfig.from_yaml(args.config) if args.config else SphereFitConfig()
+    if args.budget is not None:
+        cfg = SphereFitConfig(**{**cfg.__dict__, "budget": args.budget})
+    locked = dict(kv.split("=") for kv in args.lock)
+    um = load_urdf_model(args.urdf, locked={k: float(v) for k, v in locked.items()})
+    t0 = time.perf_counter()
+    res = fit_link_spheres(um, cfg, progress=args.verbose)
+    dt = time.perf_counter() - t0
+    print(f"{'link':<20s} {'spheres':>7s} {'protrusion mm':>13s} {'coverage':>9s} {'volume excess':>13s}")
+    for r in res.reports:
+        print(f"{r.link:<20s} {r.count:>7d} {r.max_protrusion_mm:>13.3f} {r.coverage:>9.5f} {r.volume_excess:>13.1%}")
+    print(f"total {res.count} spheres, max protrusion {res.max_protrusion_mm:.3f} mm, {dt:.1f} s")
+    comment = (
+        f"Fitted by: cssdf spherize {args.urdf} --out {args.out} --budget {cfg.budget} "
+        + " ".join(f"--lock {kv}" for kv in args.lock)
+        + f"\nConservative: max protrusion of {cfg.report_samples} fresh surface samples per link "
+        f"{res.max_protrusion_mm:.3f} mm (hulls of the collision geometry)."
+    )
+    write_spheres(args.out, res.spheres, robot=Path(args.urdf).stem, comment=comment)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from .experiments.demo import run_demo
+
+    run_demo(Path(args.out))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="cssdf", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    info = sub.add_parser("info", help="print a robot's summary")
+    info.add_argument("robot", help="registered name (planar2, panda) or a URDF path")
+    info.add_argument("--srdf")
+    info.add_argument("--spheres")
+    info.set_defaults(func=_info)
+
+    sph = sub.add_parser("spherize", help="fit conservative collision spheres to a URDF's collision meshes")
+    sph.add_argument("urdf")
+    sph.add_argument("--srdf", help="accepted for symmetry with load_robot; fitting uses geometry only")
+    sph.add_argument("--out", required=True)
+    sph.add_argument("--budget", type=int, help="total number of spheres (default 64)")
+    sph.add_argument("--config", help="YAML file of SphereFitConfig fields")
+    sph.add_argument("--lock", action="append", default=[], metavar="JOINT=VALUE", help="freeze a joint")
+    sph.add_argument("--verbose", action="store_true")
+    sph.set_defaults(func=_spherize)
+
+    demo = sub.add_parser("demo", help="the main job on shipped defaults")
+    demo.add_argument("--out", default="out/demo")
+    demo.set_defaults(func=_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except CssdfError as exc:
+        print(f"cssdf: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""Typed exceptions of cssdf.
+
+Every error a user can provoke with bad input is one of these, raised as early as possible (in
+constructors and at public boundaries) with a message that names the offending value. Each class also
+derives from the matching builtin (``ValueError``, ``KeyError``, ``FileNotFoundError``) so that generic
+handlers keep working.
+"""
+
+from __future__ import annotations
+
+
+class CssdfError(Exception):
+    """Base class of every error raised by cssdf."""
+
+
+class InvalidInputError(CssdfError, ValueError):
+    """An argument has the wrong type, shape or value."""
+
+
+class NonFiniteInputError(InvalidInputError):
+    """An array argument holds NaN or inf."""
+
+
+class ShapeError(InvalidInputError):
+    """An array argument has the wrong number of dimensions or the wrong size."""
+
+
+class DofMismatchError(ShapeError):
+    """A configuration array's last dimension is not the robot's number of joints."""
+
+
+class PointDimensionError(ShapeError):
+    """A point array's last dimension is not the robot's workspace dimension."""
+
+
+class UnknownRobotError(CssdfError, KeyError):
+    """A robot name that is neither registered nor a path to a URDF file."""
+
+    def __str__(self) -> str:  # KeyError would otherwise quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class MissingFileError(CssdfError, FileNotFoundError):
+    """A file that cssdf needs (URDF, SRDF, mesh, sphere file, scene) does not exist."""
+
+
+class FileFormatError(CssdfError, ValueError):
+    """A file exists but cannot be parsed or lacks a required field."""
+
+
+class RobotModelError(CssdfError, ValueError):
+    """A robot description that cssdf cannot model (unsupported joint, unknown link, ...)."""
+
+
+class SphereFitError(CssdfError, RuntimeError):
+    """Sphere fitting could not meet its coverage guarantee."""

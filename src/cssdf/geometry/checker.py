@@ -1,0 +1,183 @@
+"""``ExactChecker``: the judge every learned answer is measured against.
+
+URDF robots: pinocchio kinematics and coal collision/distance on the convex hulls of the collision
+geometry (real penetration depths), with the same link-pair rules as the sphere model (same body,
+adjacent bodies and SRDF-disabled pairs are not checked). ``planar2``: its circles are its geometry, so
+the check is analytic. The checker loops over configurations in C++ (pinocchio) or vectorised numpy; it
+is never used by the learned model at query time.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from .._arrays import as_configurations, as_points
+from ..errors import InvalidInputError
+from ..robots.robot import Robot
+from ..scenes.primitives import Box, Cylinder, Sphere
+from ..scenes.scene import Scene
+from .hulls import robot_hulls
+
+
+class ExactChecker:
+    """Exact collision queries for ``robot``; answers follow the caller's array type like ``Robot``."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        um = getattr(robot, "urdf_model", None)
+        self._impl = _MeshChecker(robot, um) if um is not None else _SphereChecker(robot)
+
+    def self_collision(self, q: Any) -> Any:
+        """``(B,)`` bool: two checked links' geometry intersects."""
+        qt, kind = as_configurations(q, self.robot.dof)
+        return kind.out(torch.as_tensor(self._impl.self_collision(qt.double().numpy())))
+
+    def points_collision(self, q: Any, points: Any) -> Any:
+        """``(B,)`` bool: some point of ``points: (N, dim)`` lies inside the robot's geometry."""
+        qt, kind = as_configurations(q, self.robot.dof)
+        p, _ = as_points(points, self.robot.workspace_dim)
+        return kind.out(torch.as_tensor(self._impl.points_inside(qt.double().numpy(), p.double().numpy()).any(-1)))
+
+    def points_inside(self, q: Any, points: Any) -> Any:
+        """``(B, N)`` bool: which points lie inside the robot's geometry."""
+        qt, kind = as_configurations(q, self.robot.dof)
+        p, _ = as_points(points, self.robot.workspace_dim)
+        return kind.out(torch.as_tensor(self._impl.points_inside(qt.double().numpy(), p.double().numpy())))
+
+    def scene_collision(self, q: Any, scene: Scene) -> Any:
+        """``(B,)`` bool: the robot intersects an obstacle of ``scene``."""
+        qt, kind = as_configurations(q, self.robot.dof)
+        self._check_scene(scene)
+        return kind.out(torch.as_tensor(self._impl.min_distance(qt.double().numpy(), scene, stop_at_collision=True) < 0))
+
+    def min_distance(self, q: Any, scene: Scene) -> Any:
+        """``(B,)`` float64 signed distance robot-scene in metres (negative: penetration depth)."""
+        qt, kind = as_configurations(q, self.robot.dof)
+        self._check_scene(scene)
+        return kind.out(torch.as_tensor(self._impl.min_distance(qt.double().numpy(), scene)))
+
+    def _check_scene(self, scene: Scene) -> None:
+        if not isinstance(scene, Scene):
+            raise InvalidInputError(f"scene must be a cssdf Scene, got {type(scene).__name__}")
+        if scene.dim != self.robot.workspace_dim:
+            raise InvalidInputError(f"scene is {scene.dim}-D, the robot's workspace is {self.robot.workspace_dim}-D")
+
+
+class _SphereChecker:
+    """Robots whose geometry is exactly their spheres (planar2)."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+
+    def _spheres(self, q: np.ndarray) -> np.ndarray:
+        return self.robot.spheres(q)
+
+    def self_collision(self, q: np.ndarray) -> np.ndarray:
+        return self.robot.self_collision(q)
+
+    def points_inside(self, q: np.ndarray, points: np.ndarray) -> np.ndarray:
+        s = self._spheres(q)  # (B, S, dim + 1)
+        d = np.linalg.norm(s[:, None, :, :-1] - points[None, :, None, :], axis=-1)  # (B, N, S)
+        return (d <= s[:, None, :, -1]).any(-1)
+
+    def min_distance(self, q: np.ndarray, scene: Scene, stop_at_collision: bool = False) -> np.ndarray:
+        s = self._spheres(q)
+        B, S = s.shape[:2]
+        d = scene.sdf(s[..., :-1].reshape(-1, s.shape[-1] - 1)).reshape(B, S) - s[..., -1]
+        return d.min(-1)
+
+
+def _coal_shape(obstacle):
+    import coal
+
+    if isinstance(obstacle, Box):
+        return coal.Box(*[float(v) for v in obstacle.size])
+    if isinstance(obstacle, Sphere):
+        return coal.Sphere(float(obstacle.radius))
+    if isinstance(obstacle, Cylinder):
+        return coal.Cylinder(float(obstacle.radius), float(obstacle.height))
+    raise InvalidInputError(f"the mesh checker cannot use a {type(obstacle).__name__}")
+
+
+class _MeshChecker:
+    def __init__(self, robot: Robot, um) -> None:
+        import coal
+        import pinocchio as pin
+
+        self.pin, self.coal = pin, coal
+        self.model = um.model
+        self.data = um.model.createData()
+        self.hulls = robot_hulls(um)
+        self.gm = pin.GeometryModel()
+        for g, h in zip(um.geom.geometryObjects, self.hulls):
+            shape = g.geometry
+            if isinstance(shape, coal.BVHModelBase):
+                shape = shape.clone()
+                shape.buildConvexHull(True, "Qt")
+                shape = shape.convex
+            self.gm.addGeometryObject(pin.GeometryObject(g.name, g.parentJoint, g.parentFrame, g.placement, shape))
+        srdf = getattr(robot, "srdf", None)
+        disabled = srdf.disabled if srdf is not None else set()
+        parent = {i: j.parent for i, j in enumerate(robot.chain.joints)}
+        parent[-1] = -2
+        n = len(self.hulls)
+        for a in range(n):
+            for b in range(a + 1, n):
+                ha, hb = self.hulls[a], self.hulls[b]
+                if ha.body == hb.body or parent[ha.body] == hb.body or parent[hb.body] == ha.body:
+                    continue
+                if frozenset((ha.link, hb.link)) in disabled:
+                    continue
+                self.gm.addCollisionPair(pin.CollisionPair(a, b))
+        self.gd = self.gm.createData()
+        self.n_robot = n
+
+    def _q_full(self, q: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(q, dtype=np.float64)
+
+    def self_collision(self, q: np.ndarray) -> np.ndarray:
+        pin = self.pin
+        out = np.zeros(len(q), dtype=bool)
+        for i, qi in enumerate(q):
+            out[i] = pin.computeCollisions(self.model, self.data, self.gm, self.gd, self._q_full(qi), True)
+        return out
+
+    def points_inside(self, q: np.ndarray, points: np.ndarray) -> np.ndarray:
+        pin = self.pin
+        out = np.zeros((len(q), len(points)), dtype=bool)
+        for i, qi in enumerate(q):
+            pin.forwardKinematics(self.model, self.data, self._q_full(qi))
+            for h in self.hulls:
+                M = self.data.oMi[h.body + 1]
+                local = (points - M.translation) @ M.rotation  # into the joint frame
+                out[i] |= h.contains(local, tol=0.0)
+        return out
+
+    def _scene_model(self, scene: Scene):
+        pin = self.pin
+        gm = self.gm.copy()
+        gm.removeAllCollisionPairs()
+        for k, o in enumerate(scene.obstacles):
+            M = pin.SE3(o.pose.rotation, o.pose.position)
+            idx = gm.addGeometryObject(pin.GeometryObject(f"obstacle_{k}", 0, 0, M, _coal_shape(o)))
+            for a in range(self.n_robot):
+                gm.addCollisionPair(pin.CollisionPair(a, idx))
+        return gm, gm.createData()
+
+    def min_distance(self, q: np.ndarray, scene: Scene, stop_at_collision: bool = False) -> np.ndarray:
+        pin = self.pin
+        if not scene.obstacles:
+            return np.full(len(q), np.inf)
+        gm, gd = self._scene_model(scene)
+        out = np.empty(len(q))
+        for i, qi in enumerate(q):
+            if stop_at_collision:
+                hit = pin.computeCollisions(self.model, self.data, gm, gd, self._q_full(qi), True)
+                out[i] = -1.0 if hit else 1.0
+            else:
+                pin.computeDistances(self.model, self.data, gm, gd, self._q_full(qi))
+                out[i] = min(r.min_distance for r in gd.distanceResults)
+        return out

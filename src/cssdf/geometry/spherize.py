@@ -1,0 +1,235 @@
+"""Fitting conservative collision spheres to a robot's collision geometry.
+
+Per link, the samples to cover are points on the surface and inside of every collision hull of the link.
+For a given count K the fit alternates two steps that each keep every sample covered:
+
+1. each sphere becomes the (approximate, Badoiu-Clarkson) minimum enclosing ball of its samples;
+2. each sample moves to the sphere it is deepest inside (``|x - c| - r`` smallest),
+
+which lets spheres whose boundary samples are also inside a neighbour shrink. Counts are allocated
+across links greedily by the largest drop in total sphere volume, up to a budget. Finally the spheres
+are grown to cover a dense, independent surface sample and padded by ``padding`` so that the gaps
+between samples cannot protrude; a third, fresh sample then measures the protrusion that is reported.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, fields
+
+import numpy as np
+import yaml
+
+from ..errors import FileFormatError, SphereFitError
+from .hulls import Hull, robot_hulls
+
+
+@dataclass(frozen=True)
+class SphereFitConfig:
+    budget: int = 64  # spheres over the whole robot
+    max_per_link: int = 12
+    fit_samples: int = 2500  # per link, surface and volume together
+    check_samples: int = 30000  # per link, surface only, used to grow spheres
+    report_samples: int = 30000  # per link, fresh surface samples for the reported protrusion
+    padding: float = 0.0003  # m added to every radius after growing (gaps between check samples)
+    iterations: int = 20
+    seed: int = 0
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike) -> "SphereFitConfig":
+        try:
+            doc = yaml.safe_load(open(path)) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise FileFormatError(f"cannot read sphere-fit config {path}: {exc}") from exc
+        known = {f.name for f in fields(cls)}
+        unknown = set(doc) - known
+        if unknown:
+            raise FileFormatError(f"sphere-fit config {path}: unknown keys {sorted(unknown)}")
+        return cls(**doc)
+
+
+@dataclass(frozen=True)
+class LinkSphereReport:
+    link: str
+    count: int
+    max_protrusion_mm: float  # > 0: some surface sample lies outside every sphere by this much
+    coverage: float  # share of surface samples inside some sphere
+    volume_excess: float  # (sphere-union volume - hull volume) / hull volume
+
+
+@dataclass(frozen=True)
+class SphereFitResult:
+    spheres: dict[str, np.ndarray]  # link name -> (n, 4) rows of centre (link frame) and radius
+    reports: list[LinkSphereReport]
+
+    @property
+    def count(self) -> int:
+        return sum(len(v) for v in self.spheres.values())
+
+    @property
+    def max_protrusion_mm(self) -> float:
+        return max(r.max_protrusion_mm for r in self.reports)
+
+
+def link_hulls(urdf_model) -> dict[str, list[Hull]]:
+    """Every link's collision hulls, expressed in the link frame (the frame sphere files use)."""
+    out: dict[str, list[Hull]] = {}
+    for h in robot_hulls(urdf_model):
+        T_link_joint = np.linalg.inv(urdf_model.T_joint_link[h.link])
+        out.setdefault(h.link, []).append(h.transformed(T_link_joint))
+    return out
+
+
+def _surface(hulls: list[Hull], n: int, rng: np.random.Generator) -> np.ndarray:
+    areas = np.array([_area(h) for h in hulls])
+    counts = np.maximum(1, np.round(n * areas / areas.sum()).astype(int))
+    return np.concatenate([h.sample_surface(k, rng) for h, k in zip(hulls, counts)] + [h.vertices for h in hulls])
+
+
+def _area(h: Hull) -> float:
+    t = h.vertices[h.triangles]
+    return float(0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum())
+
+
+def _enclosing_balls(x: np.ndarray, assign: np.ndarray, centres: np.ndarray, steps: int = 80) -> tuple[np.ndarray, np.ndarray]:
+    """Badoiu-Clarkson for all clusters at once; radii are exact maxima, so coverage is exact."""
+    K = len(centres)
+    onehot = assign[:, None] == np.arange(K)[None]
+    c = centres.copy()
+    for i in range(1, steps + 1):
+        d = np.where(onehot, np.linalg.norm(x[:, None] - c[None], axis=-1), -1.0)
+        far = x[d.argmax(0)]
+        c += (far - c) / (i + 1)
+    d = np.where(onehot, np.linalg.norm(x[:, None] - c[None], axis=-1), 0.0)
+    return c, d.max(0)
+
+
+def _kmeans_init(x: np.ndarray, K: int, rng: np.random.Generator) -> np.ndarray:
+    c = [x[rng.integers(len(x))]]
+    for _ in range(1, K):
+        d2 = np.min(((x[:, None] - np.array(c)[None]) ** 2).sum(-1), axis=1)
+        c.append(x[rng.choice(len(x), p=d2 / d2.sum())])
+    c = np.array(c)
+    for _ in range(10):  # a few Lloyd steps give compact clusters to start from
+        a = ((x[:, None] - c[None]) ** 2).sum(-1).argmin(1)
+        c = np.array([x[a == k].mean(0) if np.any(a == k) else c[k] for k in range(K)])
+    return c
+
+
+class UnionVolume:
+    """Monte Carlo volume of a union of spheres on fixed probe points (comparable across fits)."""
+
+    def __init__(self, hulls: list[Hull], rng: np.random.Generator, n: int = 40000) -> None:
+        v = np.concatenate([h.vertices for h in hulls])
+        lo, hi = v.min(0), v.max(0)
+        pad = 0.6 * (hi - lo).max()
+        self.lo, self.hi = lo - pad, hi + pad
+        self.probes = self.lo + rng.random((n, 3)) * (self.hi - self.lo)
+        self.cell = float(np.prod(self.hi - self.lo)) / n
+
+    def __call__(self, spheres: np.ndarray) -> float:
+        d = np.linalg.norm(self.probes[:, None] - spheres[None, :, :3], axis=-1)
+        return float((d < spheres[None, :, 3]).any(1).sum()) * self.cell
+
+
+def fit_k(x: np.ndarray, K: int, iterations: int, rng: np.random.Generator, cost, restarts: int = 3) -> np.ndarray:
+    """``(K, 4)`` spheres covering every row of ``x: (N, 3)`` with the smallest ``cost`` (over restarts)."""
+    fits = [_fit_once(x, K, iterations, rng, cost) for _ in range(restarts)]
+    return min(fits, key=cost)
+
+
+def _fit_once(x: np.ndarray, K: int, iterations: int, rng: np.random.Generator, cost_fn) -> np.ndarray:
+    c = _kmeans_init(x, K, rng)
+    assign = ((x[:, None] - c[None]) ** 2).sum(-1).argmin(1)
+    best, best_cost = None, np.inf
+    for _ in range(iterations):
+        c, r = _enclosing_balls(x, assign, c)
+        cost = cost_fn(np.c_[c, r])
+        if cost < best_cost - 1e-12:
+            best, best_cost = np.c_[c, r], cost
+        depth = np.linalg.norm(x[:, None] - c[None], axis=-1) - r[None]
+        new = depth.argmin(1)
+        if np.array_equal(new, assign):
+            break
+        assign = new
+    return best
+
+
+def _grow_to_cover(spheres: np.ndarray, x: np.ndarray, padding: float) -> np.ndarray:
+    c, r = spheres[:, :3], spheres[:, 3].copy()
+    depth = np.linalg.norm(x[:, None] - c[None], axis=-1) - r[None]
+    out = depth.min(1) > 0
+    if out.any():
+        k = depth[out].argmin(1)
+        need = np.linalg.norm(x[out] - c[k], axis=1)
+        np.maximum.at(r, k, need)
+    return np.c_[c, r + padding]
+
+
+def evaluate_link(spheres: np.ndarray, hulls: list[Hull], n: int, rng: np.random.Generator, link: str) -> LinkSphereReport:
+    """Protrusion and coverage on fresh surface samples; volume excess by Monte Carlo."""
+    x = _surface(hulls, n, rng)
+    depth = (np.linalg.norm(x[:, None] - spheres[None, :, :3], axis=-1) - spheres[None, :, 3]).min(1)
+    lo = np.minimum((spheres[:, :3] - spheres[:, 3:]).min(0), np.concatenate([h.vertices for h in hulls]).min(0))
+    hi = np.maximum((spheres[:, :3] + spheres[:, 3:]).max(0), np.concatenate([h.vertices for h in hulls]).max(0))
+    m = lo + rng.random((200_000, 3)) * (hi - lo)
+    in_sph = (np.linalg.norm(m[:, None] - spheres[None, :, :3], axis=-1) < spheres[None, :, 3]).any(1)
+    in_hull = np.any([h.contains(m) for h in hulls], axis=0)
+    return LinkSphereReport(
+        link=link,
+        count=len(spheres),
+        max_protrusion_mm=float(max(depth.max(), 0.0) * 1000.0),
+        coverage=float((depth <= 0).mean()),
+        volume_excess=float((in_sph.sum() - in_hull.sum()) / max(in_hull.sum(), 1)),
+    )
+
+
+def fit_link_spheres(urdf_model, config: SphereFitConfig | None = None, progress: bool = False) -> SphereFitResult:
+    cfg = config or SphereFitConfig()
+    rng = np.random.default_rng(cfg.seed)
+    hulls = link_hulls(urdf_model)
+    if cfg.budget < len(hulls):
+        raise SphereFitError(f"a budget of {cfg.budget} spheres cannot cover {len(hulls)} links")
+    samples = {}
+    for link, hs in hulls.items():
+        vol = np.concatenate([h.sample_volume(max(1, cfg.fit_samples // (3 * len(hs))), rng) for h in hs])
+        samples[link] = np.concatenate([_surface(hs, 2 * cfg.fit_samples // 3, rng), vol])
+    volume = {link: UnionVolume(hs, rng) for link, hs in hulls.items()}
+    fits = {link: {1: fit_k(x, 1, cfg.iterations, rng, volume[link])} for link, x in samples.items()}
+    counts = {link: 1 for link in hulls}
+    saturated: set[str] = set()  # links where one more sphere no longer lowers the volume
+    for _ in range(cfg.budget - len(hulls)):
+        gains = {}
+        for link, k in counts.items():
+            if k < cfg.max_per_link and link not in saturated:
+                if k + 1 not in fits[link]:
+                    fits[link][k + 1] = fit_k(samples[link], k + 1, cfg.iterations, rng, volume[link])
+                gains[link] = volume[link](fits[link][k]) - volume[link](fits[link][k + 1])
+                if gains[link] <= 0:
+                    saturated.add(link)
+        gains = {k: v for k, v in gains.items() if v > 0}
+        if not gains:
+            break
+        best = max(gains, key=gains.get)
+        counts[best] += 1
+        if progress:
+            print(f"  {sum(counts.values()):3d} spheres: +1 on {best}")
+    spheres, reports = {}, []
+    for link, hs in hulls.items():
+        s = _grow_to_cover(fits[link][counts[link]], _surface(hs, cfg.check_samples, rng), cfg.padding)
+        spheres[link] = s
+        reports.append(evaluate_link(s, hs, cfg.report_samples, rng, link))
+    return SphereFitResult(spheres=spheres, reports=reports)
+
+
+def evaluate_spheres(urdf_model, spheres: dict[str, np.ndarray], n: int = 30000, seed: int = 1) -> list[LinkSphereReport]:
+    """Reports for any sphere set (e.g. the cuRobo reference) against this robot's hulls."""
+    rng = np.random.default_rng(seed)
+    hulls = link_hulls(urdf_model)
+    out = []
+    for link, hs in hulls.items():
+        if link not in spheres:
+            out.append(LinkSphereReport(link, 0, float("inf"), 0.0, -1.0))
+            continue
+        out.append(evaluate_link(spheres[link], hs, n, rng, link))
+    return out

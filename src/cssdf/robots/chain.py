@@ -1,0 +1,106 @@
+"""Batched forward kinematics of a kinematic tree of revolute and prismatic joints, in torch.
+
+The chain is described once (joint placements, axes, parents) and evaluated for whole batches of
+configurations with a handful of (B, 3, 3) products per joint, so that 1e5 configurations cost tens of
+milliseconds on a CPU. Everything is differentiable in ``q``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ..errors import RobotModelError
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """One actuated joint.
+
+    ``T_parent_joint`` is the joint frame's placement in its parent joint's frame (4x4, at q = 0);
+    ``parent`` is the index of the parent joint in the chain or -1 for the fixed base.
+    """
+
+    name: str
+    kind: str  # "revolute" or "prismatic"
+    axis: tuple[float, float, float]
+    parent: int
+    T_parent_joint: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("revolute", "prismatic"):
+            raise RobotModelError(f"joint '{self.name}' has kind '{self.kind}', expected revolute or prismatic")
+        if abs(np.linalg.norm(self.axis) - 1.0) > 1e-6:
+            raise RobotModelError(f"joint '{self.name}' axis {self.axis} is not a unit vector")
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+class Chain:
+    """Forward kinematics ``q: (B, dof) -> (R_base_joint (B, J, 3, 3), t_base_joint (B, J, 3))``.
+
+    Index 0..J-1 are the joints in topological order (parents before children); each transform is the
+    joint frame after its own motion, so a point fixed to the joint's body maps as ``R @ x + t``.
+    """
+
+    def __init__(self, joints: list[JointSpec]) -> None:
+        for i, j in enumerate(joints):
+            if not -1 <= j.parent < i:
+                raise RobotModelError(f"joint '{j.name}' has parent {j.parent}: joints must be in topological order")
+        self.joints = list(joints)
+        self.dof = len(joints)
+        self._consts: dict[tuple[torch.dtype, torch.device], tuple[torch.Tensor, ...]] = {}
+
+    def _constants(self, dtype: torch.dtype, device: torch.device) -> tuple[torch.Tensor, ...]:
+        key = (dtype, device)
+        if key not in self._consts:
+            P_R = np.stack([j.T_parent_joint[:3, :3] for j in self.joints])
+            P_t = np.stack([j.T_parent_joint[:3, 3] for j in self.joints])
+            K = np.stack([_skew(np.asarray(j.axis, float)) for j in self.joints])
+            axis = np.stack([np.asarray(j.axis, float) for j in self.joints])
+            # Rodrigues: R(theta) = I + sin K + (1 - cos) K^2, pre-multiplied by the placement.
+            P_K = P_R @ K
+            P_K2 = P_K @ K
+            as_t = lambda a: torch.as_tensor(a, dtype=dtype, device=device)  # noqa: E731
+            self._consts[key] = (as_t(P_R), as_t(P_t), as_t(P_K), as_t(P_K2), as_t(axis))
+        return self._consts[key]
+
+    def forward(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``q: (B, dof)`` -> ``R (B, J, 3, 3)``, ``t (B, J, 3)`` of every joint frame in the base frame."""
+        P_R, P_t, P_K, P_K2, axis = self._constants(q.dtype, q.device)
+        c, s = torch.cos(q), torch.sin(q)
+        Rs: list[torch.Tensor] = []
+        ts: list[torch.Tensor] = []
+        for i, j in enumerate(self.joints):
+            if j.kind == "revolute":
+                local_R = P_R[i] + s[:, i, None, None] * P_K[i] + (1.0 - c[:, i, None, None]) * P_K2[i]
+                local_t = P_t[i].expand(q.shape[0], 3)
+            else:
+                local_R = P_R[i].expand(q.shape[0], 3, 3)
+                local_t = P_t[i] + q[:, i, None] * (P_R[i] @ axis[i])
+            if j.parent < 0:
+                R, t = local_R, local_t
+            else:
+                R_p, t_p = Rs[j.parent], ts[j.parent]
+                R = R_p @ local_R
+                t = t_p + (R_p @ local_t[..., None])[..., 0]
+            Rs.append(R)
+            ts.append(t)
+        return torch.stack(Rs, 1), torch.stack(ts, 1)
+
+    def ancestors(self) -> np.ndarray:
+        """``(J, J)`` bool: ``A[i, k]`` when joint k moves joint i's body (k == i or k upstream of i)."""
+        A = np.zeros((self.dof, self.dof), dtype=bool)
+        for i, j in enumerate(self.joints):
+            A[i, i] = True
+            if j.parent >= 0:
+                A[i] |= A[j.parent]
+        return A
+
+    def axes(self, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+        """``(J, 3)`` joint axes in their own joint frames."""
+        return self._constants(dtype, device)[4]

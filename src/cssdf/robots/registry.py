@@ -1,0 +1,134 @@
+"""``load_robot``: registered robots by name, or any URDF (+SRDF) by path."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import RobotModelError, UnknownRobotError
+from .planar import planar2
+from .robot import Robot, RobotDescription, sphere_pairs
+from .sphere_file import file_sha256, read_spheres
+from .srdf import read_srdf
+from .urdf import example_robot_data_dir, load_urdf_model
+
+ASSETS = Path(__file__).parent / "assets"
+
+# Fingers fixed fully open (0.04 m each): the widest envelope of the hand, as in pre-grasp planning;
+# the MotionBenchMaker and robometrics problems plan with an open gripper too.
+PANDA_FINGER_OPENING = 0.04
+
+
+def _panda(srdf: str | os.PathLike | None = None, spheres: str | os.PathLike | None = None) -> Robot:
+    base = example_robot_data_dir() / "example-robot-data" / "robots" / "panda_description"
+    return robot_from_urdf(
+        base / "urdf" / "panda.urdf",
+        srdf=srdf or base / "srdf" / "panda.srdf",
+        spheres=spheres or ASSETS / "panda.spheres.yaml",
+        name="panda",
+        locked={"panda_finger_joint1": PANDA_FINGER_OPENING, "panda_finger_joint2": PANDA_FINGER_OPENING},
+    )
+
+
+def _planar2(srdf: str | os.PathLike | None = None, spheres: str | os.PathLike | None = None) -> Robot:
+    if srdf is not None or spheres is not None:
+        raise RobotModelError("robot 'planar2' is analytic: it takes no SRDF or sphere file")
+    return planar2()
+
+
+REGISTRY: dict[str, Callable[..., Robot]] = {"planar2": _planar2, "panda": _panda}
+
+
+def robot_names() -> list[str]:
+    return sorted(REGISTRY)
+
+
+def load_robot(
+    name_or_urdf: str | os.PathLike,
+    srdf: str | os.PathLike | None = None,
+    spheres: str | os.PathLike | None = None,
+) -> Robot:
+    """A registered robot (``"planar2"``, ``"panda"``) or a robot built from a URDF path.
+
+    For a URDF without ``spheres``, spheres are fitted to its collision meshes on the fly (seconds; save
+    them once with ``cssdf spherize`` and pass the file instead).
+    """
+    key = str(name_or_urdf)
+    if key in REGISTRY:
+        return REGISTRY[key](srdf=srdf, spheres=spheres)
+    if Path(key).suffix == ".urdf":
+        return robot_from_urdf(key, srdf=srdf, spheres=spheres)
+    raise UnknownRobotError(f"unknown robot '{key}': valid names are {', '.join(robot_names())}, or a path to a .urdf file")
+
+
+def robot_from_urdf(
+    urdf: str | os.PathLike,
+    srdf: str | os.PathLike | None = None,
+    spheres: str | os.PathLike | None = None,
+    name: str | None = None,
+    locked: dict[str, float] | None = None,
+) -> Robot:
+    um = load_urdf_model(urdf, locked=locked)
+    sr = read_srdf(srdf)
+    name = name or Path(urdf).stem
+    if spheres is None:
+        from ..geometry.spherize import fit_link_spheres
+
+        warnings.warn(f"no sphere file for {name}: fitting spheres now (save them with `cssdf spherize`)", stacklevel=2)
+        per_link = fit_link_spheres(um).spheres
+        sha = ""
+    else:
+        per_link = read_spheres(spheres)
+        sha = file_sha256(spheres)
+    link_index = {link.name: i for i, link in enumerate(um.links)}
+    sphere_link, local, radius = [], [], []
+    for link, rows in per_link.items():
+        if link not in link_index:
+            raise RobotModelError(f"sphere file names link '{link}' that robot '{name}' does not have")
+        T = um.T_joint_link[link]
+        sphere_link += [link_index[link]] * len(rows)
+        local.append(rows[:, :3] @ T[:3, :3].T + T[:3, 3])
+        radius.append(rows[:, 3])
+    sphere_link = np.asarray(sphere_link)
+    home = _home(um, sr.states)
+    return _attach(
+        Robot(
+            name=name,
+            chain=um.chain,
+            links=um.links,
+            lower=um.lower,
+            upper=um.upper,
+            sphere_link=sphere_link,
+            sphere_local=np.concatenate(local),
+            sphere_radius=np.concatenate(radius),
+            self_collision_pairs=sphere_pairs(sphere_link, um.links, um.chain, sr.disabled),
+            home=home,
+            description=RobotDescription(
+                urdf=str(urdf),
+                srdf=None if srdf is None else str(srdf),
+                spheres=None if spheres is None else str(spheres),
+                spheres_sha256=sha,
+                locked_joints=dict(locked or {}),
+            ),
+        ),
+        um,
+        sr,
+    )
+
+
+def _home(um, states: dict[str, dict[str, float]]) -> np.ndarray:
+    """The SRDF ``default`` state (else its first state) for the actuated joints, else 0 clipped to limits."""
+    names = [j.name for j in um.chain.joints]
+    state = states.get("default") or next(iter(states.values()), {})
+    home = np.array([state.get(n, 0.0) for n in names])
+    return np.clip(home, um.lower, um.upper)
+
+
+def _attach(robot: Robot, um, sr) -> Robot:
+    robot.urdf_model = um  # the exact checker judges against the same pinocchio model
+    robot.srdf = sr
+    return robot

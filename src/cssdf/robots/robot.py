@@ -1,0 +1,271 @@
+"""``Robot``: a serial arm's joint space and its geometry as collision spheres."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from .._arrays import as_configurations
+from ..errors import RobotModelError
+from .chain import Chain
+
+
+@dataclass(frozen=True)
+class LinkInfo:
+    """A rigid link: its name and the chain joint that carries it (-1: fixed to the base)."""
+
+    name: str
+    body: int
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """Where a robot came from, for provenance (checkpoints and datasets record it)."""
+
+    urdf: str | None = None
+    srdf: str | None = None
+    spheres: str | None = None
+    spheres_sha256: str = ""
+    locked_joints: dict[str, float] = field(default_factory=dict)
+
+
+class Robot:
+    """A robot's joint space and sphere geometry, batched and differentiable in torch.
+
+    Shapes: ``q`` is ``(dof,)`` or ``(B, dof)``; spheres are ``(B, S, dim + 1)`` (centre, radius) in the
+    base frame; ``dim`` is ``workspace_dim`` (2 for planar arms: the xy-plane of the chain).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        chain: Chain,
+        links: list[LinkInfo],
+        lower: np.ndarray,
+        upper: np.ndarray,
+        sphere_link: np.ndarray,
+        sphere_local: np.ndarray,
+        sphere_radius: np.ndarray,
+        self_collision_pairs: np.ndarray,
+        home: np.ndarray,
+        workspace_dim: int = 3,
+        workspace_margin: float = 0.1,
+        description: RobotDescription | None = None,
+    ) -> None:
+        dof = chain.dof
+        if lower.shape != (dof,) or upper.shape != (dof,) or home.shape != (dof,):
+            raise RobotModelError(f"robot '{name}': joint limits and home must have shape ({dof},)")
+        if np.any(lower > upper):
+            raise RobotModelError(f"robot '{name}': a lower joint limit exceeds its upper limit")
+        if workspace_dim not in (2, 3):
+            raise RobotModelError(f"robot '{name}': workspace_dim must be 2 or 3, got {workspace_dim}")
+        if len(sphere_radius) == 0 or np.any(sphere_radius <= 0):
+            raise RobotModelError(f"robot '{name}': needs at least one sphere, all with positive radius")
+        self.name = name
+        self.chain = chain
+        self.dof = dof
+        self.joint_names = [j.name for j in chain.joints]
+        self.links = list(links)
+        self.link_names = [link.name for link in links]
+        self.workspace_dim = workspace_dim
+        self.description = description or RobotDescription()
+        self.lower = torch.as_tensor(lower, dtype=torch.float32)
+        self.upper = torch.as_tensor(upper, dtype=torch.float32)
+        self.home = torch.as_tensor(home, dtype=torch.float32)
+        self.sphere_link = torch.as_tensor(sphere_link, dtype=torch.long)
+        self.sphere_body = torch.as_tensor([links[i].body for i in sphere_link], dtype=torch.long)
+        self.sphere_radius = torch.as_tensor(sphere_radius, dtype=torch.float32)
+        self.self_collision_pairs = torch.as_tensor(self_collision_pairs, dtype=torch.long).reshape(-1, 2)
+        self._sphere_local = np.asarray(sphere_local, dtype=np.float64)  # (S, 3) in the body's joint frame
+        self._groups = self._sphere_groups()
+        self._cache: dict[tuple[torch.dtype, torch.device], tuple[torch.Tensor, ...]] = {}
+        self.workspace_bounds = self._workspace_bounds(workspace_margin)
+
+    # ----------------------------------------------------------------- geometry
+    @property
+    def num_spheres(self) -> int:
+        return int(self.sphere_radius.shape[0])
+
+    def _sphere_groups(self) -> list[tuple[int, np.ndarray]]:
+        """Sphere indices per body, so each body's spheres move with one (B, 3, 3) product."""
+        bodies = self.sphere_body.numpy()
+        return [(int(b), np.flatnonzero(bodies == b)) for b in np.unique(bodies)]
+
+    def _constants(self, dtype: torch.dtype, device: torch.device) -> tuple[torch.Tensor, ...]:
+        key = (dtype, device)
+        if key not in self._cache:
+            order = np.concatenate([idx for _, idx in self._groups])
+            inverse = np.argsort(order)
+            local = torch.as_tensor(self._sphere_local, dtype=dtype, device=device)
+            self._cache[key] = (
+                local,
+                torch.as_tensor(inverse, device=device),
+                self.sphere_radius.to(dtype=dtype, device=device),
+            )
+        return self._cache[key]
+
+    def _centres(self, q: torch.Tensor) -> torch.Tensor:
+        """``q: (B, dof)`` -> sphere centres ``(B, S, 3)`` in the base frame."""
+        local, inverse, _ = self._constants(q.dtype, q.device)
+        R, t = self.chain.forward(q)
+        parts = []
+        for body, idx in self._groups:
+            c = local[idx]  # (n, 3)
+            if body < 0:
+                parts.append(c.expand(q.shape[0], -1, -1))
+            else:
+                parts.append(torch.matmul(R[:, body], c.T).transpose(1, 2) + t[:, body, None, :])
+        return torch.cat(parts, 1)[:, inverse]
+
+    def spheres(self, q: Any) -> Any:
+        """Sphere centres and radii ``(B, S, dim + 1)`` (or ``(S, dim + 1)`` for ``q: (dof,)``)."""
+        qt, kind = as_configurations(q, self.dof)
+        c = self._centres(qt)[..., : self.workspace_dim]
+        r = self._constants(qt.dtype, qt.device)[2]
+        return kind.out(torch.cat([c, r.expand(qt.shape[0], -1)[..., None]], -1))
+
+    def sphere_jacobian(self, q: Any) -> Any:
+        """Analytic Jacobian of the sphere centres: ``(B, S, dim, dof)`` (``(S, dim, dof)`` unbatched)."""
+        qt, kind = as_configurations(q, self.dof)
+        return kind.out(self._sphere_jacobian(qt))
+
+    def _sphere_jacobian(self, q: torch.Tensor) -> torch.Tensor:
+        R, t = self.chain.forward(q)
+        centres = self._centres(q)  # (B, S, 3)
+        axes_w = torch.einsum("bjkl,jl->bjk", R, self.chain.axes(q.dtype, q.device))  # (B, J, 3)
+        moves = self._moves_mask(q.device)  # (S, J) bool
+        lever = centres[:, :, None, :] - t[:, None, :, :]  # (B, S, J, 3)
+        revolute = torch.tensor([j.kind == "revolute" for j in self.chain.joints], device=q.device)
+        cols = torch.where(
+            revolute[None, None, :, None],
+            torch.linalg.cross(axes_w[:, None].expand_as(lever), lever, dim=-1),
+            axes_w[:, None].expand_as(lever),
+        )
+        cols = cols * moves[None, :, :, None].to(q.dtype)
+        return cols[..., : self.workspace_dim].transpose(-1, -2)
+
+    def _moves_mask(self, device: torch.device) -> torch.Tensor:
+        A = self.chain.ancestors()  # (J, J)
+        bodies = self.sphere_body.numpy()
+        mask = np.zeros((self.num_spheres, self.dof), dtype=bool)
+        fixed = bodies >= 0
+        mask[fixed] = A[bodies[fixed]]
+        return torch.as_tensor(mask, device=device)
+
+    # ----------------------------------------------------------------- collisions and limits
+    def self_collision(self, q: Any) -> Any:
+        """``(B,)`` bool: some checked sphere pair overlaps (``self_collision_pairs``)."""
+        qt, kind = as_configurations(q, self.dof)
+        return kind.out(self._self_collision(qt))
+
+    def _self_collision(self, q: torch.Tensor) -> torch.Tensor:
+        if self.self_collision_pairs.numel() == 0:
+            return torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
+        c = self._centres(q)
+        i, j = self.self_collision_pairs[:, 0].to(q.device), self.self_collision_pairs[:, 1].to(q.device)
+        r = self._constants(q.dtype, q.device)[2]
+        gap = torch.linalg.vector_norm(c[:, i] - c[:, j], dim=-1) - (r[i] + r[j])
+        return (gap < 0).any(-1)
+
+    def within_limits(self, q: Any) -> Any:
+        """``(B,)`` bool: every joint inside ``[lower, upper]``."""
+        qt, kind = as_configurations(q, self.dof)
+        lo, hi = self.lower.to(qt), self.upper.to(qt)
+        return kind.out(((qt >= lo) & (qt <= hi)).all(-1))
+
+    def sample_configurations(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """``(n, dof)`` float32 configurations drawn uniformly inside the joint limits."""
+        u = torch.rand(n, self.dof, generator=generator)
+        return self.lower + u * (self.upper - self.lower)
+
+    # ----------------------------------------------------------------- workspace
+    def _workspace_bounds(self, margin: float) -> torch.Tensor:
+        """A box certainly containing every sphere in every configuration, plus ``margin``.
+
+        A point of a body moves on a sphere about each upstream revolute joint's origin, so its distance
+        from the first moving joint's origin is at most the sum of the joint offsets on the way, plus
+        its offset from its own joint and its radius (prismatic travel adds its range).
+        """
+        roots = [i for i, j in enumerate(self.chain.joints) if j.parent < 0]
+        lo = np.full(3, np.inf)
+        hi = np.full(3, -np.inf)
+        r = self.sphere_radius.numpy().astype(np.float64)
+        bodies = self.sphere_body.numpy()
+        fixed = bodies < 0
+        if fixed.any():
+            lo = np.minimum(lo, (self._sphere_local[fixed] - r[fixed, None]).min(0))
+            hi = np.maximum(hi, (self._sphere_local[fixed] + r[fixed, None]).max(0))
+        reach = self._reach_from_root()
+        for root in roots:
+            origin = self.chain.joints[root].T_parent_joint[:3, 3]
+            mine = (bodies >= 0) & (self._root_of(bodies) == root)
+            if mine.any():
+                R = float((reach[bodies[mine]] + np.linalg.norm(self._sphere_local[mine], axis=1) + r[mine]).max())
+                lo = np.minimum(lo, origin - R)
+                hi = np.maximum(hi, origin + R)
+        box = np.stack([lo - margin, hi + margin])[:, : self.workspace_dim]
+        return torch.as_tensor(box, dtype=torch.float32)
+
+    def _reach_from_root(self) -> np.ndarray:
+        reach = np.zeros(self.dof)
+        for i, j in enumerate(self.chain.joints):
+            if j.parent >= 0:
+                reach[i] = reach[j.parent] + np.linalg.norm(j.T_parent_joint[:3, 3])
+            if j.kind == "prismatic":
+                reach[i] += max(abs(float(self.lower[i])), abs(float(self.upper[i])))
+        return reach
+
+    def _root_of(self, bodies: np.ndarray) -> np.ndarray:
+        root = np.arange(self.dof)
+        for i, j in enumerate(self.chain.joints):
+            if j.parent >= 0:
+                root[i] = root[j.parent]
+        return root[bodies]
+
+    def summary(self) -> str:
+        lines = [
+            f"robot {self.name}: {self.dof} joints, {self.num_spheres} spheres on {len(self.links)} links, "
+            f"{self.self_collision_pairs.shape[0]} checked self-collision sphere pairs",
+            f"  workspace {self.workspace_dim}-D, bounds lower {self.workspace_bounds[0].tolist()} "
+            f"upper {self.workspace_bounds[1].tolist()}",
+        ]
+        for name, lo, hi, h in zip(self.joint_names, self.lower.tolist(), self.upper.tolist(), self.home.tolist()):
+            lines.append(f"  {name:<24s} [{lo:+.4f}, {hi:+.4f}]  home {h:+.4f}")
+        if self.description.urdf:
+            lines.append(f"  urdf {self.description.urdf}")
+        if self.description.spheres:
+            lines.append(f"  spheres {self.description.spheres} (sha256 {self.description.spheres_sha256[:12]})")
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return f"Robot(name={self.name!r}, dof={self.dof}, spheres={self.num_spheres})"
+
+
+def sphere_pairs(
+    sphere_link: np.ndarray,
+    links: list[LinkInfo],
+    chain: Chain,
+    disabled_links: set[frozenset[str]],
+) -> np.ndarray:
+    """Sphere index pairs to check for self-collision.
+
+    Excluded: spheres on the same rigid body (they never move relative to each other), on adjacent bodies
+    (parent/child joints, always touching at the joint), and on link pairs the SRDF disables.
+    """
+    body = np.array([links[i].body for i in sphere_link])
+    names = [links[i].name for i in sphere_link]
+    parent = {i: j.parent for i, j in enumerate(chain.joints)}
+    parent[-1] = -2
+    ii, jj = np.triu_indices(len(sphere_link), k=1)
+    keep = []
+    for a, b in zip(ii, jj):
+        ba, bb = body[a], body[b]
+        if ba == bb or parent[ba] == bb or parent[bb] == ba:
+            continue
+        if frozenset((names[a], names[b])) in disabled_links:
+            continue
+        keep.append((a, b))
+    return np.asarray(keep, dtype=np.int64).reshape(-1, 2)

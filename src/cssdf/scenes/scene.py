@@ -1,0 +1,173 @@
+"""``Scene``: obstacle primitives in the robot's base frame, read from MotionBenchMaker / robometrics."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .._arrays import as_points
+from ..errors import FileFormatError, InvalidInputError, MissingFileError
+from .primitives import Box, Circle, Cylinder, Pose, Primitive, Rectangle, Sphere
+
+
+def _read_yaml(path: str | os.PathLike) -> object:
+    path = Path(path)
+    if not path.is_file():
+        raise MissingFileError(f"scene file not found: {path}")
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise FileFormatError(f"{path} is not valid YAML: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A set of primitives of one dimension (2 or 3), all in the robot's base frame."""
+
+    obstacles: tuple[Primitive, ...] = ()
+    dim: int = 3
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        bad = [o for o in self.obstacles if o.dim != self.dim]
+        if bad:
+            raise InvalidInputError(f"scene '{self.name}' is {self.dim}-D but holds a {bad[0].dim}-D {type(bad[0]).__name__}")
+
+    def __len__(self) -> int:
+        return len(self.obstacles)
+
+    def sdf(self, points) -> np.ndarray:
+        """``(N,)`` signed distance of ``points: (N, dim)`` to the nearest obstacle (+inf if empty)."""
+        p, _ = as_points(points, self.dim)
+        x = p.double().numpy()
+        if not self.obstacles:
+            return np.full(len(x), np.inf)
+        return np.min([o.sdf(x) for o in self.obstacles], axis=0)
+
+    def point_cloud(self, spacing: float) -> np.ndarray:
+        """``(N, dim)`` float32 points on the obstacles' surfaces, about ``spacing`` apart."""
+        if not spacing > 0:
+            raise InvalidInputError(f"spacing must be positive, got {spacing}")
+        if not self.obstacles:
+            return np.zeros((0, self.dim), dtype=np.float32)
+        return np.concatenate([o.surface_points(spacing) for o in self.obstacles]).astype(np.float32)
+
+    def transformed(self, T: Pose) -> "Scene":
+        """The scene with every 3-D obstacle re-posed by ``T`` (``T @ pose``)."""
+        if self.dim != 3:
+            raise InvalidInputError("only 3-D scenes can be re-posed")
+        return replace(self, obstacles=tuple(replace(o, pose=T @ o.pose) for o in self.obstacles))
+
+    # ------------------------------------------------------------------ readers
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike, base_offset: Pose | None = None) -> "Scene":
+        """A MoveIt planning-scene YAML (MotionBenchMaker): boxes, spheres, cylinders; xyzw quaternions.
+
+        MoveIt dimensions: box ``[x, y, z]``, sphere ``[r]``, cylinder ``[height, radius]``. Give the
+        problem's ``base_offset`` (see ``from_problem``) to move the scene into the robot's frame.
+        """
+        doc = _read_yaml(path)
+        try:
+            objects = doc["world"]["collision_objects"]  # type: ignore[index]
+        except (TypeError, KeyError) as exc:
+            raise FileFormatError(f"{path}: expected world.collision_objects") from exc
+        obstacles: list[Primitive] = []
+        for obj in objects or []:
+            for k, (prim, pose) in enumerate(zip(obj.get("primitives", []), obj.get("primitive_poses", []))):
+                name = f"{obj.get('id', 'object')}" + (f"_{k}" if k else "")
+                obstacles.append(_moveit_primitive(prim, pose, name, path))
+        scene = cls(tuple(obstacles), 3, Path(path).stem)
+        return scene.transformed(base_offset) if base_offset is not None else scene
+
+    @classmethod
+    def from_problem(cls, path: str | os.PathLike) -> "Scene":
+        """The scene a MotionBenchMaker problem file names, in the robot's frame.
+
+        MotionBenchMaker applies ``base_offset`` to the scene to express it in the robot's base frame
+        (``x_base = R x_scene + t``): e.g. the small bookshelf's bottom board at z = 1.0 with offset
+        z = -0.7 sits 0.3 m above the base, matching the robometrics copy of that problem.
+        """
+        path = Path(path)
+        doc = _read_yaml(path)
+        try:
+            uri = doc["scene"]  # type: ignore[index]
+            off = doc.get("base_offset", {})  # type: ignore[union-attr]
+        except (TypeError, KeyError) as exc:
+            raise FileFormatError(f"{path}: a problem file needs 'scene'") from exc
+        prefix = "package://motion_bench_maker/"
+        if not str(uri).startswith(prefix):
+            raise FileFormatError(f"{path}: scene '{uri}' is not a motion_bench_maker package URI")
+        scene_path = path.parent.parent.parent / str(uri)[len(prefix):]
+        T_base_scene = Pose.from_xyzw(off.get("position", [0, 0, 0]), off.get("orientation", [0, 0, 0, 1]))
+        scene = cls.from_yaml(scene_path, base_offset=T_base_scene)
+        return replace(scene, name=path.stem)
+
+
+def _moveit_primitive(prim: dict, pose: dict, name: str, path) -> Primitive:
+    try:
+        kind = str(prim["type"]).lower()
+        dims = [float(d) for d in prim["dimensions"]]
+        p = Pose.from_xyzw(pose["position"], pose.get("orientation", [0, 0, 0, 1]))
+    except (TypeError, KeyError, ValueError) as exc:
+        raise FileFormatError(f"{path}: object '{name}' needs type, dimensions and a pose") from exc
+    if kind == "box" and len(dims) == 3:
+        return Box(np.array(dims), p, name)
+    if kind == "sphere" and len(dims) == 1:
+        return Sphere(dims[0], p, name)
+    if kind == "cylinder" and len(dims) == 2:
+        return Cylinder(radius=dims[1], height=dims[0], pose=p, name=name)
+    raise FileFormatError(f"{path}: object '{name}' has unsupported type '{kind}' with dimensions {dims}")
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A motion problem: start, goal IK solutions ``(K, dof)`` and the obstacles, in the base frame."""
+
+    name: str
+    start: np.ndarray
+    goal_ik: np.ndarray
+    scene: Scene
+    goal_pose: dict = field(default_factory=dict)
+
+
+def load_problems(path: str | os.PathLike) -> list[Problem]:
+    """robometrics problem sets (``demo_set.yaml``): cuboids and cylinders with ``[x, y, z, qw, qx, qy, qz]`` poses."""
+    doc = _read_yaml(path)
+    if not isinstance(doc, dict):
+        raise FileFormatError(f"{path}: expected a mapping of problem-set names to lists of problems")
+    out = []
+    for set_name, problems in doc.items():
+        for i, pr in enumerate(problems or []):
+            name = f"{set_name}/{i}"
+            try:
+                start = np.asarray(pr["start"], dtype=float)
+                goals = np.asarray(pr["goal_ik"], dtype=float)
+                obs = pr.get("obstacles", {}) or {}
+                prims: list[Primitive] = []
+                for oname, o in (obs.get("cuboid") or {}).items():
+                    prims.append(Box(np.asarray(o["dims"], float), _wxyz_pose(o["pose"]), oname))
+                for oname, o in (obs.get("cylinder") or {}).items():
+                    prims.append(Cylinder(float(o["radius"]), float(o["height"]), _wxyz_pose(o["pose"]), oname))
+                for oname, o in (obs.get("sphere") or {}).items():
+                    prims.append(Sphere(float(o["radius"]), _wxyz_pose(o["pose"]), oname))
+            except (TypeError, KeyError, ValueError) as exc:
+                raise FileFormatError(f"{path}: problem {name} is malformed ({exc!r})") from exc
+            if goals.ndim != 2 or goals.shape[1] != start.shape[0]:
+                raise FileFormatError(f"{path}: problem {name} goal_ik must be a list of {start.shape[0]}-joint solutions")
+            out.append(Problem(name, start, goals, Scene(tuple(prims), 3, name), dict(pr.get("goal_pose", {}))))
+    return out
+
+
+def _wxyz_pose(v) -> Pose:
+    v = [float(x) for x in v]
+    if len(v) != 7:
+        raise ValueError(f"pose needs 7 numbers [x, y, z, qw, qx, qy, qz], got {len(v)}")
+    return Pose.from_wxyz(v[:3], v[3:])
+
+
+def scene_2d(obstacles: list[Circle | Rectangle], name: str = "") -> Scene:
+    return Scene(tuple(obstacles), 2, name)
