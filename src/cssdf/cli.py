@@ -25,8 +25,13 @@ def _spherize(args: argparse.Namespace) -> int:
     cfg = SphereFitConfig.from_yaml(args.config) if args.config else SphereFitConfig()
     if args.budget is not None:
         cfg = SphereFitConfig(**{**cfg.__dict__, "budget": args.budget})
-    locked = dict(kv.split("=") for kv in args.lock)
-    um = load_urdf_model(args.urdf, locked={k: float(v) for k, v in locked.items()})
+    from .robots.registry import registered_urdf
+
+    urdf, locked = registered_urdf(args.urdf)  # a registered name stands for its URDF and locked joints
+    for kv in args.lock:
+        k, _, v = kv.partition("=")
+        locked[k] = float(v)
+    um = load_urdf_model(urdf, locked=locked)
     t0 = time.perf_counter()
     res = fit_link_spheres(um, cfg, progress=args.verbose)
     dt = time.perf_counter() - t0
@@ -63,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     info.set_defaults(func=_info)
 
     sph = sub.add_parser("spherize", help="fit conservative collision spheres to a URDF's collision meshes")
-    sph.add_argument("urdf")
+    sph.add_argument("urdf", help="a URDF path, or a registered robot name (panda) for its URDF")
     sph.add_argument("--srdf", help="accepted for symmetry with load_robot; fitting uses geometry only")
     sph.add_argument("--out", required=True)
     sph.add_argument("--budget", type=int, help="total number of spheres (default 64)")

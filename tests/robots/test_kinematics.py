@@ -112,3 +112,18 @@ def test_workspace_bounds_contain_every_sphere(panda):
     s = panda.spheres(q)
     lo, hi = panda.workspace_bounds
     assert bool(((s[..., :3] - s[..., 3:]) >= lo).all()) and bool(((s[..., :3] + s[..., 3:]) <= hi).all())
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_compiled_kernel_matches_torch_path(panda, planar, dtype):
+    for robot in (panda, planar):
+        q = robot.sample_configurations(257, torch.Generator().manual_seed(5)).to(dtype)
+        fast = robot.spheres(q)  # no grad needed: compiled kernel
+        slow = robot.spheres(q.clone().requires_grad_(True)).detach()  # torch path
+        assert fast.dtype == dtype and torch.allclose(fast, slow, atol=1e-5 if dtype == torch.float32 else 1e-12)
+
+
+def test_spheres_are_differentiable(panda):
+    q = panda.home.clone().requires_grad_(True)
+    panda.spheres(q)[:, :3].sum().backward()
+    assert q.grad is not None and torch.isfinite(q.grad).all() and q.grad.abs().sum() > 0

@@ -29,9 +29,9 @@ class SphereFitConfig:
     budget: int = 64  # spheres over the whole robot
     max_per_link: int = 12
     fit_samples: int = 2500  # per link, surface and volume together
-    check_samples: int = 30000  # per link, surface only, used to grow spheres
+    check_samples: int = 60000  # per link, surface only, used to grow spheres
     report_samples: int = 30000  # per link, fresh surface samples for the reported protrusion
-    padding: float = 0.0003  # m added to every radius after growing (gaps between check samples)
+    padding: float = 0.0005  # m added to every radius after growing (gaps between check samples)
     iterations: int = 20
     seed: int = 0
 

@@ -23,14 +23,30 @@ ASSETS = Path(__file__).parent / "assets"
 PANDA_FINGER_OPENING = 0.04
 
 
+PANDA_LOCKED = {"panda_finger_joint1": PANDA_FINGER_OPENING, "panda_finger_joint2": PANDA_FINGER_OPENING}
+
+
+def _panda_dir() -> Path:
+    return example_robot_data_dir() / "example-robot-data" / "robots" / "panda_description"
+
+
+def registered_urdf(name_or_urdf: str) -> tuple[str, dict[str, float]]:
+    """The URDF path and locked joints a registered name stands for (a path passes through)."""
+    if name_or_urdf == "panda":
+        return str(_panda_dir() / "urdf" / "panda.urdf"), dict(PANDA_LOCKED)
+    if name_or_urdf in REGISTRY:
+        raise RobotModelError(f"robot '{name_or_urdf}' has no URDF")
+    return name_or_urdf, {}
+
+
 def _panda(srdf: str | os.PathLike | None = None, spheres: str | os.PathLike | None = None) -> Robot:
-    base = example_robot_data_dir() / "example-robot-data" / "robots" / "panda_description"
+    base = _panda_dir()
     return robot_from_urdf(
         base / "urdf" / "panda.urdf",
         srdf=srdf or base / "srdf" / "panda.srdf",
         spheres=spheres or ASSETS / "panda.spheres.yaml",
         name="panda",
-        locked={"panda_finger_joint1": PANDA_FINGER_OPENING, "panda_finger_joint2": PANDA_FINGER_OPENING},
+        locked=dict(PANDA_LOCKED),
     )
 
 

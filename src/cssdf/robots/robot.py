@@ -80,7 +80,6 @@ class Robot:
         self.sphere_radius = torch.as_tensor(sphere_radius, dtype=torch.float32)
         self.self_collision_pairs = torch.as_tensor(self_collision_pairs, dtype=torch.long).reshape(-1, 2)
         self._sphere_local = np.asarray(sphere_local, dtype=np.float64)  # (S, 3) in the body's joint frame
-        self._groups = self._sphere_groups()
         self._cache: dict[tuple[torch.dtype, torch.device], tuple[torch.Tensor, ...]] = {}
         self.workspace_bounds = self._workspace_bounds(workspace_margin)
 
@@ -89,43 +88,89 @@ class Robot:
     def num_spheres(self) -> int:
         return int(self.sphere_radius.shape[0])
 
-    def _sphere_groups(self) -> list[tuple[int, np.ndarray]]:
-        """Sphere indices per body, so each body's spheres move with one (B, 3, 3) product."""
-        bodies = self.sphere_body.numpy()
-        return [(int(b), np.flatnonzero(bodies == b)) for b in np.unique(bodies)]
-
     def _constants(self, dtype: torch.dtype, device: torch.device) -> tuple[torch.Tensor, ...]:
+        """``L (4 (J + 1) + 1, S)``: column s holds sphere s's homogeneous local centre in its body's
+        rows, and its radius in the last row.
+
+        With ``T (B, 4, 4 (J + 1) + 1)`` = every body's ``[R | t]`` side by side (body 0: the fixed
+        base) in rows 0-2 and a one in the last column of row 3, one GEMM ``T @ L`` gives centres and
+        radii ``(B, 4, S)`` at once.
+        """
         key = (dtype, device)
         if key not in self._cache:
-            order = np.concatenate([idx for _, idx in self._groups])
-            inverse = np.argsort(order)
-            local = torch.as_tensor(self._sphere_local, dtype=dtype, device=device)
+            S, J = self.num_spheres, self.dof
+            L = np.zeros((4 * (J + 1) + 1, S))
+            rows = 4 * (self.sphere_body.numpy() + 1)
+            for k in range(3):
+                L[rows + k, np.arange(S)] = self._sphere_local[:, k]
+            L[rows + 3, np.arange(S)] = 1.0
+            L[-1] = self.sphere_radius.numpy()
             self._cache[key] = (
-                local,
-                torch.as_tensor(inverse, device=device),
+                torch.as_tensor(L, dtype=dtype, device=device),
                 self.sphere_radius.to(dtype=dtype, device=device),
             )
         return self._cache[key]
 
+    def _packed(self, q: torch.Tensor) -> torch.Tensor:
+        """``(B, 4, S)``: rows 0-2 sphere centres in the base frame, row 3 radii."""
+        L = self._constants(q.dtype, q.device)[0]
+        B, J = q.shape[0], self.dof
+        Rs, ts = self.chain.forward_list(q)
+        T = q.new_empty(B, 4, 4 * (J + 1) + 1)
+        T[:, :, :4] = self._eye34(q)  # the base body, and zeros of row 3
+        T[:, :3, -1] = 0.0
+        T[:, 3, 4:] = 0.0
+        T[:, 3, -1] = 1.0
+        for j, (R, t) in enumerate(zip(Rs, ts)):
+            T[:, :3, 4 * (j + 1) : 4 * (j + 1) + 3] = R
+            T[:, :3, 4 * (j + 1) + 3] = t
+        return (T.reshape(B * 4, -1) @ L).reshape(B, 4, -1)
+
+    @staticmethod
+    def _eye34(q: torch.Tensor) -> torch.Tensor:
+        return torch.eye(4, dtype=q.dtype, device=q.device)[:, :4] * torch.tensor([1.0, 1, 1, 0], dtype=q.dtype, device=q.device)[:, None]
+
     def _centres(self, q: torch.Tensor) -> torch.Tensor:
         """``q: (B, dof)`` -> sphere centres ``(B, S, 3)`` in the base frame."""
-        local, inverse, _ = self._constants(q.dtype, q.device)
-        R, t = self.chain.forward(q)
-        parts = []
-        for body, idx in self._groups:
-            c = local[idx]  # (n, 3)
-            if body < 0:
-                parts.append(c.expand(q.shape[0], -1, -1))
-            else:
-                parts.append(torch.matmul(R[:, body], c.T).transpose(1, 2) + t[:, body, None, :])
-        return torch.cat(parts, 1)[:, inverse]
+        return self._packed(q)[:, :3].transpose(1, 2)
 
     def spheres(self, q: Any) -> Any:
-        """Sphere centres and radii ``(B, S, dim + 1)`` (or ``(S, dim + 1)`` for ``q: (dof,)``)."""
+        """Sphere centres and radii ``(B, S, dim + 1)`` (or ``(S, dim + 1)`` for ``q: (dof,)``).
+
+        Without a gradient to track (numpy input, or a CPU tensor that does not require grad) a compiled
+        kernel answers; otherwise the torch path, differentiable in ``q``, does.
+        """
         qt, kind = as_configurations(q, self.dof)
-        c = self._centres(qt)[..., : self.workspace_dim]
-        r = self._constants(qt.dtype, qt.device)[2]
-        return kind.out(torch.cat([c, r.expand(qt.shape[0], -1)[..., None]], -1))
+        return kind.out(self._spheres(qt))
+
+    def _spheres(self, q: torch.Tensor) -> torch.Tensor:
+        out = self._spheres3(q)
+        return out[..., [0, 1, 3]] if self.workspace_dim == 2 else out
+
+    def _spheres3(self, q: torch.Tensor) -> torch.Tensor:
+        """``(B, S, 4)`` with 3-D centres whatever the workspace dimension."""
+        if q.device.type == "cpu" and not (q.requires_grad and torch.is_grad_enabled()):
+            return self._spheres_compiled(q)
+        return self._packed(q).transpose(1, 2)  # differentiable torch path
+
+    def _spheres_compiled(self, q: torch.Tensor) -> torch.Tensor:
+        """``(B, S, 4)`` from the numba kernel (no autograd; same numbers as the torch path)."""
+        from ._fast_spheres import chain_arrays, sphere_kernel
+
+        dt = np.float64 if q.dtype == torch.float64 else np.float32
+        key = ("compiled", dt)
+        if key not in self._cache:
+            self._cache[key] = (
+                chain_arrays(self.chain, dt),
+                self.sphere_body.numpy().astype(np.int64),
+                self._sphere_local.astype(dt),
+                self.sphere_radius.numpy().astype(dt),
+            )
+        arrays, body, local, radius = self._cache[key]
+        qn = np.ascontiguousarray(q.detach().numpy())
+        out = np.empty((qn.shape[0], self.num_spheres, 4), dtype=dt)
+        sphere_kernel(qn, *arrays, body, local, radius, out)
+        return torch.from_numpy(out)
 
     def sphere_jacobian(self, q: Any) -> Any:
         """Analytic Jacobian of the sphere centres: ``(B, S, dim, dof)`` (``(S, dim, dof)`` unbatched)."""
@@ -164,10 +209,9 @@ class Robot:
     def _self_collision(self, q: torch.Tensor) -> torch.Tensor:
         if self.self_collision_pairs.numel() == 0:
             return torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
-        c = self._centres(q)
+        s = self._spheres3(q)
         i, j = self.self_collision_pairs[:, 0].to(q.device), self.self_collision_pairs[:, 1].to(q.device)
-        r = self._constants(q.dtype, q.device)[2]
-        gap = torch.linalg.vector_norm(c[:, i] - c[:, j], dim=-1) - (r[i] + r[j])
+        gap = torch.linalg.vector_norm(s[:, i, :3] - s[:, j, :3], dim=-1) - (s[:, i, 3] + s[:, j, 3])
         return (gap < 0).any(-1)
 
     def within_limits(self, q: Any) -> Any:

@@ -1,0 +1,35 @@
+"""``python -m cssdf.bench`` (``make bench``): every benchmark, printed and written to ``results/``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import torch
+
+from . import fk, spheres
+from .timing import machine_line
+
+BENCHMARKS = {"fk": fk.run, "spheres": spheres.run}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m cssdf.bench")
+    p.add_argument("names", nargs="*", default=list(BENCHMARKS), help=f"subset of {list(BENCHMARKS)}")
+    p.add_argument("--out", default="results")
+    args = p.parse_args(argv)
+    torch.set_num_threads(int(os.environ.get("CSSDF_THREADS", "2")))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in args.names:
+        text = f"<!-- made by: make bench (python -m cssdf.bench {name}) on {machine_line()} -->\n" + BENCHMARKS[name]()
+        print(text)
+        tmp = out / f"bench_{name}.md.tmp"
+        tmp.write_text(text)
+        os.replace(tmp, out / f"bench_{name}.md")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,115 @@
+"""``make demo``: the main job on shipped defaults (grows with each layer of the pipeline).
+
+Now: both robots' summaries, the exact checker against the sphere model on a real benchmark scene, and
+pictures of the planar arm and of the Panda's spheres over its collision hulls in ``out/demo/``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..geometry.checker import ExactChecker
+from ..geometry.hulls import robot_hulls
+from ..robots.registry import load_robot
+from ..robots.robot import Robot
+from ..scenes import Circle, Rectangle, Scene, scene_2d
+
+SHARED_PROBLEM = Path("../shared/benchmarks/motion_bench_maker/configs/problems/bookshelf_small_panda.yaml")
+
+
+def _plot_planar(robot: Robot, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scene = scene_2d([Circle(np.array([3.5, 2.5]), 0.6), Rectangle(np.array([-3.0, -3.5]), np.array([1.5, 0.8]), 0.3)])
+    checker = ExactChecker(robot)
+    qs = np.array([[0.3, 0.5], [1.2, -0.9], [2.4, 2.8], [-1.0, 1.6], [-2.2, -0.6]])
+    hit_scene = checker.scene_collision(qs, scene)
+    hit_self = robot.self_collision(qs)
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    lo, hi = robot.workspace_bounds.numpy()
+    ax.add_patch(plt.Rectangle(lo, *(hi - lo), fill=False, ls="--", color="0.6", label="workspace bounds"))
+    pc = scene.point_cloud(0.1)
+    ax.plot(pc[:, 0], pc[:, 1], ".", ms=2, color="k", label="obstacle points")
+    for q, hs, hc in zip(qs, hit_scene, hit_self):
+        color = "tab:red" if hc else ("tab:orange" if hs else "tab:green")
+        for x, y, r in robot.spheres(q):
+            ax.add_patch(plt.Circle((x, y), r, color=color, alpha=0.35, lw=0))
+        tip = robot.spheres(q)[[0, 15, 31], :2]
+        ax.plot(tip[:, 0], tip[:, 1], "-o", color=color, lw=1, ms=3)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_title("planar2: free (green), scene collision (orange), self-collision (red)")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _plot_panda(robot: Robot, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import pinocchio as pin
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    um = robot.urdf_model
+    data = um.model.createData()
+    hulls = robot_hulls(um)
+    home = robot.home.double().numpy()
+    qs = [home, home + [0.8, 0.3, 0, 0.4, 0, -0.3, 0], home + [-1.2, -0.2, 0.5, 0.6, 1.0, 0.6, 0]]
+    fig = plt.figure(figsize=(15, 5.5))
+    u, v = np.mgrid[0 : 2 * np.pi : 12j, 0 : np.pi : 7j]
+    unit = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)], -1)
+    for k, q in enumerate(qs):
+        ax = fig.add_subplot(1, len(qs), k + 1, projection="3d")
+        pin.forwardKinematics(um.model, data, q)
+        tris = []
+        for h in hulls:
+            M = data.oMi[h.body + 1]
+            tris.append(h.vertices[h.triangles] @ M.rotation.T + M.translation)
+        ax.add_collection3d(Poly3DCollection(np.concatenate(tris), facecolor="0.5", edgecolor="none", alpha=0.6))
+        for x, y, z, r in robot.spheres(q):
+            s = unit * r + [x, y, z]
+            ax.plot_wireframe(s[..., 0], s[..., 1], s[..., 2], color="tab:blue", lw=0.3, alpha=0.5)
+        ax.set_xlim(-0.6, 0.6)
+        ax.set_ylim(-0.6, 0.6)
+        ax.set_zlim(0.0, 1.2)
+        ax.set_box_aspect((1, 1, 1))
+        free = "self-collision" if bool(robot.self_collision(q)) else "free"
+        ax.set_title(f"panda config {k} ({free})")
+    fig.suptitle(f"Panda: {robot.num_spheres} conservative spheres (blue) over the collision hulls (grey)")
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _scene_check(robot: Robot) -> str:
+    if not SHARED_PROBLEM.exists():
+        return f"(shared benchmark {SHARED_PROBLEM} not found: scene check skipped)"
+    scene = Scene.from_problem(SHARED_PROBLEM)
+    q = robot.sample_configurations(500, torch.Generator().manual_seed(0))
+    mesh = ExactChecker(robot).scene_collision(q, scene)
+    s = robot.spheres(q).double()
+    sph = (torch.as_tensor(scene.sdf(s[..., :3].reshape(-1, 3))).reshape(500, -1) < s[..., 3]).any(-1)
+    return (
+        f"bookshelf_small: {len(scene)} obstacles; of 500 random configurations the mesh checker finds "
+        f"{int(mesh.sum())} in collision, the spheres {int(sph.sum())}; mesh-only collisions: "
+        f"{int((mesh & ~sph).sum())} (must be 0)"
+    )
+
+
+def run_demo(out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    planar, panda = load_robot("planar2"), load_robot("panda")
+    print(planar.summary())
+    print(panda.summary())
+    print(_scene_check(panda))
+    _plot_planar(planar, out / "planar2.png")
+    _plot_panda(panda, out / "panda_spheres.png")
+    print(f"wrote {out / 'planar2.png'} and {out / 'panda_spheres.png'}")
