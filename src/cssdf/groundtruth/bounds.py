@@ -1,0 +1,69 @@
+"""Certified kinematic bounds: how fast a sphere can move with q, and how far it can reach.
+
+For a revolute joint k upstream of sphere s, ``|dc_s/dq_k|`` is the centre's distance from joint k's
+axis, at most its distance from joint k's origin, at most ``rho[s, k]`` = the joint offsets from k to
+the sphere's body plus the sphere's local offset. Hence ``|grad h_s| <= |J_s|_F <= lip[s]`` and
+``h_s(q) - h_s(q0) >= -lip[s] |q - q0|``: a sphere clear of p by ``h`` cannot touch it within
+``h / lip`` rad. For a pair, a joint moving both spheres changes ``c_i - c_j`` by at most
+``rho[i, k] + rho[j, k]`` per radian. These bounds prune the oracle's search and (issue 5) the query
+engine's point culling.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import RobotModelError
+from ..robots.robot import Robot
+
+
+@dataclass(frozen=True)
+class KinematicBounds:
+    rho: np.ndarray  # (S, J): per-radian speed bound of sphere s under joint k (0 if k does not move s)
+    lip: np.ndarray  # (S,)
+    reach: np.ndarray  # (S,): max distance of the centre from the root joint's origin
+    root: np.ndarray  # (3,): origin of the root joint (fixed in the base frame)
+    pair_lip: np.ndarray  # (P,)
+
+
+def kinematic_bounds(robot: Robot) -> KinematicBounds:
+    chain = robot.chain
+    J = chain.dof
+    roots = [i for i, j in enumerate(chain.joints) if j.parent < 0]
+    if len(roots) != 1:
+        raise RobotModelError(f"robot '{robot.name}' has {len(roots)} root joints: the oracle needs one serial chain")
+    lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
+    offset = np.array([np.linalg.norm(j.T_parent_joint[:3, 3]) for j in chain.joints])
+    travel = np.array([max(abs(lo[i]), abs(hi[i])) if j.kind == "prismatic" else 0.0 for i, j in enumerate(chain.joints)])
+    # D[k, b]: bound on |origin_b - origin_k| for body b downstream of joint k
+    D = np.full((J, J), np.nan)
+    for b, jb in enumerate(chain.joints):
+        D[b, b] = travel[b]
+        p = jb.parent
+        if p >= 0:
+            known = ~np.isnan(D[:, p])
+            D[known, b] = D[known, p] + offset[b] + travel[b]
+    anc = chain.ancestors()
+    bodies = robot.sphere_body.numpy()
+    local = np.linalg.norm(robot._sphere_local, axis=1)
+    S = len(bodies)
+    rho = np.zeros((S, J))
+    for s in range(S):
+        b = bodies[s]
+        if b < 0:
+            continue
+        for k in np.flatnonzero(anc[b]):
+            rho[s, k] = 1.0 if chain.joints[k].kind == "prismatic" else D[k, b] + local[s]
+    lip = np.sqrt((rho**2).sum(1))
+    root = roots[0]
+    reach = np.where(bodies >= 0, np.nan_to_num(D[root, np.maximum(bodies, 0)]) + local, 0.0)
+    pairs = robot.self_collision_pairs.numpy()
+    revolute = np.array([j.kind == "revolute" for j in chain.joints])
+    pair_lip = np.empty(len(pairs))
+    for n, (i, j) in enumerate(pairs):
+        both = (rho[i] > 0) & (rho[j] > 0)
+        per = np.where(both, np.where(revolute, rho[i] + rho[j], 0.0), rho[i] + rho[j])
+        pair_lip[n] = np.sqrt((per**2).sum())
+    return KinematicBounds(rho=rho, lip=np.maximum(lip, 1e-9), reach=reach, root=chain.joints[root].T_parent_joint[:3, 3].copy(), pair_lip=np.maximum(pair_lip, 1e-9))

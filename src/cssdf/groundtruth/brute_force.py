@@ -1,0 +1,85 @@
+"""Brute-force C-space distances for 2-DoF robots: a dense grid and exact Euclidean distance transforms.
+
+The reference the planar oracle is validated against. A grid of ``n x n`` cell centres over the joint
+box is labelled (colliding or not), and each cell's signed distance is the distance transform of the
+other class minus half a cell (the boundary lies between the two nearest cell centres of opposite
+classes), negative inside.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+from scipy.ndimage import distance_transform_edt
+
+from ..robots.robot import Robot
+from ._kernels import centre, fk
+
+
+@njit(parallel=True, cache=True)
+def _label(Q, kr, p, pairs, out):  # pragma: no cover
+    """out[m] = configuration m collides with point p (pairs empty) or self-collides (p unused)."""
+    J = Q.shape[1]
+    S = kr[9].shape[0]
+    for m in prange(Q.shape[0]):
+        R = np.empty((J, 3, 3))
+        t = np.empty((J, 3))
+        a = np.empty(3)
+        b = np.empty(3)
+        fk(Q[m], kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+        hit = False
+        if pairs.shape[0] == 0:
+            for s in range(S):
+                centre(R, t, kr[7], kr[8], s, a)
+                if (a[0] - p[0]) ** 2 + (a[1] - p[1]) ** 2 + (a[2] - p[2]) ** 2 < kr[9][s] ** 2:
+                    hit = True
+                    break
+        else:
+            for k in range(pairs.shape[0]):
+                i, j = pairs[k, 0], pairs[k, 1]
+                centre(R, t, kr[7], kr[8], i, a)
+                centre(R, t, kr[7], kr[8], j, b)
+                if (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2 < (kr[9][i] + kr[9][j]) ** 2:
+                    hit = True
+                    break
+        out[m] = hit
+
+
+def grid_axes(robot: Robot, n: int) -> tuple[np.ndarray, float]:
+    lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
+    cell = (hi[0] - lo[0]) / n
+    return lo[0] + (np.arange(n) + 0.5) * cell, cell
+
+
+def grid_configurations(robot: Robot, n: int) -> np.ndarray:
+    axis, _ = grid_axes(robot, n)
+    a, b = np.meshgrid(axis, axis, indexing="ij")
+    return np.stack([a.ravel(), b.ravel()], 1)
+
+
+def signed_edt(colliding: np.ndarray, cell: float) -> np.ndarray:
+    out = distance_transform_edt(~colliding) * cell
+    inside = distance_transform_edt(colliding) * cell
+    return np.where(colliding, -(inside - 0.5 * cell), out - 0.5 * cell)
+
+
+def point_grid(robot: Robot, p: np.ndarray, n: int) -> np.ndarray:
+    """``(n, n)`` bool: the configuration grid cell collides with point ``p``."""
+    from .oracle import oracle_for
+
+    kr = oracle_for(robot).kr
+    out = np.empty(n * n, dtype=np.bool_)
+    p3 = np.zeros(3)
+    p3[: len(p)] = p
+    _label(grid_configurations(robot, n), kr, p3, np.zeros((0, 2), np.int64), out)
+    return out.reshape(n, n)
+
+
+def self_grid(robot: Robot, n: int) -> np.ndarray:
+    """``(n, n)`` bool: the grid cell self-collides (the checked sphere pairs)."""
+    from .oracle import oracle_for
+
+    orc = oracle_for(robot)
+    out = np.empty(n * n, dtype=np.bool_)
+    _label(grid_configurations(robot, n), orc.kr, np.zeros(3), orc.pairs, out)
+    return out.reshape(n, n)

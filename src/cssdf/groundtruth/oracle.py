@@ -1,0 +1,177 @@
+"""The exact C-space distance oracle (paper eq. 1-4 on the sphere model).
+
+``Oracle(robot)`` compiles the robot into kernel arrays once; its methods label paired samples
+``(q_m, p_m)``. ``cspace_distance`` and ``self_distance`` are the public, batched, torch/numpy
+entry points.
+
+Definitions and decisions:
+- The C-space is R^dof with the Euclidean norm (no angle wrap-around); ``Q_c^p`` is where some sphere
+  strictly contains p; ``Q^c`` is self-collision (checked sphere pairs) or outside the joint limits.
+- Unreachable points (and virtual points, outside the extended workspace) get ``d_c = +cap`` and a zero
+  gradient; a point inside a sphere fixed to the base collides in every configuration: ``-cap``.
+  ``cap`` is the diagonal of the extended joint box (larger than any distance inside it).
+- Every reported boundary configuration is a converged contact (|h| < 1e-4 m) or a verified free
+  configuration, so outside a collision the answer is an upper bound of the true distance; missing
+  the global minimum shows up as an overestimate, which the tests hunt for adversarially.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from .._arrays import as_configurations, as_points
+from ..errors import InvalidInputError
+from ..robots.robot import Robot
+from . import _drivers
+from .bounds import kinematic_bounds
+
+
+@dataclass(frozen=True)
+class OracleConfig:
+    iterations: int = 60
+    perturbations: tuple[float, ...] = (0.2, 0.2, 0.5, 0.5, 1.0, 1.0)  # rad (per-joint std) of extra starts
+    seed: int = 0
+
+
+def extended_limits(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """``[min(-pi, q_min), max(pi, q_max)]`` per joint (the paper's sampling and normalisation box)."""
+    lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
+    return np.minimum(-np.pi, lo), np.maximum(np.pi, hi)
+
+
+def composite(d_s: np.ndarray, d_c: np.ndarray) -> np.ndarray:
+    """Eq. 3: bool mask, True where the self term decides (max if both negative, else min)."""
+    both = (d_s < 0) & (d_c < 0)
+    return np.where(both, d_s >= d_c, d_s <= d_c)
+
+
+class Oracle:
+    def __init__(self, robot: Robot, config: OracleConfig | None = None, spatial_hash=None) -> None:
+        self.robot = robot
+        self.config = config or OracleConfig()
+        from .._arrays import check_finite  # noqa: F401  (kept for symmetry with the public API)
+        from ..robots._fast_spheres import chain_arrays
+
+        parent, revolute, P_R, P_t, P_K, P_K2, axis = chain_arrays(robot.chain, np.float64)
+        self.kr = (
+            parent,
+            revolute,
+            P_R,
+            P_t,
+            P_K,
+            P_K2,
+            axis,
+            robot.sphere_body.numpy().astype(np.int64),
+            np.ascontiguousarray(robot._sphere_local, dtype=np.float64),
+            robot.sphere_radius.double().numpy(),
+            robot.chain.ancestors(),
+        )
+        self.bounds = kinematic_bounds(robot)
+        elo, ehi = extended_limits(robot)
+        self.cap = float(np.linalg.norm(ehi - elo))
+        self.lo, self.hi = robot.lower.double().numpy(), robot.upper.double().numpy()
+        rng = np.random.default_rng(self.config.seed)
+        self.pert = np.stack([s * rng.standard_normal(robot.dof) for s in self.config.perturbations]) if self.config.perturbations else np.zeros((0, robot.dof))
+        self.pairs = robot.self_collision_pairs.numpy().astype(np.int64).reshape(-1, 2)
+        self.set_hash(spatial_hash)
+
+    def set_hash(self, spatial_hash) -> None:
+        S, J = self.robot.num_spheres, self.robot.dof
+        if spatial_hash is None:
+            grid = (np.zeros(3), 1.0, np.zeros(3, dtype=np.int64))
+            self.hash_ = (grid, np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, J)), np.zeros((0, S, 3)))
+        else:
+            self.hash_ = spatial_hash.kernel_arrays()
+
+    def _points3(self, p: np.ndarray) -> np.ndarray:
+        if p.shape[1] == 2:
+            p = np.concatenate([p, np.zeros((len(p), 1))], 1)
+        return np.ascontiguousarray(p, dtype=np.float64)
+
+    def point_distance(self, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Paired ``d_c(p_m, q_m)``: ``q (M, dof)``, ``p (M, dim)`` -> ``d (M,)``, ``q_b (M, dof)``, status."""
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        M = len(q)
+        d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
+        b = self.bounds
+        _drivers.point_distance(q, self._points3(p), self.kr, b.lip, b.reach, b.root, self.pert, self.hash_, self.config.iterations, self.cap, d, qb, st)
+        return d, qb, st
+
+    def self_distance(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``d_s(q_m)``: ``q (M, dof)`` -> ``d (M,)``, ``q_b (M, dof)``, status."""
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        M = len(q)
+        d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
+        pairs = self.pairs if len(self.pairs) else np.zeros((0, 2), np.int64)
+        _drivers.self_distance(q, self.kr, pairs, self.bounds.pair_lip, self.lo, self.hi, self.pert, self.config.iterations, d, qb, st)
+        d = np.where(np.isfinite(d), d, -self.cap)
+        return d, qb, st
+
+    def composite_pairs(self, q: np.ndarray, p: np.ndarray, d_s=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eq. 3 for paired samples: ``d (M,)``, ``grad (M, dof)``, ``q_b (M, dof)``.
+
+        ``d_s`` may be given as ``(d, q_b)`` when several points share configurations.
+        """
+        ds, qbs, _ = self.self_distance(q) if d_s is None else (*d_s, None)
+        dc, qbc, _ = self.point_distance(q, p)
+        use_s = composite(ds, dc)
+        d = np.where(use_s, ds, dc)
+        qb = np.where(use_s[:, None], qbs, qbc)
+        return d, gradient(q, qb, d, self.cap), qb
+
+
+def gradient(q: np.ndarray, qb: np.ndarray, d: np.ndarray, cap: float) -> np.ndarray:
+    """Eq. truth-gen: ``(q - q_b) / d`` (unit length); zero where no boundary exists (|d| = cap)."""
+    safe = (np.abs(d) > 1e-12) & (np.abs(d) < cap)
+    return np.where(safe[:, None], (q - qb) / np.where(safe, d, 1.0)[:, None], 0.0)
+
+
+_ORACLES: dict[int, Oracle] = {}
+
+
+def oracle_for(robot: Robot) -> Oracle:
+    key = id(robot)
+    if key not in _ORACLES or _ORACLES[key].robot is not robot:
+        _ORACLES[key] = Oracle(robot)
+    return _ORACLES[key]
+
+
+def cspace_distance(robot: Robot, q: Any, points: Any, include_self: bool = True, oracle: Oracle | None = None):
+    """Exact distance of every configuration to every point's collision set.
+
+    ``q: (B, dof)`` (or ``(dof,)``), ``points: (N, dim)`` -> ``d (B, N)``, ``grad (B, N, dof)``,
+    ``q_boundary (B, N, dof)``. With ``include_self`` (default) ``d`` is the composite of eq. 3 (self
+    collision and joint limits included, what the field learns); without it, ``d_c`` alone.
+    """
+    qt, kind = as_configurations(q, robot.dof)
+    pt, _ = as_points(points, robot.workspace_dim)
+    orc = oracle or oracle_for(robot)
+    qn, pn = qt.double().numpy(), pt.double().numpy()
+    B, N = len(qn), len(pn)
+    if N == 0:
+        raise InvalidInputError("points is empty: use self_distance for the self-collision term alone")
+    Q = np.repeat(qn, N, 0)
+    P = np.tile(pn, (B, 1))
+    if include_self:
+        ds, qbs, _ = orc.self_distance(qn)
+        d, grad, qb = orc.composite_pairs(Q, P, d_s=(np.repeat(ds, N), np.repeat(qbs, N, 0)))
+    else:
+        d, qb, _ = orc.point_distance(Q, P)
+        grad = gradient(Q, qb, d, orc.cap)
+    dtype = qt.dtype
+    out = [torch.as_tensor(a, dtype=dtype) for a in (d.reshape(B, N), grad.reshape(B, N, -1), qb.reshape(B, N, -1))]
+    return tuple(kind.out(o) for o in out)
+
+
+def self_distance(robot: Robot, q: Any, oracle: Oracle | None = None):
+    """Exact ``d_s(q)`` (eq. 1): ``q: (B, dof)`` -> ``d (B,)``, ``grad (B, dof)``."""
+    qt, kind = as_configurations(q, robot.dof)
+    orc = oracle or oracle_for(robot)
+    qn = qt.double().numpy()
+    d, qb, _ = orc.self_distance(qn)
+    grad = gradient(qn, qb, d, orc.cap)
+    return kind.out(torch.as_tensor(d, dtype=qt.dtype)), kind.out(torch.as_tensor(grad, dtype=qt.dtype))
