@@ -1,7 +1,7 @@
-"""Batched oracle drivers (numba, parallel over samples): point distance d_c and self distance d_s.
+"""Batched oracle drivers (numba, parallel over samples): d_c, d_s and their composite (eq. 3).
 
-Status codes per sample: 0 ok, 1 ok (limit-bound or trivially decided), 2 point unreachable (d = +cap),
-3 point inside a sphere fixed to the base (always colliding, d = -cap), 4 no projection converged.
+Status codes per sample: 0 ok, 1 decided by a joint limit, 2 point unreachable (d_c = +cap), 3 point
+inside a sphere fixed to the base (always colliding, d_c = -cap), 4 no projection converged.
 """
 
 from __future__ import annotations
@@ -9,25 +9,27 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ._kernels import TOL, centre, fk, free, norm_diff, touch
+from ._kernels import TOL, _h, centre, fk, free, norm_diff, polish, touch
+
+TOP = 3  # coarse contacts that get polished
+BALL_TOP = 16  # candidates whose nearest ball sample starts an extra projection
+BALL_MAX = 3.0  # rad: ball radius when nothing was found yet
 
 
 @njit(cache=True)
-def _hash_start(q0, p, s, radius, hgrid, offsets, e_cfg, e_sph, Qh, Ch):  # pragma: no cover
-    """The nearest hashed configuration (to q0) whose sphere s contains p, or -1."""
+def _hash_start(q0, p, s, radius, hgrid, offsets, entries, Qh, Ch):  # pragma: no cover
+    """The hashed configuration nearest to q0 (in C-space) whose sphere s contains p, or -1."""
     origin, dx, dims = hgrid
     v0 = int(np.floor((p[0] - origin[0]) / dx))
     v1 = int(np.floor((p[1] - origin[1]) / dx))
     v2 = int(np.floor((p[2] - origin[2]) / dx))
     if v0 < 0 or v1 < 0 or v2 < 0 or v0 >= dims[0] or v1 >= dims[1] or v2 >= dims[2]:
         return -1
-    v = (v0 * dims[1] + v1) * dims[2] + v2
+    key = ((v0 * dims[1] + v1) * dims[2] + v2) * radius.shape[0] + s
     best, arg = np.inf, -1
     r2 = radius[s] * radius[s]
-    for e in range(offsets[v], offsets[v + 1]):
-        if e_sph[e] != s:
-            continue
-        c = e_cfg[e]
+    for e in range(offsets[key], offsets[key + 1]):
+        c = entries[e]
         d2 = (Ch[c, s, 0] - p[0]) ** 2 + (Ch[c, s, 1] - p[1]) ** 2 + (Ch[c, s, 2] - p[2]) ** 2
         if d2 >= r2:
             continue
@@ -37,170 +39,310 @@ def _hash_start(q0, p, s, radius, hgrid, offsets, e_cfg, e_sph, Qh, Ch):  # prag
     return arg
 
 
-@njit(parallel=True, cache=True)
-def point_distance(Q0, P, kr, lip, reach, root, pert, hash_, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
-    body, radius = kr[7], kr[9]
-    hgrid, offsets, e_cfg, e_sph, Qh, Ch = hash_
-    M, J = Q0.shape
-    S = radius.shape[0]
+@njit(cache=True)
+def _contact_value(q, kr, s, o, p, R, t, a, b):  # pragma: no cover
+    body, local, radius = kr[7], kr[8], kr[9]
+    centre(R, t, body, local, s, a)
+    if o >= 0:
+        centre(R, t, body, local, o, b)
+        rr = radius[s] + radius[o]
+    else:
+        b[0], b[1], b[2] = p[0], p[1], p[2]
+        rr = radius[s]
+    return np.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2) - rr
+
+
+@njit(cache=True)
+def _insert(topd, topq, tops, topo, dist, q, s, o):  # pragma: no cover
+    n = topd.shape[0]
+    if dist >= topd[n - 1]:
+        return
+    i = n - 1
+    while i > 0 and topd[i - 1] > dist:
+        topd[i] = topd[i - 1]
+        topq[i] = topq[i - 1]
+        tops[i], topo[i] = tops[i - 1], topo[i - 1]
+        i -= 1
+    topd[i] = dist
+    topq[i] = q
+    tops[i], topo[i] = s, o
+
+
+@njit(cache=True)
+def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, iters, out_q):  # pragma: no cover
+    """``min_k`` distance from q0 to the contact surface of candidate k (sphere ``cs[k]`` vs p when
+    ``co[k] < 0``, else vs sphere ``co[k]``), searched in order of the lower bounds ``lb`` and pruned
+    once ``lb`` reaches the best contact found. Returns the distance (``threshold`` if nothing nearer);
+    ``out_q`` receives the contact configuration when one is nearer than ``threshold``."""
+    hgrid, offsets, entries, Qh, Ch = hash_
+    J = q0.shape[0]
     E = pert.shape[0]
-    for m in prange(M):
-        q0 = Q0[m]
-        p = P[m]
-        R = np.empty((J, 3, 3))
-        t = np.empty((J, 3))
-        c = np.empty(3)
-        tmp = np.empty(J)
-        start = np.empty(J)
-        fk(q0, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
-        dp = np.sqrt((p[0] - root[0]) ** 2 + (p[1] - root[1]) ** 2 + (p[2] - root[2]) ** 2)
-        h = np.empty(S)
-        cand = np.zeros(S, dtype=np.bool_)
-        inside, fixed_hit = False, False
-        for s in range(S):
-            centre(R, t, body, kr[8], s, c)
-            h[s] = np.sqrt((c[0] - p[0]) ** 2 + (c[1] - p[1]) ** 2 + (c[2] - p[2]) ** 2) - radius[s]
-            if body[s] < 0:
-                if h[s] < 0:
-                    fixed_hit = True
+    topd = np.full(TOP, np.inf)
+    topq = np.empty((TOP, J))
+    tops = np.empty(TOP, dtype=np.int64)
+    topo = np.empty(TOP, dtype=np.int64)
+    tmp = np.empty(J)
+    start = np.empty(J)
+    order = np.argsort(lb)
+    for kk in range(order.shape[0]):
+        k = order[kk]
+        if lb[k] >= min(threshold, topd[0]):
+            break
+        s, o = cs[k], co[k]
+        hs = _hash_start(q0, p, s, kr[9], hgrid, offsets, entries, Qh, Ch) if o < 0 else -1
+        for e in range(E + 2):
+            if e == E + 1:
+                if hs < 0:
+                    continue
+                start[:] = Qh[hs]
+            else:
+                for j in range(J):
+                    start[j] = q0[j] + (pert[e - 1, j] if e > 0 else 0.0)
+            if touch(q0, start, kr, s, o, p, iters, tmp) >= TOL:
                 continue
-            if dp <= reach[s] + radius[s] + 1e-9:
-                cand[s] = True
-                if h[s] < 0:
-                    inside = True
-        out_qb[m, :] = q0
-        if fixed_hit:
-            out_d[m], out_status[m] = -cap, 3
-            continue
-        ns = 0
-        for s in range(S):
-            if cand[s]:
-                ns += 1
-        if ns == 0:
-            out_d[m], out_status[m] = cap, 2
-            continue
-        cs = np.empty(ns, dtype=np.int64)
-        k = 0
-        for s in range(S):
-            if cand[s]:
-                cs[k] = s
-                k += 1
-        if inside:
-            co = -np.ones(ns, dtype=np.int64)
-            best = np.inf
-            for e in range(E + 1):
-                for j in range(J):
-                    start[j] = q0[j] + (pert[e - 1, j] if e > 0 else 0.0)
-                w = free(q0, start, kr, cs, co, p, False, q0, q0, iters, tmp)
-                if w >= -1e-6:
-                    dist = norm_diff(tmp, q0)
-                    if dist < best:
-                        best = dist
-                        out_qb[m, :] = tmp
-            if best < np.inf:
-                out_d[m], out_status[m] = -best, 0
-            else:
-                out_d[m], out_status[m] = -cap, 4
-            continue
-        lb = np.empty(ns)
-        for k in range(ns):
-            lb[k] = h[cs[k]] / lip[cs[k]]
-        order = np.argsort(lb)
-        best = cap
-        for kk in range(ns):
-            k = order[kk]
-            if lb[k] >= best:
+            _insert(topd, topq, tops, topo, norm_diff(tmp, q0), tmp, s, o)
+    R = np.empty((J, 3, 3))
+    t = np.empty((J, 3))
+    a, b, n = np.empty(3), np.empty(3), np.empty(3)
+    g = np.empty(J)
+    # globalisation: configurations drawn in the ball of the best radius so far; those nearest to a
+    # contact (value per unit of lever) start extra projections, so other basins are found too
+    radius = min(topd[0], threshold, BALL_MAX)
+    if ball.shape[0] > 0 and lb.shape[0] > 0 and (lb.min() < radius):
+        # per candidate, the ball sample nearest to its contact; the BALL_TOP best candidates start
+        # projections from their sample (one per candidate: diverse spheres / pairs, diverse basins)
+        kbest = np.full(cs.shape[0], np.inf)
+        karg = np.zeros(cs.shape[0], dtype=np.int64)
+        qs = np.empty(J)
+        for m in range(ball.shape[0]):
+            for j in range(J):
+                qs[j] = q0[j] + radius * ball[m, j]
+            fk(qs, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+            for k in range(cs.shape[0]):
+                if lb[k] >= radius:
+                    continue
+                v = _contact_value(qs, kr, cs[k], co[k], p, R, t, a, b) / lipk[k]
+                if v < kbest[k]:
+                    kbest[k], karg[k] = v, m
+        order_k = np.argsort(kbest)
+        for kk in range(min(BALL_TOP, cs.shape[0])):
+            k = order_k[kk]
+            if kbest[k] == np.inf:
                 break
-            s = cs[k]
-            hs = _hash_start(q0, p, s, radius, hgrid, offsets, e_cfg, e_sph, Qh, Ch)
-            for e in range(E + 2):
-                if e == E + 1:
-                    if hs < 0:
-                        continue
-                    start[:] = Qh[hs]
-                else:
-                    for j in range(J):
-                        start[j] = q0[j] + (pert[e - 1, j] if e > 0 else 0.0)
-                r = touch(q0, start, kr, s, -1, p, iters, tmp)
-                if r < TOL:
-                    dist = norm_diff(tmp, q0)
-                    if dist < best:
-                        best = dist
-                        out_qb[m, :] = tmp
-        out_d[m] = best
-        out_status[m] = 0 if best < cap else 4
+            for j in range(J):
+                start[j] = q0[j] + radius * ball[karg[k], j]
+            if touch(q0, start, kr, cs[k], co[k], p, iters, tmp) < TOL:
+                _insert(topd, topq, tops, topo, norm_diff(tmp, q0), tmp, cs[k], co[k])
+    best = threshold
+    for i in range(TOP):
+        if topd[i] == np.inf:
+            break
+        q = polish(q0, topq[i], kr, tops[i], topo[i], p, iters)
+        if abs(_h(q, kr, tops[i], topo[i], p, R, t, a, b, n, g)) < TOL:
+            dist = norm_diff(q, q0)
+            if dist < best:
+                best = dist
+                out_q[:] = q
+    return best
+
+
+@njit(cache=True)
+def _point_terms(q0, p, kr, lip, reach, root, R, t, c):  # pragma: no cover
+    """Candidate spheres for p (those that can reach it), their h at q0, and the inside flags."""
+    body, radius = kr[7], kr[9]
+    S = radius.shape[0]
+    fk(q0, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+    dp = np.sqrt((p[0] - root[0]) ** 2 + (p[1] - root[1]) ** 2 + (p[2] - root[2]) ** 2)
+    h = np.empty(S)
+    cand = np.zeros(S, dtype=np.bool_)
+    inside, fixed_hit = False, False
+    for s in range(S):
+        centre(R, t, body, kr[8], s, c)
+        h[s] = np.sqrt((c[0] - p[0]) ** 2 + (c[1] - p[1]) ** 2 + (c[2] - p[2]) ** 2) - radius[s]
+        if body[s] < 0:
+            fixed_hit = fixed_hit or h[s] < 0
+        elif dp <= reach[s] + radius[s] + 1e-9:
+            cand[s] = True
+            inside = inside or h[s] < 0
+    idx = np.flatnonzero(cand)
+    lb = np.empty(idx.shape[0])
+    for k in range(idx.shape[0]):
+        lb[k] = h[idx[k]] / lip[idx[k]]
+    return idx, lb, inside, fixed_hit
+
+
+@njit(cache=True)
+def _self_terms(q0, kr, pairs, pair_lip, lo, hi, R, t, a, b):  # pragma: no cover
+    body, local, radius = kr[7], kr[8], kr[9]
+    fk(q0, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+    NP = pairs.shape[0]
+    lb = np.empty(NP)
+    inside = False
+    for k in range(NP):
+        centre(R, t, body, local, pairs[k, 0], a)
+        centre(R, t, body, local, pairs[k, 1], b)
+        g = np.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2) - radius[pairs[k, 0]] - radius[pairs[k, 1]]
+        inside = inside or g < 0
+        lb[k] = g / pair_lip[k]
+    lim, jlim, at = np.inf, 0, 0.0
+    for j in range(q0.shape[0]):
+        if q0[j] - lo[j] < lim:
+            lim, jlim, at = q0[j] - lo[j], j, lo[j]
+        if hi[j] - q0[j] < lim:
+            lim, jlim, at = hi[j] - q0[j], j, hi[j]
+    return lb, inside or lim < 0, lim, jlim, at
+
+
+@njit(cache=True)
+def _free_point(q0, p, kr, idx, pert, iters, qb):  # pragma: no cover
+    J = q0.shape[0]
+    co = -np.ones(idx.shape[0], dtype=np.int64)
+    tmp = np.empty(J)
+    start = np.empty(J)
+    best = np.inf
+    for e in range(pert.shape[0] + 1):
+        for j in range(J):
+            start[j] = q0[j] + (pert[e - 1, j] if e > 0 else 0.0)
+        if free(q0, start, kr, idx, co, p, False, q0, q0, iters, tmp) >= -1e-6:
+            dist = norm_diff(tmp, q0)
+            if dist < best:
+                best = dist
+                qb[:] = tmp
+    return best
+
+
+@njit(cache=True)
+def _free_self(q0, kr, pairs, lo, hi, pert, iters, qb):  # pragma: no cover
+    J = q0.shape[0]
+    tmp = np.empty(J)
+    start = np.empty(J)
+    dummy = np.zeros(3)
+    best = np.inf
+    cs, co = pairs[:, 0].copy(), pairs[:, 1].copy()
+    for e in range(pert.shape[0] + 2):
+        for j in range(J):
+            if e == pert.shape[0] + 1:  # clipped into the limits
+                start[j] = min(max(q0[j], lo[j]), hi[j])
+            else:
+                start[j] = q0[j] + (pert[e - 1, j] if e > 0 else 0.0)
+        if free(q0, start, kr, cs, co, dummy, True, lo, hi, iters, tmp) >= -1e-6:
+            dist = norm_diff(tmp, q0)
+            if dist < best:
+                best = dist
+                qb[:] = tmp
+    return best
+
+
+@njit(cache=True)
+def _point_one(q0, p, kr, lip, reach, root, pert, ball, hash_, iters, cap, threshold, qb):  # pragma: no cover
+    """d_c for one sample, searched only below ``threshold`` (>= cap for the exact value)."""
+    J = q0.shape[0]
+    R = np.empty((J, 3, 3))
+    t = np.empty((J, 3))
+    c = np.empty(3)
+    idx, lb, inside, fixed_hit = _point_terms(q0, p, kr, lip, reach, root, R, t, c)
+    qb[:] = q0
+    if fixed_hit:
+        return -cap, 3
+    if idx.shape[0] == 0:
+        return cap, 2
+    if inside:
+        best = _free_point(q0, p, kr, idx, pert, iters, qb)
+        return (-best, 0) if best < np.inf else (-cap, 4)
+    co = -np.ones(idx.shape[0], dtype=np.int64)
+    best = nearest_contact(q0, p, kr, idx, co, lb, lip[idx], min(threshold, cap), pert, ball, hash_, iters, qb)
+    return best, (0 if best < min(threshold, cap) else (4 if threshold >= cap else 0))
+
+
+@njit(cache=True)
+def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, iters, cap, threshold, qb):  # pragma: no cover
+    J = q0.shape[0]
+    R = np.empty((J, 3, 3))
+    t = np.empty((J, 3))
+    a, b = np.empty(3), np.empty(3)
+    lb, inside, lim, jlim, at = _self_terms(q0, kr, pairs, pair_lip, lo, hi, R, t, a, b)
+    qb[:] = q0
+    if inside:
+        best = _free_self(q0, kr, pairs, lo, hi, pert, iters, qb)
+        return (-best, 0) if best < np.inf else (-cap, 4)
+    qb[jlim] = at
+    if lim <= threshold:
+        threshold = lim
+    co = pairs[:, 1].copy()
+    tmp = np.empty(J)
+    best = nearest_contact(q0, q0[:3] * 0.0, kr, pairs[:, 0].copy(), co, lb, pair_lip, threshold, pert, ball, _empty_hash(J, kr[9].shape[0]), iters, tmp)
+    if best < threshold:
+        qb[:] = tmp
+        return best, 0
+    return threshold, 1
+
+
+@njit(cache=True)
+def _empty_hash(J, S):  # pragma: no cover
+    grid = (np.zeros(3), 1.0, np.zeros(3, dtype=np.int64))
+    return (grid, np.zeros(1, np.int64), np.zeros(0, np.int32), np.zeros((0, J)), np.zeros((0, S, 3)))
 
 
 @njit(parallel=True, cache=True)
-def self_distance(Q0, kr, pairs, pair_lip, lo, hi, pert, iters, out_d, out_qb, out_status):  # pragma: no cover
-    body, radius, local = kr[7], kr[9], kr[8]
-    M, J = Q0.shape
-    NP = pairs.shape[0]
-    E = pert.shape[0]
-    for m in prange(M):
-        q0 = Q0[m]
+def point_distance(Q0, P, kr, lip, reach, root, pert, ball, hash_, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
+    (origin, dx, dims), offsets, entries, Qh, Ch = hash_  # parfor bodies take flat arguments only
+    for m in prange(Q0.shape[0]):
+        hh = ((origin, dx, dims), offsets, entries, Qh, Ch)
+        qb = np.empty(Q0.shape[1])
+        d, st = _point_one(Q0[m], P[m], kr, lip, reach, root, pert, ball, hh, iters, cap, cap, qb)
+        out_d[m], out_status[m] = d, st
+        out_qb[m, :] = qb
+
+
+@njit(parallel=True, cache=True)
+def self_distance(Q0, kr, pairs, pair_lip, lo, hi, pert, ball, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
+    for m in prange(Q0.shape[0]):
+        qb = np.empty(Q0.shape[1])
+        d, st = _self_one(Q0[m], kr, pairs, pair_lip, lo, hi, pert, ball, iters, cap, cap, qb)
+        out_d[m], out_status[m] = d, st
+        out_qb[m, :] = qb
+
+
+@njit(parallel=True, cache=True)
+def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, pert, ball, self_ball, hash_, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
+    """Eq. 3 per sample, computing only what decides it: when neither term is negative the self term
+    is searched only below d_c; a negative term alone decides without the other's exact value."""
+    (origin, dx, dims), offsets, entries, Qh, Ch = hash_
+    for m in prange(Q0.shape[0]):
+        hh = ((origin, dx, dims), offsets, entries, Qh, Ch)
+        q0, p = Q0[m], P[m]
+        J = q0.shape[0]
         R = np.empty((J, 3, 3))
         t = np.empty((J, 3))
-        ci = np.empty(3)
-        cj = np.empty(3)
-        tmp = np.empty(J)
-        start = np.empty(J)
-        fk(q0, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
-        g = np.empty(NP)
-        inside = False
-        for k in range(NP):
-            centre(R, t, body, local, pairs[k, 0], ci)
-            centre(R, t, body, local, pairs[k, 1], cj)
-            g[k] = np.sqrt((ci[0] - cj[0]) ** 2 + (ci[1] - cj[1]) ** 2 + (ci[2] - cj[2]) ** 2) - radius[pairs[k, 0]] - radius[pairs[k, 1]]
-            if g[k] < 0:
-                inside = True
-        lim, jlim, at = np.inf, 0, 0.0
-        for j in range(J):
-            if q0[j] - lo[j] < lim:
-                lim, jlim, at = q0[j] - lo[j], j, lo[j]
-            if hi[j] - q0[j] < lim:
-                lim, jlim, at = hi[j] - q0[j], j, hi[j]
-        if lim < 0:
-            inside = True
-        out_qb[m, :] = q0
-        if inside:
-            best = np.inf
-            for e in range(E + 2):
-                for j in range(J):
-                    if e == E + 1:  # clipped into the limits
-                        start[j] = min(max(q0[j], lo[j]), hi[j])
-                    else:
-                        start[j] = q0[j] + (pert[e - 1, j] if e > 0 else 0.0)
-                w = free(q0, start, kr, pairs[:, 0].copy(), pairs[:, 1].copy(), ci, True, lo, hi, iters, tmp)
-                if w >= -1e-6:
-                    dist = norm_diff(tmp, q0)
-                    if dist < best:
-                        best = dist
-                        out_qb[m, :] = tmp
-            if best < np.inf:
-                out_d[m], out_status[m] = -best, 0
+        a, b = np.empty(3), np.empty(3)
+        qs = np.empty(J)
+        qc = np.empty(J)
+        _, self_in, _, _, _ = _self_terms(q0, kr, pairs, pair_lip, lo, hi, R, t, a, b)
+        _, _, pt_in, fixed_hit = _point_terms(q0, p, kr, lip, reach, root, R, t, a)
+        pt_in = pt_in or fixed_hit
+        if self_in and not pt_in:
+            d, st = _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, self_ball, iters, cap, cap, qs)
+            out_d[m], out_status[m] = d, st
+            out_qb[m, :] = qs
+        elif pt_in and not self_in:
+            d, st = _point_one(q0, p, kr, lip, reach, root, pert, ball, hh, iters, cap, cap, qc)
+            out_d[m], out_status[m] = d, st
+            out_qb[m, :] = qc
+        elif pt_in and self_in:
+            ds, ss = _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, self_ball, iters, cap, cap, qs)
+            dc, sc = _point_one(q0, p, kr, lip, reach, root, pert, ball, hh, iters, cap, cap, qc)
+            if ds >= dc:
+                out_d[m], out_status[m] = ds, ss
+                out_qb[m, :] = qs
             else:
-                out_d[m], out_status[m] = -np.inf, 4
-            continue
-        best = lim
-        out_qb[m, jlim] = at
-        out_status[m] = 1
-        lb = np.empty(NP)
-        for k in range(NP):
-            lb[k] = g[k] / pair_lip[k]
-        order = np.argsort(lb)
-        for kk in range(NP):
-            k = order[kk]
-            if lb[k] >= best:
-                break
-            for e in range(E + 1):
-                for j in range(J):
-                    start[j] = q0[j] + (pert[e - 1, j] if e > 0 else 0.0)
-                r = touch(q0, start, kr, pairs[k, 0], pairs[k, 1], ci, iters, tmp)
-                if r < TOL:
-                    dist = norm_diff(tmp, q0)
-                    if dist < best:
-                        best = dist
-                        out_qb[m, :] = tmp
-                        out_status[m] = 0
-        out_d[m] = best
+                out_d[m], out_status[m] = dc, sc
+                out_qb[m, :] = qc
+        else:
+            dc, sc = _point_one(q0, p, kr, lip, reach, root, pert, ball, hh, iters, cap, cap, qc)
+            ds, ss = _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, self_ball, iters, cap, dc, qs)
+            if ds < dc:
+                out_d[m], out_status[m] = ds, ss
+                out_qb[m, :] = qs
+            else:
+                out_d[m], out_status[m] = dc, sc
+                out_qb[m, :] = qc

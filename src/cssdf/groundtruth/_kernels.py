@@ -137,13 +137,11 @@ def _retract(q, kr, s, o, p, R, t, ci, co, n, g, steps):  # pragma: no cover
 
 @njit(cache=True)
 def touch(q0, start, kr, s, o, p, iters, out):  # pragma: no cover
-    """Nearest configuration to ``q0`` on ``h = 0``; returns the final ``|h|`` (converged: < TOL).
+    """Onto ``h = 0`` near the nearest point to ``q0``; returns the final ``|h|`` (converged: < TOL).
 
-    Phase 1 (the scheme of the notes) brings q onto the surface near a good region. Phase 2 polishes:
-    a step against the tangential part of ``q - q0``, retracted onto the surface by Newton steps,
-    accepted only if it brings q closer to q0 (step halved otherwise). Phase 2 decreases the distance
-    monotonically, so it cannot oscillate; on strongly curved surfaces (thin C-space tubes) it is what
-    reaches the stationary point (``q - q0`` parallel to the surface normal).
+    The scheme of the notes: a Newton step onto the surface plus a tangential step that shrinks
+    ``|q - q0|``, clipped; Newton only for the last 20 %; then Newton retraction onto the surface.
+    On strongly curved surfaces this stops short of the stationary point: ``polish`` finishes.
     """
     J = q0.shape[0]
     R = np.empty((J, 3, 3))
@@ -171,9 +169,24 @@ def touch(q0, start, kr, s, o, p, iters, out):  # pragma: no cover
         scale = 1.0 if norm2 <= STEP_CLIP * STEP_CLIP else STEP_CLIP / np.sqrt(norm2)
         for k in range(J):
             q[k] += scale * step[k]
-    if _retract(q, kr, s, o, p, R, t, ci, co, n, g, 20) >= TOL:
-        out[:] = q
-        return np.inf
+    out[:] = q
+    return _retract(out, kr, s, o, p, R, t, ci, co, n, g, 20)
+
+
+@njit(cache=True)
+def polish(q0, q, kr, s, o, p, iters):  # pragma: no cover
+    """Monotone descent of ``|q - q0|`` on the surface ``h = 0`` (q updated in place; returns it).
+
+    A step against the tangential part of ``q - q0``, retracted by Newton steps, is accepted only if it
+    brings q closer to q0 (the step halves otherwise), so it cannot oscillate; it stops at the
+    stationary point (``q - q0`` parallel to the surface normal).
+    """
+    J = q0.shape[0]
+    R = np.empty((J, 3, 3))
+    t = np.empty((J, 3))
+    ci, co, n = np.empty(3), np.empty(3), np.empty(3)
+    g = np.empty(J)
+    step = np.empty(J)
     trial = np.empty(J)
     beta = 1.0
     dist = norm_diff(q, q0)
@@ -184,6 +197,8 @@ def touch(q0, start, kr, s, o, p, iters, out):  # pragma: no cover
         for k in range(J):
             gg += g[k] * g[k]
             vg += (q[k] - q0[k]) * g[k]
+        if gg < 1e-14:
+            break
         perp2 = 0.0
         for k in range(J):
             step[k] = (q[k] - q0[k]) - vg * g[k] / gg
@@ -200,8 +215,7 @@ def touch(q0, start, kr, s, o, p, iters, out):  # pragma: no cover
             beta *= 0.5
             if beta < 1e-4:
                 break
-    out[:] = q
-    return abs(_h(q, kr, s, o, p, R, t, ci, co, n, g))
+    return q
 
 
 @njit(cache=True)

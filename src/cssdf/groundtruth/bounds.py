@@ -4,8 +4,9 @@ For a revolute joint k upstream of sphere s, ``|dc_s/dq_k|`` is the centre's dis
 axis, at most its distance from joint k's origin, at most ``rho[s, k]`` = the joint offsets from k to
 the sphere's body plus the sphere's local offset. Hence ``|grad h_s| <= |J_s|_F <= lip[s]`` and
 ``h_s(q) - h_s(q0) >= -lip[s] |q - q0|``: a sphere clear of p by ``h`` cannot touch it within
-``h / lip`` rad. For a pair, a joint moving both spheres changes ``c_i - c_j`` by at most
-``rho[i, k] + rho[j, k]`` per radian. These bounds prune the oracle's search and (issue 5) the query
+``h / lip`` rad. For a pair, a joint moving both spheres moves them rigidly together and does not
+change their distance (``d|c_i - c_j|/dq_k = n . (a_k x n) |c_i - c_j| = 0``), so only joints moving
+exactly one of the two count, each with that sphere's ``rho``. These bounds prune the oracle's search and (issue 5) the query
 engine's point culling.
 """
 
@@ -60,10 +61,10 @@ def kinematic_bounds(robot: Robot) -> KinematicBounds:
     root = roots[0]
     reach = np.where(bodies >= 0, np.nan_to_num(D[root, np.maximum(bodies, 0)]) + local, 0.0)
     pairs = robot.self_collision_pairs.numpy()
-    revolute = np.array([j.kind == "revolute" for j in chain.joints])
+    moves = np.zeros((S, J), dtype=bool)
+    moves[bodies >= 0] = anc[bodies[bodies >= 0]]
     pair_lip = np.empty(len(pairs))
     for n, (i, j) in enumerate(pairs):
-        both = (rho[i] > 0) & (rho[j] > 0)
-        per = np.where(both, np.where(revolute, rho[i] + rho[j], 0.0), rho[i] + rho[j])
-        pair_lip[n] = np.sqrt((per**2).sum())
+        only = moves[i] ^ moves[j]  # joints moving both leave the distance unchanged
+        pair_lip[n] = np.sqrt(((rho[i] + rho[j])[only] ** 2).sum())
     return KinematicBounds(rho=rho, lip=np.maximum(lip, 1e-9), reach=reach, root=chain.joints[root].T_parent_joint[:3, 3].copy(), pair_lip=np.maximum(pair_lip, 1e-9))

@@ -25,7 +25,6 @@ def _label(Q, kr, p, pairs, out):  # pragma: no cover
         R = np.empty((J, 3, 3))
         t = np.empty((J, 3))
         a = np.empty(3)
-        b = np.empty(3)
         fk(Q[m], kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
         hit = False
         if pairs.shape[0] == 0:
@@ -35,11 +34,13 @@ def _label(Q, kr, p, pairs, out):  # pragma: no cover
                     hit = True
                     break
         else:
+            C = np.empty((S, 3))
+            for s in range(S):
+                centre(R, t, kr[7], kr[8], s, C[s])
             for k in range(pairs.shape[0]):
                 i, j = pairs[k, 0], pairs[k, 1]
-                centre(R, t, kr[7], kr[8], i, a)
-                centre(R, t, kr[7], kr[8], j, b)
-                if (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2 < (kr[9][i] + kr[9][j]) ** 2:
+                d2 = (C[i, 0] - C[j, 0]) ** 2 + (C[i, 1] - C[j, 1]) ** 2 + (C[i, 2] - C[j, 2]) ** 2
+                if d2 < (kr[9][i] + kr[9][j]) ** 2:
                     hit = True
                     break
         out[m] = hit

@@ -34,6 +34,8 @@ from .bounds import kinematic_bounds
 class OracleConfig:
     iterations: int = 60
     perturbations: tuple[float, ...] = (0.2, 0.2, 0.5, 0.5, 1.0, 1.0)  # rad (per-joint std) of extra starts
+    ball_samples: int = 1024  # configurations drawn in the ball of the best radius (globalisation), point term
+    self_ball_samples: int = 128  # the same for the self term (hundreds of pairs per sample: fewer draws)
     seed: int = 0
 
 
@@ -53,7 +55,6 @@ class Oracle:
     def __init__(self, robot: Robot, config: OracleConfig | None = None, spatial_hash=None) -> None:
         self.robot = robot
         self.config = config or OracleConfig()
-        from .._arrays import check_finite  # noqa: F401  (kept for symmetry with the public API)
         from ..robots._fast_spheres import chain_arrays
 
         parent, revolute, P_R, P_t, P_K, P_K2, axis = chain_arrays(robot.chain, np.float64)
@@ -76,6 +77,10 @@ class Oracle:
         self.lo, self.hi = robot.lower.double().numpy(), robot.upper.double().numpy()
         rng = np.random.default_rng(self.config.seed)
         self.pert = np.stack([s * rng.standard_normal(robot.dof) for s in self.config.perturbations]) if self.config.perturbations else np.zeros((0, robot.dof))
+        u = rng.standard_normal((self.config.ball_samples, robot.dof))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        self.ball = u * rng.random(self.config.ball_samples)[:, None] ** (1.0 / robot.dof)  # uniform in the unit ball
+        self.self_ball = self.ball[: self.config.self_ball_samples]
         self.pairs = robot.self_collision_pairs.numpy().astype(np.int64).reshape(-1, 2)
         self.set_hash(spatial_hash)
 
@@ -83,7 +88,7 @@ class Oracle:
         S, J = self.robot.num_spheres, self.robot.dof
         if spatial_hash is None:
             grid = (np.zeros(3), 1.0, np.zeros(3, dtype=np.int64))
-            self.hash_ = (grid, np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, J)), np.zeros((0, S, 3)))
+            self.hash_ = (grid, np.zeros(1, np.int64), np.zeros(0, np.int32), np.zeros((0, J)), np.zeros((0, S, 3)))
         else:
             self.hash_ = spatial_hash.kernel_arrays()
 
@@ -98,7 +103,7 @@ class Oracle:
         M = len(q)
         d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
         b = self.bounds
-        _drivers.point_distance(q, self._points3(p), self.kr, b.lip, b.reach, b.root, self.pert, self.hash_, self.config.iterations, self.cap, d, qb, st)
+        _drivers.point_distance(q, self._points3(p), self.kr, b.lip, b.reach, b.root, self.pert, self.ball, self.hash_, self.config.iterations, self.cap, d, qb, st)
         return d, qb, st
 
     def self_distance(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -107,21 +112,21 @@ class Oracle:
         M = len(q)
         d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
         pairs = self.pairs if len(self.pairs) else np.zeros((0, 2), np.int64)
-        _drivers.self_distance(q, self.kr, pairs, self.bounds.pair_lip, self.lo, self.hi, self.pert, self.config.iterations, d, qb, st)
-        d = np.where(np.isfinite(d), d, -self.cap)
+        _drivers.self_distance(q, self.kr, pairs, self.bounds.pair_lip, self.lo, self.hi, self.pert, self.self_ball, self.config.iterations, self.cap, d, qb, st)
         return d, qb, st
 
-    def composite_pairs(self, q: np.ndarray, p: np.ndarray, d_s=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Eq. 3 for paired samples: ``d (M,)``, ``grad (M, dof)``, ``q_b (M, dof)``.
-
-        ``d_s`` may be given as ``(d, q_b)`` when several points share configurations.
-        """
-        ds, qbs, _ = self.self_distance(q) if d_s is None else (*d_s, None)
-        dc, qbc, _ = self.point_distance(q, p)
-        use_s = composite(ds, dc)
-        d = np.where(use_s, ds, dc)
-        qb = np.where(use_s[:, None], qbs, qbc)
-        return d, gradient(q, qb, d, self.cap), qb
+    def composite(self, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Eq. 3 for paired samples, computing only what decides each: ``d, grad, q_b, status``."""
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        M = len(q)
+        d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
+        b = self.bounds
+        pairs = self.pairs if len(self.pairs) else np.zeros((0, 2), np.int64)
+        _drivers.composite_distance(
+            q, self._points3(p), self.kr, b.lip, b.reach, b.root, pairs, b.pair_lip, self.lo, self.hi,
+            self.pert, self.ball, self.self_ball, self.hash_, self.config.iterations, self.cap, d, qb, st,
+        )
+        return d, gradient(q, qb, d, self.cap), qb, st
 
 
 def gradient(q: np.ndarray, qb: np.ndarray, d: np.ndarray, cap: float) -> np.ndarray:
@@ -157,8 +162,7 @@ def cspace_distance(robot: Robot, q: Any, points: Any, include_self: bool = True
     Q = np.repeat(qn, N, 0)
     P = np.tile(pn, (B, 1))
     if include_self:
-        ds, qbs, _ = orc.self_distance(qn)
-        d, grad, qb = orc.composite_pairs(Q, P, d_s=(np.repeat(ds, N), np.repeat(qbs, N, 0)))
+        d, grad, qb, _ = orc.composite(Q, P)
     else:
         d, qb, _ = orc.point_distance(Q, P)
         grad = gradient(Q, qb, d, orc.cap)
