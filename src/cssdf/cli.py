@@ -1,4 +1,4 @@
-"""The ``cssdf`` command line: ``cssdf info ROBOT``, ``cssdf spherize URDF``, ``cssdf demo``."""
+"""The ``cssdf`` command line: ``info``, ``spherize``, ``generate``, ``demo``."""
 
 from __future__ import annotations
 
@@ -50,6 +50,25 @@ def _spherize(args: argparse.Namespace) -> int:
     return 0
 
 
+def _generate(args: argparse.Namespace) -> int:
+    import numba
+
+    from .data.generate import GenerateConfig, generate
+    from .robots.registry import load_robot
+
+    if args.workers:
+        numba.set_num_threads(args.workers)
+    cfg = GenerateConfig(samples=args.samples, strategy=args.strategy, labels=args.labels, seed=args.seed, shard_size=args.shard_size)
+    doc = generate(load_robot(args.robot), args.out, cfg, repair=args.repair)
+    run = doc.get("last_run", {})
+    print(
+        f"{doc['counts']['samples']} samples in {doc['counts']['shards']} shards at {args.out}: "
+        f"BSR {100 * doc['bsr']:.2f} %, class ratio (colliding) {100 * doc['class_ratio']:.2f} %"
+        + (f", {run['samples_per_s']:.0f} samples/s this run" if run else "")
+    )
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from .experiments.demo import run_demo
 
@@ -76,6 +95,18 @@ def build_parser() -> argparse.ArgumentParser:
     sph.add_argument("--lock", action="append", default=[], metavar="JOINT=VALUE", help="freeze a joint")
     sph.add_argument("--verbose", action="store_true")
     sph.set_defaults(func=_spherize)
+
+    gen = sub.add_parser("generate", help="generate a sharded, labelled dataset (resumes after a kill)")
+    gen.add_argument("--robot", required=True)
+    gen.add_argument("--samples", type=int, required=True)
+    gen.add_argument("--out", required=True)
+    gen.add_argument("--strategy", default="complete", help="uniform | balanced | complete")
+    gen.add_argument("--labels", default="exact", help="exact | paper")
+    gen.add_argument("--workers", type=int, default=0, help="threads for labelling (default: all cores)")
+    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--shard-size", type=int, default=50_000)
+    gen.add_argument("--repair", action="store_true", help="set corrupt shards aside and regenerate them")
+    gen.set_defaults(func=_generate)
 
     demo = sub.add_parser("demo", help="the main job on shipped defaults")
     demo.add_argument("--out", default="out/demo")

@@ -262,6 +262,19 @@ def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, iters, cap, threshold
     a, b = np.empty(3), np.empty(3)
     lb, inside, lim, jlim, at = _self_terms(q0, kr, pairs, pair_lip, lo, hi, R, t, a, b)
     qb[:] = q0
+    if inside and lim < 0:
+        # outside the limits: the nearest point of the box is the clip; if it is self-free it is the
+        # nearest point of the free set (box and self-free) too
+        clip = np.empty(J)
+        for j in range(J):
+            clip[j] = min(max(q0[j], lo[j]), hi[j])
+        lb_c, _, _, _, _ = _self_terms(clip, kr, pairs, pair_lip, lo, hi, R, t, a, b)
+        free_c = True
+        for k in range(lb_c.shape[0]):
+            free_c = free_c and lb_c[k] * pair_lip[k] >= 1e-5  # every pair clear: g >= 1e-5 m
+        if free_c:
+            qb[:] = clip
+            return -norm_diff(clip, q0), 0
     if inside:
         best = _free_self(q0, kr, pairs, lo, hi, pert, iters, qb)
         return (-best, 0) if best < np.inf else (-cap, 4)
@@ -304,7 +317,7 @@ def self_distance(Q0, kr, pairs, pair_lip, lo, hi, pert, ball, iters, cap, out_d
 
 
 @njit(parallel=True, cache=True)
-def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, pert, ball, self_ball, hash_, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
+def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, pert, self_pert, ball, self_ball, hash_, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
     """Eq. 3 per sample, computing only what decides it: when neither term is negative the self term
     is searched only below d_c; a negative term alone decides without the other's exact value."""
     (origin, dx, dims), offsets, entries, Qh, Ch = hash_
@@ -321,7 +334,7 @@ def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, per
         _, _, pt_in, fixed_hit = _point_terms(q0, p, kr, lip, reach, root, R, t, a)
         pt_in = pt_in or fixed_hit
         if self_in and not pt_in:
-            d, st = _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, self_ball, iters, cap, cap, qs)
+            d, st = _self_one(q0, kr, pairs, pair_lip, lo, hi, self_pert, self_ball, iters, cap, cap, qs)
             out_d[m], out_status[m] = d, st
             out_qb[m, :] = qs
         elif pt_in and not self_in:
@@ -329,7 +342,7 @@ def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, per
             out_d[m], out_status[m] = d, st
             out_qb[m, :] = qc
         elif pt_in and self_in:
-            ds, ss = _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, self_ball, iters, cap, cap, qs)
+            ds, ss = _self_one(q0, kr, pairs, pair_lip, lo, hi, self_pert, self_ball, iters, cap, cap, qs)
             dc, sc = _point_one(q0, p, kr, lip, reach, root, pert, ball, hh, iters, cap, cap, qc)
             if ds >= dc:
                 out_d[m], out_status[m] = ds, ss
@@ -339,7 +352,7 @@ def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, per
                 out_qb[m, :] = qc
         else:
             dc, sc = _point_one(q0, p, kr, lip, reach, root, pert, ball, hh, iters, cap, cap, qc)
-            ds, ss = _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, self_ball, iters, cap, dc, qs)
+            ds, ss = _self_one(q0, kr, pairs, pair_lip, lo, hi, self_pert, self_ball, iters, cap, dc, qs)
             if ds < dc:
                 out_d[m], out_status[m] = ds, ss
                 out_qb[m, :] = qs

@@ -19,7 +19,7 @@ from numba import njit, prange
 
 STEP_CLIP = 0.3  # rad: largest step per iteration
 TOL = 1e-4  # m: a surface is reached when |h| < TOL
-ACTIVE = 0.5  # m: constraints closer than this are linearised in the free projection (all that one clipped step can reach)
+ACTIVE = 0.05  # m: constraints closer than this join the free projection's working set (and stay in it)
 FREE_MARGIN = 2e-5  # m: target clearance of the free projection (so the answer verifies as free)
 
 
@@ -232,6 +232,7 @@ def free(q0, start, kr, cs, co_, p, use_limits, lo, hi, iters, out):  # pragma: 
     gk = np.empty(J)
     lam = np.empty(K + 2 * J)
     x = np.empty(J)
+    sticky = np.zeros(K, dtype=np.bool_)  # a constraint once near stays linearised: no oscillation
     q = start.copy()
     worst = -np.inf
     for it in range(iters + 1):
@@ -242,6 +243,8 @@ def free(q0, start, kr, cs, co_, p, use_limits, lo, hi, iters, out):  # pragma: 
             hk = constraint(q, kr, cs[k], co_[k], p, R, t, ci, cc, n, gk)
             worst = min(worst, hk)
             if hk < ACTIVE:
+                sticky[k] = True
+            if sticky[k]:
                 # linearised: hk + gk (x - q) >= margin  <=>  gk x >= margin - hk + gk q
                 bk = FREE_MARGIN - hk
                 for j in range(J):

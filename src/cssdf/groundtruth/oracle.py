@@ -32,10 +32,11 @@ from .bounds import kinematic_bounds
 
 @dataclass(frozen=True)
 class OracleConfig:
-    iterations: int = 60
+    iterations: int = 40
     perturbations: tuple[float, ...] = (0.2, 0.2, 0.5, 0.5, 1.0, 1.0)  # rad (per-joint std) of extra starts
     ball_samples: int = 1024  # configurations drawn in the ball of the best radius (globalisation), point term
     self_ball_samples: int = 128  # the same for the self term (hundreds of pairs per sample: fewer draws)
+    self_perturbations: int = 2  # how many of ``perturbations`` also start the self term's projections
     seed: int = 0
 
 
@@ -81,6 +82,7 @@ class Oracle:
         u /= np.linalg.norm(u, axis=1, keepdims=True)
         self.ball = u * rng.random(self.config.ball_samples)[:, None] ** (1.0 / robot.dof)  # uniform in the unit ball
         self.self_ball = self.ball[: self.config.self_ball_samples]
+        self.self_pert = np.ascontiguousarray(self.pert[:: max(1, len(self.pert) // max(1, self.config.self_perturbations))][: self.config.self_perturbations])
         self.pairs = robot.self_collision_pairs.numpy().astype(np.int64).reshape(-1, 2)
         self.set_hash(spatial_hash)
 
@@ -112,7 +114,7 @@ class Oracle:
         M = len(q)
         d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
         pairs = self.pairs if len(self.pairs) else np.zeros((0, 2), np.int64)
-        _drivers.self_distance(q, self.kr, pairs, self.bounds.pair_lip, self.lo, self.hi, self.pert, self.self_ball, self.config.iterations, self.cap, d, qb, st)
+        _drivers.self_distance(q, self.kr, pairs, self.bounds.pair_lip, self.lo, self.hi, self.self_pert, self.self_ball, self.config.iterations, self.cap, d, qb, st)
         return d, qb, st
 
     def composite(self, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -124,7 +126,7 @@ class Oracle:
         pairs = self.pairs if len(self.pairs) else np.zeros((0, 2), np.int64)
         _drivers.composite_distance(
             q, self._points3(p), self.kr, b.lip, b.reach, b.root, pairs, b.pair_lip, self.lo, self.hi,
-            self.pert, self.ball, self.self_ball, self.hash_, self.config.iterations, self.cap, d, qb, st,
+            self.pert, self.self_pert, self.ball, self.self_ball, self.hash_, self.config.iterations, self.cap, d, qb, st,
         )
         return d, gradient(q, qb, d, self.cap), qb, st
 
