@@ -8,10 +8,10 @@ from pathlib import Path
 
 import torch
 
-from . import fk, spheres
+from . import data, fk, spheres
 from .timing import machine_line
 
-BENCHMARKS = {"fk": fk.run, "spheres": spheres.run}
+BENCHMARKS = {"fk": fk.run, "spheres": spheres.run, "data": data.run}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,7 +1,8 @@
 """``make demo``: the main job on shipped defaults (grows with each layer of the pipeline).
 
-Now: both robots' summaries, the exact checker against the sphere model on a real benchmark scene, and
-pictures of the planar arm and of the Panda's spheres over its collision hulls in ``out/demo/``.
+Now: both robots' summaries, the exact checker against the sphere model on a real benchmark scene,
+pictures of the planar arm and of the Panda's spheres over its collision hulls, and the exact C-space
+distance field of the planar arm (the oracle) in ``out/demo/``.
 """
 
 from __future__ import annotations
@@ -89,6 +90,32 @@ def _plot_panda(robot: Robot, path: Path) -> None:
     plt.close(fig)
 
 
+def _plot_planar_cspace(robot: Robot, path: Path, n: int = 72) -> str:
+    """The exact composite field (eq. 3-4) of planar2 over its joint box for a few obstacle points."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..groundtruth import cspace_distance
+
+    points = np.array([[3.5, 2.5], [4.1, 2.5], [-3.0, -3.5]])
+    axis = np.linspace(-np.pi, np.pi, n)
+    q = np.stack(np.meshgrid(axis, axis, indexing="ij"), -1).reshape(-1, 2)
+    d, _, _ = cspace_distance(robot, q, points)  # (n*n, 3), composite per point (eq. 3)
+    field = np.where((d < 0).all(1), d.max(1), d.min(1)).reshape(n, n)  # eq. 4 over the set
+    fig, ax = plt.subplots(figsize=(6, 5))
+    im = ax.imshow(field.T, origin="lower", extent=(-np.pi, np.pi, -np.pi, np.pi), cmap="RdBu")
+    ax.contour(axis, axis, field.T, levels=[0.0], colors="k", linewidths=1)
+    fig.colorbar(im, label="d (rad)")
+    ax.set_xlabel("q1")
+    ax.set_ylabel("q2")
+    ax.set_title("planar2: exact C-space distance to 3 points + self-collision")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return f"planar2 exact field on a {n}x{n} grid: {100 * (field < 0).mean():.1f} % of the joint box in collision"
+
+
 def _scene_check(robot: Robot) -> str:
     if not SHARED_PROBLEM.exists():
         return f"(shared benchmark {SHARED_PROBLEM} not found: scene check skipped)"
@@ -112,4 +139,5 @@ def run_demo(out: Path) -> None:
     print(_scene_check(panda))
     _plot_planar(planar, out / "planar2.png")
     _plot_panda(panda, out / "panda_spheres.png")
-    print(f"wrote {out / 'planar2.png'} and {out / 'panda_spheres.png'}")
+    print(_plot_planar_cspace(planar, out / "planar2_cspace.png"))
+    print(f"wrote {out / 'planar2.png'}, {out / 'panda_spheres.png'} and {out / 'planar2_cspace.png'}")

@@ -359,3 +359,5 @@ def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, per
             else:
                 out_d[m], out_status[m] = dc, sc
                 out_qb[m, :] = qc
+            if sc == 4:
+                out_status[m] = 4  # no contact found for p: flagged even where d_s decided (retried wider)

@@ -37,6 +37,7 @@ class OracleConfig:
     ball_samples: int = 1024  # configurations drawn in the ball of the best radius (globalisation), point term
     self_ball_samples: int = 128  # the same for the self term (hundreds of pairs per sample: fewer draws)
     self_perturbations: int = 2  # how many of ``perturbations`` also start the self term's projections
+    retry_ball_samples: int = 16384  # a sample with no contact found for its point is retried with this many
     seed: int = 0
 
 
@@ -82,6 +83,9 @@ class Oracle:
         u /= np.linalg.norm(u, axis=1, keepdims=True)
         self.ball = u * rng.random(self.config.ball_samples)[:, None] ** (1.0 / robot.dof)  # uniform in the unit ball
         self.self_ball = self.ball[: self.config.self_ball_samples]
+        w = rng.standard_normal((self.config.retry_ball_samples, robot.dof))
+        w /= np.linalg.norm(w, axis=1, keepdims=True)
+        self.wide_ball = w * rng.random(len(w))[:, None] ** (1.0 / robot.dof)
         self.self_pert = np.ascontiguousarray(self.pert[:: max(1, len(self.pert) // max(1, self.config.self_perturbations))][: self.config.self_perturbations])
         self.pairs = robot.self_collision_pairs.numpy().astype(np.int64).reshape(-1, 2)
         self.set_hash(spatial_hash)
@@ -101,11 +105,23 @@ class Oracle:
 
     def point_distance(self, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Paired ``d_c(p_m, q_m)``: ``q (M, dof)``, ``p (M, dim)`` -> ``d (M,)``, ``q_b (M, dof)``, status."""
-        q = np.ascontiguousarray(q, dtype=np.float64)
+        return self._with_retry(self._point_distance, q, self._points3(p))
+
+    def _point_distance(self, q, p3, ball):
         M = len(q)
         d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
         b = self.bounds
-        _drivers.point_distance(q, self._points3(p), self.kr, b.lip, b.reach, b.root, self.pert, self.ball, self.hash_, self.config.iterations, self.cap, d, qb, st)
+        _drivers.point_distance(q, p3, self.kr, b.lip, b.reach, b.root, self.pert, ball, self.hash_, self.config.iterations, self.cap, d, qb, st)
+        return d, qb, st
+
+    def _with_retry(self, fn, q, p3):
+        """Run ``fn``; samples whose point got no contact (status 4) run again with the wide ball."""
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        d, qb, st = fn(q, p3, self.ball)
+        redo = np.flatnonzero(st == 4)
+        if len(redo):
+            d2, qb2, st2 = fn(np.ascontiguousarray(q[redo]), np.ascontiguousarray(p3[redo]), self.wide_ball)
+            d[redo], qb[redo], st[redo] = d2, qb2, st2
         return d, qb, st
 
     def self_distance(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -119,16 +135,19 @@ class Oracle:
 
     def composite(self, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Eq. 3 for paired samples, computing only what decides each: ``d, grad, q_b, status``."""
-        q = np.ascontiguousarray(q, dtype=np.float64)
+        d, qb, st = self._with_retry(self._composite, q, self._points3(p))
+        return d, gradient(q, qb, d, self.cap), qb, st
+
+    def _composite(self, q, p3, ball):
         M = len(q)
         d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
         b = self.bounds
         pairs = self.pairs if len(self.pairs) else np.zeros((0, 2), np.int64)
         _drivers.composite_distance(
-            q, self._points3(p), self.kr, b.lip, b.reach, b.root, pairs, b.pair_lip, self.lo, self.hi,
-            self.pert, self.self_pert, self.ball, self.self_ball, self.hash_, self.config.iterations, self.cap, d, qb, st,
+            q, p3, self.kr, b.lip, b.reach, b.root, pairs, b.pair_lip, self.lo, self.hi,
+            self.pert, self.self_pert, ball, self.self_ball, self.hash_, self.config.iterations, self.cap, d, qb, st,
         )
-        return d, gradient(q, qb, d, self.cap), qb, st
+        return d, qb, st
 
 
 def gradient(q: np.ndarray, qb: np.ndarray, d: np.ndarray, cap: float) -> np.ndarray:
