@@ -1,10 +1,24 @@
 """cssdf: learned configuration-space signed distance fields for safe robot motion."""
 
 from . import errors as errors
+from .geometry.checker import ExactChecker as ExactChecker
 from .robots.registry import load_robot as load_robot
 from .robots.registry import robot_names as robot_names
 from .robots.robot import Robot as Robot
+from .scenes.scene import Problem as Problem
+from .scenes.scene import Scene as Scene
+from .scenes.scene import load_problems as load_problems
 
 __version__ = "0.1.0"
 
-__all__ = ["Robot", "errors", "load_robot", "robot_names", "__version__"]
+__all__ = [
+    "ExactChecker",
+    "Problem",
+    "Robot",
+    "Scene",
+    "errors",
+    "load_problems",
+    "load_robot",
+    "robot_names",
+    "__version__",
+]

@@ -39,6 +39,21 @@ def _hash_start(q0, p, s, radius, hgrid, offsets, entries, Qh, Ch):  # pragma: n
     return arg
 
 
+@njit(parallel=True, cache=True)
+def hash_nearest_colliding(Q0, P, radius, hash_, out):  # pragma: no cover
+    """Per sample, the hashed configuration nearest to q whose sphere (any) holds p, or -1."""
+    (origin, dx, dims), offsets, entries, Qh, Ch = hash_
+    for m in prange(Q0.shape[0]):
+        best, arg = np.inf, -1
+        for s in range(radius.shape[0]):
+            c = _hash_start(Q0[m], P[m], s, radius, (origin, dx, dims), offsets, entries, Qh, Ch)
+            if c >= 0:
+                d = norm_diff(Qh[c], Q0[m])
+                if d < best:
+                    best, arg = d, c
+        out[m] = arg
+
+
 @njit(cache=True)
 def _contact_value(q, kr, s, o, p, R, t, a, b):  # pragma: no cover
     body, local, radius = kr[7], kr[8], kr[9]

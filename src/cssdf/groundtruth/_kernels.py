@@ -15,54 +15,14 @@ batch of (q, p) samples costs no Python per sample. Conventions:
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from ..robots._fk_kernels import centre, fk  # noqa: F401  (re-exported for the drivers)
 
 STEP_CLIP = 0.3  # rad: largest step per iteration
 TOL = 1e-4  # m: a surface is reached when |h| < TOL
 ACTIVE = 0.05  # m: constraints closer than this join the free projection's working set (and stay in it)
 FREE_MARGIN = 2e-5  # m: target clearance of the free projection (so the answer verifies as free)
-
-
-@njit(cache=True)
-def fk(q, parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t):  # pragma: no cover
-    J = q.shape[0]
-    M = np.empty((3, 3))
-    for i in range(J):
-        th = q[i]
-        if revolute[i]:
-            s, c1 = np.sin(th), 1.0 - np.cos(th)
-            for a in range(3):
-                for b in range(3):
-                    M[a, b] = P_R[i, a, b] + s * P_K[i, a, b] + c1 * P_K2[i, a, b]
-            l0, l1, l2 = P_t[i, 0], P_t[i, 1], P_t[i, 2]
-        else:
-            for a in range(3):
-                for b in range(3):
-                    M[a, b] = P_R[i, a, b]
-            l0 = P_t[i, 0] + th * (P_R[i, 0, 0] * axis[i, 0] + P_R[i, 0, 1] * axis[i, 1] + P_R[i, 0, 2] * axis[i, 2])
-            l1 = P_t[i, 1] + th * (P_R[i, 1, 0] * axis[i, 0] + P_R[i, 1, 1] * axis[i, 1] + P_R[i, 1, 2] * axis[i, 2])
-            l2 = P_t[i, 2] + th * (P_R[i, 2, 0] * axis[i, 0] + P_R[i, 2, 1] * axis[i, 1] + P_R[i, 2, 2] * axis[i, 2])
-        p = parent[i]
-        if p < 0:
-            for a in range(3):
-                for b in range(3):
-                    R[i, a, b] = M[a, b]
-            t[i, 0], t[i, 1], t[i, 2] = l0, l1, l2
-        else:
-            for a in range(3):
-                for b in range(3):
-                    R[i, a, b] = R[p, a, 0] * M[0, b] + R[p, a, 1] * M[1, b] + R[p, a, 2] * M[2, b]
-                t[i, a] = t[p, a] + R[p, a, 0] * l0 + R[p, a, 1] * l1 + R[p, a, 2] * l2
-
-
-@njit(cache=True)
-def centre(R, t, body, local, s, out):  # pragma: no cover
-    b = body[s]
-    if b < 0:
-        out[0], out[1], out[2] = local[s, 0], local[s, 1], local[s, 2]
-    else:
-        for a in range(3):
-            out[a] = R[b, a, 0] * local[s, 0] + R[b, a, 1] * local[s, 1] + R[b, a, 2] * local[s, 2] + t[b, a]
 
 
 @njit(cache=True)
@@ -169,6 +129,8 @@ def touch(q0, start, kr, s, o, p, iters, out):  # pragma: no cover
         scale = 1.0 if norm2 <= STEP_CLIP * STEP_CLIP else STEP_CLIP / np.sqrt(norm2)
         for k in range(J):
             q[k] += scale * step[k]
+        if norm2 < 1e-16:  # converged: on the surface and (phase 1) no tangential part left
+            break
     out[:] = q
     return _retract(out, kr, s, o, p, R, t, ci, co, n, g, 20)
 
@@ -294,6 +256,15 @@ def free(q0, start, kr, cs, co_, p, use_limits, lo, hi, iters, out):  # pragma: 
             scale = STEP_CLIP / np.sqrt(norm2)
         for j in range(J):
             q[j] += scale * (x[j] - q[j])
+        if norm2 < 1e-18 and worst >= 0.0:  # a fixed point that is already free: done
+            fk(q, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+            worst = np.inf
+            for k in range(K):
+                worst = min(worst, constraint(q, kr, cs[k], co_[k], p, R, t, ci, cc, n, gk))
+            if use_limits:
+                for j in range(J):
+                    worst = min(worst, q[j] - lo[j], hi[j] - q[j])
+            break
     out[:] = q
     return worst
 

@@ -17,32 +17,43 @@ from ._kernels import centre, fk
 
 
 @njit(parallel=True, cache=True)
-def _label(Q, kr, p, pairs, out):  # pragma: no cover
-    """out[m] = configuration m collides with point p (pairs empty) or self-collides (p unused)."""
+def min_h(Q, kr, p, out_h, out_s):  # pragma: no cover
+    """Per configuration, the smallest h_s (sphere vs point p) and its sphere."""
     J = Q.shape[1]
     S = kr[9].shape[0]
     for m in prange(Q.shape[0]):
         R = np.empty((J, 3, 3))
         t = np.empty((J, 3))
-        a = np.empty(3)
+        c = np.empty(3)
+        fk(Q[m], kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+        best, arg = np.inf, -1
+        for s in range(S):
+            centre(R, t, kr[7], kr[8], s, c)
+            h = np.sqrt((c[0] - p[0]) ** 2 + (c[1] - p[1]) ** 2 + (c[2] - p[2]) ** 2) - kr[9][s]
+            if h < best:
+                best, arg = h, s
+        out_h[m], out_s[m] = best, arg
+
+
+@njit(parallel=True, cache=True)
+def _self_label(Q, kr, pairs, out):  # pragma: no cover
+    """out[m] = configuration m self-collides (some checked pair overlaps)."""
+    J = Q.shape[1]
+    S = kr[9].shape[0]
+    for m in prange(Q.shape[0]):
+        R = np.empty((J, 3, 3))
+        t = np.empty((J, 3))
         fk(Q[m], kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
         hit = False
-        if pairs.shape[0] == 0:
-            for s in range(S):
-                centre(R, t, kr[7], kr[8], s, a)
-                if (a[0] - p[0]) ** 2 + (a[1] - p[1]) ** 2 + (a[2] - p[2]) ** 2 < kr[9][s] ** 2:
-                    hit = True
-                    break
-        else:
-            C = np.empty((S, 3))
-            for s in range(S):
-                centre(R, t, kr[7], kr[8], s, C[s])
-            for k in range(pairs.shape[0]):
-                i, j = pairs[k, 0], pairs[k, 1]
-                d2 = (C[i, 0] - C[j, 0]) ** 2 + (C[i, 1] - C[j, 1]) ** 2 + (C[i, 2] - C[j, 2]) ** 2
-                if d2 < (kr[9][i] + kr[9][j]) ** 2:
-                    hit = True
-                    break
+        C = np.empty((S, 3))
+        for s in range(S):
+            centre(R, t, kr[7], kr[8], s, C[s])
+        for k in range(pairs.shape[0]):
+            i, j = pairs[k, 0], pairs[k, 1]
+            d2 = (C[i, 0] - C[j, 0]) ** 2 + (C[i, 1] - C[j, 1]) ** 2 + (C[i, 2] - C[j, 2]) ** 2
+            if d2 < (kr[9][i] + kr[9][j]) ** 2:
+                hit = True
+                break
         out[m] = hit
 
 
@@ -69,11 +80,11 @@ def point_grid(robot: Robot, p: np.ndarray, n: int) -> np.ndarray:
     from .oracle import oracle_for
 
     kr = oracle_for(robot).kr
-    out = np.empty(n * n, dtype=np.bool_)
+    h, s = np.empty(n * n), np.empty(n * n, dtype=np.int64)
     p3 = np.zeros(3)
     p3[: len(p)] = p
-    _label(grid_configurations(robot, n), kr, p3, np.zeros((0, 2), np.int64), out)
-    return out.reshape(n, n)
+    min_h(grid_configurations(robot, n), kr, p3, h, s)
+    return (h < 0).reshape(n, n)
 
 
 def self_grid(robot: Robot, n: int) -> np.ndarray:
@@ -82,5 +93,5 @@ def self_grid(robot: Robot, n: int) -> np.ndarray:
 
     orc = oracle_for(robot)
     out = np.empty(n * n, dtype=np.bool_)
-    _label(grid_configurations(robot, n), orc.kr, np.zeros(3), orc.pairs, out)
+    _self_label(grid_configurations(robot, n), orc.kr, orc.pairs, out)
     return out.reshape(n, n)

@@ -13,26 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from ._kernels import TOL, centre, fk, norm_diff, polish, touch
+from ._kernels import TOL, norm_diff, polish, touch
+from .brute_force import min_h as _min_h
 from .oracle import Oracle
-
-
-@njit(parallel=True, cache=True)
-def _min_h(Q, kr, p, out_h, out_s):  # pragma: no cover
-    J = Q.shape[1]
-    S = kr[9].shape[0]
-    for m in prange(Q.shape[0]):
-        R = np.empty((J, 3, 3))
-        t = np.empty((J, 3))
-        c = np.empty(3)
-        fk(Q[m], kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
-        best, arg = np.inf, -1
-        for s in range(S):
-            centre(R, t, kr[7], kr[8], s, c)
-            h = np.sqrt((c[0] - p[0]) ** 2 + (c[1] - p[1]) ** 2 + (c[2] - p[2]) ** 2) - kr[9][s]
-            if h < best:
-                best, arg = h, s
-        out_h[m], out_s[m] = best, arg
 
 
 @njit(parallel=True, cache=True)
