@@ -54,7 +54,7 @@ def hash_nearest_colliding(Q0, P, radius, hash_, out):  # pragma: no cover
         out[m] = arg
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _contact_value(q, kr, s, o, p, R, t, a, b):  # pragma: no cover
     body, local, radius = kr[7], kr[8], kr[9]
     centre(R, t, body, local, s, a)

@@ -25,7 +25,7 @@ ACTIVE = 0.05  # m: constraints closer than this join the free projection's work
 FREE_MARGIN = 2e-5  # m: target clearance of the free projection (so the answer verifies as free)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def add_grad(R, t, anc, revolute, axis, b, c, n, sign, g):  # pragma: no cover
     """``g += sign * n^T dc/dq`` for a point ``c`` fixed to body ``b``."""
     if b < 0:
@@ -44,7 +44,7 @@ def add_grad(R, t, anc, revolute, axis, b, c, n, sign, g):  # pragma: no cover
         g[k] += sign * (n[0] * v0 + n[1] * v1 + n[2] * v2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def constraint(q, kr, s, o, p, R, t, ci, co, n, g):  # pragma: no cover
     """Value and gradient of ``h`` (o < 0: sphere s vs point p) or ``g_so`` (o >= 0: pair)."""
     parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, radius, anc = kr
@@ -68,7 +68,7 @@ def constraint(q, kr, s, o, p, R, t, ci, co, n, g):  # pragma: no cover
     return dist - rr
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _h(q, kr, s, o, p, R, t, ci, co, n, g):  # pragma: no cover
     fk(q, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
     return constraint(q, kr, s, o, p, R, t, ci, co, n, g)
@@ -269,7 +269,7 @@ def free(q0, start, kr, cs, co_, p, use_limits, lo, hi, iters, out):  # pragma: 
     return worst
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def norm_diff(a, b):  # pragma: no cover
     s = 0.0
     for k in range(a.shape[0]):

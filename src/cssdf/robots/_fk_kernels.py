@@ -10,10 +10,10 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fk(q, parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t):  # pragma: no cover
     J = q.shape[0]
-    M = np.empty((3, 3))
+    M = np.empty((3, 3), dtype=R.dtype)
     for i in range(J):
         th = q[i]
         if revolute[i]:
@@ -42,7 +42,7 @@ def fk(q, parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t):  # pragma: no cove
                 t[i, a] = t[p, a] + R[p, a, 0] * l0 + R[p, a, 1] * l1 + R[p, a, 2] * l2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def centre(R, t, body, local, s, out):  # pragma: no cover
     b = body[s]
     if b < 0:
