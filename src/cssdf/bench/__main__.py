@@ -8,10 +8,10 @@ from pathlib import Path
 
 import torch
 
-from . import data, fk, spheres
+from . import checker, data, fk, spheres
 from .timing import machine_line
 
-BENCHMARKS = {"fk": fk.run, "spheres": spheres.run, "data": data.run}
+BENCHMARKS = {"fk": fk.run, "spheres": spheres.run, "checker": checker.run, "data": data.run}
 
 
 def main(argv: list[str] | None = None) -> int:
