@@ -209,38 +209,20 @@ def _self_terms(q0, kr, pairs, pair_lip, lo, hi, R, t, a, b):  # pragma: no cove
 
 
 @njit(cache=True)
-def _free_point(q0, p, kr, idx, pert, iters, qb):  # pragma: no cover
-    J = q0.shape[0]
-    co = -np.ones(idx.shape[0], dtype=np.int64)
-    tmp = np.empty(J)
-    start = np.empty(J)
-    best = np.inf
-    for e in range(pert.shape[0] + 1):
-        for j in range(J):
-            start[j] = q0[j] + (pert[e - 1, j] if e > 0 else 0.0)
-        if free(q0, start, kr, idx, co, p, False, q0, q0, iters, tmp) >= -1e-6:
-            dist = norm_diff(tmp, q0)
-            if dist < best:
-                best = dist
-                qb[:] = tmp
-    return best
-
-
-@njit(cache=True)
-def _free_self(q0, kr, pairs, lo, hi, pert, iters, qb):  # pragma: no cover
+def _free_best(q0, p, kr, cs, co, use_limits, lo, hi, pert, iters, qb):  # pragma: no cover
+    """The nearest verified-free configuration over the starts q0, q0 + perturbations and (with
+    limits) q0 clipped into the limits; returns its distance (inf if none verified)."""
     J = q0.shape[0]
     tmp = np.empty(J)
     start = np.empty(J)
-    dummy = np.zeros(3)
     best = np.inf
-    cs, co = pairs[:, 0].copy(), pairs[:, 1].copy()
-    for e in range(pert.shape[0] + 2):
+    for e in range(pert.shape[0] + (2 if use_limits else 1)):
         for j in range(J):
-            if e == pert.shape[0] + 1:  # clipped into the limits
+            if e == pert.shape[0] + 1:
                 start[j] = min(max(q0[j], lo[j]), hi[j])
             else:
                 start[j] = q0[j] + (pert[e - 1, j] if e > 0 else 0.0)
-        if free(q0, start, kr, cs, co, dummy, True, lo, hi, iters, tmp) >= -1e-6:
+        if free(q0, start, kr, cs, co, p, use_limits, lo, hi, iters, tmp) >= -1e-6:
             dist = norm_diff(tmp, q0)
             if dist < best:
                 best = dist
@@ -262,7 +244,7 @@ def _point_one(q0, p, kr, lip, reach, root, pert, ball, hash_, iters, cap, thres
     if idx.shape[0] == 0:
         return cap, 2
     if inside:
-        best = _free_point(q0, p, kr, idx, pert, iters, qb)
+        best = _free_best(q0, p, kr, idx, -np.ones(idx.shape[0], dtype=np.int64), False, q0, q0, pert, iters, qb)
         return (-best, 0) if best < np.inf else (-cap, 4)
     co = -np.ones(idx.shape[0], dtype=np.int64)
     best = nearest_contact(q0, p, kr, idx, co, lb, lip[idx], min(threshold, cap), pert, ball, hash_, iters, qb)
@@ -291,7 +273,7 @@ def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, iters, cap, threshold
             qb[:] = clip
             return -norm_diff(clip, q0), 0
     if inside:
-        best = _free_self(q0, kr, pairs, lo, hi, pert, iters, qb)
+        best = _free_best(q0, np.zeros(3), kr, pairs[:, 0].copy(), pairs[:, 1].copy(), True, lo, hi, pert, iters, qb)
         return (-best, 0) if best < np.inf else (-cap, 4)
     qb[jlim] = at
     if lim <= threshold:

@@ -41,3 +41,20 @@ def chain_arrays(chain, dtype) -> tuple[np.ndarray, ...]:
     parent = np.array([j.parent for j in chain.joints], dtype=np.int64)
     revolute = np.array([j.kind == "revolute" for j in chain.joints])
     return parent, revolute, P_R, P_t, P_K.astype(dtype), P_K2.astype(dtype), axis
+
+
+@njit(parallel=True, cache=True)
+def pairs_overlap_kernel(spheres, pairs, out):  # pragma: no cover
+    """``out[b]``: some pair ``(i, j)`` of ``spheres (B, S, 4)`` overlaps (stops at the first)."""
+    for b in prange(spheres.shape[0]):
+        hit = False
+        for k in range(pairs.shape[0]):
+            i, j = pairs[k, 0], pairs[k, 1]
+            d2 = 0.0
+            for a in range(3):
+                d2 += (spheres[b, i, a] - spheres[b, j, a]) ** 2
+            rr = spheres[b, i, 3] + spheres[b, j, 3]
+            if d2 < rr * rr:
+                hit = True
+                break
+        out[b] = hit

@@ -210,6 +210,12 @@ class Robot:
         if self.self_collision_pairs.numel() == 0:
             return torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
         s = self._spheres3(q)
+        if s.device.type == "cpu" and not s.requires_grad:
+            from ._fast_spheres import pairs_overlap_kernel
+
+            out = np.empty(q.shape[0], dtype=np.bool_)
+            pairs_overlap_kernel(np.ascontiguousarray(s.numpy()), self.self_collision_pairs.numpy(), out)
+            return torch.from_numpy(out)
         i, j = self.self_collision_pairs[:, 0].to(q.device), self.self_collision_pairs[:, 1].to(q.device)
         gap = torch.linalg.vector_norm(s[:, i, :3] - s[:, j, :3], dim=-1) - (s[:, i, 3] + s[:, j, 3])
         return (gap < 0).any(-1)

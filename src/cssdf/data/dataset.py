@@ -1,0 +1,40 @@
+"""A torch ``Dataset`` over a generated folder (all shards verified and loaded into memory)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..errors import FileFormatError, MissingFileError
+from .generate import MANIFEST, load_shard
+
+
+class ShardDataset(torch.utils.data.Dataset):
+    """Items ``(x (dof + dim,), d (), label (), grad (dof,))`` as float32 tensors."""
+
+    def __init__(self, folder: str | os.PathLike) -> None:
+        folder = Path(folder)
+        path = folder / MANIFEST
+        if not path.exists():
+            raise MissingFileError(f"no dataset in {folder}: {MANIFEST} not found")
+        try:
+            self.manifest = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise FileFormatError(f"{path} is not valid JSON: {exc}") from exc
+        shards = [load_shard(folder / name, rec["sha256"]) for name, rec in sorted(self.manifest["shards"].items())]
+        if not shards:
+            raise FileFormatError(f"dataset {folder} has no shards")
+        self.x = torch.from_numpy(np.concatenate([s["x"] for s in shards]))
+        self.d = torch.from_numpy(np.concatenate([s["d"] for s in shards]))
+        self.label = torch.from_numpy(np.concatenate([s["label"] for s in shards]))
+        self.grad = torch.from_numpy(np.concatenate([s["grad"] for s in shards]))
+
+    def __len__(self) -> int:
+        return len(self.d)
+
+    def __getitem__(self, i):
+        return self.x[i], self.d[i], self.label[i], self.grad[i]

@@ -1,0 +1,182 @@
+"""``cssdf generate``: sharded datasets of (x = [q; p], d, label, grad) with a JSON manifest.
+
+Each shard is generated from its own seed (``seed``, shard index), so shards are independent: a killed
+run resumes at the first missing shard, same seed gives identical data, and a shard is written to a
+temporary file and renamed (never truncated). The manifest records robot, sphere-file hash, seed,
+strategy, label mode, counts, BSR and class ratio, and every shard's sha256 (checked on resume and load).
+Shards are ``.npz`` read with ``allow_pickle=False``: no pickle anywhere.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..errors import FileFormatError, InvalidInputError
+from ..groundtruth.oracle import Oracle, OracleConfig
+from ..groundtruth.spatial_hash import SpatialHash
+from ..robots.robot import Robot
+from .labels import LABELS, label_exact, label_paper
+from .sampling import STRATEGIES, SamplingConfig, balance, base_samples, colliding, mine_boundary
+
+BOUNDARY_BAND = 0.05  # rad: the paper's boundary band for BSR and the FPR/FNR metrics
+MANIFEST = "manifest.json"
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    samples: int
+    strategy: str = "complete"
+    labels: str = "exact"
+    seed: int = 0
+    shard_size: int = 50_000
+    hash_configs: int = 50_000
+    hash_resolution: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.strategy not in STRATEGIES:
+            raise InvalidInputError(f"unknown strategy '{self.strategy}': valid are {', '.join(STRATEGIES)}")
+        if self.labels not in LABELS:
+            raise InvalidInputError(f"unknown label mode '{self.labels}': valid are {', '.join(LABELS)}")
+        if not (isinstance(self.samples, (int, np.integer)) and self.samples > 0):
+            raise InvalidInputError(f"samples must be a positive integer, got {self.samples}")
+        if self.shard_size <= 0:
+            raise InvalidInputError(f"shard_size must be positive, got {self.shard_size}")
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _atomic_write_json(path: Path, doc: dict) -> None:
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(doc, indent=2))
+    os.replace(tmp, path)
+
+
+def _shard_samples(robot: Robot, n: int, cfg: GenerateConfig, rng: np.random.Generator, scfg: SamplingConfig):
+    q, p, group = base_samples(robot, n, rng, scfg, biased=cfg.strategy != "uniform")
+    label = colliding(robot, q, p)
+    if cfg.strategy in ("balanced", "complete"):
+        q, p, group, label = balance(robot, q, p, group, label, rng, scfg)
+    if cfg.strategy == "complete":
+        q, p, group, label, _ = mine_boundary(robot, q, p, group, label, scfg)
+    keep = rng.permutation(len(q))[:n]  # exactly n per shard, mixed
+    return q[keep], p[keep], group[keep], label[keep]
+
+
+def generate_shard(robot: Robot, oracle: Oracle, n: int, cfg: GenerateConfig, index: int, spatial_hash) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng([cfg.seed, index])
+    scfg = SamplingConfig()
+    q, p, group, label = _shard_samples(robot, n, cfg, rng, scfg)
+    if cfg.labels == "exact":
+        d, grad = label_exact(oracle, q, p)
+    else:
+        d, grad = label_paper(robot, q, p, group, label, scfg, oracle.cap, spatial_hash)
+    return {
+        "x": np.concatenate([q, p], 1).astype(np.float32),
+        "d": d.astype(np.float32),
+        "label": (d < 0).astype(np.uint8),
+        "grad": grad.astype(np.float32),
+    }
+
+
+def _stats(shards: list[dict[str, np.ndarray]]) -> dict[str, float]:
+    d = np.concatenate([s["d"] for s in shards])
+    return {"bsr": float((np.abs(d) < BOUNDARY_BAND).mean()), "class_ratio": float((d < 0).mean()), "count": int(len(d))}
+
+
+def _check_manifest(out: Path, robot: Robot, cfg: GenerateConfig) -> dict | None:
+    path = out / MANIFEST
+    if not path.exists():
+        if any(out.glob("shard_*.npz")):
+            raise FileFormatError(f"{out} holds shards but no {MANIFEST}: refusing to mix datasets")
+        return None
+    try:
+        doc = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise FileFormatError(f"{path} is not valid JSON: {exc}") from exc
+    if doc.get("robot") != robot.name or doc.get("spheres_sha256") != robot.description.spheres_sha256:
+        raise FileFormatError(f"{out} holds a dataset of robot '{doc.get('robot')}' (sphere file {str(doc.get('spheres_sha256'))[:12]}), not '{robot.name}'")
+    mine = {k: v for k, v in asdict(cfg).items()}
+    theirs = doc.get("config", {})
+    if theirs != mine:
+        diff = sorted(k for k in mine if theirs.get(k) != mine[k])
+        raise FileFormatError(f"{out} was generated with other settings ({', '.join(diff)}): use another folder")
+    return doc
+
+
+def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress: bool = True, repair: bool = False) -> dict:
+    """Generate (or resume) a dataset in ``out``; returns the manifest.
+
+    A shard the manifest lists whose bytes no longer match its sha256 stops the run with an error;
+    with ``repair`` it is moved aside to ``*.corrupt`` (nothing is deleted) and generated again.
+    """
+    from tqdm import tqdm
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = _check_manifest(out, robot, cfg) or {
+        "robot": robot.name,
+        "spheres_sha256": robot.description.spheres_sha256,
+        "package_version": __version__,
+        "config": asdict(cfg),
+        "shards": {},
+    }
+    n_shards = int(np.ceil(cfg.samples / cfg.shard_size))
+    spatial_hash = SpatialHash.build(robot, cfg.hash_configs, cfg.hash_resolution, seed=cfg.seed)
+    oracle = Oracle(robot, OracleConfig(), spatial_hash=spatial_hash)
+    doc["spatial_hash"] = {"configs": cfg.hash_configs, "resolution": cfg.hash_resolution, "mib": spatial_hash.memory_bytes / 2**20, "build_s": spatial_hash.build_seconds}
+    t0 = time.perf_counter()
+    made = 0
+    bar = tqdm(total=cfg.samples, unit="samples", disable=not progress, desc=f"generate {robot.name}")
+    for i in range(n_shards):
+        n = min(cfg.shard_size, cfg.samples - i * cfg.shard_size)
+        name = f"shard_{i:05d}.npz"
+        path = out / name
+        rec = doc["shards"].get(name)
+        if rec and path.exists():
+            if _sha256(path) == rec["sha256"]:
+                bar.update(n)
+                continue  # done before the interruption
+            if not repair:
+                raise FileFormatError(f"shard {path} is corrupt (sha256 differs from the manifest): rerun with --repair to set it aside and regenerate it")
+            os.replace(path, path.with_suffix(".npz.corrupt"))
+        shard = generate_shard(robot, oracle, n, cfg, i, spatial_hash)
+        tmp = out / (name + ".tmp")
+        with open(tmp, "wb") as f:
+            np.savez(f, **shard)
+        os.replace(tmp, path)
+        doc["shards"][name] = {"count": n, "sha256": _sha256(path), **_stats([shard])}
+        _atomic_write_json(out / MANIFEST, doc)
+        made += n
+        bar.update(n)
+    bar.close()
+    dt = time.perf_counter() - t0
+    counts = [r["count"] for r in doc["shards"].values()]
+    w = np.array(counts, float)
+    doc["counts"] = {"samples": int(w.sum()), "shards": len(counts)}
+    doc["bsr"] = float(np.dot(w, [r["bsr"] for r in doc["shards"].values()]) / w.sum())
+    doc["class_ratio"] = float(np.dot(w, [r["class_ratio"] for r in doc["shards"].values()]) / w.sum())
+    if made:
+        doc["last_run"] = {"samples": made, "seconds": dt, "samples_per_s": made / dt}
+    _atomic_write_json(out / MANIFEST, doc)
+    return doc
+
+
+def load_shard(path: str | os.PathLike, expected_sha256: str | None = None) -> dict[str, np.ndarray]:
+    path = Path(path)
+    if expected_sha256 is not None and _sha256(path) != expected_sha256:
+        raise FileFormatError(f"shard {path} is corrupt (sha256 differs from the manifest)")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in ("x", "d", "label", "grad")}
+    except (OSError, ValueError, KeyError) as exc:
+        raise FileFormatError(f"shard {path} cannot be read: {exc}") from exc

@@ -1,0 +1,126 @@
+"""Sharded generation: determinism, resume after a kill, manifests, bad input, the Dataset."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+import torch
+
+import cssdf
+from cssdf.data import GenerateConfig, ShardDataset, generate, load_shard
+from cssdf.data.sampling import colliding
+from cssdf.errors import FileFormatError, InvalidInputError, MissingFileError
+
+CFG = dict(samples=600, shard_size=200, hash_configs=3000)
+
+
+def _gen(robot, out, **kw):
+    return generate(robot, out, GenerateConfig(**{**CFG, **kw}), progress=False)
+
+
+def test_same_seed_same_data(planar, tmp_path):
+    a = _gen(planar, tmp_path / "a")
+    b = _gen(planar, tmp_path / "b")
+    assert [r["sha256"] for r in a["shards"].values()] == [r["sha256"] for r in b["shards"].values()]
+    c = _gen(planar, tmp_path / "c", seed=1)
+    assert a["shards"]["shard_00000.npz"]["sha256"] != c["shards"]["shard_00000.npz"]["sha256"]
+
+
+def test_manifest_and_labels(planar, tmp_path):
+    m = _gen(planar, tmp_path / "d")
+    doc = json.loads((tmp_path / "d" / "manifest.json").read_text())
+    assert doc == m and doc["robot"] == "planar2" and doc["counts"] == {"samples": 600, "shards": 3}
+    assert 0 < doc["bsr"] < 1 and 0.3 < doc["class_ratio"] < 0.7  # complete strategy: near balanced
+    s = load_shard(tmp_path / "d" / "shard_00000.npz")
+    assert s["x"].shape == (200, 4) and s["grad"].shape == (200, 2) and s["x"].dtype == np.float32
+    q, p = s["x"][:, :2].astype(np.float64), s["x"][:, 2:].astype(np.float64)
+    # labels agree with the sphere model's collision test, gradients have unit length
+    agree = (s["label"] == 1) == colliding(planar, q, p)
+    assert agree.mean() > 0.97  # float32 storage can flip samples lying on the boundary
+    fin = np.abs(s["d"]) < 5
+    assert np.allclose(np.linalg.norm(s["grad"][fin], axis=1), 1, atol=1e-4)
+
+
+def test_resume_after_kill(planar, tmp_path, monkeypatch):
+    import importlib
+
+    g = importlib.import_module("cssdf.data.generate")  # the module (the package exports the function)
+
+    out = tmp_path / "r"
+    real = g.generate_shard
+    calls = {"n": 0}
+
+    def dying(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt  # killed while making the third shard
+        return real(*a, **k)
+
+    monkeypatch.setattr(g, "generate_shard", dying)
+    with pytest.raises(KeyboardInterrupt):
+        _gen(planar, out)
+    assert sorted(p.name for p in out.glob("shard_*.npz")) == ["shard_00000.npz", "shard_00001.npz"]
+    monkeypatch.setattr(g, "generate_shard", real)
+    done = _gen(planar, out)
+    ref = _gen(planar, tmp_path / "ref")
+    assert [r["sha256"] for r in done["shards"].values()] == [r["sha256"] for r in ref["shards"].values()]
+    assert not list(out.glob("*.tmp"))
+
+
+def test_corrupt_shard_on_resume(planar, tmp_path):
+    out = tmp_path / "c"
+    _gen(planar, out)
+    shard = out / "shard_00001.npz"
+    shard.write_bytes(shard.read_bytes()[:100])
+    with pytest.raises(FileFormatError, match=r"shard_00001.npz is corrupt .*--repair"):
+        _gen(planar, out)
+    with pytest.raises(FileFormatError, match=r"is corrupt"):
+        ShardDataset(out)
+    generate(planar, out, GenerateConfig(**CFG), progress=False, repair=True)
+    assert (out / "shard_00001.npz.corrupt").exists()  # set aside, not lost
+    assert len(ShardDataset(out)) == 600
+
+
+def test_bad_input(planar, panda, tmp_path):
+    with pytest.raises(InvalidInputError, match=r"^unknown strategy 'smart': valid are uniform, balanced, complete$"):
+        GenerateConfig(samples=10, strategy="smart")
+    with pytest.raises(InvalidInputError, match=r"^unknown label mode 'approx': valid are exact, paper$"):
+        GenerateConfig(samples=10, labels="approx")
+    with pytest.raises(InvalidInputError, match=r"^samples must be a positive integer, got 0$"):
+        GenerateConfig(samples=0)
+    out = tmp_path / "x"
+    _gen(planar, out, samples=200)
+    with pytest.raises(FileFormatError, match=r"holds a dataset of robot 'planar2' .*not 'panda'"):
+        _gen(panda, out, samples=200)
+    with pytest.raises(FileFormatError, match=r"was generated with other settings \(strategy\)"):
+        _gen(planar, out, samples=200, strategy="uniform")
+    with pytest.raises(MissingFileError, match=r"manifest.json not found"):
+        ShardDataset(tmp_path / "nothing")
+
+
+def test_dataset_and_strategies(planar, tmp_path):
+    stats = {}
+    for strategy in ("uniform", "balanced", "complete"):
+        m = _gen(planar, tmp_path / strategy, strategy=strategy, samples=400)
+        stats[strategy] = (m["bsr"], m["class_ratio"])
+    assert stats["complete"][0] > stats["uniform"][0]  # boundary mining raises the boundary sample ratio
+    ds = ShardDataset(tmp_path / "complete")
+    x, d, label, grad = ds[0]
+    assert len(ds) == 400 and x.shape == (4,) and grad.shape == (2,) and x.dtype == torch.float32
+    loader = torch.utils.data.DataLoader(ds, batch_size=64)
+    assert next(iter(loader))[0].shape == (64, 4)
+
+
+def test_paper_labels(planar, tmp_path):
+    m = _gen(planar, tmp_path / "p", labels="paper", samples=400)
+    s = load_shard(tmp_path / "p" / "shard_00000.npz")
+    assert m["config"]["labels"] == "paper" and np.isfinite(s["d"]).all()
+
+
+def test_cli_generate(tmp_path, capsys):
+    from cssdf.cli import main
+
+    assert main(["generate", "--robot", "planar2", "--samples", "300", "--out", str(tmp_path / "g"), "--shard-size", "300"]) == 0
+    assert "300 samples in 1 shards" in capsys.readouterr().out
+    assert main(["generate", "--robot", "planar2", "--samples", "-3", "--out", str(tmp_path / "h")]) == 2
