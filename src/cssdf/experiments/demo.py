@@ -105,7 +105,10 @@ def _plot_planar_cspace(robot: Robot, path: Path, n: int = 72) -> str:
     d, _, _ = cspace_distance(robot, q, points)  # (n*n, 3), composite per point (eq. 3)
     field = np.where((d < 0).all(1), d.max(1), d.min(1)).reshape(n, n)  # eq. 4 over the set
     fig, ax = plt.subplots(figsize=(6, 5))
-    im = ax.imshow(field.T, origin="lower", extent=(-np.pi, np.pi, -np.pi, np.pi), cmap="RdBu")
+    from matplotlib.colors import TwoSlopeNorm
+
+    norm = TwoSlopeNorm(vmin=min(field.min(), -1e-3), vcenter=0.0, vmax=max(field.max(), 1e-3))
+    im = ax.imshow(field.T, origin="lower", extent=(-np.pi, np.pi, -np.pi, np.pi), cmap="RdBu", norm=norm)
     ax.contour(axis, axis, field.T, levels=[0.0], colors="k", linewidths=1)
     fig.colorbar(im, label="d (rad)")
     ax.set_xlabel("q1")

@@ -47,6 +47,13 @@ def extended_limits(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     return np.minimum(-np.pi, lo), np.maximum(np.pi, hi)
 
 
+def unit_ball(rng: np.random.Generator, n: int, dim: int) -> np.ndarray:
+    """``(n, dim)`` points uniform in the unit ball."""
+    u = rng.standard_normal((n, dim))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    return u * rng.random(n)[:, None] ** (1.0 / dim)
+
+
 def composite(d_s: np.ndarray, d_c: np.ndarray) -> np.ndarray:
     """Eq. 3: bool mask, True where the self term decides (max if both negative, else min)."""
     both = (d_s < 0) & (d_c < 0)
@@ -79,13 +86,9 @@ class Oracle:
         self.lo, self.hi = robot.lower.double().numpy(), robot.upper.double().numpy()
         rng = np.random.default_rng(self.config.seed)
         self.pert = np.stack([s * rng.standard_normal(robot.dof) for s in self.config.perturbations]) if self.config.perturbations else np.zeros((0, robot.dof))
-        u = rng.standard_normal((self.config.ball_samples, robot.dof))
-        u /= np.linalg.norm(u, axis=1, keepdims=True)
-        self.ball = u * rng.random(self.config.ball_samples)[:, None] ** (1.0 / robot.dof)  # uniform in the unit ball
+        self.ball = unit_ball(rng, self.config.ball_samples, robot.dof)
         self.self_ball = self.ball[: self.config.self_ball_samples]
-        w = rng.standard_normal((self.config.retry_ball_samples, robot.dof))
-        w /= np.linalg.norm(w, axis=1, keepdims=True)
-        self.wide_ball = w * rng.random(len(w))[:, None] ** (1.0 / robot.dof)
+        self.wide_ball = unit_ball(rng, self.config.retry_ball_samples, robot.dof)
         self.self_pert = np.ascontiguousarray(self.pert[:: max(1, len(self.pert) // max(1, self.config.self_perturbations))][: self.config.self_perturbations])
         self.pairs = robot.self_collision_pairs.numpy().astype(np.int64).reshape(-1, 2)
         self.set_hash(spatial_hash)

@@ -15,7 +15,7 @@ from numba import njit, prange
 
 from ._kernels import TOL, norm_diff, polish, touch
 from .brute_force import min_h as _min_h
-from .oracle import Oracle
+from .oracle import Oracle, unit_ball
 
 
 @njit(parallel=True, cache=True)
@@ -31,10 +31,7 @@ def _project_from(q0, starts, spheres, kr, p, iters, out_d):  # pragma: no cover
 
 
 def _ball(q0: np.ndarray, radius: float, n: int, rng: np.random.Generator) -> np.ndarray:
-    u = rng.standard_normal((n, len(q0)))
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    r = radius * rng.random(n) ** (1.0 / len(q0))
-    return q0 + u * r[:, None]
+    return q0 + radius * unit_ball(rng, n, len(q0))
 
 
 @dataclass(frozen=True)
