@@ -124,3 +124,19 @@ def test_cli_generate(tmp_path, capsys):
     assert main(["generate", "--robot", "planar2", "--samples", "300", "--out", str(tmp_path / "g"), "--shard-size", "300"]) == 0
     assert "300 samples in 1 shards" in capsys.readouterr().out
     assert main(["generate", "--robot", "planar2", "--samples", "-3", "--out", str(tmp_path / "h")]) == 2
+
+
+def test_hnsw_boundary_mining_matches_ckdtree(panda):
+    """faiss HNSW (optional, high-DoF robots) finds the same neighbours as the exact cKDTree here."""
+    pytest.importorskip("faiss")
+    from cssdf.data.sampling import nearest_opposite
+
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-3, 3, (2000, 7))
+    group = rng.integers(0, 4, 2000)
+    label = rng.random(2000) < 0.4
+    a = nearest_opposite(q, group, label, "ckdtree")
+    b = nearest_opposite(q, group, label, "hnsw")
+    assert (a == b).mean() > 0.95  # HNSW is approximate
+    with pytest.raises(InvalidInputError, match=r"^unknown knn 'ball': valid are ckdtree, hnsw$"):
+        GenerateConfig(samples=10, knn="ball")

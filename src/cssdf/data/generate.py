@@ -39,6 +39,7 @@ class GenerateConfig:
     shard_size: int = 50_000
     hash_configs: int = 50_000
     hash_resolution: float = 0.1
+    knn: str = "ckdtree"  # boundary-mining index: "ckdtree" or "hnsw" (faiss, for high-DoF robots)
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:
@@ -47,6 +48,10 @@ class GenerateConfig:
             raise InvalidInputError(f"unknown label mode '{self.labels}': valid are {', '.join(LABELS)}")
         if not (isinstance(self.samples, (int, np.integer)) and self.samples > 0):
             raise InvalidInputError(f"samples must be a positive integer, got {self.samples}")
+        from .sampling import KNN
+
+        if self.knn not in KNN:
+            raise InvalidInputError(f"unknown knn '{self.knn}': valid are {', '.join(KNN)}")
         if self.shard_size <= 0:
             raise InvalidInputError(f"shard_size must be positive, got {self.shard_size}")
 
@@ -74,7 +79,7 @@ def _shard_samples(robot: Robot, n: int, cfg: GenerateConfig, rng: np.random.Gen
 
 def generate_shard(robot: Robot, oracle: Oracle, n: int, cfg: GenerateConfig, index: int, spatial_hash) -> dict[str, np.ndarray]:
     rng = np.random.default_rng([cfg.seed, index])
-    scfg = SamplingConfig()
+    scfg = SamplingConfig(knn=cfg.knn)
     q, p, group, label = _shard_samples(robot, n, cfg, rng, scfg)
     if cfg.labels == "exact":
         d, grad = label_exact(oracle, q, p)

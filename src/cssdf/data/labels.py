@@ -36,7 +36,7 @@ def _hash_nearest_colliding(h: SpatialHash, robot: Robot, q: np.ndarray, p: np.n
 
 
 def label_paper(robot: Robot, q, p, group, label, cfg: SamplingConfig, cap: float, spatial_hash: SpatialHash | None):
-    nn = nearest_opposite(q, group, label)
+    nn = nearest_opposite(q, group, label, cfg.knn)
     other = np.where((nn >= 0)[:, None], q[np.maximum(nn, 0)], np.nan)
     if spatial_hash is not None:
         free_ext = (~label) & (group >= 0)

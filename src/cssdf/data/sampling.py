@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from ..errors import InvalidInputError
 from ..robots.robot import Robot
 
 STRATEGIES = ("uniform", "balanced", "complete")
@@ -32,6 +33,7 @@ class SamplingConfig:
     tau: float = 1.25
     perturbation: float = 0.1  # rad
     bisection_steps: int = 20
+    knn: str = "ckdtree"  # nearest-neighbour index for boundary mining: "ckdtree" or "hnsw" (faiss)
 
 
 def virtual_point(robot: Robot) -> np.ndarray:
@@ -102,7 +104,29 @@ def balance(robot: Robot, q, p, group, label, rng: np.random.Generator, cfg: Sam
     return q, p, group, label
 
 
-def nearest_opposite(q: np.ndarray, group: np.ndarray, label: np.ndarray) -> np.ndarray:
+KNN = ("ckdtree", "hnsw")
+
+
+def _nearest(ref: np.ndarray, query: np.ndarray, knn: str) -> np.ndarray:
+    """Index into ``ref`` of each query's nearest neighbour.
+
+    ``ckdtree`` (default) is exact and, measured here, faster than HNSW in 7-D; ``hnsw`` (faiss, optional
+    dependency ``pip install faiss-cpu``) is approximate and meant for high-DoF robots.
+    """
+    if knn == "ckdtree":
+        return cKDTree(ref).query(query)[1]
+    if knn == "hnsw":
+        try:
+            import faiss
+        except ImportError as exc:
+            raise InvalidInputError("knn 'hnsw' needs faiss: pip install faiss-cpu") from exc
+        index = faiss.IndexHNSWFlat(ref.shape[1], 32)
+        index.add(np.ascontiguousarray(ref, dtype=np.float32))
+        return index.search(np.ascontiguousarray(query, dtype=np.float32), 1)[1][:, 0].astype(np.int64)
+    raise InvalidInputError(f"unknown knn '{knn}': valid are {', '.join(KNN)}")
+
+
+def nearest_opposite(q: np.ndarray, group: np.ndarray, label: np.ndarray, knn: str = "ckdtree") -> np.ndarray:
     """Index of each sample's nearest opposite-class sample in its group (-1 if none)."""
     out = -np.ones(len(q), dtype=np.int64)
     order = np.argsort(group, kind="stable")
@@ -113,9 +137,7 @@ def nearest_opposite(q: np.ndarray, group: np.ndarray, label: np.ndarray) -> np.
             continue
         for cls in (True, False):
             mine, other = idx[lab == cls], idx[lab != cls]
-            tree = cKDTree(q[other])
-            _, j = tree.query(q[mine])
-            out[mine] = other[j]
+            out[mine] = other[_nearest(q[other], q[mine], knn)]
     return out
 
 
@@ -133,7 +155,7 @@ def bisect(robot: Robot, q_in: np.ndarray, q_out: np.ndarray, p: np.ndarray, ste
 
 def mine_boundary(robot: Robot, q, p, group, label, cfg: SamplingConfig):
     """Boundary mining: one boundary sample per sample with an opposite neighbour, added to its class."""
-    nn = nearest_opposite(q, group, label)
+    nn = nearest_opposite(q, group, label, cfg.knn)
     has = np.flatnonzero(nn >= 0)
     q_in = np.where(label[has, None], q[has], q[nn[has]])
     q_out = np.where(label[has, None], q[nn[has]], q[has])
