@@ -14,6 +14,7 @@ from ._kernels import TOL, _h, centre, fk, free, norm_diff, polish, touch
 TOP = 3  # coarse contacts that get polished
 BALL_TOP = 16  # candidates whose nearest ball sample starts an extra projection
 BALL_MAX = 3.0  # rad: ball radius when nothing was found yet
+BALL_MIN = 64  # fewest ball draws, however small the ball
 
 
 @njit(cache=True)
@@ -123,13 +124,15 @@ def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, i
     # globalisation: configurations drawn in the ball of the best radius so far; those nearest to a
     # contact (value per unit of lever) start extra projections, so other basins are found too
     radius = min(topd[0], threshold, BALL_MAX)
-    if ball.shape[0] > 0 and lb.shape[0] > 0 and (lb.min() < radius):
+    # the ball's volume shrinks as radius^dof: small balls need fewer draws (all of them from 1 rad up)
+    n_ball = min(ball.shape[0], max(BALL_MIN, int(ball.shape[0] * radius)))
+    if n_ball > 0 and lb.shape[0] > 0 and (lb.min() < radius):
         # per candidate, the ball sample nearest to its contact; the BALL_TOP best candidates start
         # projections from their sample (one per candidate: diverse spheres / pairs, diverse basins)
         kbest = np.full(cs.shape[0], np.inf)
         karg = np.zeros(cs.shape[0], dtype=np.int64)
         qs = np.empty(J)
-        for m in range(ball.shape[0]):
+        for m in range(n_ball):
             for j in range(J):
                 qs[j] = q0[j] + radius * ball[m, j]
             fk(qs, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)

@@ -33,11 +33,11 @@ from .bounds import kinematic_bounds
 @dataclass(frozen=True)
 class OracleConfig:
     iterations: int = 40
-    perturbations: tuple[float, ...] = (0.2, 0.2, 0.5, 0.5, 1.0, 1.0)  # rad (per-joint std) of extra starts
+    perturbations: tuple[float, ...] = (0.2, 0.5, 1.0)  # rad (per-joint std) of extra starts
     ball_samples: int = 1024  # configurations drawn in the ball of the best radius (globalisation), point term
     self_ball_samples: int = 128  # the same for the self term (hundreds of pairs per sample: fewer draws)
     self_perturbations: int = 2  # how many of ``perturbations`` also start the self term's projections
-    retry_ball_samples: int = 16384  # a sample with no contact found for its point is retried with this many
+    retry_ball_samples: int = 4096  # a sample with no contact found for its point is retried with this many
     seed: int = 0
 
 
