@@ -47,3 +47,22 @@ def test_hull_frames_agree_with_link_frames(panda):
         s = spheres[link]
         depth = (np.linalg.norm(v[:, None] - s[None, :, :3], axis=-1) - s[None, :, 3]).min(1)
         assert depth.max() <= 1e-3
+
+
+def test_cli_spherize_writes_a_loadable_conservative_file(tmp_path, capsys):
+    from cssdf.cli import main
+
+    urdf = example_robot_data_dir() / "example-robot-data" / "robots" / "ur_description" / "urdf" / "ur5_robot.urdf"
+    cfg = tmp_path / "fit.yaml"
+    cfg.write_text("budget: 14\nmax_per_link: 3\nfit_samples: 600\niterations: 5\n")
+    out = tmp_path / "ur5.spheres.yaml"
+    assert main(["spherize", str(urdf), "--out", str(out), "--config", str(cfg)]) == 0
+    printed = capsys.readouterr().out
+    assert "max protrusion" in printed and out.exists()
+    assert out.read_text().startswith("# Fitted by: cssdf spherize")
+    robot = cssdf.load_robot(str(urdf), spheres=out)
+    assert robot.num_spheres <= 14
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("budgit: 3\n")
+    assert main(["spherize", str(urdf), "--out", str(out), "--config", str(bad)]) == 2
+    assert "unknown keys ['budgit']" in capsys.readouterr().err
