@@ -35,3 +35,12 @@ def test_planar_self_collision_boundary(planar):
     expected = np.pi - 2 * np.arcsin(0.4 / 1.2)
     assert abs(first - expected) < 2e-3
     assert bool(hit[q2 > expected + 2e-3].all())
+
+
+def test_spheres_and_self_collision_in_one_pass(panda, planar):
+    for robot in (panda, planar):
+        q = robot.sample_configurations(300, torch.Generator().manual_seed(2)).double().numpy()
+        s, hit = robot.spheres_and_self_collision(q)
+        assert np.array_equal(s, robot.spheres(q)) and np.array_equal(hit, robot.self_collision(q))
+        qt = torch.as_tensor(q).requires_grad_(True)  # the differentiable torch path agrees too
+        assert torch.equal(robot.self_collision(qt), torch.as_tensor(hit))

@@ -48,13 +48,12 @@ def extended_box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
 
 def colliding(robot: Robot, q: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Sphere-model label of paired samples: self-collision, outside the limits, or p inside a sphere."""
-    qt = torch.as_tensor(q)
-    s = robot.spheres(qt).numpy()
+    s, self_hit = robot.spheres_and_self_collision(q)
     dim = robot.workspace_dim
     hit = (np.linalg.norm(s[..., :dim] - p[:, None, :], axis=-1) < s[..., dim]).any(-1)
     lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
     out = ((q < lo) | (q > hi)).any(-1)
-    return hit | out | robot.self_collision(qt).numpy()
+    return hit | out | self_hit
 
 
 def base_samples(robot: Robot, n: int, rng: np.random.Generator, cfg: SamplingConfig, biased: bool):

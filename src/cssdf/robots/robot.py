@@ -206,17 +206,27 @@ class Robot:
         qt, kind = as_configurations(q, self.dof)
         return kind.out(self._self_collision(qt))
 
+    def spheres_and_self_collision(self, q: Any) -> tuple[Any, Any]:
+        """``spheres(q)`` and ``self_collision(q)`` from one forward-kinematics pass."""
+        qt, kind = as_configurations(q, self.dof)
+        s3 = self._spheres3(qt)
+        s = s3[..., [0, 1, 3]] if self.workspace_dim == 2 else s3
+        return kind.out(s), kind.out(self._pairs_overlap(s3))
+
     def _self_collision(self, q: torch.Tensor) -> torch.Tensor:
+        return self._pairs_overlap(self._spheres3(q))
+
+    def _pairs_overlap(self, s: torch.Tensor) -> torch.Tensor:
+        """``s: (B, S, 4)`` (3-D centres, radii) -> ``(B,)`` some checked pair overlaps."""
         if self.self_collision_pairs.numel() == 0:
-            return torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
-        s = self._spheres3(q)
+            return torch.zeros(s.shape[0], dtype=torch.bool, device=s.device)
         if s.device.type == "cpu" and not s.requires_grad:
             from ._fast_spheres import pairs_overlap_kernel
 
-            out = np.empty(q.shape[0], dtype=np.bool_)
+            out = np.empty(s.shape[0], dtype=np.bool_)
             pairs_overlap_kernel(np.ascontiguousarray(s.numpy()), self.self_collision_pairs.numpy(), out)
             return torch.from_numpy(out)
-        i, j = self.self_collision_pairs[:, 0].to(q.device), self.self_collision_pairs[:, 1].to(q.device)
+        i, j = self.self_collision_pairs[:, 0].to(s.device), self.self_collision_pairs[:, 1].to(s.device)
         gap = torch.linalg.vector_norm(s[:, i, :3] - s[:, j, :3], dim=-1) - (s[:, i, 3] + s[:, j, 3])
         return (gap < 0).any(-1)
 
