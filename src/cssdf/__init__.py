@@ -1,5 +1,6 @@
 """cssdf: learned configuration-space signed distance fields for safe robot motion."""
 
+from . import _numba_cache  # noqa: F401  (first: keys the compiled-kernel cache by the kernels' source)
 from . import errors as errors
 from .geometry.checker import ExactChecker as ExactChecker
 from .robots.registry import load_robot as load_robot

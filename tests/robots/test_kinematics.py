@@ -127,3 +127,16 @@ def test_spheres_are_differentiable(panda):
     q = panda.home.clone().requires_grad_(True)
     panda.spheres(q)[:, :3].sum().backward()
     assert q.grad is not None and torch.isfinite(q.grad).all() and q.grad.abs().sum() > 0
+
+
+def test_kernel_cache_is_keyed_by_kernel_source():
+    import os
+
+    import numba
+
+    from cssdf._numba_cache import kernel_digest
+
+    d = kernel_digest()
+    assert len(d) == 16 and d == kernel_digest()
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        assert numba.config.CACHE_DIR.endswith(d)
