@@ -110,7 +110,7 @@ def _check_manifest(out: Path, robot: Robot, cfg: GenerateConfig) -> dict | None
         raise FileFormatError(f"{path} is not valid JSON: {exc}") from exc
     if doc.get("robot") != robot.name or doc.get("spheres_sha256") != robot.description.spheres_sha256:
         raise FileFormatError(f"{out} holds a dataset of robot '{doc.get('robot')}' (sphere file {str(doc.get('spheres_sha256'))[:12]}), not '{robot.name}'")
-    mine = {k: v for k, v in asdict(cfg).items()}
+    mine = asdict(cfg)
     theirs = doc.get("config", {})
     if theirs != mine:
         diff = sorted(k for k in mine if theirs.get(k) != mine[k])

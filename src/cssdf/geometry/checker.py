@@ -135,21 +135,18 @@ class _MeshChecker:
         self.gd = self.gm.createData()
         self.n_robot = n
 
-    def _q_full(self, q: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(q, dtype=np.float64)
-
     def self_collision(self, q: np.ndarray) -> np.ndarray:
         pin = self.pin
         out = np.zeros(len(q), dtype=bool)
         for i, qi in enumerate(q):
-            out[i] = pin.computeCollisions(self.model, self.data, self.gm, self.gd, self._q_full(qi), True)
+            out[i] = pin.computeCollisions(self.model, self.data, self.gm, self.gd, qi, True)
         return out
 
     def points_inside(self, q: np.ndarray, points: np.ndarray) -> np.ndarray:
         pin = self.pin
         out = np.zeros((len(q), len(points)), dtype=bool)
         for i, qi in enumerate(q):
-            pin.forwardKinematics(self.model, self.data, self._q_full(qi))
+            pin.forwardKinematics(self.model, self.data, qi)
             for h in self.hulls:
                 M = self.data.oMi[h.body + 1]
                 local = (points - M.translation) @ M.rotation  # into the joint frame
@@ -175,9 +172,9 @@ class _MeshChecker:
         out = np.empty(len(q))
         for i, qi in enumerate(q):
             if stop_at_collision:
-                hit = pin.computeCollisions(self.model, self.data, gm, gd, self._q_full(qi), True)
+                hit = pin.computeCollisions(self.model, self.data, gm, gd, qi, True)
                 out[i] = -1.0 if hit else 1.0
             else:
-                pin.computeDistances(self.model, self.data, gm, gd, self._q_full(qi))
+                pin.computeDistances(self.model, self.data, gm, gd, qi)
                 out[i] = min(r.min_distance for r in gd.distanceResults)
         return out

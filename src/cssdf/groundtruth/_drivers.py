@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ._kernels import TOL, _h, centre, fk, free, norm_diff, polish, touch
+from ._kernels import TOL, _h, centre, contact_value, fk, free, norm_diff, polish, start_from, touch
 
 TOP = 3  # coarse contacts that get polished
 BALL_TOP = 16  # candidates whose nearest ball sample starts an extra projection
@@ -56,16 +56,13 @@ def hash_nearest_colliding(Q0, P, radius, hash_, out):  # pragma: no cover
 
 
 @njit(cache=True, inline="always")
-def _contact_value(q, kr, s, o, p, R, t, a, b):  # pragma: no cover
-    body, local, radius = kr[7], kr[8], kr[9]
-    centre(R, t, body, local, s, a)
-    if o >= 0:
-        centre(R, t, body, local, o, b)
-        rr = radius[s] + radius[o]
-    else:
-        b[0], b[1], b[2] = p[0], p[1], p[2]
-        rr = radius[s]
-    return np.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2) - rr
+def _keep_nearer(q, q0, best, out):  # pragma: no cover
+    """A verified candidate ``q``: copied to ``out`` if nearer to q0 than ``best``; the new best."""
+    dist = norm_diff(q, q0)
+    if dist < best:
+        out[:] = q
+        return dist
+    return best
 
 
 @njit(cache=True)
@@ -112,8 +109,7 @@ def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, i
                     continue
                 start[:] = Qh[hs]
             else:
-                for j in range(J):
-                    start[j] = q0[j] + (pert[e - 1, j] if e > 0 else 0.0)
+                start_from(q0, pert, e, start)
             if touch(q0, start, kr, s, o, p, iters, tmp) >= TOL:
                 continue
             _insert(topd, topq, tops, topo, norm_diff(tmp, q0), tmp, s, o)
@@ -139,7 +135,7 @@ def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, i
             for k in range(cs.shape[0]):
                 if lb[k] >= radius:
                     continue
-                v = _contact_value(qs, kr, cs[k], co[k], p, R, t, a, b) / lipk[k]
+                v = contact_value(kr, cs[k], co[k], p, R, t, a, b) / lipk[k]
                 if v < kbest[k]:
                     kbest[k], karg[k] = v, m
         order_k = np.argsort(kbest)
@@ -157,10 +153,7 @@ def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, i
             break
         q = polish(q0, topq[i], kr, tops[i], topo[i], p, iters)
         if abs(_h(q, kr, tops[i], topo[i], p, R, t, a, b, n, g)) < TOL:
-            dist = norm_diff(q, q0)
-            if dist < best:
-                best = dist
-                out_q[:] = q
+            best = _keep_nearer(q, q0, best, out_q)
     return best
 
 
@@ -220,16 +213,13 @@ def _free_best(q0, p, kr, cs, co, use_limits, lo, hi, pert, iters, qb):  # pragm
     start = np.empty(J)
     best = np.inf
     for e in range(pert.shape[0] + (2 if use_limits else 1)):
-        for j in range(J):
-            if e == pert.shape[0] + 1:
+        if e == pert.shape[0] + 1:  # clipped into the limits
+            for j in range(J):
                 start[j] = min(max(q0[j], lo[j]), hi[j])
-            else:
-                start[j] = q0[j] + (pert[e - 1, j] if e > 0 else 0.0)
+        else:
+            start_from(q0, pert, e, start)
         if free(q0, start, kr, cs, co, p, use_limits, lo, hi, iters, tmp) >= -1e-6:
-            dist = norm_diff(tmp, q0)
-            if dist < best:
-                best = dist
-                qb[:] = tmp
+            best = _keep_nearer(tmp, q0, best, qb)
     return best
 
 
@@ -255,7 +245,7 @@ def _point_one(q0, p, kr, lip, reach, root, pert, ball, hash_, iters, cap, thres
 
 
 @njit(cache=True)
-def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, iters, cap, threshold, qb):  # pragma: no cover
+def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap, threshold, qb):  # pragma: no cover
     J = q0.shape[0]
     R = np.empty((J, 3, 3))
     t = np.empty((J, 3))
@@ -283,17 +273,12 @@ def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, iters, cap, threshold
         threshold = lim
     co = pairs[:, 1].copy()
     tmp = np.empty(J)
-    best = nearest_contact(q0, q0[:3] * 0.0, kr, pairs[:, 0].copy(), co, lb, pair_lip, threshold, pert, ball, _empty_hash(J, kr[9].shape[0]), iters, tmp)
+    # pairs never read the hash (it serves point candidates only); p is unused for pairs
+    best = nearest_contact(q0, np.zeros(3), kr, pairs[:, 0].copy(), co, lb, pair_lip, threshold, pert, ball, hash_, iters, tmp)
     if best < threshold:
         qb[:] = tmp
         return best, 0
     return threshold, 1
-
-
-@njit(cache=True)
-def _empty_hash(J, S):  # pragma: no cover
-    grid = (np.zeros(3), 1.0, np.zeros(3, dtype=np.int64))
-    return (grid, np.zeros(1, np.int64), np.zeros(0, np.int32), np.zeros((0, J)), np.zeros((0, S, 3)))
 
 
 @njit(parallel=True, cache=True)
@@ -308,10 +293,12 @@ def point_distance(Q0, P, kr, lip, reach, root, pert, ball, hash_, iters, cap, o
 
 
 @njit(parallel=True, cache=True)
-def self_distance(Q0, kr, pairs, pair_lip, lo, hi, pert, ball, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
+def self_distance(Q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
+    (origin, dx, dims), offsets, entries, Qh, Ch = hash_
     for m in prange(Q0.shape[0]):
+        hh = ((origin, dx, dims), offsets, entries, Qh, Ch)
         qb = np.empty(Q0.shape[1])
-        d, st = _self_one(Q0[m], kr, pairs, pair_lip, lo, hi, pert, ball, iters, cap, cap, qb)
+        d, st = _self_one(Q0[m], kr, pairs, pair_lip, lo, hi, pert, ball, hh, iters, cap, cap, qb)
         out_d[m], out_status[m] = d, st
         out_qb[m, :] = qb
 
@@ -334,7 +321,7 @@ def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, per
         _, _, pt_in, fixed_hit = _point_terms(q0, p, kr, lip, reach, root, R, t, a)
         pt_in = pt_in or fixed_hit
         if self_in and not pt_in:
-            d, st = _self_one(q0, kr, pairs, pair_lip, lo, hi, self_pert, self_ball, iters, cap, cap, qs)
+            d, st = _self_one(q0, kr, pairs, pair_lip, lo, hi, self_pert, self_ball, hh, iters, cap, cap, qs)
             out_d[m], out_status[m] = d, st
             out_qb[m, :] = qs
         elif pt_in and not self_in:
@@ -342,7 +329,7 @@ def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, per
             out_d[m], out_status[m] = d, st
             out_qb[m, :] = qc
         elif pt_in and self_in:
-            ds, ss = _self_one(q0, kr, pairs, pair_lip, lo, hi, self_pert, self_ball, iters, cap, cap, qs)
+            ds, ss = _self_one(q0, kr, pairs, pair_lip, lo, hi, self_pert, self_ball, hh, iters, cap, cap, qs)
             dc, sc = _point_one(q0, p, kr, lip, reach, root, pert, ball, hh, iters, cap, cap, qc)
             if ds >= dc:
                 out_d[m], out_status[m] = ds, ss
@@ -352,7 +339,7 @@ def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, per
                 out_qb[m, :] = qc
         else:
             dc, sc = _point_one(q0, p, kr, lip, reach, root, pert, ball, hh, iters, cap, cap, qc)
-            ds, ss = _self_one(q0, kr, pairs, pair_lip, lo, hi, self_pert, self_ball, iters, cap, dc, qs)
+            ds, ss = _self_one(q0, kr, pairs, pair_lip, lo, hi, self_pert, self_ball, hh, iters, cap, dc, qs)
             if ds < dc:
                 out_d[m], out_status[m] = ds, ss
                 out_qb[m, :] = qs

@@ -45,9 +45,10 @@ def add_grad(R, t, anc, revolute, axis, b, c, n, sign, g):  # pragma: no cover
 
 
 @njit(cache=True, inline="always")
-def constraint(q, kr, s, o, p, R, t, ci, co, n, g):  # pragma: no cover
-    """Value and gradient of ``h`` (o < 0: sphere s vs point p) or ``g_so`` (o >= 0: pair)."""
-    parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, radius, anc = kr
+def contact_value(kr, s, o, p, R, t, ci, co):  # pragma: no cover
+    """``h`` (o < 0: sphere s vs point p) or ``g_so`` (o >= 0: pair) for frames ``R, t``; the two
+    centres are left in ``ci`` and ``co``."""
+    body, local, radius = kr[7], kr[8], kr[9]
     centre(R, t, body, local, s, ci)
     if o >= 0:
         centre(R, t, body, local, o, co)
@@ -55,6 +56,14 @@ def constraint(q, kr, s, o, p, R, t, ci, co, n, g):  # pragma: no cover
     else:
         co[0], co[1], co[2] = p[0], p[1], p[2]
         rr = radius[s]
+    return np.sqrt((ci[0] - co[0]) ** 2 + (ci[1] - co[1]) ** 2 + (ci[2] - co[2]) ** 2) - rr
+
+
+@njit(cache=True, inline="always")
+def constraint(q, kr, s, o, p, R, t, ci, co, n, g):  # pragma: no cover
+    """Value and gradient of ``h`` (o < 0: sphere s vs point p) or ``g_so`` (o >= 0: pair)."""
+    revolute, axis, body, radius, anc = kr[1], kr[6], kr[7], kr[9], kr[10]
+    value = contact_value(kr, s, o, p, R, t, ci, co)
     d0, d1, d2 = ci[0] - co[0], ci[1] - co[1], ci[2] - co[2]
     dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     if dist < 1e-12:
@@ -65,7 +74,18 @@ def constraint(q, kr, s, o, p, R, t, ci, co, n, g):  # pragma: no cover
     add_grad(R, t, anc, revolute, axis, body[s], ci, n, 1.0, g)
     if o >= 0:
         add_grad(R, t, anc, revolute, axis, body[o], co, n, -1.0, g)
-    return dist - rr
+    return value
+
+
+@njit(cache=True, inline="always")
+def _dots(g, q, q0):  # pragma: no cover
+    """``(|g|^2, (q - q0) . g)``: what the tangential steps need."""
+    gg = 0.0
+    vg = 0.0
+    for k in range(g.shape[0]):
+        gg += g[k] * g[k]
+        vg += (q[k] - q0[k]) * g[k]
+    return gg, vg
 
 
 @njit(cache=True, inline="always")
@@ -112,11 +132,7 @@ def touch(q0, start, kr, s, o, p, iters, out):  # pragma: no cover
     step = np.empty(J)
     for it in range(iters):
         h = _h(q, kr, s, o, p, R, t, ci, co, n, g)
-        gg = 0.0
-        vg = 0.0
-        for k in range(J):
-            gg += g[k] * g[k]
-            vg += (q[k] - q0[k]) * g[k]
+        gg, vg = _dots(g, q, q0)
         if gg < 1e-14:
             return np.inf
         tangential = it < 0.8 * iters
@@ -154,11 +170,7 @@ def polish(q0, q, kr, s, o, p, iters):  # pragma: no cover
     dist = norm_diff(q, q0)
     for _ in range(iters):
         _h(q, kr, s, o, p, R, t, ci, co, n, g)
-        gg = 0.0
-        vg = 0.0
-        for k in range(J):
-            gg += g[k] * g[k]
-            vg += (q[k] - q0[k]) * g[k]
+        gg, vg = _dots(g, q, q0)
         if gg < 1e-14:
             break
         perp2 = 0.0
@@ -267,6 +279,13 @@ def free(q0, start, kr, cs, co_, p, use_limits, lo, hi, iters, out):  # pragma: 
             break
     out[:] = q
     return worst
+
+
+@njit(cache=True, inline="always")
+def start_from(q0, pert, e, out):  # pragma: no cover
+    """Start ``e`` of a multi-start search: ``q0`` itself (e = 0) or ``q0 + pert[e - 1]``."""
+    for j in range(q0.shape[0]):
+        out[j] = q0[j] + (pert[e - 1, j] if e > 0 else 0.0)
 
 
 @njit(cache=True, inline="always")

@@ -89,7 +89,7 @@ class Oracle:
         self.ball = unit_ball(rng, self.config.ball_samples, robot.dof)
         self.self_ball = self.ball[: self.config.self_ball_samples]
         self.wide_ball = unit_ball(rng, self.config.retry_ball_samples, robot.dof)
-        self.self_pert = np.ascontiguousarray(self.pert[:: max(1, len(self.pert) // max(1, self.config.self_perturbations))][: self.config.self_perturbations])
+        self.self_pert = np.ascontiguousarray(self.pert[: self.config.self_perturbations])
         self.pairs = robot.self_collision_pairs.numpy().astype(np.int64).reshape(-1, 2)
         self.set_hash(spatial_hash)
 
@@ -133,7 +133,7 @@ class Oracle:
         M = len(q)
         d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
         pairs = self.pairs if len(self.pairs) else np.zeros((0, 2), np.int64)
-        _drivers.self_distance(q, self.kr, pairs, self.bounds.pair_lip, self.lo, self.hi, self.self_pert, self.self_ball, self.config.iterations, self.cap, d, qb, st)
+        _drivers.self_distance(q, self.kr, pairs, self.bounds.pair_lip, self.lo, self.hi, self.self_pert, self.self_ball, self.hash_, self.config.iterations, self.cap, d, qb, st)
         return d, qb, st
 
     def composite(self, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
