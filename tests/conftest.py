@@ -32,3 +32,26 @@ def shared_or_skip(path: Path) -> Path:
     if not path.exists():
         pytest.skip(f"shared benchmark data not found at {path}")
     return path
+
+
+@pytest.fixture(scope="session")
+def planar_data(tmp_path_factory, planar):
+    """A small exact-labelled planar2 dataset (complete strategy), shared by the net and field tests."""
+    from cssdf.data.generate import GenerateConfig, generate
+
+    out = tmp_path_factory.mktemp("planar_data")
+    generate(planar, out, GenerateConfig(samples=4000, seed=3, shard_size=2000), progress=False)
+    return out
+
+
+@pytest.fixture(scope="session")
+def planar_model(tmp_path_factory, planar, planar_data):
+    """A CSSDF-Net trained on ``planar_data`` for a few seconds (a small one: width 64)."""
+    import torch
+
+    from cssdf.net import NetConfig, TrainConfig, train
+
+    torch.manual_seed(0)
+    out = tmp_path_factory.mktemp("planar_model")
+    net = NetConfig.for_robot(planar, width=64, depth=3, dropout=0.0)
+    return train(planar, planar_data, out, TrainConfig(epochs=40, batch_size=128, lr=3e-3), net, progress=False)

@@ -1,7 +1,12 @@
 """cssdf: learned configuration-space signed distance fields for safe robot motion."""
 
+__version__ = "0.1.0"  # before the submodules: data.generate records it
+
 from . import _numba_cache  # noqa: F401  (first: keys the compiled-kernel cache by the kernels' source)
 from . import errors as errors
+from .field.distance_field import DistanceField as DistanceField
+from .field.pretrained import load_field as load_field
+from .field.query import FieldQuery as FieldQuery
 from .geometry.checker import ExactChecker as ExactChecker
 from .robots.registry import load_robot as load_robot
 from .robots.registry import robot_names as robot_names
@@ -10,10 +15,12 @@ from .scenes.scene import Problem as Problem
 from .scenes.scene import Scene as Scene
 from .scenes.scene import load_problems as load_problems
 
-__version__ = "0.1.0"
 
 __all__ = [
+    "DistanceField",
     "ExactChecker",
+    "FieldQuery",
+    "load_field",
     "Problem",
     "Robot",
     "Scene",

@@ -1,4 +1,4 @@
-"""The ``cssdf`` command line: ``info``, ``spherize``, ``generate``, ``demo``."""
+"""The ``cssdf`` command line: ``info``, ``spherize``, ``generate``, ``train``, ``eval``, ``experiment``, ``demo``."""
 
 from __future__ import annotations
 
@@ -108,6 +108,10 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--knn", default="ckdtree", help="boundary-mining index: ckdtree | hnsw (needs faiss-cpu)")
     gen.add_argument("--repair", action="store_true", help="set corrupt shards aside and regenerate them")
     gen.set_defaults(func=_generate)
+
+    from ._cli_net import add_net_commands
+
+    add_net_commands(sub)
 
     demo = sub.add_parser("demo", help="the main job on shipped defaults")
     demo.add_argument("--out", default="out/demo")

@@ -54,3 +54,7 @@ class RobotModelError(CssdfError, ValueError):
 
 class SphereFitError(CssdfError, RuntimeError):
     """Sphere fitting could not meet its coverage guarantee."""
+
+
+class MissingDependencyError(CssdfError):
+    """An optional dependency (an extra) is needed for this feature."""

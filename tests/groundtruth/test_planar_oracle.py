@@ -70,6 +70,17 @@ def test_self_distance_matches_grid(planar):
     assert err.mean() <= 0.005 and err.max() <= 2 * cell
 
 
+def test_outside_limits_beyond_the_fold(planar):
+    # q2 beyond -pi: the clip (q2 = -pi) folds link 2 exactly onto link 1, where pair gradients flip;
+    # the nearest free configuration is still |q2| = threshold, reached through the limit
+    d_in, _ = self_distance(planar, np.array([[0.4, -3.0]]))
+    threshold = 3.0 + d_in[0]  # self-collision starts at |q2| = threshold (about 2.46 rad)
+    q = np.array([[1.1861, -3.2220], [0.19, -3.204], [0.3, 3.3]])
+    d, g = self_distance(planar, q)
+    assert np.allclose(d, -(np.abs(q[:, 1]) - threshold), atol=1e-4)
+    assert np.allclose(np.abs(g[:, 1]), 1.0, atol=1e-4)
+
+
 def test_unreachable_point_is_self_only(planar):
     q = np.array([[0.3, 1.0], [0.0, 3.0]])
     d, g, qb = cspace_distance(planar, q, np.array([[9.0, 9.0]]))

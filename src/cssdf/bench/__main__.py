@@ -8,10 +8,10 @@ from pathlib import Path
 
 import torch
 
-from . import checker, data, fk, spheres
+from . import checker, data, fk, latency, spheres
 from .timing import machine_line
 
-BENCHMARKS = {"fk": fk.run, "spheres": spheres.run, "checker": checker.run, "data": data.run}
+BENCHMARKS = {"fk": fk.run, "spheres": spheres.run, "checker": checker.run, "data": data.run, "latency": latency.run}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -25,9 +25,10 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.names:
         text = f"<!-- made by: make bench (python -m cssdf.bench {name}) on {machine_line()} -->\n" + BENCHMARKS[name]()
         print(text)
-        tmp = out / f"bench_{name}.md.tmp"
+        fname = "latency.md" if name == "latency" else f"bench_{name}.md"  # the issue names results/latency.md
+        tmp = out / f"{fname}.tmp"
         tmp.write_text(text)
-        os.replace(tmp, out / f"bench_{name}.md")
+        os.replace(tmp, out / fname)
     return 0
 
 

@@ -2,7 +2,8 @@
 
 Now: both robots' summaries, the exact checker against the sphere model on a real benchmark scene,
 pictures of the planar arm and of the Panda's spheres over its collision hulls, and the exact C-space
-distance field of the planar arm (the oracle) in ``out/demo/``.
+distance field of the planar arm (the oracle) beside the shipped learned one in ``out/demo/``, and the
+shipped Panda field queried on the bookshelf point cloud against the exact mesh checker.
 """
 
 from __future__ import annotations
@@ -103,20 +104,28 @@ def _plot_planar_cspace(robot: Robot, path: Path, n: int = 72) -> str:
     axis = np.linspace(-np.pi, np.pi, n)
     q = np.stack(np.meshgrid(axis, axis, indexing="ij"), -1).reshape(-1, 2)
     d, _, _ = cspace_distance(robot, q, points)  # (n*n, 3), composite per point (eq. 3)
-    field = np.where((d < 0).all(1), d.max(1), d.min(1)).reshape(n, n)  # eq. 4 over the set
-    fig, ax = plt.subplots(figsize=(6, 5))
+    exact = np.where((d < 0).all(1), d.max(1), d.min(1)).reshape(n, n)  # eq. 4 over the set
+    from ..field.pretrained import load_field
+
+    learned = load_field("planar2").query(q, points, grad=False).distance.reshape(n, n)
     from matplotlib.colors import TwoSlopeNorm
 
-    norm = TwoSlopeNorm(vmin=min(field.min(), -1e-3), vcenter=0.0, vmax=max(field.max(), 1e-3))
-    im = ax.imshow(field.T, origin="lower", extent=(-np.pi, np.pi, -np.pi, np.pi), cmap="RdBu", norm=norm)
-    ax.contour(axis, axis, field.T, levels=[0.0], colors="k", linewidths=1)
-    fig.colorbar(im, label="d (rad)")
-    ax.set_xlabel("q1")
-    ax.set_ylabel("q2")
-    ax.set_title("planar2: exact C-space distance to 3 points + self-collision")
+    norm = TwoSlopeNorm(vmin=min(exact.min(), -1e-3), vcenter=0.0, vmax=max(exact.max(), 1e-3))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    for ax, field, title in zip(axes, (exact, learned), ("exact (oracle)", "learned (shipped CSSDF-Net)")):
+        im = ax.imshow(field.T, origin="lower", extent=(-np.pi, np.pi, -np.pi, np.pi), cmap="RdBu", norm=norm)
+        ax.contour(axis, axis, exact.T, levels=[0.0], colors="k", linewidths=1)
+        ax.contour(axis, axis, field.T, levels=[0.0], colors="y", linewidths=1, linestyles="--")
+        ax.set_xlabel("q1")
+        ax.set_ylabel("q2")
+        ax.set_title(f"planar2 {title}")
+    fig.colorbar(im, ax=axes, label="d (rad); black: exact boundary, yellow: this panel's")
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
-    return f"planar2 exact field on a {n}x{n} grid: {100 * (field < 0).mean():.1f} % of the joint box in collision"
+    field = exact
+    mae = float(np.abs(learned - exact).mean())
+    return (f"planar2 field on a {n}x{n} grid: {100 * (field < 0).mean():.1f} % of the joint box in collision; "
+            f"learned vs exact: MAE {mae:.4f} rad, sign agreement {100 * ((learned < 0) == (exact < 0)).mean():.2f} %")
 
 
 def _scene_check(robot: Robot) -> str:
@@ -134,12 +143,38 @@ def _scene_check(robot: Robot) -> str:
     )
 
 
+def _field_check(robot: Robot) -> str:
+    """The shipped Panda field on the bookshelf point cloud, against the exact mesh checker."""
+    if not SHARED_PROBLEM.exists():
+        return f"(shared benchmark {SHARED_PROBLEM} not found: field check skipped)"
+    import time
+
+    from ..field.pretrained import load_field
+
+    field = load_field("panda")
+    scene = Scene.from_problem(SHARED_PROBLEM)
+    cloud = torch.as_tensor(scene.point_cloud(0.01))
+    q = robot.sample_configurations(300, torch.Generator().manual_seed(1))
+    t0 = time.perf_counter()
+    res = field.query(q, cloud)
+    dt = time.perf_counter() - t0
+    mesh = torch.as_tensor(ExactChecker(robot).scene_collision(q, scene))
+    pred = res.distance < 0
+    return (
+        f"panda field, bookshelf_small cloud ({len(cloud)} points), 300 configurations in {1e3 * dt:.0f} ms "
+        f"({100 * res.evaluated / (len(q) * len(cloud)):.2f} % of pairs evaluated after certified culling): "
+        f"predicted colliding {int(pred.sum())}, mesh checker colliding {int(mesh.sum())}, "
+        f"missed collisions (field safe, mesh colliding) {int((~pred & mesh).sum())}, false alarms {int((pred & ~mesh).sum())}"
+    )
+
+
 def run_demo(out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     planar, panda = load_robot("planar2"), load_robot("panda")
     print(planar.summary())
     print(panda.summary())
     print(_scene_check(panda))
+    print(_field_check(panda))
     _plot_planar(planar, out / "planar2.png")
     _plot_panda(panda, out / "panda_spheres.png")
     print(_plot_planar_cspace(planar, out / "planar2_cspace.png"))

@@ -17,6 +17,8 @@ BALL_MAX = 3.0  # rad: ball radius when nothing was found yet
 BALL_MIN = 64  # fewest ball draws, however small the ball
 
 
+INWARD_STEPS = np.array([0.1, 0.3])  # rad: extra starts inside the limits for a q outside them
+
 @njit(cache=True)
 def _hash_start(q0, p, s, radius, hgrid, offsets, entries, Qh, Ch):  # pragma: no cover
     """The hashed configuration nearest to q0 (in C-space) whose sphere s contains p, or -1."""
@@ -207,15 +209,31 @@ def _self_terms(q0, kr, pairs, pair_lip, lo, hi, R, t, a, b):  # pragma: no cove
 @njit(cache=True)
 def _free_best(q0, p, kr, cs, co, use_limits, lo, hi, pert, iters, qb):  # pragma: no cover
     """The nearest verified-free configuration over the starts q0, q0 + perturbations and (with
-    limits) q0 clipped into the limits; returns its distance (inf if none verified)."""
+    limits, q0 outside them) q0 clipped into the limits and moved INWARD_STEPS further in on the
+    clipped joints; returns its distance (inf if none verified).
+
+    The inward starts matter where the clip is degenerate: planar2 folded exactly onto itself at
+    q2 = -pi has pair gradients that flip sign there, so a projection started on it cannot cross."""
     J = q0.shape[0]
     tmp = np.empty(J)
     start = np.empty(J)
     best = np.inf
-    for e in range(pert.shape[0] + (2 if use_limits else 1)):
-        if e == pert.shape[0] + 1:  # clipped into the limits
+    clipped = False
+    if use_limits:
+        for j in range(J):
+            clipped = clipped or q0[j] < lo[j] or q0[j] > hi[j]
+    n_extra = (1 + INWARD_STEPS.shape[0]) if clipped else 0
+    for e in range(pert.shape[0] + 1 + n_extra):
+        k = e - pert.shape[0] - 1  # >= 0: the clip (k = 0) and its inward moves
+        if k >= 0:
+            step = INWARD_STEPS[k - 1] if k > 0 else 0.0
             for j in range(J):
-                start[j] = min(max(q0[j], lo[j]), hi[j])
+                c = min(max(q0[j], lo[j]), hi[j])
+                if q0[j] < lo[j]:
+                    c = min(lo[j] + step, hi[j])
+                elif q0[j] > hi[j]:
+                    c = max(hi[j] - step, lo[j])
+                start[j] = c
         else:
             start_from(q0, pert, e, start)
         if free(q0, start, kr, cs, co, p, use_limits, lo, hi, iters, tmp) >= -1e-6:

@@ -14,17 +14,29 @@ from numba import njit, prange
 from ._fk_kernels import centre, fk
 
 
+@njit(cache=True, inline="always")
+def _one(qb, parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, radius, out_b):  # pragma: no cover
+    J = qb.shape[0]
+    R = np.empty((J, 3, 3), dtype=qb.dtype)
+    t = np.empty((J, 3), dtype=qb.dtype)
+    c = np.empty(3, dtype=qb.dtype)
+    fk(qb, parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t)
+    for s in range(body.shape[0]):
+        centre(R, t, body, local, s, c)
+        out_b[s, 0], out_b[s, 1], out_b[s, 2], out_b[s, 3] = c[0], c[1], c[2], radius[s]
+
+
 @njit(parallel=True, cache=True)
 def sphere_kernel(q, parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, radius, out):  # pragma: no cover
-    B, J = q.shape
-    for b in prange(B):
-        R = np.empty((J, 3, 3), dtype=q.dtype)
-        t = np.empty((J, 3), dtype=q.dtype)
-        c = np.empty(3, dtype=q.dtype)
-        fk(q[b], parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t)
-        for s in range(body.shape[0]):
-            centre(R, t, body, local, s, c)
-            out[b, s, 0], out[b, s, 1], out[b, s, 2], out[b, s, 3] = c[0], c[1], c[2], radius[s]
+    for b in prange(q.shape[0]):
+        _one(q[b], parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, radius, out[b])
+
+
+@njit(cache=True)
+def sphere_kernel_serial(q, parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, radius, out):  # pragma: no cover
+    """Small batches (a query's few configurations): no thread start-up."""
+    for b in range(q.shape[0]):
+        _one(q[b], parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, radius, out[b])
 
 
 def chain_arrays(chain, dtype) -> tuple[np.ndarray, ...]:

@@ -155,7 +155,7 @@ class Robot:
 
     def _spheres_compiled(self, q: torch.Tensor) -> torch.Tensor:
         """``(B, S, 4)`` from the numba kernel (no autograd; same numbers as the torch path)."""
-        from ._fast_spheres import chain_arrays, sphere_kernel
+        from ._fast_spheres import chain_arrays, sphere_kernel, sphere_kernel_serial
 
         dt = np.float64 if q.dtype == torch.float64 else np.float32
         key = ("compiled", dt)
@@ -169,7 +169,7 @@ class Robot:
         arrays, body, local, radius = self._cache[key]
         qn = np.ascontiguousarray(q.detach().numpy())
         out = np.empty((qn.shape[0], self.num_spheres, 4), dtype=dt)
-        sphere_kernel(qn, *arrays, body, local, radius, out)
+        (sphere_kernel if qn.shape[0] >= 64 else sphere_kernel_serial)(qn, *arrays, body, local, radius, out)
         return torch.from_numpy(out)
 
     def sphere_jacobian(self, q: Any) -> Any:

@@ -1,0 +1,151 @@
+"""``cssdf train``, ``cssdf eval`` and ``cssdf experiment ablation``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+
+
+def _robot_of(data: str, name: str | None):
+    from .robots.registry import load_robot
+
+    if name:
+        return load_robot(name)
+    from .data.dataset import ShardDataset  # noqa: F401  (validates the folder below)
+    from .data.generate import MANIFEST
+    from pathlib import Path
+
+    path = Path(data) / MANIFEST
+    if not path.exists():
+        from .errors import MissingFileError
+
+        raise MissingFileError(f"no dataset in {data}: {MANIFEST} not found")
+    return load_robot(json.loads(path.read_text())["robot"])
+
+
+def _train(args: argparse.Namespace) -> int:
+    import torch
+
+    from .net.model import NetConfig
+    from .net.train import TrainConfig, train
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    robot = _robot_of(args.data, args.robot)
+    cfg = TrainConfig.from_yaml(args.config) if args.config else TrainConfig()
+    over = {k: v for k, v in (("epochs", args.epochs), ("batch_size", args.batch_size), ("lr", args.lr), ("max_minutes", args.max_minutes), ("seed", args.seed)) if v is not None}
+    cfg = TrainConfig.from_dict({**cfg.to_dict(), **over})
+    net_over = {k: v for k, v in (("width", args.width), ("depth", args.depth), ("dropout", args.dropout), ("frequencies", args.frequencies), ("activation", args.activation)) if v is not None}
+    if args.no_batch_norm:
+        net_over["batch_norm"] = False
+    net = NetConfig.for_robot(robot, **net_over)
+    command = "cssdf " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    res = train(robot, args.data, args.out, cfg, net, command=command)
+    print(f"trained {res.epochs} epochs ({res.stopped}) in {res.wall_s:.0f} s, {res.samples_per_s:.0f} samples/s -> {res.checkpoint}")
+    print("validation split:")
+    print(res.val.table())
+    if args.test:
+        from .net.metrics import evaluate_folder
+        from .net.checkpoint import read_meta, save_checkpoint
+
+        m = evaluate_folder(res.model, args.test, robot)
+        meta = read_meta(res.checkpoint)
+        meta["metrics"]["test"] = {"folder": args.test, **m.to_dict()}
+        save_checkpoint(res.checkpoint, res.model, {k: v for k, v in meta.items() if k not in ("format", "net", "weights", "weights_sha256")})
+        print(f"held-out test set {args.test}:")
+        print(m.table())
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from .field.pretrained import load_field
+    from .net.metrics import evaluate_folder
+
+    field = load_field(args.model)
+    m = evaluate_folder(field.model, args.data, field.robot)
+    print(f"model {args.model} on {args.data}:")
+    print(m.table())
+    if args.json:
+        print(json.dumps(m.to_dict(), indent=2))
+    return 0
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    from .experiments.ablation import AblationConfig, run_ablation
+
+    cfg = AblationConfig(robot=args.robot, sizes=tuple(args.sizes), epochs=args.epochs, workdir=args.workdir)
+    path = run_ablation(cfg, out=args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    import contextlib
+    import io
+
+    from .field.export import export
+    from .field.pretrained import load_field
+
+    field = load_field(args.model)
+    out = args.out or f"{field.robot.name}.{'pt' if args.format == 'torchscript' else 'onnx'}"
+    with contextlib.redirect_stdout(io.StringIO()):  # the ONNX exporter narrates its passes
+        path = export(field.model, out, args.format)
+    print(f"wrote {path} ({args.format}): inputs q (M, {field.robot.dof}), p (M, {field.robot.workspace_dim}) float32 -> d (M,) rad")
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from .bench.__main__ import main as bench_main
+
+    return bench_main([args.name, "--out", args.out])
+
+
+def add_net_commands(sub) -> None:
+    tr = sub.add_parser("train", help="train a CSSDF-Net on a generated dataset (resumes after a kill)")
+    tr.add_argument("--data", required=True)
+    tr.add_argument("--out", required=True)
+    tr.add_argument("--robot", help="default: the dataset's robot")
+    tr.add_argument("--config", help="YAML file of TrainConfig fields")
+    tr.add_argument("--epochs", type=int)
+    tr.add_argument("--batch-size", type=int)
+    tr.add_argument("--lr", type=float)
+    tr.add_argument("--seed", type=int)
+    tr.add_argument("--max-minutes", type=float, help="wall-time budget of this run (rerun to continue)")
+    tr.add_argument("--width", type=int)
+    tr.add_argument("--depth", type=int)
+    tr.add_argument("--dropout", type=float)
+    tr.add_argument("--frequencies", type=int)
+    tr.add_argument("--activation", help="relu (paper) | silu | softplus")
+    tr.add_argument("--no-batch-norm", action="store_true", help="leave out the paper's batch normalisation")
+    tr.add_argument("--threads", type=int, default=0)
+    tr.add_argument("--test", help="held-out dataset folder: its metrics are stored in the model JSON")
+    tr.set_defaults(func=_train)
+
+    ev = sub.add_parser("eval", help="metrics of a model on a labelled dataset")
+    ev.add_argument("--model", required=True, help="a shipped name (planar2, panda) or a checkpoint path")
+    ev.add_argument("--data", required=True)
+    ev.add_argument("--json", action="store_true")
+    ev.set_defaults(func=_eval)
+
+    xp = sub.add_parser("export", help="export a model's network (torchscript | onnx)")
+    xp.add_argument("--model", required=True, help="a shipped name or a checkpoint path")
+    xp.add_argument("--format", required=True, choices=["torchscript", "onnx"])
+    xp.add_argument("--out")
+    xp.set_defaults(func=_export)
+
+    bn = sub.add_parser("bench", help="run one benchmark (as make bench does), e.g. latency")
+    bn.add_argument("name")
+    bn.add_argument("--out", default="results")
+    bn.set_defaults(func=_bench)
+
+    ex = sub.add_parser("experiment", help="reproduce a table of the paper")
+    exs = ex.add_subparsers(dest="experiment", required=True)
+    ab = exs.add_parser("ablation", help="data-strategy and loss ablation (paper Table ablation)")
+    ab.add_argument("--robot", default="planar2")
+    ab.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000])
+    ab.add_argument("--epochs", type=int, default=200)
+    ab.add_argument("--workdir", default="data/ablation")
+    ab.add_argument("--out", default=None, help="default: results/ablation_<robot>.md")
+    ab.set_defaults(func=_experiment)

@@ -1,0 +1,106 @@
+"""Paper Table "System inference performance for the 7-DoF manipulator", ours beside a naive baseline.
+
+One configuration per query (a fresh one each repetition), points drawn from the MotionBenchMaker
+small-bookshelf point cloud (5 mm spacing, in the robot's frame). Rows: our query engine with
+certified culling, the same engine evaluating every point, and the naive baseline — the same network
+in plain eager PyTorch with autograd over all points followed by eq. 4 — all measured in this run.
+Median of repeated runs, in ms. The trajectory case is 64 configurations x 1e3 points in one call.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+import torch
+
+from .timing import machine_line, markdown_table
+
+SIZES = (1, 10, 100, 1_000, 10_000, 100_000)
+PAPER = {"Dis (CPU)": (0.302, 0.367, 0.633, 2.431, 28.721, 286.053), "Dis+Grad (CPU)": (0.704, 0.866, 1.576, 5.846, 58.785, 578.978),
+         "Dis (GPU)": (1.185, 1.102, 1.107, 1.174, 2.118, 22.193), "Dis+Grad (GPU)": (2.676, 2.551, 2.549, 2.739, 4.302, 43.233)}
+
+
+def naive_query(model, q: torch.Tensor, points: torch.Tensor, grad: bool):
+    """Plain eager torch: the network on every (q, p) pair, eq. 4, autograd for the gradient."""
+    B, N = q.shape[0], points.shape[0]
+    with torch.enable_grad() if grad else torch.no_grad():
+        qq = q.detach().clone().requires_grad_(grad)
+        d = model(qq[:, None].expand(B, N, -1).reshape(B * N, -1), points[None].expand(B, N, -1).reshape(B * N, -1)).reshape(B, N)
+        all_neg = (d < 0).all(1)
+        out = torch.where(all_neg, d.max(1).values, d.min(1).values)
+        if grad:
+            (g,) = torch.autograd.grad(out.sum(), qq)
+            return out.detach(), g
+    return out, None
+
+
+def _median_ms(fn, configs: torch.Tensor, repeats: int) -> float:
+    fn(configs[:1])  # warm-up
+    times = []
+    for k in range(repeats):
+        q = configs[k % len(configs)][None]
+        t0 = time.perf_counter()
+        fn(q)
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times)
+
+
+BOOKSHELF = "benchmarks/motion_bench_maker/configs/problems/bookshelf_small_panda.yaml"
+
+
+def cloud(spacing: float = 0.005) -> np.ndarray:
+    """The small-bookshelf scene's surface points (``$CSSDF_SHARED``, default ``../shared``)."""
+    import os
+    from pathlib import Path
+
+    from ..scenes.scene import Scene
+
+    return Scene.from_problem(Path(os.environ.get("CSSDF_SHARED", "../shared")) / BOOKSHELF).point_cloud(spacing)
+
+
+def run(model: str = "panda") -> str:
+    from ..field.pretrained import load_field
+
+    field = load_field(model)
+    robot = field.robot
+    pts_all = torch.as_tensor(cloud())
+    rng = torch.Generator().manual_seed(0)
+    configs = robot.sample_configurations(64, generator=rng)
+    rows = []
+    ratios = []
+    for label, grad in (("Dis", False), ("Dis+Grad", True)):
+        ours_c, ours_f, naive = [], [], []
+        for n in SIZES:
+            pts = pts_all[torch.randperm(len(pts_all), generator=rng)[:n]]
+            reps = 30 if n <= 1000 else (10 if n <= 10_000 else 5)
+            ours_c.append(_median_ms(lambda q: field.query(q, pts, grad=grad, cull=True), configs, reps))
+            ours_f.append(_median_ms(lambda q: field.query(q, pts, grad=grad, cull=False), configs, reps))
+            naive.append(_median_ms(lambda q: naive_query(field.model, q, pts, grad), configs, max(3, reps // 3) if n >= 10_000 else reps))
+        rows += [[f"{label} ours (culled)", *ours_c], [f"{label} ours (no culling)", *ours_f], [f"{label} naive eager torch", *naive],
+                 [f"{label} speed-up culled / naive", *[f"{b / a:.1f}x" for a, b in zip(ours_c, naive)]]]
+        ratios.append((label, [b / a for a, b in zip(ours_c, naive)]))
+    for k, v in PAPER.items():
+        rows.append([f"paper {k}", *v])
+    traj_pts = pts_all[torch.randperm(len(pts_all), generator=rng)[:1000]]
+    traj = [[label,
+             1e3 * _t(lambda: field.query(configs, traj_pts, grad=True, cull=True)),
+             1e3 * _t(lambda: field.query(configs, traj_pts, grad=True, cull=False)),
+             1e3 * _t(lambda: naive_query(field.model, configs, traj_pts, True))] for label in ("64 configurations x 1e3 points, Dis+Grad",)]
+    text = [f"# Query latency (ms, median), {robot.name}, {machine_line()}", "",
+            "Command: `python -m cssdf.bench latency` (also `cssdf bench latency`, part of `make bench`).", "",
+            markdown_table(["mode", *[f"{n:g}" for n in SIZES]], rows), "",
+            markdown_table(["trajectory case", "ours culled", "ours no culling", "naive eager torch"], traj), "",
+            "Targets (2 cores): Dis+Grad <= 1 ms at 1e3 points, <= 20 ms at 1e5, >= 2x faster than naive at every size."]
+    return "\n".join(text) + "\n"
+
+
+def _t(fn, repeats: int = 7) -> float:
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)

@@ -1,0 +1,79 @@
+"""Ship a trained model inside the package: held-out metrics into its JSON, then copy it to
+``cssdf/field/pretrained/<name>/``.
+
+    python -m cssdf.experiments.ship --model models/panda --name panda --test data/panda_test data/panda_test_balanced
+
+Two kinds of metrics per test set: ``network`` (the raw CSSDF-Net, as `cssdf eval` prints) and
+``field`` (what `DistanceField.query` answers: the network closed with its own self term and corrected
+by the certified lower bound, docs/query.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import shutil
+import sys
+from pathlib import Path
+
+import torch
+
+from ..data.dataset import ShardDataset
+from ..field.distance_field import DistanceField
+from ..field.pretrained import PRETRAINED_DIR
+from ..net.checkpoint import load_checkpoint, read_meta, save_checkpoint
+from ..net.metrics import evaluate_folder, metrics_from_predictions
+from ..net.train import learnable
+from ..robots.registry import load_robot
+
+
+def field_metrics(field: DistanceField, folder: str):
+    x, d, g, _ = learnable(ShardDataset(folder), field.robot)
+    dof = field.robot.dof
+    ds, gs = [], []
+    for i in range(0, len(x), 4096):
+        res = field.query(x[i : i + 4096, :dof], x[i : i + 4096, None, dof:])
+        ds.append(res.distance)
+        gs.append(res.gradient)
+    return metrics_from_predictions(torch.cat(ds), torch.cat(gs), d, g)
+
+
+def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str) -> Path:
+    meta = read_meta(model_dir)
+    robot = load_robot(meta["robot"])
+    model, meta = load_checkpoint(model_dir, robot=robot)
+    field = DistanceField(model, robot, meta)
+    metrics = dict(meta.get("metrics", {}))
+    metrics["test"] = {}
+    for folder in tests:
+        net_m = evaluate_folder(model, folder, robot)
+        fld_m = field_metrics(field, folder)
+        metrics["test"][Path(folder).name] = {"network": net_m.to_dict(), "field": fld_m.to_dict()}
+        print(f"== {folder}: network | field")
+        for a, b in zip(net_m.table().splitlines(), fld_m.table().splitlines()):
+            print(f"{a:<45s} | {b.split()[-1] if b.split() else ''}")
+    keep = {k: v for k, v in meta.items() if k not in ("format", "net", "weights", "weights_sha256", "metrics", "shipped")}
+    keep["metrics"] = metrics
+    keep["shipped"] = {"command": command, "reason": reason}
+    dest = PRETRAINED_DIR / name
+    dest.mkdir(parents=True, exist_ok=True)
+    path = save_checkpoint(Path(model_dir) / "model.json", model, keep)
+    for suffix in (".json", ".safetensors"):
+        shutil.copyfile(path.with_suffix(suffix), dest / f"model{suffix}")
+    return dest
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m cssdf.experiments.ship")
+    p.add_argument("--model", required=True)
+    p.add_argument("--name", required=True)
+    p.add_argument("--test", nargs="+", default=[])
+    p.add_argument("--reason", default="")
+    args = p.parse_args(argv)
+    command = "python -m cssdf.experiments.ship " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
+    print(f"shipped to {ship(args.model, args.name, args.test, args.reason, command)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,66 @@
+"""Certified lower bound of the C-space distance from workspace geometry (docs/query.md).
+
+Sphere s moves at most ``lip[s]`` metres per radian of joint motion (``groundtruth.bounds``: only the
+joints upstream of its link count). To touch p it must close its gap ``|p - c_s(q)| - r_s``, so
+``d_c(p, q) >= LB(p, q) = min_s max(gap_s, 0) / lip[s]`` over the moving spheres. Base-fixed spheres
+never move: a point inside one collides in every configuration, a point outside it is never touched
+by it. The bound is exact geometry (no network), so culling with it is certified up to the network's
+own error (the margin).
+
+Two levels keep it cheap for 1e5 points: each link's spheres sit inside one bounding sphere (radius
+``R_g``, speed bound ``max lip``), whose gap over speed bounds every member's from below; only points
+that this coarse bound cannot dismiss get the per-sphere bound.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ..groundtruth.bounds import kinematic_bounds
+
+
+class CullingBounds:
+    def __init__(self, robot) -> None:
+        kb = kinematic_bounds(robot)
+        body = robot.sphere_body.numpy()
+        moving = np.flatnonzero(body >= 0)
+        self.moving = torch.as_tensor(moving)
+        self.radius = robot.sphere_radius.float()[self.moving]
+        self.inv_lip = torch.as_tensor(1.0 / kb.lip[moving], dtype=torch.float32)
+        self.dim = robot.workspace_dim
+        centres = robot.spheres(robot.home[None].double().numpy())[0, moving, : self.dim]
+        groups = [np.flatnonzero(body[moving] == b) for b in np.unique(body[moving])]
+        self.groups = [torch.as_tensor(g) for g in groups]
+        R = [max(np.linalg.norm(centres[g] - centres[g].mean(0), axis=1) + self.radius.numpy()[g]) for g in groups]
+        self.group_radius = torch.tensor(R, dtype=torch.float32)
+        self.group_inv_lip = torch.tensor([float(self.inv_lip[g].min()) for g in self.groups], dtype=torch.float32)
+        self._member = torch.zeros(len(groups), len(moving))
+        for k, g in enumerate(groups):
+            self._member[k, g] = 1.0 / len(g)  # group centre = mean of its (rigidly attached) centres
+
+    def to(self, device) -> "CullingBounds":
+        for k in ("moving", "radius", "inv_lip", "group_radius", "group_inv_lip", "_member"):
+            setattr(self, k, getattr(self, k).to(device))
+        self.groups = [g.to(device) for g in self.groups]
+        return self
+
+    def lower_bound(self, centres: torch.Tensor, points: torch.Tensor, threshold: torch.Tensor | None = None) -> torch.Tensor:
+        """``centres (B, S, dim)`` (all spheres), ``points (1|B, N, dim)`` -> ``LB (B, N)`` in rad.
+
+        With ``threshold (B,)`` the per-sphere bound is computed only where the coarse bound is at most
+        the threshold; elsewhere the (smaller, still valid) coarse bound is returned."""
+        c = centres[:, self.moving]  # (B, S', dim)
+        B, N = c.shape[0], points.shape[1]
+        if N == 0:
+            return c.new_zeros(B, 0)
+        gc = self._member.to(c) @ c  # (B, G, dim)
+        lb = (torch.cdist(points, gc) - self.group_radius).clamp_min_(0.0).mul_(self.group_inv_lip).amin(-1)  # (B, N)
+        if lb.shape[0] != B:
+            lb = lb.expand(B, N).clone()
+        b, i = (lb <= threshold[:, None]).nonzero(as_tuple=True) if threshold is not None else torch.ones_like(lb, dtype=torch.bool).nonzero(as_tuple=True)
+        if b.numel():
+            p = points[b if points.shape[0] > 1 else torch.zeros_like(b), i]  # (M, dim)
+            gap = (torch.linalg.vector_norm(p[:, None, :] - c[b], dim=-1) - self.radius).clamp_min_(0.0)
+            lb[b, i] = (gap * self.inv_lip).amin(-1)
+        return lb

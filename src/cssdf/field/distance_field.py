@@ -1,0 +1,153 @@
+"""``DistanceField``: a trained CSSDF-Net bound to its robot — eq. 3 per point, eq. 4 per point set.
+
+Exact rules shared by every query (docs/query.md):
+- a point outside the robot's certified workspace bounds, or one whose certified C-space lower bound
+  ``LB`` exceeds the self term, cannot be touched before the self term is met: its value is the self
+  term ``d_s_hat = d_hat(q, virtual point)``;
+- a point inside a sphere fixed to the base collides in every configuration: ``-cap``;
+- every other point: ``eq3(d_s_hat, max(d_hat(q, p), LB))`` (the true d_c is >= LB).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+
+from .._arrays import as_configurations, as_tensor, check_finite
+from ..errors import InvalidInputError, PointDimensionError, ShapeError
+from ..net.model import CSSDFNet
+from .culling import CullingBounds
+from .fast_net import FastNet
+from .query import SELF, FieldQuery, composite, pair_points, pair_values
+
+DEFAULT_MARGIN = 0.0  # rad: extra allowance in the culling rules; exactness does not need one (docs/query.md)
+
+
+class DistanceField:
+    def __init__(self, model: CSSDFNet, robot, meta: dict | None = None, margin: float | None = None) -> None:
+        if model.cfg.dof != robot.dof or model.cfg.dim != robot.workspace_dim:
+            raise InvalidInputError(f"model has dof {model.cfg.dof}, dim {model.cfg.dim}; robot '{robot.name}' has dof {robot.dof}, dim {robot.workspace_dim}")
+        self.model = model.eval()
+        self.robot = robot
+        self.meta = meta or {}
+        self.margin = float(margin if margin is not None else self.meta.get("query_margin", DEFAULT_MARGIN))
+        self.net = FastNet(self.model)
+        self.bounds = CullingBounds(robot)
+        lo, hi = robot.workspace_bounds
+        self._p_lower, self._p_upper = lo.float(), hi.float()
+        self.virtual_point = hi.float().clone()
+        self.cap = float((torch.tensor(model.cfg.q_upper) - torch.tensor(model.cfg.q_lower)).norm())
+        base = robot.sphere_body == -1
+        centres = torch.as_tensor(robot.spheres(robot.home[None].double().numpy())[0, :, : robot.workspace_dim])
+        self._base_centres, self._base_radius = centres[base].float(), robot.sphere_radius[base].float()
+        self._device = torch.device("cpu")
+
+    @property
+    def dtype(self) -> torch.dtype:
+        return torch.float32
+
+    @property
+    def device(self) -> torch.device:
+        return self._device
+
+    def to(self, device: str | torch.device) -> "DistanceField":
+        device = torch.device(device)
+        self.model.to(device)
+        self.net.to(device)
+        self.bounds.to(device)
+        for name in ("_p_lower", "_p_upper", "virtual_point", "_base_centres", "_base_radius"):
+            setattr(self, name, getattr(self, name).to(device))
+        self._device = device
+        return self
+
+    # --------------------------------------------------------------- validation
+    def _configurations(self, q: Any):
+        qt, kind = as_configurations(q, self.robot.dof)
+        if qt.device != self._device:
+            raise InvalidInputError(f"q is on {qt.device}, the field on {self._device}: move one with .to()")
+        return qt, kind
+
+    def _points(self, points: Any, batch: int) -> torch.Tensor | None:
+        """``(N, dim)`` or ``(B, N, dim)`` -> ``(1 or B, N, dim)`` float32; None for no points."""
+        if points is None:
+            return None
+        t, _ = as_tensor(points, "points")
+        dim = self.robot.workspace_dim
+        if t.ndim not in (2, 3):
+            raise ShapeError(f"points must have shape (N, {dim}) or (B, N, {dim}), got {tuple(t.shape)}")
+        if t.shape[-1] != dim:
+            raise PointDimensionError(f"points are {t.shape[-1]}-D, the robot's workspace is {dim}-D")
+        if t.ndim == 3 and t.shape[0] != batch:
+            raise ShapeError(f"points has {t.shape[0]} point sets for {batch} configurations")
+        if t.device != self._device:
+            raise InvalidInputError(f"points are on {t.device}, the field on {self._device}: move one with .to()")
+        check_finite(t, "points")
+        return (t[None] if t.ndim == 2 else t).float()
+
+    # ------------------------------------------------------------------ pieces
+    def _self_term(self, fq: torch.Tensor) -> torch.Tensor:
+        return self.net.trunk(fq + self.net.p_features(self.virtual_point[None]))
+
+    def _rules(self, q: torch.Tensor, pts: torch.Tensor, d_s: torch.Tensor):
+        """``lb, far, fixed (B, N)`` for ``pts (1|B, N, dim)``."""
+        centres = torch.as_tensor(self.robot.spheres(q.detach().cpu().double().numpy()), dtype=torch.float32, device=q.device)[..., : self.robot.workspace_dim]
+        lb = self.bounds.lower_bound(centres, pts, threshold=d_s.clamp_min(0.0) + self.margin)
+        outside = ((pts < self._p_lower) | (pts > self._p_upper)).any(-1)
+        if len(self._base_radius):
+            fixed = ((pts[:, :, None, :] - self._base_centres).square().sum(-1) < self._base_radius.square()).any(-1)
+        else:
+            fixed = torch.zeros(pts.shape[:2], dtype=torch.bool, device=pts.device)
+        B = q.shape[0]
+        # LB > 0: no sphere holds p, so d_c >= LB > 0 and eq. 3 gives d_s whenever LB > d_s as well
+        far = outside.expand(B, -1) | ((lb > 0) & (lb > (d_s + self.margin)[:, None]))
+        return lb, far & ~fixed.expand(B, -1), fixed.expand(B, -1)
+
+    # ------------------------------------------------------------------ queries
+    @torch.no_grad()
+    def pointwise(self, q: Any, points: Any) -> Any:
+        """``q (dof,) | (B, dof)``, ``points (N, dim) | (B, N, dim)`` -> ``d (B, N)`` (eq. 3, radians)."""
+        qt, kind = self._configurations(q)
+        pts = self._points(points, qt.shape[0])
+        q32 = qt.float()
+        fq = self.net.q_features(q32)
+        d_s = self._self_term(fq)
+        B, N = q32.shape[0], pts.shape[1]
+        lb, far, fixed = self._rules(q32, pts, d_s)
+        b, i = torch.ones(B, N, dtype=torch.bool, device=q32.device).nonzero(as_tuple=True)
+        v = pair_values(self.net, fq, pts, d_s, lb, b, i).reshape(B, N)
+        d = torch.where(far, d_s[:, None].expand(B, N), v)
+        d = torch.where(fixed, torch.full_like(d, -self.cap), d)
+        return kind.out(d.to(qt.dtype))
+
+    @torch.no_grad()
+    def query(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True) -> FieldQuery:
+        """Eq. 4 over ``points`` (``None`` or empty: the self term only).
+
+        ``q (dof,) | (B, dof)``; ``points (N, dim) | (B, N, dim)``. Returns ``distance (B,)``,
+        ``gradient (B, dof)`` in joint units (None if ``grad=False``) and ``index (B,)`` of the deciding
+        point (-1: self-collision / joint limits decide). ``cull=False`` evaluates every point.
+        """
+        qt, kind = self._configurations(q)
+        pts = self._points(points, qt.shape[0])
+        q32 = qt.float()
+        B = q32.shape[0]
+        fq = self.net.q_features(q32)
+        d_s = self._self_term(fq)
+        if pts is None or pts.shape[1] == 0:
+            dist, idx, evaluated = d_s, torch.full((B,), SELF, dtype=torch.long, device=q32.device), B
+            fixed_hit = torch.zeros(B, dtype=torch.bool, device=q32.device)
+            p_sel = self.virtual_point.expand(B, -1)
+        else:
+            lb, far, fixed = self._rules(q32, pts, d_s)
+            dist, idx, evaluated = composite(self.net, fq, pts, d_s, lb, far, fixed, self.cap, self.margin, cull)
+            evaluated += B
+            rows = torch.arange(B, device=q32.device)
+            safe_idx = idx.clamp_min(0)
+            fixed_hit = (idx >= 0) & fixed[rows, safe_idx]
+            p_sel = torch.where((idx == SELF)[:, None], self.virtual_point.expand(B, -1), pair_points(pts, rows, safe_idx))
+        gradient = None
+        if grad:
+            _, g = self.net.distance_and_gradient(q32, p_sel)
+            gradient = kind.out(torch.where(fixed_hit[:, None], torch.zeros_like(g), g).to(qt.dtype))
+        return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated)

@@ -1,0 +1,108 @@
+"""Checkpoints without pickle: ``<stem>.safetensors`` (weights) + ``<stem>.json`` (architecture,
+normalisation, robot, sphere-file hash, dataset manifest hash, training config, metrics, and the
+weights file's sha256 so a corrupt file is caught before it is used). Written atomically."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+
+from ..errors import FileFormatError, MissingFileError, RobotModelError
+from .model import CSSDFNet, NetConfig
+
+FORMAT = "cssdf-net/1"
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def atomic_json(path: Path, doc: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=2, sort_keys=False))
+    os.replace(tmp, path)
+
+
+def save_tensors(path: Path, tensors: dict[str, torch.Tensor]) -> str:
+    """Atomic safetensors write; returns the file's sha256."""
+    tmp = path.with_name(path.name + ".tmp")
+    save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp))
+    os.replace(tmp, path)
+    return _sha256(path)
+
+
+def load_tensors(path: Path, sha256: str | None) -> dict[str, torch.Tensor]:
+    if not path.exists():
+        raise MissingFileError(f"checkpoint weights {path} not found")
+    if sha256 is not None and _sha256(path) != sha256:
+        raise FileFormatError(f"checkpoint weights {path} are corrupt (sha256 differs from its JSON)")
+    try:
+        return load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise FileFormatError(f"checkpoint weights {path} cannot be read: {exc}") from exc
+
+
+def _resolve(path: str | os.PathLike) -> tuple[Path, Path]:
+    """A folder (holding ``model.json``), a ``.json`` or a ``.safetensors`` path -> (json, weights)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "model.json"
+    if path.suffix == ".safetensors":
+        path = path.with_suffix(".json")
+    return path, path.with_suffix(".safetensors")
+
+
+def save_checkpoint(path: str | os.PathLike, model: CSSDFNet, meta: dict) -> Path:
+    """Writes ``model.safetensors`` + ``model.json`` (or ``<stem>.*``); returns the JSON path."""
+    jpath, wpath = _resolve(path)
+    jpath.parent.mkdir(parents=True, exist_ok=True)
+    sha = save_tensors(wpath, model.state_dict())
+    atomic_json(jpath, {"format": FORMAT, **meta, "net": model.cfg.to_dict(), "weights": wpath.name, "weights_sha256": sha})
+    return jpath
+
+
+def read_meta(path: str | os.PathLike) -> dict:
+    jpath, _ = _resolve(path)
+    if not jpath.exists():
+        raise MissingFileError(f"checkpoint {jpath} not found")
+    try:
+        meta = json.loads(jpath.read_text())
+    except json.JSONDecodeError as exc:
+        raise FileFormatError(f"checkpoint {jpath} is not valid JSON: {exc}") from exc
+    if meta.get("format") != FORMAT:
+        raise FileFormatError(f"checkpoint {jpath} has format {meta.get('format')!r}, expected {FORMAT!r}")
+    return meta
+
+
+def check_robot(meta: dict, robot, where: str) -> None:
+    """A checkpoint is valid for a robot only with the same name and the same sphere file."""
+    name, sha = meta.get("robot"), meta.get("spheres_sha256")
+    if name != robot.name or sha != robot.description.spheres_sha256:
+        raise RobotModelError(
+            f"{where} was trained for robot '{name}' (sphere file {str(sha)[:12]}), "
+            f"not for '{robot.name}' (sphere file {robot.description.spheres_sha256[:12]})"
+        )
+
+
+def load_checkpoint(path: str | os.PathLike, robot=None) -> tuple[CSSDFNet, dict]:
+    """Returns the model in eval mode and its JSON metadata; with ``robot``, refuses another robot's model."""
+    jpath, _ = _resolve(path)
+    meta = read_meta(jpath)
+    if robot is not None:
+        check_robot(meta, robot, f"checkpoint {jpath}")
+    try:
+        model = CSSDFNet(NetConfig.from_dict(meta["net"]))
+    except (KeyError, TypeError) as exc:
+        raise FileFormatError(f"checkpoint {jpath} has no valid 'net' section: {exc}") from exc
+    state = load_tensors(jpath.with_name(meta.get("weights", jpath.stem + ".safetensors")), meta.get("weights_sha256"))
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as exc:
+        raise FileFormatError(f"checkpoint {jpath}: weights do not match the architecture: {exc}") from exc
+    return model.eval(), meta

@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+import torch
+
+from cssdf.errors import DofMismatchError, MissingFileError, NonFiniteInputError, PointDimensionError, RobotModelError, ShapeError, UnknownRobotError
+from cssdf.field import DistanceField, load_field
+from cssdf.net import CSSDFNet, NetConfig
+
+
+@pytest.fixture(scope="module")
+def panda_field(panda):
+    torch.manual_seed(0)
+    return DistanceField(CSSDFNet(NetConfig.for_robot(panda, width=32, depth=2)), panda)
+
+
+def test_shapes_and_types(panda_field, panda):
+    q = panda.home.numpy()
+    pts = np.random.default_rng(0).uniform(-0.5, 0.5, (5, 3))
+    d = panda_field.pointwise(q, pts)
+    assert isinstance(d, np.ndarray) and d.shape == (5,)
+    qb = torch.stack([panda.home, panda.home + 0.1]).double()
+    d2 = panda_field.pointwise(qb, torch.as_tensor(pts))
+    assert isinstance(d2, torch.Tensor) and d2.shape == (2, 5) and d2.dtype == torch.float64
+    assert np.allclose(d2[0].numpy(), d, atol=1e-6)
+    d3 = panda_field.pointwise(qb, torch.as_tensor(np.stack([pts, pts[::-1]])))
+    assert torch.allclose(d3[1], d2[1].flip(0), atol=1e-6)
+    assert panda_field.pointwise(qb, np.zeros((0, 3))).shape == (2, 0)
+
+
+def test_points_beyond_the_bounds_are_the_virtual_point(panda_field, panda):
+    q = panda.home.numpy()
+    far = np.array([[5.0, 0.0, 0.0], [0.0, -9.0, 0.3]])
+    d = panda_field.pointwise(q, far)
+    dv = panda_field.pointwise(q, panda_field.virtual_point.numpy()[None])
+    assert np.allclose(d, dv[0])
+
+
+def test_point_inside_a_base_sphere_collides_everywhere(panda_field, panda):
+    base = panda.sphere_body == -1
+    assert base.any()
+    c = panda.spheres(panda.home.numpy())[base.numpy()][0, :3]
+    d = panda_field.pointwise(np.stack([panda.home.numpy(), panda.lower.numpy()]), c[None])
+    assert np.all(d == -panda_field.cap)
+
+
+@pytest.mark.parametrize("q, pts, err, msg", [
+    (np.zeros(6), np.zeros((2, 3)), DofMismatchError, "q has 6 joints, the robot has 7"),
+    (np.zeros(7), np.zeros((2, 2)), PointDimensionError, "points are 2-D, the robot's workspace is 3-D"),
+    (np.zeros((2, 7)), np.zeros((3, 4, 3)), ShapeError, "points has 3 point sets for 2 configurations"),
+    (np.zeros(7), np.zeros(3), ShapeError, "points must have shape \\(N, 3\\) or \\(B, N, 3\\), got \\(3,\\)"),
+    (np.full(7, np.nan), np.zeros((2, 3)), NonFiniteInputError, "q contains NaN or inf"),
+    (np.zeros(7), np.array([[0.0, np.inf, 0.0]]), NonFiniteInputError, "points contains NaN or inf"),
+])
+def test_bad_input(panda_field, q, pts, err, msg):
+    with pytest.raises(err, match=msg):
+        panda_field.pointwise(q, pts)
+
+
+def test_load_field_errors(tmp_path, planar_model, panda):
+    with pytest.raises(UnknownRobotError, match="no pretrained field 'ur5': shipped are"):
+        load_field("ur5")
+    with pytest.raises(MissingFileError, match="not found"):
+        load_field(str(tmp_path / "nothing" / "model.json"))
+    with pytest.raises(RobotModelError, match="trained for robot 'planar2'"):
+        load_field(planar_model.checkpoint, robot=panda)
+    f = load_field(planar_model.checkpoint)
+    assert f.robot.name == "planar2" and f.pointwise(np.zeros(2), np.ones((3, 2))).shape == (3,)

@@ -1,0 +1,120 @@
+import numpy as np
+import pytest
+import torch
+
+from cssdf import Scene
+from cssdf.errors import DofMismatchError, InvalidInputError, NonFiniteInputError, PointDimensionError, ShapeError
+from cssdf.field import DistanceField, load_field
+from cssdf.net import CSSDFNet, NetConfig
+from tests.conftest import BENCH
+
+PROBLEMS = sorted((BENCH / "motion_bench_maker/configs/problems").glob("*.yaml"))
+
+
+def _loadable(path):
+    try:
+        return Scene.from_problem(path)
+    except Exception:  # kitchen and table_bars name scene files that are not shared
+        return None
+
+
+@pytest.fixture(scope="module")
+def field():
+    return load_field("panda")
+
+
+def _eq4(v: torch.Tensor) -> torch.Tensor:
+    return torch.where((v < 0).all(1), v.max(1).values, v.min(1).values)
+
+
+def test_culled_equals_full_on_benchmark_scenes(field):
+    scenes = [s for s in map(_loadable, PROBLEMS) if s is not None]
+    assert len(scenes) >= 6
+    same = total = 0
+    for k, scene in enumerate(scenes):
+        pts = torch.as_tensor(scene.point_cloud(0.03))
+        q = field.robot.sample_configurations(150, generator=torch.Generator().manual_seed(k))
+        full, cul = field.query(q, pts, cull=False), field.query(q, pts, cull=True)
+        ok = (full.distance == cul.distance) & (full.gradient == cul.gradient).all(1) & (full.index == cul.index)
+        same += int(ok.sum())
+        total += len(q)
+        assert (full.distance - cul.distance).abs().max() <= field.margin + 1e-6
+        assert cul.evaluated < full.evaluated
+    assert same / total >= 0.999, (same, total)
+
+
+def test_query_is_eq4_of_pointwise(field):
+    pts = torch.rand(300, 3) * 1.6 - 0.8
+    q = field.robot.sample_configurations(10, generator=torch.Generator().manual_seed(5))
+    res = field.query(q, pts)
+    v = field.pointwise(q, pts)
+    assert torch.equal(res.distance, _eq4(v))
+    rows = torch.arange(10)
+    decided = res.index >= 0
+    assert torch.equal(v[rows[decided], res.index[decided]], res.distance[decided])
+
+
+def test_gradient_matches_finite_differences(field):
+    pts = torch.rand(200, 3) * 1.6 - 0.8
+    q = field.robot.sample_configurations(6, generator=torch.Generator().manual_seed(2)).double()
+    res = field.query(q, pts)
+    h = 1e-3
+    for b in range(len(q)):
+        fd = []
+        for j in range(7):
+            e = torch.zeros(7, dtype=torch.float64)
+            e[j] = h
+            hi, lo = field.query(q[b] + e, pts, grad=False), field.query(q[b] - e, pts, grad=False)
+            if hi.index != res.index[b] or lo.index != res.index[b]:
+                break  # the deciding point changes within h: the composite is not differentiable here
+            fd.append(float(hi.distance - lo.distance) / (2 * h))
+        else:
+            assert np.allclose(fd, res.gradient[b].numpy(), atol=2e-3), (fd, res.gradient[b])
+
+
+def test_no_points_is_the_self_term(field):
+    q = field.robot.home.numpy()
+    a, b = field.query(q), field.query(q, np.zeros((0, 3)))
+    far = field.query(q, np.array([[9.0, 9.0, 9.0]]))
+    assert a.index == -1 and b.index == -1 and far.index == -1
+    assert a.distance == b.distance == far.distance
+    assert isinstance(a.distance, np.floating | float | np.ndarray) and a.gradient.shape == (7,)
+
+
+def test_per_configuration_point_sets(field):
+    q = field.robot.sample_configurations(3, generator=torch.Generator().manual_seed(1))
+    sets = torch.rand(3, 50, 3) - 0.5
+    res = field.query(q, sets)
+    for b in range(3):
+        one = field.query(q[b], sets[b])
+        assert torch.isclose(res.distance[b], one.distance) and torch.allclose(res.gradient[b], one.gradient, atol=1e-6)
+
+
+def test_types_follow_the_input(field):
+    q = field.robot.home
+    r1 = field.query(q.numpy(), np.zeros((4, 3)) + 0.3)
+    assert isinstance(r1.gradient, np.ndarray)
+    r2 = field.query(q.double()[None], torch.zeros(4, 3) + 0.3)
+    assert r2.distance.dtype == torch.float64 and r2.gradient.shape == (1, 7)
+    assert field.query(q, grad=False).gradient is None
+
+
+@pytest.mark.parametrize("q, pts, err, msg", [
+    (np.zeros(6), None, DofMismatchError, "q has 6 joints, the robot has 7"),
+    (np.zeros(7), np.zeros((2, 2)), PointDimensionError, "points are 2-D, the robot's workspace is 3-D"),
+    (np.zeros((2, 7)), np.zeros((3, 4, 3)), ShapeError, "points has 3 point sets for 2 configurations"),
+    (np.full(7, np.inf), None, NonFiniteInputError, "q contains NaN or inf"),
+    (np.zeros(7), np.array([[np.nan, 0.0, 0.0]]), NonFiniteInputError, "points contains NaN or inf"),
+    (np.array(["a"] * 7), None, InvalidInputError, "q must be an array of numbers, got dtype <U1"),
+])
+def test_bad_input(field, q, pts, err, msg):
+    with pytest.raises(err, match=msg):
+        field.query(q, pts)
+
+
+def test_field_for_another_robot(planar):
+    model = CSSDFNet(NetConfig.for_robot(planar, width=8, depth=1))
+    import cssdf
+
+    with pytest.raises(InvalidInputError, match="model has dof 2, dim 2; robot 'panda' has dof 7, dim 3"):
+        DistanceField(model, cssdf.load_robot("panda"))

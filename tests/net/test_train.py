@@ -1,0 +1,46 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cssdf.data.dataset import ShardDataset
+from cssdf.errors import FileFormatError, RobotModelError
+from cssdf.net import NetConfig, TrainConfig, load_checkpoint, train
+from cssdf.net.metrics import evaluate_folder
+
+
+def test_small_planar_training_learns(planar_model, planar_data, planar):
+    res = planar_model
+    d = ShardDataset(planar_data).d.numpy()
+    baseline = float(np.abs(d - np.median(d)).mean())  # best constant predictor
+    assert res.val.mae < 0.2 and res.val.mae < 0.35 * baseline, (res.val.mae, baseline)
+    assert res.val.grad_similarity > 0.5
+    meta = json.loads(res.checkpoint.read_text())
+    assert meta["robot"] == "planar2" and meta["dataset"]["samples"] == 4000 and meta["metrics"]["validation"]["mae"] == res.val.mae
+    # the stored model is the reported one
+    model, _ = load_checkpoint(res.checkpoint, robot=planar)
+    assert evaluate_folder(model, planar_data, planar).samples == 4000 - json.loads(res.checkpoint.read_text())["dataset"]["dropped_everywhere_colliding"]
+
+
+def test_resume_reproduces_uninterrupted_run(planar, planar_data, tmp_path):
+    net = NetConfig.for_robot(planar, width=16, depth=1)
+    cfg = TrainConfig(epochs=4, batch_size=256)
+    full = train(planar, planar_data, tmp_path / "full", cfg, net, progress=False)
+    train(planar, planar_data, tmp_path / "part", TrainConfig(epochs=2, batch_size=256), net, progress=False)  # "killed" after 2
+    resumed = train(planar, planar_data, tmp_path / "part", cfg, net, progress=False)
+    assert resumed.epochs == 4
+    for a, b in zip(full.model.state_dict().values(), resumed.model.state_dict().values()):
+        assert torch.equal(a, b)
+
+
+def test_refuses_other_settings_in_folder(planar, planar_data, tmp_path):
+    net = NetConfig.for_robot(planar, width=16, depth=1)
+    train(planar, planar_data, tmp_path / "m", TrainConfig(epochs=1, batch_size=256), net, progress=False)
+    with pytest.raises(FileFormatError, match="holds a training run with other settings or data: use another folder"):
+        train(planar, planar_data, tmp_path / "m", TrainConfig(epochs=1, batch_size=128), net, progress=False)
+
+
+def test_refuses_other_robots_data(panda, planar_data, tmp_path):
+    with pytest.raises(RobotModelError, match="dataset .* was trained for robot 'planar2'"):
+        train(panda, planar_data, tmp_path / "m", TrainConfig(epochs=1))
