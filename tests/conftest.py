@@ -46,12 +46,12 @@ def planar_data(tmp_path_factory, planar):
 
 @pytest.fixture(scope="session")
 def planar_model(tmp_path_factory, planar, planar_data):
-    """A CSSDF-Net trained on ``planar_data`` for a few seconds (a small one: width 64)."""
+    """A CSSDF-Net trained on ``planar_data`` for a few seconds (a small one: width 96, the shipped options)."""
     import torch
 
     from cssdf.net import NetConfig, TrainConfig, train
 
     torch.manual_seed(0)
     out = tmp_path_factory.mktemp("planar_model")
-    net = NetConfig.for_robot(planar, width=64, depth=3, dropout=0.0)
-    return train(planar, planar_data, out, TrainConfig(epochs=40, batch_size=128, lr=3e-3), net, progress=False)
+    net = NetConfig.for_robot(planar, width=96, depth=3, dropout=0.0, batch_norm=False, activation="silu")
+    return train(planar, planar_data, out, TrainConfig(epochs=60, batch_size=128, lr=3e-3), net, progress=False)

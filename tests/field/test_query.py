@@ -35,7 +35,8 @@ def test_culled_equals_full_on_benchmark_scenes(field):
         pts = torch.as_tensor(scene.point_cloud(0.03))
         q = field.robot.sample_configurations(150, generator=torch.Generator().manual_seed(k))
         full, cul = field.query(q, pts, cull=False), field.query(q, pts, cull=True)
-        ok = (full.distance == cul.distance) & (full.gradient == cul.gradient).all(1) & (full.index == cul.index)
+        # equal up to float32 round-off (the batched matmuls' blocking depends on how many pairs run)
+        ok = ((full.distance - cul.distance).abs() <= 1e-6) & torch.isclose(full.gradient, cul.gradient, atol=1e-5, rtol=1e-5).all(1) & (full.index == cul.index)
         same += int(ok.sum())
         total += len(q)
         assert (full.distance - cul.distance).abs().max() <= field.margin + 1e-6
@@ -48,10 +49,10 @@ def test_query_is_eq4_of_pointwise(field):
     q = field.robot.sample_configurations(10, generator=torch.Generator().manual_seed(5))
     res = field.query(q, pts)
     v = field.pointwise(q, pts)
-    assert torch.equal(res.distance, _eq4(v))
+    assert torch.allclose(res.distance, _eq4(v), atol=1e-6, rtol=0)
     rows = torch.arange(10)
     decided = res.index >= 0
-    assert torch.equal(v[rows[decided], res.index[decided]], res.distance[decided])
+    assert torch.allclose(v[rows[decided], res.index[decided]], res.distance[decided], atol=1e-6, rtol=0)
 
 
 def test_gradient_matches_finite_differences(field):

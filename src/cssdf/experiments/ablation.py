@@ -75,7 +75,9 @@ def run_ablation(cfg: AblationConfig, out: str | None = None, progress: bool = T
              f"Exact labels throughout. 'val' = the model's own 20 % validation split (the paper's protocol); 'test' = one common held-out "
              f"complete-strategy exact-labelled set ({cfg.test_samples} samples, seed {cfg.test_seed}). FPR/FNR: share of the |d| < 0.05 rad "
              "band predicted colliding while free / free while colliding. Paper numbers: its Table 'Comprehensive Ablation Results' "
-             "(approximate labels, its own validation split).", ""]
+             "(approximate labels, its own validation split).", "",
+             f"Network: the paper's configuration (`NetConfig.for_robot`: ReLU, batch norm, dropout 0.2, width 216, 5 blocks). "
+             f"Training: {tcfg.to_dict()}.", ""]
     record: dict = {}
     for n in cfg.sizes:
         lines += [f"## {n} samples (8:2 split)", "", HEADER, f"| **data strategy** (complete loss) |" + " |" * 13]

@@ -27,6 +27,16 @@ from ..net.train import learnable
 from ..robots.registry import load_robot
 
 
+def _within_limits(field: DistanceField, folder: str):
+    """Network metrics on the samples whose q lies inside the joint limits (where a robot operates;
+    outside them eq. 3 jumps between d_s and d_c, docs/net.md)."""
+    x, d, g, _ = learnable(ShardDataset(folder), field.robot)
+    keep = torch.as_tensor(field.robot.within_limits(x[:, : field.robot.dof]))
+    from ..net.metrics import evaluate
+
+    return evaluate(field.model, x[keep], d[keep], g[keep])
+
+
 def field_metrics(field: DistanceField, folder: str):
     x, d, g, _ = learnable(ShardDataset(folder), field.robot)
     dof = field.robot.dof
@@ -48,10 +58,11 @@ def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str)
     for folder in tests:
         net_m = evaluate_folder(model, folder, robot)
         fld_m = field_metrics(field, folder)
-        metrics["test"][Path(folder).name] = {"network": net_m.to_dict(), "field": fld_m.to_dict()}
-        print(f"== {folder}: network | field")
-        for a, b in zip(net_m.table().splitlines(), fld_m.table().splitlines()):
-            print(f"{a:<45s} | {b.split()[-1] if b.split() else ''}")
+        lim_m = _within_limits(field, folder)
+        metrics["test"][Path(folder).name] = {"network": net_m.to_dict(), "field": fld_m.to_dict(), "network_within_limits": lim_m.to_dict()}
+        print(f"== {folder}: network | field | network, q within the joint limits")
+        for a, b, c in zip(net_m.table().splitlines(), fld_m.table().splitlines(), lim_m.table().splitlines()):
+            print(f"{a:<45s} | {b[29:]:<12s} | {c[29:]}")
     keep = {k: v for k, v in meta.items() if k not in ("format", "net", "weights", "weights_sha256", "metrics", "shipped")}
     keep["metrics"] = metrics
     keep["shipped"] = {"command": command, "reason": reason}

@@ -5,7 +5,8 @@ joints upstream of its link count). To touch p it must close its gap ``|p - c_s(
 ``d_c(p, q) >= LB(p, q) = min_s max(gap_s, 0) / lip[s]`` over the moving spheres. Base-fixed spheres
 never move: a point inside one collides in every configuration, a point outside it is never touched
 by it. The bound is exact geometry (no network), so culling with it is certified up to the network's
-own error (the margin).
+own error (the margin). Gaps below ``GAP_TOL`` (0.1 mm) count as zero, so float32 round-off can never
+call a point on a sphere's surface clear of it.
 
 Two levels keep it cheap for 1e5 points: each link's spheres sit inside one bounding sphere (radius
 ``R_g``, speed bound ``max lip``), whose gap over speed bounds every member's from below; only points
@@ -18,6 +19,9 @@ import numpy as np
 import torch
 
 from ..groundtruth.bounds import kinematic_bounds
+
+
+GAP_TOL = 1e-4  # m: gaps this small count as touching (float32 geometry must not call a point outside)
 
 
 class CullingBounds:
@@ -55,12 +59,12 @@ class CullingBounds:
         if N == 0:
             return c.new_zeros(B, 0)
         gc = self._member.to(c) @ c  # (B, G, dim)
-        lb = (torch.cdist(points, gc) - self.group_radius).clamp_min_(0.0).mul_(self.group_inv_lip).amin(-1)  # (B, N)
+        lb = (torch.cdist(points, gc) - (self.group_radius + GAP_TOL)).clamp_min_(0.0).mul_(self.group_inv_lip).amin(-1)  # (B, N)
         if lb.shape[0] != B:
             lb = lb.expand(B, N).clone()
         b, i = (lb <= threshold[:, None]).nonzero(as_tuple=True) if threshold is not None else torch.ones_like(lb, dtype=torch.bool).nonzero(as_tuple=True)
         if b.numel():
             p = points[b if points.shape[0] > 1 else torch.zeros_like(b), i]  # (M, dim)
-            gap = (torch.linalg.vector_norm(p[:, None, :] - c[b], dim=-1) - self.radius).clamp_min_(0.0)
+            gap = (torch.linalg.vector_norm(p[:, None, :] - c[b], dim=-1) - (self.radius + GAP_TOL)).clamp_min_(0.0)
             lb[b, i] = (gap * self.inv_lip).amin(-1)
         return lb

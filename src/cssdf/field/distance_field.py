@@ -87,7 +87,9 @@ class DistanceField:
 
     # ------------------------------------------------------------------ pieces
     def _self_term(self, fq: torch.Tensor) -> torch.Tensor:
-        return self.net.trunk(fq + self.net.p_features(self.virtual_point[None]))
+        if getattr(self, "_fv", None) is None or self._fv.device != fq.device:
+            self._fv = self.net.p_features(self.virtual_point[None])  # q-independent: once per field/device
+        return self.net.trunk(fq + self._fv)
 
     def _rules(self, q: torch.Tensor, pts: torch.Tensor, d_s: torch.Tensor):
         """``lb, far, fixed (B, N)`` for ``pts (1|B, N, dim)``."""

@@ -33,9 +33,12 @@ def export(model: CSSDFNet, out: str | os.PathLike, fmt: str) -> Path:
     q, p = _example(model)
     tmp = out.with_name(out.name + ".tmp")
     if fmt == "torchscript":
-        with torch.no_grad():
+        import warnings
+
+        with torch.no_grad(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # torch 2.13 deprecates jit; the format is still read by libtorch
             traced = torch.jit.trace(model, (q, p))
-        traced.save(str(tmp))
+            traced.save(str(tmp))
     else:
         try:
             import onnxscript  # noqa: F401

@@ -1,4 +1,4 @@
-"""Training (paper §III-B): AdamW, ReduceLROnPlateau on the validation loss, early stopping, 8:2 split.
+"""Training (paper §III-B): AdamW, ReduceLROnPlateau and early stopping on a validation metric (MAE by default), 8:2 split.
 
 Resumable: after every epoch the full state (weights, optimiser, scheduler, counters) is written
 atomically to ``state.safetensors`` + ``state.json`` in the output folder; the best weights so far go
@@ -41,10 +41,14 @@ class TrainConfig:
     seed: int = 0
     loss: LossWeights = LossWeights()
     max_minutes: float | None = None  # wall-time budget of this run (stops cleanly, resumable)
+    monitor: str = "mae"  # validation metric for the best model, the scheduler and early stopping: "mae" | "loss"
+    init_from: str | None = None  # start from these weights (a checkpoint JSON/folder or a state.json) instead of random
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 2 or self.lr <= 0 or not 0.0 < self.val_fraction < 1.0:
             raise InvalidInputError("TrainConfig: epochs >= 1, batch_size >= 2, lr > 0, 0 < val_fraction < 1 required")
+        if self.monitor not in ("mae", "loss"):
+            raise InvalidInputError(f"TrainConfig.monitor must be 'mae' or 'loss', got '{self.monitor}'")
 
     @classmethod
     def from_dict(cls, doc: dict) -> "TrainConfig":
@@ -119,7 +123,24 @@ class Trainer:
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         self.sched = torch.optim.lr_scheduler.ReduceLROnPlateau(self.opt, factor=cfg.plateau_factor, patience=cfg.plateau_patience, min_lr=cfg.min_lr)
         self.epoch, self.best, self.bad_epochs, self.history, self.seconds = 0, float("inf"), 0, [], 0.0
+        if cfg.init_from and not (self.out / "state.json").exists():
+            self._init_weights(Path(cfg.init_from))
         self._resume()
+
+    def _init_weights(self, path: Path) -> None:
+        """Warm start (e.g. from a run stopped by a criterion that was later changed)."""
+        if path.name == "state.json" or (path.is_dir() and (path / "state.json").exists() and not (path / "model.json").exists()):
+            jpath = path if path.name == "state.json" else path / "state.json"
+            doc = json.loads(jpath.read_text())
+            if doc.get("net") != _jsonable(self.net.to_dict()):
+                raise FileFormatError(f"{jpath}: another architecture, cannot start from it")
+            t = load_tensors(jpath.with_suffix(".safetensors"), doc["sha256"])
+            self.model.load_state_dict({k[6:]: v for k, v in t.items() if k.startswith("model.")})
+        else:
+            from .checkpoint import load_checkpoint
+
+            model, _ = load_checkpoint(path)
+            self.model.load_state_dict(model.state_dict())
 
     # ------------------------------------------------------------- state on disk
     def _resume(self) -> None:
@@ -205,13 +226,14 @@ class Trainer:
             train_loss = self._train_epoch(bar)
             bar.close()
             val_loss, val_mae = self._val_loss()
-            self.sched.step(val_loss)
+            score = val_mae if self.cfg.monitor == "mae" else val_loss
+            self.sched.step(score)
             dt = time.perf_counter() - t0
             self.seconds += dt
             seen += (len(self.x_tr) // self.cfg.batch_size) * self.cfg.batch_size
             self.epoch += 1
-            if val_loss < self.best:
-                self.best, self.bad_epochs = val_loss, 0
+            if score < self.best:
+                self.best, self.bad_epochs = score, 0
                 save_checkpoint(self.out / "model.json", self.model, self._model_meta(None))
             else:
                 self.bad_epochs += 1
