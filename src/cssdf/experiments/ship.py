@@ -48,6 +48,25 @@ def field_metrics(field: DistanceField, folder: str):
     return metrics_from_predictions(torch.cat(ds), torch.cat(gs), d, g)
 
 
+def plot_curve(history: list[dict], path: Path, title: str) -> None:
+    """Validation MAE and training loss per epoch (the measured learning curve)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ep = [h["epoch"] for h in history]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.semilogy(ep, [h["val_mae"] for h in history], label="validation MAE (rad)")
+    ax.semilogy(ep, [h["train_loss"] for h in history], label="training loss")
+    ax.set_xlabel("epoch")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+
+
 def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str) -> Path:
     meta = read_meta(model_dir)
     robot = load_robot(meta["robot"])
@@ -55,14 +74,19 @@ def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str)
     field = DistanceField(model, robot, meta)
     metrics = dict(meta.get("metrics", {}))
     metrics["test"] = {}
+    report = [f"# Shipped field `{name}`", "", f"Command: `{command}`", "", f"Training: `{meta.get('command', '')}`", "",
+              f"Architecture: {model.cfg.to_dict() | {'q_lower': '...', 'q_upper': '...', 'p_lower': '...', 'p_upper': '...'}}", "",
+              f"Why this configuration: {reason}", "", f"Training run: {meta.get('training_run')}", ""]
     for folder in tests:
         net_m = evaluate_folder(model, folder, robot)
         fld_m = field_metrics(field, folder)
         lim_m = _within_limits(field, folder)
         metrics["test"][Path(folder).name] = {"network": net_m.to_dict(), "field": fld_m.to_dict(), "network_within_limits": lim_m.to_dict()}
-        print(f"== {folder}: network | field | network, q within the joint limits")
+        lines = [f"## held-out set `{folder}`", "", "| metric | network | field (query engine) | network, q within the joint limits |", "|---|---|---|---|"]
         for a, b, c in zip(net_m.table().splitlines(), fld_m.table().splitlines(), lim_m.table().splitlines()):
-            print(f"{a:<45s} | {b[29:]:<12s} | {c[29:]}")
+            lines.append(f"| {a[:29].strip()} | {a[29:].strip()} | {b[29:].strip()} | {c[29:].strip()} |")
+        print("\n".join(lines))
+        report += lines + [""]
     keep = {k: v for k, v in meta.items() if k not in ("format", "net", "weights", "weights_sha256", "metrics", "shipped")}
     keep["metrics"] = metrics
     keep["shipped"] = {"command": command, "reason": reason}
@@ -71,6 +95,11 @@ def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str)
     path = save_checkpoint(Path(model_dir) / "model.json", model, keep)
     for suffix in (".json", ".safetensors"):
         shutil.copyfile(path.with_suffix(suffix), dest / f"model{suffix}")
+    Path("results").mkdir(exist_ok=True)
+    if meta.get("history"):
+        plot_curve(meta["history"], Path(f"results/model_{name}_curve.png"), f"{name}: learning curve")
+        report += [f"Learning curve: `results/model_{name}_curve.png`", ""]
+    Path(f"results/model_{name}.md").write_text("\n".join(report) + "\n")
     return dest
 
 

@@ -49,22 +49,28 @@ class CullingBounds:
         self.groups = [g.to(device) for g in self.groups]
         return self
 
-    def lower_bound(self, centres: torch.Tensor, points: torch.Tensor, threshold: torch.Tensor | None = None) -> torch.Tensor:
-        """``centres (B, S, dim)`` (all spheres), ``points (1|B, N, dim)`` -> ``LB (B, N)`` in rad.
-
-        With ``threshold (B,)`` the per-sphere bound is computed only where the coarse bound is at most
-        the threshold; elsewhere the (smaller, still valid) coarse bound is returned."""
-        c = centres[:, self.moving]  # (B, S', dim)
+    def coarse(self, centres: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        """``centres (B, S, dim)`` (all spheres), ``points (1|B, N, dim)`` -> ``(B, N)``: the per-link
+        bound, <= the per-sphere one (valid, cheaper)."""
+        c = centres[:, self.moving]
         B, N = c.shape[0], points.shape[1]
         if N == 0:
             return c.new_zeros(B, 0)
         gc = self._member.to(c) @ c  # (B, G, dim)
-        lb = (torch.cdist(points, gc) - (self.group_radius + GAP_TOL)).clamp_min_(0.0).mul_(self.group_inv_lip).amin(-1)  # (B, N)
-        if lb.shape[0] != B:
-            lb = lb.expand(B, N).clone()
-        b, i = (lb <= threshold[:, None]).nonzero(as_tuple=True) if threshold is not None else torch.ones_like(lb, dtype=torch.bool).nonzero(as_tuple=True)
+        lb = (torch.cdist(points, gc) - (self.group_radius + GAP_TOL)).clamp_min_(0.0).mul_(self.group_inv_lip).amin(-1)
+        return lb.expand(B, N) if lb.shape[0] != B else lb
+
+    def fine(self, centres: torch.Tensor, points: torch.Tensor, b: torch.Tensor, i: torch.Tensor) -> torch.Tensor:
+        """The per-sphere bound of the pairs ``(b, i)`` -> ``(M,)``."""
+        c = centres[:, self.moving]
+        p = points[b if points.shape[0] > 1 else torch.zeros_like(b), i]  # (M, dim)
+        gap = (torch.linalg.vector_norm(p[:, None, :] - c[b], dim=-1) - (self.radius + GAP_TOL)).clamp_min_(0.0)
+        return (gap * self.inv_lip).amin(-1)
+
+    def lower_bound(self, centres: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        """The per-sphere bound of every pair ``(B, N)``."""
+        lb = self.coarse(centres, points).clone()
+        b, i = torch.ones_like(lb, dtype=torch.bool).nonzero(as_tuple=True)
         if b.numel():
-            p = points[b if points.shape[0] > 1 else torch.zeros_like(b), i]  # (M, dim)
-            gap = (torch.linalg.vector_norm(p[:, None, :] - c[b], dim=-1) - (self.radius + GAP_TOL)).clamp_min_(0.0)
-            lb[b, i] = (gap * self.inv_lip).amin(-1)
+            lb[b, i] = self.fine(centres, points, b, i)
         return lb

@@ -19,7 +19,7 @@ from ..errors import InvalidInputError, PointDimensionError, ShapeError
 from ..net.model import CSSDFNet
 from .culling import CullingBounds
 from .fast_net import FastNet
-from .query import SELF, FieldQuery, composite, pair_points, pair_values
+from .query import SELF, Context, FieldQuery, pair_points, point_values, reduce_eq4
 
 DEFAULT_MARGIN = 0.0  # rad: extra allowance in the culling rules; exactness does not need one (docs/query.md)
 
@@ -91,19 +91,19 @@ class DistanceField:
             self._fv = self.net.p_features(self.virtual_point[None])  # q-independent: once per field/device
         return self.net.trunk(fq + self._fv)
 
-    def _rules(self, q: torch.Tensor, pts: torch.Tensor, d_s: torch.Tensor):
-        """``lb, far, fixed (B, N)`` for ``pts (1|B, N, dim)``."""
-        centres = torch.as_tensor(self.robot.spheres(q.detach().cpu().double().numpy()), dtype=torch.float32, device=q.device)[..., : self.robot.workspace_dim]
-        lb = self.bounds.lower_bound(centres, pts, threshold=d_s.clamp_min(0.0) + self.margin)
+    def _context(self, q32: torch.Tensor, pts: torch.Tensor):
+        """The shared query context and the q-cheap masks: coarse LB ``(B, N)``, ``outside`` and
+        ``fixed`` ``(1|B, N)``."""
+        fq = self.net.q_features(q32)
+        d_s = self._self_term(fq)
+        centres = torch.as_tensor(self.robot.spheres(q32.detach().cpu().double().numpy()), dtype=torch.float32, device=q32.device)[..., : self.robot.workspace_dim]
+        ctx = Context(self.net, self.bounds, fq, d_s, centres, pts, self.margin, self.cap)
         outside = ((pts < self._p_lower) | (pts > self._p_upper)).any(-1)
         if len(self._base_radius):
             fixed = ((pts[:, :, None, :] - self._base_centres).square().sum(-1) < self._base_radius.square()).any(-1)
         else:
             fixed = torch.zeros(pts.shape[:2], dtype=torch.bool, device=pts.device)
-        B = q.shape[0]
-        # LB > 0: no sphere holds p, so d_c >= LB > 0 and eq. 3 gives d_s whenever LB > d_s as well
-        far = outside.expand(B, -1) | ((lb > 0) & (lb > (d_s + self.margin)[:, None]))
-        return lb, far & ~fixed.expand(B, -1), fixed.expand(B, -1)
+        return ctx, self.bounds.coarse(centres, pts), outside, fixed
 
     # ------------------------------------------------------------------ queries
     @torch.no_grad()
@@ -111,15 +111,8 @@ class DistanceField:
         """``q (dof,) | (B, dof)``, ``points (N, dim) | (B, N, dim)`` -> ``d (B, N)`` (eq. 3, radians)."""
         qt, kind = self._configurations(q)
         pts = self._points(points, qt.shape[0])
-        q32 = qt.float()
-        fq = self.net.q_features(q32)
-        d_s = self._self_term(fq)
-        B, N = q32.shape[0], pts.shape[1]
-        lb, far, fixed = self._rules(q32, pts, d_s)
-        b, i = torch.ones(B, N, dtype=torch.bool, device=q32.device).nonzero(as_tuple=True)
-        v = pair_values(self.net, fq, pts, d_s, lb, b, i).reshape(B, N)
-        d = torch.where(far, d_s[:, None].expand(B, N), v)
-        d = torch.where(fixed, torch.full_like(d, -self.cap), d)
+        ctx, coarse, outside, fixed = self._context(qt.float(), pts)
+        d, _ = point_values(ctx, coarse, outside, fixed, cull=False)
         return kind.out(d.to(qt.dtype))
 
     @torch.no_grad()
@@ -134,20 +127,20 @@ class DistanceField:
         pts = self._points(points, qt.shape[0])
         q32 = qt.float()
         B = q32.shape[0]
-        fq = self.net.q_features(q32)
-        d_s = self._self_term(fq)
+        rows = torch.arange(B, device=q32.device)
         if pts is None or pts.shape[1] == 0:
+            d_s = self._self_term(self.net.q_features(q32))
             dist, idx, evaluated = d_s, torch.full((B,), SELF, dtype=torch.long, device=q32.device), B
             fixed_hit = torch.zeros(B, dtype=torch.bool, device=q32.device)
-            p_sel = self.virtual_point.expand(B, -1)
         else:
-            lb, far, fixed = self._rules(q32, pts, d_s)
-            dist, idx, evaluated = composite(self.net, fq, pts, d_s, lb, far, fixed, self.cap, self.margin, cull)
+            ctx, coarse, outside, fixed = self._context(q32, pts)
+            vals, evaluated = point_values(ctx, coarse, outside, fixed, cull)
+            dist, idx = reduce_eq4(vals, ctx.d_s, fixed)
             evaluated += B
-            rows = torch.arange(B, device=q32.device)
-            safe_idx = idx.clamp_min(0)
-            fixed_hit = (idx >= 0) & fixed[rows, safe_idx]
-            p_sel = torch.where((idx == SELF)[:, None], self.virtual_point.expand(B, -1), pair_points(pts, rows, safe_idx))
+            fixed_hit = (idx >= 0) & fixed.expand(B, -1)[rows, idx.clamp_min(0)]
+        p_sel = self.virtual_point.expand(B, -1)
+        if pts is not None and pts.shape[1]:
+            p_sel = torch.where((idx == SELF)[:, None], p_sel, pair_points(pts, rows, idx.clamp_min(0)))
         gradient = None
         if grad:
             _, g = self.net.distance_and_gradient(q32, p_sel)

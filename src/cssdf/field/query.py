@@ -45,54 +45,78 @@ def pair_points(points: torch.Tensor, b_idx: torch.Tensor, p_idx: torch.Tensor) 
     return points[b_idx if points.shape[0] > 1 else torch.zeros_like(b_idx), p_idx]
 
 
-def pair_values(net: FastNet, fq, points, d_s, lb, b_idx, p_idx, chunk: int = 16384) -> torch.Tensor:
-    """``eq3(d_s, max(d_hat, LB))`` for the pairs: the certified bound only corrects the network
-    toward the truth (the true d_c is >= LB), and it makes culling exact."""
-    out = d_s.new_empty(b_idx.numel())
+@dataclass
+class Context:
+    """What one query shares: the network, the configurations' features and self term, the points."""
+
+    net: FastNet
+    bounds: object  # CullingBounds
+    fq: torch.Tensor  # (B, W)
+    d_s: torch.Tensor  # (B,)
+    centres: torch.Tensor  # (B, S, dim)
+    points: torch.Tensor  # (1|B, N, dim)
+    margin: float
+    cap: float
+
+
+def pair_values(ctx: Context, b_idx, p_idx, lb, chunk: int = 16384) -> torch.Tensor:
+    """``eq3(d_s, max(d_hat, LB))`` for the pairs (``LB > 0``; otherwise the raw network): the certified
+    bound only corrects the network toward the truth (the true d_c is >= LB), and it makes culling exact."""
+    out = ctx.d_s.new_empty(b_idx.numel())
     for s in range(0, b_idx.numel(), chunk):
         b, i = b_idx[s : s + chunk], p_idx[s : s + chunk]
         # p features per pair: ~3 % of the trunk's cost, and only for points that are evaluated
-        out[s : s + chunk] = net.trunk(fq[b] + net.p_features(pair_points(points, b, i)))
-    lb_pairs = lb[b_idx, p_idx]
+        out[s : s + chunk] = ctx.net.trunk(ctx.fq[b] + ctx.net.p_features(pair_points(ctx.points, b, i)))
     # LB > 0: no sphere holds p, so d_c >= LB > 0; LB = 0 says nothing (p may be inside: d_c < 0)
-    return eq3(d_s[b_idx], torch.where(lb_pairs > 0, torch.maximum(out, lb_pairs), out))
+    return eq3(ctx.d_s[b_idx], torch.where(lb > 0, torch.maximum(out, lb), out))
 
 
-def composite(net: FastNet, fq, points, d_s, lb, far, fixed, cap: float, margin: float, cull: bool, first: int = 16):
-    """Eq. 4 per configuration. ``fq (B, W)``, ``points (1|B, N, dim)``, ``d_s (B,)``,
-    ``lb/far/fixed (B, N)``. Returns ``distance (B,)``, ``index (B,)``, ``evaluated``."""
-    B, N = lb.shape
-    dev = lb.device
-    vals = torch.full((B, N), float("inf"), dtype=d_s.dtype, device=dev)  # inf = skipped (provably not deciding)
+def _evaluate(ctx: Context, vals: torch.Tensor, b, i, lb) -> int:
+    """Writes the pairs' values into ``vals``; pairs with ``LB > 0`` and ``LB > d_s + margin`` get
+    ``d_s`` without the network (rule 4). Returns the number of network evaluations."""
+    far = (lb > 0) & (lb > ctx.d_s[b] + ctx.margin)
+    vals[b[far], i[far]] = ctx.d_s[b[far]]
+    ev = ~far
+    if ev.any():
+        vals[b[ev], i[ev]] = pair_values(ctx, b[ev], i[ev], lb[ev])
+    return int(ev.sum())
+
+
+def point_values(ctx: Context, coarse, outside, fixed, cull: bool, first: int = 16) -> tuple[torch.Tensor, int]:
+    """``(B, N)`` values (inf = skipped: provably neither the minimum nor negative) and the number of
+    network evaluations. ``coarse (B, N)`` is the per-link bound, ``outside/fixed (1|B, N)``."""
+    B, N = coarse.shape
+    d_s, margin = ctx.d_s, ctx.margin
+    fixed = fixed.expand(B, N)
+    far = (outside.expand(B, N) | ((coarse > 0) & (coarse > (d_s + margin)[:, None]))) & ~fixed  # fine >= coarse
+    vals = torch.where(far, d_s[:, None].expand(B, N), torch.full_like(coarse, float("inf")))
+    vals = torch.where(fixed, torch.full_like(vals, -ctx.cap), vals)
     todo = ~far & ~fixed
-    if cull:
-        k = min(first, N)
-        key = torch.where(todo, lb, torch.full_like(lb, float("inf")))
-        top = key.topk(k, dim=1, largest=False).indices
-        sel = torch.zeros_like(todo)
-        sel.scatter_(1, top, True)
-        sel &= todo
-        b, i = sel.nonzero(as_tuple=True)
-        vals[b, i] = pair_values(net, fq, points, d_s, lb, b, i)
-        u = torch.minimum(d_s, vals.amin(1))
-        # skip only points with LB > max(u, 0) + margin: then d_c > 0, so their value is >= min(d_s, LB) > u
-        keep = todo & ~sel & ((lb <= (u.clamp_min(0.0) + margin)[:, None]) | (d_s < 0)[:, None])
-        evaluated = int(b.numel())
-    else:
-        keep, evaluated = todo, 0
-    b, i = keep.nonzero(as_tuple=True)
+    if not cull or N <= first:
+        b, i = todo.nonzero(as_tuple=True)
+        return vals, (_evaluate(ctx, vals, b, i, ctx.bounds.fine(ctx.centres, ctx.points, b, i)) if b.numel() else 0)
+    key = torch.where(todo, coarse, torch.full_like(coarse, float("inf")))
+    sel = torch.zeros_like(todo).scatter_(1, key.topk(first, dim=1, largest=False).indices, True) & todo
+    b, i = sel.nonzero(as_tuple=True)
+    n = _evaluate(ctx, vals, b, i, ctx.bounds.fine(ctx.centres, ctx.points, b, i)) if b.numel() else 0
+    # skip points with LB > max(u, 0) + margin: then d_c > 0 and their value is >= min(d_s, LB) > u
+    thr = torch.minimum(d_s, vals.amin(1)).clamp_min(0.0) + margin
+    neg = d_s < 0  # self-collision: eq. 4 may take the max branch, nothing is skipped
+    b, i = (todo & ~sel & ((coarse <= thr[:, None]) | neg[:, None])).nonzero(as_tuple=True)
     if b.numel():
-        vals[b, i] = pair_values(net, fq, points, d_s, lb, b, i)
-    evaluated += int(b.numel())
-    vals = torch.where(far, d_s[:, None].expand(B, N), vals)
-    vals = torch.where(fixed, torch.full_like(vals, -cap), vals)
-    # eq. 4: max if every point is negative, else min. Skipped points (inf) are non-negative: they are
-    # skipped only when d_s >= 0, and then their value is >= min(d_s, LB) >= 0
+        lb = ctx.bounds.fine(ctx.centres, ctx.points, b, i)
+        keep = (lb <= thr[b]) | neg[b]
+        n += _evaluate(ctx, vals, b[keep], i[keep], lb[keep]) if keep.any() else 0
+    return vals, n
+
+
+def reduce_eq4(vals: torch.Tensor, d_s: torch.Tensor, fixed: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Eq. 4: max if every point is negative, else min (skipped points, inf, are non-negative: they are
+    skipped only when d_s >= 0). ``index = -1`` wherever the value is the self term's."""
     all_neg = (vals < 0).all(1)
     v_min, i_min = vals.min(1)
     v_max, i_max = vals.max(1)
     dist = torch.where(all_neg, v_max, v_min)
     idx = torch.where(all_neg, i_max, i_min)
-    # the self term decides wherever the value is d_s (far points, or eq. 3 chose d_s)
-    idx = torch.where((dist == d_s) & ~torch.gather(fixed, 1, idx[:, None])[:, 0], torch.full_like(idx, SELF), idx)
-    return dist, idx, evaluated
+    hit_fixed = torch.gather(fixed.expand_as(vals), 1, idx[:, None])[:, 0]
+    return dist, torch.where((dist == d_s) & ~hit_fixed, torch.full_like(idx, SELF), idx)
