@@ -35,7 +35,7 @@ def _train(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads)
     robot = _robot_of(args.data, args.robot)
     cfg = TrainConfig.from_yaml(args.config) if args.config else TrainConfig()
-    over = {k: v for k, v in (("epochs", args.epochs), ("batch_size", args.batch_size), ("lr", args.lr), ("max_minutes", args.max_minutes), ("seed", args.seed), ("monitor", args.monitor), ("init_from", args.init_from)) if v is not None}
+    over = {k: v for k, v in (("epochs", args.epochs), ("batch_size", args.batch_size), ("lr", args.lr), ("max_minutes", args.max_minutes), ("seed", args.seed), ("monitor", args.monitor), ("init_from", args.init_from), ("split", args.split)) if v is not None}
     cfg = TrainConfig.from_dict({**cfg.to_dict(), **over})
     net_over = {k: v for k, v in (("width", args.width), ("depth", args.depth), ("dropout", args.dropout), ("frequencies", args.frequencies), ("activation", args.activation)) if v is not None}
     if args.no_batch_norm:
@@ -114,6 +114,7 @@ def add_net_commands(sub) -> None:
     tr.add_argument("--seed", type=int)
     tr.add_argument("--max-minutes", type=float, help="wall-time budget of this run (rerun to continue)")
     tr.add_argument("--monitor", help="validation metric for best model / scheduler / early stop: mae (default) | loss")
+    tr.add_argument("--split", help="validation split: point (default; held-out points) | sample (the paper's)")
     tr.add_argument("--init-from", help="start from these weights (checkpoint folder/JSON or a run's state.json)")
     tr.add_argument("--width", type=int)
     tr.add_argument("--depth", type=int)

@@ -58,7 +58,7 @@ def _generate(args: argparse.Namespace) -> int:
 
     if args.workers:
         numba.set_num_threads(args.workers)
-    cfg = GenerateConfig(samples=args.samples, strategy=args.strategy, labels=args.labels, seed=args.seed, shard_size=args.shard_size, knn=args.knn)
+    cfg = GenerateConfig(samples=args.samples, strategy=args.strategy, labels=args.labels, seed=args.seed, shard_size=args.shard_size, knn=args.knn, box=args.box, group_size=args.group_size)
     doc = generate(load_robot(args.robot), args.out, cfg, repair=args.repair)
     run = doc.get("last_run", {})
     print(
@@ -106,6 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--shard-size", type=int, default=50_000)
     gen.add_argument("--knn", default="ckdtree", help="boundary-mining index: ckdtree | hnsw (needs faiss-cpu)")
+    gen.add_argument("--group-size", type=int, default=16, help="configurations per point p (default 16)")
+    gen.add_argument("--box", default="extended", help="q sampling box: extended (paper) | limits")
     gen.add_argument("--repair", action="store_true", help="set corrupt shards aside and regenerate them")
     gen.set_defaults(func=_generate)
 

@@ -140,3 +140,20 @@ def test_hnsw_boundary_mining_matches_ckdtree(panda):
     assert (a == b).mean() > 0.95  # HNSW is approximate
     with pytest.raises(InvalidInputError, match=r"^unknown knn 'ball': valid are ckdtree, hnsw$"):
         GenerateConfig(samples=10, knn="ball")
+
+
+def test_limits_box(panda, tmp_path):
+    cfg = GenerateConfig(samples=300, strategy="uniform", box="limits", shard_size=300)
+    generate(panda, tmp_path / "l", cfg, progress=False)
+    q = ShardDataset(tmp_path / "l").x[:, :7]
+    assert bool(panda.within_limits(q).all())  # uniform: no perturbation, every q inside the limits
+    with pytest.raises(InvalidInputError, match="unknown box 'joint': valid are extended, limits"):
+        GenerateConfig(samples=10, box="joint")
+    with pytest.raises(InvalidInputError, match="group_size must be >= 1, got 0"):
+        GenerateConfig(samples=10, group_size=0)
+
+
+def test_group_size_sets_points_per_sample(planar, tmp_path):
+    generate(planar, tmp_path / "g", GenerateConfig(samples=400, strategy="uniform", group_size=2, shard_size=400), progress=False)
+    p = ShardDataset(tmp_path / "g").x[:, 2:]
+    assert len(torch.unique(p, dim=0)) > 120  # 200 groups of 2 (virtual-point groups share one point)

@@ -39,8 +39,11 @@ def test_point_inside_a_base_sphere_collides_everywhere(panda_field, panda):
     base = panda.sphere_body == -1
     assert base.any()
     c = panda.spheres(panda.home.numpy())[base.numpy()][0, :3]
-    d = panda_field.pointwise(np.stack([panda.home.numpy(), panda.lower.numpy()]), c[None])
-    assert np.all(d == -panda_field.cap)
+    q = np.stack([panda.home.numpy(), panda.lower.numpy(), panda.upper.numpy() + 0.5])  # the last: outside the limits
+    d = panda_field.pointwise(q, c[None])[:, 0]
+    d_s = panda_field.query(q).distance  # the self term
+    assert d_s[2] < 0
+    assert np.allclose(d, np.where(d_s < 0, d_s, -panda_field.cap))  # eq. 3: max of two negatives
 
 
 @pytest.mark.parametrize("q, pts, err, msg", [

@@ -45,7 +45,7 @@ def test_culled_equals_full_on_benchmark_scenes(field):
 
 
 def test_query_is_eq4_of_pointwise(field):
-    pts = torch.rand(300, 3) * 1.6 - 0.8
+    pts = torch.rand(300, 3, generator=torch.Generator().manual_seed(3)) * 1.6 - 0.8
     q = field.robot.sample_configurations(10, generator=torch.Generator().manual_seed(5))
     res = field.query(q, pts)
     v = field.pointwise(q, pts)
@@ -56,21 +56,27 @@ def test_query_is_eq4_of_pointwise(field):
 
 
 def test_gradient_matches_finite_differences(field):
-    pts = torch.rand(200, 3) * 1.6 - 0.8
-    q = field.robot.sample_configurations(6, generator=torch.Generator().manual_seed(2)).double()
+    pts = torch.rand(400, 3, generator=torch.Generator().manual_seed(0)) * 1.6 - 0.8
+    pts = pts[pts[:, 2] > 0.3]  # away from the base-fixed spheres (their points have no gradient)
+    q = field.robot.sample_configurations(10, generator=torch.Generator().manual_seed(2)).double()
     res = field.query(q, pts)
     h = 1e-3
+    checked = 0
     for b in range(len(q)):
-        fd = []
+        d0 = float(field.query(q[b], pts, grad=False).distance)
+        fwd, bwd, smooth = [], [], True
         for j in range(7):
             e = torch.zeros(7, dtype=torch.float64)
             e[j] = h
             hi, lo = field.query(q[b] + e, pts, grad=False), field.query(q[b] - e, pts, grad=False)
-            if hi.index != res.index[b] or lo.index != res.index[b]:
-                break  # the deciding point changes within h: the composite is not differentiable here
-            fd.append(float(hi.distance - lo.distance) / (2 * h))
-        else:
-            assert np.allclose(fd, res.gradient[b].numpy(), atol=2e-3), (fd, res.gradient[b])
+            fwd.append((float(hi.distance) - d0) / h)
+            bwd.append((d0 - float(lo.distance)) / h)
+            # a kink within h (another deciding point, or eq. 3 / the bound switching) has no derivative
+            smooth &= hi.index == res.index[b] and lo.index == res.index[b] and abs(fwd[-1] - bwd[-1]) < 5e-3
+        if smooth:
+            checked += 1
+            assert np.allclose((np.array(fwd) + np.array(bwd)) / 2, res.gradient[b].numpy(), atol=2e-3)
+    assert checked >= 4
 
 
 def test_no_points_is_the_self_term(field):
@@ -84,7 +90,7 @@ def test_no_points_is_the_self_term(field):
 
 def test_per_configuration_point_sets(field):
     q = field.robot.sample_configurations(3, generator=torch.Generator().manual_seed(1))
-    sets = torch.rand(3, 50, 3) - 0.5
+    sets = torch.rand(3, 50, 3, generator=torch.Generator().manual_seed(4)) - 0.5
     res = field.query(q, sets)
     for b in range(3):
         one = field.query(q[b], sets[b])

@@ -44,3 +44,16 @@ def test_refuses_other_settings_in_folder(planar, planar_data, tmp_path):
 def test_refuses_other_robots_data(panda, planar_data, tmp_path):
     with pytest.raises(RobotModelError, match="dataset .* was trained for robot 'planar2'"):
         train(panda, planar_data, tmp_path / "m", TrainConfig(epochs=1))
+
+
+def test_point_split_keeps_points_apart(planar_data, planar):
+    from cssdf.net.train import learnable, point_groups, split
+
+    x, _, _, _ = learnable(ShardDataset(planar_data), planar)
+    groups = point_groups(x[:, 2:], planar.workspace_bounds[1].float())
+    tr, va = split(len(x), 0.2, 0, groups)
+    assert len(tr) + len(va) == len(x) and 0.1 < len(va) / len(x) < 0.3
+    seen = {tuple(p) for p in x[tr, 2:].tolist()}
+    virtual = tuple(planar.workspace_bounds[1].float().tolist())
+    shared = [tuple(p) for p in x[va, 2:].tolist() if tuple(p) in seen and tuple(p) != virtual]
+    assert not shared  # no validation point (but the virtual one) is a training point

@@ -40,6 +40,8 @@ class GenerateConfig:
     hash_configs: int = 50_000
     hash_resolution: float = 0.1
     knn: str = "ckdtree"  # boundary-mining index: "ckdtree" or "hnsw" (faiss, for high-DoF robots)
+    box: str = "extended"  # q sampling box: "extended" (the paper's) or "limits" (the robot's joint limits)
+    group_size: int = 16  # configurations sharing one point p (fewer: more distinct points per sample)
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:
@@ -52,6 +54,12 @@ class GenerateConfig:
 
         if self.knn not in KNN:
             raise InvalidInputError(f"unknown knn '{self.knn}': valid are {', '.join(KNN)}")
+        from .sampling import BOXES
+
+        if self.box not in BOXES:
+            raise InvalidInputError(f"unknown box '{self.box}': valid are {', '.join(BOXES)}")
+        if self.group_size < 1:
+            raise InvalidInputError(f"group_size must be >= 1, got {self.group_size}")
         if self.shard_size <= 0:
             raise InvalidInputError(f"shard_size must be positive, got {self.shard_size}")
 
@@ -79,7 +87,7 @@ def _shard_samples(robot: Robot, n: int, cfg: GenerateConfig, rng: np.random.Gen
 
 def generate_shard(robot: Robot, oracle: Oracle, n: int, cfg: GenerateConfig, index: int, spatial_hash) -> dict[str, np.ndarray]:
     rng = np.random.default_rng([cfg.seed, index])
-    scfg = SamplingConfig(knn=cfg.knn)
+    scfg = SamplingConfig(knn=cfg.knn, box=cfg.box, group_size=cfg.group_size)
     q, p, group, label = _shard_samples(robot, n, cfg, rng, scfg)
     if cfg.labels == "exact":
         d, grad = label_exact(oracle, q, p)
@@ -111,7 +119,7 @@ def _check_manifest(out: Path, robot: Robot, cfg: GenerateConfig) -> dict | None
     if doc.get("robot") != robot.name or doc.get("spheres_sha256") != robot.description.spheres_sha256:
         raise FileFormatError(f"{out} holds a dataset of robot '{doc.get('robot')}' (sphere file {str(doc.get('spheres_sha256'))[:12]}), not '{robot.name}'")
     mine = asdict(cfg)
-    theirs = doc.get("config", {})
+    theirs = {"box": "extended", "group_size": 16, **doc.get("config", {})}  # folders made before these options
     if theirs != mine:
         diff = sorted(k for k in mine if theirs.get(k) != mine[k])
         raise FileFormatError(f"{out} was generated with other settings ({', '.join(diff)}): use another folder")

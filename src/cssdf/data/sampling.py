@@ -34,6 +34,16 @@ class SamplingConfig:
     perturbation: float = 0.1  # rad
     bisection_steps: int = 20
     knn: str = "ckdtree"  # nearest-neighbour index for boundary mining: "ckdtree" or "hnsw" (faiss)
+    box: str = "extended"  # q sampling box: the paper's extended limits, or "limits" (where a robot operates)
+
+
+BOXES = ("extended", "limits")
+
+
+def sampling_box(robot: Robot, box: str) -> tuple[np.ndarray, np.ndarray]:
+    if box == "limits":
+        return robot.lower.double().numpy(), robot.upper.double().numpy()
+    return extended_box(robot)
 
 
 def virtual_point(robot: Robot) -> np.ndarray:
@@ -58,7 +68,7 @@ def colliding(robot: Robot, q: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 def base_samples(robot: Robot, n: int, rng: np.random.Generator, cfg: SamplingConfig, biased: bool):
     """``q (n, dof)``, ``p (n, dim)``, ``group (n,)``: the uniform (and optionally biased) part."""
-    lo, hi = extended_box(robot)
+    lo, hi = sampling_box(robot, cfg.box)
     G = cfg.group_size
     n_groups = max(1, int(np.ceil(n / G)))
     wlo, whi = robot.workspace_bounds.double().numpy()

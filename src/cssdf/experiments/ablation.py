@@ -69,7 +69,7 @@ def run_ablation(cfg: AblationConfig, out: str | None = None, progress: bool = T
     robot = load_robot(cfg.robot)
     work = Path(cfg.workdir) / cfg.robot
     test = _dataset(robot, work / f"test_complete_{cfg.test_samples}", cfg.test_samples, "complete", cfg.test_seed)
-    tcfg = replace(cfg.train, epochs=cfg.epochs)
+    tcfg = replace(cfg.train, epochs=cfg.epochs, split="sample")  # the paper's protocol: a per-sample 8:2 split
     lines = [f"# Ablation: {cfg.robot}", "",
              "Command: `cssdf experiment ablation --robot " + cfg.robot + " --sizes " + " ".join(map(str, cfg.sizes)) + f" --epochs {cfg.epochs}`", "",
              f"Exact labels throughout. 'val' = the model's own 20 % validation split (the paper's protocol); 'test' = one common held-out "

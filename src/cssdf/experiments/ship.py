@@ -67,6 +67,38 @@ def plot_curve(history: list[dict], path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def scene_safety(field: DistanceField, configs: int = 400, spacing: float = 0.02) -> list[str]:
+    """Field vs the exact mesh checker on every loadable shared MotionBenchMaker scene: the rate of
+    missed collisions (field says free, convex-hull meshes collide) is the error that hurts people."""
+    import os
+
+    from ..geometry.checker import ExactChecker
+    from ..scenes.scene import Scene
+
+    root = Path(os.environ.get("CSSDF_SHARED", "../shared")) / "benchmarks/motion_bench_maker/configs/problems"
+    if field.robot.workspace_dim != 3 or not root.exists():
+        return []
+    checker = ExactChecker(field.robot)
+    lines = ["## Against the exact mesh checker on the shared scenes", "",
+             f"{configs} random configurations inside the joint limits per scene, cloud spacing {spacing} m; 'colliding' = the "
+             "convex-hull meshes touch the scene (self-collision excluded on both sides: the field's answer for the scene "
+             "points alone is compared, configurations the field calls self-colliding are left out).", "",
+             "| scene | points | mesh colliding | field colliding | missed (field free, mesh colliding) | false alarms |", "|---|---|---|---|---|---|"]
+    for k, path in enumerate(sorted(root.glob("*.yaml"))):
+        try:
+            scene = Scene.from_problem(path)
+        except Exception:  # problem files whose scene file is not shared
+            continue
+        cloud = torch.as_tensor(scene.point_cloud(spacing))
+        q = field.robot.sample_configurations(configs, generator=torch.Generator().manual_seed(k))
+        self_ok = field.query(q, grad=False).distance >= 0
+        q = q[self_ok]
+        pred = field.query(q, cloud, grad=False).distance < 0
+        mesh = torch.as_tensor(checker.scene_collision(q, scene))
+        lines.append(f"| {scene.name} | {len(cloud)} | {int(mesh.sum())} | {int(pred.sum())} | {int((~pred & mesh).sum())} | {int((pred & ~mesh).sum())} |")
+    return lines + [""]
+
+
 def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str) -> Path:
     meta = read_meta(model_dir)
     robot = load_robot(meta["robot"])
@@ -87,6 +119,9 @@ def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str)
             lines.append(f"| {a[:29].strip()} | {a[29:].strip()} | {b[29:].strip()} | {c[29:].strip()} |")
         print("\n".join(lines))
         report += lines + [""]
+    safety = scene_safety(field)
+    print("\n".join(safety))
+    report += safety
     keep = {k: v for k, v in meta.items() if k not in ("format", "net", "weights", "weights_sha256", "metrics", "shipped")}
     keep["metrics"] = metrics
     keep["shipped"] = {"command": command, "reason": reason}

@@ -4,7 +4,8 @@ Exact rules shared by every query (docs/query.md):
 - a point outside the robot's certified workspace bounds, or one whose certified C-space lower bound
   ``LB`` exceeds the self term, cannot be touched before the self term is met: its value is the self
   term ``d_s_hat = d_hat(q, virtual point)``;
-- a point inside a sphere fixed to the base collides in every configuration: ``-cap``;
+- a point inside a sphere fixed to the base collides in every configuration: ``d_c = -cap``, so its
+  value is ``-cap`` (or ``d_s_hat`` when that is negative: eq. 3 takes the max of two negatives);
 - every other point: ``eq3(d_s_hat, max(d_hat(q, p), LB))`` (the true d_c is >= LB).
 """
 
@@ -121,7 +122,7 @@ class DistanceField:
 
         ``q (dof,) | (B, dof)``; ``points (N, dim) | (B, N, dim)``. Returns ``distance (B,)``,
         ``gradient (B, dof)`` in joint units (None if ``grad=False``) and ``index (B,)`` of the deciding
-        point (-1: self-collision / joint limits decide). ``cull=False`` evaluates every point.
+        point (-1: self-collision / joint limits decide). ``cull=False`` sends every point through the network (same answer, the baseline of the latency table).
         """
         qt, kind = self._configurations(q)
         pts = self._points(points, qt.shape[0])
@@ -135,14 +136,18 @@ class DistanceField:
         else:
             ctx, coarse, outside, fixed = self._context(q32, pts)
             vals, evaluated = point_values(ctx, coarse, outside, fixed, cull)
-            dist, idx = reduce_eq4(vals, ctx.d_s, fixed)
+            dist, idx = reduce_eq4(vals, ctx.d_s)
             evaluated += B
-            fixed_hit = (idx >= 0) & fixed.expand(B, -1)[rows, idx.clamp_min(0)]
+            fixed_hit = (idx >= 0) & (dist == -self.cap)  # a base-fixed point decides: no gradient
         p_sel = self.virtual_point.expand(B, -1)
         if pts is not None and pts.shape[1]:
             p_sel = torch.where((idx == SELF)[:, None], p_sel, pair_points(pts, rows, idx.clamp_min(0)))
         gradient = None
         if grad:
-            _, g = self.net.distance_and_gradient(q32, p_sel)
+            raw, g = self.net.distance_and_gradient(q32, p_sel)
+            # where the certified bound lifted the network (value = LB > raw), the value's gradient is LB's
+            lifted = (idx >= 0) & ~fixed_hit & (dist > raw + 1e-5)  # beyond float32 round-off of two evaluations
+            if lifted.any():
+                g[lifted] = self.bounds.fine_gradient(self.robot, q32[lifted], p_sel[lifted]).to(g)
             gradient = kind.out(torch.where(fixed_hit[:, None], torch.zeros_like(g), g).to(qt.dtype))
         return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated)

@@ -90,9 +90,17 @@ def point_values(ctx: Context, coarse, outside, fixed, cull: bool, first: int = 
     fixed = fixed.expand(B, N)
     far = (outside.expand(B, N) | ((coarse > 0) & (coarse > (d_s + margin)[:, None]))) & ~fixed  # fine >= coarse
     vals = torch.where(far, d_s[:, None].expand(B, N), torch.full_like(coarse, float("inf")))
-    vals = torch.where(fixed, torch.full_like(vals, -ctx.cap), vals)
+    # inside a base-fixed sphere d_c = -cap; eq. 3 then gives max(d_s, -cap) = d_s when d_s < 0
+    vals = torch.where(fixed, torch.where(d_s < 0, d_s, -ctx.cap)[:, None].expand(B, N), vals)
     todo = ~far & ~fixed
-    if not cull or N <= first:
+    if not cull:
+        # no shortcut at all: every point that is not outside/fixed goes through the network; for the
+        # points rule 4 would settle, eq3(d_s, max(raw, LB)) is exactly d_s, so the answer is the same
+        b, i = (~fixed & ~outside.expand(B, N)).nonzero(as_tuple=True)
+        if b.numel():
+            vals[b, i] = pair_values(ctx, b, i, ctx.bounds.fine(ctx.centres, ctx.points, b, i))
+        return vals, int(b.numel())
+    if N <= first:
         b, i = todo.nonzero(as_tuple=True)
         return vals, (_evaluate(ctx, vals, b, i, ctx.bounds.fine(ctx.centres, ctx.points, b, i)) if b.numel() else 0)
     key = torch.where(todo, coarse, torch.full_like(coarse, float("inf")))
@@ -110,7 +118,7 @@ def point_values(ctx: Context, coarse, outside, fixed, cull: bool, first: int = 
     return vals, n
 
 
-def reduce_eq4(vals: torch.Tensor, d_s: torch.Tensor, fixed: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def reduce_eq4(vals: torch.Tensor, d_s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Eq. 4: max if every point is negative, else min (skipped points, inf, are non-negative: they are
     skipped only when d_s >= 0). ``index = -1`` wherever the value is the self term's."""
     all_neg = (vals < 0).all(1)
@@ -118,5 +126,4 @@ def reduce_eq4(vals: torch.Tensor, d_s: torch.Tensor, fixed: torch.Tensor) -> tu
     v_max, i_max = vals.max(1)
     dist = torch.where(all_neg, v_max, v_min)
     idx = torch.where(all_neg, i_max, i_min)
-    hit_fixed = torch.gather(fixed.expand_as(vals), 1, idx[:, None])[:, 0]
-    return dist, torch.where((dist == d_s) & ~hit_fixed, torch.full_like(idx, SELF), idx)
+    return dist, torch.where(dist == d_s, torch.full_like(idx, SELF), idx)

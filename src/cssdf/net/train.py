@@ -43,10 +43,13 @@ class TrainConfig:
     max_minutes: float | None = None  # wall-time budget of this run (stops cleanly, resumable)
     monitor: str = "mae"  # validation metric for the best model, the scheduler and early stopping: "mae" | "loss"
     init_from: str | None = None  # start from these weights (a checkpoint JSON/folder or a state.json) instead of random
+    split: str = "point"  # "point": validation points p never seen in training; "sample": the paper's per-sample split
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 2 or self.lr <= 0 or not 0.0 < self.val_fraction < 1.0:
             raise InvalidInputError("TrainConfig: epochs >= 1, batch_size >= 2, lr > 0, 0 < val_fraction < 1 required")
+        if self.split not in ("point", "sample"):
+            raise InvalidInputError(f"TrainConfig.split must be 'point' or 'sample', got '{self.split}'")
         if self.monitor not in ("mae", "loss"):
             raise InvalidInputError(f"TrainConfig.monitor must be 'mae' or 'loss', got '{self.monitor}'")
 
@@ -82,10 +85,30 @@ class TrainResult:
     stopped: str  # "early-stop" | "epochs" | "time" | "min-lr"
 
 
-def split(n: int, val_fraction: float, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    perm = torch.randperm(n, generator=torch.Generator().manual_seed(seed))
-    n_val = max(1, int(round(n * val_fraction)))
-    return perm[n_val:], perm[:n_val]
+def split(n: int, val_fraction: float, seed: int, groups: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Train/validation indices. With ``groups (n,)`` whole groups go to one side: samples share their
+    point p in groups of 16 (the generator's design), so a per-sample split validates on points the
+    network trained on and overstates how it generalises to a new scene (measured: Panda validation
+    MAE 0.037 rad per-sample vs 0.061 on a held-out set of new points)."""
+    g = torch.Generator().manual_seed(seed)
+    if groups is None:
+        perm = torch.randperm(n, generator=g)
+        n_val = max(1, int(round(n * val_fraction)))
+        return perm[n_val:], perm[:n_val]
+    n_groups = int(groups.max()) + 1
+    val_groups = torch.zeros(n_groups, dtype=torch.bool)
+    val_groups[torch.randperm(n_groups, generator=g)[: max(1, int(round(n_groups * val_fraction)))]] = True
+    is_val = val_groups[groups]
+    return torch.nonzero(~is_val)[:, 0], torch.nonzero(is_val)[:, 0]
+
+
+def point_groups(p: torch.Tensor, virtual: torch.Tensor) -> torch.Tensor:
+    """``(n,)`` group ids: samples sharing a point share a group; virtual-point samples (the upper
+    corner of the workspace bounds, one fifth of the data) are each their own group."""
+    ids = torch.unique(p, dim=0, return_inverse=True)[1]
+    is_virtual = (p == virtual).all(1)
+    ids[is_virtual] = int(ids.max()) + 1 + torch.arange(int(is_virtual.sum()))
+    return ids
 
 
 def _optimiser_tensors(opt: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict]:
@@ -115,7 +138,8 @@ class Trainer:
             raise InvalidInputError(f"training data: x (n, {net.dof + net.dim}), d (n,), grad (n, {net.dof}) required, got {tuple(x.shape)}, {tuple(d.shape)}, {tuple(g.shape)}")
         self.net, self.cfg, self.out, self.meta = net, cfg, Path(out), meta
         self.out.mkdir(parents=True, exist_ok=True)
-        tr, va = split(len(x), cfg.val_fraction, cfg.seed)
+        groups = point_groups(x[:, net.dof :], torch.tensor(net.p_upper, dtype=x.dtype)) if cfg.split == "point" else None
+        tr, va = split(len(x), cfg.val_fraction, cfg.seed, groups)
         self.x_tr, self.d_tr, self.g_tr = x[tr], d[tr], g[tr]
         self.x_va, self.d_va, self.g_va = x[va], d[va], g[va]
         torch.manual_seed(cfg.seed)
