@@ -13,9 +13,9 @@ def _robot_of(data: str, name: str | None):
 
     if name:
         return load_robot(name)
-    from .data.dataset import ShardDataset  # noqa: F401  (validates the folder below)
-    from .data.generate import MANIFEST
     from pathlib import Path
+
+    from .data.generate import MANIFEST
 
     path = Path(data) / MANIFEST
     if not path.exists():

@@ -15,7 +15,7 @@ import time
 import numpy as np
 import torch
 
-from .timing import machine_line, markdown_table
+from .timing import machine_line, markdown_table, median_time
 
 SIZES = (1, 10, 100, 1_000, 10_000, 100_000)
 PAPER = {"Dis (CPU)": (0.302, 0.367, 0.633, 2.431, 28.721, 286.053), "Dis+Grad (CPU)": (0.704, 0.866, 1.576, 5.846, 58.785, 578.978),
@@ -85,9 +85,9 @@ def run(model: str = "panda") -> str:
         rows.append([f"paper {k}", *v])
     traj_pts = pts_all[torch.randperm(len(pts_all), generator=rng)[:1000]]
     traj = [[label,
-             1e3 * _t(lambda: field.query(configs, traj_pts, grad=True, cull=True)),
-             1e3 * _t(lambda: field.query(configs, traj_pts, grad=True, cull=False)),
-             1e3 * _t(lambda: naive_query(field.model, configs, traj_pts, True))] for label in ("64 configurations x 1e3 points, Dis+Grad",)]
+             1e3 * median_time(lambda: field.query(configs, traj_pts, grad=True, cull=True)),
+             1e3 * median_time(lambda: field.query(configs, traj_pts, grad=True, cull=False)),
+             1e3 * median_time(lambda: naive_query(field.model, configs, traj_pts, True))] for label in ("64 configurations x 1e3 points, Dis+Grad",)]
     text = [f"# Query latency (ms, median), {robot.name}, {machine_line()}", "",
             "Command: `python -m cssdf.bench latency` (also `cssdf bench latency`, part of `make bench`).", "",
             markdown_table(["mode", *[f"{n:g}" for n in SIZES]], rows), "",
@@ -95,12 +95,3 @@ def run(model: str = "panda") -> str:
             "Targets (2 cores): Dis+Grad <= 1 ms at 1e3 points, <= 20 ms at 1e5, >= 2x faster than naive at every size."]
     return "\n".join(text) + "\n"
 
-
-def _t(fn, repeats: int = 7) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)

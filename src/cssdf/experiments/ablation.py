@@ -80,7 +80,7 @@ def run_ablation(cfg: AblationConfig, out: str | None = None, progress: bool = T
              f"Training: {tcfg.to_dict()}.", ""]
     record: dict = {}
     for n in cfg.sizes:
-        lines += [f"## {n} samples (8:2 split)", "", HEADER, f"| **data strategy** (complete loss) |" + " |" * 13]
+        lines += [f"## {n} samples (8:2 split)", "", HEADER, "| **data strategy** (complete loss) |" + " |" * 13]
         for strategy in ("uniform", "balanced", "complete"):
             data = _dataset(robot, work / f"{strategy}_{n}", n, strategy, cfg.seed)
             val, tst, info = _run(robot, data, work / "models" / f"{strategy}_{n}_complete", tcfg, test)
@@ -88,7 +88,7 @@ def run_ablation(cfg: AblationConfig, out: str | None = None, progress: bool = T
             lines.append(_rows(STRATEGY_LABEL[strategy], val, tst, PAPER_STRATEGY[strategy]))
             if progress:
                 print(lines[-1], flush=True)
-        lines.append(f"| **loss** (complete data) |" + " |" * 13)
+        lines.append("| **loss** (complete data) |" + " |" * 13)
         data = work / f"complete_{n}"
         for loss in ("distance", "magnitude", "direction", "complete"):
             val, tst, info = _run(robot, data, work / "models" / f"complete_{n}_{loss}", replace(tcfg, loss=LossWeights.ablation(loss)), test)
