@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from .._io import read_json
 from ..errors import FileFormatError, MissingFileError
 from .generate import MANIFEST, load_shard
 
@@ -21,10 +21,7 @@ class ShardDataset(torch.utils.data.Dataset):
         path = folder / MANIFEST
         if not path.exists():
             raise MissingFileError(f"no dataset in {folder}: {MANIFEST} not found")
-        try:
-            self.manifest = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise FileFormatError(f"{path} is not valid JSON: {exc}") from exc
+        self.manifest = read_json(path)
         shards = [load_shard(folder / name, rec["sha256"]) for name, rec in sorted(self.manifest["shards"].items())]
         if not shards:
             raise FileFormatError(f"dataset {folder} has no shards")

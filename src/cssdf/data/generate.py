@@ -9,8 +9,6 @@ Shards are ``.npz`` read with ``allow_pickle=False``: no pickle anywhere.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import time
 from dataclasses import asdict, dataclass
@@ -19,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from .._io import atomic_write_json, file_sha256, read_json
 from ..errors import FileFormatError, InvalidInputError
 from ..groundtruth.oracle import Oracle, OracleConfig
 from ..groundtruth.spatial_hash import SpatialHash
@@ -64,16 +63,6 @@ class GenerateConfig:
             raise InvalidInputError(f"shard_size must be positive, got {self.shard_size}")
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def _atomic_write_json(path: Path, doc: dict) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(doc, indent=2))
-    os.replace(tmp, path)
-
-
 def _shard_samples(robot: Robot, n: int, cfg: GenerateConfig, rng: np.random.Generator, scfg: SamplingConfig):
     q, p, group = base_samples(robot, n, rng, scfg, biased=cfg.strategy != "uniform")
     label = colliding(robot, q, p)
@@ -112,10 +101,7 @@ def _check_manifest(out: Path, robot: Robot, cfg: GenerateConfig) -> dict | None
         if any(out.glob("shard_*.npz")):
             raise FileFormatError(f"{out} holds shards but no {MANIFEST}: refusing to mix datasets")
         return None
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise FileFormatError(f"{path} is not valid JSON: {exc}") from exc
+    doc = read_json(path)
     if doc.get("robot") != robot.name or doc.get("spheres_sha256") != robot.description.spheres_sha256:
         raise FileFormatError(f"{out} holds a dataset of robot '{doc.get('robot')}' (sphere file {str(doc.get('spheres_sha256'))[:12]}), not '{robot.name}'")
     mine = asdict(cfg)
@@ -156,7 +142,7 @@ def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress
         path = out / name
         rec = doc["shards"].get(name)
         if rec and path.exists():
-            if _sha256(path) == rec["sha256"]:
+            if file_sha256(path) == rec["sha256"]:
                 bar.update(n)
                 continue  # done before the interruption
             if not repair:
@@ -167,8 +153,8 @@ def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress
         with open(tmp, "wb") as f:
             np.savez(f, **shard)
         os.replace(tmp, path)
-        doc["shards"][name] = {"count": n, "sha256": _sha256(path), **_stats([shard])}
-        _atomic_write_json(out / MANIFEST, doc)
+        doc["shards"][name] = {"count": n, "sha256": file_sha256(path), **_stats([shard])}
+        atomic_write_json(out / MANIFEST, doc)
         made += n
         bar.update(n)
     bar.close()
@@ -180,13 +166,13 @@ def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress
     doc["class_ratio"] = float(np.dot(w, [r["class_ratio"] for r in doc["shards"].values()]) / w.sum())
     if made:
         doc["last_run"] = {"samples": made, "seconds": dt, "samples_per_s": made / dt}
-    _atomic_write_json(out / MANIFEST, doc)
+    atomic_write_json(out / MANIFEST, doc)
     return doc
 
 
 def load_shard(path: str | os.PathLike, expected_sha256: str | None = None) -> dict[str, np.ndarray]:
     path = Path(path)
-    if expected_sha256 is not None and _sha256(path) != expected_sha256:
+    if expected_sha256 is not None and file_sha256(path) != expected_sha256:
         raise FileFormatError(f"shard {path} is corrupt (sha256 differs from the manifest)")
     try:
         with np.load(path, allow_pickle=False) as z:

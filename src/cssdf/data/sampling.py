@@ -20,6 +20,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from ..errors import InvalidInputError
+from ..groundtruth.oracle import extended_limits
 from ..robots.robot import Robot
 
 STRATEGIES = ("uniform", "balanced", "complete")
@@ -43,17 +44,12 @@ BOXES = ("extended", "limits")
 def sampling_box(robot: Robot, box: str) -> tuple[np.ndarray, np.ndarray]:
     if box == "limits":
         return robot.lower.double().numpy(), robot.upper.double().numpy()
-    return extended_box(robot)
+    return extended_limits(robot)
 
 
 def virtual_point(robot: Robot) -> np.ndarray:
     """A point of the extended workspace no sphere can reach: the upper corner of the bounds box."""
     return robot.workspace_bounds[1].double().numpy().copy()
-
-
-def extended_box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
-    return np.minimum(-np.pi, lo), np.maximum(np.pi, hi)
 
 
 def colliding(robot: Robot, q: np.ndarray, p: np.ndarray) -> np.ndarray:

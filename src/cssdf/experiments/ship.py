@@ -21,24 +21,22 @@ import torch
 from ..data.dataset import ShardDataset
 from ..field.distance_field import DistanceField
 from ..field.pretrained import PRETRAINED_DIR
-from ..net.checkpoint import load_checkpoint, read_meta, save_checkpoint
-from ..net.metrics import evaluate_folder, metrics_from_predictions
+from ..net.checkpoint import check_robot, load_checkpoint, read_meta, save_checkpoint
+from ..net.metrics import evaluate, metrics_from_predictions
 from ..net.train import learnable
 from ..robots.registry import load_robot
 
 
-def _within_limits(field: DistanceField, folder: str):
-    """Network metrics on the samples whose q lies inside the joint limits (where a robot operates;
-    outside them eq. 3 jumps between d_s and d_c, docs/net.md)."""
-    x, d, g, _ = learnable(ShardDataset(folder), field.robot)
-    keep = torch.as_tensor(field.robot.within_limits(x[:, : field.robot.dof]))
-    from ..net.metrics import evaluate
-
-    return evaluate(field.model, x[keep], d[keep], g[keep])
+def held_out_samples(robot, folder: str) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """A held-out folder's learnable samples, read once (checked to be this robot's)."""
+    ds = ShardDataset(folder)
+    check_robot(ds.manifest, robot, f"dataset {folder}")
+    x, d, g, _ = learnable(ds, robot)
+    return x, d, g
 
 
-def field_metrics(field: DistanceField, folder: str):
-    x, d, g, _ = learnable(ShardDataset(folder), field.robot)
+def field_metrics(field: DistanceField, x: torch.Tensor, d: torch.Tensor, g: torch.Tensor):
+    """Metrics of what ``DistanceField.query`` answers for each sample's (q, p)."""
     dof = field.robot.dof
     ds, gs = [], []
     for i in range(0, len(x), 4096):
@@ -110,9 +108,11 @@ def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str)
               f"Architecture: {model.cfg.to_dict() | {'q_lower': '...', 'q_upper': '...', 'p_lower': '...', 'p_upper': '...'}}", "",
               f"Why this configuration: {reason}", "", f"Training run: {meta.get('training_run')}", ""]
     for folder in tests:
-        net_m = evaluate_folder(model, folder, robot)
-        fld_m = field_metrics(field, folder)
-        lim_m = _within_limits(field, folder)
+        x, d, g = held_out_samples(robot, folder)
+        net_m = evaluate(model, x, d, g)
+        fld_m = field_metrics(field, x, d, g)
+        inside = torch.as_tensor(robot.within_limits(x[:, : robot.dof]))  # where a robot operates (docs/net.md)
+        lim_m = evaluate(model, x[inside], d[inside], g[inside])
         metrics["test"][Path(folder).name] = {"network": net_m.to_dict(), "field": fld_m.to_dict(), "network_within_limits": lim_m.to_dict()}
         lines = [f"## held-out set `{folder}`", "", "| metric | network | field (query engine) | network, q within the joint limits |", "|---|---|---|---|"]
         for a, b, c in zip(net_m.table().splitlines(), fld_m.table().splitlines(), lim_m.table().splitlines()):

@@ -67,22 +67,14 @@ class CullingBounds:
         gap = (torch.linalg.vector_norm(p[:, None, :] - c[b], dim=-1) - (self.radius + GAP_TOL)).clamp_min_(0.0)
         return (gap * self.inv_lip).amin(-1)
 
-    def fine_gradient(self, robot, q: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-        """``dLB/dq (M, dof)`` of one pair per configuration (``q (M, dof)``, ``p (M, dim)``), where
-        LB > 0: ``-n^T J_s / lip_s`` for the sphere s that gives the bound (n: unit vector c_s -> p)."""
+    def fine_gradient(self, robot, q: torch.Tensor, centres: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """``dLB/dq (M, dof)`` of one pair per configuration (``q (M, dof)``, its sphere ``centres
+        (M, S, dim)``, ``p (M, dim)``), where LB > 0: ``-n^T J_s / lip_s`` for the sphere s that gives
+        the bound (n: unit vector c_s -> p)."""
         J = robot.sphere_jacobian(q.double())[:, self.moving]  # (M, S', dim, dof)
-        c = torch.as_tensor(robot.spheres(q.detach().cpu().double().numpy()))[:, self.moving, : self.dim].to(J)
-        diff = p.double()[:, None, :] - c
+        diff = p.double()[:, None, :] - centres[:, self.moving].double()
         dist = torch.linalg.vector_norm(diff, dim=-1)
         s = ((dist - (self.radius.double() + GAP_TOL)) * self.inv_lip.double()).argmin(1)
         rows = torch.arange(len(q))
         n = diff[rows, s] / dist[rows, s, None].clamp_min(1e-12)
         return (-(n[:, None, :] @ J[rows, s])[:, 0] * self.inv_lip.double()[s, None]).to(q.dtype)
-
-    def lower_bound(self, centres: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-        """The per-sphere bound of every pair ``(B, N)``."""
-        lb = self.coarse(centres, points).clone()
-        b, i = torch.ones_like(lb, dtype=torch.bool).nonzero(as_tuple=True)
-        if b.numel():
-            lb[b, i] = self.fine(centres, points, b, i)
-        return lb

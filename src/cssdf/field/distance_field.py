@@ -17,6 +17,7 @@ import torch
 
 from .._arrays import as_configurations, as_tensor, check_finite
 from ..errors import InvalidInputError, PointDimensionError, ShapeError
+from ..groundtruth.oracle import cspace_cap
 from ..net.model import CSSDFNet
 from .culling import CullingBounds
 from .fast_net import FastNet
@@ -38,7 +39,7 @@ class DistanceField:
         lo, hi = robot.workspace_bounds
         self._p_lower, self._p_upper = lo.float(), hi.float()
         self.virtual_point = hi.float().clone()
-        self.cap = float((torch.tensor(model.cfg.q_upper) - torch.tensor(model.cfg.q_lower)).norm())
+        self.cap = cspace_cap(robot)
         base = robot.sphere_body == -1
         centres = torch.as_tensor(robot.spheres(robot.home[None].double().numpy())[0, :, : robot.workspace_dim])
         self._base_centres, self._base_radius = centres[base].float(), robot.sphere_radius[base].float()
@@ -129,6 +130,7 @@ class DistanceField:
         q32 = qt.float()
         B = q32.shape[0]
         rows = torch.arange(B, device=q32.device)
+        ctx = None
         if pts is None or pts.shape[1] == 0:
             d_s = self._self_term(self.net.q_features(q32))
             dist, idx, evaluated = d_s, torch.full((B,), SELF, dtype=torch.long, device=q32.device), B
@@ -148,6 +150,6 @@ class DistanceField:
             # where the certified bound lifted the network (value = LB > raw), the value's gradient is LB's
             lifted = (idx >= 0) & ~fixed_hit & (dist > raw + 1e-5)  # beyond float32 round-off of two evaluations
             if lifted.any():
-                g[lifted] = self.bounds.fine_gradient(self.robot, q32[lifted], p_sel[lifted]).to(g)
+                g[lifted] = self.bounds.fine_gradient(self.robot, q32[lifted], ctx.centres[lifted], p_sel[lifted]).to(g)
             gradient = kind.out(torch.where(fixed_hit[:, None], torch.zeros_like(g), g).to(qt.dtype))
         return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated)

@@ -55,8 +55,7 @@ class FastNet:
         self.Wq_t = W0[:, : cfg.dof * per].T.contiguous()  # (Eq, W)
         self.Wp_t = W0[:, cfg.dof * per :].T.contiguous()  # (Ep, W)
         self.b0 = b0
-        self.blocks = [tuple(t.T.contiguous() if t.ndim == 2 else t for t in _folded(b)) for b in model.blocks]
-        self.blocks_W = [_folded(b)[0].contiguous() for b in model.blocks]  # (W, W) for the backward pass
+        self.blocks = [(W.T.contiguous(), b) for W, b in map(_folded, model.blocks)]  # (W^T, bias) per block
         self.residual = cfg.residual
         self.w_head = model.head.weight.detach()[0].clone()
         self.b_head = float(model.head.bias.detach()[0])
@@ -68,7 +67,6 @@ class FastNet:
             if isinstance(v, torch.Tensor):
                 setattr(self, k, v.to(device=device, dtype=dtype))
         self.blocks = [tuple(t.to(device=device, dtype=dtype) for t in blk) for blk in self.blocks]
-        self.blocks_W = [t.to(device=device, dtype=dtype) for t in self.blocks_W]
         return self
 
     # ------------------------------------------------------------------ encoding
@@ -119,8 +117,8 @@ class FastNet:
             h = h + a if self.residual else a
         d = h @ self.w_head + self.b_head
         g = self.w_head.expand_as(h)
-        for W, s in zip(reversed(self.blocks_W), reversed(slopes[1:])):
-            back = (g * s) @ W
+        for (Wt, _), s in zip(reversed(self.blocks), reversed(slopes[1:])):
+            back = (g * s) @ Wt.T
             g = g + back if self.residual else back
         g = (g * slopes[0]) @ self.Wq_t.T  # (M, Eq): d/d(encoded q)
         if self.F:

@@ -47,6 +47,13 @@ def extended_limits(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     return np.minimum(-np.pi, lo), np.maximum(np.pi, hi)
 
 
+def cspace_cap(robot: Robot) -> float:
+    """The finite stand-in for an infinite distance: the extended joint box's diagonal (larger than
+    any distance inside it). Labels use +-cap, the learned field answers -cap for base-fixed points."""
+    lo, hi = extended_limits(robot)
+    return float(np.linalg.norm(hi - lo))
+
+
 def unit_ball(rng: np.random.Generator, n: int, dim: int) -> np.ndarray:
     """``(n, dim)`` points uniform in the unit ball."""
     u = rng.standard_normal((n, dim))
@@ -81,8 +88,7 @@ class Oracle:
             robot.chain.ancestors(),
         )
         self.bounds = kinematic_bounds(robot)
-        elo, ehi = extended_limits(robot)
-        self.cap = float(np.linalg.norm(ehi - elo))
+        self.cap = cspace_cap(robot)
         self.lo, self.hi = robot.lower.double().numpy(), robot.upper.double().numpy()
         rng = np.random.default_rng(self.config.seed)
         self.pert = np.stack([s * rng.standard_normal(robot.dof) for s in self.config.perturbations]) if self.config.perturbations else np.zeros((0, robot.dof))

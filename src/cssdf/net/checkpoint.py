@@ -4,8 +4,6 @@ weights file's sha256 so a corrupt file is caught before it is used). Written at
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 from pathlib import Path
 
@@ -13,20 +11,11 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
+from .._io import atomic_write_json, file_sha256, read_json
 from ..errors import FileFormatError, MissingFileError, RobotModelError
 from .model import CSSDFNet, NetConfig
 
 FORMAT = "cssdf-net/1"
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def atomic_json(path: Path, doc: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=2, sort_keys=False))
-    os.replace(tmp, path)
 
 
 def save_tensors(path: Path, tensors: dict[str, torch.Tensor]) -> str:
@@ -34,13 +23,13 @@ def save_tensors(path: Path, tensors: dict[str, torch.Tensor]) -> str:
     tmp = path.with_name(path.name + ".tmp")
     save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp))
     os.replace(tmp, path)
-    return _sha256(path)
+    return file_sha256(path)
 
 
 def load_tensors(path: Path, sha256: str | None) -> dict[str, torch.Tensor]:
     if not path.exists():
         raise MissingFileError(f"checkpoint weights {path} not found")
-    if sha256 is not None and _sha256(path) != sha256:
+    if sha256 is not None and file_sha256(path) != sha256:
         raise FileFormatError(f"checkpoint weights {path} are corrupt (sha256 differs from its JSON)")
     try:
         return load_file(str(path))
@@ -63,7 +52,7 @@ def save_checkpoint(path: str | os.PathLike, model: CSSDFNet, meta: dict) -> Pat
     jpath, wpath = _resolve(path)
     jpath.parent.mkdir(parents=True, exist_ok=True)
     sha = save_tensors(wpath, model.state_dict())
-    atomic_json(jpath, {"format": FORMAT, **meta, "net": model.cfg.to_dict(), "weights": wpath.name, "weights_sha256": sha})
+    atomic_write_json(jpath, {"format": FORMAT, **meta, "net": model.cfg.to_dict(), "weights": wpath.name, "weights_sha256": sha})
     return jpath
 
 
@@ -71,10 +60,7 @@ def read_meta(path: str | os.PathLike) -> dict:
     jpath, _ = _resolve(path)
     if not jpath.exists():
         raise MissingFileError(f"checkpoint {jpath} not found")
-    try:
-        meta = json.loads(jpath.read_text())
-    except json.JSONDecodeError as exc:
-        raise FileFormatError(f"checkpoint {jpath} is not valid JSON: {exc}") from exc
+    meta = read_json(jpath, "checkpoint ")
     if meta.get("format") != FORMAT:
         raise FileFormatError(f"checkpoint {jpath} has format {meta.get('format')!r}, expected {FORMAT!r}")
     return meta

@@ -16,10 +16,11 @@ p-part (the query engine evaluates the q-part once per configuration).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
+from .._config import check_keys
 from ..errors import InvalidInputError
 
 
@@ -64,10 +65,7 @@ class NetConfig:
 
     @classmethod
     def from_dict(cls, doc: dict) -> "NetConfig":
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(doc) - names)
-        if unknown:
-            raise InvalidInputError(f"unknown NetConfig keys: {', '.join(unknown)}")
+        check_keys(cls, doc)
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in doc.items()})
 
     def to_dict(self) -> dict:

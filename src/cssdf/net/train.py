@@ -13,13 +13,15 @@ import hashlib
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
 
 from ..errors import FileFormatError, InvalidInputError
-from .checkpoint import atomic_json, load_tensors, save_checkpoint, save_tensors
+from .._config import check_keys
+from .._io import atomic_write_json, read_json
+from .checkpoint import load_tensors, save_checkpoint, save_tensors
 from .loss import LossWeights, loss_terms, total_loss
 from .metrics import Metrics, evaluate
 from .model import CSSDFNet, NetConfig
@@ -55,10 +57,7 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, doc: dict) -> "TrainConfig":
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(doc) - names)
-        if unknown:
-            raise InvalidInputError(f"unknown TrainConfig keys: {', '.join(unknown)}")
+        check_keys(cls, doc)
         doc = dict(doc)
         if isinstance(doc.get("loss"), dict):
             doc["loss"] = LossWeights(**doc["loss"])
@@ -155,7 +154,7 @@ class Trainer:
         """Warm start (e.g. from a run stopped by a criterion that was later changed)."""
         if path.name == "state.json" or (path.is_dir() and (path / "state.json").exists() and not (path / "model.json").exists()):
             jpath = path if path.name == "state.json" else path / "state.json"
-            doc = json.loads(jpath.read_text())
+            doc = read_json(jpath)
             if doc.get("net") != _jsonable(self.net.to_dict()):
                 raise FileFormatError(f"{jpath}: another architecture, cannot start from it")
             t = load_tensors(jpath.with_suffix(".safetensors"), doc["sha256"])
@@ -171,10 +170,7 @@ class Trainer:
         jpath = self.out / "state.json"
         if not jpath.exists():
             return
-        try:
-            doc = json.loads(jpath.read_text())
-        except json.JSONDecodeError as exc:
-            raise FileFormatError(f"{jpath} is not valid JSON: {exc}") from exc
+        doc = read_json(jpath)
         if doc.get("net") != _jsonable(self.net.to_dict()) or doc.get("train") != _comparable(self.cfg) or doc.get("data_sha256") != self.meta.get("dataset", {}).get("sha256"):
             raise FileFormatError(f"{self.out} holds a training run with other settings or data: use another folder")
         tensors = load_tensors(self.out / "state.safetensors", doc["sha256"])
@@ -188,7 +184,7 @@ class Trainer:
         opt_t, opt_doc = _optimiser_tensors(self.opt)
         tensors = {**{f"model.{k}": v for k, v in self.model.state_dict().items()}, **opt_t}
         sha = save_tensors(self.out / "state.safetensors", tensors)
-        atomic_json(self.out / "state.json", {
+        atomic_write_json(self.out / "state.json", {
             "net": self.net.to_dict(), "train": _comparable(self.cfg), "data_sha256": self.meta.get("dataset", {}).get("sha256"),
             "sha256": sha, "optimiser": opt_doc, "scheduler": self.sched.state_dict(),
             "epoch": self.epoch, "best": self.best, "bad_epochs": self.bad_epochs, "history": self.history, "seconds": self.seconds,
@@ -312,11 +308,9 @@ def learnable(ds, robot) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, int]
     """Leaves out samples labelled ``-cap``: points inside a base-fixed sphere collide in every
     configuration, so they have no boundary and no gradient to learn (a jump to ``-cap`` the network
     could only blur). The query engine answers them exactly by geometry instead (docs/net.md)."""
-    from ..groundtruth.oracle import extended_limits
+    from ..groundtruth.oracle import cspace_cap
 
-    lo, hi = extended_limits(robot)
-    cap = float(((hi - lo) ** 2).sum() ** 0.5)
-    keep = ds.d > -0.999 * cap
+    keep = ds.d > -0.999 * cspace_cap(robot)
     return ds.x[keep], ds.d[keep], ds.grad[keep], int((~keep).sum())
 
 

@@ -12,7 +12,8 @@ import numpy as np
 from ..errors import RobotModelError, UnknownRobotError
 from .planar import planar2
 from .robot import Robot, RobotDescription, sphere_pairs
-from .sphere_file import file_sha256, read_spheres
+from .._io import file_sha256
+from .sphere_file import read_spheres
 from .srdf import read_srdf
 from .urdf import example_robot_data_dir, load_urdf_model
 

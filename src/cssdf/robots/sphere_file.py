@@ -6,7 +6,6 @@ non-positive radius are cuRobo's way of disabling a slot and are skipped.
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 
@@ -16,10 +15,6 @@ import yaml
 from ..errors import FileFormatError, MissingFileError
 
 LinkSpheres = dict[str, np.ndarray]  # link name -> (n, 4) rows of x, y, z, r
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def read_spheres(path: str | os.PathLike) -> LinkSpheres:
