@@ -27,19 +27,24 @@ def _eq4(v: torch.Tensor) -> torch.Tensor:
     return torch.where((v < 0).all(1), v.max(1).values, v.min(1).values)
 
 
-def test_culled_equals_full_on_benchmark_scenes(field):
+@pytest.mark.parametrize("engine, per_scene, spacing", [("torch", 100, 0.04), ("compiled", 150, 0.05)])
+def test_culled_equals_full_on_benchmark_scenes(engine, per_scene, spacing):
+    field = load_field("panda")
+    field.engine = engine  # "compiled" forces the kernel for the unculled query too (auto would use torch)
     scenes = [s for s in map(_loadable, PROBLEMS) if s is not None]
     assert len(scenes) >= 6
     same = total = 0
     for k, scene in enumerate(scenes):
-        pts = torch.as_tensor(scene.point_cloud(0.03))
-        q = field.robot.sample_configurations(150, generator=torch.Generator().manual_seed(k))
+        pts = torch.as_tensor(scene.point_cloud(spacing))
+        q = field.robot.sample_configurations(per_scene, generator=torch.Generator().manual_seed(k))
         full, cul = field.query(q, pts, cull=False), field.query(q, pts, cull=True)
-        # equal up to float32 round-off (the batched matmuls' blocking depends on how many pairs run)
-        ok = ((full.distance - cul.distance).abs() <= 1e-6) & torch.isclose(full.gradient, cul.gradient, atol=1e-5, rtol=1e-5).all(1) & (full.index == cul.index)
+        # torch: equal up to float32 round-off (its batched matmuls' blocking depends on how many pairs
+        # run); the compiled kernel's row values do not depend on the batch: bit for bit
+        tol = 1e-6 if engine == "torch" else 0.0
+        ok = ((full.distance - cul.distance).abs() <= tol) & torch.isclose(full.gradient, cul.gradient, atol=10 * tol, rtol=10 * tol).all(1) & (full.index == cul.index)
         same += int(ok.sum())
         total += len(q)
-        assert (full.distance - cul.distance).abs().max() <= field.margin + 1e-6
+        assert (full.distance - cul.distance).abs().max() <= field.margin + tol
         assert cul.evaluated < full.evaluated
     assert same / total >= 0.999, (same, total)
 

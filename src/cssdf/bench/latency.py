@@ -2,7 +2,8 @@
 
 One configuration per query (a fresh one each repetition), points drawn from the MotionBenchMaker
 small-bookshelf point cloud (5 mm spacing, in the robot's frame). Rows: our query engine with
-certified culling, the same engine evaluating every point, and the naive baseline — the same network
+certified culling (the default engine, and the torch reference engine), the same engine evaluating
+every point, and the naive baseline — the same network
 in plain eager PyTorch with autograd over all points followed by eq. 4 — all measured in this run.
 Median of repeated runs, in ms. The trajectory case is 64 configurations x 1e3 points in one call.
 """
@@ -69,29 +70,36 @@ def run(model: str = "panda") -> str:
     rng = torch.Generator().manual_seed(0)
     configs = robot.sample_configurations(64, generator=rng)
     rows = []
-    ratios = []
+    torch_field = load_field(model)
+    torch_field.engine = "torch"  # the reference engine, for comparison with the compiled one
     for label, grad in (("Dis", False), ("Dis+Grad", True)):
-        ours_c, ours_f, naive = [], [], []
+        ours_c, ours_t, ours_f, naive = [], [], [], []
         for n in SIZES:
             pts = pts_all[torch.randperm(len(pts_all), generator=rng)[:n]]
             reps = 30 if n <= 1000 else (10 if n <= 10_000 else 5)
             ours_c.append(_median_ms(lambda q: field.query(q, pts, grad=grad, cull=True), configs, reps))
+            ours_t.append(_median_ms(lambda q: torch_field.query(q, pts, grad=grad, cull=True), configs, reps))
             ours_f.append(_median_ms(lambda q: field.query(q, pts, grad=grad, cull=False), configs, reps))
             naive.append(_median_ms(lambda q: naive_query(field.model, q, pts, grad), configs, max(3, reps // 3) if n >= 10_000 else reps))
-        rows += [[f"{label} ours (culled)", *ours_c], [f"{label} ours (no culling)", *ours_f], [f"{label} naive eager torch", *naive],
-                 [f"{label} speed-up culled / naive", *[f"{b / a:.1f}x" for a, b in zip(ours_c, naive)]]]
-        ratios.append((label, [b / a for a, b in zip(ours_c, naive)]))
+        rows += [[f"{label} ours (culled)", *ours_c], [f"{label} ours, torch engine (culled)", *ours_t], [f"{label} ours (no culling)", *ours_f],
+                 [f"{label} naive eager torch", *naive], [f"{label} speed-up culled / naive", *[f"{b / a:.1f}x" for a, b in zip(ours_c, naive)]]]
     for k, v in PAPER.items():
         rows.append([f"paper {k}", *v])
     traj_pts = pts_all[torch.randperm(len(pts_all), generator=rng)[:1000]]
     traj = [[label,
              1e3 * median_time(lambda: field.query(configs, traj_pts, grad=True, cull=True)),
+             1e3 * median_time(lambda: torch_field.query(configs, traj_pts, grad=True, cull=True)),
              1e3 * median_time(lambda: field.query(configs, traj_pts, grad=True, cull=False)),
              1e3 * median_time(lambda: naive_query(field.model, configs, traj_pts, True))] for label in ("64 configurations x 1e3 points, Dis+Grad",)]
     text = [f"# Query latency (ms, median), {robot.name}, {machine_line()}", "",
             "Command: `python -m cssdf.bench latency` (also `cssdf bench latency`, part of `make bench`).", "",
             markdown_table(["mode", *[f"{n:g}" for n in SIZES]], rows), "",
-            markdown_table(["trajectory case", "ours culled", "ours no culling", "naive eager torch"], traj), "",
+            markdown_table(["trajectory case", "ours culled", "ours culled, torch engine", "ours no culling", "naive eager torch"], traj), "",
+            "Engines: `ours` is `field.engine = \"auto\"`: the compiled CPU kernel (`field/_cpu_kernel.py`), except for an unculled "
+            "query of more than 4096 pairs or a batch of 48 or more configurations, which run on torch, whose batched products are "
+            "faster there (the trajectory case); the torch engine is the reference path "
+            "(`field/query.py`), which also serves GPUs. First query of a process: numba loads its cached kernel (~1 s; ~20 s to compile "
+            "on a fresh install).", "",
             "Targets (2 cores): Dis+Grad <= 1 ms at 1e3 points, <= 20 ms at 1e5, >= 2x faster than naive at every size."]
     return "\n".join(text) + "\n"
 

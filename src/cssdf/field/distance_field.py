@@ -21,13 +21,18 @@ from ..groundtruth.oracle import cspace_cap
 from ..net.model import CSSDFNet
 from .culling import CullingBounds
 from .fast_net import FastNet
-from .query import SELF, Context, FieldQuery, pair_points, point_values, reduce_eq4
+from .query import SELF, Context, FieldQuery, Kept, decider_rows, first_pass, pair_points, point_values, reduce_eq4
 
+ENGINES = ("auto", "compiled", "torch")
+# engine "auto" on the CPU: torch's batched matrix products beat the compiled kernel's per-row loops
+# for an unculled query of many pairs and for batches of many configurations (results/latency.md)
+AUTO_TORCH_PAIRS = 4096
+AUTO_TORCH_BATCH = 48
 DEFAULT_MARGIN = 0.0  # rad: extra allowance in the culling rules; exactness does not need one (docs/query.md)
 
 
 class DistanceField:
-    def __init__(self, model: CSSDFNet, robot, meta: dict | None = None, margin: float | None = None) -> None:
+    def __init__(self, model: CSSDFNet, robot, meta: dict | None = None, margin: float | None = None, engine: str = "auto") -> None:
         if model.cfg.dof != robot.dof or model.cfg.dim != robot.workspace_dim:
             raise InvalidInputError(f"model has dof {model.cfg.dof}, dim {model.cfg.dim}; robot '{robot.name}' has dof {robot.dof}, dim {robot.workspace_dim}")
         self.model = model.eval()
@@ -44,6 +49,20 @@ class DistanceField:
         centres = torch.as_tensor(robot.spheres(robot.home[None].double().numpy())[0, :, : robot.workspace_dim])
         self._base_centres, self._base_radius = centres[base].float(), robot.sphere_radius[base].float()
         self._device = torch.device("cpu")
+        self.engine = engine  # "auto": the compiled kernel on the CPU, torch elsewhere (docs/query.md)
+        self._compiled = None
+
+    @property
+    def engine(self) -> str:
+        return self._engine
+
+    @engine.setter
+    def engine(self, value: str) -> None:
+        if value not in ENGINES:
+            raise InvalidInputError(f"unknown engine '{value}'; valid: {', '.join(ENGINES)}")
+        if value == "compiled" and self._device.type != "cpu":
+            raise InvalidInputError(f"the compiled engine runs on the CPU; the field is on {self._device}")
+        self._engine = value
 
     @property
     def dtype(self) -> torch.dtype:
@@ -55,6 +74,8 @@ class DistanceField:
 
     def to(self, device: str | torch.device) -> "DistanceField":
         device = torch.device(device)
+        if device.type != "cpu" and self._engine == "compiled":
+            raise InvalidInputError(f"the compiled engine runs on the CPU; set field.engine = 'auto' or 'torch' before .to({device})")
         self.model.to(device)
         self.net.to(device)
         self.bounds.to(device)
@@ -88,24 +109,21 @@ class DistanceField:
         return (t[None] if t.ndim == 2 else t).float()
 
     # ------------------------------------------------------------------ pieces
-    def _self_term(self, fq: torch.Tensor) -> torch.Tensor:
-        if getattr(self, "_fv", None) is None or self._fv.device != fq.device:
+    def _virtual_features(self) -> torch.Tensor:
+        if getattr(self, "_fv", None) is None or self._fv.device != self._device:
             self._fv = self.net.p_features(self.virtual_point[None])  # q-independent: once per field/device
-        return self.net.trunk(fq + self._fv)
+        return self._fv
 
     def _context(self, q32: torch.Tensor, pts: torch.Tensor):
-        """The shared query context and the q-cheap masks: coarse LB ``(B, N)``, ``outside`` and
-        ``fixed`` ``(1|B, N)``."""
-        fq = self.net.q_features(q32)
-        d_s = self._self_term(fq)
-        centres = torch.as_tensor(self.robot.spheres(q32.detach().cpu().double().numpy()), dtype=torch.float32, device=q32.device)[..., : self.robot.workspace_dim]
-        ctx = Context(self.net, self.bounds, fq, d_s, centres, pts, self.margin, self.cap)
+        """The shared query context and the masks ``outside`` and ``fixed`` ``(1|B, N)``."""
+        centres = self.robot._spheres3(q32)[..., : self.robot.workspace_dim]  # float32 in, float32 out
+        ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), centres, pts, self.margin, self.cap)
         outside = ((pts < self._p_lower) | (pts > self._p_upper)).any(-1)
         if len(self._base_radius):
             fixed = ((pts[:, :, None, :] - self._base_centres).square().sum(-1) < self._base_radius.square()).any(-1)
         else:
             fixed = torch.zeros(pts.shape[:2], dtype=torch.bool, device=pts.device)
-        return ctx, self.bounds.coarse(centres, pts), outside, fixed
+        return ctx, outside, fixed
 
     # ------------------------------------------------------------------ queries
     @torch.no_grad()
@@ -113,8 +131,8 @@ class DistanceField:
         """``q (dof,) | (B, dof)``, ``points (N, dim) | (B, N, dim)`` -> ``d (B, N)`` (eq. 3, radians)."""
         qt, kind = self._configurations(q)
         pts = self._points(points, qt.shape[0])
-        ctx, coarse, outside, fixed = self._context(qt.float(), pts)
-        d, _ = point_values(ctx, coarse, outside, fixed, cull=False)
+        ctx, outside, fixed = self._context(qt.float(), pts)
+        d, _, _, _ = point_values(ctx, outside, fixed, cull=False)
         return kind.out(d.to(qt.dtype))
 
     @torch.no_grad()
@@ -123,33 +141,61 @@ class DistanceField:
 
         ``q (dof,) | (B, dof)``; ``points (N, dim) | (B, N, dim)``. Returns ``distance (B,)``,
         ``gradient (B, dof)`` in joint units (None if ``grad=False``) and ``index (B,)`` of the deciding
-        point (-1: self-collision / joint limits decide). ``cull=False`` sends every point through the network (same answer, the baseline of the latency table).
+        point (-1: self-collision / joint limits decide). ``cull=False`` sends every point through the
+        network (same answer, the baseline of the latency table).
         """
         qt, kind = self._configurations(q)
         pts = self._points(points, qt.shape[0])
         q32 = qt.float()
         B = q32.shape[0]
-        rows = torch.arange(B, device=q32.device)
-        ctx = None
+        if self._compiled_for(B, B * (0 if pts is None else pts.shape[1]), cull):
+            dist, idx, gradient, evaluated = self._query_compiled(q32, pts, grad, cull)
+            gradient = kind.out(gradient.to(qt.dtype)) if grad else None
+            return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated)
         if pts is None or pts.shape[1] == 0:
-            d_s = self._self_term(self.net.q_features(q32))
+            pts = q32.new_zeros(1, 0, self.robot.workspace_dim)
+            ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), None, pts, self.margin, self.cap)
+            d_s, kept = first_pass(ctx, q32.new_zeros(0, dtype=torch.long), q32.new_zeros(0, dtype=torch.long), grad)
             dist, idx, evaluated = d_s, torch.full((B,), SELF, dtype=torch.long, device=q32.device), B
-            fixed_hit = torch.zeros(B, dtype=torch.bool, device=q32.device)
         else:
-            ctx, coarse, outside, fixed = self._context(q32, pts)
-            vals, evaluated = point_values(ctx, coarse, outside, fixed, cull)
-            dist, idx = reduce_eq4(vals, ctx.d_s)
+            ctx, outside, fixed = self._context(q32, pts)
+            vals, d_s, evaluated, kept = point_values(ctx, outside, fixed, cull, keep=grad)
+            dist, idx = reduce_eq4(vals, d_s)
             evaluated += B
-            fixed_hit = (idx >= 0) & (dist == -self.cap)  # a base-fixed point decides: no gradient
-        p_sel = self.virtual_point.expand(B, -1)
-        if pts is not None and pts.shape[1]:
-            p_sel = torch.where((idx == SELF)[:, None], p_sel, pair_points(pts, rows, idx.clamp_min(0)))
-        gradient = None
-        if grad:
-            raw, g = self.net.distance_and_gradient(q32, p_sel)
-            # where the certified bound lifted the network (value = LB > raw), the value's gradient is LB's
-            lifted = (idx >= 0) & ~fixed_hit & (dist > raw + 1e-5)  # beyond float32 round-off of two evaluations
-            if lifted.any():
-                g[lifted] = self.bounds.fine_gradient(self.robot, q32[lifted], ctx.centres[lifted], p_sel[lifted]).to(g)
-            gradient = kind.out(torch.where(fixed_hit[:, None], torch.zeros_like(g), g).to(qt.dtype))
+        gradient = kind.out(self._gradient(ctx, q32, dist, idx, kept).to(qt.dtype)) if grad else None
         return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated)
+
+    def _compiled_for(self, batch: int, pairs: int, cull: bool) -> bool:
+        if self._device.type != "cpu" or self._engine == "torch":
+            return False
+        return self._engine == "compiled" or (batch < AUTO_TORCH_BATCH and (cull or pairs <= AUTO_TORCH_PAIRS))
+
+    def _query_compiled(self, q32: torch.Tensor, pts: torch.Tensor | None, grad: bool, cull: bool):
+        if self._compiled is None:
+            from .compiled import CompiledQuery  # numba compiles (or loads its cache) on first use
+
+            self._compiled = CompiledQuery(self)
+        if pts is None:
+            pts = q32.new_zeros(1, 0, self.robot.workspace_dim)
+        return self._compiled(q32, pts, self.margin, self.cap, cull, grad)
+
+    def _gradient(self, ctx: Context, q32: torch.Tensor, dist: torch.Tensor, idx: torch.Tensor, kept: Kept) -> torch.Tensor:
+        """``(B, dof)``: the derivative of each returned value — the network's at the deciding pair (from
+        the first pass's kept pre-activations, else recomputed), the bound's where the bound lifted the
+        network, zero where a base-fixed point decides."""
+        B = q32.shape[0]
+        rows = decider_rows(kept, idx) if kept.Z is not None else torch.full_like(idx, -1)
+        if bool((rows >= 0).all()):
+            raw, g = kept.raw[rows], self.net.backward(kept.Z, rows, q32)
+        else:
+            p_sel = self.virtual_point.expand(B, -1)
+            if ctx.points.shape[1]:
+                p_sel = torch.where((idx == SELF)[:, None], p_sel, pair_points(ctx.points, torch.arange(B, device=idx.device), idx.clamp_min(0)))
+            raw, g = self.net.distance_and_gradient(q32, p_sel)
+        fixed_hit = (idx >= 0) & (dist == -self.cap)  # a base-fixed point decides: no gradient
+        # where the certified bound lifted the network (value = LB > raw), the value's gradient is LB's
+        lifted = (idx >= 0) & ~fixed_hit & (dist > raw + 1e-5)  # beyond float32 round-off of two evaluations
+        if lifted.any():
+            p = pair_points(ctx.points, lifted.nonzero(as_tuple=True)[0], idx[lifted])
+            g[lifted] = self.bounds.fine_gradient(self.robot, q32[lifted], ctx.centres[lifted], p).to(g)
+        return torch.where(fixed_hit[:, None], torch.zeros_like(g), g)

@@ -17,22 +17,23 @@ import torch
 from ..net.model import CSSDFNet
 
 
-def _act_and_slope(name: str, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def _slope(name: str, z: torch.Tensor) -> torch.Tensor:
+    """The activation's derivative at the pre-activations ``z``."""
     if name == "relu":
-        return torch.relu(z), (z > 0).to(z.dtype)
+        return (z > 0).to(z.dtype)
     if name == "silu":
         s = torch.sigmoid(z)
-        return z * s, s * (1 + z * (1 - s))
+        return torch.addcmul(s, z * s, 1.0 - s)  # s (1 + z (1 - s))
     if name == "softplus":
-        return torch.nn.functional.softplus(z, beta=10.0), torch.sigmoid(10.0 * z)
+        return torch.sigmoid(10.0 * z)
     raise ValueError(name)
 
 
-def _act(name: str, z: torch.Tensor) -> torch.Tensor:
+def _act(name: str, z: torch.Tensor, inplace: bool = True) -> torch.Tensor:
     if name == "relu":
-        return torch.relu_(z)
+        return torch.relu_(z) if inplace else torch.relu(z)
     if name == "silu":
-        return torch.nn.functional.silu(z, inplace=True)
+        return torch.nn.functional.silu(z, inplace=inplace)
     return torch.nn.functional.softplus(z, beta=10.0)
 
 
@@ -56,6 +57,9 @@ class FastNet:
         self.Wp_t = W0[:, cfg.dof * per :].T.contiguous()  # (Ep, W)
         self.b0 = b0
         self.blocks = [(W.T.contiguous(), b) for W, b in map(_folded, model.blocks)]  # (W^T, bias) per block
+        # the backward multiplies by W itself: contiguous copies are ~30 % faster than a transposed view
+        self.back = [Wt.T.contiguous() for Wt, _ in self.blocks]
+        self.Wq = self.Wq_t.T.contiguous()
         self.residual = cfg.residual
         self.w_head = model.head.weight.detach()[0].clone()
         self.b_head = float(model.head.bias.detach()[0])
@@ -67,6 +71,7 @@ class FastNet:
             if isinstance(v, torch.Tensor):
                 setattr(self, k, v.to(device=device, dtype=dtype))
         self.blocks = [tuple(t.to(device=device, dtype=dtype) for t in blk) for blk in self.blocks]
+        self.back = [t.to(device=device, dtype=dtype) for t in self.back]
         return self
 
     # ------------------------------------------------------------------ encoding
@@ -87,13 +92,38 @@ class FastNet:
         return torch.addmm(self.b0, self._encode(pn).reshape(-1, self.Wp_t.shape[0]), self.Wp_t).reshape(*p.shape[:-1], -1)
 
     # ------------------------------------------------------------------- forward
-    def trunk(self, z0: torch.Tensor) -> torch.Tensor:
-        """``z0 (M, W)`` pre-activations of the first layer -> ``d (M,)``; works in place on z0."""
-        h = _act(self.act, z0)
-        for Wt, b in self.blocks:
-            z = torch.addmm(b, h, Wt)
-            h = h.add_(_act(self.act, z)) if self.residual else _act(self.act, z)
-        return h @ self.w_head + self.b_head
+    def trunk(self, z0: torch.Tensor, keep: bool = False) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        """``z0 (M, W)`` pre-activations of the first layer -> ``d (M,)``; works in place on z0 unless
+        ``keep``, which also returns every layer's pre-activations ``(depth + 1, M, W)`` for ``backward``."""
+        if not keep:
+            h = _act(self.act, z0)
+            for Wt, b in self.blocks:
+                a = _act(self.act, torch.addmm(b, h, Wt))
+                h = h.add_(a) if self.residual else a
+            return h @ self.w_head + self.b_head
+        Z = z0.new_empty(len(self.blocks) + 1, *z0.shape)  # one tensor: the backward slices it in one op
+        Z[0] = z0
+        h = _act(self.act, z0, inplace=False)
+        for k, (Wt, b) in enumerate(self.blocks, 1):
+            a = _act(self.act, torch.addmm(b, h, Wt, out=Z[k]), inplace=False)
+            h = h.add_(a) if self.residual else a
+        return h @ self.w_head + self.b_head, Z
+
+    def backward(self, Z: torch.Tensor, rows: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+        """``dd/dq (K, dof)`` of the rows ``rows (K,)`` of a ``trunk(..., keep=True)`` pass (its
+        pre-activations ``Z``), whose configurations are ``q (K, dof)``: an explicit backward pass."""
+        S = _slope(self.act, Z[:, rows])  # (depth + 1, K, W), all layers at once: few, larger ops
+        g = self.w_head.expand(rows.numel(), -1)
+        for k in range(len(self.back), 0, -1):
+            gs = g * S[k]
+            g = torch.addmm(g, gs, self.back[k - 1]) if self.residual else gs @ self.back[k - 1]
+        g = (g * S[0]) @ self.Wq  # (K, Eq): d/d(encoded q)
+        qn = (q - self.centre[: self.dof]) / self.half[: self.dof]
+        if self.F:
+            ang = qn[..., None] * self.freqs
+            de = torch.cat([torch.ones_like(qn[..., None]), torch.cos(ang) * self.freqs, -torch.sin(ang) * self.freqs], -1)
+            g = (g.reshape(*qn.shape, -1) * de).sum(-1)
+        return g / self.half[: self.dof]
 
     def distance(self, fq: torch.Tensor, fp: torch.Tensor, chunk: int = 8192) -> torch.Tensor:
         """``fq (B, W)`` x ``fp (B or 1, N, W)`` -> ``(B, N)``, chunked over points."""
@@ -107,22 +137,5 @@ class FastNet:
 
     def distance_and_gradient(self, q: torch.Tensor, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """One point per configuration: ``q (M, dof)``, ``p (M, dim)`` -> ``d (M,)``, ``dd/dq (M, dof)``."""
-        qn = (q - self.centre[: self.dof]) / self.half[: self.dof]
-        z = self._encode(qn) @ self.Wq_t + self.p_features(p)
-        h, s = _act_and_slope(self.act, z)
-        slopes = [s]
-        for Wt, b in self.blocks:
-            a, s = _act_and_slope(self.act, torch.addmm(b, h, Wt))
-            slopes.append(s)
-            h = h + a if self.residual else a
-        d = h @ self.w_head + self.b_head
-        g = self.w_head.expand_as(h)
-        for (Wt, _), s in zip(reversed(self.blocks), reversed(slopes[1:])):
-            back = (g * s) @ Wt.T
-            g = g + back if self.residual else back
-        g = (g * slopes[0]) @ self.Wq_t.T  # (M, Eq): d/d(encoded q)
-        if self.F:
-            ang = qn[..., None] * self.freqs
-            de = torch.cat([torch.ones_like(qn[..., None]), torch.cos(ang) * self.freqs, -torch.sin(ang) * self.freqs], -1)
-            g = (g.reshape(*qn.shape, -1) * de).sum(-1)
-        return d, g / self.half[: self.dof]
+        d, zs = self.trunk(self.q_features(q) + self.p_features(p), keep=True)
+        return d, self.backward(zs, torch.arange(len(q), device=q.device), q)

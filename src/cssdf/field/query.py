@@ -47,75 +47,108 @@ def pair_points(points: torch.Tensor, b_idx: torch.Tensor, p_idx: torch.Tensor) 
 
 @dataclass
 class Context:
-    """What one query shares: the network, the configurations' features and self term, the points."""
+    """What one query shares: the network, the configurations' features, sphere centres and points."""
 
     net: FastNet
     bounds: object  # CullingBounds
-    fq: torch.Tensor  # (B, W)
-    d_s: torch.Tensor  # (B,)
+    fq: torch.Tensor  # (B, W) q part of the first layer
+    fv: torch.Tensor  # (1, W) p part of the virtual point (the self term)
     centres: torch.Tensor  # (B, S, dim)
     points: torch.Tensor  # (1|B, N, dim)
     margin: float
     cap: float
 
 
-def pair_values(ctx: Context, b_idx, p_idx, lb, chunk: int = 16384) -> torch.Tensor:
-    """``eq3(d_s, max(d_hat, LB))`` for the pairs (``LB > 0``; otherwise the raw network): the certified
-    bound only corrects the network toward the truth (the true d_c is >= LB), and it makes culling exact."""
-    out = ctx.d_s.new_empty(b_idx.numel())
+@dataclass
+class Kept:
+    """The first network pass: rows ``0..B-1`` are the self terms, row ``B + k`` the pair ``(b[k], i[k])``;
+    ``raw`` its outputs and ``Z`` its pre-activations (None when not kept) for the deciding pair's gradient."""
+
+    b: torch.Tensor
+    i: torch.Tensor
+    raw: torch.Tensor
+    Z: torch.Tensor | None
+
+
+KEEP_ROWS = 4096  # a first pass this large keeps no pre-activations (memory): the gradient recomputes
+
+
+def pair_raw(ctx: Context, b_idx, p_idx, chunk: int = 16384) -> torch.Tensor:
+    """The network at the pairs ``(b_idx, p_idx)``, chunked."""
+    out = ctx.fq.new_empty(b_idx.numel())
     for s in range(0, b_idx.numel(), chunk):
         b, i = b_idx[s : s + chunk], p_idx[s : s + chunk]
         # p features per pair: ~3 % of the trunk's cost, and only for points that are evaluated
         out[s : s + chunk] = ctx.net.trunk(ctx.fq[b] + ctx.net.p_features(pair_points(ctx.points, b, i)))
-    # LB > 0: no sphere holds p, so d_c >= LB > 0; LB = 0 says nothing (p may be inside: d_c < 0)
-    return eq3(ctx.d_s[b_idx], torch.where(lb > 0, torch.maximum(out, lb), out))
+    return out
 
 
-def _evaluate(ctx: Context, vals: torch.Tensor, b, i, lb) -> int:
-    """Writes the pairs' values into ``vals``; pairs with ``LB > 0`` and ``LB > d_s + margin`` get
-    ``d_s`` without the network (rule 4). Returns the number of network evaluations."""
-    far = (lb > 0) & (lb > ctx.d_s[b] + ctx.margin)
-    vals[b[far], i[far]] = ctx.d_s[b[far]]
+def first_pass(ctx: Context, b, i, keep: bool) -> tuple[torch.Tensor, Kept]:
+    """The self terms and the pairs ``(b, i)`` in one network pass -> ``d_s (B,)`` and the pass."""
+    B = ctx.fq.shape[0]
+    if keep and B + b.numel() <= KEEP_ROWS:
+        z0 = ctx.fq + ctx.fv
+        if b.numel():
+            z0 = torch.cat([z0, ctx.fq[b] + ctx.net.p_features(pair_points(ctx.points, b, i))])
+        raw, Z = ctx.net.trunk(z0, keep=True)
+    else:
+        raw, Z = torch.cat([ctx.net.trunk(ctx.fq + ctx.fv), pair_raw(ctx, b, i)]) if b.numel() else ctx.net.trunk(ctx.fq + ctx.fv), None
+    return raw[:B], Kept(b, i, raw, Z)
+
+
+def rule_values(d_s: torch.Tensor, raw: torch.Tensor, lb: torch.Tensor, margin: float) -> torch.Tensor:
+    """Rules 3-4 (module doc): ``eq3(d_s, max(raw, LB))`` where ``LB > 0`` (then d_c >= LB > 0; LB = 0
+    says nothing: p may be inside), exactly ``d_s`` where ``LB > d_s + margin``; ``d_s`` per pair."""
+    v = eq3(d_s, torch.where(lb > 0, torch.maximum(raw, lb), raw))
+    return torch.where((lb > 0) & (lb > d_s + margin), d_s, v)
+
+
+def _evaluate(ctx: Context, vals: torch.Tensor, d_s: torch.Tensor, b, i, lb) -> int:
+    """Second-round pairs: rule 4 settles ``LB > d_s + margin`` without the network. Returns the number
+    of network evaluations."""
+    far = (lb > 0) & (lb > d_s[b] + ctx.margin)
+    vals[b[far], i[far]] = d_s[b[far]]
     ev = ~far
     if ev.any():
-        vals[b[ev], i[ev]] = pair_values(ctx, b[ev], i[ev], lb[ev])
+        b, i = b[ev], i[ev]
+        vals[b, i] = rule_values(d_s[b], pair_raw(ctx, b, i), lb[ev], ctx.margin)
     return int(ev.sum())
 
 
-def point_values(ctx: Context, coarse, outside, fixed, cull: bool, first: int = 16) -> tuple[torch.Tensor, int]:
-    """``(B, N)`` values (inf = skipped: provably neither the minimum nor negative) and the number of
-    network evaluations. ``coarse (B, N)`` is the per-link bound, ``outside/fixed (1|B, N)``."""
-    B, N = coarse.shape
-    d_s, margin = ctx.d_s, ctx.margin
-    fixed = fixed.expand(B, N)
-    far = (outside.expand(B, N) | ((coarse > 0) & (coarse > (d_s + margin)[:, None]))) & ~fixed  # fine >= coarse
-    vals = torch.where(far, d_s[:, None].expand(B, N), torch.full_like(coarse, float("inf")))
-    # inside a base-fixed sphere d_c = -cap; eq. 3 then gives max(d_s, -cap) = d_s when d_s < 0
-    vals = torch.where(fixed, torch.where(d_s < 0, d_s, -ctx.cap)[:, None].expand(B, N), vals)
-    todo = ~far & ~fixed
-    if not cull:
-        # no shortcut at all: every point that is not outside/fixed goes through the network; for the
-        # points rule 4 would settle, eq3(d_s, max(raw, LB)) is exactly d_s, so the answer is the same
-        b, i = (~fixed & ~outside.expand(B, N)).nonzero(as_tuple=True)
-        if b.numel():
-            vals[b, i] = pair_values(ctx, b, i, ctx.bounds.fine(ctx.centres, ctx.points, b, i))
-        return vals, int(b.numel())
-    if N <= first:
-        b, i = todo.nonzero(as_tuple=True)
-        return vals, (_evaluate(ctx, vals, b, i, ctx.bounds.fine(ctx.centres, ctx.points, b, i)) if b.numel() else 0)
-    key = torch.where(todo, coarse, torch.full_like(coarse, float("inf")))
-    sel = torch.zeros_like(todo).scatter_(1, key.topk(first, dim=1, largest=False).indices, True) & todo
+def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, first: int = 16) -> tuple[torch.Tensor, torch.Tensor, int, Kept]:
+    """``(B, N)`` values (inf = skipped: provably neither the minimum nor negative), ``d_s (B,)``, the
+    number of network evaluations and the first pass. ``outside/fixed (1|B, N)``. ``keep``: keep the
+    first pass's pre-activations for the gradient. ``cull=False`` evaluates every point that is not
+    outside/fixed (for the points rule 4 settles, the rule gives exactly the same value)."""
+    B, N = ctx.fq.shape[0], ctx.points.shape[1]
+    todo = ~(outside | fixed).expand(B, N)
+    coarse = ctx.bounds.coarse(ctx.centres, ctx.points) if cull and N > first else None
+    if coarse is None:
+        sel = todo
+    else:  # the points of smallest bound first: they bound the answer from above
+        key = torch.where(todo, coarse, torch.full_like(coarse, float("inf")))
+        sel = torch.zeros_like(todo).scatter_(1, key.topk(first, dim=1, largest=False).indices, True) & todo
     b, i = sel.nonzero(as_tuple=True)
-    n = _evaluate(ctx, vals, b, i, ctx.bounds.fine(ctx.centres, ctx.points, b, i)) if b.numel() else 0
+    lb = ctx.bounds.fine(ctx.centres, ctx.points, b, i)
+    d_s, kept = first_pass(ctx, b, i, keep)
+    vals = torch.where(outside, d_s[:, None], torch.full((B, N), float("inf"), device=d_s.device))
+    # inside a base-fixed sphere d_c = -cap; eq. 3 then gives max(d_s, -cap) = d_s when d_s < 0
+    vals = torch.where(fixed, torch.where(d_s < 0, d_s, -ctx.cap)[:, None], vals)
+    vals[b, i] = rule_values(d_s[b], kept.raw[B:], lb, ctx.margin)
+    n = b.numel()
+    if coarse is None:
+        return vals, d_s, n, kept
+    far = todo & ~sel & (coarse > 0) & (coarse > (d_s + ctx.margin)[:, None])  # the fine bound >= coarse
+    vals = torch.where(far, d_s[:, None], vals)
     # skip points with LB > max(u, 0) + margin: then d_c > 0 and their value is >= min(d_s, LB) > u
-    thr = torch.minimum(d_s, vals.amin(1)).clamp_min(0.0) + margin
+    thr = torch.minimum(d_s, vals.amin(1)).clamp_min(0.0) + ctx.margin
     neg = d_s < 0  # self-collision: eq. 4 may take the max branch, nothing is skipped
-    b, i = (todo & ~sel & ((coarse <= thr[:, None]) | neg[:, None])).nonzero(as_tuple=True)
+    b, i = (todo & ~sel & ~far & ((coarse <= thr[:, None]) | neg[:, None])).nonzero(as_tuple=True)
     if b.numel():
         lb = ctx.bounds.fine(ctx.centres, ctx.points, b, i)
-        keep = (lb <= thr[b]) | neg[b]
-        n += _evaluate(ctx, vals, b[keep], i[keep], lb[keep]) if keep.any() else 0
-    return vals, n
+        keep2 = (lb <= thr[b]) | neg[b]
+        n += _evaluate(ctx, vals, d_s, b[keep2], i[keep2], lb[keep2]) if keep2.any() else 0
+    return vals, d_s, n, kept
 
 
 def reduce_eq4(vals: torch.Tensor, d_s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -127,3 +160,12 @@ def reduce_eq4(vals: torch.Tensor, d_s: torch.Tensor) -> tuple[torch.Tensor, tor
     dist = torch.where(all_neg, v_max, v_min)
     idx = torch.where(all_neg, i_max, i_min)
     return dist, torch.where(dist == d_s, torch.full_like(idx, SELF), idx)
+
+
+def decider_rows(kept: Kept, idx: torch.Tensor) -> torch.Tensor:
+    """``(B,)`` row of each configuration's deciding pair in the first pass (-1: not in it)."""
+    B = idx.numel()
+    rows = torch.where(idx == SELF, torch.arange(B, device=idx.device), torch.full_like(idx, -1))
+    hit = (kept.i == idx[kept.b]).nonzero(as_tuple=True)[0]
+    rows[kept.b[hit]] = B + hit
+    return rows

@@ -1,0 +1,296 @@
+"""Compiled (numba) CPU query: eq. 3-4 with the certified culling of query.py, one configuration per
+thread, in one call.
+
+Why: on the CPU a query of a few points is dominated by per-operation dispatch, not arithmetic (the
+torch path issues ~150 operations for one point; the network itself is ~10 us). This kernel runs
+the same rules (docs/query.md) without dispatch: forward kinematics, the per-link then per-sphere
+bound, the first-16 / threshold culling, the network on the evaluated rows (``_cpu_net``), eq. 4,
+and the deciding pair's gradient (network, or the bound's where the bound decided). A row's network
+value does not depend on the rows evaluated with it, so culled and unculled answers are bit for bit
+equal. The torch path (query.py) stays the reference and serves every other device; tests check that
+both agree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..robots._fk_kernels import centre, fk
+from ._cpu_net import CHUNK, encode, evaluate_rows, row_gradient
+
+
+@njit(cache=True, inline="always")
+def _rows4(n):  # pragma: no cover
+    """Rows of a buffer for ``n`` rows evaluated CHUNK at a time, padded to four."""
+    m = min(n, CHUNK)
+    return max(4, m + 3 - (m + 3) % 4)
+
+
+@njit(cache=True, inline="always")
+def _rule(d_s, raw, lb, margin):  # pragma: no cover
+    """Rules 3-4 of query.py: ``eq3(d_s, max(raw, LB))`` (LB > 0), exactly d_s where LB > d_s + margin."""
+    if lb > 0 and lb > d_s + margin:
+        return d_s
+    d_c = max(raw, lb) if lb > 0 else raw
+    if d_s < 0 and d_c < 0:
+        return max(d_s, d_c)
+    return min(d_s, d_c)
+
+
+@njit(cache=True)
+def _classify(pts, p_lo, p_hi, base_c, base_r, cls):  # pragma: no cover
+    """Per point: 0 evaluate, 1 outside the workspace bounds, 2 inside a base-fixed sphere. Returns
+    the number of class-0 points."""
+    dim, todo = pts.shape[1], 0
+    for i in range(pts.shape[0]):
+        cls[i] = 0
+        for a in range(dim):
+            if pts[i, a] < p_lo[a] or pts[i, a] > p_hi[a]:
+                cls[i] = 1
+        if cls[i] == 0:
+            for s in range(base_c.shape[0]):
+                d2 = np.float32(0.0)
+                for a in range(dim):
+                    d2 += (pts[i, a] - base_c[s, a]) ** 2
+                if d2 < base_r[s] * base_r[s]:
+                    cls[i] = 2
+        todo += cls[i] == 0
+    return todo
+
+
+@njit(cache=True, inline="always")
+def _bound(p, c, radius, inv_lip, gap_tol):  # pragma: no cover
+    """``min_k max(|p - c_k| - r_k - tol, 0) / lip_k`` over the spheres (or link spheres) ``c``."""
+    best = np.float32(np.inf)
+    for k in range(c.shape[0]):
+        d2 = np.float32(0.0)
+        for a in range(p.shape[0]):
+            d2 += (p[a] - c[k, a]) ** 2
+        gap = np.sqrt(d2) - (radius[k] + gap_tol)
+        best = min(best, (gap if gap > 0 else np.float32(0.0)) * inv_lip[k])
+    return best
+
+
+@njit(cache=True)
+def _bound_gradient(p, cm, radius, inv_lip, gap_tol, sphere, moves, R, t, axis, revolute, g_out):  # pragma: no cover
+    """``dLB/dq = -n^T J_s / lip_s`` for the sphere s that gives the bound (n: unit vector c_s -> p;
+    ``J_s`` columns ``a_k x (c_s - o_k)`` for the revolute joints upstream of s, ``a_k`` prismatic)."""
+    dim = p.shape[0]
+    s, best = 0, np.float32(np.inf)
+    for k in range(cm.shape[0]):
+        d2 = np.float32(0.0)
+        for a in range(dim):
+            d2 += (p[a] - cm[k, a]) ** 2
+        v = (np.sqrt(d2) - (radius[k] + gap_tol)) * inv_lip[k]
+        if v < best:
+            s, best = k, v
+    n = np.zeros(3, dtype=np.float32)
+    norm = np.float32(0.0)
+    for a in range(dim):
+        n[a] = p[a] - cm[s, a]
+        norm += n[a] * n[a]
+    norm = max(np.sqrt(norm), np.float32(1e-12))
+    for j in range(g_out.shape[0]):
+        g_out[j] = 0.0
+        if not moves[sphere[s], j]:
+            continue
+        aw = np.zeros(3, dtype=np.float32)  # the joint axis in the base frame
+        for a in range(3):
+            aw[a] = R[j, a, 0] * axis[j, 0] + R[j, a, 1] * axis[j, 1] + R[j, a, 2] * axis[j, 2]
+        col = aw.copy()
+        if revolute[j]:
+            l0, l1, l2 = cm[s, 0] - t[j, 0], cm[s, 1] - t[j, 1], cm[s, 2] - t[j, 2]
+            col[0], col[1], col[2] = aw[1] * l2 - aw[2] * l1, aw[2] * l0 - aw[0] * l2, aw[0] * l1 - aw[1] * l0
+        acc = np.float32(0.0)
+        for a in range(dim):
+            acc += n[a] * col[a]
+        g_out[j] = -acc / norm * inv_lip[s]
+
+
+@njit(cache=True)
+def _smallest(key, cls, first, sel):  # pragma: no cover
+    """Indices of the ``first`` smallest keys among class-0 points (insertion into a sorted buffer)."""
+    vals = np.full(first, np.inf, dtype=np.float32)
+    n = 0
+    for i in range(key.shape[0]):
+        if cls[i] != 0:
+            continue
+        v = key[i]
+        if n == first:
+            if v >= vals[first - 1]:
+                continue
+            k = first - 1  # the largest kept one drops out
+        else:
+            k = n
+            n += 1
+        while k > 0 and vals[k - 1] > v:
+            vals[k], sel[k] = vals[k - 1], sel[k - 1]
+            k -= 1
+        vals[k], sel[k] = v, i
+    return n
+
+
+@njit(cache=True)
+def _link_spheres(cm, group_of, n_groups):  # pragma: no cover
+    """Centres of the per-link bounding spheres: the mean of each link's (rigidly attached) centres."""
+    gc = np.zeros((n_groups, 3), dtype=np.float32)
+    count = np.zeros(n_groups, dtype=np.float32)
+    for k in range(cm.shape[0]):
+        count[group_of[k]] += 1
+        for a in range(3):
+            gc[group_of[k], a] += cm[k, a]
+    for g in range(n_groups):
+        for a in range(3):
+            gc[g, a] /= count[g]
+    return gc
+
+
+@njit(cache=True)
+def _round_two(pts, cls, chosen, key, lb, vals, cm, geo, d_s, margin, rows):  # pragma: no cover
+    """After the first round: settle or select every other class-0 point. Skipped: coarse or fine
+    ``LB > max(u, 0) + margin`` (then d_c > 0 and the value >= min(d_s, LB) > u); rule 4 settles
+    ``LB > d_s + margin`` without the network. Returns how many points ``rows`` holds for it."""
+    radius_m, inv_lip, gap_tol = geo[0], geo[1], geo[2]
+    dim = pts.shape[1]
+    u = np.float32(np.inf)
+    for i in range(pts.shape[0]):
+        u = min(u, vals[i])
+    thr = max(min(d_s, u), np.float32(0.0)) + margin
+    neg = d_s < 0  # self-collision: eq. 4 may take the max branch, nothing is skipped
+    n = 0
+    for i in range(pts.shape[0]):
+        if cls[i] != 0 or chosen[i]:
+            continue
+        c = key[i]  # the per-link bound, <= the per-sphere one
+        if c > 0 and c > d_s + margin:
+            vals[i] = d_s
+            continue
+        if not (c <= thr or neg):
+            continue
+        lb[i] = _bound(pts[i], cm[:, :dim], radius_m, inv_lip, gap_tol)
+        if lb[i] > 0 and lb[i] > d_s + margin:
+            vals[i] = d_s
+        elif lb[i] <= thr or neg:
+            rows[n] = i
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _eq4(vals, d_s):  # pragma: no cover
+    """Max if every value is negative, else min; index -1 where the self term's value decides."""
+    all_neg, vmin, imin, vmax, imax = True, np.float32(np.inf), -1, np.float32(-np.inf), -1
+    for i in range(vals.shape[0]):
+        v = vals[i]
+        if not v < 0:
+            all_neg = False
+        if v < vmin:
+            vmin, imin = v, i
+        if v > vmax:
+            vmax, imax = v, i
+    dist, idx = (vmax, imax) if all_neg else (vmin, imin)
+    if vals.shape[0] == 0 or dist == d_s:
+        return d_s, -1
+    return dist, idx
+
+
+@njit(cache=True)
+def _query_one(q, pts, kin, geo, qnet, net, rules, g_out):  # pragma: no cover
+    """One configuration: ``(distance, index, network rows)``; the gradient into ``g_out``."""
+    parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, moving = kin
+    radius_m, inv_lip, gap_tol, p_lo, p_hi, base_c, base_r, group_of, group_radius, group_inv_lip, moves = geo
+    centre_q, half_q, Wq_t, fv = qnet
+    freqs, Wp_t, Ws, Wts, w_head, code, residual = net[2], net[3], net[5], net[6], net[8], net[10], net[11]
+    margin, cap, cull, first, grad = rules
+    neg_cap = np.float32(-cap)  # float32, as stored: the fixed-point test below compares equal
+    J, N, W, dim = q.shape[0], pts.shape[0], Wq_t.shape[1], pts.shape[1]
+    R = np.empty((J, 3, 3), dtype=np.float32)
+    t = np.empty((J, 3), dtype=np.float32)
+    fk(q, parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t)
+    cm = np.empty((moving.shape[0], 3), dtype=np.float32)
+    for k in range(moving.shape[0]):
+        centre(R, t, body, local, moving[k], cm[k])
+    enc_q = np.empty(Wq_t.shape[0], dtype=np.float32)
+    encode(q, centre_q, half_q, freqs, enc_q)
+    fq = np.zeros(W, dtype=np.float32)
+    for e in range(enc_q.shape[0]):
+        for j in range(W):
+            fq[j] += enc_q[e] * Wq_t[e, j]
+    cls = np.empty(N, dtype=np.int8)
+    todo = _classify(pts, p_lo, p_hi, base_c, base_r, cls)
+    lb = np.full(N, np.nan, dtype=np.float32)  # the per-sphere bound, where computed
+    rows = np.empty(max(todo, first) + 1, dtype=np.int64)
+    rows[0] = -1  # round 1: the self term and the points of smallest bound (every point without culling)
+    staged = cull and todo > first
+    key = np.empty(N if staged else 0, dtype=np.float32)
+    if staged:
+        gc = _link_spheres(cm, group_of, group_radius.shape[0])
+        for i in range(N):
+            if cls[i] == 0:
+                key[i] = _bound(pts[i], gc[:, :dim], group_radius, group_inv_lip, gap_tol)
+        n1 = _smallest(key, cls, first, rows[1:])
+    else:
+        n1 = 0
+        for i in range(N):
+            if cls[i] == 0:
+                n1 += 1
+                rows[n1] = i
+    chosen = np.zeros(N, dtype=np.bool_)
+    for r in range(1, n1 + 1):
+        lb[rows[r]] = _bound(pts[rows[r]], cm[:, :dim], radius_m, inv_lip, gap_tol)
+        chosen[rows[r]] = True
+    L, m1 = Ws.shape[0], _rows4(n1 + 1)  # buffers no larger than needed: allocation shows in small queries
+    bufs = (np.empty((m1, W), np.float32), np.empty((L, m1, W), np.float32), np.empty((m1, W), np.float32),
+            np.empty((L, m1, W), np.float32), np.empty((m1, W), np.float32), np.empty(Wp_t.shape[0], np.float32))
+    out = np.empty(CHUNK, np.float32)
+    rawv = np.full(N, np.nan, dtype=np.float32)
+    d_s = evaluate_rows(rows, n1 + 1, pts, fq, fv, net, bufs, True, out, rawv)
+    kept = rows[: min(CHUNK, n1 + 1)].copy()  # the points whose pre-activations stay in bufs[0:2]
+    evaluated = n1 + 1
+    vals = np.full(N, np.inf, dtype=np.float32)
+    for i in range(N):
+        if cls[i] == 1:
+            vals[i] = d_s
+        elif cls[i] == 2:  # d_c = -cap; eq. 3 gives max(d_s, -cap) = d_s when d_s < 0
+            vals[i] = d_s if d_s < 0 else neg_cap
+        elif chosen[i]:
+            vals[i] = _rule(d_s, rawv[i], lb[i], margin)
+    if staged:
+        n2 = _round_two(pts, cls, chosen, key, lb, vals, cm, geo, d_s, margin, rows)
+        if n2 > 0:
+            m2 = _rows4(n2)
+            if m2 > m1:
+                bufs = (bufs[0], bufs[1], np.empty((m2, W), np.float32), np.empty((L, m2, W), np.float32), np.empty((m2, W), np.float32), bufs[5])
+            evaluate_rows(rows, n2, pts, fq, fv, net, bufs, False, out, rawv)
+            evaluated += n2
+            for r in range(n2):
+                vals[rows[r]] = _rule(d_s, rawv[rows[r]], lb[rows[r]], margin)
+    dist, idx = _eq4(vals, d_s)
+    if not grad:
+        return dist, idx, evaluated
+    if idx >= 0 and dist == neg_cap:  # a base-fixed point decides: no gradient
+        g_out[:] = 0.0
+    elif idx >= 0 and lb[idx] > 0 and lb[idx] > rawv[idx]:  # the bound decided: its gradient
+        _bound_gradient(pts[idx], cm, radius_m, inv_lip, gap_tol, moving, moves, R, t, axis, revolute, g_out)
+    else:
+        r = -1
+        for k in range(kept.shape[0]):
+            if kept[k] == idx:
+                r = k
+        if r < 0:  # the decider was not in the kept chunk: one more pass, for its row alone
+            rows[0] = idx
+            evaluate_rows(rows, 1, pts, fq, fv, net, bufs, True, out, rawv)
+            r = 0
+        qn = enc_q.reshape(J, -1)[:, 0].copy()
+        row_gradient(bufs[0], bufs[1], r, qn, freqs, half_q, Wq_t, Wts, w_head, code, residual, g_out)
+    return dist, idx, evaluated
+
+
+@njit(cache=True, nogil=True)
+def query_kernel(q, pts, kin, geo, qnet, net, rules, dist, idx, grad, evaluated):  # pragma: no cover
+    """Every configuration of ``q (B, dof)`` in turn; ``pts (1|B, N, dim)``. Releases the GIL: the
+    caller runs slices of a batch on several threads (no numba threading layer, whose spinning
+    OpenMP workers would compete with torch's for the same cores)."""
+    for b in range(q.shape[0]):
+        dist[b], idx[b], evaluated[b] = _query_one(q[b], pts[min(b, pts.shape[0] - 1)], kin, geo, qnet, net, rules, grad[b])

@@ -1,0 +1,186 @@
+"""The network half of the compiled CPU query (numba): CSSDF-Net's trunk on a few rows and one row's
+input gradient, with a fixed summation order (a row's value never depends on the rows evaluated with
+it). Same numbers as FastNet to float32 round-off (tested)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+RELU, SILU, SOFTPLUS = 0, 1, 2
+CHUNK = 32  # rows per network pass (a multiple of 4: _affine works in fours)
+
+
+@njit(cache=True, inline="always")
+def act(code, z):  # pragma: no cover
+    if code == RELU:
+        return z if z > 0 else np.float32(0.0)
+    if code == SILU:
+        return z / (np.float32(1.0) + np.exp(-z))
+    t = np.float32(10.0) * z  # softplus, beta 10 (torch: linear above beta z = 20)
+    return z if t > 20 else np.log1p(np.exp(t)) / np.float32(10.0)
+
+
+@njit(cache=True, inline="always")
+def slope(code, z):  # pragma: no cover
+    if code == RELU:
+        return np.float32(1.0) if z > 0 else np.float32(0.0)
+    if code == SILU:
+        s = np.float32(1.0) / (np.float32(1.0) + np.exp(-z))
+        return s * (np.float32(1.0) + z * (np.float32(1.0) - s))
+    return np.float32(1.0) / (np.float32(1.0) + np.exp(np.float32(-10.0) * z))
+
+
+@njit(cache=True, fastmath=True)
+def affine(H, W, b, Z, m):  # pragma: no cover
+    """``Z[:m] = H[:m] @ W.T + b`` with ``W (out, in)``: 4 x 4 blocks of dot products, whose 16
+    reductions over the inputs vectorise. Rows are done in fours (the buffers have room: CHUNK is a
+    multiple of 4), so every row gets the same instructions whatever ``m`` and its position: a row's
+    value never depends on the rows evaluated with it."""
+    O, K = W.shape
+    O4 = O - O % 4
+    for r0 in range(0, m, 4):
+        for j0 in range(0, O4, 4):
+            s00 = s01 = s02 = s03 = s10 = s11 = s12 = s13 = np.float32(0.0)
+            s20 = s21 = s22 = s23 = s30 = s31 = s32 = s33 = np.float32(0.0)
+            for k in range(K):
+                h0, h1, h2, h3 = H[r0, k], H[r0 + 1, k], H[r0 + 2, k], H[r0 + 3, k]
+                w0, w1, w2, w3 = W[j0, k], W[j0 + 1, k], W[j0 + 2, k], W[j0 + 3, k]
+                s00 += h0 * w0
+                s01 += h0 * w1
+                s02 += h0 * w2
+                s03 += h0 * w3
+                s10 += h1 * w0
+                s11 += h1 * w1
+                s12 += h1 * w2
+                s13 += h1 * w3
+                s20 += h2 * w0
+                s21 += h2 * w1
+                s22 += h2 * w2
+                s23 += h2 * w3
+                s30 += h3 * w0
+                s31 += h3 * w1
+                s32 += h3 * w2
+                s33 += h3 * w3
+            Z[r0, j0], Z[r0, j0 + 1], Z[r0, j0 + 2], Z[r0, j0 + 3] = s00 + b[j0], s01 + b[j0 + 1], s02 + b[j0 + 2], s03 + b[j0 + 3]
+            Z[r0 + 1, j0], Z[r0 + 1, j0 + 1], Z[r0 + 1, j0 + 2], Z[r0 + 1, j0 + 3] = s10 + b[j0], s11 + b[j0 + 1], s12 + b[j0 + 2], s13 + b[j0 + 3]
+            Z[r0 + 2, j0], Z[r0 + 2, j0 + 1], Z[r0 + 2, j0 + 2], Z[r0 + 2, j0 + 3] = s20 + b[j0], s21 + b[j0 + 1], s22 + b[j0 + 2], s23 + b[j0 + 3]
+            Z[r0 + 3, j0], Z[r0 + 3, j0 + 1], Z[r0 + 3, j0 + 2], Z[r0 + 3, j0 + 3] = s30 + b[j0], s31 + b[j0 + 1], s32 + b[j0 + 2], s33 + b[j0 + 3]
+        for r in range(r0, r0 + 4):
+            for j in range(O4, O):  # widths that are not a multiple of 4
+                acc = np.float32(0.0)
+                for k in range(K):
+                    acc += H[r, k] * W[j, k]
+                Z[r, j] = acc + b[j]
+
+
+@njit(cache=True, inline="always")
+def encode(x, centre_, half, freqs, out):  # pragma: no cover
+    """Per-coordinate encoding ``[x, sin(f x), cos(f x)]`` of the normalised ``x`` (FastNet._encode)."""
+    F = freqs.shape[0]
+    per = 1 + 2 * F
+    for c in range(x.shape[0]):
+        xn = (x[c] - centre_[c]) / half[c]
+        out[c * per] = xn
+        for k in range(F):
+            out[c * per + 1 + k] = np.sin(xn * freqs[k])
+            out[c * per + 1 + F + k] = np.cos(xn * freqs[k])
+
+
+@njit(cache=True)
+def network(Z0, m, Ws, bs, w_head, b_head, code, residual, H, Zk, out):  # pragma: no cover
+    """The trunk on the first ``m`` rows of ``Z0`` (first-layer pre-activations) -> ``out[:m]``; every
+    layer's pre-activations land in ``Zk (depth, CHUNK, W)`` (the backward pass reads them)."""
+    W = Z0.shape[1]
+    for r in range(m):
+        for j in range(W):
+            H[r, j] = act(code, Z0[r, j])
+    for r in range(m, min(H.shape[0], m + 3 - (m + 3) % 4)):
+        H[r] = 0.0  # _affine also reads these (padding to four rows): keep them finite
+    for l in range(Ws.shape[0]):
+        Z = Zk[l]
+        affine(H, Ws[l], bs[l], Z, m)
+        for r in range(m):
+            for j in range(W):
+                a = act(code, Z[r, j])
+                H[r, j] = H[r, j] + a if residual else a
+    for r in range(m):
+        s = b_head
+        for j in range(W):
+            s += H[r, j] * w_head[j]
+        out[r] = s
+
+
+@njit(cache=True, fastmath=True)
+def row_gradient(Z0, Zk, r, qn, freqs, half_q, Wq_t, Wts, w_head, code, residual, g_out):  # pragma: no cover
+    """``d d_hat / dq`` of row ``r`` of a ``_network`` pass (pre-activations ``Z0`` and ``Zk``): an
+    explicit backward pass."""
+    L, W = Wts.shape[0], Z0.shape[1]
+    g = w_head.copy()
+    gs = np.empty(W, dtype=np.float32)
+    for l in range(L - 1, -1, -1):
+        for j in range(W):
+            gs[j] = g[j] * slope(code, Zk[l, r, j])
+        for k in range(W):  # (gs @ W_l)[k] = sum_j gs[j] W_l[j, k], a contiguous dot with W_l^T's row k
+            acc = np.float32(0.0)
+            for j in range(W):
+                acc += gs[j] * Wts[l, k, j]
+            g[k] = g[k] + acc if residual else acc
+    for j in range(W):
+        g[j] *= slope(code, Z0[r, j])
+    F = freqs.shape[0]
+    per = 1 + 2 * F
+    for c in range(qn.shape[0]):
+        acc = np.float32(0.0)
+        for e in range(per):
+            de = np.float32(1.0)
+            if e >= 1 and e <= F:
+                de = np.cos(qn[c] * freqs[e - 1]) * freqs[e - 1]
+            elif e > F:
+                de = -np.sin(qn[c] * freqs[e - 1 - F]) * freqs[e - 1 - F]
+            ge = np.float32(0.0)
+            row = c * per + e
+            for j in range(W):
+                ge += g[j] * Wq_t[row, j]
+            acc += ge * de
+        g_out[c] = acc / half_q[c]
+
+
+@njit(cache=True, inline="always")
+def first_layer(fq, p, centre_p, half_p, freqs, Wp_t, b0, enc, z):  # pragma: no cover
+    """``z = fq + [encoded p] @ Wp_t + b0`` for one point."""
+    encode(p, centre_p, half_p, freqs, enc)
+    for j in range(z.shape[0]):
+        z[j] = fq[j] + b0[j]
+    for e in range(enc.shape[0]):
+        a = enc[e]
+        for j in range(z.shape[0]):
+            z[j] += a * Wp_t[e, j]
+
+
+@njit(cache=True)
+def evaluate_rows(rows, n, pts, fq, fv, net, bufs, keep, out, rawv):  # pragma: no cover
+    """The network at the points ``rows[:n]`` (-1: the virtual point), CHUNK rows at a time; the
+    points' outputs go to ``rawv``. With ``keep`` the first chunk's pre-activations stay in the keep
+    buffers (for the gradient). Returns the virtual row's output (nan if none)."""
+    centre_p, half_p, freqs, Wp_t, b0, Ws, Wts, bs, w_head, b_head, code, residual = net
+    Z0k, Zkk, Z0s, Zks, H, enc_p = bufs
+    d_virtual = np.float32(np.nan)
+    for s in range(0, n, CHUNK):
+        m = min(CHUNK, n - s)
+        Z0, Zk = (Z0k, Zkk) if keep and s == 0 else (Z0s, Zks)
+        for r in range(m):
+            i = rows[s + r]
+            if i < 0:
+                for j in range(fq.shape[0]):
+                    Z0[r, j] = fq[j] + fv[j]
+            else:
+                first_layer(fq, pts[i], centre_p, half_p, freqs, Wp_t, b0, enc_p, Z0[r])
+        network(Z0, m, Ws, bs, w_head, b_head, code, residual, H, Zk, out)
+        for r in range(m):
+            i = rows[s + r]
+            if i < 0:
+                d_virtual = out[r]
+            else:
+                rawv[i] = out[r]
+    return d_virtual

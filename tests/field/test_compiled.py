@@ -1,0 +1,110 @@
+"""The compiled CPU engine against the torch reference path (same rules, same answers)."""
+
+import numpy as np
+import pytest
+import torch
+
+from cssdf.errors import InvalidInputError
+from cssdf.field import load_field
+
+
+@pytest.fixture(scope="module")
+def fields():
+    out = {}
+    for name in ("panda", "planar2"):
+        comp, ref = load_field(name), load_field(name)
+        comp.engine, ref.engine = "compiled", "torch"
+        out[name] = comp, ref
+    return out
+
+
+def _near_spheres(robot, q, gen, spread=0.15):
+    """One point per configuration just outside a random moving sphere: where the bound can decide."""
+    sph = robot.spheres(q)
+    moving = (robot.sphere_body >= 0).nonzero()[:, 0]
+    k = moving[torch.randint(len(moving), (len(q),), generator=gen)]
+    rows = torch.arange(len(q))
+    d = torch.randn(len(q), robot.workspace_dim, generator=gen)
+    d = d / d.norm(dim=1, keepdim=True)
+    dist = sph[rows, k, -1] + torch.rand(len(q), generator=gen) * spread
+    return sph[rows, k, : robot.workspace_dim] + d * dist[:, None]
+
+
+def _agree(a, b):
+    assert (a.distance - b.distance).abs().max() <= 1e-5
+    same = a.index == b.index
+    assert same.float().mean() >= 0.99  # a tie within round-off may pick another point
+    assert torch.allclose(a.gradient[same], b.gradient[same], atol=1e-4, rtol=1e-4)
+
+
+@pytest.mark.parametrize("name", ["panda", "planar2"])
+def test_compiled_matches_torch_on_random_clouds(fields, name):
+    comp, ref = fields[name]
+    robot = comp.robot
+    gen = torch.Generator().manual_seed(0)
+    q = robot.sample_configurations(64, generator=gen)
+    lo, hi = robot.workspace_bounds
+    pts = lo.float() + (hi - lo).float() * torch.rand(500, robot.workspace_dim, generator=gen) * 1.1 - 0.05 * (hi - lo).float()
+    for cull in (True, False):
+        _agree(comp.query(q, pts, cull=cull), ref.query(q, pts, cull=cull))
+    _agree(comp.query(q[:3], pts), ref.query(q[:3], pts))  # the serial kernel (B < 4)
+
+
+def test_bound_decided_gradient_matches_torch(fields):
+    comp, ref = fields["panda"]
+    gen = torch.Generator().manual_seed(1)
+    q = comp.robot.sample_configurations(800, generator=gen)
+    pts = _near_spheres(comp.robot, q, gen)[:, None, :]
+    a, b = comp.query(q, pts), ref.query(q, pts)
+    raw = ref.net.distance_and_gradient(q, pts[:, 0])[0]
+    lifted = (b.index >= 0) & (b.distance > raw + 1e-5) & (b.distance != -ref.cap)
+    assert lifted.sum() >= 20  # the case exists in this sample
+    _agree(a, b)
+    assert torch.allclose(a.gradient[lifted], b.gradient[lifted], atol=1e-5)
+
+
+def test_compiled_gradient_matches_finite_differences(fields):
+    comp, _ = fields["panda"]
+    gen = torch.Generator().manual_seed(2)
+    q = comp.robot.sample_configurations(30, generator=gen).double()
+    pts = _near_spheres(comp.robot, q.float(), gen).double()
+    h, checked = 1e-3, 0
+    for b in range(len(q)):
+        res = comp.query(q[b], pts[b : b + 1])
+        fd, smooth = np.zeros(7), True
+        for j in range(7):
+            e = torch.zeros(7, dtype=torch.float64)
+            e[j] = h
+            hi, lo = comp.query(q[b] + e, pts[b : b + 1], grad=False), comp.query(q[b] - e, pts[b : b + 1], grad=False)
+            fd[j] = (float(hi.distance) - float(lo.distance)) / (2 * h)
+            smooth &= hi.index == res.index and lo.index == res.index
+        if smooth and res.distance != -comp.cap:
+            checked += 1
+            assert np.allclose(fd, res.gradient.numpy(), atol=3e-3), (b, fd, res.gradient)
+    assert checked >= 15
+
+
+def test_self_term_and_special_points(fields):
+    comp, ref = fields["panda"]
+    q = comp.robot.sample_configurations(8, generator=torch.Generator().manual_seed(3))
+    base = comp._base_centres[0]
+    special = torch.stack([base, torch.tensor([9.0, 9.0, 9.0]), base + 0.01])  # inside a base sphere, outside the bounds
+    for pts in (None, torch.zeros(0, 3), special):
+        _agree(comp.query(q, pts), ref.query(q, pts))
+    res = comp.query(q, special)
+    assert ((res.index == -1) | (res.index == 0) | (res.index == 2)).all()
+
+
+def test_per_configuration_sets_match_torch(fields):
+    comp, ref = fields["panda"]
+    gen = torch.Generator().manual_seed(4)
+    q = comp.robot.sample_configurations(6, generator=gen)
+    sets = torch.rand(6, 40, 3, generator=gen) * 1.2 - 0.6
+    _agree(comp.query(q, sets), ref.query(q, sets))
+
+
+def test_engine_choice_is_validated():
+    field = load_field("planar2")
+    with pytest.raises(InvalidInputError, match="unknown engine 'fast'; valid: auto, compiled, torch"):
+        field.engine = "fast"
+    assert field.engine == "auto"
