@@ -87,7 +87,7 @@ def test_compiled_gradient_matches_finite_differences(fields):
 def test_self_term_and_special_points(fields):
     comp, ref = fields["panda"]
     q = comp.robot.sample_configurations(8, generator=torch.Generator().manual_seed(3))
-    base = comp._base_centres[0]
+    base = comp.everywhere.origin[0]
     special = torch.stack([base, torch.tensor([9.0, 9.0, 9.0]), base + 0.01])  # inside a base sphere, outside the bounds
     for pts in (None, torch.zeros(0, 3), special):
         _agree(comp.query(q, pts), ref.query(q, pts))

@@ -39,21 +39,28 @@ def _rule(d_s, raw, lb, margin):  # pragma: no cover
 
 
 @njit(cache=True)
-def _classify(pts, p_lo, p_hi, base_c, base_r, cls):  # pragma: no cover
-    """Per point: 0 evaluate, 1 outside the workspace bounds, 2 inside a base-fixed sphere. Returns
-    the number of class-0 points."""
+def _classify(pts, p_lo, p_hi, every, cls):  # pragma: no cover
+    """Per point: 0 evaluate, 1 outside the workspace bounds, 2 collides in every configuration
+    (everywhere.py: inside a base sphere, or inside a root-link sphere for every root-joint angle).
+    Returns the number of class-0 points."""
+    origin, axis, rho_c, z_c, radius = every
     dim, todo = pts.shape[1], 0
+    v = np.zeros(3, dtype=np.float32)
     for i in range(pts.shape[0]):
         cls[i] = 0
         for a in range(dim):
             if pts[i, a] < p_lo[a] or pts[i, a] > p_hi[a]:
                 cls[i] = 1
         if cls[i] == 0:
-            for s in range(base_c.shape[0]):
-                d2 = np.float32(0.0)
-                for a in range(dim):
-                    d2 += (pts[i, a] - base_c[s, a]) ** 2
-                if d2 < base_r[s] * base_r[s]:
+            for s in range(radius.shape[0]):
+                zp = np.float32(0.0)
+                for a in range(3):
+                    v[a] = (pts[i, a] if a < dim else np.float32(0.0)) - origin[s, a]
+                    zp += v[a] * axis[s, a]
+                r2 = np.float32(0.0)
+                for a in range(3):
+                    r2 += (v[a] - zp * axis[s, a]) ** 2
+                if (np.sqrt(r2) + rho_c[s]) ** 2 + (zp - z_c[s]) ** 2 < radius[s] * radius[s]:
                     cls[i] = 2
         todo += cls[i] == 0
     return todo
@@ -199,7 +206,7 @@ def _eq4(vals, d_s):  # pragma: no cover
 def _query_one(q, pts, kin, geo, qnet, net, rules, g_out):  # pragma: no cover
     """One configuration: ``(distance, index, network rows)``; the gradient into ``g_out``."""
     parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, moving = kin
-    radius_m, inv_lip, gap_tol, p_lo, p_hi, base_c, base_r, group_of, group_radius, group_inv_lip, moves = geo
+    radius_m, inv_lip, gap_tol, p_lo, p_hi, e_origin, e_axis, e_rho, e_z, e_radius, group_of, group_radius, group_inv_lip, moves = geo
     centre_q, half_q, Wq_t, fv = qnet
     freqs, Wp_t, Ws, Wts, w_head, code, residual = net[2], net[3], net[5], net[6], net[8], net[10], net[11]
     margin, cap, cull, first, grad = rules
@@ -218,7 +225,7 @@ def _query_one(q, pts, kin, geo, qnet, net, rules, g_out):  # pragma: no cover
         for j in range(W):
             fq[j] += enc_q[e] * Wq_t[e, j]
     cls = np.empty(N, dtype=np.int8)
-    todo = _classify(pts, p_lo, p_hi, base_c, base_r, cls)
+    todo = _classify(pts, p_lo, p_hi, (e_origin, e_axis, e_rho, e_z, e_radius), cls)
     lb = np.full(N, np.nan, dtype=np.float32)  # the per-sphere bound, where computed
     rows = np.empty(max(todo, first) + 1, dtype=np.int64)
     rows[0] = -1  # round 1: the self term and the points of smallest bound (every point without culling)

@@ -87,23 +87,58 @@ def encode(x, centre_, half, freqs, out):  # pragma: no cover
             out[c * per + 1 + F + k] = np.cos(xn * freqs[k])
 
 
+@njit(cache=True, fastmath=True)
+def _silu_rows(Z, m, A, bits):  # pragma: no cover
+    """``A[:m] = silu(Z[:m])`` with an exp the compiler can vectorise (libm's expf is a scalar call,
+    a third of the network's time): ``exp(-z) = 2^n 2^f``, ``n = round(-z log2 e)``, ``2^f`` by its
+    degree-7 Taylor polynomial on ``|f| <= 1/2`` (relative error < 5e-9, below float32's 6e-8), and
+    ``2^n`` built in the exponent bits. ``bits (W,)`` int32 scratch."""
+    scale = bits.view(np.float32)
+    for r in range(m):
+        for j in range(Z.shape[1]):
+            t = min(max(-Z[r, j] * np.float32(1.4426950408889634), np.float32(-126.0)), np.float32(126.0))
+            n = np.floor(t + np.float32(0.5))
+            f = (t - n) * np.float32(0.6931471805599453)  # 2^(t - n) = e^f
+            p = np.float32(1.0 / 5040.0)
+            p = p * f + np.float32(1.0 / 720.0)
+            p = p * f + np.float32(1.0 / 120.0)
+            p = p * f + np.float32(1.0 / 24.0)
+            p = p * f + np.float32(1.0 / 6.0)
+            p = p * f + np.float32(0.5)
+            p = p * f + np.float32(1.0)
+            p = p * f + np.float32(1.0)
+            A[r, j] = p
+            bits[j] = (np.int32(n) + np.int32(127)) << np.int32(23)
+        for j in range(Z.shape[1]):
+            A[r, j] = Z[r, j] / (np.float32(1.0) + A[r, j] * scale[j])
+
+
+@njit(cache=True)
+def _activate(code, Z, m, A, bits):  # pragma: no cover
+    if code == SILU:
+        _silu_rows(Z, m, A, bits)
+        return
+    for r in range(m):
+        for j in range(Z.shape[1]):
+            A[r, j] = act(code, Z[r, j])
+
+
 @njit(cache=True)
 def network(Z0, m, Ws, bs, w_head, b_head, code, residual, H, Zk, out):  # pragma: no cover
     """The trunk on the first ``m`` rows of ``Z0`` (first-layer pre-activations) -> ``out[:m]``; every
     layer's pre-activations land in ``Zk (depth, CHUNK, W)`` (the backward pass reads them)."""
     W = Z0.shape[1]
-    for r in range(m):
-        for j in range(W):
-            H[r, j] = act(code, Z0[r, j])
+    A, bits = np.empty((m, W), np.float32), np.empty(W, np.int32)
+    _activate(code, Z0, m, H, bits)
     for r in range(m, min(H.shape[0], m + 3 - (m + 3) % 4)):
         H[r] = 0.0  # _affine also reads these (padding to four rows): keep them finite
     for l in range(Ws.shape[0]):
         Z = Zk[l]
         affine(H, Ws[l], bs[l], Z, m)
+        _activate(code, Z, m, A, bits)
         for r in range(m):
             for j in range(W):
-                a = act(code, Z[r, j])
-                H[r, j] = H[r, j] + a if residual else a
+                H[r, j] = H[r, j] + A[r, j] if residual else A[r, j]
     for r in range(m):
         s = b_head
         for j in range(W):

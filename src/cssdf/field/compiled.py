@@ -34,7 +34,7 @@ class CompiledQuery:
         for k, members in enumerate(bounds.groups):
             group_of[members.cpu().numpy()] = k
         self.geo = (_f32(bounds.radius), _f32(bounds.inv_lip), np.float32(GAP_TOL), _f32(field._p_lower), _f32(field._p_upper),
-                    _f32(field._base_centres).reshape(-1, robot.workspace_dim), _f32(field._base_radius),
+                    *field.everywhere.arrays(),
                     group_of, _f32(bounds.group_radius), _f32(bounds.group_inv_lip), robot._moves_mask(torch.device("cpu")).numpy().astype(np.bool_))
         fv = _f32(net.p_features(field.virtual_point[None].cpu().float())[0])
         self.qnet = (_f32(net.centre[:dof]), _f32(net.half[:dof]), _f32(net.Wq_t), fv)

@@ -4,8 +4,9 @@ Exact rules shared by every query (docs/query.md):
 - a point outside the robot's certified workspace bounds, or one whose certified C-space lower bound
   ``LB`` exceeds the self term, cannot be touched before the self term is met: its value is the self
   term ``d_s_hat = d_hat(q, virtual point)``;
-- a point inside a sphere fixed to the base collides in every configuration: ``d_c = -cap``, so its
-  value is ``-cap`` (or ``d_s_hat`` when that is negative: eq. 3 takes the max of two negatives);
+- a point that collides in every configuration (inside a base sphere, or inside a root-link sphere for
+  every root-joint angle: everywhere.py): ``d_c = -cap``, so its value is ``-cap`` (or ``d_s_hat``
+  when that is negative: eq. 3 takes the max of two negatives);
 - every other point: ``eq3(d_s_hat, max(d_hat(q, p), LB))`` (the true d_c is >= LB).
 """
 
@@ -20,6 +21,7 @@ from ..errors import InvalidInputError, PointDimensionError, ShapeError
 from ..groundtruth.oracle import cspace_cap
 from ..net.model import CSSDFNet
 from .culling import CullingBounds
+from .everywhere import Everywhere
 from .fast_net import FastNet
 from .query import SELF, Context, FieldQuery, Kept, decider_rows, first_pass, pair_points, point_values, reduce_eq4
 
@@ -45,9 +47,7 @@ class DistanceField:
         self._p_lower, self._p_upper = lo.float(), hi.float()
         self.virtual_point = hi.float().clone()
         self.cap = cspace_cap(robot)
-        base = robot.sphere_body == -1
-        centres = torch.as_tensor(robot.spheres(robot.home[None].double().numpy())[0, :, : robot.workspace_dim])
-        self._base_centres, self._base_radius = centres[base].float(), robot.sphere_radius[base].float()
+        self.everywhere = Everywhere(robot)  # points that collide in every configuration (rule 1)
         self._device = torch.device("cpu")
         self.engine = engine  # "auto": the compiled kernel on the CPU, torch elsewhere (docs/query.md)
         self._compiled = None
@@ -79,8 +79,9 @@ class DistanceField:
         self.model.to(device)
         self.net.to(device)
         self.bounds.to(device)
-        for name in ("_p_lower", "_p_upper", "virtual_point", "_base_centres", "_base_radius"):
+        for name in ("_p_lower", "_p_upper", "virtual_point"):
             setattr(self, name, getattr(self, name).to(device))
+        self.everywhere.to(device)
         self._device = device
         return self
 
@@ -119,11 +120,7 @@ class DistanceField:
         centres = self.robot._spheres3(q32)[..., : self.robot.workspace_dim]  # float32 in, float32 out
         ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), centres, pts, self.margin, self.cap)
         outside = ((pts < self._p_lower) | (pts > self._p_upper)).any(-1)
-        if len(self._base_radius):
-            fixed = ((pts[:, :, None, :] - self._base_centres).square().sum(-1) < self._base_radius.square()).any(-1)
-        else:
-            fixed = torch.zeros(pts.shape[:2], dtype=torch.bool, device=pts.device)
-        return ctx, outside, fixed
+        return ctx, outside, self.everywhere.mask(pts)
 
     # ------------------------------------------------------------------ queries
     @torch.no_grad()

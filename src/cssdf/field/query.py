@@ -4,7 +4,7 @@ Per point the value is ``v_i = eq3(d_s_hat, max(d_hat(q, p_i), LB_i))``: the net
 ``d_s_hat = d_hat(q, virtual point)`` closes eq. 3, and the certified lower bound ``LB_i`` of the true
 ``d_c`` (culling.py) corrects predictions below it. True values obey both, so both only move the
 network toward the truth. Consequences, applied in every mode:
-- a point inside a base-fixed sphere: ``-cap`` (collides everywhere);
+- a point that collides in every configuration (everywhere.py): ``-cap``;
 - a point outside the workspace bounds, or with ``LB > 0`` and ``LB > d_s_hat + margin``:
   ``v_i = d_s_hat`` exactly (``max(., LB) > d_s_hat``); the self term decides (``index = -1``).
 Culling (``cull=True``) additionally skips points with ``LB > max(u, 0) + margin``, where ``u`` is the smallest
@@ -132,7 +132,7 @@ def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, f
     lb = ctx.bounds.fine(ctx.centres, ctx.points, b, i)
     d_s, kept = first_pass(ctx, b, i, keep)
     vals = torch.where(outside, d_s[:, None], torch.full((B, N), float("inf"), device=d_s.device))
-    # inside a base-fixed sphere d_c = -cap; eq. 3 then gives max(d_s, -cap) = d_s when d_s < 0
+    # collides everywhere: d_c = -cap; eq. 3 then gives max(d_s, -cap) = d_s when d_s < 0
     vals = torch.where(fixed, torch.where(d_s < 0, d_s, -ctx.cap)[:, None], vals)
     vals[b, i] = rule_values(d_s[b], kept.raw[B:], lb, ctx.margin)
     n = b.numel()
