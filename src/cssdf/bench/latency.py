@@ -96,7 +96,7 @@ def run(model: str = "panda") -> str:
             markdown_table(["mode", *[f"{n:g}" for n in SIZES]], rows), "",
             markdown_table(["trajectory case", "ours culled", "ours culled, torch engine", "ours no culling", "naive eager torch"], traj), "",
             "Engines: `ours` is `field.engine = \"auto\"`: the compiled CPU kernel (`field/_cpu_kernel.py`), except for an unculled "
-            "query of more than 4096 pairs or a batch of 48 or more configurations, which run on torch, whose batched products are "
+            "query of more than 4096 pairs or a batch of 48 or more configurations against at most 2e4 points, which run on torch, whose batched products are "
             "faster there (the trajectory case); the torch engine is the reference path "
             "(`field/query.py`), which also serves GPUs. First query of a process: numba loads its cached kernel (~1 s; ~20 s to compile "
             "on a fresh install).", "",

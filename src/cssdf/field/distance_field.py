@@ -27,9 +27,11 @@ from .query import SELF, Context, FieldQuery, Kept, decider_rows, first_pass, pa
 
 ENGINES = ("auto", "compiled", "torch")
 # engine "auto" on the CPU: torch's batched matrix products beat the compiled kernel's per-row loops
-# for an unculled query of many pairs and for batches of many configurations (results/latency.md)
+# for an unculled query of many pairs and for batches of many configurations against clouds of up to
+# ~2e4 points (measured: 64 x 1e3 points 12.6 vs 14.6 ms, 64 x 2e4 equal, 64 x 7e4 1.39 vs 1.18 s)
 AUTO_TORCH_PAIRS = 4096
 AUTO_TORCH_BATCH = 48
+AUTO_TORCH_BATCH_POINTS = 20_000
 DEFAULT_MARGIN = 0.0  # rad: extra allowance in the culling rules; exactness does not need one (docs/query.md)
 
 
@@ -145,7 +147,7 @@ class DistanceField:
         pts = self._points(points, qt.shape[0])
         q32 = qt.float()
         B = q32.shape[0]
-        if self._compiled_for(B, B * (0 if pts is None else pts.shape[1]), cull):
+        if self._compiled_for(B, 0 if pts is None else pts.shape[1], cull):
             dist, idx, gradient, evaluated = self._query_compiled(q32, pts, grad, cull)
             gradient = kind.out(gradient.to(qt.dtype)) if grad else None
             return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated)
@@ -162,10 +164,14 @@ class DistanceField:
         gradient = kind.out(self._gradient(ctx, q32, dist, idx, kept).to(qt.dtype)) if grad else None
         return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated)
 
-    def _compiled_for(self, batch: int, pairs: int, cull: bool) -> bool:
+    def _compiled_for(self, batch: int, points: int, cull: bool) -> bool:
         if self._device.type != "cpu" or self._engine == "torch":
             return False
-        return self._engine == "compiled" or (batch < AUTO_TORCH_BATCH and (cull or pairs <= AUTO_TORCH_PAIRS))
+        if self._engine == "compiled":
+            return True
+        if not cull and batch * points > AUTO_TORCH_PAIRS:
+            return False
+        return batch < AUTO_TORCH_BATCH or points > AUTO_TORCH_BATCH_POINTS
 
     def _query_compiled(self, q32: torch.Tensor, pts: torch.Tensor | None, grad: bool, cull: bool):
         if self._compiled is None:
