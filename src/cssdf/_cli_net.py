@@ -33,7 +33,7 @@ def _train(args: argparse.Namespace) -> int:
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    robot = _robot_of(args.data, args.robot)
+    robot = _robot_of(args.data[0], args.robot)
     cfg = TrainConfig.from_yaml(args.config) if args.config else TrainConfig()
     over = {k: v for k, v in (("epochs", args.epochs), ("batch_size", args.batch_size), ("lr", args.lr), ("max_minutes", args.max_minutes), ("seed", args.seed), ("monitor", args.monitor), ("init_from", args.init_from), ("split", args.split)) if v is not None}
     cfg = TrainConfig.from_dict({**cfg.to_dict(), **over})
@@ -42,7 +42,7 @@ def _train(args: argparse.Namespace) -> int:
         net_over["batch_norm"] = False
     net = NetConfig.for_robot(robot, **net_over)
     command = "cssdf " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    res = train(robot, args.data, args.out, cfg, net, command=command)
+    res = train(robot, args.data if len(args.data) > 1 else args.data[0], args.out, cfg, net, command=command)
     print(f"trained {res.epochs} epochs ({res.stopped}) in {res.wall_s:.0f} s, {res.samples_per_s:.0f} samples/s -> {res.checkpoint}")
     print("validation split:")
     print(res.val.table())
@@ -104,7 +104,7 @@ def _bench(args: argparse.Namespace) -> int:
 
 def add_net_commands(sub) -> None:
     tr = sub.add_parser("train", help="train a CSSDF-Net on a generated dataset (resumes after a kill)")
-    tr.add_argument("--data", required=True)
+    tr.add_argument("--data", required=True, nargs="+", help="dataset folder(s); several are concatenated")
     tr.add_argument("--out", required=True)
     tr.add_argument("--robot", help="default: the dataset's robot")
     tr.add_argument("--config", help="YAML file of TrainConfig fields")

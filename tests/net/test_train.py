@@ -58,3 +58,26 @@ def test_point_split_keeps_points_apart(planar_data, planar):
     virtual = tuple(planar.workspace_bounds[1].float().tolist())
     shared = [tuple(p) for p in x[va, 2:].tolist() if tuple(p) in seen and tuple(p) != virtual]
     assert not shared  # no validation point (but the virtual one) is a training point
+
+
+def test_several_folders_train_as_one(planar, planar_data, tmp_path):
+    both = ShardDataset([planar_data, planar_data])
+    one = ShardDataset(planar_data)
+    assert len(both) == 2 * len(one) and torch.equal(both.x[len(one):], one.x)
+    net = NetConfig.for_robot(planar, width=16, depth=1)
+    res = train(planar, [planar_data, planar_data], tmp_path / "m", TrainConfig(epochs=1, batch_size=256), net, progress=False)
+    meta = json.loads(res.checkpoint.read_text())
+    assert meta["dataset"]["folder"] == [str(planar_data)] * 2 and meta["dataset"]["samples"] == 2 * len(one)
+    from cssdf.net.train import dataset_sha256
+
+    assert meta["dataset"]["sha256"] == dataset_sha256([planar_data, planar_data]) != dataset_sha256(planar_data)
+
+
+def test_folders_of_different_robots_are_refused(planar_data, tmp_path):
+    other = tmp_path / "other"
+    other.mkdir()
+    doc = json.loads((planar_data / "manifest.json").read_text())
+    doc["robot"] = "panda"
+    (other / "manifest.json").write_text(json.dumps(doc))
+    with pytest.raises(FileFormatError, match=f"dataset {other} is for robot 'panda' .* they cannot be combined"):
+        ShardDataset([planar_data, other])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -14,17 +15,29 @@ from .generate import MANIFEST, load_shard
 
 
 class ShardDataset(torch.utils.data.Dataset):
-    """Items ``(x (dof + dim,), d (), label (), grad (dof,))`` as float32 tensors."""
+    """Items ``(x (dof + dim,), d (), label (), grad (dof,))`` as float32 tensors, from one generated
+    folder or several (concatenated in the order given; all for the same robot and sphere set).
+    ``manifest`` is the first folder's, ``manifests`` every folder's."""
 
-    def __init__(self, folder: str | os.PathLike) -> None:
-        folder = Path(folder)
-        path = folder / MANIFEST
-        if not path.exists():
-            raise MissingFileError(f"no dataset in {folder}: {MANIFEST} not found")
-        self.manifest = read_json(path)
-        shards = [load_shard(folder / name, rec["sha256"]) for name, rec in sorted(self.manifest["shards"].items())]
-        if not shards:
-            raise FileFormatError(f"dataset {folder} has no shards")
+    def __init__(self, folder: str | os.PathLike | Sequence[str | os.PathLike]) -> None:
+        folders = [Path(folder)] if isinstance(folder, (str, os.PathLike)) else [Path(f) for f in folder]
+        if not folders:
+            raise MissingFileError("no dataset folder given")
+        self.manifests, shards = [], []
+        for f in folders:
+            path = f / MANIFEST
+            if not path.exists():
+                raise MissingFileError(f"no dataset in {f}: {MANIFEST} not found")
+            doc = read_json(path)
+            first = self.manifests[0] if self.manifests else doc
+            if (doc.get("robot"), doc.get("spheres_sha256")) != (first.get("robot"), first.get("spheres_sha256")):
+                raise FileFormatError(f"dataset {f} is for robot '{doc.get('robot')}' (spheres {str(doc.get('spheres_sha256'))[:12]}), "
+                                      f"{folders[0]} for '{first.get('robot')}' (spheres {str(first.get('spheres_sha256'))[:12]}): they cannot be combined")
+            self.manifests.append(doc)
+            shards += [load_shard(f / name, rec["sha256"]) for name, rec in sorted(doc["shards"].items())]
+            if not doc["shards"]:
+                raise FileFormatError(f"dataset {f} has no shards")
+        self.manifest = self.manifests[0]
         self.x = torch.from_numpy(np.concatenate([s["x"] for s in shards]))
         self.d = torch.from_numpy(np.concatenate([s["d"] for s in shards]))
         self.label = torch.from_numpy(np.concatenate([s["label"] for s in shards]))

@@ -13,6 +13,7 @@ import hashlib
 import json
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -279,13 +280,19 @@ class Trainer:
         return meta
 
 
-def dataset_sha256(folder: str | os.PathLike) -> str:
-    return hashlib.sha256((Path(folder) / "manifest.json").read_bytes()).hexdigest()
+def dataset_sha256(folder: str | os.PathLike | Sequence[str | os.PathLike]) -> str:
+    """The manifest's sha256; for several folders, the sha256 of their manifests' (in order)."""
+    if isinstance(folder, (str, os.PathLike)):
+        return hashlib.sha256((Path(folder) / "manifest.json").read_bytes()).hexdigest()
+    if len(folder) == 1:
+        return dataset_sha256(folder[0])
+    return hashlib.sha256("".join(dataset_sha256(f) for f in folder).encode()).hexdigest()
 
 
-def train(robot, data: str | os.PathLike, out: str | os.PathLike, cfg: TrainConfig = TrainConfig(), net: NetConfig | None = None,
-          progress: bool = True, command: str = "") -> TrainResult:
-    """Train on a generated dataset folder (``cssdf generate``) and write the checkpoint to ``out``."""
+def train(robot, data: str | os.PathLike | Sequence[str | os.PathLike], out: str | os.PathLike, cfg: TrainConfig = TrainConfig(),
+          net: NetConfig | None = None, progress: bool = True, command: str = "") -> TrainResult:
+    """Train on generated dataset folders (``cssdf generate``; one or several, concatenated) and write
+    the checkpoint to ``out``."""
     from ..data.dataset import ShardDataset
     from .checkpoint import check_robot
 
@@ -293,11 +300,13 @@ def train(robot, data: str | os.PathLike, out: str | os.PathLike, cfg: TrainConf
     check_robot(ds.manifest, robot, f"dataset {data}")
     x, d, g, dropped = learnable(ds, robot)
     net = net or NetConfig.for_robot(robot)
+    folders = [str(data)] if isinstance(data, (str, os.PathLike)) else [str(f) for f in data]
     meta = {
         "robot": robot.name,
         "spheres_sha256": robot.description.spheres_sha256,
-        "dataset": {"folder": str(data), "sha256": dataset_sha256(data), "samples": len(ds), "strategy": ds.manifest["config"]["strategy"],
-                    "labels": ds.manifest["config"]["labels"], "bsr": ds.manifest.get("bsr"), "class_ratio": ds.manifest.get("class_ratio")},
+        "dataset": {"folder": folders[0] if len(folders) == 1 else folders, "sha256": dataset_sha256(data), "samples": len(ds),
+                    "strategy": ds.manifest["config"]["strategy"], "labels": ds.manifest["config"]["labels"],
+                    "bsr": ds.manifest.get("bsr"), "class_ratio": ds.manifest.get("class_ratio")},
         "command": command,
     }
     meta["dataset"]["dropped_everywhere_colliding"] = dropped
