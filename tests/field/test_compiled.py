@@ -108,3 +108,24 @@ def test_engine_choice_is_validated():
     with pytest.raises(InvalidInputError, match="unknown engine 'fast'; valid: auto, compiled, torch"):
         field.engine = "fast"
     assert field.engine == "auto"
+
+
+@pytest.mark.parametrize("activation, batch_norm", [("relu", True), ("softplus", False), ("silu", True)])
+def test_compiled_matches_torch_for_every_activation(panda, activation, batch_norm):
+    """The paper's configuration (ReLU, batch norm folded into the linear layers) and the others, on an
+    untrained network with random batch-norm statistics; width 18 exercises the kernel's columns beyond
+    a multiple of 4."""
+    from cssdf.field import DistanceField
+    from cssdf.net import CSSDFNet, NetConfig
+
+    torch.manual_seed(0)
+    model = CSSDFNet(NetConfig.for_robot(panda, width=18, depth=2, activation=activation, batch_norm=batch_norm, dropout=0.0))
+    for m in model.modules():
+        if isinstance(m, torch.nn.BatchNorm1d):
+            m.running_mean.uniform_(-0.5, 0.5), m.running_var.uniform_(0.5, 2.0), m.weight.data.uniform_(0.5, 1.5)
+    comp, ref = DistanceField(model, panda, engine="compiled"), DistanceField(model, panda, engine="torch")
+    gen = torch.Generator().manual_seed(5)
+    q = panda.sample_configurations(16, generator=gen)
+    pts = torch.rand(300, 3, generator=gen) * 1.6 - 0.8
+    for cull in (True, False):
+        _agree(comp.query(q, pts, cull=cull), ref.query(q, pts, cull=cull))

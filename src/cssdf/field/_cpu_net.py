@@ -13,10 +13,9 @@ CHUNK = 32  # rows per network pass (a multiple of 4: _affine works in fours)
 
 @njit(cache=True, inline="always")
 def act(code, z):  # pragma: no cover
+    """ReLU or softplus (SiLU has its vectorised row form, _silu_rows)."""
     if code == RELU:
         return z if z > 0 else np.float32(0.0)
-    if code == SILU:
-        return z / (np.float32(1.0) + np.exp(-z))
     t = np.float32(10.0) * z  # softplus, beta 10 (torch: linear above beta z = 20)
     return z if t > 20 else np.log1p(np.exp(t)) / np.float32(10.0)
 
