@@ -14,13 +14,18 @@ from ..errors import FileFormatError, MissingFileError
 from .generate import MANIFEST, load_shard
 
 
+def dataset_folders(data: str | os.PathLike | Sequence[str | os.PathLike]) -> list[Path]:
+    """One folder or several, as a list."""
+    return [Path(data)] if isinstance(data, (str, os.PathLike)) else [Path(f) for f in data]
+
+
 class ShardDataset(torch.utils.data.Dataset):
     """Items ``(x (dof + dim,), d (), label (), grad (dof,))`` as float32 tensors, from one generated
     folder or several (concatenated in the order given; all for the same robot and sphere set).
     ``manifest`` is the first folder's, ``manifests`` every folder's."""
 
     def __init__(self, folder: str | os.PathLike | Sequence[str | os.PathLike]) -> None:
-        folders = [Path(folder)] if isinstance(folder, (str, os.PathLike)) else [Path(f) for f in folder]
+        folders = dataset_folders(folder)
         if not folders:
             raise MissingFileError("no dataset folder given")
         self.manifests, shards = [], []

@@ -68,30 +68,26 @@ def _classify(pts, p_lo, p_hi, every, cls):  # pragma: no cover
 
 @njit(cache=True, inline="always")
 def _bound(p, c, radius, inv_lip, gap_tol):  # pragma: no cover
-    """``min_k max(|p - c_k| - r_k - tol, 0) / lip_k`` over the spheres (or link spheres) ``c``."""
-    best = np.float32(np.inf)
+    """``min_k max(|p - c_k| - r_k - tol, 0) / lip_k`` over the spheres (or link spheres) ``c``, and
+    the k that gives it."""
+    best, arg = np.float32(np.inf), 0
     for k in range(c.shape[0]):
         d2 = np.float32(0.0)
         for a in range(p.shape[0]):
             d2 += (p[a] - c[k, a]) ** 2
         gap = np.sqrt(d2) - (radius[k] + gap_tol)
-        best = min(best, (gap if gap > 0 else np.float32(0.0)) * inv_lip[k])
-    return best
+        v = (gap if gap > 0 else np.float32(0.0)) * inv_lip[k]
+        if v < best:
+            best, arg = v, k
+    return best, arg
 
 
 @njit(cache=True)
-def _bound_gradient(p, cm, radius, inv_lip, gap_tol, sphere, moves, R, t, axis, revolute, g_out):  # pragma: no cover
-    """``dLB/dq = -n^T J_s / lip_s`` for the sphere s that gives the bound (n: unit vector c_s -> p;
-    ``J_s`` columns ``a_k x (c_s - o_k)`` for the revolute joints upstream of s, ``a_k`` prismatic)."""
+def _bound_gradient(p, cm, s, inv_lip, sphere, moves, R, t, axis, revolute, g_out):  # pragma: no cover
+    """``dLB/dq = -n^T J_s / lip_s`` for the sphere s that gives a positive bound (n: unit vector
+    c_s -> p; ``J_s`` columns ``a_k x (c_s - o_k)`` for the revolute joints upstream of s, ``a_k``
+    prismatic)."""
     dim = p.shape[0]
-    s, best = 0, np.float32(np.inf)
-    for k in range(cm.shape[0]):
-        d2 = np.float32(0.0)
-        for a in range(dim):
-            d2 += (p[a] - cm[k, a]) ** 2
-        v = (np.sqrt(d2) - (radius[k] + gap_tol)) * inv_lip[k]
-        if v < best:
-            s, best = k, v
     n = np.zeros(3, dtype=np.float32)
     norm = np.float32(0.0)
     for a in range(dim):
@@ -175,7 +171,7 @@ def _round_two(pts, cls, chosen, key, lb, vals, cm, geo, d_s, margin, rows):  # 
             continue
         if not (c <= thr or neg):
             continue
-        lb[i] = _bound(pts[i], cm[:, :dim], radius_m, inv_lip, gap_tol)
+        lb[i] = _bound(pts[i], cm[:, :dim], radius_m, inv_lip, gap_tol)[0]
         if lb[i] > 0 and lb[i] > d_s + margin:
             vals[i] = d_s
         elif lb[i] <= thr or neg:
@@ -235,7 +231,7 @@ def _query_one(q, pts, kin, geo, qnet, net, rules, g_out):  # pragma: no cover
         gc = _link_spheres(cm, group_of, group_radius.shape[0])
         for i in range(N):
             if cls[i] == 0:
-                key[i] = _bound(pts[i], gc[:, :dim], group_radius, group_inv_lip, gap_tol)
+                key[i] = _bound(pts[i], gc[:, :dim], group_radius, group_inv_lip, gap_tol)[0]
         n1 = _smallest(key, cls, first, rows[1:])
     else:
         n1 = 0
@@ -245,7 +241,7 @@ def _query_one(q, pts, kin, geo, qnet, net, rules, g_out):  # pragma: no cover
                 rows[n1] = i
     chosen = np.zeros(N, dtype=np.bool_)
     for r in range(1, n1 + 1):
-        lb[rows[r]] = _bound(pts[rows[r]], cm[:, :dim], radius_m, inv_lip, gap_tol)
+        lb[rows[r]] = _bound(pts[rows[r]], cm[:, :dim], radius_m, inv_lip, gap_tol)[0]
         chosen[rows[r]] = True
     L, m1 = Ws.shape[0], _rows4(n1 + 1)  # buffers no larger than needed: allocation shows in small queries
     bufs = (np.empty((m1, W), np.float32), np.empty((L, m1, W), np.float32), np.empty((m1, W), np.float32),
@@ -279,7 +275,9 @@ def _query_one(q, pts, kin, geo, qnet, net, rules, g_out):  # pragma: no cover
     if idx >= 0 and dist == neg_cap:  # a base-fixed point decides: no gradient
         g_out[:] = 0.0
     elif idx >= 0 and lb[idx] > 0 and lb[idx] > rawv[idx]:  # the bound decided: its gradient
-        _bound_gradient(pts[idx], cm, radius_m, inv_lip, gap_tol, moving, moves, R, t, axis, revolute, g_out)
+        # LB > 0: every sphere's gap is positive, so the clamped minimum's sphere is the bound's
+        s = _bound(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[1]
+        _bound_gradient(pts[idx], cm, s, inv_lip, moving, moves, R, t, axis, revolute, g_out)
     else:
         r = -1
         for k in range(kept.shape[0]):

@@ -147,12 +147,18 @@ class DistanceField:
         pts = self._points(points, qt.shape[0])
         q32 = qt.float()
         B = q32.shape[0]
-        if self._compiled_for(B, 0 if pts is None else pts.shape[1], cull):
+        if pts is None:
+            pts = q32.new_zeros(1, 0, self.robot.workspace_dim)  # no points: the self term only
+        if self._compiled_for(B, pts.shape[1], cull):
             dist, idx, gradient, evaluated = self._query_compiled(q32, pts, grad, cull)
-            gradient = kind.out(gradient.to(qt.dtype)) if grad else None
-            return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated)
-        if pts is None or pts.shape[1] == 0:
-            pts = q32.new_zeros(1, 0, self.robot.workspace_dim)
+        else:
+            dist, idx, gradient, evaluated = self._query_torch(q32, pts, grad, cull)
+        gradient = kind.out(gradient.to(qt.dtype)) if grad else None
+        return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated)
+
+    def _query_torch(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
+        B = q32.shape[0]
+        if pts.shape[1] == 0:
             ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), None, pts, self.margin, self.cap)
             d_s, kept = first_pass(ctx, q32.new_zeros(0, dtype=torch.long), q32.new_zeros(0, dtype=torch.long), grad)
             dist, idx, evaluated = d_s, torch.full((B,), SELF, dtype=torch.long, device=q32.device), B
@@ -161,8 +167,7 @@ class DistanceField:
             vals, d_s, evaluated, kept = point_values(ctx, outside, fixed, cull, keep=grad)
             dist, idx = reduce_eq4(vals, d_s)
             evaluated += B
-        gradient = kind.out(self._gradient(ctx, q32, dist, idx, kept).to(qt.dtype)) if grad else None
-        return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated)
+        return dist, idx, self._gradient(ctx, q32, dist, idx, kept) if grad else None, evaluated
 
     def _compiled_for(self, batch: int, points: int, cull: bool) -> bool:
         if self._device.type != "cpu" or self._engine == "torch":
@@ -173,13 +178,11 @@ class DistanceField:
             return False
         return batch < AUTO_TORCH_BATCH or points > AUTO_TORCH_BATCH_POINTS
 
-    def _query_compiled(self, q32: torch.Tensor, pts: torch.Tensor | None, grad: bool, cull: bool):
+    def _query_compiled(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
         if self._compiled is None:
             from .compiled import CompiledQuery  # numba compiles (or loads its cache) on first use
 
             self._compiled = CompiledQuery(self)
-        if pts is None:
-            pts = q32.new_zeros(1, 0, self.robot.workspace_dim)
         return self._compiled(q32, pts, self.margin, self.cap, cull, grad)
 
     def _gradient(self, ctx: Context, q32: torch.Tensor, dist: torch.Tensor, idx: torch.Tensor, kept: Kept) -> torch.Tensor:

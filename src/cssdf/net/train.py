@@ -280,27 +280,26 @@ class Trainer:
         return meta
 
 
-def dataset_sha256(folder: str | os.PathLike | Sequence[str | os.PathLike]) -> str:
+def dataset_sha256(data: str | os.PathLike | Sequence[str | os.PathLike]) -> str:
     """The manifest's sha256; for several folders, the sha256 of their manifests' (in order)."""
-    if isinstance(folder, (str, os.PathLike)):
-        return hashlib.sha256((Path(folder) / "manifest.json").read_bytes()).hexdigest()
-    if len(folder) == 1:
-        return dataset_sha256(folder[0])
-    return hashlib.sha256("".join(dataset_sha256(f) for f in folder).encode()).hexdigest()
+    from ..data.dataset import dataset_folders
+
+    shas = [hashlib.sha256((f / "manifest.json").read_bytes()).hexdigest() for f in dataset_folders(data)]
+    return shas[0] if len(shas) == 1 else hashlib.sha256("".join(shas).encode()).hexdigest()
 
 
 def train(robot, data: str | os.PathLike | Sequence[str | os.PathLike], out: str | os.PathLike, cfg: TrainConfig = TrainConfig(),
           net: NetConfig | None = None, progress: bool = True, command: str = "") -> TrainResult:
     """Train on generated dataset folders (``cssdf generate``; one or several, concatenated) and write
     the checkpoint to ``out``."""
-    from ..data.dataset import ShardDataset
+    from ..data.dataset import ShardDataset, dataset_folders
     from .checkpoint import check_robot
 
     ds = ShardDataset(data)
     check_robot(ds.manifest, robot, f"dataset {data}")
     x, d, g, dropped = learnable(ds, robot)
     net = net or NetConfig.for_robot(robot)
-    folders = [str(data)] if isinstance(data, (str, os.PathLike)) else [str(f) for f in data]
+    folders = [str(f) for f in dataset_folders(data)]
     meta = {
         "robot": robot.name,
         "spheres_sha256": robot.description.spheres_sha256,
