@@ -42,7 +42,8 @@ def _train(args: argparse.Namespace) -> int:
         net_over["batch_norm"] = False
     net = NetConfig.for_robot(robot, **net_over)
     command = "cssdf " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    res = train(robot, args.data if len(args.data) > 1 else args.data[0], args.out, cfg, net, command=command)
+    val = None if not args.val_data else (args.val_data if len(args.val_data) > 1 else args.val_data[0])
+    res = train(robot, args.data if len(args.data) > 1 else args.data[0], args.out, cfg, net, command=command, val_data=val)
     print(f"trained {res.epochs} epochs ({res.stopped}) in {res.wall_s:.0f} s, {res.samples_per_s:.0f} samples/s -> {res.checkpoint}")
     print("validation split:")
     print(res.val.table())
@@ -123,6 +124,7 @@ def add_net_commands(sub) -> None:
     tr.add_argument("--activation", help="relu (paper) | silu | softplus")
     tr.add_argument("--no-batch-norm", action="store_true", help="leave out the paper's batch normalisation")
     tr.add_argument("--threads", type=int, default=0)
+    tr.add_argument("--val-data", nargs="+", help="validate on these folder(s) instead of an 8:2 split of --data (all of --data trains)")
     tr.add_argument("--test", help="held-out dataset folder: its metrics are stored in the model JSON")
     tr.set_defaults(func=_train)
 

@@ -157,3 +157,20 @@ def test_group_size_sets_points_per_sample(planar, tmp_path):
     generate(planar, tmp_path / "g", GenerateConfig(samples=400, strategy="uniform", group_size=2, shard_size=400), progress=False)
     p = ShardDataset(tmp_path / "g").x[:, 2:]
     assert len(torch.unique(p, dim=0)) > 120  # 200 groups of 2 (virtual-point groups share one point)
+
+
+@pytest.mark.parametrize("name", ["planar2", "panda"])
+def test_colliding_matches_sphere_distances(name):
+    """The compiled point-in-sphere pass labels exactly what the distances to the spheres say."""
+    robot = cssdf.load_robot(name)
+    rng = np.random.default_rng(0)
+    lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
+    q = lo - 0.3 + rng.random((4000, robot.dof)) * (hi - lo + 0.6)
+    wlo, whi = robot.workspace_bounds.double().numpy()
+    p = wlo + rng.random((4000, len(wlo))) * (whi - wlo)
+    s, self_hit = robot.spheres_and_self_collision(q)
+    dim = robot.workspace_dim
+    inside = (np.linalg.norm(s[..., :dim] - p[:, None, :], axis=-1) < s[..., dim]).any(-1)
+    expected = inside | ((q < lo) | (q > hi)).any(-1) | self_hit
+    assert inside.sum() > 50 and (~inside).any()  # both classes present
+    np.testing.assert_array_equal(colliding(robot, q, p), expected)

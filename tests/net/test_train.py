@@ -81,3 +81,23 @@ def test_folders_of_different_robots_are_refused(planar_data, tmp_path):
     (other / "manifest.json").write_text(json.dumps(doc))
     with pytest.raises(FileFormatError, match=f"dataset {other} is for robot 'panda' .* they cannot be combined"):
         ShardDataset([planar_data, other])
+
+
+def test_separate_validation_folder(planar, planar_data, tmp_path):
+    """With ``val_data`` every sample of ``data`` trains and validation is the other folder, whole."""
+    from cssdf.data.generate import GenerateConfig, generate
+    from cssdf.net.train import dataset_sha256, learnable
+
+    val_dir = tmp_path / "val"
+    generate(planar, val_dir, GenerateConfig(samples=500, seed=99, shard_size=500), progress=False)
+    net = NetConfig.for_robot(planar, width=16, depth=1)
+    res = train(planar, planar_data, tmp_path / "m", TrainConfig(epochs=1, batch_size=256), net, progress=False, val_data=val_dir)
+    xv = learnable(ShardDataset(val_dir), planar)[0]
+    assert res.val.samples == len(xv)
+    meta = json.loads(res.checkpoint.read_text())
+    assert meta["validation_dataset"] == {"folder": [str(val_dir)], "sha256": dataset_sha256(val_dir), "samples": 500}
+    # the same folder with another validation set is another run: refused, not silently resumed
+    other = tmp_path / "val2"
+    generate(planar, other, GenerateConfig(samples=500, seed=98, shard_size=500), progress=False)
+    with pytest.raises(FileFormatError, match="other settings or data"):
+        train(planar, planar_data, tmp_path / "m", TrainConfig(epochs=2, batch_size=256), net, progress=False, val_data=other)

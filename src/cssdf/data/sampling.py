@@ -54,9 +54,11 @@ def virtual_point(robot: Robot) -> np.ndarray:
 
 def colliding(robot: Robot, q: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Sphere-model label of paired samples: self-collision, outside the limits, or p inside a sphere."""
+    from ..robots._fast_spheres import point_inside_kernel
+
     s, self_hit = robot.spheres_and_self_collision(q)
-    dim = robot.workspace_dim
-    hit = (np.linalg.norm(s[..., :dim] - p[:, None, :], axis=-1) < s[..., dim]).any(-1)
+    hit = np.empty(len(q), dtype=np.bool_)
+    point_inside_kernel(np.ascontiguousarray(s, dtype=np.float64), np.ascontiguousarray(p, dtype=np.float64), hit)
     lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
     out = ((q < lo) | (q > hi)).any(-1)
     return hit | out | self_hit

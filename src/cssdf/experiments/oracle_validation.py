@@ -59,14 +59,20 @@ def planar_rows(points: int, queries: int, n: int = 2048, seed: int = 0) -> list
     return rows
 
 
-def panda_report(pairs: int, samples: int, seed: int = 0):
+def panda_report(pairs: int, samples: int, seed: int = 0, hashed: bool = False):
     robot = load_robot("panda")
     rng = np.random.default_rng(seed)
     q = robot.sample_configurations(pairs, torch.Generator().manual_seed(seed)).double().numpy()
     S = robot.spheres(q + rng.normal(0, 0.3, q.shape))
     P = S[np.arange(pairs), rng.integers(0, robot.num_spheres, pairs), :3] + rng.normal(0, 0.1, (pairs, 3))
     t0 = time.perf_counter()
-    rep = adversarial_point_check(oracle_for(robot), q, P, samples=samples, seed=seed + 1)
+    oracle = oracle_for(robot)
+    if hashed:
+        from ..groundtruth.oracle import Oracle
+        from ..groundtruth.spatial_hash import SpatialHash
+
+        oracle = Oracle(robot, spatial_hash=SpatialHash.build(robot, 50_000, 0.1, seed=seed))  # as `cssdf generate` labels
+    rep = adversarial_point_check(oracle, q, P, samples=samples, seed=seed + 1)
     return rep, time.perf_counter() - t0
 
 
@@ -79,9 +85,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="results/oracle_validation.md")
     a = ap.parse_args(argv)
     rows = planar_rows(a.planar_points, a.queries)
-    rep, dt = panda_report(a.pairs, a.samples)
-    o = rep.overestimate
-    fin = np.abs(rep.d) < oracle_for(load_robot("panda")).cap
+    cap = oracle_for(load_robot("panda")).cap
+    panda = ""
+    for hashed, how in ((False, "oracle without a spatial hash (as `cspace_distance` answers)"), (True, "oracle with the spatial hash (as `cssdf generate` labels)")):
+        rep, dt = panda_report(a.pairs, a.samples, hashed=hashed)
+        o = rep.overestimate
+        fin = np.abs(rep.d) < cap
+        panda += (
+            f"{how}: {rep.summary()}\n\n"
+            f"Pairs: {int((rep.d < 0).sum())} inside, {int(((rep.d > 0) & fin).sum())} outside with a contact, "
+            f"{int((~fin).sum())} without a contact found (+cap). Overestimates > 0.01 rad: {int((o > 0.01).sum())} pairs "
+            f"(target < 1 %). Time {dt:.0f} s.\n\n"
+        )
     text = (
         "<!-- made by: python -m cssdf.experiments.oracle_validation "
         f"--planar-points {a.planar_points} --queries {a.queries} --pairs {a.pairs} --samples {a.samples} -->\n"
@@ -89,10 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         "Queries: half uniform, half within 0.1 rad of the boundary; only where the nearest boundary lies inside the grid.\n\n"
         + markdown_table(["set", "queries", "inside share", "MAE (rad)", "max error (rad)", "max error (cells)"], rows)
         + f"\n\nTargets: MAE <= 0.005 rad, max error <= 2 cells.\n\n### panda: adversarial search ({a.pairs} pairs near the arm, {a.samples} ball samples + 64 projections each)\n\n"
-        f"{rep.summary()}\n\n"
-        f"Pairs: {int((rep.d < 0).sum())} inside, {int(((rep.d > 0) & fin).sum())} outside with a contact, "
-        f"{int((~fin).sum())} without a contact found (+cap). Overestimates > 0.01 rad: {int((o > 0.01).sum())} pairs "
-        f"(target < 1 %). Time {dt:.0f} s.\n"
+        + panda
     )
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(a.out + ".tmp")

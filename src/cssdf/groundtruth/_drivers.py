@@ -1,7 +1,9 @@
 """Batched oracle drivers (numba, parallel over samples): d_c, d_s and their composite (eq. 3).
 
 Status codes per sample: 0 ok, 1 decided by a joint limit, 2 point unreachable (d_c = +cap), 3 point
-inside a sphere fixed to the base (always colliding, d_c = -cap), 4 no projection converged.
+inside a sphere fixed to the base (always colliding, d_c = -cap), 4 no projection converged; the
+composite also reports 5 + (the self term's status) where d_s decided but no contact with p was found
+(the oracle then searches the point term below d_s with a wider ball).
 """
 
 from __future__ import annotations
@@ -12,9 +14,11 @@ from numba import njit, prange
 from ._kernels import TOL, _h, centre, contact_value, fk, free, norm_diff, polish, start_from, touch
 
 TOP = 3  # coarse contacts that get polished
-BALL_TOP = 16  # candidates whose nearest ball sample starts an extra projection
+BALL_TOP = 16  # candidates whose nearest ball sample starts an extra projection (point term)
+SELF_BALL_TOP = 4  # the same for the self term (measured: more found nothing nearer, docs/groundtruth.md)
 BALL_MAX = 3.0  # rad: ball radius when nothing was found yet
 BALL_MIN = 64  # fewest ball draws, however small the ball
+POLISH_ITERS = 60  # descent steps of polish() (decoupled from the projection iterations: far contacts need many)
 
 
 INWARD_STEPS = np.array([0.1, 0.3])  # rad: extra starts inside the limits for a q outside them
@@ -84,7 +88,7 @@ def _insert(topd, topq, tops, topo, dist, q, s, o):  # pragma: no cover
 
 
 @njit(cache=True)
-def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, iters, out_q):  # pragma: no cover
+def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, iters, out_q, ball_top):  # pragma: no cover
     """``min_k`` distance from q0 to the contact surface of candidate k (sphere ``cs[k]`` vs p when
     ``co[k] < 0``, else vs sphere ``co[k]``), searched in order of the lower bounds ``lb`` and pruned
     once ``lb`` reaches the best contact found. Returns the distance (``threshold`` if nothing nearer);
@@ -141,7 +145,7 @@ def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, i
                 if v < kbest[k]:
                     kbest[k], karg[k] = v, m
         order_k = np.argsort(kbest)
-        for kk in range(min(BALL_TOP, cs.shape[0])):
+        for kk in range(min(ball_top, cs.shape[0])):
             k = order_k[kk]
             if kbest[k] == np.inf:
                 break
@@ -153,7 +157,7 @@ def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, i
     for i in range(TOP):
         if topd[i] == np.inf:
             break
-        q = polish(q0, topq[i], kr, tops[i], topo[i], p, iters)
+        q = polish(q0, topq[i], kr, tops[i], topo[i], p, POLISH_ITERS)
         if abs(_h(q, kr, tops[i], topo[i], p, R, t, a, b, n, g)) < TOL:
             best = _keep_nearer(q, q0, best, out_q)
     return best
@@ -242,8 +246,35 @@ def _free_best(q0, p, kr, cs, co, use_limits, lo, hi, pert, iters, qb):  # pragm
 
 
 @njit(cache=True)
-def _point_one(q0, p, kr, lip, reach, root, pert, ball, hash_, iters, cap, threshold, qb):  # pragma: no cover
-    """d_c for one sample, searched only below ``threshold`` (>= cap for the exact value)."""
+def _exit_starts(q0, p, kr, idx, lb, free_pert, iters):  # pragma: no cover
+    """Start offsets of the free projection for a point inside spheres: the perturbations, and per sphere
+    holding p its nearest exit alone (the contact on that sphere's surface): deterministic starts near
+    the likely answer, so the result depends less on the random directions."""
+    J = q0.shape[0]
+    n_in = 0
+    for k in range(idx.shape[0]):
+        n_in += lb[k] < 0
+    starts = np.empty((free_pert.shape[0] + n_in, J))
+    starts[: free_pert.shape[0]] = free_pert
+    tmp = np.empty(J)
+    r = free_pert.shape[0]
+    for k in range(idx.shape[0]):
+        if lb[k] < 0:
+            tmp[:] = q0
+            touch(q0, q0, kr, idx[k], -1, p, iters, tmp)
+            for j in range(J):
+                starts[r, j] = tmp[j] - q0[j]
+            r += 1
+    return starts
+
+
+@njit(cache=True)
+def _point_one(q0, p, kr, lip, reach, root, perts, ball, hash_, iters, cap, threshold, qb):  # pragma: no cover
+    """d_c for one sample, searched only below ``threshold`` (>= cap for the exact value).
+
+    ``perts = (outside, inside)``: the perturbed starts of the contact search and of the free
+    projection (inside a sphere: no hash or ball helps there, so it gets more starts)."""
+    pert, free_pert = perts
     J = q0.shape[0]
     R = np.empty((J, 3, 3))
     t = np.empty((J, 3))
@@ -255,10 +286,11 @@ def _point_one(q0, p, kr, lip, reach, root, pert, ball, hash_, iters, cap, thres
     if idx.shape[0] == 0:
         return cap, 2
     if inside:
-        best = _free_best(q0, p, kr, idx, -np.ones(idx.shape[0], dtype=np.int64), False, q0, q0, pert, iters, qb)
+        starts = _exit_starts(q0, p, kr, idx, lb, free_pert, iters)
+        best = _free_best(q0, p, kr, idx, -np.ones(idx.shape[0], dtype=np.int64), False, q0, q0, starts, iters, qb)
         return (-best, 0) if best < np.inf else (-cap, 4)
     co = -np.ones(idx.shape[0], dtype=np.int64)
-    best = nearest_contact(q0, p, kr, idx, co, lb, lip[idx], min(threshold, cap), pert, ball, hash_, iters, qb)
+    best = nearest_contact(q0, p, kr, idx, co, lb, lip[idx], min(threshold, cap), pert, ball, hash_, iters, qb, BALL_TOP)
     return best, (0 if best < min(threshold, cap) else (4 if threshold >= cap else 0))
 
 
@@ -292,7 +324,7 @@ def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap, th
     co = pairs[:, 1].copy()
     tmp = np.empty(J)
     # pairs never read the hash (it serves point candidates only); p is unused for pairs
-    best = nearest_contact(q0, np.zeros(3), kr, pairs[:, 0].copy(), co, lb, pair_lip, threshold, pert, ball, hash_, iters, tmp)
+    best = nearest_contact(q0, np.zeros(3), kr, pairs[:, 0].copy(), co, lb, pair_lip, threshold, pert, ball, hash_, iters, tmp, SELF_BALL_TOP)
     if best < threshold:
         qb[:] = tmp
         return best, 0
@@ -307,6 +339,18 @@ def point_distance(Q0, P, kr, lip, reach, root, pert, ball, hash_, iters, cap, o
         qb = np.empty(Q0.shape[1])
         d, st = _point_one(Q0[m], P[m], kr, lip, reach, root, pert, ball, hh, iters, cap, cap, qb)
         out_d[m], out_status[m] = d, st
+        out_qb[m, :] = qb
+
+
+@njit(parallel=True, cache=True)
+def point_below(Q0, P, threshold, kr, lip, reach, root, pert, ball, hash_, iters, cap, out_d, out_qb):  # pragma: no cover
+    """d_c searched only below ``threshold[m]`` per sample (``out_d[m] = threshold[m]`` if nothing nearer)."""
+    (origin, dx, dims), offsets, entries, Qh, Ch = hash_
+    for m in prange(Q0.shape[0]):
+        hh = ((origin, dx, dims), offsets, entries, Qh, Ch)
+        qb = np.empty(Q0.shape[1])
+        d, _ = _point_one(Q0[m], P[m], kr, lip, reach, root, pert, ball, hh, iters, cap, threshold[m], qb)
+        out_d[m] = d
         out_qb[m, :] = qb
 
 
@@ -365,4 +409,5 @@ def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, per
                 out_d[m], out_status[m] = dc, sc
                 out_qb[m, :] = qc
             if sc == 4:
-                out_status[m] = 4  # no contact found for p: flagged even where d_s decided (retried wider)
+                # no contact found for p, d_s decided: the retry searches the point term below d_s only
+                out_status[m] = 5 + ss

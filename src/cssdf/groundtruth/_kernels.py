@@ -17,12 +17,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..robots._fk_kernels import centre, fk  # noqa: F401  (re-exported for the drivers)
+from ..robots._fk_kernels import centre, fk, fk_upto  # noqa: F401  (re-exported for the drivers)
 
 STEP_CLIP = 0.3  # rad: largest step per iteration
 TOL = 1e-4  # m: a surface is reached when |h| < TOL
 ACTIVE = 0.05  # m: constraints closer than this join the free projection's working set (and stay in it)
 FREE_MARGIN = 2e-5  # m: target clearance of the free projection (so the answer verifies as free)
+TANGENTIAL = 0.3  # share of the tangential offset removed per touch() iteration (0.5 measured worse: planar max error 1.9 cells)
+STOP_STEP = 1e-8  # rad: touch() stops once a step is this small
 
 
 @njit(cache=True, inline="always")
@@ -89,8 +91,16 @@ def _dots(g, q, q0):  # pragma: no cover
 
 
 @njit(cache=True, inline="always")
+def depth(kr, s, o):  # pragma: no cover
+    """How many leading joints place sphere s (and o, a pair's other sphere): ``fk_upto``'s ``n``."""
+    body = kr[7]
+    b = body[s] if o < 0 else max(body[s], body[o])
+    return b + 1
+
+
+@njit(cache=True, inline="always")
 def _h(q, kr, s, o, p, R, t, ci, co, n, g):  # pragma: no cover
-    fk(q, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+    fk_upto(q, depth(kr, s, o), kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
     return constraint(q, kr, s, o, p, R, t, ci, co, n, g)
 
 
@@ -140,12 +150,12 @@ def touch(q0, start, kr, s, o, p, iters, out):  # pragma: no cover
         for k in range(J):
             step[k] = -h * g[k] / gg
             if tangential:
-                step[k] -= 0.3 * ((q[k] - q0[k]) - vg * g[k] / gg)
+                step[k] -= TANGENTIAL * ((q[k] - q0[k]) - vg * g[k] / gg)
             norm2 += step[k] * step[k]
         scale = 1.0 if norm2 <= STEP_CLIP * STEP_CLIP else STEP_CLIP / np.sqrt(norm2)
         for k in range(J):
             q[k] += scale * step[k]
-        if norm2 < 1e-16:  # converged: on the surface and (phase 1) no tangential part left
+        if norm2 < STOP_STEP * STOP_STEP:  # converged: on the surface, (phase 1) little tangential part left
             break
     out[:] = q
     return _retract(out, kr, s, o, p, R, t, ci, co, n, g, 20)
@@ -214,10 +224,16 @@ def free(q0, start, kr, cs, co_, p, use_limits, lo, hi, iters, out):  # pragma: 
         m = 0
         worst = np.inf
         for k in range(K):
-            hk = constraint(q, kr, cs[k], co_[k], p, R, t, ci, cc, n, gk)
+            # far constraints need only their value (the same number constraint() computes): the
+            # gradient is built for the working set alone
+            if sticky[k]:
+                hk = constraint(q, kr, cs[k], co_[k], p, R, t, ci, cc, n, gk)
+            else:
+                hk = contact_value(kr, cs[k], co_[k], p, R, t, ci, cc)
+                if hk < ACTIVE:
+                    sticky[k] = True
+                    hk = constraint(q, kr, cs[k], co_[k], p, R, t, ci, cc, n, gk)
             worst = min(worst, hk)
-            if hk < ACTIVE:
-                sticky[k] = True
             if sticky[k]:
                 # linearised: hk + gk (x - q) >= margin  <=>  gk x >= margin - hk + gk q
                 bk = FREE_MARGIN - hk
@@ -272,7 +288,7 @@ def free(q0, start, kr, cs, co_, p, use_limits, lo, hi, iters, out):  # pragma: 
             fk(q, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
             worst = np.inf
             for k in range(K):
-                worst = min(worst, constraint(q, kr, cs[k], co_[k], p, R, t, ci, cc, n, gk))
+                worst = min(worst, contact_value(kr, cs[k], co_[k], p, R, t, ci, cc))
             if use_limits:
                 for j in range(J):
                     worst = min(worst, q[j] - lo[j], hi[j] - q[j])

@@ -32,12 +32,18 @@ from .bounds import kinematic_bounds
 
 @dataclass(frozen=True)
 class OracleConfig:
-    iterations: int = 40
+    """Search effort of the oracle. The defaults were chosen by measurement (docs/groundtruth.md,
+    "Search effort"); ``results/oracle_validation.md`` checks them with and without a spatial hash."""
+
+    iterations: int = 20
     perturbations: tuple[float, ...] = (0.2, 0.5, 1.0)  # rad (per-joint std) of extra starts
+    hashed_perturbations: tuple[float, ...] = (0.5,)  # the same with a spatial hash (its hits are starts too)
     ball_samples: int = 1024  # configurations drawn in the ball of the best radius (globalisation), point term
-    self_ball_samples: int = 128  # the same for the self term (hundreds of pairs per sample: fewer draws)
-    self_perturbations: int = 2  # how many of ``perturbations`` also start the self term's projections
+    hashed_ball_samples: int = 128  # the same with a spatial hash, whose hits start projections too (measured: enough)
+    self_ball_samples: int = 0  # the same for the self term (measured: draws found nothing nearer, so none by default)
+    self_perturbations: int = 0  # how many of ``perturbations`` also start the self term's projections
     retry_ball_samples: int = 4096  # a sample with no contact found for its point is retried with this many
+    free_perturbations: tuple[float, ...] = (0.2, 0.5, 1.0)  # rad: extra starts of the free projection, p inside a sphere
     seed: int = 0
 
 
@@ -92,10 +98,17 @@ class Oracle:
         self.lo, self.hi = robot.lower.double().numpy(), robot.upper.double().numpy()
         rng = np.random.default_rng(self.config.seed)
         self.pert = np.stack([s * rng.standard_normal(robot.dof) for s in self.config.perturbations]) if self.config.perturbations else np.zeros((0, robot.dof))
-        self.ball = unit_ball(rng, self.config.ball_samples, robot.dof)
-        self.self_ball = self.ball[: self.config.self_ball_samples]
+        # one draw for both ball sizes (a prefix of i.i.d. uniform draws is uniform): set_hash picks
+        self._ball = unit_ball(rng, max(self.config.ball_samples, self.config.hashed_ball_samples, self.config.self_ball_samples), robot.dof)
+        self.self_ball = self._ball[: self.config.self_ball_samples]
         self.wide_ball = unit_ball(rng, self.config.retry_ball_samples, robot.dof)
         self.self_pert = np.ascontiguousarray(self.pert[: self.config.self_perturbations])
+        # drawn last, so the other draws do not depend on it
+        fp = self.config.free_perturbations
+        self.free_pert = np.stack([s * rng.standard_normal(robot.dof) for s in fp]) if fp else np.zeros((0, robot.dof))
+        hp = self.config.hashed_perturbations
+        self._hashed_pert = np.stack([s * rng.standard_normal(robot.dof) for s in hp]) if hp else np.zeros((0, robot.dof))
+        self._pert = self.pert
         self.pairs = robot.self_collision_pairs.numpy().astype(np.int64).reshape(-1, 2)
         self.set_hash(spatial_hash)
 
@@ -104,8 +117,13 @@ class Oracle:
         if spatial_hash is None:
             grid = (np.zeros(3), 1.0, np.zeros(3, dtype=np.int64))
             self.hash_ = (grid, np.zeros(1, np.int64), np.zeros(0, np.int32), np.zeros((0, J)), np.zeros((0, S, 3)))
+            self.ball = self._ball[: self.config.ball_samples]
+            self.pert = self._pert
         else:
             self.hash_ = spatial_hash.kernel_arrays()
+            self.ball = self._ball[: self.config.hashed_ball_samples]
+            self.pert = self._hashed_pert
+        self.perts = (self.pert, self.free_pert)
 
     def _points3(self, p: np.ndarray) -> np.ndarray:
         if p.shape[1] == 2:
@@ -120,7 +138,7 @@ class Oracle:
         M = len(q)
         d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
         b = self.bounds
-        _drivers.point_distance(q, p3, self.kr, b.lip, b.reach, b.root, self.pert, ball, self.hash_, self.config.iterations, self.cap, d, qb, st)
+        _drivers.point_distance(q, p3, self.kr, b.lip, b.reach, b.root, self.perts, ball, self.hash_, self.config.iterations, self.cap, d, qb, st)
         return d, qb, st
 
     def _with_retry(self, fn, q, p3):
@@ -144,7 +162,19 @@ class Oracle:
 
     def composite(self, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Eq. 3 for paired samples, computing only what decides each: ``d, grad, q_b, status``."""
-        d, qb, st = self._with_retry(self._composite, q, self._points3(p))
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        p3 = self._points3(p)
+        d, qb, st = self._with_retry(self._composite, q, p3)
+        below = np.flatnonzero(st >= 5)
+        if len(below):
+            # d_s decided but no contact with p was found: only a contact nearer than d_s can change d
+            dc, qc = np.empty(len(below)), np.empty((len(below), self.robot.dof))
+            b = self.bounds
+            _drivers.point_below(np.ascontiguousarray(q[below]), np.ascontiguousarray(p3[below]), np.ascontiguousarray(d[below]),
+                                 self.kr, b.lip, b.reach, b.root, self.perts, self.wide_ball, self.hash_, self.config.iterations, self.cap, dc, qc)
+            found = dc < d[below]
+            d[below[found]], qb[below[found]] = dc[found], qc[found]
+            st[below] = np.where(found, 0, st[below] - 5)
         return d, gradient(q, qb, d, self.cap), qb, st
 
     def _composite(self, q, p3, ball):
@@ -154,7 +184,7 @@ class Oracle:
         pairs = self.pairs if len(self.pairs) else np.zeros((0, 2), np.int64)
         _drivers.composite_distance(
             q, p3, self.kr, b.lip, b.reach, b.root, pairs, b.pair_lip, self.lo, self.hi,
-            self.pert, self.self_pert, ball, self.self_ball, self.hash_, self.config.iterations, self.cap, d, qb, st,
+            self.perts, self.self_pert, ball, self.self_ball, self.hash_, self.config.iterations, self.cap, d, qb, st,
         )
         return d, qb, st
 

@@ -133,15 +133,23 @@ def _jsonable(doc: dict) -> dict:
 class Trainer:
     """Holds the data split, model, optimiser and scheduler of one training folder."""
 
-    def __init__(self, x: torch.Tensor, d: torch.Tensor, g: torch.Tensor, net: NetConfig, cfg: TrainConfig, out: str | os.PathLike, meta: dict) -> None:
+    def __init__(self, x: torch.Tensor, d: torch.Tensor, g: torch.Tensor, net: NetConfig, cfg: TrainConfig, out: str | os.PathLike, meta: dict,
+                 val: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None) -> None:
+        """``val``: a separate validation set ``(x, d, grad)``; all of ``x`` then trains (no split)."""
         if x.ndim != 2 or x.shape[1] != net.dof + net.dim or d.shape != (len(x),) or g.shape != (len(x), net.dof):
             raise InvalidInputError(f"training data: x (n, {net.dof + net.dim}), d (n,), grad (n, {net.dof}) required, got {tuple(x.shape)}, {tuple(d.shape)}, {tuple(g.shape)}")
         self.net, self.cfg, self.out, self.meta = net, cfg, Path(out), meta
         self.out.mkdir(parents=True, exist_ok=True)
-        groups = point_groups(x[:, net.dof :], torch.tensor(net.p_upper, dtype=x.dtype)) if cfg.split == "point" else None
-        tr, va = split(len(x), cfg.val_fraction, cfg.seed, groups)
-        self.x_tr, self.d_tr, self.g_tr = x[tr], d[tr], g[tr]
-        self.x_va, self.d_va, self.g_va = x[va], d[va], g[va]
+        if val is None:
+            groups = point_groups(x[:, net.dof :], torch.tensor(net.p_upper, dtype=x.dtype)) if cfg.split == "point" else None
+            tr, va = split(len(x), cfg.val_fraction, cfg.seed, groups)
+            self.x_tr, self.d_tr, self.g_tr = x[tr], d[tr], g[tr]
+            self.x_va, self.d_va, self.g_va = x[va], d[va], g[va]
+        else:
+            if val[0].ndim != 2 or val[0].shape[1] != x.shape[1] or len(val[0]) == 0:
+                raise InvalidInputError(f"validation data: x (n >= 1, {x.shape[1]}) required, got {tuple(val[0].shape)}")
+            self.x_tr, self.d_tr, self.g_tr = x, d, g
+            self.x_va, self.d_va, self.g_va = val
         torch.manual_seed(cfg.seed)
         self.model = CSSDFNet(net)
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -289,9 +297,14 @@ def dataset_sha256(data: str | os.PathLike | Sequence[str | os.PathLike]) -> str
 
 
 def train(robot, data: str | os.PathLike | Sequence[str | os.PathLike], out: str | os.PathLike, cfg: TrainConfig = TrainConfig(),
-          net: NetConfig | None = None, progress: bool = True, command: str = "") -> TrainResult:
+          net: NetConfig | None = None, progress: bool = True, command: str = "",
+          val_data: str | os.PathLike | Sequence[str | os.PathLike] | None = None) -> TrainResult:
     """Train on generated dataset folders (``cssdf generate``; one or several, concatenated) and write
-    the checkpoint to ``out``."""
+    the checkpoint to ``out``.
+
+    ``val_data``: folder(s) validated on instead of an 8:2 split of ``data``. Needed for a warm start
+    on data that includes the earlier run's training points: a split would validate on points the
+    starting weights already fit (measured: run (f) picked its epoch 1 that way)."""
     from ..data.dataset import ShardDataset, dataset_folders
     from .checkpoint import check_robot
 
@@ -309,7 +322,15 @@ def train(robot, data: str | os.PathLike | Sequence[str | os.PathLike], out: str
         "command": command,
     }
     meta["dataset"]["dropped_everywhere_colliding"] = dropped
-    return Trainer(x, d, g, net, cfg, out, meta).run(progress)
+    val = None
+    if val_data is not None:
+        vds = ShardDataset(val_data)
+        check_robot(vds.manifest, robot, f"validation dataset {val_data}")
+        val = learnable(vds, robot)[:3]
+        meta["validation_dataset"] = {"folder": [str(f) for f in dataset_folders(val_data)], "sha256": dataset_sha256(val_data), "samples": len(vds)}
+        # the resume check compares one data hash: it covers the validation folders too
+        meta["dataset"]["sha256"] = hashlib.sha256((meta["dataset"]["sha256"] + meta["validation_dataset"]["sha256"]).encode()).hexdigest()
+    return Trainer(x, d, g, net, cfg, out, meta, val).run(progress)
 
 
 def learnable(ds, robot) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, int]:

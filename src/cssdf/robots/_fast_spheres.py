@@ -70,3 +70,20 @@ def pairs_overlap_kernel(spheres, pairs, out):  # pragma: no cover
                 hit = True
                 break
         out[b] = hit
+
+
+@njit(parallel=True, cache=True)
+def point_inside_kernel(spheres, points, out):  # pragma: no cover
+    """``out[b]``: ``points[b]`` lies strictly inside some sphere of ``spheres (B, S, dim + 1)``
+    (centres, radius last); the data pipeline's label, without a ``(B, S, dim)`` temporary."""
+    dim = points.shape[1]
+    for b in prange(spheres.shape[0]):
+        hit = False
+        for s in range(spheres.shape[1]):
+            d2 = 0.0
+            for a in range(dim):
+                d2 += (spheres[b, s, a] - points[b, a]) ** 2
+            if np.sqrt(d2) < spheres[b, s, dim]:
+                hit = True
+                break
+        out[b] = hit

@@ -12,9 +12,15 @@ from numba import njit
 
 @njit(cache=True, inline="always")
 def fk(q, parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t):  # pragma: no cover
-    J = q.shape[0]
+    fk_upto(q, q.shape[0], parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t)
+
+
+@njit(cache=True, inline="always")
+def fk_upto(q, n, parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t):  # pragma: no cover
+    """Frames of joints ``0 .. n-1`` only (joints are ordered parents first): what a sphere on body
+    ``n - 1`` needs; the oracle's projections on one sphere or pair skip the rest of the chain."""
     M = np.empty((3, 3), dtype=R.dtype)
-    for i in range(J):
+    for i in range(n):
         th = q[i]
         if revolute[i]:
             s, c1 = np.sin(th), 1.0 - np.cos(th)
