@@ -166,11 +166,11 @@ def test_colliding_matches_sphere_distances(name):
     rng = np.random.default_rng(0)
     lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
     q = lo - 0.3 + rng.random((4000, robot.dof)) * (hi - lo + 0.6)
-    wlo, whi = robot.workspace_bounds.double().numpy()
-    p = wlo + rng.random((4000, len(wlo))) * (whi - wlo)
     s, self_hit = robot.spheres_and_self_collision(q)
     dim = robot.workspace_dim
+    k = rng.integers(0, robot.num_spheres, len(q))  # points around a random sphere: both sides of its surface
+    p = s[np.arange(len(q)), k, :dim] + rng.normal(0, 1, (len(q), dim)) * s[np.arange(len(q)), k, dim : dim + 1]
     inside = (np.linalg.norm(s[..., :dim] - p[:, None, :], axis=-1) < s[..., dim]).any(-1)
     expected = inside | ((q < lo) | (q > hi)).any(-1) | self_hit
-    assert inside.sum() > 50 and (~inside).any()  # both classes present
+    assert 0.1 < inside.mean() < 0.9  # both classes present
     np.testing.assert_array_equal(colliding(robot, q, p), expected)
