@@ -10,11 +10,11 @@ distance, so a setting overestimates where its |d| exceeds the reference's.
 from __future__ import annotations
 
 import argparse
-import os
 import time
-from pathlib import Path
 
 import numpy as np
+
+from .._io import atomic_write_text
 
 from ..bench.timing import markdown_table
 from ..data.generate import GenerateConfig, _shard_samples
@@ -59,10 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="results/oracle_effort.md")
     a = ap.parse_args(argv)
     text = run(a.samples, a.seed)
-    tmp = Path(a.out + ".tmp")
-    tmp.parent.mkdir(parents=True, exist_ok=True)
-    tmp.write_text(text)
-    os.replace(tmp, a.out)
+    atomic_write_text(a.out, text)
     print(text)
     return 0
 

@@ -8,13 +8,12 @@ arm (uniform ball samples plus projections). Writes ``results/oracle_validation.
 from __future__ import annotations
 
 import argparse
-import os
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
 
+from .._io import atomic_write_text
 from ..groundtruth.brute_force import grid_axes, point_grid, self_grid, signed_edt
 from ..groundtruth.oracle import oracle_for
 from ..groundtruth.validation import adversarial_point_check
@@ -106,10 +105,7 @@ def main(argv: list[str] | None = None) -> int:
         + f"\n\nTargets: MAE <= 0.005 rad, max error <= 2 cells.\n\n### panda: adversarial search ({a.pairs} pairs near the arm, {a.samples} ball samples + 64 projections each)\n\n"
         + panda
     )
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(a.out + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, a.out)
+    atomic_write_text(a.out, text)
     print(text)
     return 0
 
