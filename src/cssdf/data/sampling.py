@@ -21,6 +21,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import InvalidInputError
 from ..groundtruth.oracle import extended_limits
+from ..robots._fast_spheres import point_inside_kernel
 from ..robots.robot import Robot
 
 STRATEGIES = ("uniform", "balanced", "complete")
@@ -54,8 +55,6 @@ def virtual_point(robot: Robot) -> np.ndarray:
 
 def colliding(robot: Robot, q: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Sphere-model label of paired samples: self-collision, outside the limits, or p inside a sphere."""
-    from ..robots._fast_spheres import point_inside_kernel
-
     s, self_hit = robot.spheres_and_self_collision(q)
     hit = np.empty(len(q), dtype=np.bool_)
     point_inside_kernel(np.ascontiguousarray(s, dtype=np.float64), np.ascontiguousarray(p, dtype=np.float64), hit)

@@ -18,7 +18,7 @@ BALL_TOP = 16  # candidates whose nearest ball sample starts an extra projection
 SELF_BALL_TOP = 4  # the same for the self term (measured: more found nothing nearer, docs/groundtruth.md)
 BALL_MAX = 3.0  # rad: ball radius when nothing was found yet
 BALL_MIN = 64  # fewest ball draws, however small the ball
-POLISH_ITERS = 60  # descent steps of polish() (decoupled from the projection iterations: far contacts need many)
+POLISH_ITERS = 60  # descent steps of polish(), independent of the projection iterations (polish runs on TOP contacts only: cheap)
 
 
 INWARD_STEPS = np.array([0.1, 0.3])  # rad: extra starts inside the limits for a q outside them
@@ -332,25 +332,15 @@ def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap, th
 
 
 @njit(parallel=True, cache=True)
-def point_distance(Q0, P, kr, lip, reach, root, pert, ball, hash_, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
+def point_distance(Q0, P, threshold, kr, lip, reach, root, pert, ball, hash_, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
+    """d_c per sample, searched only below ``threshold[m]`` (``cap``: the exact value; less: only whether
+    a contact nearer than that exists, ``out_d[m] = threshold[m]`` if none)."""
     (origin, dx, dims), offsets, entries, Qh, Ch = hash_  # parfor bodies take flat arguments only
     for m in prange(Q0.shape[0]):
         hh = ((origin, dx, dims), offsets, entries, Qh, Ch)
         qb = np.empty(Q0.shape[1])
-        d, st = _point_one(Q0[m], P[m], kr, lip, reach, root, pert, ball, hh, iters, cap, cap, qb)
+        d, st = _point_one(Q0[m], P[m], kr, lip, reach, root, pert, ball, hh, iters, cap, threshold[m], qb)
         out_d[m], out_status[m] = d, st
-        out_qb[m, :] = qb
-
-
-@njit(parallel=True, cache=True)
-def point_below(Q0, P, threshold, kr, lip, reach, root, pert, ball, hash_, iters, cap, out_d, out_qb):  # pragma: no cover
-    """d_c searched only below ``threshold[m]`` per sample (``out_d[m] = threshold[m]`` if nothing nearer)."""
-    (origin, dx, dims), offsets, entries, Qh, Ch = hash_
-    for m in prange(Q0.shape[0]):
-        hh = ((origin, dx, dims), offsets, entries, Qh, Ch)
-        qb = np.empty(Q0.shape[1])
-        d, _ = _point_one(Q0[m], P[m], kr, lip, reach, root, pert, ball, hh, iters, cap, threshold[m], qb)
-        out_d[m] = d
         out_qb[m, :] = qb
 
 

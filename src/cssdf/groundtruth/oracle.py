@@ -97,18 +97,15 @@ class Oracle:
         self.cap = cspace_cap(robot)
         self.lo, self.hi = robot.lower.double().numpy(), robot.upper.double().numpy()
         rng = np.random.default_rng(self.config.seed)
-        self.pert = np.stack([s * rng.standard_normal(robot.dof) for s in self.config.perturbations]) if self.config.perturbations else np.zeros((0, robot.dof))
+        self._plain_pert = self._perturbations(rng, self.config.perturbations)
         # one draw for both ball sizes (a prefix of i.i.d. uniform draws is uniform): set_hash picks
         self._ball = unit_ball(rng, max(self.config.ball_samples, self.config.hashed_ball_samples, self.config.self_ball_samples), robot.dof)
         self.self_ball = self._ball[: self.config.self_ball_samples]
         self.wide_ball = unit_ball(rng, self.config.retry_ball_samples, robot.dof)
-        self.self_pert = np.ascontiguousarray(self.pert[: self.config.self_perturbations])
-        # drawn last, so the other draws do not depend on it
-        fp = self.config.free_perturbations
-        self.free_pert = np.stack([s * rng.standard_normal(robot.dof) for s in fp]) if fp else np.zeros((0, robot.dof))
-        hp = self.config.hashed_perturbations
-        self._hashed_pert = np.stack([s * rng.standard_normal(robot.dof) for s in hp]) if hp else np.zeros((0, robot.dof))
-        self._pert = self.pert
+        self.self_pert = np.ascontiguousarray(self._plain_pert[: self.config.self_perturbations])
+        # drawn last, so the other draws do not depend on them
+        self.free_pert = self._perturbations(rng, self.config.free_perturbations)
+        self._hashed_pert = self._perturbations(rng, self.config.hashed_perturbations)
         self.pairs = robot.self_collision_pairs.numpy().astype(np.int64).reshape(-1, 2)
         self.set_hash(spatial_hash)
 
@@ -118,12 +115,17 @@ class Oracle:
             grid = (np.zeros(3), 1.0, np.zeros(3, dtype=np.int64))
             self.hash_ = (grid, np.zeros(1, np.int64), np.zeros(0, np.int32), np.zeros((0, J)), np.zeros((0, S, 3)))
             self.ball = self._ball[: self.config.ball_samples]
-            self.pert = self._pert
+            self.pert = self._plain_pert
         else:
             self.hash_ = spatial_hash.kernel_arrays()
             self.ball = self._ball[: self.config.hashed_ball_samples]
             self.pert = self._hashed_pert
         self.perts = (self.pert, self.free_pert)
+
+    def _perturbations(self, rng: np.random.Generator, stds: tuple[float, ...]) -> np.ndarray:
+        """``(len(stds), dof)`` Gaussian start offsets, one row per standard deviation (rad)."""
+        dof = self.robot.dof
+        return np.stack([s * rng.standard_normal(dof) for s in stds]) if stds else np.zeros((0, dof))
 
     def _points3(self, p: np.ndarray) -> np.ndarray:
         if p.shape[1] == 2:
@@ -138,7 +140,7 @@ class Oracle:
         M = len(q)
         d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
         b = self.bounds
-        _drivers.point_distance(q, p3, self.kr, b.lip, b.reach, b.root, self.perts, ball, self.hash_, self.config.iterations, self.cap, d, qb, st)
+        _drivers.point_distance(q, p3, np.full(M, self.cap), self.kr, b.lip, b.reach, b.root, self.perts, ball, self.hash_, self.config.iterations, self.cap, d, qb, st)
         return d, qb, st
 
     def _with_retry(self, fn, q, p3):
@@ -168,10 +170,10 @@ class Oracle:
         below = np.flatnonzero(st >= 5)
         if len(below):
             # d_s decided but no contact with p was found: only a contact nearer than d_s can change d
-            dc, qc = np.empty(len(below)), np.empty((len(below), self.robot.dof))
+            dc, qc, stc = np.empty(len(below)), np.empty((len(below), self.robot.dof)), np.empty(len(below), np.int64)
             b = self.bounds
-            _drivers.point_below(np.ascontiguousarray(q[below]), np.ascontiguousarray(p3[below]), np.ascontiguousarray(d[below]),
-                                 self.kr, b.lip, b.reach, b.root, self.perts, self.wide_ball, self.hash_, self.config.iterations, self.cap, dc, qc)
+            _drivers.point_distance(np.ascontiguousarray(q[below]), np.ascontiguousarray(p3[below]), np.ascontiguousarray(d[below]),
+                                    self.kr, b.lip, b.reach, b.root, self.perts, self.wide_ball, self.hash_, self.config.iterations, self.cap, dc, qc, stc)
             found = dc < d[below]
             d[below[found]], qb[below[found]] = dc[found], qc[found]
             st[below] = np.where(found, 0, st[below] - 5)
