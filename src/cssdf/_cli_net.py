@@ -65,8 +65,13 @@ def _eval(args: argparse.Namespace) -> int:
     from .net.metrics import evaluate_folder
 
     field = load_field(args.model)
-    m = evaluate_folder(field.model, args.data, field.robot)
-    print(f"model {args.model} on {args.data}:")
+    if args.field:  # what the DistanceField answers: the network inside its certified bounds
+        from .experiments.ship import field_metrics, held_out_samples
+
+        m = field_metrics(field, *held_out_samples(field.robot, args.data))
+    else:
+        m = evaluate_folder(field.model, args.data, field.robot)
+    print(f"{'field' if args.field else 'model'} {args.model} on {args.data}:")
     print(m.table())
     if args.json:
         print(json.dumps(m.to_dict(), indent=2))
@@ -132,6 +137,7 @@ def add_net_commands(sub) -> None:
     ev.add_argument("--model", required=True, help="a shipped name (planar2, panda) or a checkpoint path")
     ev.add_argument("--data", required=True)
     ev.add_argument("--json", action="store_true")
+    ev.add_argument("--field", action="store_true", help="score the query engine's answers (certified bounds applied), not the raw network")
     ev.set_defaults(func=_eval)
 
     xp = sub.add_parser("export", help="export a model's network (torchscript | onnx)")

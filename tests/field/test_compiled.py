@@ -77,7 +77,11 @@ def test_compiled_gradient_matches_finite_differences(fields):
             e[j] = h
             hi, lo = comp.query(q[b] + e, pts[b : b + 1], grad=False), comp.query(q[b] - e, pts[b : b + 1], grad=False)
             fd[j] = (float(hi.distance) - float(lo.distance)) / (2 * h)
-            smooth &= hi.index == res.index and lo.index == res.index
+            # a kink or jump within h has no derivative: another deciding point, eq. 3 switching, or a
+            # bound taking over (the upper bound starts where a sphere takes p in: the value jumps
+            # there by the network's error, docs/query.md)
+            one_sided = (float(hi.distance) - float(res.distance)) - (float(res.distance) - float(lo.distance))
+            smooth &= hi.index == res.index and lo.index == res.index and abs(one_sided) < 5e-3 * h
         if smooth and res.distance != -comp.cap:
             checked += 1
             assert np.allclose(fd, res.gradient.numpy(), atol=3e-3), (b, fd, res.gradient)

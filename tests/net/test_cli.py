@@ -20,3 +20,15 @@ def test_train_then_eval(planar_data, tmp_path, capsys):
 def test_eval_unknown_model(planar_data, capsys):
     assert main(["eval", "--model", "ur5", "--data", str(planar_data)]) == 2
     assert "no pretrained field 'ur5'" in capsys.readouterr().err
+
+
+def test_eval_field_scores_the_query_engine(planar_data, capsys):
+    """--field scores what the shipped field answers (network inside its certified bounds), not the network."""
+    assert main(["eval", "--model", "planar2", "--data", str(planar_data), "--json", "--field"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("field planar2 on")
+    field = json.loads(text[text.index("{"):])
+    assert main(["eval", "--model", "planar2", "--data", str(planar_data), "--json"]) == 0
+    text = capsys.readouterr().out
+    net = json.loads(text[text.index("{"):])
+    assert field["samples"] == net["samples"] and field.keys() == net.keys() and field["mae"] != net["mae"]

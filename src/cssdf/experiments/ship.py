@@ -65,6 +65,12 @@ def plot_curve(history: list[dict], path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def _spheres_hit(robot, q: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
+    """``(B,)``: some cloud point lies inside some sphere of the robot at ``q (B, dof)``."""
+    s = robot.spheres(q.double())
+    return torch.stack([(torch.cdist(cloud.double(), sb[:, :-1]) < sb[:, -1]).any() for sb in s])
+
+
 def scene_safety(field: DistanceField, configs: int = 400, spacing: float = 0.02) -> list[str]:
     """Field vs the exact mesh checker on every loadable shared MotionBenchMaker scene: the rate of
     missed collisions (field says free, convex-hull meshes collide) is the error that hurts people."""
@@ -80,8 +86,11 @@ def scene_safety(field: DistanceField, configs: int = 400, spacing: float = 0.02
     lines = ["## Against the exact mesh checker on the shared scenes", "",
              f"{configs} random configurations inside the joint limits per scene, cloud spacing {spacing} m; 'colliding' = the "
              "convex-hull meshes touch the scene (self-collision excluded on both sides: the field's answer for the scene "
-             "points alone is compared, configurations the field calls self-colliding are left out).", "",
-             "| scene | points | mesh colliding | field colliding | missed (field free, mesh colliding) | false alarms |", "|---|---|---|---|---|---|"]
+             "points alone is compared, configurations the field calls self-colliding are left out). 'spheres' = the sphere "
+             "model the field is trained on (a cloud point inside a sphere); the field's own misses beyond the spheres' are "
+             "its network's (docs/query.md, 'Certified signs').", "",
+             "| scene | points | mesh colliding | spheres colliding | field colliding | missed by the field (free, mesh colliding) "
+             "| missed by the spheres | false alarms (field) |", "|---|---|---|---|---|---|---|---|"]
     for k, path in enumerate(sorted(root.glob("*.yaml"))):
         try:
             scene = Scene.from_problem(path)
@@ -93,7 +102,9 @@ def scene_safety(field: DistanceField, configs: int = 400, spacing: float = 0.02
         q = q[self_ok]
         pred = field.query(q, cloud, grad=False).distance < 0
         mesh = torch.as_tensor(checker.scene_collision(q, scene))
-        lines.append(f"| {scene.name} | {len(cloud)} | {int(mesh.sum())} | {int(pred.sum())} | {int((~pred & mesh).sum())} | {int((pred & ~mesh).sum())} |")
+        sph = _spheres_hit(field.robot, q, cloud)
+        lines.append(f"| {scene.name} | {len(cloud)} | {int(mesh.sum())} | {int(sph.sum())} | {int(pred.sum())} | {int((~pred & mesh).sum())} "
+                     f"| {int((~sph & mesh).sum())} | {int((pred & ~mesh).sum())} |")
     return lines + [""]
 
 

@@ -28,11 +28,12 @@ def _rows4(n):  # pragma: no cover
 
 
 @njit(cache=True, inline="always")
-def _rule(d_s, raw, lb, margin):  # pragma: no cover
-    """Rules 3-4 of query.py: ``eq3(d_s, max(raw, LB))`` (LB > 0), exactly d_s where LB > d_s + margin."""
+def _rule(d_s, raw, lb, ub, margin):  # pragma: no cover
+    """Rules 3-4 of query.py: ``eq3(d_s, clamp(raw, LB, UB))`` (LB > 0 / UB < 0), exactly d_s where
+    LB > d_s + margin."""
     if lb > 0 and lb > d_s + margin:
         return d_s
-    d_c = max(raw, lb) if lb > 0 else raw
+    d_c = max(raw, lb) if lb > 0 else (min(raw, ub) if ub < 0 else raw)
     if d_s < 0 and d_c < 0:
         return max(d_s, d_c)
     return min(d_s, d_c)
@@ -83,10 +84,44 @@ def _bound(p, c, radius, inv_lip, gap_tol):  # pragma: no cover
 
 
 @njit(cache=True)
+def _bounds(p, c, radius, inv_lip, gap_tol):  # pragma: no cover
+    """The per-sphere ``LB = min_k max(|p - c_k| - (r_k + tol), 0) / lip_k`` and ``UB = min_k
+    min(|p - c_k| - (r_k - tol), 0) / lip_k`` (culling.CullingBounds.fine), with the k of each."""
+    lb, k_lb, ub, k_ub = np.float32(np.inf), 0, np.float32(0.0), 0
+    for k in range(c.shape[0]):
+        d2 = np.float32(0.0)
+        for a in range(p.shape[0]):
+            d2 += (p[a] - c[k, a]) ** 2
+        dist = np.sqrt(d2)
+        gap = dist - (radius[k] + gap_tol)
+        v = (gap if gap > 0 else np.float32(0.0)) * inv_lip[k]
+        if v < lb:
+            lb, k_lb = v, k
+        gap = dist - (radius[k] - gap_tol)
+        v = (gap if gap < 0 else np.float32(0.0)) * inv_lip[k]
+        if v < ub:
+            ub, k_ub = v, k
+    return lb, k_lb, ub, k_ub
+
+
+@njit(cache=True, inline="always")
+def _column(R, t, axis, revolute, j, c, col):  # pragma: no cover
+    """Column j of a point's Jacobian (the point c rigidly on a body that joint j moves):
+    ``a_j x (c - o_j)`` revolute, ``a_j`` prismatic (a_j: the joint axis in the base frame)."""
+    aw = np.zeros(3, dtype=np.float32)
+    for a in range(3):
+        aw[a] = R[j, a, 0] * axis[j, 0] + R[j, a, 1] * axis[j, 1] + R[j, a, 2] * axis[j, 2]
+    if revolute[j]:
+        l0, l1, l2 = c[0] - t[j, 0], c[1] - t[j, 1], c[2] - t[j, 2]
+        col[0], col[1], col[2] = aw[1] * l2 - aw[2] * l1, aw[2] * l0 - aw[0] * l2, aw[0] * l1 - aw[1] * l0
+    else:
+        col[0], col[1], col[2] = aw[0], aw[1], aw[2]
+
+
+@njit(cache=True)
 def _bound_gradient(p, cm, s, inv_lip, sphere, moves, R, t, axis, revolute, g_out):  # pragma: no cover
-    """``dLB/dq = -n^T J_s / lip_s`` for the sphere s that gives a positive bound (n: unit vector
-    c_s -> p; ``J_s`` columns ``a_k x (c_s - o_k)`` for the revolute joints upstream of s, ``a_k``
-    prismatic)."""
+    """``dLB/dq = -n^T J_s / lip_s`` for the sphere s that gives a nonzero bound (LB or UB: both are
+    ``(|p - c_s| - r_s -+ tol) / lip_s`` there; n: unit vector c_s -> p)."""
     dim = p.shape[0]
     n = np.zeros(3, dtype=np.float32)
     norm = np.float32(0.0)
@@ -94,21 +129,100 @@ def _bound_gradient(p, cm, s, inv_lip, sphere, moves, R, t, axis, revolute, g_ou
         n[a] = p[a] - cm[s, a]
         norm += n[a] * n[a]
     norm = max(np.sqrt(norm), np.float32(1e-12))
+    col = np.zeros(3, dtype=np.float32)
     for j in range(g_out.shape[0]):
         g_out[j] = 0.0
         if not moves[sphere[s], j]:
             continue
-        aw = np.zeros(3, dtype=np.float32)  # the joint axis in the base frame
-        for a in range(3):
-            aw[a] = R[j, a, 0] * axis[j, 0] + R[j, a, 1] * axis[j, 1] + R[j, a, 2] * axis[j, 2]
-        col = aw.copy()
-        if revolute[j]:
-            l0, l1, l2 = cm[s, 0] - t[j, 0], cm[s, 1] - t[j, 1], cm[s, 2] - t[j, 2]
-            col[0], col[1], col[2] = aw[1] * l2 - aw[2] * l1, aw[2] * l0 - aw[0] * l2, aw[0] * l1 - aw[1] * l0
+        _column(R, t, axis, revolute, j, cm[s], col)
         acc = np.float32(0.0)
         for a in range(dim):
             acc += n[a] * col[a]
         g_out[j] = -acc / norm * inv_lip[s]
+
+
+@njit(cache=True)
+def _self_interval(q, R, t, kin, selfb, dim, cap, gap_tol, out):  # pragma: no cover
+    """The certified interval of the self term (self_bounds.py) -> ``lo, hi``; ``out`` (int64, 4)
+    receives how each end is given: ``kind_lo, kind_hi`` (0 none, 1 face, 2 box, 3 pair) and
+    ``arg_lo, arg_hi`` (face = joint * 2 + side for a face, pair index for a pair)."""
+    body, local = kin[7], kin[8]
+    pi, pj, rsum, inv_pl, q_lo, q_hi = selfb
+    J = q.shape[0]
+    lim, face, box2 = np.float32(np.inf), 0, np.float32(0.0)
+    for j in range(J):
+        if q[j] - q_lo[j] < lim:
+            lim, face = q[j] - q_lo[j], 2 * j
+        if q_hi[j] - q[j] < lim:
+            lim, face = q_hi[j] - q[j], 2 * j + 1
+        e = max(q_lo[j] - q[j], q[j] - q_hi[j], np.float32(0.0))
+        box2 += e * e
+    minus, k_minus, plus, k_plus = np.float32(np.inf), 0, np.float32(np.inf), 0
+    a, b = np.empty(3, dtype=np.float32), np.empty(3, dtype=np.float32)
+    for k in range(pi.shape[0]):
+        centre(R, t, body, local, pi[k], a)
+        centre(R, t, body, local, pj[k], b)
+        d2 = np.float32(0.0)
+        for c in range(dim):
+            d2 += (a[c] - b[c]) ** 2
+        g = np.sqrt(d2) - rsum[k]
+        if (g - gap_tol) * inv_pl[k] < minus:
+            minus, k_minus = (g - gap_tol) * inv_pl[k], k
+        if (g + gap_tol) * inv_pl[k] < plus:
+            plus, k_plus = (g + gap_tol) * inv_pl[k], k
+    if lim < 0:
+        hi, out[1], out[3] = -np.sqrt(box2), 2, 0
+    elif plus < 0:
+        hi, out[1], out[3] = plus, 3, k_plus
+    else:
+        hi, out[1], out[3] = lim, 1, face
+    if lim >= 0 and minus > 0:
+        lo, out[0], out[2] = (lim, 1, face) if lim <= minus else (minus, 3, k_minus)
+    else:
+        lo, out[0], out[2] = np.float32(-cap), 0, 0
+    return lo, hi
+
+
+@njit(cache=True)
+def _self_gradient(q, R, t, kin, selfb, moves, dim, kind, arg, g_out):  # pragma: no cover
+    """The derivative of the interval end ``(kind, arg)`` (self_bounds.SelfBounds.gradient)."""
+    axis, revolute, body, local = kin[6], kin[1], kin[7], kin[8]
+    pi, pj, rsum, inv_pl, q_lo, q_hi = selfb
+    J = q.shape[0]
+    for j in range(J):
+        g_out[j] = 0.0
+    if kind == 1:  # d(q_j - lo_j)/dq_j = +1, d(hi_j - q_j)/dq_j = -1
+        g_out[arg // 2] = 1.0 if arg % 2 == 0 else -1.0
+    elif kind == 2:
+        e = np.empty(J, dtype=np.float32)
+        n2 = np.float32(0.0)
+        for j in range(J):
+            e[j] = q[j] - min(max(q[j], q_lo[j]), q_hi[j])
+            n2 += e[j] * e[j]
+        n = max(np.sqrt(n2), np.float32(1e-12))
+        for j in range(J):
+            g_out[j] = -e[j] / n
+    elif kind == 3:
+        a, b = np.empty(3, dtype=np.float32), np.empty(3, dtype=np.float32)
+        centre(R, t, body, local, pi[arg], a)
+        centre(R, t, body, local, pj[arg], b)
+        n = np.zeros(3, dtype=np.float32)
+        norm = np.float32(0.0)
+        for c in range(dim):
+            n[c] = a[c] - b[c]
+            norm += n[c] * n[c]
+        norm = max(np.sqrt(norm), np.float32(1e-12))
+        ca, cb = np.zeros(3, dtype=np.float32), np.zeros(3, dtype=np.float32)
+        for j in range(J):
+            ma, mb = moves[pi[arg], j], moves[pj[arg], j]
+            if ma:
+                _column(R, t, axis, revolute, j, a, ca)
+            if mb:
+                _column(R, t, axis, revolute, j, b, cb)
+            acc = np.float32(0.0)
+            for c in range(dim):
+                acc += n[c] * ((ca[c] if ma else np.float32(0.0)) - (cb[c] if mb else np.float32(0.0)))
+            g_out[j] = acc / norm * inv_pl[arg]
 
 
 @njit(cache=True)
@@ -150,7 +264,7 @@ def _link_spheres(cm, group_of, n_groups):  # pragma: no cover
 
 
 @njit(cache=True)
-def _round_two(pts, cls, chosen, key, lb, vals, cm, geo, d_s, margin, rows):  # pragma: no cover
+def _round_two(pts, cls, chosen, key, lb, ub, vals, cm, geo, d_s, margin, rows):  # pragma: no cover
     """After the first round: settle or select every other class-0 point. Skipped: coarse or fine
     ``LB > max(u, 0) + margin`` (then d_c > 0 and the value >= min(d_s, LB) > u); rule 4 settles
     ``LB > d_s + margin`` without the network. Returns how many points ``rows`` holds for it."""
@@ -171,7 +285,7 @@ def _round_two(pts, cls, chosen, key, lb, vals, cm, geo, d_s, margin, rows):  # 
             continue
         if not (c <= thr or neg):
             continue
-        lb[i] = _bound(pts[i], cm[:, :dim], radius_m, inv_lip, gap_tol)[0]
+        lb[i], _, ub[i], _ = _bounds(pts[i], cm[:, :dim], radius_m, inv_lip, gap_tol)
         if lb[i] > 0 and lb[i] > d_s + margin:
             vals[i] = d_s
         elif lb[i] <= thr or neg:
@@ -199,7 +313,7 @@ def _eq4(vals, d_s):  # pragma: no cover
 
 
 @njit(cache=True)
-def _query_one(q, pts, kin, geo, qnet, net, rules, g_out):  # pragma: no cover
+def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no cover
     """One configuration: ``(distance, index, network rows)``; the gradient into ``g_out``."""
     parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, moving = kin
     radius_m, inv_lip, gap_tol, p_lo, p_hi, e_origin, e_axis, e_rho, e_z, e_radius, group_of, group_radius, group_inv_lip, moves = geo
@@ -222,7 +336,8 @@ def _query_one(q, pts, kin, geo, qnet, net, rules, g_out):  # pragma: no cover
             fq[j] += enc_q[e] * Wq_t[e, j]
     cls = np.empty(N, dtype=np.int8)
     todo = _classify(pts, p_lo, p_hi, (e_origin, e_axis, e_rho, e_z, e_radius), cls)
-    lb = np.full(N, np.nan, dtype=np.float32)  # the per-sphere bound, where computed
+    lb = np.full(N, np.nan, dtype=np.float32)  # the per-sphere bounds, where computed
+    ub = np.full(N, np.nan, dtype=np.float32)
     rows = np.empty(max(todo, first) + 1, dtype=np.int64)
     rows[0] = -1  # round 1: the self term and the points of smallest bound (every point without culling)
     staged = cull and todo > first
@@ -241,14 +356,17 @@ def _query_one(q, pts, kin, geo, qnet, net, rules, g_out):  # pragma: no cover
                 rows[n1] = i
     chosen = np.zeros(N, dtype=np.bool_)
     for r in range(1, n1 + 1):
-        lb[rows[r]] = _bound(pts[rows[r]], cm[:, :dim], radius_m, inv_lip, gap_tol)[0]
+        lb[rows[r]], _, ub[rows[r]], _ = _bounds(pts[rows[r]], cm[:, :dim], radius_m, inv_lip, gap_tol)
         chosen[rows[r]] = True
     L, m1 = Ws.shape[0], _rows4(n1 + 1)  # buffers no larger than needed: allocation shows in small queries
     bufs = (np.empty((m1, W), np.float32), np.empty((L, m1, W), np.float32), np.empty((m1, W), np.float32),
             np.empty((L, m1, W), np.float32), np.empty((m1, W), np.float32), np.empty(Wp_t.shape[0], np.float32))
     out = np.empty(CHUNK, np.float32)
     rawv = np.full(N, np.nan, dtype=np.float32)
-    d_s = evaluate_rows(rows, n1 + 1, pts, fq, fv, net, bufs, True, out, rawv)
+    d_s_net = evaluate_rows(rows, n1 + 1, pts, fq, fv, net, bufs, True, out, rawv)
+    ends = np.zeros(4, dtype=np.int64)
+    s_lo, s_hi = _self_interval(q, R, t, kin, selfb, dim, cap, gap_tol, ends)
+    d_s = min(max(d_s_net, s_lo), s_hi)  # certified: the true self term lies inside
     kept = rows[: min(CHUNK, n1 + 1)].copy()  # the points whose pre-activations stay in bufs[0:2]
     evaluated = n1 + 1
     vals = np.full(N, np.inf, dtype=np.float32)
@@ -258,9 +376,9 @@ def _query_one(q, pts, kin, geo, qnet, net, rules, g_out):  # pragma: no cover
         elif cls[i] == 2:  # d_c = -cap; eq. 3 gives max(d_s, -cap) = d_s when d_s < 0
             vals[i] = d_s if d_s < 0 else neg_cap
         elif chosen[i]:
-            vals[i] = _rule(d_s, rawv[i], lb[i], margin)
+            vals[i] = _rule(d_s, rawv[i], lb[i], ub[i], margin)
     if staged:
-        n2 = _round_two(pts, cls, chosen, key, lb, vals, cm, geo, d_s, margin, rows)
+        n2 = _round_two(pts, cls, chosen, key, lb, ub, vals, cm, geo, d_s, margin, rows)
         if n2 > 0:
             m2 = _rows4(n2)
             if m2 > m1:
@@ -268,16 +386,21 @@ def _query_one(q, pts, kin, geo, qnet, net, rules, g_out):  # pragma: no cover
             evaluate_rows(rows, n2, pts, fq, fv, net, bufs, False, out, rawv)
             evaluated += n2
             for r in range(n2):
-                vals[rows[r]] = _rule(d_s, rawv[rows[r]], lb[rows[r]], margin)
+                vals[rows[r]] = _rule(d_s, rawv[rows[r]], lb[rows[r]], ub[rows[r]], margin)
     dist, idx = _eq4(vals, d_s)
     if not grad:
         return dist, idx, evaluated
     if idx >= 0 and dist == neg_cap:  # a base-fixed point decides: no gradient
         g_out[:] = 0.0
-    elif idx >= 0 and lb[idx] > 0 and lb[idx] > rawv[idx]:  # the bound decided: its gradient
-        # LB > 0: every sphere's gap is positive, so the clamped minimum's sphere is the bound's
-        s = _bound(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[1]
+    elif idx >= 0 and lb[idx] > 0 and lb[idx] > rawv[idx]:  # the lower bound decided: its gradient
+        s = _bounds(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[1]
         _bound_gradient(pts[idx], cm, s, inv_lip, moving, moves, R, t, axis, revolute, g_out)
+    elif idx >= 0 and ub[idx] < 0 and ub[idx] < rawv[idx]:  # the upper bound decided
+        s = _bounds(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[3]
+        _bound_gradient(pts[idx], cm, s, inv_lip, moving, moves, R, t, axis, revolute, g_out)
+    elif idx < 0 and abs(d_s - d_s_net) > 1e-5:  # an end of the self term's interval decided (as query.py)
+        end = 1 if d_s == s_hi else 0
+        _self_gradient(q, R, t, kin, selfb, moves, dim, ends[end], ends[2 + end], g_out)
     else:
         r = -1
         for k in range(kept.shape[0]):
@@ -293,9 +416,9 @@ def _query_one(q, pts, kin, geo, qnet, net, rules, g_out):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def query_kernel(q, pts, kin, geo, qnet, net, rules, dist, idx, grad, evaluated):  # pragma: no cover
+def query_kernel(q, pts, kin, geo, selfb, qnet, net, rules, dist, idx, grad, evaluated):  # pragma: no cover
     """Every configuration of ``q (B, dof)`` in turn; ``pts (1|B, N, dim)``. Releases the GIL: the
     caller runs slices of a batch on several threads (no numba threading layer, whose spinning
     OpenMP workers would compete with torch's for the same cores)."""
     for b in range(q.shape[0]):
-        dist[b], idx[b], evaluated[b] = _query_one(q[b], pts[min(b, pts.shape[0] - 1)], kin, geo, qnet, net, rules, grad[b])
+        dist[b], idx[b], evaluated[b] = _query_one(q[b], pts[min(b, pts.shape[0] - 1)], kin, geo, selfb, qnet, net, rules, grad[b])

@@ -36,6 +36,9 @@ class CompiledQuery:
         self.geo = (_f32(bounds.radius), _f32(bounds.inv_lip), np.float32(GAP_TOL), _f32(field._p_lower), _f32(field._p_upper),
                     *field.everywhere.arrays(),
                     group_of, _f32(bounds.group_radius), _f32(bounds.group_inv_lip), robot._moves_mask(torch.device("cpu")).numpy().astype(np.bool_))
+        sb = field.self_bounds
+        self.selfb = (sb.i.cpu().numpy().astype(np.int64), sb.j.cpu().numpy().astype(np.int64), _f32(sb.radius_sum), _f32(sb.inv_pair_lip),
+                      _f32(sb.lower), _f32(sb.upper))
         fv = _f32(net.p_features(field.virtual_point[None].cpu().float())[0])
         self.qnet = (_f32(net.centre[:dof]), _f32(net.half[:dof]), _f32(net.Wq_t), fv)
         self.net = (_f32(net.centre[dof:]), _f32(net.half[dof:]), _f32(net.freqs), _f32(net.Wp_t), _f32(net.b0),
@@ -53,7 +56,7 @@ class CompiledQuery:
         dist, idx = np.empty(B, np.float32), np.empty(B, np.int64)
         g, evaluated = np.zeros((B, self.dof), np.float32), np.zeros(B, np.int64)
         rules = (float(margin), float(cap), bool(cull), FIRST, bool(grad))
-        args = (self.kin, self.geo, self.qnet, self.net, rules)
+        args = (self.kin, self.geo, self.selfb, self.qnet, self.net, rules)
         threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
         if threads <= 1:
             query_kernel(q, p, *args, dist, idx, g, evaluated)

@@ -5,7 +5,7 @@ joints upstream of its link count). To touch p it must close its gap ``|p - c_s(
 ``d_c(p, q) >= LB(p, q) = min_s max(gap_s, 0) / lip[s]`` over the moving spheres. Base-fixed spheres
 never move: a point inside one collides in every configuration, a point outside it is never touched
 by it. The bound is exact geometry (no network), so culling with it is certified up to the network's
-own error (the margin). Gaps below ``GAP_TOL`` (0.1 mm) count as zero, so float32 round-off can never
+own error (the margin). Gaps below ``GAP_TOL`` (0.01 mm) count as zero, so float32 round-off can never
 call a point on a sphere's surface clear of it.
 
 Two levels keep it cheap for 1e5 points: each link's spheres sit inside one bounding sphere (radius
@@ -21,7 +21,10 @@ import torch
 from ..groundtruth.bounds import kinematic_bounds
 
 
-GAP_TOL = 1e-4  # m: gaps this small count as touching (float32 geometry must not call a point outside)
+# m: gaps this small count as touching, so float32 geometry can never call a touching point clear
+# (or a grazing one held). Measured float32 sphere-centre error vs float64: <= 2.6e-7 m Panda, 9.4e-7 m
+# planar2 over 2e4 configurations (tests/field/test_certified_signs.py keeps it below GAP_TOL / 10).
+GAP_TOL = 1e-5
 
 
 class CullingBounds:
@@ -60,21 +63,26 @@ class CullingBounds:
         lb = (torch.cdist(points, gc) - (self.group_radius + GAP_TOL)).clamp_min_(0.0).mul_(self.group_inv_lip).amin(-1)
         return lb.expand(B, N) if lb.shape[0] != B else lb
 
-    def fine(self, centres: torch.Tensor, points: torch.Tensor, b: torch.Tensor, i: torch.Tensor) -> torch.Tensor:
-        """The per-sphere bound of the pairs ``(b, i)`` -> ``(M,)``."""
+    def fine(self, centres: torch.Tensor, points: torch.Tensor, b: torch.Tensor, i: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The per-sphere bounds of the pairs ``(b, i)`` -> ``LB, UB (M,)``: ``d_c >= LB`` (> 0 when no
+        sphere comes within GAP_TOL of p) and ``d_c <= UB`` (< 0 when a sphere holds p deeper than
+        GAP_TOL: escaping sphere s needs ``depth_s / lip_s`` of joint motion; 0 otherwise, no bound)."""
         c = centres[:, self.moving]
         p = points[b if points.shape[0] > 1 else torch.zeros_like(b), i]  # (M, dim)
-        gap = (torch.linalg.vector_norm(p[:, None, :] - c[b], dim=-1) - (self.radius + GAP_TOL)).clamp_min_(0.0)
-        return (gap * self.inv_lip).amin(-1)
+        dist = torch.linalg.vector_norm(p[:, None, :] - c[b], dim=-1)
+        lb = ((dist - (self.radius + GAP_TOL)).clamp_min_(0.0) * self.inv_lip).amin(-1)
+        ub = ((dist - (self.radius - GAP_TOL)).clamp_max_(0.0) * self.inv_lip).amin(-1)
+        return lb, ub
 
-    def fine_gradient(self, robot, q: torch.Tensor, centres: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-        """``dLB/dq (M, dof)`` of one pair per configuration (``q (M, dof)``, its sphere ``centres
-        (M, S, dim)``, ``p (M, dim)``), where LB > 0: ``-n^T J_s / lip_s`` for the sphere s that gives
-        the bound (n: unit vector c_s -> p)."""
+    def fine_gradient(self, robot, q: torch.Tensor, centres: torch.Tensor, p: torch.Tensor, upper: bool = False) -> torch.Tensor:
+        """``dLB/dq`` (or ``dUB/dq`` with ``upper``) ``(M, dof)`` of one pair per configuration (``q (M,
+        dof)``, its sphere ``centres (M, S, dim)``, ``p (M, dim)``), where the bound is not 0: ``-n^T
+        J_s / lip_s`` for the sphere s that gives it (n: unit vector c_s -> p; both bounds are
+        ``(|p - c_s| - r_s -+ tol) / lip_s`` at their sphere)."""
         J = robot.sphere_jacobian(q.double())[:, self.moving]  # (M, S', dim, dof)
         diff = p.double()[:, None, :] - centres[:, self.moving].double()
         dist = torch.linalg.vector_norm(diff, dim=-1)
-        s = ((dist - (self.radius.double() + GAP_TOL)) * self.inv_lip.double()).argmin(1)
+        s = ((dist - self.radius.double() + (GAP_TOL if upper else -GAP_TOL)) * self.inv_lip.double()).argmin(1)
         rows = torch.arange(len(q))
         n = diff[rows, s] / dist[rows, s, None].clamp_min(1e-12)
         return (-(n[:, None, :] @ J[rows, s])[:, 0] * self.inv_lip.double()[s, None]).to(q.dtype)

@@ -7,7 +7,10 @@ Exact rules shared by every query (docs/query.md):
 - a point that collides in every configuration (inside a base sphere, or inside a root-link sphere for
   every root-joint angle: everywhere.py): ``d_c = -cap``, so its value is ``-cap`` (or ``d_s_hat``
   when that is negative: eq. 3 takes the max of two negatives);
-- every other point: ``eq3(d_s_hat, max(d_hat(q, p), LB))`` (the true d_c is >= LB).
+- every other point: ``eq3(d_s_hat, clamp(d_hat(q, p), LB, UB))`` (the true d_c is >= LB > 0 when no
+  sphere is near p, <= UB < 0 when one holds it);
+- ``d_s_hat`` itself is clamped into the certified interval of the self term (self_bounds.py).
+The bounds make the sign of every answer the sphere model's own (docs/query.md, "Certified signs").
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from ..net.model import CSSDFNet
 from .culling import CullingBounds
 from .everywhere import Everywhere
 from .fast_net import FastNet
+from .self_bounds import SelfBounds
 from .query import SELF, Context, FieldQuery, Kept, decider_rows, first_pass, pair_points, point_values, reduce_eq4
 
 ENGINES = ("auto", "compiled", "torch")
@@ -50,6 +54,7 @@ class DistanceField:
         self.virtual_point = hi.float().clone()
         self.cap = cspace_cap(robot)
         self.everywhere = Everywhere(robot)  # points that collide in every configuration (rule 1)
+        self.self_bounds = SelfBounds(robot, self.cap)  # the certified interval of the self term
         self._device = torch.device("cpu")
         self.engine = engine  # "auto": the compiled kernel on the CPU, torch elsewhere (docs/query.md)
         self._compiled = None
@@ -84,6 +89,7 @@ class DistanceField:
         for name in ("_p_lower", "_p_upper", "virtual_point"):
             setattr(self, name, getattr(self, name).to(device))
         self.everywhere.to(device)
+        self.self_bounds.to(device)
         self._device = device
         return self
 
@@ -120,7 +126,8 @@ class DistanceField:
     def _context(self, q32: torch.Tensor, pts: torch.Tensor):
         """The shared query context and the masks ``outside`` and ``fixed`` ``(1|B, N)``."""
         centres = self.robot._spheres3(q32)[..., : self.robot.workspace_dim]  # float32 in, float32 out
-        ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), centres, pts, self.margin, self.cap)
+        ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), centres, pts, self.margin, self.cap,
+                      self.self_bounds.interval(q32, centres))
         outside = ((pts < self._p_lower) | (pts > self._p_upper)).any(-1)
         return ctx, outside, self.everywhere.mask(pts)
 
@@ -159,7 +166,9 @@ class DistanceField:
     def _query_torch(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
         B = q32.shape[0]
         if pts.shape[1] == 0:
-            ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), None, pts, self.margin, self.cap)
+            centres = self.robot._spheres3(q32)[..., : self.robot.workspace_dim]
+            ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), centres, pts, self.margin, self.cap,
+                          self.self_bounds.interval(q32, centres))
             d_s, kept = first_pass(ctx, q32.new_zeros(0, dtype=torch.long), q32.new_zeros(0, dtype=torch.long), grad)
             dist, idx, evaluated = d_s, torch.full((B,), SELF, dtype=torch.long, device=q32.device), B
         else:
@@ -187,8 +196,9 @@ class DistanceField:
 
     def _gradient(self, ctx: Context, q32: torch.Tensor, dist: torch.Tensor, idx: torch.Tensor, kept: Kept) -> torch.Tensor:
         """``(B, dof)``: the derivative of each returned value — the network's at the deciding pair (from
-        the first pass's kept pre-activations, else recomputed), the bound's where the bound lifted the
-        network, zero where a base-fixed point decides."""
+        the first pass's kept pre-activations, else recomputed), a certified bound's where it moved the
+        network (LB / UB of the deciding point, an end of the self term's interval), zero where a
+        base-fixed point decides."""
         B = q32.shape[0]
         rows = decider_rows(kept, idx) if kept.Z is not None else torch.full_like(idx, -1)
         if bool((rows >= 0).all()):
@@ -199,9 +209,14 @@ class DistanceField:
                 p_sel = torch.where((idx == SELF)[:, None], p_sel, pair_points(ctx.points, torch.arange(B, device=idx.device), idx.clamp_min(0)))
             raw, g = self.net.distance_and_gradient(q32, p_sel)
         fixed_hit = (idx >= 0) & (dist == -self.cap)  # a base-fixed point decides: no gradient
-        # where the certified bound lifted the network (value = LB > raw), the value's gradient is LB's
-        lifted = (idx >= 0) & ~fixed_hit & (dist > raw + 1e-5)  # beyond float32 round-off of two evaluations
-        if lifted.any():
-            p = pair_points(ctx.points, lifted.nonzero(as_tuple=True)[0], idx[lifted])
-            g[lifted] = self.bounds.fine_gradient(self.robot, q32[lifted], ctx.centres[lifted], p).to(g)
+        # where a certified bound moved the network (beyond float32 round-off of two evaluations), the
+        # value is the bound and so is its gradient: LB (lifted), UB (lowered), the self interval
+        moved = ~fixed_hit & ((dist - raw).abs() > 1e-5)
+        for mask, upper in ((moved & (idx >= 0) & (dist > raw), False), (moved & (idx >= 0) & (dist < raw), True)):
+            if mask.any():
+                p = pair_points(ctx.points, mask.nonzero(as_tuple=True)[0], idx[mask])
+                g[mask] = self.bounds.fine_gradient(self.robot, q32[mask], ctx.centres[mask], p, upper).to(g)
+        own = moved & (idx == SELF)
+        if own.any():
+            g[own] = self.self_bounds.gradient(self.robot, q32[own], ctx.centres[own], dist[own]).to(g)
         return torch.where(fixed_hit[:, None], torch.zeros_like(g), g)

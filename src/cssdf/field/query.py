@@ -1,9 +1,11 @@
 """Eq. 4 over a point set, with certified culling (docs/query.md).
 
-Per point the value is ``v_i = eq3(d_s_hat, max(d_hat(q, p_i), LB_i))``: the network's own self term
-``d_s_hat = d_hat(q, virtual point)`` closes eq. 3, and the certified lower bound ``LB_i`` of the true
-``d_c`` (culling.py) corrects predictions below it. True values obey both, so both only move the
-network toward the truth. Consequences, applied in every mode:
+Per point the value is ``v_i = eq3(d_s_hat, clamp(d_hat(q, p_i), LB_i, UB_i))``: the network's own self
+term ``d_s_hat = d_hat(q, virtual point)``, clamped into its certified interval (self_bounds.py),
+closes eq. 3, and the certified bounds of the true ``d_c`` (culling.py: ``LB_i > 0`` when no sphere is
+near p, ``UB_i < 0`` when a sphere holds it) correct the network wherever it leaves them. True values
+obey all of them, so they only move the network toward the truth, and the sign of every value is the
+sphere model's. Consequences, applied in every mode:
 - a point that collides in every configuration (everywhere.py): ``-cap``;
 - a point outside the workspace bounds, or with ``LB > 0`` and ``LB > d_s_hat + margin``:
   ``v_i = d_s_hat`` exactly (``max(., LB) > d_s_hat``); the self term decides (``index = -1``).
@@ -57,6 +59,7 @@ class Context:
     points: torch.Tensor  # (1|B, N, dim)
     margin: float
     cap: float
+    self_interval: tuple[torch.Tensor, torch.Tensor] | None = None  # (lo, hi) (B,): self_bounds.py
 
 
 @dataclass
@@ -93,17 +96,21 @@ def first_pass(ctx: Context, b, i, keep: bool) -> tuple[torch.Tensor, Kept]:
         raw, Z = ctx.net.trunk(z0, keep=True)
     else:
         raw, Z = torch.cat([ctx.net.trunk(ctx.fq + ctx.fv), pair_raw(ctx, b, i)]) if b.numel() else ctx.net.trunk(ctx.fq + ctx.fv), None
-    return raw[:B], Kept(b, i, raw, Z)
+    d_s = raw[:B]
+    if ctx.self_interval is not None:  # certified: the true d_s lies inside (self_bounds.py)
+        d_s = torch.minimum(torch.maximum(d_s, ctx.self_interval[0]), ctx.self_interval[1])
+    return d_s, Kept(b, i, raw, Z)
 
 
-def rule_values(d_s: torch.Tensor, raw: torch.Tensor, lb: torch.Tensor, margin: float) -> torch.Tensor:
-    """Rules 3-4 (module doc): ``eq3(d_s, max(raw, LB))`` where ``LB > 0`` (then d_c >= LB > 0; LB = 0
-    says nothing: p may be inside), exactly ``d_s`` where ``LB > d_s + margin``; ``d_s`` per pair."""
-    v = eq3(d_s, torch.where(lb > 0, torch.maximum(raw, lb), raw))
+def rule_values(d_s: torch.Tensor, raw: torch.Tensor, lb: torch.Tensor, ub: torch.Tensor, margin: float) -> torch.Tensor:
+    """Rules 3-4 (module doc): ``eq3(d_s, clamp(raw, LB, UB))`` (``LB > 0``: no sphere near p, d_c >=
+    LB; ``UB < 0``: a sphere holds p, d_c <= UB; 0 says nothing), exactly ``d_s`` where ``LB > d_s +
+    margin``; ``d_s`` per pair."""
+    v = eq3(d_s, torch.where(lb > 0, torch.maximum(raw, lb), torch.where(ub < 0, torch.minimum(raw, ub), raw)))
     return torch.where((lb > 0) & (lb > d_s + margin), d_s, v)
 
 
-def _evaluate(ctx: Context, vals: torch.Tensor, d_s: torch.Tensor, b, i, lb) -> int:
+def _evaluate(ctx: Context, vals: torch.Tensor, d_s: torch.Tensor, b, i, lb, ub) -> int:
     """Second-round pairs: rule 4 settles ``LB > d_s + margin`` without the network. Returns the number
     of network evaluations."""
     far = (lb > 0) & (lb > d_s[b] + ctx.margin)
@@ -111,7 +118,7 @@ def _evaluate(ctx: Context, vals: torch.Tensor, d_s: torch.Tensor, b, i, lb) -> 
     ev = ~far
     if ev.any():
         b, i = b[ev], i[ev]
-        vals[b, i] = rule_values(d_s[b], pair_raw(ctx, b, i), lb[ev], ctx.margin)
+        vals[b, i] = rule_values(d_s[b], pair_raw(ctx, b, i), lb[ev], ub[ev], ctx.margin)
     return int(ev.sum())
 
 
@@ -129,12 +136,12 @@ def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, f
         key = torch.where(todo, coarse, torch.full_like(coarse, float("inf")))
         sel = torch.zeros_like(todo).scatter_(1, key.topk(first, dim=1, largest=False).indices, True) & todo
     b, i = sel.nonzero(as_tuple=True)
-    lb = ctx.bounds.fine(ctx.centres, ctx.points, b, i)
+    lb, ub = ctx.bounds.fine(ctx.centres, ctx.points, b, i)
     d_s, kept = first_pass(ctx, b, i, keep)
     vals = torch.where(outside, d_s[:, None], torch.full((B, N), float("inf"), device=d_s.device))
     # collides everywhere: d_c = -cap; eq. 3 then gives max(d_s, -cap) = d_s when d_s < 0
     vals = torch.where(fixed, torch.where(d_s < 0, d_s, -ctx.cap)[:, None], vals)
-    vals[b, i] = rule_values(d_s[b], kept.raw[B:], lb, ctx.margin)
+    vals[b, i] = rule_values(d_s[b], kept.raw[B:], lb, ub, ctx.margin)
     n = b.numel()
     if coarse is None:
         return vals, d_s, n, kept
@@ -145,9 +152,9 @@ def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, f
     neg = d_s < 0  # self-collision: eq. 4 may take the max branch, nothing is skipped
     b, i = (todo & ~sel & ~far & ((coarse <= thr[:, None]) | neg[:, None])).nonzero(as_tuple=True)
     if b.numel():
-        lb = ctx.bounds.fine(ctx.centres, ctx.points, b, i)
+        lb, ub = ctx.bounds.fine(ctx.centres, ctx.points, b, i)
         keep2 = (lb <= thr[b]) | neg[b]
-        n += _evaluate(ctx, vals, d_s, b[keep2], i[keep2], lb[keep2]) if keep2.any() else 0
+        n += _evaluate(ctx, vals, d_s, b[keep2], i[keep2], lb[keep2], ub[keep2]) if keep2.any() else 0
     return vals, d_s, n, kept
 
 

@@ -1,0 +1,103 @@
+"""Certified interval of the self term ``d_s(q)`` from geometry alone (docs/query.md, "Certified signs").
+
+``d_s`` is the distance from q to the nearest configuration that self-collides or leaves the joint
+limits (the virtual point). With ``lim`` the distance to the nearest face of the limit box and, per
+checked sphere pair k, its gap ``g_k = |c_a - c_b| - r_a - r_b`` and speed bound ``pair_lip[k]``
+(groundtruth.bounds: only joints that move exactly one of the two spheres change their distance):
+
+- q outside the limits: ``d_s <= -|q - clip(q)|`` (the free set lies inside the box);
+- some pair overlaps by more than ``GAP_TOL``: ``d_s <= min_k (g_k + tol) / pair_lip[k] < 0`` (the pair
+  needs that much joint motion to separate);
+- otherwise ``d_s <= lim`` (a face of the box is that near) and, if every pair is clear by more than
+  ``GAP_TOL``, ``d_s >= min(lim, min_k (g_k - tol) / pair_lip[k]) > 0`` (no pair can close sooner).
+
+The field clamps its network self term into this interval: the true value lies in it, so the clamp
+only moves the estimate toward it, and the sign of the self term becomes exactly the sphere model's.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from ..groundtruth.bounds import kinematic_bounds
+from .culling import GAP_TOL
+
+# which bound gives an end of the interval (``gradient`` needs it)
+NONE, FACE, BOX, PAIR = 0, 1, 2, 3
+
+
+class SelfBounds:
+    def __init__(self, robot, cap: float) -> None:
+        pairs = robot.self_collision_pairs.reshape(-1, 2)
+        self.i, self.j = pairs[:, 0].clone(), pairs[:, 1].clone()
+        self.radius_sum = (robot.sphere_radius[self.i] + robot.sphere_radius[self.j]).float()
+        self.inv_pair_lip = torch.as_tensor(1.0 / kinematic_bounds(robot).pair_lip, dtype=torch.float32).reshape(-1)
+        self.lower, self.upper = robot.lower.float().clone(), robot.upper.float().clone()
+        self.cap = float(cap)
+
+    def to(self, device) -> "SelfBounds":
+        for k in ("i", "j", "radius_sum", "inv_pair_lip", "lower", "upper"):
+            setattr(self, k, getattr(self, k).to(device))
+        return self
+
+    def _pieces(self, q: torch.Tensor, centres: torch.Tensor):
+        """Per configuration: ``lim, face (joint index * 2 + side), box distance, pair bounds - / +``."""
+        lo, hi = self.lower.to(q), self.upper.to(q)
+        to_face = torch.cat([q - lo, hi - q], -1)  # (B, 2 dof): side 0 lower, 1 upper
+        lim, face = to_face.min(-1)
+        box = torch.linalg.vector_norm(q - torch.minimum(torch.maximum(q, lo), hi), dim=-1)
+        if self.i.numel():
+            c = centres.to(q)
+            g = torch.linalg.vector_norm(c[:, self.i] - c[:, self.j], dim=-1) - self.radius_sum.to(q)
+            inv = self.inv_pair_lip.to(q)
+            minus, k_minus = ((g - GAP_TOL) * inv).min(-1)
+            plus, k_plus = ((g + GAP_TOL) * inv).min(-1)
+        else:
+            minus = plus = torch.full_like(lim, float("inf"))
+            k_minus = k_plus = torch.zeros_like(face)
+        return lim, face, box, minus, k_minus, plus, k_plus
+
+    def interval(self, q: torch.Tensor, centres: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``q (B, dof)``, sphere ``centres (B, S, dim)`` -> ``lo, hi (B,)`` with ``lo <= d_s <= hi``."""
+        lim, _, box, minus, _, plus, _ = self._pieces(q, centres)
+        outside = lim < 0
+        hi = torch.where(outside, -box, torch.where(plus < 0, plus, lim))
+        lo = torch.where(~outside & (minus > 0), torch.minimum(lim, minus), torch.full_like(lim, -self.cap))
+        return lo, hi
+
+    def clamp(self, q: torch.Tensor, centres: torch.Tensor, d_s: torch.Tensor) -> torch.Tensor:
+        lo, hi = self.interval(q, centres)
+        return torch.minimum(torch.maximum(d_s, lo.to(d_s)), hi.to(d_s))
+
+    def gradient(self, robot, q: torch.Tensor, centres: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
+        """``(M, dof)``: the derivative of the interval end equal to ``value (M,)`` (a clamped self
+        term): +-e_k for a limit face, ``-(q - clip) / |q - clip|`` outside the box, and for a pair
+        ``n^T (J_a - J_b) / pair_lip`` (n: unit vector c_b -> c_a)."""
+        lim, face, box, minus, k_minus, plus, k_plus = self._pieces(q, centres)
+        lo, hi = self.interval(q, centres)
+        at_hi = (value.to(hi) - hi).abs() <= (value.to(lo) - lo).abs()
+        outside = lim < 0
+        kind_hi = torch.where(outside, BOX, torch.where(plus < 0, PAIR, FACE))
+        kind_lo = torch.where(~outside & (minus > 0), torch.where(lim <= minus, FACE, PAIR), NONE)
+        kind = torch.where(at_hi, kind_hi, kind_lo)
+        k = torch.where(at_hi, k_plus, k_minus)
+        M, dof = q.shape
+        g = q.new_zeros(M, dof)
+        rows = torch.arange(M, device=q.device)
+        f = kind == FACE
+        g[rows[f], (face % dof)[f]] = torch.where(face < dof, 1.0, -1.0).to(q)[f]  # d(q - lo)/dq = +1, d(hi - q)/dq = -1
+        b = kind == BOX
+        if b.any():
+            d = q[b] - torch.minimum(torch.maximum(q[b], self.lower.to(q)), self.upper.to(q))
+            g[b] = -d / box[b, None].clamp_min(1e-12)
+        pr = kind == PAIR
+        if pr.any():
+            kk = k[pr]
+            ia, ib = self.i.to(q.device)[kk], self.j.to(q.device)[kk]
+            r = rows[pr]
+            J = robot.sphere_jacobian(q[pr].double())  # (m, S, dim, dof)
+            m = torch.arange(len(r), device=q.device)
+            diff = (centres[r, ia] - centres[r, ib]).double()
+            n = diff / torch.linalg.vector_norm(diff, dim=-1, keepdim=True).clamp_min(1e-12)
+            g[pr] = ((n[:, None, :] @ (J[m, ia] - J[m, ib]))[:, 0] * self.inv_pair_lip.to(q.device).double()[kk, None]).to(q)
+        return g

@@ -1,0 +1,158 @@
+"""The certified bounds that give every field answer the sphere model's sign (docs/query.md,
+"Certified signs"): the self term's interval and the point term's upper bound contain the exact
+values, the field's sign equals the sphere model's, and where a bound decides, its gradient is the
+derivative of the value."""
+
+import numpy as np
+import pytest
+import torch
+
+from cssdf.field import load_field
+from cssdf.field.culling import GAP_TOL
+from cssdf.groundtruth.oracle import Oracle
+
+
+@pytest.fixture(scope="module")
+def fields():
+    out = {}
+    for name in ("panda", "planar2"):
+        comp, ref = load_field(name), load_field(name)
+        comp.engine, ref.engine = "compiled", "torch"
+        out[name] = comp, ref
+    return out
+
+
+def _configurations(robot, n, gen, spread=0.3):
+    """Half within the limits, half up to ``spread`` rad beyond them (self-colliding ones among both)."""
+    lo, hi = robot.lower.float(), robot.upper.float()
+    u = torch.rand(n, robot.dof, generator=gen)
+    wide = lo - spread + (hi - lo + 2 * spread) * u
+    return torch.where(torch.arange(n)[:, None] < n // 2, lo + (hi - lo) * u, wide)
+
+
+def _near_surfaces(robot, q, gen, depth=0.03):
+    """One point per configuration within ``depth`` of a random moving sphere's surface, inside or out."""
+    sph = robot.spheres(q)
+    moving = (robot.sphere_body >= 0).nonzero()[:, 0]
+    k = moving[torch.randint(len(moving), (len(q),), generator=gen)]
+    rows = torch.arange(len(q))
+    u = torch.randn(len(q), robot.workspace_dim, generator=gen)
+    u = u / u.norm(dim=1, keepdim=True)
+    r = sph[rows, k, -1] + (2 * torch.rand(len(q), generator=gen) - 1) * depth
+    return sph[rows, k, : robot.workspace_dim] + u * r.clamp_min(0.0)[:, None]
+
+
+def _exact_sign_known(field, q, p):
+    """``colliding, decided (B,)``: the sphere model's answer and whether every sphere and pair is
+    more than 2 GAP_TOL from touching (else float32 may not decide it)."""
+    robot = field.robot
+    sph = robot.spheres(q.double())
+    moving = robot.sphere_body >= 0
+    gap = torch.linalg.vector_norm(sph[:, :, :-1] - p.double()[:, None, :], dim=-1) - sph[:, :, -1]
+    gap = gap[:, moving]
+    i, j = robot.self_collision_pairs[:, 0], robot.self_collision_pairs[:, 1]
+    pair = torch.linalg.vector_norm(sph[:, i, :-1] - sph[:, j, :-1], dim=-1) - sph[:, i, -1] - sph[:, j, -1]
+    lo, hi = robot.lower.double(), robot.upper.double()
+    outside = ((q.double() < lo) | (q.double() > hi)).any(1)
+    fixed = field.everywhere.mask(p[:, None, :].float())[:, 0]
+    colliding = outside | (pair < 0).any(1) | (gap < 0).any(1) | fixed
+    margin = torch.minimum((q.double() - lo).abs().amin(1), (hi - q.double()).abs().amin(1))
+    decided = (gap.abs().amin(1) > 2 * GAP_TOL) & (pair.abs().amin(1) > 2 * GAP_TOL) & (margin > 1e-4)
+    return colliding, decided
+
+
+@pytest.mark.parametrize("name", ["panda", "planar2"])
+def test_self_interval_contains_the_exact_self_term(fields, name):
+    field = fields[name][1]
+    robot = field.robot
+    q = _configurations(robot, 300, torch.Generator().manual_seed(0))
+    d, _, _ = Oracle(robot).self_distance(q.double().numpy())
+    centres = robot._spheres3(q)[..., : robot.workspace_dim]
+    lo, hi = (t.double().numpy() for t in field.self_bounds.interval(q, centres))
+    assert (d >= lo - 1e-5).all() and (d <= hi + 1e-5).all()
+    decided = (hi < 0) | (lo > 0)
+    assert decided.mean() >= 0.98
+    assert (np.sign(d[decided]) == np.where(hi[decided] < 0, -1, 1)).all()
+
+
+def test_point_upper_bound_contains_the_exact_term(fields):
+    field = fields["panda"][1]
+    robot = field.robot
+    gen = torch.Generator().manual_seed(1)
+    q = _configurations(robot, 400, gen)[:200]  # within the limits
+    p = _near_surfaces(robot, q, gen)
+    centres = robot._spheres3(q)[..., :3]
+    rows = torch.arange(len(q))
+    lb, ub = field.bounds.fine(centres, p[:, None, :], rows, torch.zeros_like(rows))
+    inside = ub < 0
+    assert inside.sum() >= 60
+    d_c, _, _ = Oracle(robot).point_distance(q[inside].double().numpy(), p[inside].double().numpy())
+    assert (d_c <= ub[inside].double().numpy() + 1e-6).all()
+    assert (lb[inside] == 0).all()
+
+
+@pytest.mark.parametrize("name", ["panda", "planar2"])
+@pytest.mark.parametrize("engine", ["compiled", "torch"])
+def test_field_sign_is_the_sphere_models(fields, name, engine):
+    field = fields[name][0 if engine == "compiled" else 1]
+    gen = torch.Generator().manual_seed(2)
+    q = _configurations(field.robot, 600, gen)
+    p = _near_surfaces(field.robot, q, gen)
+    colliding, decided = _exact_sign_known(field, q, p)
+    assert decided.float().mean() >= 0.9
+    res = field.query(q, p[:, None, :])
+    assert ((res.distance < 0) == colliding)[decided].all()
+    assert ((field.pointwise(q, p[:, None, :])[:, 0] < 0) == colliding)[decided].all()
+
+
+def _fd_checked(field, q, p, res, h=1e-3):
+    """Central differences of the value where it is smooth within h; returns (fd, analytic) rows."""
+    fds, gs = [], []
+    for b in range(len(q)):
+        pts = None if p is None else p[b : b + 1]
+        fd, smooth = np.zeros(field.robot.dof), True
+        for j in range(field.robot.dof):
+            e = torch.zeros(field.robot.dof, dtype=torch.float64)
+            e[j] = h
+            hi, lo = field.query(q[b] + e, pts, grad=False), field.query(q[b] - e, pts, grad=False)
+            mid = float(res.distance[b])
+            fd[j] = (float(hi.distance) - float(lo.distance)) / (2 * h)
+            smooth &= hi.index == res.index[b] and lo.index == res.index[b]
+            smooth &= abs((float(hi.distance) - mid) - (mid - float(lo.distance))) < 5e-3 * h * 10
+        if smooth:
+            fds.append(fd), gs.append(res.gradient[b].numpy())
+    return np.array(fds), np.array(gs)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "torch"])
+def test_bound_decided_gradients_match_finite_differences(fields, engine):
+    field = fields["panda"][0 if engine == "compiled" else 1]
+    robot = field.robot
+    gen = torch.Generator().manual_seed(3)
+    q = _configurations(robot, 400, gen).double()
+    # the self term alone, where its interval moved the network
+    res = field.query(q)
+    raw = field.net.distance_and_gradient(q.float(), field.virtual_point.expand(len(q), -1))[0]
+    clamped = (res.distance - raw.double()).abs() > 1e-4
+    assert clamped.sum() >= 20
+    sel = clamped.nonzero()[:25, 0]
+    fd, g = _fd_checked(field, q[sel], None, field.query(q[sel]))
+    assert len(fd) >= 10 and np.allclose(fd, g, atol=3e-3)
+    # a point held by a sphere, where its upper bound lowered the network
+    qi = q[: len(q) // 2]
+    p = _near_surfaces(robot, qi.float(), gen).double()
+    res = field.query(qi, p[:, None, :])
+    raw = field.net.distance_and_gradient(qi.float(), p.float())[0].double()
+    lowered = (res.index == 0) & (res.distance < raw - 1e-4)
+    assert lowered.sum() >= 10
+    sel = lowered.nonzero()[:25, 0]
+    fd, g = _fd_checked(field, qi[sel], p[sel, None, :], field.query(qi[sel], p[sel, None, :]))
+    assert len(fd) >= 5 and np.allclose(fd, g, atol=3e-3)
+
+
+@pytest.mark.parametrize("name", ["panda", "planar2"])
+def test_gap_tolerance_covers_float32_geometry(fields, name):
+    robot = fields[name][1].robot
+    q = _configurations(robot, 5000, torch.Generator().manual_seed(4)).double()
+    err = (robot._spheres3(q)[..., :3] - robot._spheres3(q.float())[..., :3].double()).norm(dim=-1)
+    assert err.max() < GAP_TOL / 10
