@@ -39,7 +39,8 @@ def _near_surfaces(robot, q, gen, depth=0.03):
     u = torch.randn(len(q), robot.workspace_dim, generator=gen)
     u = u / u.norm(dim=1, keepdim=True)
     r = sph[rows, k, -1] + (2 * torch.rand(len(q), generator=gen) - 1) * depth
-    return sph[rows, k, : robot.workspace_dim] + u * r.clamp_min(0.0)[:, None]
+    # never the centre itself: there |p - c| has no derivative (a cone tip), nor has anything built on it
+    return sph[rows, k, : robot.workspace_dim] + u * r.clamp_min(0.1 * sph[rows, k, -1])[:, None]
 
 
 def _exact_sign_known(field, q, p):
@@ -106,21 +107,22 @@ def test_field_sign_is_the_sphere_models(fields, name, engine):
 
 
 def _fd_checked(field, q, p, res, h=1e-3):
-    """Central differences of the value where it is smooth within h; returns (fd, analytic) rows."""
+    """Central differences of the value at steps h and h/2 where both agree (no kink or jump within
+    h: another deciding point or sphere, a bound taking over) -> (fd, analytic) rows."""
     fds, gs = [], []
     for b in range(len(q)):
         pts = None if p is None else p[b : b + 1]
-        fd, smooth = np.zeros(field.robot.dof), True
-        for j in range(field.robot.dof):
-            e = torch.zeros(field.robot.dof, dtype=torch.float64)
-            e[j] = h
-            hi, lo = field.query(q[b] + e, pts, grad=False), field.query(q[b] - e, pts, grad=False)
-            mid = float(res.distance[b])
-            fd[j] = (float(hi.distance) - float(lo.distance)) / (2 * h)
-            smooth &= hi.index == res.index[b] and lo.index == res.index[b]
-            smooth &= abs((float(hi.distance) - mid) - (mid - float(lo.distance))) < 5e-3 * h * 10
-        if smooth:
-            fds.append(fd), gs.append(res.gradient[b].numpy())
+        fd = np.zeros((2, field.robot.dof))
+        smooth = True
+        for k, step in enumerate((h, h / 2)):
+            for j in range(field.robot.dof):
+                e = torch.zeros(field.robot.dof, dtype=torch.float64)
+                e[j] = step
+                hi, lo = field.query(q[b] + e, pts, grad=False), field.query(q[b] - e, pts, grad=False)
+                fd[k, j] = (float(hi.distance) - float(lo.distance)) / (2 * step)
+                smooth &= hi.index == res.index[b] and lo.index == res.index[b]
+        if smooth and np.abs(fd[0] - fd[1]).max() < 2e-3:
+            fds.append(fd[1]), gs.append(res.gradient[b].numpy())
     return np.array(fds), np.array(gs)
 
 

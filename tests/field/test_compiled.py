@@ -53,11 +53,12 @@ def test_compiled_matches_torch_on_random_clouds(fields, name):
 def test_bound_decided_gradient_matches_torch(fields):
     comp, ref = fields["panda"]
     gen = torch.Generator().manual_seed(1)
-    q = comp.robot.sample_configurations(800, generator=gen)
+    q = comp.robot.sample_configurations(4000, generator=gen)  # with the first-order blend the bound rarely lifts
     pts = _near_spheres(comp.robot, q, gen)[:, None, :]
     a, b = comp.query(q, pts), ref.query(q, pts)
-    raw = ref.net.distance_and_gradient(q, pts[:, 0])[0]
-    lifted = (b.index >= 0) & (b.distance > raw + 1e-5) & (b.distance != -ref.cap)
+    rows = torch.arange(len(q))
+    lb, _ = ref.bounds.fine(ref.robot._spheres3(q)[..., :3], pts, rows, torch.zeros_like(rows))
+    lifted = (b.index >= 0) & (lb > 0) & ((b.distance - lb).abs() < 1e-6)  # the lower bound is the value
     assert lifted.sum() >= 20  # the case exists in this sample
     _agree(a, b)
     assert torch.allclose(a.gradient[lifted], b.gradient[lifted], atol=1e-5)

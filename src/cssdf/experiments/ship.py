@@ -20,6 +20,7 @@ import torch
 
 from ..data.dataset import ShardDataset
 from ..field.distance_field import DistanceField
+from ..field.first_order import Blend
 from ..field.pretrained import PRETRAINED_DIR
 from ..net.checkpoint import check_robot, load_checkpoint, read_meta, save_checkpoint
 from ..net.metrics import evaluate, metrics_from_predictions
@@ -35,15 +36,51 @@ def held_out_samples(robot, folder: str) -> tuple[torch.Tensor, torch.Tensor, to
     return x, d, g
 
 
-def field_metrics(field: DistanceField, x: torch.Tensor, d: torch.Tensor, g: torch.Tensor):
-    """Metrics of what ``DistanceField.query`` answers for each sample's (q, p)."""
+def field_predictions(field: DistanceField, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """What ``DistanceField.query`` answers for each sample's (q, p): ``d (n,)``, ``grad (n, dof)``."""
     dof = field.robot.dof
     ds, gs = [], []
     for i in range(0, len(x), 4096):
         res = field.query(x[i : i + 4096, :dof], x[i : i + 4096, None, dof:])
         ds.append(res.distance)
         gs.append(res.gradient)
-    return metrics_from_predictions(torch.cat(ds), torch.cat(gs), d, g)
+    return torch.cat(ds), torch.cat(gs)
+
+
+def field_metrics(field: DistanceField, x: torch.Tensor, d: torch.Tensor, g: torch.Tensor):
+    """Metrics of what ``DistanceField.query`` answers for each sample's (q, p)."""
+    return metrics_from_predictions(*field_predictions(field, x), d, g)
+
+
+# candidate first-order blends (full, none, inside_full, inside_none), rad; the first is "off"
+BLENDS = ((0, 0, 0, 0), (0.1, 0.2, 0.05, 0.1), (0.2, 0.4, 0.1, 0.2), (0.4, 0.8, 0.1, 0.2), (0.4, 0.8, 0.2, 0.4), (0.4, 0.8, 0.0, 0.4), (0.1, 0.2, 0.1, 0.2))
+EIKONAL_SLACK = 1.1  # a blend may raise the mean | |grad| - 1 | by at most 10 % over the network's
+
+
+def choose_blend(field: DistanceField, folder: str) -> tuple[Blend, list[str]]:
+    """The first-order blend for this model, chosen on a validation folder (never the test sets): the
+    highest gradient similarity among the candidates whose gradient norm error stays within
+    ``EIKONAL_SLACK`` of the blend-free field's (a blend can buy direction with steep gradients,
+    first_order.py). Returns it and the table of candidates."""
+    x, d, g = held_out_samples(field.robot, folder)
+    rows, best, base = [], None, None
+    for spec in BLENDS:
+        field.blend = Blend(*spec)
+        d_hat, g_hat = field_predictions(field, x)
+        m = metrics_from_predictions(d_hat, g_hat, d, g)
+        steep = float((g_hat.norm(dim=-1) > 3).double().mean())  # the tail the mean hides (reported, not a criterion)
+        base = base if base is not None else m.grad_norm_error
+        ok = m.grad_norm_error <= EIKONAL_SLACK * base
+        if ok and (best is None or m.grad_similarity > best[1].grad_similarity):
+            best = (field.blend, m)
+        rows.append(f"| {spec} | {m.mae:.4f} | {m.grad_similarity:.4f} | {m.grad_norm_error:.4f} | {100 * steep:.2f} % | {'yes' if ok else 'no'} |")
+    field.blend = best[0]
+    lines = [f"## First-order blend, chosen on `{folder}`", "",
+             f"Highest gradient similarity whose gradient norm error is within {EIKONAL_SLACK}x the blend-free field's "
+             f"(docs/query.md, 'First-order blend'). Chosen: {best[0].to_dict()}.", "",
+             "| (full, none, inside_full, inside_none) rad | MAE | similarity | gradient norm error | share with gradient norm > 3 | admissible |",
+             "|---|---|---|---|---|---|"]
+    return best[0], lines + rows + [""]
 
 
 def plot_curve(history: list[dict], path: Path, title: str) -> None:
@@ -108,16 +145,20 @@ def scene_safety(field: DistanceField, configs: int = 400, spacing: float = 0.02
     return lines + [""]
 
 
-def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str) -> Path:
+def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str, val: str | None = None) -> Path:
     meta = read_meta(model_dir)
     robot = load_robot(meta["robot"])
     model, meta = load_checkpoint(model_dir, robot=robot)
     field = DistanceField(model, robot, meta)
+    blend_lines = []
+    if val:
+        blend, blend_lines = choose_blend(field, val)
+        print("\n".join(blend_lines))
     metrics = dict(meta.get("metrics", {}))
     metrics["test"] = {}
     report = [f"# Shipped field `{name}`", "", f"Command: `{command}`", "", f"Training: `{meta.get('command', '')}`", "",
               f"Architecture: {model.cfg.to_dict() | {'q_lower': '...', 'q_upper': '...', 'p_lower': '...', 'p_upper': '...'}}", "",
-              f"Why this configuration: {reason}", "", f"Training run: {meta.get('training_run')}", ""]
+              f"Why this configuration: {reason}", "", f"Training run: {meta.get('training_run')}", ""] + blend_lines
     for folder in tests:
         x, d, g = held_out_samples(robot, folder)
         net_m = evaluate(model, x, d, g)
@@ -135,6 +176,7 @@ def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str)
     report += safety
     keep = {k: v for k, v in meta.items() if k not in ("format", "net", "weights", "weights_sha256", "metrics", "shipped")}
     keep["metrics"] = metrics
+    keep["first_order"] = field.blend.to_dict()
     keep["shipped"] = {"command": command, "reason": reason}
     dest = PRETRAINED_DIR / name
     dest.mkdir(parents=True, exist_ok=True)
@@ -155,9 +197,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--name", required=True)
     p.add_argument("--test", nargs="+", default=[])
     p.add_argument("--reason", default="")
+    p.add_argument("--val", help="validation folder on which the first-order blend is chosen (else the model's own, or off)")
     args = p.parse_args(argv)
     command = "python -m cssdf.experiments.ship " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
-    print(f"shipped to {ship(args.model, args.name, args.test, args.reason, command)}")
+    print(f"shipped to {ship(args.model, args.name, args.test, args.reason, command, args.val)}")
     return 0
 
 

@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit
 
 from ..robots._fk_kernels import centre, fk
+from ._cpu_first_order import column, depth_gradient, depth_ratio, estimate, estimate_gradient, jacobians, weight
 from ._cpu_net import CHUNK, encode, evaluate_rows, row_gradient
 
 
@@ -104,20 +105,6 @@ def _bounds(p, c, radius, inv_lip, gap_tol):  # pragma: no cover
     return lb, k_lb, ub, k_ub
 
 
-@njit(cache=True, inline="always")
-def _column(R, t, axis, revolute, j, c, col):  # pragma: no cover
-    """Column j of a point's Jacobian (the point c rigidly on a body that joint j moves):
-    ``a_j x (c - o_j)`` revolute, ``a_j`` prismatic (a_j: the joint axis in the base frame)."""
-    aw = np.zeros(3, dtype=np.float32)
-    for a in range(3):
-        aw[a] = R[j, a, 0] * axis[j, 0] + R[j, a, 1] * axis[j, 1] + R[j, a, 2] * axis[j, 2]
-    if revolute[j]:
-        l0, l1, l2 = c[0] - t[j, 0], c[1] - t[j, 1], c[2] - t[j, 2]
-        col[0], col[1], col[2] = aw[1] * l2 - aw[2] * l1, aw[2] * l0 - aw[0] * l2, aw[0] * l1 - aw[1] * l0
-    else:
-        col[0], col[1], col[2] = aw[0], aw[1], aw[2]
-
-
 @njit(cache=True)
 def _bound_gradient(p, cm, s, inv_lip, sphere, moves, R, t, axis, revolute, g_out):  # pragma: no cover
     """``dLB/dq = -n^T J_s / lip_s`` for the sphere s that gives a nonzero bound (LB or UB: both are
@@ -134,7 +121,7 @@ def _bound_gradient(p, cm, s, inv_lip, sphere, moves, R, t, axis, revolute, g_ou
         g_out[j] = 0.0
         if not moves[sphere[s], j]:
             continue
-        _column(R, t, axis, revolute, j, cm[s], col)
+        column(R, t, axis, revolute, j, cm[s], col)
         acc = np.float32(0.0)
         for a in range(dim):
             acc += n[a] * col[a]
@@ -216,13 +203,23 @@ def _self_gradient(q, R, t, kin, selfb, moves, dim, kind, arg, g_out):  # pragma
         for j in range(J):
             ma, mb = moves[pi[arg], j], moves[pj[arg], j]
             if ma:
-                _column(R, t, axis, revolute, j, a, ca)
+                column(R, t, axis, revolute, j, a, ca)
             if mb:
-                _column(R, t, axis, revolute, j, b, cb)
+                column(R, t, axis, revolute, j, b, cb)
             acc = np.float32(0.0)
             for c in range(dim):
                 acc += n[c] * ((ca[c] if ma else np.float32(0.0)) - (cb[c] if mb else np.float32(0.0)))
             g_out[j] = acc / norm * inv_pl[arg]
+
+
+@njit(cache=True, inline="always")
+def _mix(p, raw, cm, Jm, radius, blend):  # pragma: no cover
+    """The network's value blended with the first-order estimate (first_order.Blend.mix)."""
+    if blend[1] <= 0:
+        return raw
+    e, s = estimate(p, cm[:, : p.shape[0]], Jm, radius)
+    w = weight(e, depth_ratio(p, cm, s, radius), blend)[0]
+    return w * e + (1 - w) * raw
 
 
 @njit(cache=True)
@@ -315,11 +312,12 @@ def _eq4(vals, d_s):  # pragma: no cover
 @njit(cache=True)
 def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no cover
     """One configuration: ``(distance, index, network rows)``; the gradient into ``g_out``."""
-    parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, moving = kin
+    parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, moving, anc = kin
     radius_m, inv_lip, gap_tol, p_lo, p_hi, e_origin, e_axis, e_rho, e_z, e_radius, group_of, group_radius, group_inv_lip, moves = geo
     centre_q, half_q, Wq_t, fv = qnet
     freqs, Wp_t, Ws, Wts, w_head, code, residual = net[2], net[3], net[5], net[6], net[8], net[10], net[11]
-    margin, cap, cull, first, grad = rules
+    margin, cap, cull, first, grad, blend = rules
+    none = blend[1]  # 0: the first-order blend is off
     neg_cap = np.float32(-cap)  # float32, as stored: the fixed-point test below compares equal
     J, N, W, dim = q.shape[0], pts.shape[0], Wq_t.shape[1], pts.shape[1]
     R = np.empty((J, 3, 3), dtype=np.float32)
@@ -328,6 +326,9 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
     cm = np.empty((moving.shape[0], 3), dtype=np.float32)
     for k in range(moving.shape[0]):
         centre(R, t, body, local, moving[k], cm[k])
+    Jm = np.empty((moving.shape[0] if none > 0 else 0, J, 3), dtype=np.float32)  # first-order estimate (first_order.py)
+    if none > 0:
+        jacobians(cm, moving, moves, R, t, axis, revolute, Jm)
     enc_q = np.empty(Wq_t.shape[0], dtype=np.float32)
     encode(q, centre_q, half_q, freqs, enc_q)
     fq = np.zeros(W, dtype=np.float32)
@@ -369,6 +370,9 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
     d_s = min(max(d_s_net, s_lo), s_hi)  # certified: the true self term lies inside
     kept = rows[: min(CHUNK, n1 + 1)].copy()  # the points whose pre-activations stay in bufs[0:2]
     evaluated = n1 + 1
+    mixv = np.full(N, np.nan, dtype=np.float32)  # the network blended with the first-order estimate
+    for r in range(1, n1 + 1):
+        mixv[rows[r]] = _mix(pts[rows[r]], rawv[rows[r]], cm, Jm, radius_m, blend)
     vals = np.full(N, np.inf, dtype=np.float32)
     for i in range(N):
         if cls[i] == 1:
@@ -376,7 +380,7 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
         elif cls[i] == 2:  # d_c = -cap; eq. 3 gives max(d_s, -cap) = d_s when d_s < 0
             vals[i] = d_s if d_s < 0 else neg_cap
         elif chosen[i]:
-            vals[i] = _rule(d_s, rawv[i], lb[i], ub[i], margin)
+            vals[i] = _rule(d_s, mixv[i], lb[i], ub[i], margin)
     if staged:
         n2 = _round_two(pts, cls, chosen, key, lb, ub, vals, cm, geo, d_s, margin, rows)
         if n2 > 0:
@@ -386,16 +390,17 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
             evaluate_rows(rows, n2, pts, fq, fv, net, bufs, False, out, rawv)
             evaluated += n2
             for r in range(n2):
-                vals[rows[r]] = _rule(d_s, rawv[rows[r]], lb[rows[r]], ub[rows[r]], margin)
+                mixv[rows[r]] = _mix(pts[rows[r]], rawv[rows[r]], cm, Jm, radius_m, blend)
+                vals[rows[r]] = _rule(d_s, mixv[rows[r]], lb[rows[r]], ub[rows[r]], margin)
     dist, idx = _eq4(vals, d_s)
     if not grad:
         return dist, idx, evaluated
     if idx >= 0 and dist == neg_cap:  # a base-fixed point decides: no gradient
         g_out[:] = 0.0
-    elif idx >= 0 and lb[idx] > 0 and lb[idx] > rawv[idx]:  # the lower bound decided: its gradient
+    elif idx >= 0 and lb[idx] > 0 and lb[idx] > mixv[idx]:  # the lower bound decided: its gradient
         s = _bounds(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[1]
         _bound_gradient(pts[idx], cm, s, inv_lip, moving, moves, R, t, axis, revolute, g_out)
-    elif idx >= 0 and ub[idx] < 0 and ub[idx] < rawv[idx]:  # the upper bound decided
+    elif idx >= 0 and ub[idx] < 0 and ub[idx] < mixv[idx]:  # the upper bound decided
         s = _bounds(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[3]
         _bound_gradient(pts[idx], cm, s, inv_lip, moving, moves, R, t, axis, revolute, g_out)
     elif idx < 0 and abs(d_s - d_s_net) > 1e-5:  # an end of the self term's interval decided (as query.py)
@@ -412,6 +417,16 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
             r = 0
         qn = enc_q.reshape(J, -1)[:, 0].copy()
         row_gradient(bufs[0], bufs[1], r, qn, freqs, half_q, Wq_t, Wts, w_head, code, residual, g_out)
+        if idx >= 0 and none > 0:  # the blend: w grad e + (1 - w) grad d_hat + (e - d_hat) dw/de grad e
+            e, s = estimate(pts[idx], cm[:, :dim], Jm, radius_m)
+            w, dw_de, dw_dx = weight(e, depth_ratio(pts[idx], cm, s, radius_m), blend)
+            if w > 0 or dw_de != 0 or dw_dx != 0:
+                ge, gx = np.empty(J, dtype=np.float32), np.empty(J, dtype=np.float32)
+                estimate_gradient(pts[idx], cm, Jm, s, radius_m, moving, moves, anc, R, axis, revolute, ge)
+                depth_gradient(pts[idx], cm, Jm, s, radius_m, gx)
+                k = e - rawv[idx]
+                for j in range(J):
+                    g_out[j] = w * ge[j] + (1 - w) * g_out[j] + k * (dw_de * ge[j] + dw_dx * gx[j])
     return dist, idx, evaluated
 
 

@@ -29,7 +29,7 @@ class CompiledQuery:
         dof = net.dof
         parent, revolute, P_R, P_t, P_K, P_K2, axis = chain_arrays(robot.chain, np.float32)
         self.kin = (parent, revolute, P_R, P_t, P_K, P_K2, axis, robot.sphere_body.numpy().astype(np.int64),
-                    robot._sphere_local.astype(np.float32), bounds.moving.cpu().numpy().astype(np.int64))
+                    robot._sphere_local.astype(np.float32), bounds.moving.cpu().numpy().astype(np.int64), robot.chain.ancestors())
         group_of = np.zeros(len(bounds.moving), dtype=np.int64)
         for k, members in enumerate(bounds.groups):
             group_of[members.cpu().numpy()] = k
@@ -46,6 +46,11 @@ class CompiledQuery:
                     np.stack([_f32(b) for _, b in net.blocks]),
                     _f32(net.w_head), np.float32(net.b_head), ACTIVATION_CODES[net.act], bool(net.residual))
         self.dof = dof
+        self.field = field  # its blend is read at every call (first_order.py)
+
+    def _blend(self) -> np.ndarray:
+        b = self.field.blend
+        return np.array([b.full, b.none, b.inside_full, b.inside_none], dtype=np.float32)
 
     def __call__(self, q32: torch.Tensor, pts: torch.Tensor, margin: float, cap: float, cull: bool, grad: bool):
         """``q32 (B, dof)``, ``pts (1|B, N, dim)`` float32 CPU -> distance ``(B,)``, index ``(B,)``,
@@ -55,7 +60,7 @@ class CompiledQuery:
         B = q.shape[0]
         dist, idx = np.empty(B, np.float32), np.empty(B, np.int64)
         g, evaluated = np.zeros((B, self.dof), np.float32), np.zeros(B, np.int64)
-        rules = (float(margin), float(cap), bool(cull), FIRST, bool(grad))
+        rules = (float(margin), float(cap), bool(cull), FIRST, bool(grad), self._blend())
         args = (self.kin, self.geo, self.selfb, self.qnet, self.net, rules)
         threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
         if threads <= 1:

@@ -26,6 +26,7 @@ from ..net.model import CSSDFNet
 from .culling import CullingBounds
 from .everywhere import Everywhere
 from .fast_net import FastNet
+from .first_order import Blend, estimate_and_gradient
 from .self_bounds import SelfBounds
 from .query import SELF, Context, FieldQuery, Kept, decider_rows, first_pass, pair_points, point_values, reduce_eq4
 
@@ -55,6 +56,7 @@ class DistanceField:
         self.cap = cspace_cap(robot)
         self.everywhere = Everywhere(robot)  # points that collide in every configuration (rule 1)
         self.self_bounds = SelfBounds(robot, self.cap)  # the certified interval of the self term
+        self.blend = Blend.from_meta(self.meta)  # first-order estimate near the robot (first_order.py)
         self._device = torch.device("cpu")
         self.engine = engine  # "auto": the compiled kernel on the CPU, torch elsewhere (docs/query.md)
         self._compiled = None
@@ -126,8 +128,9 @@ class DistanceField:
     def _context(self, q32: torch.Tensor, pts: torch.Tensor):
         """The shared query context and the masks ``outside`` and ``fixed`` ``(1|B, N)``."""
         centres = self.robot._spheres3(q32)[..., : self.robot.workspace_dim]  # float32 in, float32 out
+        J = self.robot._sphere_jacobian(q32)[:, self.bounds.moving] if self.blend.on else None
         ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), centres, pts, self.margin, self.cap,
-                      self.self_bounds.interval(q32, centres))
+                      self.self_bounds.interval(q32, centres), self.blend, J)
         outside = ((pts < self._p_lower) | (pts > self._p_upper)).any(-1)
         return ctx, outside, self.everywhere.mask(pts)
 
@@ -209,6 +212,14 @@ class DistanceField:
                 p_sel = torch.where((idx == SELF)[:, None], p_sel, pair_points(ctx.points, torch.arange(B, device=idx.device), idx.clamp_min(0)))
             raw, g = self.net.distance_and_gradient(q32, p_sel)
         fixed_hit = (idx >= 0) & (dist == -self.cap)  # a base-fixed point decides: no gradient
+        pair = (idx >= 0) & ~fixed_hit
+        if self.blend.on and pair.any():  # the first-order blend's value and exact gradient (first_order.py)
+            rows = pair.nonzero(as_tuple=True)[0]
+            e, ge, w, gw = estimate_and_gradient(self.robot, q32[rows], pair_points(ctx.points, rows, idx[rows]), self.bounds.moving, self.blend)
+            r0 = raw[rows].double()
+            g[rows] = (w[:, None] * ge + (1 - w[:, None]) * g[rows].double() + (e - r0)[:, None] * gw).to(g)
+            raw = raw.clone()
+            raw[rows] = (w * e + (1 - w) * r0).to(raw)
         # where a certified bound moved the network (beyond float32 round-off of two evaluations), the
         # value is the bound and so is its gradient: LB (lifted), UB (lowered), the self interval
         moved = ~fixed_hit & ((dist - raw).abs() > 1e-5)

@@ -1,6 +1,7 @@
 """Eq. 4 over a point set, with certified culling (docs/query.md).
 
-Per point the value is ``v_i = eq3(d_s_hat, clamp(d_hat(q, p_i), LB_i, UB_i))``: the network's own self
+Per point the value is ``v_i = eq3(d_s_hat, clamp(mix(d_hat(q, p_i), e_i), LB_i, UB_i))`` (``mix``: the
+first-order blend near the robot, first_order.py): the network's own self
 term ``d_s_hat = d_hat(q, virtual point)``, clamped into its certified interval (self_bounds.py),
 closes eq. 3, and the certified bounds of the true ``d_c`` (culling.py: ``LB_i > 0`` when no sphere is
 near p, ``UB_i < 0`` when a sphere holds it) correct the network wherever it leaves them. True values
@@ -22,6 +23,7 @@ from dataclasses import dataclass
 import torch
 
 from .fast_net import FastNet
+from .first_order import Blend, estimate
 
 SELF = -1  # index reported when the self term (self-collision / joint limits) decides
 
@@ -60,6 +62,8 @@ class Context:
     margin: float
     cap: float
     self_interval: tuple[torch.Tensor, torch.Tensor] | None = None  # (lo, hi) (B,): self_bounds.py
+    blend: Blend = Blend()  # first_order.py; off unless the field sets it
+    jacobians: torch.Tensor | None = None  # (B, S_moving, dim, dof), for the first-order estimate
 
 
 @dataclass
@@ -84,6 +88,18 @@ def pair_raw(ctx: Context, b_idx, p_idx, chunk: int = 16384) -> torch.Tensor:
         # p features per pair: ~3 % of the trunk's cost, and only for points that are evaluated
         out[s : s + chunk] = ctx.net.trunk(ctx.fq[b] + ctx.net.p_features(pair_points(ctx.points, b, i)))
     return out
+
+
+def mixed(ctx: Context, b, i, raw: torch.Tensor, chunk: int = 4096) -> torch.Tensor:
+    """The network's values at the pairs ``(b, i)`` blended with the first-order estimate (first_order.py)."""
+    if not ctx.blend.on or b.numel() == 0:
+        return raw
+    e, x = raw.new_empty(b.numel()), raw.new_empty(b.numel())
+    moving = ctx.bounds.moving
+    for s in range(0, b.numel(), chunk):
+        bb, ii = b[s : s + chunk], i[s : s + chunk]
+        e[s : s + chunk], x[s : s + chunk] = estimate(ctx.jacobians[bb], ctx.centres[bb][:, moving], ctx.bounds.radius, pair_points(ctx.points, bb, ii))
+    return ctx.blend.mix(raw, e, x)
 
 
 def first_pass(ctx: Context, b, i, keep: bool) -> tuple[torch.Tensor, Kept]:
@@ -118,7 +134,7 @@ def _evaluate(ctx: Context, vals: torch.Tensor, d_s: torch.Tensor, b, i, lb, ub)
     ev = ~far
     if ev.any():
         b, i = b[ev], i[ev]
-        vals[b, i] = rule_values(d_s[b], pair_raw(ctx, b, i), lb[ev], ub[ev], ctx.margin)
+        vals[b, i] = rule_values(d_s[b], mixed(ctx, b, i, pair_raw(ctx, b, i)), lb[ev], ub[ev], ctx.margin)
     return int(ev.sum())
 
 
@@ -141,7 +157,7 @@ def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, f
     vals = torch.where(outside, d_s[:, None], torch.full((B, N), float("inf"), device=d_s.device))
     # collides everywhere: d_c = -cap; eq. 3 then gives max(d_s, -cap) = d_s when d_s < 0
     vals = torch.where(fixed, torch.where(d_s < 0, d_s, -ctx.cap)[:, None], vals)
-    vals[b, i] = rule_values(d_s[b], kept.raw[B:], lb, ub, ctx.margin)
+    vals[b, i] = rule_values(d_s[b], mixed(ctx, b, i, kept.raw[B:]), lb, ub, ctx.margin)
     n = b.numel()
     if coarse is None:
         return vals, d_s, n, kept

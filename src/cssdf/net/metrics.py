@@ -1,6 +1,7 @@
 """Evaluation metrics of a distance network on labelled samples (paper §IV ablation, plus the FNR).
 
-- MAE (rad); gradient direction similarity = mean cosine between predicted and label gradients.
+- MAE (rad); gradient direction similarity = mean cosine between predicted and label gradients;
+  gradient norm error = mean ``| |grad d_hat| - 1 |`` (a distance has unit gradient almost everywhere).
 - Boundary band: samples with ``|d| < 0.05 rad`` (``N_B``). FPR = share of the band predicted colliding
   while free (d_hat < 0, d > 0), the paper's definition; FNR = share of the band predicted free while
   colliding (d_hat > 0, d < 0): the unsafe error. Both are normalised by ``N_B`` as in the paper.
@@ -29,6 +30,7 @@ class Metrics:
     class_ratio: float
     mae_by_abs_d: dict[str, float]
     max_error: float
+    grad_norm_error: float = float("nan")  # mean | |g_hat| - 1 |: the eikonal property, labels have unit gradients
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -39,6 +41,7 @@ class Metrics:
             ("MAE (rad)", f"{self.mae:.4f}"),
             ("max |error| (rad)", f"{self.max_error:.4f}"),
             ("gradient similarity", f"{self.grad_similarity:.4f}"),
+            ("gradient norm error", f"{self.grad_norm_error:.4f}"),
             ("boundary FPR", f"{100 * self.fpr:.2f} %"),
             ("boundary FNR", f"{100 * self.fnr:.2f} %"),
             ("BSR", f"{100 * self.bsr:.2f} %"),
@@ -73,6 +76,7 @@ def metrics_from_predictions(d_hat: torch.Tensor, g_hat: torch.Tensor, d: torch.
         class_ratio=float((d < 0).double().mean()),
         mae_by_abs_d=bins,
         max_error=float(err.max()),
+        grad_norm_error=float((g_hat.norm(dim=-1) - 1.0).abs().mean()),
     )
 
 
