@@ -7,19 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from cssdf.field import load_field
 from cssdf.field.culling import GAP_TOL
 from cssdf.groundtruth.oracle import Oracle
-
-
-@pytest.fixture(scope="module")
-def fields():
-    out = {}
-    for name in ("panda", "planar2"):
-        comp, ref = load_field(name), load_field(name)
-        comp.engine, ref.engine = "compiled", "torch"
-        out[name] = comp, ref
-    return out
+from tests.field.helpers import near_spheres
 
 
 def _configurations(robot, n, gen, spread=0.3):
@@ -32,15 +22,7 @@ def _configurations(robot, n, gen, spread=0.3):
 
 def _near_surfaces(robot, q, gen, depth=0.03):
     """One point per configuration within ``depth`` of a random moving sphere's surface, inside or out."""
-    sph = robot.spheres(q)
-    moving = (robot.sphere_body >= 0).nonzero()[:, 0]
-    k = moving[torch.randint(len(moving), (len(q),), generator=gen)]
-    rows = torch.arange(len(q))
-    u = torch.randn(len(q), robot.workspace_dim, generator=gen)
-    u = u / u.norm(dim=1, keepdim=True)
-    r = sph[rows, k, -1] + (2 * torch.rand(len(q), generator=gen) - 1) * depth
-    # never the centre itself: there |p - c| has no derivative (a cone tip), nor has anything built on it
-    return sph[rows, k, : robot.workspace_dim] + u * r.clamp_min(0.1 * sph[rows, k, -1])[:, None]
+    return near_spheres(robot, q, gen, -depth, depth)
 
 
 def _exact_sign_known(field, q, p):

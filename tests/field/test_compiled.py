@@ -6,28 +6,12 @@ import torch
 
 from cssdf.errors import InvalidInputError
 from cssdf.field import load_field
-
-
-@pytest.fixture(scope="module")
-def fields():
-    out = {}
-    for name in ("panda", "planar2"):
-        comp, ref = load_field(name), load_field(name)
-        comp.engine, ref.engine = "compiled", "torch"
-        out[name] = comp, ref
-    return out
+from tests.field.helpers import near_spheres
 
 
 def _near_spheres(robot, q, gen, spread=0.15):
     """One point per configuration just outside a random moving sphere: where the bound can decide."""
-    sph = robot.spheres(q)
-    moving = (robot.sphere_body >= 0).nonzero()[:, 0]
-    k = moving[torch.randint(len(moving), (len(q),), generator=gen)]
-    rows = torch.arange(len(q))
-    d = torch.randn(len(q), robot.workspace_dim, generator=gen)
-    d = d / d.norm(dim=1, keepdim=True)
-    dist = sph[rows, k, -1] + torch.rand(len(q), generator=gen) * spread
-    return sph[rows, k, : robot.workspace_dim] + d * dist[:, None]
+    return near_spheres(robot, q, gen, 0.0, spread)
 
 
 def _agree(a, b):

@@ -68,18 +68,25 @@ def estimate(p, cm, Jm, radius):  # pragma: no cover
     return best, arg
 
 
+@njit(cache=True, inline="always")
+def unit_towards(p, cm, s, n):  # pragma: no cover
+    """``n`` := the unit vector from sphere s's centre to p (first ``dim`` entries); returns the distance."""
+    d2 = np.float32(0.0)
+    for a in range(p.shape[0]):
+        n[a] = p[a] - cm[s, a]
+        d2 += n[a] * n[a]
+    dist = max(np.sqrt(d2), np.float32(1e-12))
+    for a in range(p.shape[0]):
+        n[a] /= dist
+    return dist
+
+
 @njit(cache=True)
 def estimate_gradient(p, cm, Jm, s, radius, sphere, moves, anc, R, axis, revolute, g_out):  # pragma: no cover
     """``de/dq`` for the estimate's sphere s (module doc) into ``g_out (dof,)``."""
     dim, J = p.shape[0], Jm.shape[1]
     n = np.zeros(3, dtype=np.float32)
-    d2 = np.float32(0.0)
-    for a in range(dim):
-        n[a] = p[a] - cm[s, a]
-        d2 += n[a] * n[a]
-    dist = max(np.sqrt(d2), np.float32(1e-12))
-    for a in range(dim):
-        n[a] /= dist
+    dist = unit_towards(p, cm, s, n)
     nJ = np.zeros(J, dtype=np.float32)  # n . J_k = -grad h_k
     for k in range(J):
         for a in range(dim):
@@ -151,15 +158,10 @@ def depth_ratio(p, cm, s, radius):  # pragma: no cover
 @njit(cache=True)
 def depth_gradient(p, cm, Jm, s, radius, g_out):  # pragma: no cover
     """``dx/dq = (n . J_k) / r_s`` (x = -h_s / r_s, grad h_s = -J_s^T n)."""
-    dim = p.shape[0]
     n = np.zeros(3, dtype=np.float32)
-    d2 = np.float32(0.0)
-    for a in range(dim):
-        n[a] = p[a] - cm[s, a]
-        d2 += n[a] * n[a]
-    dist = max(np.sqrt(d2), np.float32(1e-12))
+    unit_towards(p, cm, s, n)
     for k in range(Jm.shape[1]):
         acc = np.float32(0.0)
-        for a in range(dim):
-            acc += n[a] / dist * Jm[s, k, a]
+        for a in range(p.shape[0]):
+            acc += n[a] * Jm[s, k, a]
         g_out[k] = acc / radius[s]

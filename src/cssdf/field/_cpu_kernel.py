@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from ..robots._fk_kernels import centre, fk
-from ._cpu_first_order import column, depth_gradient, depth_ratio, estimate, estimate_gradient, jacobians, weight
+from ._cpu_first_order import column, depth_gradient, depth_ratio, estimate, estimate_gradient, jacobians, unit_towards, weight
 from ._cpu_net import CHUNK, encode, evaluate_rows, row_gradient
 
 
@@ -111,11 +111,7 @@ def _bound_gradient(p, cm, s, inv_lip, sphere, moves, R, t, axis, revolute, g_ou
     ``(|p - c_s| - r_s -+ tol) / lip_s`` there; n: unit vector c_s -> p)."""
     dim = p.shape[0]
     n = np.zeros(3, dtype=np.float32)
-    norm = np.float32(0.0)
-    for a in range(dim):
-        n[a] = p[a] - cm[s, a]
-        norm += n[a] * n[a]
-    norm = max(np.sqrt(norm), np.float32(1e-12))
+    unit_towards(p, cm, s, n)
     col = np.zeros(3, dtype=np.float32)
     for j in range(g_out.shape[0]):
         g_out[j] = 0.0
@@ -125,7 +121,7 @@ def _bound_gradient(p, cm, s, inv_lip, sphere, moves, R, t, axis, revolute, g_ou
         acc = np.float32(0.0)
         for a in range(dim):
             acc += n[a] * col[a]
-        g_out[j] = -acc / norm * inv_lip[s]
+        g_out[j] = -acc * inv_lip[s]
 
 
 @njit(cache=True)
