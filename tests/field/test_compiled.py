@@ -6,6 +6,7 @@ import torch
 
 from cssdf.errors import InvalidInputError
 from cssdf.field import load_field
+from cssdf.field.first_order import Blend
 from tests.field.helpers import near_spheres
 
 
@@ -34,10 +35,12 @@ def test_compiled_matches_torch_on_random_clouds(fields, name):
     _agree(comp.query(q[:3], pts), ref.query(q[:3], pts))  # the serial kernel (B < 4)
 
 
-def test_bound_decided_gradient_matches_torch(fields):
-    comp, ref = fields["panda"]
+def test_bound_decided_gradient_matches_torch():
+    comp, ref = load_field("panda"), load_field("panda")
+    comp.engine, ref.engine = "compiled", "torch"
+    comp.blend = ref.blend = Blend()  # the shipped blend's estimate is >= LB near the robot: LB rarely lifts it
     gen = torch.Generator().manual_seed(1)
-    q = comp.robot.sample_configurations(4000, generator=gen)  # with the first-order blend the bound rarely lifts
+    q = comp.robot.sample_configurations(800, generator=gen)
     pts = _near_spheres(comp.robot, q, gen)[:, None, :]
     a, b = comp.query(q, pts), ref.query(q, pts)
     rows = torch.arange(len(q))

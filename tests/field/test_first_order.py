@@ -9,7 +9,7 @@ import torch
 from cssdf.errors import FileFormatError, InvalidInputError
 from cssdf.experiments.ship import EIKONAL_SLACK, choose_blend, field_metrics, held_out_samples
 from cssdf.field import load_field
-from cssdf.field.first_order import Blend, estimate_and_gradient
+from cssdf.field.first_order import Blend, estimate
 from cssdf.groundtruth.oracle import Oracle
 from tests.field.test_certified_signs import _configurations, _fd_checked, _near_surfaces
 
@@ -29,7 +29,8 @@ def test_estimate_is_exact_to_first_order_at_the_boundary(fields):
     gen = torch.Generator().manual_seed(0)
     q = _configurations(robot, 400, gen)[:200]  # within the limits
     p = _near_surfaces(robot, q, gen, depth=0.004)
-    e, _, _, _ = estimate_and_gradient(robot, q, p, fields[1].bounds.moving, ON)
+    moving = fields[1].bounds.moving
+    e, _ = estimate(robot.sphere_jacobian(q)[:, moving], robot.spheres(q)[:, moving, :3], fields[1].bounds.radius, p)
     d_c, _, _ = Oracle(robot).point_distance(q.double().numpy(), p.double().numpy())
     near = np.abs(d_c) < 0.01
     assert near.sum() >= 50

@@ -125,11 +125,10 @@ def _bound_gradient(p, cm, s, inv_lip, sphere, moves, R, t, axis, revolute, g_ou
 
 
 @njit(cache=True)
-def _self_interval(q, R, t, kin, selfb, dim, cap, gap_tol, out):  # pragma: no cover
-    """The certified interval of the self term (self_bounds.py) -> ``lo, hi``; ``out`` (int64, 4)
-    receives how each end is given: ``kind_lo, kind_hi`` (0 none, 1 face, 2 box, 3 pair) and
-    ``arg_lo, arg_hi`` (face = joint * 2 + side for a face, pair index for a pair)."""
-    body, local = kin[7], kin[8]
+def _self_interval(q, call, selfb, dim, cap, gap_tol, out):  # pragma: no cover
+    """The certified interval of the self term (self_bounds.py) -> ``lo, hi``, from every sphere's
+    centre ``call (S, 3)``; ``out`` (int64, 4) receives how each end is given: ``kind_lo, kind_hi`` (0
+    none, 1 face, 2 box, 3 pair) and ``arg_lo, arg_hi`` (face = joint * 2 + side, or the pair index)."""
     pi, pj, rsum, inv_pl, q_lo, q_hi = selfb
     J = q.shape[0]
     lim, face, box2 = np.float32(np.inf), 0, np.float32(0.0)
@@ -141,13 +140,10 @@ def _self_interval(q, R, t, kin, selfb, dim, cap, gap_tol, out):  # pragma: no c
         e = max(q_lo[j] - q[j], q[j] - q_hi[j], np.float32(0.0))
         box2 += e * e
     minus, k_minus, plus, k_plus = np.float32(np.inf), 0, np.float32(np.inf), 0
-    a, b = np.empty(3, dtype=np.float32), np.empty(3, dtype=np.float32)
     for k in range(pi.shape[0]):
-        centre(R, t, body, local, pi[k], a)
-        centre(R, t, body, local, pj[k], b)
         d2 = np.float32(0.0)
         for c in range(dim):
-            d2 += (a[c] - b[c]) ** 2
+            d2 += (call[pi[k], c] - call[pj[k], c]) ** 2
         g = np.sqrt(d2) - rsum[k]
         if (g - gap_tol) * inv_pl[k] < minus:
             minus, k_minus = (g - gap_tol) * inv_pl[k], k
@@ -319,12 +315,12 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
     R = np.empty((J, 3, 3), dtype=np.float32)
     t = np.empty((J, 3), dtype=np.float32)
     fk(q, parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t)
+    call = np.empty((body.shape[0], 3), dtype=np.float32)  # every sphere's centre (the self term's pairs)
+    for k in range(body.shape[0]):
+        centre(R, t, body, local, k, call[k])
     cm = np.empty((moving.shape[0], 3), dtype=np.float32)
     for k in range(moving.shape[0]):
-        centre(R, t, body, local, moving[k], cm[k])
-    Jm = np.empty((moving.shape[0] if none > 0 else 0, J, 3), dtype=np.float32)  # first-order estimate (first_order.py)
-    if none > 0:
-        jacobians(cm, moving, moves, R, t, axis, revolute, Jm)
+        cm[k] = call[moving[k]]
     enc_q = np.empty(Wq_t.shape[0], dtype=np.float32)
     encode(q, centre_q, half_q, freqs, enc_q)
     fq = np.zeros(W, dtype=np.float32)
@@ -362,10 +358,13 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
     rawv = np.full(N, np.nan, dtype=np.float32)
     d_s_net = evaluate_rows(rows, n1 + 1, pts, fq, fv, net, bufs, True, out, rawv)
     ends = np.zeros(4, dtype=np.int64)
-    s_lo, s_hi = _self_interval(q, R, t, kin, selfb, dim, cap, gap_tol, ends)
+    s_lo, s_hi = _self_interval(q, call, selfb, dim, cap, gap_tol, ends)
     d_s = min(max(d_s_net, s_lo), s_hi)  # certified: the true self term lies inside
     kept = rows[: min(CHUNK, n1 + 1)].copy()  # the points whose pre-activations stay in bufs[0:2]
     evaluated = n1 + 1
+    Jm = np.empty((moving.shape[0] if none > 0 and todo > 0 else 0, J, 3), dtype=np.float32)  # first_order.py
+    if Jm.shape[0]:
+        jacobians(cm, moving, moves, R, t, axis, revolute, Jm)
     mixv = np.full(N, np.nan, dtype=np.float32)  # the network blended with the first-order estimate
     for r in range(1, n1 + 1):
         mixv[rows[r]] = _mix(pts[rows[r]], rawv[rows[r]], cm, Jm, radius_m, blend)

@@ -26,7 +26,7 @@ from ..net.model import CSSDFNet
 from .culling import CullingBounds
 from .everywhere import Everywhere
 from .fast_net import FastNet
-from .first_order import Blend, estimate_and_gradient
+from .first_order import Blend, blended_and_gradient
 from .self_bounds import SelfBounds
 from .query import SELF, Context, FieldQuery, Kept, decider_rows, first_pass, pair_points, point_values, reduce_eq4
 
@@ -188,7 +188,9 @@ class DistanceField:
             return True
         if not cull and batch * points > AUTO_TORCH_PAIRS:
             return False
-        return batch < AUTO_TORCH_BATCH or points > AUTO_TORCH_BATCH_POINTS
+        # the first-order blend costs the torch path a Jacobian per configuration and a backward pass
+        # (measured, 64 x 1e3 points with the gradient: torch 33.5 ms, compiled 15.4 ms): compiled
+        return self.blend.on or batch < AUTO_TORCH_BATCH or points > AUTO_TORCH_BATCH_POINTS
 
     def _query_compiled(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
         if self._compiled is None:
@@ -215,11 +217,10 @@ class DistanceField:
         pair = (idx >= 0) & ~fixed_hit
         if self.blend.on and pair.any():  # the first-order blend's value and exact gradient (first_order.py)
             rows = pair.nonzero(as_tuple=True)[0]
-            e, ge, w, gw = estimate_and_gradient(self.robot, q32[rows], pair_points(ctx.points, rows, idx[rows]), self.bounds.moving, self.blend)
-            r0 = raw[rows].double()
-            g[rows] = (w[:, None] * ge + (1 - w[:, None]) * g[rows].double() + (e - r0)[:, None] * gw).to(g)
+            v, gv, w = blended_and_gradient(self.robot, q32[rows], pair_points(ctx.points, rows, idx[rows]), raw[rows], self.bounds.moving, self.blend)
+            g[rows] = (gv + (1 - w[:, None]) * g[rows].double()).to(g)
             raw = raw.clone()
-            raw[rows] = (w * e + (1 - w) * r0).to(raw)
+            raw[rows] = v.to(raw)
         # where a certified bound moved the network (beyond float32 round-off of two evaluations), the
         # value is the bound and so is its gradient: LB (lifted), UB (lowered), the self interval
         moved = ~fixed_hit & ((dist - raw).abs() > 1e-5)

@@ -94,9 +94,10 @@ def estimate(J: torch.Tensor, centres: torch.Tensor, radius: torch.Tensor, point
     return e, (radius[s] - dist[rows, s]) / radius[s]
 
 
-def estimate_and_gradient(robot, q: torch.Tensor, points: torch.Tensor, moving: torch.Tensor, blend: Blend):
-    """``e, w`` and their exact gradients ``(M, dof)`` for one point per configuration (autograd through
-    the differentiable kinematics, float64; the compiled kernel has the closed form)."""
+def blended_and_gradient(robot, q: torch.Tensor, points: torch.Tensor, raw: torch.Tensor, moving: torch.Tensor, blend: Blend):
+    """``v = w e + (1 - w) raw`` and ``dv/dq`` minus the ``(1 - w) grad raw`` term (the caller has the
+    network's gradient), plus ``w``, for one point per configuration: one backward pass through the
+    differentiable kinematics, float64 (the compiled kernel has the closed form)."""
     with torch.enable_grad():
         qd = q.detach().double().requires_grad_(True)
         dim = robot.workspace_dim
@@ -104,6 +105,6 @@ def estimate_and_gradient(robot, q: torch.Tensor, points: torch.Tensor, moving: 
         J = robot._sphere_jacobian(qd)[:, moving]
         e, x = estimate(J, centres, robot.sphere_radius.double()[moving], points.double())
         w = blend.weight(e, x)
-        (ge,) = torch.autograd.grad(e.sum(), qd, retain_graph=True)
-        (gw,) = torch.autograd.grad(w.sum(), qd, allow_unused=True)
-    return e.detach(), ge, w.detach(), gw if gw is not None else torch.zeros_like(ge)
+        v = w * e + (1.0 - w) * raw.detach().double()  # raw held constant: its gradient is added outside
+        (g,) = torch.autograd.grad(v.sum(), qd)
+    return v.detach(), g, w.detach()
