@@ -15,7 +15,6 @@ import time
 import numpy as np
 
 from .._io import atomic_write_text
-
 from ..bench.timing import markdown_table
 from ..data.generate import GenerateConfig, _shard_samples
 from ..data.sampling import SamplingConfig

@@ -127,7 +127,10 @@ def estimate_gradient(p, cm, Jm, s, radius, sphere, moves, anc, R, axis, revolut
         g_out[k] = -nJ[k] / gn - h * Hg / (gn * gn * gn)
 
 
-DEPTH_FULL, DEPTH_NONE = 0.25, 0.5  # first_order.py: the estimate fades out between these depths / radius
+# Deep in a sphere the estimate means nothing (at the centre n is undefined and |grad h| arbitrary): it is
+# faded out between a quarter and half of the sphere's radius deep, whatever |e| says. Defined here, in
+# the compiled module, so that changing them invalidates numba's cache; first_order.py imports them.
+DEPTH_FULL, DEPTH_NONE = 0.25, 0.5
 
 
 @njit(cache=True, inline="always")

@@ -128,7 +128,7 @@ class DistanceField:
     def _context(self, q32: torch.Tensor, pts: torch.Tensor):
         """The shared query context and the masks ``outside`` and ``fixed`` ``(1|B, N)``."""
         centres = self.robot._spheres3(q32)[..., : self.robot.workspace_dim]  # float32 in, float32 out
-        J = self.robot._sphere_jacobian(q32)[:, self.bounds.moving] if self.blend.on else None
+        J = self.robot._sphere_jacobian(q32)[:, self.bounds.moving] if self.blend.on and pts.shape[1] else None
         ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), centres, pts, self.margin, self.cap,
                       self.self_bounds.interval(q32, centres), self.blend, J)
         outside = ((pts < self._p_lower) | (pts > self._p_upper)).any(-1)
@@ -169,9 +169,7 @@ class DistanceField:
     def _query_torch(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
         B = q32.shape[0]
         if pts.shape[1] == 0:
-            centres = self.robot._spheres3(q32)[..., : self.robot.workspace_dim]
-            ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), centres, pts, self.margin, self.cap,
-                          self.self_bounds.interval(q32, centres))
+            ctx, _, _ = self._context(q32, pts)
             d_s, kept = first_pass(ctx, q32.new_zeros(0, dtype=torch.long), q32.new_zeros(0, dtype=torch.long), grad)
             dist, idx, evaluated = d_s, torch.full((B,), SELF, dtype=torch.long, device=q32.device), B
         else:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import torch
 
 from ..errors import FileFormatError, InvalidInputError
+from ._cpu_first_order import DEPTH_FULL, DEPTH_NONE  # one definition for both engines
 
 
 @dataclass(frozen=True)
@@ -70,9 +71,6 @@ class Blend:
         return w * e + (1.0 - w) * raw
 
 
-# Deep in a sphere the estimate means nothing (at the centre n is undefined and |grad h| arbitrary): it is
-# faded out between a quarter and half of the sphere's radius deep, whatever |e| says.
-DEPTH_FULL, DEPTH_NONE = 0.25, 0.5
 
 
 def _smooth_off(t: torch.Tensor) -> torch.Tensor:

@@ -41,7 +41,8 @@ class SelfBounds:
         return self
 
     def _pieces(self, q: torch.Tensor, centres: torch.Tensor):
-        """Per configuration: ``lim, face (joint index * 2 + side), box distance, pair bounds - / +``."""
+        """Per configuration: ``lim``, ``face`` (side * dof + joint; side 0 lower, 1 upper), the box
+        distance, the pair bounds ``-`` / ``+`` tolerance and their pairs."""
         lo, hi = self.lower.to(q), self.upper.to(q)
         to_face = torch.cat([q - lo, hi - q], -1)  # (B, 2 dof): side 0 lower, 1 upper
         lim, face = to_face.min(-1)
@@ -59,22 +60,22 @@ class SelfBounds:
 
     def interval(self, q: torch.Tensor, centres: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``q (B, dof)``, sphere ``centres (B, S, dim)`` -> ``lo, hi (B,)`` with ``lo <= d_s <= hi``."""
-        lim, _, box, minus, _, plus, _ = self._pieces(q, centres)
+        return self._ends(self._pieces(q, centres))
+
+    def _ends(self, pieces) -> tuple[torch.Tensor, torch.Tensor]:
+        lim, _, box, minus, _, plus, _ = pieces
         outside = lim < 0
         hi = torch.where(outside, -box, torch.where(plus < 0, plus, lim))
         lo = torch.where(~outside & (minus > 0), torch.minimum(lim, minus), torch.full_like(lim, -self.cap))
         return lo, hi
 
-    def clamp(self, q: torch.Tensor, centres: torch.Tensor, d_s: torch.Tensor) -> torch.Tensor:
-        lo, hi = self.interval(q, centres)
-        return torch.minimum(torch.maximum(d_s, lo.to(d_s)), hi.to(d_s))
-
     def gradient(self, robot, q: torch.Tensor, centres: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
         """``(M, dof)``: the derivative of the interval end equal to ``value (M,)`` (a clamped self
         term): +-e_k for a limit face, ``-(q - clip) / |q - clip|`` outside the box, and for a pair
         ``n^T (J_a - J_b) / pair_lip`` (n: unit vector c_b -> c_a)."""
-        lim, face, box, minus, k_minus, plus, k_plus = self._pieces(q, centres)
-        lo, hi = self.interval(q, centres)
+        pieces = self._pieces(q, centres)
+        lim, face, box, minus, k_minus, plus, k_plus = pieces
+        lo, hi = self._ends(pieces)
         at_hi = (value.to(hi) - hi).abs() <= (value.to(lo) - lo).abs()
         outside = lim < 0
         kind_hi = torch.where(outside, BOX, torch.where(plus < 0, PAIR, FACE))
