@@ -20,6 +20,11 @@ KERNEL_SOURCES = (
     "groundtruth/brute_force.py",
     "groundtruth/validation.py",
     "groundtruth/spatial_hash.py",
+    "field/_cpu_kernel.py",
+    "field/_cpu_net.py",
+    "field/_cpu_first_order.py",
+    "field/_cpu_self_bounds.py",
+    "field/_cpu_escape.py",
 )
 
 

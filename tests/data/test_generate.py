@@ -37,7 +37,8 @@ def test_manifest_and_labels(planar, tmp_path):
     q, p = s["x"][:, :2].astype(np.float64), s["x"][:, 2:].astype(np.float64)
     # labels agree with the sphere model's collision test, gradients have unit length
     agree = (s["label"] == 1) == colliding(planar, q, p)
-    assert agree.mean() > 0.97  # float32 storage can flip samples lying on the boundary
+    assert agree.all()  # labelled at the stored (float32) inputs, boundary-mined samples included
+    assert doc["labels_at"] == "stored float32 inputs"
     fin = np.abs(s["d"]) < 5
     assert np.allclose(np.linalg.norm(s["grad"][fin], axis=1), 1, atol=1e-4)
 
@@ -174,3 +175,23 @@ def test_colliding_matches_sphere_distances(name):
     expected = inside | ((q < lo) | (q > hi)).any(-1) | self_hit
     assert 0.1 < inside.mean() < 0.9  # both classes present
     np.testing.assert_array_equal(colliding(robot, q, p), expected)
+
+
+def test_relabel_recomputes_labels_at_the_stored_inputs(planar, tmp_path):
+    from cssdf._io import atomic_write_json, file_sha256
+    from cssdf.data.relabel import relabel
+
+    _gen(planar, tmp_path / "r")
+    path = tmp_path / "r" / "shard_00001.npz"
+    good = load_shard(path)
+    bad = dict(good, d=-good["d"], label=1 - good["label"])  # labels of other inputs, as older datasets had
+    np.savez(path, **bad)
+    doc = json.loads((tmp_path / "r" / "manifest.json").read_text())
+    doc["shards"]["shard_00001.npz"]["sha256"] = file_sha256(path)
+    atomic_write_json(tmp_path / "r" / "manifest.json", doc)
+    out = relabel(tmp_path / "r", progress=False)
+    fixed = load_shard(path)
+    assert np.allclose(fixed["d"], good["d"], atol=1e-6) and np.array_equal(fixed["label"], good["label"])
+    assert np.array_equal(fixed["x"], good["x"])
+    assert all(r["relabelled"] for r in out["shards"].values()) and out["labels_at"].startswith("stored float32 inputs")
+    assert ShardDataset(tmp_path / "r").d.shape == (600,)  # the manifest's hashes match the rewritten shards

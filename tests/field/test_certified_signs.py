@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from cssdf.field.culling import GAP_TOL
+from cssdf.field.escape import Escape
 from cssdf.groundtruth.oracle import Oracle
 from tests.field.helpers import near_spheres
 
@@ -111,6 +112,14 @@ def _fd_checked(field, q, p, res, h=1e-3):
 @pytest.mark.parametrize("engine", ["compiled", "torch"])
 def test_bound_decided_gradients_match_finite_differences(fields, engine):
     field = fields["panda"][0 if engine == "compiled" else 1]
+    field.escape, shipped = Escape(), field.escape  # the escape would replace the bound where a sphere holds p
+    try:
+        _check_bound_gradients(field)
+    finally:
+        field.escape = shipped
+
+
+def _check_bound_gradients(field):
     robot = field.robot
     gen = torch.Generator().manual_seed(3)
     q = _configurations(robot, 400, gen).double()

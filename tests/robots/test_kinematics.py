@@ -140,3 +140,15 @@ def test_kernel_cache_is_keyed_by_kernel_source():
     assert len(d) == 16 and d == kernel_digest()
     if not os.environ.get("NUMBA_CACHE_DIR"):
         assert numba.config.CACHE_DIR.endswith(d)
+
+
+def test_every_compiled_module_keys_the_kernel_cache():
+    """numba checks only a kernel's own file; a module missing from the digest would leave stale inlined code."""
+    from pathlib import Path
+
+    import cssdf
+    from cssdf._numba_cache import KERNEL_SOURCES
+
+    root = Path(cssdf.__file__).parent
+    compiled = {str(f.relative_to(root)) for f in root.rglob("*.py") if "from numba import" in f.read_text()}
+    assert compiled <= set(KERNEL_SOURCES), compiled - set(KERNEL_SOURCES)

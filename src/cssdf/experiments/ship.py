@@ -20,6 +20,7 @@ import torch
 
 from ..data.dataset import ShardDataset
 from ..field.distance_field import DistanceField
+from ..field.escape import Escape
 from ..field.first_order import Blend
 from ..field.pretrained import PRETRAINED_DIR
 from ..net.checkpoint import check_robot, load_checkpoint, read_meta, save_checkpoint
@@ -57,29 +58,34 @@ BLENDS = ((0, 0, 0, 0), (0.1, 0.2, 0.05, 0.1), (0.2, 0.4, 0.1, 0.2), (0.4, 0.8, 
 EIKONAL_SLACK = 1.1  # a blend may raise the mean | |grad| - 1 | by at most 10 % over the network's
 
 
+ESCAPES = (0, 12, 24)  # candidate SQP iterations of the escape estimate (0: off; escape.py)
+
+
 def choose_blend(field: DistanceField, folder: str) -> tuple[Blend, list[str]]:
-    """The first-order blend for this model, chosen on a validation folder (never the test sets): the
-    highest gradient similarity among the candidates whose gradient norm error stays within
-    ``EIKONAL_SLACK`` of the blend-free field's (a blend can buy direction with steep gradients,
-    first_order.py). Returns it and the table of candidates."""
+    """The first-order blend and the escape estimate for this model, chosen together on a validation
+    folder (never the test sets): the highest gradient similarity among the candidates whose gradient
+    norm error stays within ``EIKONAL_SLACK`` of the field's with both off (a blend can buy direction
+    with steep gradients, first_order.py). Sets both on ``field``; returns the blend and the table."""
     x, d, g = held_out_samples(field.robot, folder)
     rows, best, base = [], None, None
-    for spec in BLENDS:
-        field.blend = Blend(*spec)
-        d_hat, g_hat = field_predictions(field, x)
-        m = metrics_from_predictions(d_hat, g_hat, d, g)
-        steep = float((g_hat.norm(dim=-1) > 3).double().mean())  # the tail the mean hides (reported, not a criterion)
-        base = base if base is not None else m.grad_norm_error
-        ok = m.grad_norm_error <= EIKONAL_SLACK * base
-        if ok and (best is None or m.grad_similarity > best[1].grad_similarity):
-            best = (field.blend, m)
-        rows.append(f"| {spec} | {m.mae:.4f} | {m.grad_similarity:.4f} | {m.grad_norm_error:.4f} | {100 * steep:.2f} % | {'yes' if ok else 'no'} |")
-    field.blend = best[0]
-    lines = [f"## First-order blend, chosen on `{folder}`", "",
-             f"Highest gradient similarity whose gradient norm error is within {EIKONAL_SLACK}x the blend-free field's "
-             f"(docs/query.md, 'First-order blend'). Chosen: {best[0].to_dict()}.", "",
-             "| (full, none, inside_full, inside_none) rad | MAE | similarity | gradient norm error | share with gradient norm > 3 | admissible |",
-             "|---|---|---|---|---|---|"]
+    for iterations in ESCAPES:
+        for spec in BLENDS:
+            field.blend, field.escape = Blend(*spec), Escape(iterations)
+            d_hat, g_hat = field_predictions(field, x)
+            m = metrics_from_predictions(d_hat, g_hat, d, g)
+            steep = float((g_hat.norm(dim=-1) > 3).double().mean())  # the tail the mean hides (reported, not a criterion)
+            base = base if base is not None else m.grad_norm_error
+            ok = m.grad_norm_error <= EIKONAL_SLACK * base
+            if ok and (best is None or m.grad_similarity > best[2].grad_similarity):
+                best = (field.blend, field.escape, m)
+            rows.append(f"| {iterations} | {spec} | {m.mae:.4f} | {m.grad_similarity:.4f} | {m.grad_norm_error:.4f} | {100 * steep:.2f} % | {'yes' if ok else 'no'} |")
+    field.blend, field.escape = best[0], best[1]
+    lines = [f"## First-order blend and escape estimate, chosen on `{folder}`", "",
+             f"Highest gradient similarity whose gradient norm error is within {EIKONAL_SLACK}x the field's with both off "
+             f"(docs/query.md, 'First-order blend', 'Escape estimate'). Chosen: blend {best[0].to_dict()}, escape {best[1].to_dict()}.", "",
+             "| escape iterations | blend (full, none, inside_full, inside_none) rad | MAE | similarity | gradient norm error "
+             "| share with gradient norm > 3 | admissible |",
+             "|---|---|---|---|---|---|---|"]
     return best[0], lines + rows + [""]
 
 
@@ -177,6 +183,7 @@ def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str,
     keep = {k: v for k, v in meta.items() if k not in ("format", "net", "weights", "weights_sha256", "metrics", "shipped")}
     keep["metrics"] = metrics
     keep["first_order"] = field.blend.to_dict()
+    keep["escape"] = field.escape.to_dict()
     keep["shipped"] = {"command": command, "reason": reason}
     dest = PRETRAINED_DIR / name
     dest.mkdir(parents=True, exist_ok=True)
@@ -197,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--name", required=True)
     p.add_argument("--test", nargs="+", default=[])
     p.add_argument("--reason", default="")
-    p.add_argument("--val", help="validation folder on which the first-order blend is chosen (else the model's own, or off)")
+    p.add_argument("--val", help="validation folder on which the first-order blend and the escape estimate are chosen (else the model's own, or off)")
     args = p.parse_args(argv)
     command = "python -m cssdf.experiments.ship " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
     print(f"shipped to {ship(args.model, args.name, args.test, args.reason, command, args.val)}")

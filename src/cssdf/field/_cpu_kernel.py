@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit
 
 from ..robots._fk_kernels import centre, fk
+from ._cpu_escape import escape_one
 from ._cpu_first_order import column, depth_gradient, depth_ratio, estimate, estimate_gradient, jacobians, unit_towards, weight
 from ._cpu_net import CHUNK, encode, evaluate_rows, row_gradient
 from ._cpu_self_bounds import self_gradient, self_interval
@@ -135,6 +136,17 @@ def _mix(p, raw, cm, Jm, radius, blend):  # pragma: no cover
     return w * e + (1 - w) * raw
 
 
+@njit(cache=True, inline="always")
+def _escaped(q, p, mix, ub, kin, radius_m, moves, esc, direction):  # pragma: no cover
+    """``mix``, or the escape estimate where a sphere holds p (UB < 0) and a free configuration was
+    found (escape.py); ``esc = (iterations, step, target, accept, lo, hi)``, iterations 0: off.
+    Returns the value and whether the escape gave it."""
+    if esc[0] <= 0 or not ub < 0:
+        return mix, False
+    est, found = escape_one(q, p, kin, radius_m, moves, esc[4], esc[5], esc[0], esc[1], esc[2], esc[3], direction)
+    return (est, True) if found else (mix, False)
+
+
 @njit(cache=True)
 def _smallest(key, cls, first, sel):  # pragma: no cover
     """Indices of the ``first`` smallest keys among class-0 points (insertion into a sorted buffer)."""
@@ -229,7 +241,7 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
     radius_m, inv_lip, gap_tol, p_lo, p_hi, e_origin, e_axis, e_rho, e_z, e_radius, group_of, group_radius, group_inv_lip, moves = geo
     centre_q, half_q, Wq_t, fv = qnet
     freqs, Wp_t, Ws, Wts, w_head, code, residual = net[2], net[3], net[5], net[6], net[8], net[10], net[11]
-    margin, cap, cull, first, grad, blend = rules
+    margin, cap, cull, first, grad, blend, esc = rules
     none = blend[1]  # 0: the first-order blend is off
     neg_cap = np.float32(-cap)  # float32, as stored: the fixed-point test below compares equal
     J, N, W, dim = q.shape[0], pts.shape[0], Wq_t.shape[1], pts.shape[1]
@@ -287,8 +299,11 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
     if Jm.shape[0]:
         jacobians(cm, moving, moves, R, t, axis, revolute, Jm)
     mixv = np.full(N, np.nan, dtype=np.float32)  # the network blended with the first-order estimate
+    escv = np.zeros(N, dtype=np.bool_)  # ... or replaced by the escape estimate (escape.py)
+    direction = np.empty(J, dtype=np.float32)
     for r in range(1, n1 + 1):
-        mixv[rows[r]] = _mix(pts[rows[r]], rawv[rows[r]], cm, Jm, radius_m, blend)
+        i = rows[r]
+        mixv[i], escv[i] = _escaped(q, pts[i], _mix(pts[i], rawv[i], cm, Jm, radius_m, blend), ub[i], kin, radius_m, moves, esc, direction)
     vals = np.full(N, np.inf, dtype=np.float32)
     for i in range(N):
         if cls[i] == 1:
@@ -306,8 +321,9 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
             evaluate_rows(rows, n2, pts, fq, fv, net, bufs, False, out, rawv)
             evaluated += n2
             for r in range(n2):
-                mixv[rows[r]] = _mix(pts[rows[r]], rawv[rows[r]], cm, Jm, radius_m, blend)
-                vals[rows[r]] = _rule(d_s, mixv[rows[r]], lb[rows[r]], ub[rows[r]], margin)
+                i = rows[r]
+                mixv[i], escv[i] = _escaped(q, pts[i], _mix(pts[i], rawv[i], cm, Jm, radius_m, blend), ub[i], kin, radius_m, moves, esc, direction)
+                vals[i] = _rule(d_s, mixv[i], lb[i], ub[i], margin)
     dist, idx = _eq4(vals, d_s)
     if not grad:
         return dist, idx, evaluated
@@ -319,6 +335,9 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
     elif idx >= 0 and ub[idx] < 0 and ub[idx] < mixv[idx]:  # the upper bound decided
         s = _bounds(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[3]
         _bound_gradient(pts[idx], cm, s, inv_lip, moving, moves, R, t, axis, revolute, g_out)
+    elif idx >= 0 and escv[idx]:  # the escape estimate decided: the unit vector towards its free configuration
+        escape_one(q, pts[idx], kin, radius_m, moves, esc[4], esc[5], esc[0], esc[1], esc[2], esc[3], direction)
+        g_out[:] = direction
     elif idx < 0 and abs(d_s - d_s_net) > 1e-5:  # an end of the self term's interval decided (as query.py)
         end = 1 if d_s == s_hi else 0
         self_gradient(q, R, t, kin, selfb, moves, dim, ends[end], ends[2 + end], g_out)

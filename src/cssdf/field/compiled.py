@@ -12,6 +12,7 @@ from concurrent.futures import ThreadPoolExecutor
 from ._cpu_kernel import query_kernel
 from ._cpu_net import RELU, SILU, SOFTPLUS
 from .culling import GAP_TOL
+from .escape import ACCEPT, TARGET
 
 ACTIVATION_CODES = {"relu": RELU, "silu": SILU, "softplus": SOFTPLUS}
 FIRST = 16  # points of smallest bound evaluated first (query.point_values)
@@ -46,7 +47,8 @@ class CompiledQuery:
                     np.stack([_f32(b) for _, b in net.blocks]),
                     _f32(net.w_head), np.float32(net.b_head), ACTIVATION_CODES[net.act], bool(net.residual))
         self.dof = dof
-        self.field = field  # its blend is read at every call (first_order.py)
+        self.box = (field.solver.lo, field.solver.hi)  # the escape's joint box (escape.py)
+        self.field = field  # its blend and escape are read at every call (first_order.py, escape.py)
 
     def _blend(self) -> np.ndarray:
         b = self.field.blend
@@ -60,7 +62,9 @@ class CompiledQuery:
         B = q.shape[0]
         dist, idx = np.empty(B, np.float32), np.empty(B, np.int64)
         g, evaluated = np.zeros((B, self.dof), np.float32), np.zeros(B, np.int64)
-        rules = (float(margin), float(cap), bool(cull), FIRST, bool(grad), self._blend())
+        e = self.field.escape
+        esc = (int(e.iterations), float(e.step), float(TARGET), float(ACCEPT), *self.box)
+        rules = (float(margin), float(cap), bool(cull), FIRST, bool(grad), self._blend(), esc)
         args = (self.kin, self.geo, self.selfb, self.qnet, self.net, rules)
         threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
         if threads <= 1:

@@ -24,6 +24,7 @@ from ..errors import InvalidInputError, PointDimensionError, ShapeError
 from ..groundtruth.oracle import cspace_cap
 from ..net.model import CSSDFNet
 from .culling import CullingBounds
+from .escape import Escape, EscapeSolver
 from .everywhere import Everywhere
 from .fast_net import FastNet
 from .first_order import Blend, blended_and_gradient
@@ -57,6 +58,8 @@ class DistanceField:
         self.everywhere = Everywhere(robot)  # points that collide in every configuration (rule 1)
         self.self_bounds = SelfBounds(robot, self.cap)  # the certified interval of the self term
         self.blend = Blend.from_meta(self.meta)  # first-order estimate near the robot (first_order.py)
+        self.escape = Escape.from_meta(self.meta)  # escape estimate where a sphere holds p (escape.py)
+        self.solver = EscapeSolver(robot, self.bounds.moving)
         self._device = torch.device("cpu")
         self.engine = engine  # "auto": the compiled kernel on the CPU, torch elsewhere (docs/query.md)
         self._compiled = None
@@ -130,7 +133,7 @@ class DistanceField:
         centres = self.robot._spheres3(q32)[..., : self.robot.workspace_dim]  # float32 in, float32 out
         J = self.robot._sphere_jacobian(q32)[:, self.bounds.moving] if self.blend.on and pts.shape[1] else None
         ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), centres, pts, self.margin, self.cap,
-                      self.self_bounds.interval(q32, centres), self.blend, J)
+                      self.self_bounds.interval(q32, centres), self.blend, J, q32, self.escape, self.solver)
         outside = ((pts < self._p_lower) | (pts > self._p_upper)).any(-1)
         return ctx, outside, self.everywhere.mask(pts)
 
@@ -219,6 +222,17 @@ class DistanceField:
             g[rows] = (gv + (1 - w[:, None]) * g[rows].double()).to(g)
             raw = raw.clone()
             raw[rows] = v.to(raw)
+        if self.escape.on and pair.any():  # the escape estimate decided where it replaced the value (escape.py)
+            rows = pair.nonzero(as_tuple=True)[0]
+            p = pair_points(ctx.points, rows, idx[rows])
+            held = self.bounds.fine(ctx.centres[rows], p[:, None], torch.arange(len(rows)), torch.zeros_like(rows))[1] < 0
+            if held.any():
+                rows, p = rows[held], p[held]
+                est, direction, found = self.solver(q32[rows], p, self.escape)
+                rows, est, direction = rows[found], est[found], direction[found]
+                raw = raw.clone()
+                raw[rows] = est.to(raw)
+                g[rows] = direction.to(g)
         # where a certified bound moved the network (beyond float32 round-off of two evaluations), the
         # value is the bound and so is its gradient: LB (lifted), UB (lowered), the self interval
         moved = ~fixed_hit & ((dist - raw).abs() > 1e-5)

@@ -1,7 +1,8 @@
 """Eq. 4 over a point set, with certified culling (docs/query.md).
 
 Per point the value is ``v_i = eq3(d_s_hat, clamp(mix(d_hat(q, p_i), e_i), LB_i, UB_i))`` (``mix``: the
-first-order blend near the robot, first_order.py): the network's own self
+first-order blend near the robot, first_order.py; replaced by the escape estimate, escape.py, where a
+sphere holds p and a free configuration was found): the network's own self
 term ``d_s_hat = d_hat(q, virtual point)``, clamped into its certified interval (self_bounds.py),
 closes eq. 3, and the certified bounds of the true ``d_c`` (culling.py: ``LB_i > 0`` when no sphere is
 near p, ``UB_i < 0`` when a sphere holds it) correct the network wherever it leaves them. True values
@@ -22,6 +23,7 @@ from dataclasses import dataclass
 
 import torch
 
+from .escape import Escape
 from .fast_net import FastNet
 from .first_order import Blend, estimate
 
@@ -64,6 +66,9 @@ class Context:
     self_interval: tuple[torch.Tensor, torch.Tensor] | None = None  # (lo, hi) (B,): self_bounds.py
     blend: Blend = Blend()  # first_order.py; off unless the field sets it
     jacobians: torch.Tensor | None = None  # (B, S_moving, dim, dof), for the first-order estimate
+    q: torch.Tensor | None = None  # (B, dof), for the escape estimate
+    escape: Escape = Escape()  # escape.py; off unless the field sets it
+    solver: object = None  # escape.EscapeSolver
 
 
 @dataclass
@@ -102,6 +107,21 @@ def mixed(ctx: Context, b, i, raw: torch.Tensor, chunk: int = 4096) -> torch.Ten
     return ctx.blend.mix(raw, e, x)
 
 
+def estimated(ctx: Context, b, i, raw: torch.Tensor, ub: torch.Tensor) -> torch.Tensor:
+    """``mixed``, then the escape estimate wherever a sphere holds the point (``UB < 0``) and the escape
+    found a free configuration (escape.py)."""
+    v = mixed(ctx, b, i, raw)
+    if not ctx.escape.on or b.numel() == 0:
+        return v
+    held = (ub < 0).nonzero(as_tuple=True)[0]
+    if held.numel() == 0:
+        return v
+    est, _, found = ctx.solver(ctx.q[b[held]], pair_points(ctx.points, b[held], i[held]), ctx.escape)
+    v = v.clone()
+    v[held[found]] = est[found].to(v)
+    return v
+
+
 def first_pass(ctx: Context, b, i, keep: bool) -> tuple[torch.Tensor, Kept]:
     """The self terms and the pairs ``(b, i)`` in one network pass -> ``d_s (B,)`` and the pass."""
     B = ctx.fq.shape[0]
@@ -134,7 +154,7 @@ def _evaluate(ctx: Context, vals: torch.Tensor, d_s: torch.Tensor, b, i, lb, ub)
     ev = ~far
     if ev.any():
         b, i = b[ev], i[ev]
-        vals[b, i] = rule_values(d_s[b], mixed(ctx, b, i, pair_raw(ctx, b, i)), lb[ev], ub[ev], ctx.margin)
+        vals[b, i] = rule_values(d_s[b], estimated(ctx, b, i, pair_raw(ctx, b, i), ub[ev]), lb[ev], ub[ev], ctx.margin)
     return int(ev.sum())
 
 
@@ -157,7 +177,7 @@ def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, f
     vals = torch.where(outside, d_s[:, None], torch.full((B, N), float("inf"), device=d_s.device))
     # collides everywhere: d_c = -cap; eq. 3 then gives max(d_s, -cap) = d_s when d_s < 0
     vals = torch.where(fixed, torch.where(d_s < 0, d_s, -ctx.cap)[:, None], vals)
-    vals[b, i] = rule_values(d_s[b], mixed(ctx, b, i, kept.raw[B:]), lb, ub, ctx.margin)
+    vals[b, i] = rule_values(d_s[b], estimated(ctx, b, i, kept.raw[B:], ub), lb, ub, ctx.margin)
     n = b.numel()
     if coarse is None:
         return vals, d_s, n, kept

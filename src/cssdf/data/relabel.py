@@ -1,0 +1,76 @@
+"""Relabel a dataset at its stored (float32) inputs: ``python -m cssdf.data.relabel FOLDER [FOLDER ...]``.
+
+Why: datasets made before the generator labelled the float32-rounded inputs (generate.py) carry labels
+of the float64 samples they were drawn as. Rounding moves q by up to ~1e-7 rad, enough to flip the sign
+of a boundary-mined sample (|d| ~ 1e-6 rad) and so to count it as a boundary false positive or negative
+of any model that is right about the stored input. Relabelling keeps every sample and recomputes its
+exact label with the oracle. Shards are rewritten atomically and marked in the manifest one by one, so
+a killed run resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write_json, file_sha256, read_json
+from ..groundtruth.oracle import Oracle, OracleConfig
+from ..groundtruth.spatial_hash import SpatialHash
+from ..robots.registry import load_robot
+from .generate import MANIFEST, _stats, load_shard
+from .labels import label_exact
+
+
+def relabel(folder: str | os.PathLike, progress: bool = True) -> dict:
+    """Exact labels of every stored input of ``folder``; returns the updated manifest."""
+    from tqdm import tqdm
+
+    out = Path(folder)
+    doc = read_json(out / MANIFEST, "dataset manifest")
+    robot = load_robot(doc["robot"])
+    cfg = doc["config"]
+    if cfg.get("labels") != "exact":
+        raise ValueError(f"{folder} has '{cfg.get('labels')}' labels; only exact-labelled datasets are relabelled")
+    hashed = SpatialHash.build(robot, cfg["hash_configs"], cfg["hash_resolution"], seed=cfg["seed"])
+    oracle = Oracle(robot, OracleConfig(), spatial_hash=hashed)
+    names = sorted(doc["shards"])
+    bar = tqdm(total=sum(doc["shards"][n]["count"] for n in names), unit="samples", disable=not progress, desc=f"relabel {out.name}")
+    for name in names:
+        rec = doc["shards"][name]
+        if rec.get("relabelled"):
+            bar.update(rec["count"])
+            continue
+        shard = load_shard(out / name, rec["sha256"])
+        x = shard["x"].astype(np.float64)  # the stored inputs, exactly
+        d, grad = label_exact(oracle, x[:, : robot.dof], x[:, robot.dof :])
+        shard.update(d=d.astype(np.float32), label=(d < 0).astype(np.uint8), grad=grad.astype(np.float32))
+        tmp = out / (name + ".tmp")
+        with open(tmp, "wb") as f:
+            np.savez(f, **shard)
+        os.replace(tmp, out / name)
+        doc["shards"][name] = {"count": rec["count"], "sha256": file_sha256(out / name), **_stats([shard]), "relabelled": True}
+        atomic_write_json(out / MANIFEST, doc)
+        bar.update(rec["count"])
+    bar.close()
+    w = np.array([r["count"] for r in doc["shards"].values()], float)
+    doc["bsr"] = float(np.dot(w, [r["bsr"] for r in doc["shards"].values()]) / w.sum())
+    doc["class_ratio"] = float(np.dot(w, [r["class_ratio"] for r in doc["shards"].values()]) / w.sum())
+    doc["labels_at"] = "stored float32 inputs (python -m cssdf.data.relabel)"
+    atomic_write_json(out / MANIFEST, doc)
+    return doc
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m cssdf.data.relabel", description=__doc__.splitlines()[0])
+    p.add_argument("folders", nargs="+")
+    args = p.parse_args(argv)
+    for folder in args.folders:
+        relabel(folder)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

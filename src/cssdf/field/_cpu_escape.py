@@ -1,0 +1,220 @@
+"""Compiled escape estimate of the point term for a point a sphere holds (escape.py).
+
+From ``q0`` (p inside the robot's sphere model), sequential quadratic programming on the projection
+problem ``min |q - q0|^2  s.t.  h_s(q) >= target`` for every moving sphere s, ``h_s = |p - c_s(q)| - r_s``,
+inside the extended joint box: each step solves the linearised problem ``min |q_k + delta - q0|^2`` over
+the spheres within NEAR and the box faces within one step (projected Gauss-Seidel on its dual,
+``delta = q0 - q_k + A^T lam``, ``lam >= 0``; near convergence the active rows are solved exactly),
+and caps the step. The search succeeds only when it converges (a step below CONVERGED) at an iterate
+where no moving sphere holds p (``h_s >= accept``, a float32-safe margin above 0): that iterate is a
+free configuration, so ``-|q0 - q*|`` is a certified lower bound of ``d_c``, and at a KKT point the
+value's derivative is the unit vector ``(q* - q0) / |q* - q0|`` (envelope theorem), returned as the
+gradient. Unconverged runs (cycles between active sets, deep points near the iteration limit) report
+nothing, and the network answers."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..robots._fk_kernels import centre, fk
+from ._cpu_first_order import jacobians
+
+GS_SWEEPS = 30  # at most, per step: the active set is a handful of spheres (adjacent ones nearly parallel)
+CONVERGED = 1e-6  # rad: a smaller step ends the search: a few float32 ulps of q (a looser stop makes the value jump where the count of steps changes)
+POLISH_FROM = 1e-3  # rad: steps shorter than this solve the active rows exactly (_polish); longer ones do not
+NEAR = 0.1  # m: spheres whose gap is below this enter a step's linearised problem (the rest cannot bind)
+
+
+@njit(cache=True)
+def _gaps(q, p, kin, radius_m, moves, R, t, cm, Jm, h, G):  # pragma: no cover
+    """At ``q``: ``h (S_m,)`` the gaps of the moving spheres and ``G (S_m, dof)`` their gradients."""
+    parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, moving, _ = kin
+    fk(q, parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t)
+    for k in range(moving.shape[0]):
+        centre(R, t, body, local, moving[k], cm[k])
+    jacobians(cm, moving, moves, R, t, axis, revolute, Jm)
+    dim, J = p.shape[0], q.shape[0]
+    n = np.zeros(3, dtype=np.float32)
+    for s in range(moving.shape[0]):
+        d2 = np.float32(0.0)
+        for a in range(dim):
+            n[a] = p[a] - cm[s, a]
+            d2 += n[a] * n[a]
+        dist = max(np.sqrt(d2), np.float32(1e-12))
+        h[s] = dist - radius_m[s]
+        for j in range(J):
+            acc = np.float32(0.0)
+            for a in range(dim):
+                acc += n[a] * Jm[s, j, a]
+            G[s, j] = -acc / dist  # grad h_s = -J_s^T n
+
+
+@njit(cache=True)
+def _step(q, q0, h, G, lo, hi, target, cap, exact, delta):  # pragma: no cover
+    """The capped SQP step (module doc) into ``delta``; returns its length before the cap. Rows of the
+    linearised problem ``A delta >= b``: the spheres within NEAR (the rest are left to the next step, if
+    this one reaches them) and the faces of the joint box within one step (so that the fixed point is
+    the box-constrained problem's KKT point, where the returned direction is the value's derivative)."""
+    S, J = G.shape
+    A = np.zeros((S + 2 * J, J))
+    b = np.zeros(S + 2 * J)
+    na = 0
+    for s in range(S):
+        if h[s] < target + NEAR:
+            for j in range(J):
+                A[na, j] = G[s, j]
+            b[na] = target - h[s]
+            na += 1
+    for j in range(J):
+        if q[j] - lo[j] < cap:  # q_j + delta_j >= lo_j
+            A[na, j], b[na] = 1.0, lo[j] - q[j]
+            na += 1
+        if hi[j] - q[j] < cap:  # q_j + delta_j <= hi_j
+            A[na, j], b[na] = -1.0, q[j] - hi[j]
+            na += 1
+    r = np.empty(J)
+    for j in range(J):
+        r[j] = q0[j] - q[j]
+    H = np.zeros((na, na))
+    c = np.zeros(na)
+    for a in range(na):
+        ar = 0.0
+        for j in range(J):
+            ar += A[a, j] * r[j]
+        c[a] = b[a] - ar
+        for k in range(a, na):
+            acc = 0.0
+            for j in range(J):
+                acc += A[a, j] * A[k, j]
+            H[a, k] = acc
+            H[k, a] = acc
+    lam = np.zeros(na)
+    for _ in range(GS_SWEEPS):  # projected Gauss-Seidel on the dual: delta = r + A^T lam, lam >= 0
+        change = 0.0
+        for a in range(na):
+            if H[a, a] <= 1e-18:
+                continue
+            acc = 0.0
+            for k in range(na):
+                acc += H[a, k] * lam[k]
+            new = max(0.0, lam[a] + (c[a] - acc) / H[a, a])
+            change = max(change, abs(new - lam[a]) * np.sqrt(H[a, a]))
+            lam[a] = new
+        if change < 1e-9:
+            break
+    if exact:
+        _polish(H, c, lam)
+    length = 0.0
+    for j in range(J):
+        v = r[j]
+        for a in range(na):
+            v += lam[a] * A[a, j]
+        delta[j] = v
+        length += v * v
+    length = np.sqrt(length)
+    if length > cap:
+        for j in range(J):
+            delta[j] *= cap / length
+    return length
+
+
+@njit(cache=True)
+def _polish(H, c, lam):  # pragma: no cover
+    """Gauss-Seidel finds the active rows but converges slowly where adjacent spheres' rows are nearly
+    parallel (its fixed point would miss the target gap). From its active set, an active-set method on
+    the dual: solve the active rows exactly, drop the most negative multiplier or add the most violated
+    row, until optimal (lam >= 0, every other row satisfied); keeps Gauss-Seidel's answer otherwise."""
+    n = lam.shape[0]
+    on = lam > 0
+    trial = np.zeros(n)
+    for _ in range(2 * n + 2):
+        idx = np.flatnonzero(on)
+        m = idx.shape[0]
+        trial[:] = 0.0
+        if m:
+            Hs = np.empty((m, m))
+            cs = np.empty(m)
+            for a in range(m):
+                cs[a] = c[idx[a]]
+                for k in range(m):
+                    Hs[a, k] = H[idx[a], idx[k]]
+            if abs(np.linalg.det(Hs)) < 1e-18:
+                return
+            sol = np.linalg.solve(Hs, cs)
+            worst, arg = 0.0, -1
+            for a in range(m):
+                if sol[a] < worst:
+                    worst, arg = sol[a], idx[a]
+            if arg >= 0:
+                on[arg] = False
+                continue
+            for a in range(m):
+                trial[idx[a]] = sol[a]
+        worst, arg = 1e-10, -1
+        for a in range(n):
+            if not on[a]:
+                acc = 0.0
+                for k in range(n):
+                    acc += H[a, k] * trial[k]
+                if c[a] - acc > worst:  # that row would be violated
+                    worst, arg = c[a] - acc, a
+        if arg < 0:
+            lam[:] = trial
+            return
+        on[arg] = True
+
+
+@njit(cache=True, inline="always")
+def _distance(q, q0):  # pragma: no cover
+    d2 = 0.0
+    for j in range(q.shape[0]):
+        d2 += (np.float64(q[j]) - q0[j]) ** 2
+    return np.sqrt(d2)
+
+
+@njit(cache=True)
+def escape_one(q0, p, kin, radius_m, moves, lo, hi, iterations, cap, target, accept, direction):  # pragma: no cover
+    """``(estimate, escaped)`` for one pair; ``direction (dof,)`` := the unit vector q0 -> the returned
+    free configuration (zeros when none was found: then the estimate is -inf)."""
+    moving = kin[9]  # the moving spheres' indices
+    J, S = q0.shape[0], moving.shape[0]
+    R = np.empty((J, 3, 3), dtype=np.float32)
+    t = np.empty((J, 3), dtype=np.float32)
+    cm = np.empty((S, 3), dtype=np.float32)
+    Jm = np.empty((S, J, 3), dtype=np.float32)
+    h = np.empty(S, dtype=np.float32)
+    G = np.empty((S, J), dtype=np.float32)
+    q = q0.copy()
+    delta = np.empty(J)
+    length = np.inf
+    for j in range(J):
+        direction[j] = 0.0
+    for k in range(iterations + 1):
+        _gaps(q, p, kin, radius_m, moves, R, t, cm, Jm, h, G)
+        free = k > 0
+        for s in range(S):
+            if h[s] < accept:
+                free = False
+        if k == iterations:
+            break
+        length = _step(q, q0, h, G, lo, hi, target, cap, length < POLISH_FROM, delta)
+        if free and length < CONVERGED:
+            # converged to a KKT point of the projection: there the unit vector is the value's derivative
+            # (an unconverged free iterate would still bound d_c, but with a gradient that is not its own)
+            dist = _distance(q, q0)
+            if dist == 0:
+                break
+            for j in range(J):
+                direction[j] = (q[j] - q0[j]) / dist
+            return np.float32(-dist), True
+        for j in range(J):
+            q[j] = min(max(q[j] + delta[j], lo[j]), hi[j])
+    return np.float32(-np.inf), False
+
+
+@njit(cache=True, nogil=True)
+def escape_batch(q0, p, kin, radius_m, moves, lo, hi, iterations, cap, target, accept, est, ok, direction):  # pragma: no cover
+    """``escape_one`` for the pairs ``q0 (M, dof)``, ``p (M, dim)``."""
+    for m in range(q0.shape[0]):
+        est[m], ok[m] = escape_one(q0[m], p[m], kin, radius_m, moves, lo, hi, iterations, cap, target, accept, direction[m])
