@@ -25,6 +25,7 @@ KERNEL_SOURCES = (
     "field/_cpu_first_order.py",
     "field/_cpu_self_bounds.py",
     "field/_cpu_escape.py",
+    "field/_cpu_shell.py",
 )
 
 

@@ -45,6 +45,47 @@ def _exact_sign_known(field, q, p):
     return colliding, decided
 
 
+def _self_contacts(robot, n, gen, step=5e-7):
+    """Configurations within the limits a few float32 ulps either side of self-contact (gap changes of
+    ~1e-6 m, inside the GAP_TOL shell): bisection between a self-colliding and a free configuration,
+    then ``step`` rad along the segment each way."""
+    q = robot.sample_configurations(20 * n, generator=gen).double()
+    hit = torch.as_tensor(robot.spheres_and_self_collision(q.numpy())[1])
+    m = int(min(hit.sum(), (~hit).sum(), n))
+    a, b = q[hit][:m], q[~hit][:m]
+    u = (b - a) / (b - a).norm(dim=1, keepdim=True)
+    for _ in range(40):
+        mid = (a + b) / 2
+        h = torch.as_tensor(robot.spheres_and_self_collision(mid.numpy())[1])
+        a, b = torch.where(h[:, None], mid, a), torch.where(h[:, None], b, mid)
+    return torch.cat([a - step * u, b + step * u]).float()
+
+
+@pytest.mark.parametrize("name", ["panda", "planar2"])
+@pytest.mark.parametrize("engine", ["compiled", "torch"])
+def test_the_float32_shell_is_decided_in_float64(fields, name, engine):
+    """Within GAP_TOL of touching, float32 geometry cannot decide; the field decides it in float64 at the
+    float32 inputs (culling.refine, self_bounds.py), so even there its sign is the sphere model's."""
+    field = fields[name][0 if engine == "compiled" else 1]
+    robot = field.robot
+    gen = torch.Generator().manual_seed(7)
+    q = _configurations(robot, 1200, gen)[:600]  # within the limits
+    p = near_spheres(robot, q, gen, -5e-6, 5e-6)
+    sph = robot.spheres(q.double())
+    gap = torch.linalg.vector_norm(sph[:, :, :-1] - p.double()[:, None, :], dim=-1) - sph[:, :, -1]
+    in_shell = gap.abs().amin(1) < GAP_TOL
+    assert in_shell.float().mean() > 0.9
+    point_hit = (gap < 0).any(1) | field.everywhere.mask(p[:, None, :])[:, 0]
+    self_hit = torch.as_tensor(robot.spheres_and_self_collision(q.double().numpy())[1])
+    res = field.query(q, p[:, None, :])
+    assert ((res.distance < 0) == (point_hit | self_hit)).all()
+    qs = _self_contacts(robot, 100, gen)
+    assert len(qs) >= 40
+    truth = torch.as_tensor(robot.spheres_and_self_collision(qs.double().numpy())[1])
+    assert truth.any() and (~truth).any()
+    assert ((field.query(qs).distance < 0) == truth).all()
+
+
 @pytest.mark.parametrize("name", ["panda", "planar2"])
 def test_self_interval_contains_the_exact_self_term(fields, name):
     field = fields[name][1]

@@ -61,6 +61,26 @@ def cloud(spacing: float = 0.005) -> np.ndarray:
     return Scene.from_problem(Path(os.environ.get("CSSDF_SHARED", "../shared")) / BOOKSHELF).point_cloud(spacing)
 
 
+def _colliding_case(field, torch_field, pts_all: torch.Tensor, rng: torch.Generator) -> list[list]:
+    """64 configurations that collide with a 1e3-point cloud, with the escape estimate and without it."""
+    from ..field.escape import Escape
+
+    pts = pts_all[torch.randperm(len(pts_all), generator=rng)[:1000]]
+    q = field.robot.sample_configurations(4000, generator=rng)
+    q = q[field.query(q, pts, grad=False).distance < 0][:64]
+    rows = []
+    shipped = field.escape
+    for label, esc in ((f"{len(q)} colliding configurations x 1e3 points, Dis+Grad", shipped), ("  the same, escape off", Escape())):
+        field.escape = torch_field.escape = esc
+        rows.append([label,
+                     1e3 * median_time(lambda: field.query(q, pts, grad=True, cull=True)),
+                     1e3 * median_time(lambda: torch_field.query(q, pts, grad=True, cull=True)),
+                     1e3 * median_time(lambda: field.query(q, pts, grad=True, cull=False)),
+                     1e3 * median_time(lambda: naive_query(field.model, q, pts, True))])
+    field.escape = torch_field.escape = shipped
+    return rows
+
+
 def run(model: str = "panda") -> str:
     from ..field.pretrained import load_field
 
@@ -91,10 +111,13 @@ def run(model: str = "panda") -> str:
              1e3 * median_time(lambda: torch_field.query(configs, traj_pts, grad=True, cull=True)),
              1e3 * median_time(lambda: field.query(configs, traj_pts, grad=True, cull=False)),
              1e3 * median_time(lambda: naive_query(field.model, configs, traj_pts, True))] for label in ("64 configurations x 1e3 points, Dis+Grad",)]
+    traj += _colliding_case(field, torch_field, pts_all, rng)
     text = [f"# Query latency (ms, median), {robot.name}, {machine_line()}", "",
             "Command: `python -m cssdf.bench latency` (also `cssdf bench latency`, part of `make bench`).", "",
             markdown_table(["mode", *[f"{n:g}" for n in SIZES]], rows), "",
             markdown_table(["trajectory case", "ours culled", "ours culled, torch engine", "ours no culling", "naive eager torch"], traj), "",
+            "The colliding rows use configurations in which some sphere holds a cloud point: there the escape estimate "
+            "(docs/query.md) runs for every held pair; 'escape off' is the same field without it, measured in the same run.", "",
             "Engines: `ours` is `field.engine = \"auto\"`: the compiled CPU kernel (`field/_cpu_kernel.py`), except for an unculled "
             "query of more than 4096 pairs or a batch of 48 or more configurations against at most 2e4 points, which run on torch, whose batched products are "
             "faster there (the trajectory case); the torch engine is the reference path "

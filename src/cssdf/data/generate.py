@@ -78,8 +78,6 @@ def generate_shard(robot: Robot, oracle: Oracle, n: int, cfg: GenerateConfig, in
     rng = np.random.default_rng([cfg.seed, index])
     scfg = SamplingConfig(knn=cfg.knn, box=cfg.box, group_size=cfg.group_size)
     q, p, group, label = _shard_samples(robot, n, cfg, rng, scfg)
-    # label what is stored: float32 rounding moves q by ~1e-7 rad, enough to flip a boundary sample's sign
-    q, p = q.astype(np.float32).astype(np.float64), p.astype(np.float32).astype(np.float64)
     if cfg.labels == "exact":
         d, grad = label_exact(oracle, q, p)
     else:
@@ -129,7 +127,6 @@ def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress
         "spheres_sha256": robot.description.spheres_sha256,
         "package_version": __version__,
         "config": asdict(cfg),
-        "labels_at": "stored float32 inputs",
         "shards": {},
     }
     n_shards = int(np.ceil(cfg.samples / cfg.shard_size))

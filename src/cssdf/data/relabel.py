@@ -1,11 +1,16 @@
 """Relabel a dataset at its stored (float32) inputs: ``python -m cssdf.data.relabel FOLDER [FOLDER ...]``.
 
-Why: datasets made before the generator labelled the float32-rounded inputs (generate.py) carry labels
-of the float64 samples they were drawn as. Rounding moves q by up to ~1e-7 rad, enough to flip the sign
-of a boundary-mined sample (|d| ~ 1e-6 rad) and so to count it as a boundary false positive or negative
-of any model that is right about the stored input. Relabelling keeps every sample and recomputes its
-exact label with the oracle. Shards are rewritten atomically and marked in the manifest one by one, so
-a killed run resumes where it stopped.
+Why: the generator labels the float64 samples it draws and stores them as float32. Rounding moves q by
+up to ~1e-7 rad, enough to flip the sign of a boundary-mined sample (|d| ~ 1e-6 rad) and so to count it
+as a boundary false positive or negative of any model that is right about the stored input. Relabelling
+keeps every sample and recomputes its label with the (current) oracle at the stored inputs. One
+exception: where the new ``|d| < GRAD_TRUST`` the stored gradient is kept. There the label gradient
+``(q - q_b) / d`` divides the projection's own error by a tiny d (measured on panda_limits_test: 88 % of
+the gradients that changed by more than 8 degrees had |d| < 1e-5), while the stored one, 1e-7 rad away,
+is the same boundary normal computed at a larger d. Shards are rewritten atomically and marked in the
+manifest one by one, so a killed run resumes where it stopped.
+Kept as a tool rather than folded into the generator: labelling the rounded inputs there would make
+every boundary sample's gradient that noisy.
 """
 
 from __future__ import annotations
@@ -22,6 +27,8 @@ from ..groundtruth.spatial_hash import SpatialHash
 from ..robots.registry import load_robot
 from .generate import MANIFEST, _stats, load_shard
 from .labels import label_exact
+
+GRAD_TRUST = 1e-5  # rad: below this |d| the stored gradient is kept (module doc)
 
 
 def relabel(folder: str | os.PathLike, progress: bool = True) -> dict:
@@ -46,6 +53,7 @@ def relabel(folder: str | os.PathLike, progress: bool = True) -> dict:
         shard = load_shard(out / name, rec["sha256"])
         x = shard["x"].astype(np.float64)  # the stored inputs, exactly
         d, grad = label_exact(oracle, x[:, : robot.dof], x[:, robot.dof :])
+        grad = np.where((np.abs(d) < GRAD_TRUST)[:, None], shard["grad"], grad)
         shard.update(d=d.astype(np.float32), label=(d < 0).astype(np.uint8), grad=grad.astype(np.float32))
         tmp = out / (name + ".tmp")
         with open(tmp, "wb") as f:
@@ -58,7 +66,7 @@ def relabel(folder: str | os.PathLike, progress: bool = True) -> dict:
     w = np.array([r["count"] for r in doc["shards"].values()], float)
     doc["bsr"] = float(np.dot(w, [r["bsr"] for r in doc["shards"].values()]) / w.sum())
     doc["class_ratio"] = float(np.dot(w, [r["class_ratio"] for r in doc["shards"].values()]) / w.sum())
-    doc["labels_at"] = "stored float32 inputs (python -m cssdf.data.relabel)"
+    doc["labels_at"] = f"stored float32 inputs (python -m cssdf.data.relabel; gradients kept where |d| < {GRAD_TRUST})"
     atomic_write_json(out / MANIFEST, doc)
     return doc
 

@@ -218,3 +218,14 @@ def escape_batch(q0, p, kin, radius_m, moves, lo, hi, iterations, cap, target, a
     """``escape_one`` for the pairs ``q0 (M, dof)``, ``p (M, dim)``."""
     for m in range(q0.shape[0]):
         est[m], ok[m] = escape_one(q0[m], p[m], kin, radius_m, moves, lo, hi, iterations, cap, target, accept, direction[m])
+
+
+@njit(cache=True, inline="always")
+def escaped(q, p, mix, ub, kin, radius_m, moves, esc, direction):  # pragma: no cover
+    """``mix``, or the escape estimate where a sphere holds p (UB < 0) and a free configuration was
+    found (escape.py); ``esc = (iterations, step, target, accept, lo, hi)``, iterations 0: off.
+    Returns the value and whether the escape gave it."""
+    if esc[0] <= 0 or not ub < 0:
+        return mix, False
+    est, found = escape_one(q, p, kin, radius_m, moves, esc[4], esc[5], esc[0], esc[1], esc[2], esc[3], direction)
+    return (est, True) if found else (mix, False)

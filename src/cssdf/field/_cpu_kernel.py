@@ -18,9 +18,12 @@ from numba import njit
 
 from ..robots._fk_kernels import centre, fk
 from ._cpu_escape import escape_one
+from ._cpu_escape import escaped as _escaped
 from ._cpu_first_order import column, depth_gradient, depth_ratio, estimate, estimate_gradient, jacobians, unit_towards, weight
 from ._cpu_net import CHUNK, encode, evaluate_rows, row_gradient
 from ._cpu_self_bounds import self_gradient, self_interval
+from ._cpu_shell import centres64 as _centres64
+from ._cpu_shell import moving_rows as _moving_rows
 
 
 @njit(cache=True, inline="always")
@@ -31,12 +34,12 @@ def _rows4(n):  # pragma: no cover
 
 
 @njit(cache=True, inline="always")
-def _rule(d_s, raw, lb, ub, margin):  # pragma: no cover
-    """Rules 3-4 of query.py: ``eq3(d_s, clamp(raw, LB, UB))`` (LB > 0 / UB < 0), exactly d_s where
-    LB > d_s + margin."""
+def _rule(d_s, raw, lb, ub, margin, neg_cap):  # pragma: no cover
+    """Rules 3-4 of query.py: ``eq3(d_s, clamp(raw, LB, UB))`` (LB > 0 / UB < 0), never below -cap,
+    exactly d_s where LB > d_s + margin."""
     if lb > 0 and lb > d_s + margin:
         return d_s
-    d_c = max(raw, lb) if lb > 0 else (min(raw, ub) if ub < 0 else raw)
+    d_c = max(max(raw, lb) if lb > 0 else (min(raw, ub) if ub < 0 else raw), neg_cap)
     if d_s < 0 and d_c < 0:
         return max(d_s, d_c)
     return min(d_s, d_c)
@@ -136,17 +139,6 @@ def _mix(p, raw, cm, Jm, radius, blend):  # pragma: no cover
     return w * e + (1 - w) * raw
 
 
-@njit(cache=True, inline="always")
-def _escaped(q, p, mix, ub, kin, radius_m, moves, esc, direction):  # pragma: no cover
-    """``mix``, or the escape estimate where a sphere holds p (UB < 0) and a free configuration was
-    found (escape.py); ``esc = (iterations, step, target, accept, lo, hi)``, iterations 0: off.
-    Returns the value and whether the escape gave it."""
-    if esc[0] <= 0 or not ub < 0:
-        return mix, False
-    est, found = escape_one(q, p, kin, radius_m, moves, esc[4], esc[5], esc[0], esc[1], esc[2], esc[3], direction)
-    return (est, True) if found else (mix, False)
-
-
 @njit(cache=True)
 def _smallest(key, cls, first, sel):  # pragma: no cover
     """Indices of the ``first`` smallest keys among class-0 points (insertion into a sorted buffer)."""
@@ -235,7 +227,7 @@ def _eq4(vals, d_s):  # pragma: no cover
 
 
 @njit(cache=True)
-def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no cover
+def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, exact, g_out):  # pragma: no cover
     """One configuration: ``(distance, index, network rows)``; the gradient into ``g_out``."""
     parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, moving, anc = kin
     radius_m, inv_lip, gap_tol, p_lo, p_hi, e_origin, e_axis, e_rho, e_z, e_radius, group_of, group_radius, group_inv_lip, moves = geo
@@ -292,12 +284,18 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
     d_s_net = evaluate_rows(rows, n1 + 1, pts, fq, fv, net, bufs, True, out, rawv)
     ends = np.zeros(4, dtype=np.int64)
     s_lo, s_hi = self_interval(q, call, selfb, dim, cap, gap_tol, ends)
+    c64 = np.empty((body.shape[0] if ends[0] == 0 and ends[1] == 1 else 0, 3))  # float64 centres, when a shell needs them
+    if c64.shape[0]:  # a pair within GAP_TOL of touching: decided in float64, no tolerance (self_bounds.py)
+        _centres64(q, kin, exact, c64)
+        lo64, hi64 = self_interval(q, c64, selfb, dim, cap, 0.0, ends)
+        s_lo, s_hi = np.float32(lo64), np.float32(hi64)
     d_s = min(max(d_s_net, s_lo), s_hi)  # certified: the true self term lies inside
     kept = rows[: min(CHUNK, n1 + 1)].copy()  # the points whose pre-activations stay in bufs[0:2]
     evaluated = n1 + 1
     Jm = np.empty((moving.shape[0] if none > 0 and todo > 0 else 0, J, 3), dtype=np.float32)  # first_order.py
     if Jm.shape[0]:
         jacobians(cm, moving, moves, R, t, axis, revolute, Jm)
+    refined = np.zeros(N, dtype=np.bool_)  # pairs whose bounds the float64 shell test gave
     mixv = np.full(N, np.nan, dtype=np.float32)  # the network blended with the first-order estimate
     escv = np.zeros(N, dtype=np.bool_)  # ... or replaced by the escape estimate (escape.py)
     direction = np.empty(J, dtype=np.float32)
@@ -311,7 +309,7 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
         elif cls[i] == 2:  # d_c = -cap; eq. 3 gives max(d_s, -cap) = d_s when d_s < 0
             vals[i] = d_s if d_s < 0 else neg_cap
         elif chosen[i]:
-            vals[i] = _rule(d_s, mixv[i], lb[i], ub[i], margin)
+            vals[i] = _rule(d_s, mixv[i], lb[i], ub[i], margin, neg_cap)
     if staged:
         n2 = _round_two(pts, cls, chosen, key, lb, ub, vals, cm, geo, d_s, margin, rows)
         if n2 > 0:
@@ -323,17 +321,27 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
             for r in range(n2):
                 i = rows[r]
                 mixv[i], escv[i] = _escaped(q, pts[i], _mix(pts[i], rawv[i], cm, Jm, radius_m, blend), ub[i], kin, radius_m, moves, esc, direction)
-                vals[i] = _rule(d_s, mixv[i], lb[i], ub[i], margin)
+                vals[i] = _rule(d_s, mixv[i], lb[i], ub[i], margin, neg_cap)
+    for i in range(N):  # evaluated pairs in the float32 shell: decided in float64 (culling.CullingBounds.refine)
+        if cls[i] == 0 and lb[i] == 0 and ub[i] == 0 and not np.isnan(mixv[i]):
+            if c64.shape[0] == 0:
+                c64 = np.empty((body.shape[0], 3))
+                _centres64(q, kin, exact, c64)
+            lb[i], _, ub[i], _ = _bounds(pts[i], _moving_rows(c64, moving, dim), radius_m, inv_lip, 0.0)
+            refined[i] = True
+            vals[i] = _rule(d_s, mixv[i], lb[i], ub[i], margin, neg_cap)
     dist, idx = _eq4(vals, d_s)
     if not grad:
         return dist, idx, evaluated
     if idx >= 0 and dist == neg_cap:  # a base-fixed point decides: no gradient
         g_out[:] = 0.0
     elif idx >= 0 and lb[idx] > 0 and lb[idx] > mixv[idx]:  # the lower bound decided: its gradient
-        s = _bounds(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[1]
+        s = _bounds(pts[idx], _moving_rows(c64, moving, dim), radius_m, inv_lip, 0.0)[1] if refined[idx] else \
+            _bounds(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[1]
         _bound_gradient(pts[idx], cm, s, inv_lip, moving, moves, R, t, axis, revolute, g_out)
     elif idx >= 0 and ub[idx] < 0 and ub[idx] < mixv[idx]:  # the upper bound decided
-        s = _bounds(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[3]
+        s = _bounds(pts[idx], _moving_rows(c64, moving, dim), radius_m, inv_lip, 0.0)[3] if refined[idx] else \
+            _bounds(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[3]
         _bound_gradient(pts[idx], cm, s, inv_lip, moving, moves, R, t, axis, revolute, g_out)
     elif idx >= 0 and escv[idx]:  # the escape estimate decided: the unit vector towards its free configuration
         escape_one(q, pts[idx], kin, radius_m, moves, esc[4], esc[5], esc[0], esc[1], esc[2], esc[3], direction)
@@ -366,9 +374,9 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, g_out):  # pragma: no 
 
 
 @njit(cache=True, nogil=True)
-def query_kernel(q, pts, kin, geo, selfb, qnet, net, rules, dist, idx, grad, evaluated):  # pragma: no cover
+def query_kernel(q, pts, kin, geo, selfb, qnet, net, rules, exact, dist, idx, grad, evaluated):  # pragma: no cover
     """Every configuration of ``q (B, dof)`` in turn; ``pts (1|B, N, dim)``. Releases the GIL: the
     caller runs slices of a batch on several threads (no numba threading layer, whose spinning
     OpenMP workers would compete with torch's for the same cores)."""
     for b in range(q.shape[0]):
-        dist[b], idx[b], evaluated[b] = _query_one(q[b], pts[min(b, pts.shape[0] - 1)], kin, geo, selfb, qnet, net, rules, grad[b])
+        dist[b], idx[b], evaluated[b] = _query_one(q[b], pts[min(b, pts.shape[0] - 1)], kin, geo, selfb, qnet, net, rules, exact, grad[b])

@@ -47,6 +47,8 @@ class CompiledQuery:
                     np.stack([_f32(b) for _, b in net.blocks]),
                     _f32(net.w_head), np.float32(net.b_head), ACTIVATION_CODES[net.act], bool(net.residual))
         self.dof = dof
+        c64 = chain_arrays(robot.chain, np.float64)  # the GAP_TOL shell is decided in float64 (_centres64)
+        self.exact = (c64[2], c64[3], c64[4], c64[5], c64[6], robot._sphere_local.astype(np.float64))
         self.box = (field.solver.lo, field.solver.hi)  # the escape's joint box (escape.py)
         self.field = field  # its blend and escape are read at every call (first_order.py, escape.py)
 
@@ -65,7 +67,7 @@ class CompiledQuery:
         e = self.field.escape
         esc = (int(e.iterations), float(e.step), float(TARGET), float(ACCEPT), *self.box)
         rules = (float(margin), float(cap), bool(cull), FIRST, bool(grad), self._blend(), esc)
-        args = (self.kin, self.geo, self.selfb, self.qnet, self.net, rules)
+        args = (self.kin, self.geo, self.selfb, self.qnet, self.net, rules, self.exact)
         threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
         if threads <= 1:
             query_kernel(q, p, *args, dist, idx, g, evaluated)

@@ -29,6 +29,7 @@ GAP_TOL = 1e-5
 
 class CullingBounds:
     def __init__(self, robot) -> None:
+        self._robot = robot  # float64 kinematics for the GAP_TOL shell (refine)
         kb = kinematic_bounds(robot)
         body = robot.sphere_body.numpy()
         moving = np.flatnonzero(body >= 0)
@@ -74,15 +75,37 @@ class CullingBounds:
         ub = ((dist - (self.radius - GAP_TOL)).clamp_max_(0.0) * self.inv_lip).amin(-1)
         return lb, ub
 
-    def fine_gradient(self, robot, q: torch.Tensor, centres: torch.Tensor, p: torch.Tensor, upper: bool = False) -> torch.Tensor:
+    def refine(self, q: torch.Tensor, points: torch.Tensor, b: torch.Tensor, i: torch.Tensor, lb: torch.Tensor, ub: torch.Tensor):
+        """Inside the float32 shell (``LB = UB = 0``: a sphere within GAP_TOL of p, none holding it deeper)
+        the sphere model's answer is decided in float64 at the float32 inputs: ``LB = min_s gap_s / lip_s
+        > 0`` if every gap is positive, ``UB = min_s min(gap_s, 0) / lip_s < 0`` if one is negative (the
+        same bounds with no tolerance). ``q (B, dof)``; returns new ``lb, ub``."""
+        shell = ((lb == 0) & (ub == 0)).nonzero(as_tuple=True)[0]
+        if shell.numel() == 0:
+            return lb, ub
+        v = self._exact_gaps(q[b[shell]], points[b[shell] if points.shape[0] > 1 else torch.zeros_like(shell), i[shell]]) * self.inv_lip.double().to(q.device)
+        lb, ub = lb.clone(), ub.clone()
+        lb[shell] = v.clamp_min(0.0).amin(-1).to(lb)
+        ub[shell] = v.clamp_max(0.0).amin(-1).to(ub)
+        return lb, ub
+
+    def _exact_gaps(self, q: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """float64 gaps ``(M, S_moving)`` of ``p (M, dim)`` to the moving spheres at ``q (M, dof)``."""
+        c = self._robot._spheres3(q.double().cpu()).to(q.device)[:, self.moving.to(q.device), : self.dim]
+        return torch.linalg.vector_norm(p.double()[:, None, :] - c, dim=-1) - self.radius.double().to(q.device)
+
+    def fine_gradient(self, robot, q: torch.Tensor, centres: torch.Tensor, p: torch.Tensor, upper: bool = False, exact=None) -> torch.Tensor:
         """``dLB/dq`` (or ``dUB/dq`` with ``upper``) ``(M, dof)`` of one pair per configuration (``q (M,
         dof)``, its sphere ``centres (M, S, dim)``, ``p (M, dim)``), where the bound is not 0: ``-n^T
         J_s / lip_s`` for the sphere s that gives it (n: unit vector c_s -> p; both bounds are
-        ``(|p - c_s| - r_s -+ tol) / lip_s`` at their sphere)."""
+        ``(|p - c_s| - r_s -+ tol) / lip_s`` at their sphere; ``exact (M,)``: rows whose bound ``refine``
+        gave, with no tolerance)."""
         J = robot.sphere_jacobian(q.double())[:, self.moving]  # (M, S', dim, dof)
         diff = p.double()[:, None, :] - centres[:, self.moving].double()
         dist = torch.linalg.vector_norm(diff, dim=-1)
         s = ((dist - self.radius.double() + (GAP_TOL if upper else -GAP_TOL)) * self.inv_lip.double()).argmin(1)
+        if exact is not None and exact.any():  # a bound refined in float64 (refine): its sphere, found the same way
+            s[exact] = (self._exact_gaps(q[exact], p[exact]) * self.inv_lip.double()).argmin(1)
         rows = torch.arange(len(q))
         n = diff[rows, s] / dist[rows, s, None].clamp_min(1e-12)
         return (-(n[:, None, :] @ J[rows, s])[:, 0] * self.inv_lip.double()[s, None]).to(q.dtype)

@@ -233,13 +233,22 @@ class DistanceField:
                 raw = raw.clone()
                 raw[rows] = est.to(raw)
                 g[rows] = direction.to(g)
-        # where a certified bound moved the network (beyond float32 round-off of two evaluations), the
-        # value is the bound and so is its gradient: LB (lifted), UB (lowered), the self interval
+        # where a certified bound decided (it moved the pair's first-pass value: the same test as the
+        # compiled kernel's), the value is the bound and so is its gradient: LB (lifted), UB (lowered)
+        if pair.any():
+            rows = pair.nonzero(as_tuple=True)[0]
+            p = pair_points(ctx.points, rows, idx[rows])
+            c = ctx.centres[rows]
+            ar, zero = torch.arange(len(rows), device=p.device), torch.zeros(len(rows), dtype=torch.long, device=p.device)
+            lb0, ub0 = self.bounds.fine(c, p[:, None], ar, zero)
+            lb, ub = self.bounds.refine(q32[rows], p[:, None], ar, zero, lb0, ub0)
+            shell = (lb0 == 0) & (ub0 == 0)  # the bound came from the float64 shell test (culling.refine)
+            m = ctx.mixed[rows, idx[rows]]
+            for sel, upper in (((lb > 0) & (lb > m), False), ((ub < 0) & (ub < m) & ~((lb > 0) & (lb > m)), True)):
+                if sel.any():
+                    g[rows[sel]] = self.bounds.fine_gradient(self.robot, q32[rows[sel]], c[sel], p[sel], upper, exact=shell[sel]).to(g)
+        # the self term: where its interval moved the network (beyond float32 round-off of two evaluations)
         moved = ~fixed_hit & ((dist - raw).abs() > 1e-5)
-        for mask, upper in ((moved & (idx >= 0) & (dist > raw), False), (moved & (idx >= 0) & (dist < raw), True)):
-            if mask.any():
-                p = pair_points(ctx.points, mask.nonzero(as_tuple=True)[0], idx[mask])
-                g[mask] = self.bounds.fine_gradient(self.robot, q32[mask], ctx.centres[mask], p, upper).to(g)
         own = moved & (idx == SELF)
         if own.any():
             g[own] = self.self_bounds.gradient(self.robot, q32[own], ctx.centres[own], dist[own]).to(g)

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ..errors import FileFormatError, InvalidInputError
+from .._config import meta_section
+from ..errors import InvalidInputError
 from ..groundtruth.oracle import extended_limits
 from ..robots._fast_spheres import chain_arrays
 from .culling import GAP_TOL
@@ -42,13 +43,8 @@ class Escape:
 
     @classmethod
     def from_meta(cls, meta: dict) -> "Escape":
-        doc = meta.get("escape")
-        if not doc:
-            return cls()
-        if not isinstance(doc, dict) or set(doc) - {"iterations", "step"} or not isinstance(doc.get("iterations", 0), int) \
-                or not isinstance(doc.get("step", 0.6), int | float):
-            raise FileFormatError(f"model JSON: 'escape' must map iterations (int) and step (number), got {doc!r}")
-        return cls(**doc)
+        doc = meta_section(meta, "escape", {"iterations": int, "step": (int, float)}, "iterations (int) and step (number)")
+        return cls(**doc) if doc else cls()
 
     def to_dict(self) -> dict:
         return {"iterations": self.iterations, "step": self.step}

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 import torch
 
-from ..errors import FileFormatError, InvalidInputError
+from .._config import meta_section
+from ..errors import InvalidInputError
 from ._cpu_first_order import DEPTH_FULL, DEPTH_NONE  # one definition for both engines
 
 
@@ -41,13 +42,9 @@ class Blend:
 
     @classmethod
     def from_meta(cls, meta: dict) -> "Blend":
-        doc = meta.get("first_order")
-        if not doc:
-            return cls()
         fields = ("full", "none", "inside_full", "inside_none")
-        if not isinstance(doc, dict) or set(doc) - set(fields) or not all(isinstance(v, int | float) for v in doc.values()):
-            raise FileFormatError(f"model JSON: 'first_order' must map {', '.join(fields)} to numbers, got {doc!r}")
-        return cls(**doc)
+        doc = meta_section(meta, "first_order", {k: (int, float) for k in fields}, f"{', '.join(fields)} to numbers")
+        return cls(**doc) if doc else cls()
 
     def to_dict(self) -> dict:
         return {"full": self.full, "none": self.none, "inside_full": self.inside_full, "inside_none": self.inside_none}

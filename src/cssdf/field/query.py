@@ -69,6 +69,7 @@ class Context:
     q: torch.Tensor | None = None  # (B, dof), for the escape estimate
     escape: Escape = Escape()  # escape.py; off unless the field sets it
     solver: object = None  # escape.EscapeSolver
+    mixed: torch.Tensor | None = None  # (B, N) each evaluated pair's value before the bounds (NaN elsewhere)
 
 
 @dataclass
@@ -107,13 +108,13 @@ def mixed(ctx: Context, b, i, raw: torch.Tensor, chunk: int = 4096) -> torch.Ten
     return ctx.blend.mix(raw, e, x)
 
 
-def estimated(ctx: Context, b, i, raw: torch.Tensor, ub: torch.Tensor) -> torch.Tensor:
-    """``mixed``, then the escape estimate wherever a sphere holds the point (``UB < 0``) and the escape
-    found a free configuration (escape.py)."""
+def estimated(ctx: Context, b, i, raw: torch.Tensor, held: torch.Tensor) -> torch.Tensor:
+    """``mixed``, then the escape estimate wherever a sphere holds the point beyond GAP_TOL (``held``:
+    ``UB < 0`` before ``refine``) and the escape found a free configuration (escape.py)."""
     v = mixed(ctx, b, i, raw)
     if not ctx.escape.on or b.numel() == 0:
         return v
-    held = (ub < 0).nonzero(as_tuple=True)[0]
+    held = held.nonzero(as_tuple=True)[0]
     if held.numel() == 0:
         return v
     est, _, found = ctx.solver(ctx.q[b[held]], pair_points(ctx.points, b[held], i[held]), ctx.escape)
@@ -138,23 +139,28 @@ def first_pass(ctx: Context, b, i, keep: bool) -> tuple[torch.Tensor, Kept]:
     return d_s, Kept(b, i, raw, Z)
 
 
-def rule_values(d_s: torch.Tensor, raw: torch.Tensor, lb: torch.Tensor, ub: torch.Tensor, margin: float) -> torch.Tensor:
+def rule_values(d_s: torch.Tensor, raw: torch.Tensor, lb: torch.Tensor, ub: torch.Tensor, margin: float, cap: float) -> torch.Tensor:
     """Rules 3-4 (module doc): ``eq3(d_s, clamp(raw, LB, UB))`` (``LB > 0``: no sphere near p, d_c >=
-    LB; ``UB < 0``: a sphere holds p, d_c <= UB; 0 says nothing), exactly ``d_s`` where ``LB > d_s +
+    LB; ``UB < 0``: a sphere holds p, d_c <= UB; 0 says nothing), never below ``-cap`` (a sphere that
+    barely moves gives a UB far beyond the box; d_c >= -cap always), exactly ``d_s`` where ``LB > d_s +
     margin``; ``d_s`` per pair."""
-    v = eq3(d_s, torch.where(lb > 0, torch.maximum(raw, lb), torch.where(ub < 0, torch.minimum(raw, ub), raw)))
+    d_c = torch.where(lb > 0, torch.maximum(raw, lb), torch.where(ub < 0, torch.minimum(raw, ub), raw)).clamp_min(-cap)
+    v = eq3(d_s, d_c)
     return torch.where((lb > 0) & (lb > d_s + margin), d_s, v)
 
 
 def _evaluate(ctx: Context, vals: torch.Tensor, d_s: torch.Tensor, b, i, lb, ub) -> int:
     """Second-round pairs: rule 4 settles ``LB > d_s + margin`` without the network. Returns the number
     of network evaluations."""
+    held = ub < 0
+    lb, ub = ctx.bounds.refine(ctx.q, ctx.points, b, i, lb, ub)
     far = (lb > 0) & (lb > d_s[b] + ctx.margin)
     vals[b[far], i[far]] = d_s[b[far]]
     ev = ~far
     if ev.any():
         b, i = b[ev], i[ev]
-        vals[b, i] = rule_values(d_s[b], estimated(ctx, b, i, pair_raw(ctx, b, i), ub[ev]), lb[ev], ub[ev], ctx.margin)
+        ctx.mixed[b, i] = estimated(ctx, b, i, pair_raw(ctx, b, i), held[ev])
+        vals[b, i] = rule_values(d_s[b], ctx.mixed[b, i], lb[ev], ub[ev], ctx.margin, ctx.cap)
     return int(ev.sum())
 
 
@@ -173,11 +179,15 @@ def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, f
         sel = torch.zeros_like(todo).scatter_(1, key.topk(first, dim=1, largest=False).indices, True) & todo
     b, i = sel.nonzero(as_tuple=True)
     lb, ub = ctx.bounds.fine(ctx.centres, ctx.points, b, i)
+    held = ub < 0  # beyond GAP_TOL: the escape's pairs
+    lb, ub = ctx.bounds.refine(ctx.q, ctx.points, b, i, lb, ub)  # the shell decided in float64
     d_s, kept = first_pass(ctx, b, i, keep)
     vals = torch.where(outside, d_s[:, None], torch.full((B, N), float("inf"), device=d_s.device))
     # collides everywhere: d_c = -cap; eq. 3 then gives max(d_s, -cap) = d_s when d_s < 0
     vals = torch.where(fixed, torch.where(d_s < 0, d_s, -ctx.cap)[:, None], vals)
-    vals[b, i] = rule_values(d_s[b], estimated(ctx, b, i, kept.raw[B:], ub), lb, ub, ctx.margin)
+    ctx.mixed = torch.full((B, N), float("nan"), device=d_s.device)
+    ctx.mixed[b, i] = estimated(ctx, b, i, kept.raw[B:], held)
+    vals[b, i] = rule_values(d_s[b], ctx.mixed[b, i], lb, ub, ctx.margin, ctx.cap)
     n = b.numel()
     if coarse is None:
         return vals, d_s, n, kept

@@ -9,7 +9,9 @@ checked sphere pair k, its gap ``g_k = |c_a - c_b| - r_a - r_b`` and speed bound
 - some pair overlaps by more than ``GAP_TOL``: ``d_s <= min_k (g_k + tol) / pair_lip[k] < 0`` (the pair
   needs that much joint motion to separate);
 - otherwise ``d_s <= lim`` (a face of the box is that near) and, if every pair is clear by more than
-  ``GAP_TOL``, ``d_s >= min(lim, min_k (g_k - tol) / pair_lip[k]) > 0`` (no pair can close sooner).
+  ``GAP_TOL``, ``d_s >= min(lim, min_k (g_k - tol) / pair_lip[k]) > 0`` (no pair can close sooner);
+- a pair within ``GAP_TOL`` of touching (float32 cannot decide it) is decided in float64 at the float32
+  configuration, with no tolerance: the same two bounds with ``tol = 0``.
 
 The field clamps its network self term into this interval: the true value lies in it, so the clamp
 only moves the estimate toward it, and the sign of the self term becomes exactly the sphere model's.
@@ -28,6 +30,7 @@ NONE, FACE, BOX, PAIR = 0, 1, 2, 3
 
 class SelfBounds:
     def __init__(self, robot, cap: float) -> None:
+        self._robot = robot  # float64 kinematics for the GAP_TOL shell
         pairs = robot.self_collision_pairs.reshape(-1, 2)
         self.i, self.j = pairs[:, 0].clone(), pairs[:, 1].clone()
         self.radius_sum = (robot.sphere_radius[self.i] + robot.sphere_radius[self.j]).float()
@@ -53,6 +56,13 @@ class SelfBounds:
             inv = self.inv_pair_lip.to(q)
             minus, k_minus = ((g - GAP_TOL) * inv).min(-1)
             plus, k_plus = ((g + GAP_TOL) * inv).min(-1)
+            shell = ((lim >= 0) & (minus <= 0) & (plus >= 0)).nonzero(as_tuple=True)[0]
+            if shell.numel():  # a pair within GAP_TOL of touching: decide it in float64, no tolerance
+                minus, k_minus, plus, k_plus = (t.clone() for t in (minus, k_minus, plus, k_plus))
+                c64 = self._robot._spheres3(q[shell].double().cpu()).to(q.device)[..., : c.shape[-1]]
+                g64 = torch.linalg.vector_norm(c64[:, self.i] - c64[:, self.j], dim=-1) - self.radius_sum.double().to(q.device)
+                v, k = (g64 * inv.double()).min(-1)
+                minus[shell], k_minus[shell], plus[shell], k_plus[shell] = v.to(minus), k, v.to(plus), k
         else:
             minus = plus = torch.full_like(lim, float("inf"))
             k_minus = k_plus = torch.zeros_like(face)
