@@ -285,6 +285,7 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, exact, g_out):  # prag
     ends = np.zeros(4, dtype=np.int64)
     s_lo, s_hi = self_interval(q, call, selfb, dim, cap, gap_tol, ends)
     c64 = np.empty((body.shape[0] if ends[0] == 0 and ends[1] == 1 else 0, 3))  # float64 centres, when a shell needs them
+    c64m = np.empty((0, dim))  # ... and those of the moving spheres
     if c64.shape[0]:  # a pair within GAP_TOL of touching: decided in float64, no tolerance (self_bounds.py)
         _centres64(q, kin, exact, c64)
         lo64, hi64 = self_interval(q, c64, selfb, dim, cap, 0.0, ends)
@@ -327,7 +328,9 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, exact, g_out):  # prag
             if c64.shape[0] == 0:
                 c64 = np.empty((body.shape[0], 3))
                 _centres64(q, kin, exact, c64)
-            lb[i], _, ub[i], _ = _bounds(pts[i], _moving_rows(c64, moving, dim), radius_m, inv_lip, 0.0)
+            if c64m.shape[0] == 0:
+                c64m = _moving_rows(c64, moving, dim)
+            lb[i], _, ub[i], _ = _bounds(pts[i], c64m, radius_m, inv_lip, 0.0)
             refined[i] = True
             vals[i] = _rule(d_s, mixv[i], lb[i], ub[i], margin, neg_cap)
     dist, idx = _eq4(vals, d_s)
@@ -336,11 +339,11 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, exact, g_out):  # prag
     if idx >= 0 and dist == neg_cap:  # a base-fixed point decides: no gradient
         g_out[:] = 0.0
     elif idx >= 0 and lb[idx] > 0 and lb[idx] > mixv[idx]:  # the lower bound decided: its gradient
-        s = _bounds(pts[idx], _moving_rows(c64, moving, dim), radius_m, inv_lip, 0.0)[1] if refined[idx] else \
+        s = _bounds(pts[idx], c64m, radius_m, inv_lip, 0.0)[1] if refined[idx] else \
             _bounds(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[1]
         _bound_gradient(pts[idx], cm, s, inv_lip, moving, moves, R, t, axis, revolute, g_out)
     elif idx >= 0 and ub[idx] < 0 and ub[idx] < mixv[idx]:  # the upper bound decided
-        s = _bounds(pts[idx], _moving_rows(c64, moving, dim), radius_m, inv_lip, 0.0)[3] if refined[idx] else \
+        s = _bounds(pts[idx], c64m, radius_m, inv_lip, 0.0)[3] if refined[idx] else \
             _bounds(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[3]
         _bound_gradient(pts[idx], cm, s, inv_lip, moving, moves, R, t, axis, revolute, g_out)
     elif idx >= 0 and escv[idx]:  # the escape estimate decided: the unit vector towards its free configuration

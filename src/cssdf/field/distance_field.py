@@ -216,40 +216,38 @@ class DistanceField:
             raw, g = self.net.distance_and_gradient(q32, p_sel)
         fixed_hit = (idx >= 0) & (dist == -self.cap)  # a base-fixed point decides: no gradient
         pair = (idx >= 0) & ~fixed_hit
-        if self.blend.on and pair.any():  # the first-order blend's value and exact gradient (first_order.py)
-            rows = pair.nonzero(as_tuple=True)[0]
-            v, gv, w = blended_and_gradient(self.robot, q32[rows], pair_points(ctx.points, rows, idx[rows]), raw[rows], self.bounds.moving, self.blend)
-            g[rows] = (gv + (1 - w[:, None]) * g[rows].double()).to(g)
-            raw = raw.clone()
-            raw[rows] = v.to(raw)
-        if self.escape.on and pair.any():  # the escape estimate decided where it replaced the value (escape.py)
-            rows = pair.nonzero(as_tuple=True)[0]
-            p = pair_points(ctx.points, rows, idx[rows])
-            held = self.bounds.fine(ctx.centres[rows], p[:, None], torch.arange(len(rows)), torch.zeros_like(rows))[1] < 0
-            if held.any():
-                rows, p = rows[held], p[held]
-                est, direction, found = self.solver(q32[rows], p, self.escape)
-                rows, est, direction = rows[found], est[found], direction[found]
-                raw = raw.clone()
-                raw[rows] = est.to(raw)
-                g[rows] = direction.to(g)
-        # where a certified bound decided (it moved the pair's first-pass value: the same test as the
-        # compiled kernel's), the value is the bound and so is its gradient: LB (lifted), UB (lowered)
         if pair.any():
-            rows = pair.nonzero(as_tuple=True)[0]
-            p = pair_points(ctx.points, rows, idx[rows])
-            c = ctx.centres[rows]
-            ar, zero = torch.arange(len(rows), device=p.device), torch.zeros(len(rows), dtype=torch.long, device=p.device)
-            lb0, ub0 = self.bounds.fine(c, p[:, None], ar, zero)
-            lb, ub = self.bounds.refine(q32[rows], p[:, None], ar, zero, lb0, ub0)
-            shell = (lb0 == 0) & (ub0 == 0)  # the bound came from the float64 shell test (culling.refine)
-            m = ctx.mixed[rows, idx[rows]]
-            for sel, upper in (((lb > 0) & (lb > m), False), ((ub < 0) & (ub < m) & ~((lb > 0) & (lb > m)), True)):
-                if sel.any():
-                    g[rows[sel]] = self.bounds.fine_gradient(self.robot, q32[rows[sel]], c[sel], p[sel], upper, exact=shell[sel]).to(g)
+            g, raw = self._pair_gradient(ctx, q32, idx, pair.nonzero(as_tuple=True)[0], g, raw)
         # the self term: where its interval moved the network (beyond float32 round-off of two evaluations)
         moved = ~fixed_hit & ((dist - raw).abs() > 1e-5)
         own = moved & (idx == SELF)
         if own.any():
             g[own] = self.self_bounds.gradient(self.robot, q32[own], ctx.centres[own], dist[own]).to(g)
         return torch.where(fixed_hit[:, None], torch.zeros_like(g), g)
+
+    def _pair_gradient(self, ctx: Context, q32: torch.Tensor, idx: torch.Tensor, rows: torch.Tensor, g: torch.Tensor, raw: torch.Tensor):
+        """Where a point decides (``rows``): the blend's exact gradient, the escape's direction where it
+        gave the value, and a certified bound's where it decided (it moved the pair's first-pass value:
+        the compiled kernel's test). Returns ``g`` and the network values as the blend/escape changed them."""
+        p = pair_points(ctx.points, rows, idx[rows])
+        c = ctx.centres[rows]
+        raw = raw.clone()
+        if self.blend.on:  # first_order.py
+            v, gv, w = blended_and_gradient(self.robot, q32[rows], p, raw[rows], self.bounds.moving, self.blend)
+            g[rows] = (gv + (1 - w[:, None]) * g[rows].double()).to(g)
+            raw[rows] = v.to(raw)
+        ar, zero = torch.arange(len(rows), device=p.device), torch.zeros(len(rows), dtype=torch.long, device=p.device)
+        lb0, ub0 = self.bounds.fine(c, p[:, None], ar, zero)
+        held = ub0 < 0
+        if self.escape.on and held.any():  # escape.py
+            est, direction, found = self.solver(q32[rows[held]], p[held], self.escape)
+            took = rows[held][found]
+            raw[took], g[took] = est[found].to(raw), direction[found].to(g)
+        lb, ub = self.bounds.refine(q32[rows], p[:, None], ar, zero, lb0, ub0)
+        shell = (lb0 == 0) & (ub0 == 0)  # the bound came from the float64 shell test (culling.refine)
+        m = ctx.mixed[rows, idx[rows]]
+        lifted = (lb > 0) & (lb > m)
+        for sel, upper in ((lifted, False), ((ub < 0) & (ub < m) & ~lifted, True)):
+            if sel.any():
+                g[rows[sel]] = self.bounds.fine_gradient(self.robot, q32[rows[sel]], c[sel], p[sel], upper, exact=shell[sel]).to(g)
+        return g, raw
