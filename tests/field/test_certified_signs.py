@@ -190,3 +190,23 @@ def test_gap_tolerance_covers_float32_geometry(fields, name):
     q = _configurations(robot, 5000, torch.Generator().manual_seed(4)).double()
     err = (robot._spheres3(q)[..., :3] - robot._spheres3(q.float())[..., :3].double()).norm(dim=-1)
     assert err.max() < GAP_TOL / 10
+
+
+@pytest.mark.parametrize("engine", ["compiled", "torch"])
+def test_self_term_is_exact_outside_the_limits_where_the_box_point_is_free(fields, engine):
+    """Outside the limits the nearest configuration of the box is clip(q); where it is free of
+    self-collision it is the nearest free configuration, so d_s = -|q - clip(q)| (self_bounds.py)."""
+    field = fields["panda"][0 if engine == "compiled" else 1]
+    robot = field.robot
+    q = _configurations(robot, 600, torch.Generator().manual_seed(8))[300:]  # up to 0.3 rad outside
+    lo, hi = robot.lower.float(), robot.upper.float()
+    clip = torch.minimum(torch.maximum(q, lo), hi)
+    outside = (q != clip).any(1)
+    free = ~torch.as_tensor(robot.spheres_and_self_collision(clip.double().numpy())[1])
+    sel = outside & free
+    assert sel.sum() >= 50
+    res = field.query(q[sel])
+    assert torch.allclose(res.distance, -(q[sel] - clip[sel]).norm(dim=1), atol=1e-6)
+    assert torch.allclose(res.gradient, -(q[sel] - clip[sel]) / (q[sel] - clip[sel]).norm(dim=1, keepdim=True), atol=1e-5)
+    d, _, _ = Oracle(robot).self_distance(q[sel][:40].double().numpy())
+    assert np.allclose(d, res.distance[:40].double().numpy(), atol=1e-5)

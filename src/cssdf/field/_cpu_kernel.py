@@ -21,7 +21,7 @@ from ._cpu_escape import escape_one
 from ._cpu_escape import escaped as _escaped
 from ._cpu_first_order import column, depth_gradient, depth_ratio, estimate, estimate_gradient, jacobians, unit_towards, weight
 from ._cpu_net import CHUNK, encode, evaluate_rows, row_gradient
-from ._cpu_self_bounds import self_gradient, self_interval
+from ._cpu_self_bounds import clip_free, self_gradient, self_interval
 from ._cpu_shell import centres64 as _centres64
 from ._cpu_shell import moving_rows as _moving_rows
 
@@ -290,6 +290,8 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, exact, g_out):  # prag
         _centres64(q, kin, exact, c64)
         lo64, hi64 = self_interval(q, c64, selfb, dim, cap, 0.0, ends)
         s_lo, s_hi = np.float32(lo64), np.float32(hi64)
+    if ends[1] == 2 and clip_free(q, kin, selfb, dim, gap_tol):  # outside the limits, clip(q) free: exact
+        s_lo, ends[0], ends[2] = s_hi, 2, 0
     d_s = min(max(d_s_net, s_lo), s_hi)  # certified: the true self term lies inside
     kept = rows[: min(CHUNK, n1 + 1)].copy()  # the points whose pre-activations stay in bufs[0:2]
     evaluated = n1 + 1

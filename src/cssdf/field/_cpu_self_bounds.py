@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..robots._fk_kernels import centre
+from ..robots._fk_kernels import centre, fk
 from ._cpu_first_order import column
 
 
@@ -87,3 +87,28 @@ def self_gradient(q, R, t, kin, selfb, moves, dim, kind, arg, g_out):  # pragma:
             for c in range(dim):
                 acc += n[c] * ((ca[c] if ma else np.float32(0.0)) - (cb[c] if mb else np.float32(0.0)))
             g_out[j] = acc / norm * inv_pl[arg]
+
+
+@njit(cache=True)
+def clip_free(q, kin, selfb, dim, gap_tol):  # pragma: no cover
+    """q outside the limits and ``clip(q)`` free of self-collision (every pair clear by gap_tol): then
+    ``d_s = -|q - clip(q)|`` exactly (self_bounds.SelfBounds._clip_free)."""
+    parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local = kin[0], kin[1], kin[2], kin[3], kin[4], kin[5], kin[6], kin[7], kin[8]
+    pi, pj, rsum, inv_pl, q_lo, q_hi = selfb
+    J = q.shape[0]
+    clip = np.empty(J, dtype=np.float32)
+    for j in range(J):
+        clip[j] = min(max(q[j], q_lo[j]), q_hi[j])
+    R = np.empty((J, 3, 3), dtype=np.float32)
+    t = np.empty((J, 3), dtype=np.float32)
+    fk(clip, parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t)
+    a, b = np.empty(3, dtype=np.float32), np.empty(3, dtype=np.float32)
+    for k in range(pi.shape[0]):
+        centre(R, t, body, local, pi[k], a)
+        centre(R, t, body, local, pj[k], b)
+        d2 = np.float32(0.0)
+        for c in range(dim):
+            d2 += (a[c] - b[c]) ** 2
+        if not np.sqrt(d2) - rsum[k] > gap_tol:
+            return False
+    return True

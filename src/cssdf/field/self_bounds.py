@@ -5,7 +5,9 @@ limits (the virtual point). With ``lim`` the distance to the nearest face of the
 checked sphere pair k, its gap ``g_k = |c_a - c_b| - r_a - r_b`` and speed bound ``pair_lip[k]``
 (groundtruth.bounds: only joints that move exactly one of the two spheres change their distance):
 
-- q outside the limits: ``d_s <= -|q - clip(q)|`` (the free set lies inside the box);
+- q outside the limits: ``d_s <= -|q - clip(q)|`` (the free set lies inside the box), with equality
+  when ``clip(q)`` is free of self-collision (every pair clear by ``GAP_TOL``): it is then the nearest
+  free configuration;
 - some pair overlaps by more than ``GAP_TOL``: ``d_s <= min_k (g_k + tol) / pair_lip[k] < 0`` (the pair
   needs that much joint motion to separate);
 - otherwise ``d_s <= lim`` (a face of the box is that near) and, if every pair is clear by more than
@@ -66,30 +68,47 @@ class SelfBounds:
         else:
             minus = plus = torch.full_like(lim, float("inf"))
             k_minus = k_plus = torch.zeros_like(face)
-        return lim, face, box, minus, k_minus, plus, k_plus
+        return lim, face, box, minus, k_minus, plus, k_plus, self._clip_free(q, lim < 0)
+
+    def _clip_free(self, q: torch.Tensor, outside: torch.Tensor) -> torch.Tensor:
+        """``(B,)``: q is outside the limits and ``clip(q)``, the nearest configuration of the box, is
+        certified free of self-collision (every pair clear by GAP_TOL): then it is the nearest free
+        configuration and ``d_s = -|q - clip(q)|`` exactly."""
+        free = torch.zeros_like(outside)
+        rows = outside.nonzero(as_tuple=True)[0]
+        if rows.numel() == 0:
+            return free
+        if self.i.numel() == 0:
+            free[rows] = True
+            return free
+        clip = torch.minimum(torch.maximum(q[rows], self.lower.to(q)), self.upper.to(q))
+        c = self._robot._spheres3(clip)[..., :3].to(q)
+        g = torch.linalg.vector_norm(c[:, self.i] - c[:, self.j], dim=-1) - self.radius_sum.to(q)
+        free[rows] = (g > GAP_TOL).all(-1)
+        return free
 
     def interval(self, q: torch.Tensor, centres: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``q (B, dof)``, sphere ``centres (B, S, dim)`` -> ``lo, hi (B,)`` with ``lo <= d_s <= hi``."""
         return self._ends(self._pieces(q, centres))
 
     def _ends(self, pieces) -> tuple[torch.Tensor, torch.Tensor]:
-        lim, _, box, minus, _, plus, _ = pieces
+        lim, _, box, minus, _, plus, _, clip_free = pieces
         outside = lim < 0
         hi = torch.where(outside, -box, torch.where(plus < 0, plus, lim))
         lo = torch.where(~outside & (minus > 0), torch.minimum(lim, minus), torch.full_like(lim, -self.cap))
-        return lo, hi
+        return torch.where(clip_free, -box, lo), hi
 
     def gradient(self, robot, q: torch.Tensor, centres: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
         """``(M, dof)``: the derivative of the interval end equal to ``value (M,)`` (a clamped self
         term): +-e_k for a limit face, ``-(q - clip) / |q - clip|`` outside the box, and for a pair
         ``n^T (J_a - J_b) / pair_lip`` (n: unit vector c_b -> c_a)."""
         pieces = self._pieces(q, centres)
-        lim, face, box, minus, k_minus, plus, k_plus = pieces
+        lim, face, box, minus, k_minus, plus, k_plus, clip_free = pieces
         lo, hi = self._ends(pieces)
         at_hi = (value.to(hi) - hi).abs() <= (value.to(lo) - lo).abs()
         outside = lim < 0
         kind_hi = torch.where(outside, BOX, torch.where(plus < 0, PAIR, FACE))
-        kind_lo = torch.where(~outside & (minus > 0), torch.where(lim <= minus, FACE, PAIR), NONE)
+        kind_lo = torch.where(clip_free, BOX, torch.where(~outside & (minus > 0), torch.where(lim <= minus, FACE, PAIR), NONE))
         kind = torch.where(at_hi, kind_hi, kind_lo)
         k = torch.where(at_hi, k_plus, k_minus)
         M, dof = q.shape
