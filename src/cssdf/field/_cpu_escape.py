@@ -229,3 +229,12 @@ def escaped(q, p, mix, ub, kin, radius_m, moves, esc, direction):  # pragma: no 
         return mix, False
     est, found = escape_one(q, p, kin, radius_m, moves, esc[4], esc[5], esc[0], esc[1], esc[2], esc[3], direction)
     return (est, True) if found else (mix, False)
+
+
+@njit(cache=True, inline="always")
+def keep_extremes(i, v, direction, ext_v, ext_i, ext_dir):  # pragma: no cover
+    """Pair i's escape direction, if its value is the smallest or the largest so far."""
+    for k in range(2):
+        if (v < ext_v[0]) if k == 0 else (v > ext_v[1]):
+            ext_v[k], ext_i[k] = v, i
+            ext_dir[k, :] = direction

@@ -19,6 +19,7 @@ from numba import njit
 from ..robots._fk_kernels import centre, fk
 from ._cpu_escape import escape_one
 from ._cpu_escape import escaped as _escaped
+from ._cpu_escape import keep_extremes as _keep_extremes
 from ._cpu_first_order import column, depth_gradient, depth_ratio, estimate, estimate_gradient, jacobians, unit_towards, weight
 from ._cpu_net import CHUNK, encode, evaluate_rows, row_gradient
 from ._cpu_self_bounds import clip_free, self_gradient, self_interval
@@ -302,9 +303,16 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, exact, g_out):  # prag
     mixv = np.full(N, np.nan, dtype=np.float32)  # the network blended with the first-order estimate
     escv = np.zeros(N, dtype=np.bool_)  # ... or replaced by the escape estimate (escape.py)
     direction = np.empty(J, dtype=np.float32)
+    # eq. 4 picks the smallest or the largest value, and an escape-decided value is the escape's own:
+    # keep the directions of the escaped pairs of smallest and largest value for the gradient
+    ext_v = np.array([np.inf, -np.inf], dtype=np.float32)
+    ext_i = np.array([-1, -1], dtype=np.int64)
+    ext_dir = np.empty((2, J), dtype=np.float32)
     for r in range(1, n1 + 1):
         i = rows[r]
         mixv[i], escv[i] = _escaped(q, pts[i], _mix(pts[i], rawv[i], cm, Jm, radius_m, blend), ub[i], kin, radius_m, moves, esc, direction)
+        if escv[i]:
+            _keep_extremes(i, mixv[i], direction, ext_v, ext_i, ext_dir)
     vals = np.full(N, np.inf, dtype=np.float32)
     for i in range(N):
         if cls[i] == 1:
@@ -324,6 +332,8 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, exact, g_out):  # prag
             for r in range(n2):
                 i = rows[r]
                 mixv[i], escv[i] = _escaped(q, pts[i], _mix(pts[i], rawv[i], cm, Jm, radius_m, blend), ub[i], kin, radius_m, moves, esc, direction)
+                if escv[i]:
+                    _keep_extremes(i, mixv[i], direction, ext_v, ext_i, ext_dir)
                 vals[i] = _rule(d_s, mixv[i], lb[i], ub[i], margin, neg_cap)
     for i in range(N):  # evaluated pairs in the float32 shell: decided in float64 (culling.CullingBounds.refine)
         if cls[i] == 0 and lb[i] == 0 and ub[i] == 0 and not np.isnan(mixv[i]):
@@ -349,8 +359,11 @@ def _query_one(q, pts, kin, geo, selfb, qnet, net, rules, exact, g_out):  # prag
             _bounds(pts[idx], cm[:, :dim], radius_m, inv_lip, gap_tol)[3]
         _bound_gradient(pts[idx], cm, s, inv_lip, moving, moves, R, t, axis, revolute, g_out)
     elif idx >= 0 and escv[idx]:  # the escape estimate decided: the unit vector towards its free configuration
-        escape_one(q, pts[idx], kin, radius_m, moves, esc[4], esc[5], esc[0], esc[1], esc[2], esc[3], direction)
-        g_out[:] = direction
+        if idx == ext_i[0] or idx == ext_i[1]:
+            g_out[:] = ext_dir[0 if idx == ext_i[0] else 1]
+        else:  # a tie in value with another escaped pair: run its search again
+            escape_one(q, pts[idx], kin, radius_m, moves, esc[4], esc[5], esc[0], esc[1], esc[2], esc[3], direction)
+            g_out[:] = direction
     elif idx < 0 and abs(d_s - d_s_net) > 1e-5:  # an end of the self term's interval decided (as query.py)
         end = 1 if d_s == s_hi else 0
         self_gradient(q, R, t, kin, selfb, moves, dim, ends[end], ends[2 + end], g_out)

@@ -236,16 +236,16 @@ class DistanceField:
             v, gv, w = blended_and_gradient(self.robot, q32[rows], p, raw[rows], self.bounds.moving, self.blend)
             g[rows] = (gv + (1 - w[:, None]) * g[rows].double()).to(g)
             raw[rows] = v.to(raw)
+        keys = ctx.key(rows, idx[rows])
+        m = ctx.seen.lookup(keys)
+        if self.escape.on:  # where the first pass's escape gave the value: its direction (escape.py)
+            found, direction = ctx.seen.direction(keys)
+            if found.any():
+                raw[rows[found]], g[rows[found]] = m[found].to(raw), direction.to(g)
         ar, zero = torch.arange(len(rows), device=p.device), torch.zeros(len(rows), dtype=torch.long, device=p.device)
         lb0, ub0 = self.bounds.fine(c, p[:, None], ar, zero)
-        held = ub0 < 0
-        if self.escape.on and held.any():  # escape.py
-            est, direction, found = self.solver(q32[rows[held]], p[held], self.escape)
-            took = rows[held][found]
-            raw[took], g[took] = est[found].to(raw), direction[found].to(g)
         lb, ub = self.bounds.refine(q32[rows], p[:, None], ar, zero, lb0, ub0)
         shell = (lb0 == 0) & (ub0 == 0)  # the bound came from the float64 shell test (culling.refine)
-        m = ctx.mixed[rows, idx[rows]]
         lifted = (lb > 0) & (lb > m)
         for sel, upper in ((lifted, False), ((ub < 0) & (ub < m) & ~lifted, True)):
             if sel.any():

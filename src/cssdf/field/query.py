@@ -19,7 +19,7 @@ full); the margin (default 0) only widens the set evaluated.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 
@@ -52,6 +52,33 @@ def pair_points(points: torch.Tensor, b_idx: torch.Tensor, p_idx: torch.Tensor) 
 
 
 @dataclass
+class Seen:
+    """Per evaluated pair (key ``b * N + i``): its value before the bounds (blend and escape applied)
+    and, where the escape gave it, the escape's direction -- what the deciding pair's gradient needs,
+    kept sparse instead of as ``(B, N)`` tensors."""
+
+    keys: list = field(default_factory=list)
+    values: list = field(default_factory=list)
+    esc_keys: list = field(default_factory=list)
+    esc_dirs: list = field(default_factory=list)
+
+    def lookup(self, keys: torch.Tensor) -> torch.Tensor:
+        """The values of pairs that were evaluated (every key must be)."""
+        k, order = torch.cat(self.keys).sort()
+        return torch.cat(self.values)[order][torch.searchsorted(k, keys)]
+
+    def direction(self, keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``found (M,)``: the escape gave the pair's value; ``direction (found.sum(), dof)`` (None if
+        no pair's was)."""
+        if not self.esc_keys:
+            return torch.zeros_like(keys, dtype=torch.bool), None
+        k, order = torch.cat(self.esc_keys).sort()
+        pos = torch.searchsorted(k, keys).clamp_max(len(k) - 1)
+        found = k[pos] == keys
+        return found, torch.cat(self.esc_dirs)[order][pos[found]]
+
+
+@dataclass
 class Context:
     """What one query shares: the network, the configurations' features, sphere centres and points."""
 
@@ -69,7 +96,10 @@ class Context:
     q: torch.Tensor | None = None  # (B, dof), for the escape estimate
     escape: Escape = Escape()  # escape.py; off unless the field sets it
     solver: object = None  # escape.EscapeSolver
-    mixed: torch.Tensor | None = None  # (B, N) each evaluated pair's value before the bounds (NaN elsewhere)
+    seen: Seen = field(default_factory=Seen)  # filled by point_values, read by the gradient
+
+    def key(self, b: torch.Tensor, i: torch.Tensor) -> torch.Tensor:
+        return b * self.points.shape[1] + i
 
 
 @dataclass
@@ -117,9 +147,18 @@ def estimated(ctx: Context, b, i, raw: torch.Tensor, held: torch.Tensor) -> torc
     held = held.nonzero(as_tuple=True)[0]
     if held.numel() == 0:
         return v
-    est, _, found = ctx.solver(ctx.q[b[held]], pair_points(ctx.points, b[held], i[held]), ctx.escape)
+    est, direction, found = ctx.solver(ctx.q[b[held]], pair_points(ctx.points, b[held], i[held]), ctx.escape)
+    took = held[found]
     v = v.clone()
-    v[held[found]] = est[found].to(v)
+    v[took] = est[found].to(v)
+    ctx.seen.esc_keys.append(ctx.key(b[took], i[took]))
+    ctx.seen.esc_dirs.append(direction[found])
+    return v
+
+
+def _record(ctx: Context, b, i, v: torch.Tensor) -> torch.Tensor:
+    ctx.seen.keys.append(ctx.key(b, i))
+    ctx.seen.values.append(v)
     return v
 
 
@@ -159,8 +198,8 @@ def _evaluate(ctx: Context, vals: torch.Tensor, d_s: torch.Tensor, b, i, lb, ub)
     ev = ~far
     if ev.any():
         b, i = b[ev], i[ev]
-        ctx.mixed[b, i] = estimated(ctx, b, i, pair_raw(ctx, b, i), held[ev])
-        vals[b, i] = rule_values(d_s[b], ctx.mixed[b, i], lb[ev], ub[ev], ctx.margin, ctx.cap)
+        v = _record(ctx, b, i, estimated(ctx, b, i, pair_raw(ctx, b, i), held[ev]))
+        vals[b, i] = rule_values(d_s[b], v, lb[ev], ub[ev], ctx.margin, ctx.cap)
     return int(ev.sum())
 
 
@@ -185,9 +224,8 @@ def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, f
     vals = torch.where(outside, d_s[:, None], torch.full((B, N), float("inf"), device=d_s.device))
     # collides everywhere: d_c = -cap; eq. 3 then gives max(d_s, -cap) = d_s when d_s < 0
     vals = torch.where(fixed, torch.where(d_s < 0, d_s, -ctx.cap)[:, None], vals)
-    ctx.mixed = torch.full((B, N), float("nan"), device=d_s.device)
-    ctx.mixed[b, i] = estimated(ctx, b, i, kept.raw[B:], held)
-    vals[b, i] = rule_values(d_s[b], ctx.mixed[b, i], lb, ub, ctx.margin, ctx.cap)
+    v = _record(ctx, b, i, estimated(ctx, b, i, kept.raw[B:], held))
+    vals[b, i] = rule_values(d_s[b], v, lb, ub, ctx.margin, ctx.cap)
     n = b.numel()
     if coarse is None:
         return vals, d_s, n, kept
