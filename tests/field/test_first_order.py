@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from cssdf.errors import FileFormatError, InvalidInputError
-from cssdf.experiments.ship import EIKONAL_SLACK, choose_blend, field_metrics, held_out_samples
+from cssdf.experiments.ship import EIKONAL_SLACK, choose_estimates, field_metrics, held_out_samples
 from cssdf.field import load_field
 from cssdf.field.first_order import Blend, estimate
 from cssdf.groundtruth.oracle import Oracle
@@ -90,9 +90,9 @@ def test_bad_blend_in_a_model_json():
     assert Blend.from_meta({"first_order": ON.to_dict()}) == ON
 
 
-def test_choose_blend_keeps_gradients_unit(planar_data):
+def test_choose_estimates_keeps_gradients_unit(planar_data):
     field = load_field("planar2")
-    blend, lines = choose_blend(field, str(planar_data))
+    blend, lines = choose_estimates(field, str(planar_data))
     assert field.blend == blend and any("Chosen" in line for line in lines)
     x, d, g = held_out_samples(field.robot, str(planar_data))
     chosen = field_metrics(field, x, d, g)

@@ -61,7 +61,7 @@ EIKONAL_SLACK = 1.1  # a blend may raise the mean | |grad| - 1 | by at most 10 %
 ESCAPES = (0, 12, 24)  # candidate SQP iterations of the escape estimate (0: off; escape.py)
 
 
-def choose_blend(field: DistanceField, folder: str) -> tuple[Blend, list[str]]:
+def choose_estimates(field: DistanceField, folder: str) -> tuple[Blend, list[str]]:
     """The first-order blend and the escape estimate for this model, chosen together on a validation
     folder (never the test sets): the highest gradient similarity among the candidates whose gradient
     norm error stays within ``EIKONAL_SLACK`` of the field's with both off (a blend can buy direction
@@ -158,7 +158,7 @@ def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str,
     field = DistanceField(model, robot, meta)
     blend_lines = []
     if val:
-        blend, blend_lines = choose_blend(field, val)
+        blend, blend_lines = choose_estimates(field, val)
         print("\n".join(blend_lines))
     metrics = dict(meta.get("metrics", {}))
     metrics["test"] = {}

@@ -28,7 +28,7 @@ class Blend:
     alone, for points outside every sphere (``e > 0``); ``inside_full`` / ``inside_none`` the same for
     points a sphere holds (``e < 0``), where the estimate degrades sooner (deep in a sphere ``n`` turns fast
     and the estimate's gradient grows far beyond 1). All 0 (the default): off. A model's JSON holds the
-    values chosen for it on validation data (``experiments/ship.py``: ``choose_blend``)."""
+    values chosen for it on validation data (``experiments/ship.py``: ``choose_estimates``)."""
 
     full: float = 0.0
     none: float = 0.0
