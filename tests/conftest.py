@@ -1,10 +1,9 @@
-import os
 from pathlib import Path
 
 import pytest
 
-SHARED = Path(os.environ.get("CSSDF_SHARED", Path(__file__).resolve().parents[1] / ".." / "shared")).resolve()
-BENCH = SHARED / "benchmarks"
+# the benchmark data shipped in the package (the layout of shared/benchmarks); tests import BENCH from here
+from cssdf.scenes.benchmarks import DATA as BENCH  # noqa: F401
 
 
 @pytest.fixture(scope="session")
@@ -28,9 +27,8 @@ def panda_checker(panda):
     return ExactChecker(panda)
 
 
-def shared_or_skip(path: Path) -> Path:
-    if not path.exists():
-        pytest.skip(f"shared benchmark data not found at {path}")
+def shipped_data(path: Path) -> Path:
+    assert path.exists(), f"benchmark data missing from the package: {path}"
     return path
 
 

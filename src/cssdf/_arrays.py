@@ -39,14 +39,17 @@ def _float_dtype(x: Any) -> torch.dtype:
 def as_tensor(x: Any, name: str) -> tuple[torch.Tensor, bool]:
     """``x`` as a float tensor (no copy for float torch input) and whether it came as numpy."""
     if isinstance(x, torch.Tensor):
+        if x.dtype.is_complex or x.dtype == torch.bool:
+            raise InvalidInputError(f"{name} must be an array of real numbers, got dtype {x.dtype}")
         t = x if x.dtype in (torch.float32, torch.float64) else x.to(torch.float32)
         return t, False
     try:
         arr = np.asarray(x)
     except Exception as exc:  # ragged lists and the like
         raise InvalidInputError(f"{name} must be an array of numbers, got {type(x).__name__}") from exc
-    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
-        raise InvalidInputError(f"{name} must be an array of numbers, got dtype {arr.dtype}")
+    # real numbers only: a complex q would lose its imaginary part silently, a boolean one is a mask
+    if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise InvalidInputError(f"{name} must be an array of real numbers, got dtype {arr.dtype}")
     return torch.as_tensor(arr, dtype=_float_dtype(arr)), True
 
 

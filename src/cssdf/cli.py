@@ -121,6 +121,24 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _kept(args: argparse.Namespace) -> str:
+    """What an interrupted command left on disk, in one line: long jobs write atomically as they go."""
+    import json
+
+    out = Path(getattr(args, "out", None) or ".")
+    try:
+        if args.command == "generate":
+            doc = json.loads((out / "manifest.json").read_text())
+            n = sum(r["count"] for r in doc["shards"].values())
+            return f"{len(doc['shards'])} finished shards ({n} samples) kept in {out}; rerun the same command to resume"
+        if args.command == "train":
+            doc = json.loads((out / "state.json").read_text())
+            return f"the state after epoch {doc.get('epoch', '?')} kept in {out}; rerun the same command to resume"
+    except (OSError, ValueError, KeyError):
+        return f"nothing finished yet in {out}; rerun the same command to start again"
+    return "nothing partial is left behind"
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -128,6 +146,9 @@ def main(argv: list[str] | None = None) -> int:
     except CssdfError as exc:
         print(f"cssdf: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"\ncssdf {args.command}: interrupted; {_kept(args)}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

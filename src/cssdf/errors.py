@@ -58,3 +58,14 @@ class SphereFitError(CssdfError, RuntimeError):
 
 class MissingDependencyError(CssdfError):
     """An optional dependency (an extra) is needed for this feature."""
+
+
+class OracleSearchWarning(UserWarning):
+    """The exact oracle's search verified no answer for some samples (they are NaN, and counted)."""
+
+
+class UnknownBenchmarkError(CssdfError, KeyError):
+    """A benchmark scene or problem-set name that is not shipped (the message lists those that are)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""

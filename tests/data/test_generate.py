@@ -30,7 +30,7 @@ def test_same_seed_same_data(planar, tmp_path):
 def test_manifest_and_labels(planar, tmp_path):
     m = _gen(planar, tmp_path / "d")
     doc = json.loads((tmp_path / "d" / "manifest.json").read_text())
-    assert doc == m and doc["robot"] == "planar2" and doc["counts"] == {"samples": 600, "shards": 3}
+    assert doc == m and doc["robot"] == "planar2" and doc["counts"] == {"samples": 600, "shards": 3, "failed_searches": 0}
     assert 0 < doc["bsr"] < 1 and 0.3 < doc["class_ratio"] < 0.7  # complete strategy: near balanced
     s = load_shard(tmp_path / "d" / "shard_00000.npz")
     assert s["x"].shape == (200, 4) and s["grad"].shape == (200, 2) and s["x"].dtype == np.float32
@@ -199,3 +199,24 @@ def test_relabel_recomputes_labels_at_the_stored_inputs(planar, tmp_path):
     assert np.array_equal(fixed["x"], good["x"])
     assert all(r["relabelled"] for r in out["shards"].values()) and out["labels_at"].startswith("stored float32 inputs")
     assert ShardDataset(tmp_path / "r").d.shape == (600,)  # the manifest's hashes match the rewritten shards
+
+
+def test_unknown_labels_are_dropped_and_counted(planar, tmp_path, monkeypatch):
+    """A sample whose search verified nothing (NaN) never reaches a shard; the manifest counts it."""
+    import importlib
+
+    gen_mod = importlib.import_module("cssdf.data.generate")  # the module (cssdf.data.generate is also the function)
+
+    real = gen_mod.label_exact
+
+    def with_failures(oracle, q, p):
+        d, g = real(oracle, q, p)
+        d = d.copy()
+        d[::50] = np.nan  # as the oracle reports a failed search
+        return d, g
+
+    monkeypatch.setattr(gen_mod, "label_exact", with_failures)
+    m = _gen(planar, tmp_path / "f")
+    assert m["counts"] == {"samples": 588, "shards": 3, "failed_searches": 12}
+    s = load_shard(tmp_path / "f" / "shard_00000.npz")
+    assert len(s["d"]) == 196 and np.isfinite(s["d"]).all()

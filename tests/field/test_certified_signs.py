@@ -73,6 +73,7 @@ def test_the_float32_shell_is_decided_in_float64(fields, name, engine):
     p = near_spheres(robot, q, gen, -5e-6, 5e-6)
     sph = robot.spheres(q.double())
     gap = torch.linalg.vector_norm(sph[:, :, :-1] - p.double()[:, None, :], dim=-1) - sph[:, :, -1]
+    gap = gap[:, robot.sphere_body >= 0]  # the field leaves the fixed links (the mount) out by default
     in_shell = gap.abs().amin(1) < GAP_TOL
     assert in_shell.float().mean() > 0.9
     point_hit = (gap < 0).any(1) | field.everywhere.mask(p[:, None, :])[:, 0]
@@ -112,7 +113,9 @@ def test_point_upper_bound_contains_the_exact_term(fields):
     inside = ub < 0
     assert inside.sum() >= 60
     d_c, _, _ = Oracle(robot).point_distance(q[inside].double().numpy(), p[inside].double().numpy())
-    assert (d_c <= ub[inside].double().numpy() + 1e-6).all()
+    known = ~np.isnan(d_c)  # NaN: no free configuration verified (points near the shoulder axis)
+    assert known.mean() >= 0.9
+    assert (d_c[known] <= ub[inside].double().numpy()[known] + 1e-6).all()
     assert (lb[inside] == 0).all()
 
 

@@ -37,11 +37,13 @@ def test_escape_configurations_are_free_and_bound_the_exact_distance(name):
     field = load_field(name)
     q, p = _held_pairs(field, 150, seed=0, depth=0.1)
     d_c, _, _ = Oracle(field.robot).point_distance(q.double().numpy(), p.double().numpy())
-    assert (d_c < 0).all()
-    exists = torch.as_tensor(d_c > -0.999 * cspace_cap(field.robot))  # else no configuration frees p (near the base)
+    known = ~np.isnan(d_c)  # NaN: the oracle verified no free configuration (deep near the shoulder axis)
+    assert known.mean() >= 0.9 and (d_c[known] < 0).all()
+    exists = torch.as_tensor(known & (d_c > -0.999 * cspace_cap(field.robot)))  # else no configuration frees p (near the base)
     assert exists.sum() >= 100
     est, direction, found = field.solver(q, p, ON)
     assert found[exists].float().mean() >= 0.75  # converged SQP runs only (escape.py)
+    found &= exists
     q, p, est, direction, d_c = q[found], p[found], est[found], direction[found], d_c[found.numpy()]
     assert torch.allclose(direction.norm(dim=1), torch.ones(len(q)), atol=1e-5)
     q_free = q.double() + (-est.double())[:, None] * direction.double()

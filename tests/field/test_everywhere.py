@@ -3,7 +3,7 @@ import pytest
 import torch
 
 from cssdf.field import load_field
-from cssdf.field.everywhere import Everywhere
+from cssdf.groundtruth.everywhere import Everywhere
 from cssdf.groundtruth import cspace_distance
 
 # 3.7 cm outside every base sphere, inside a root-link sphere for every angle of joint 1 (found as
@@ -32,7 +32,7 @@ def test_mask_matches_sweeping_the_root_joint(panda):
     """Brute force: p is inside some root-link or base sphere for all of 720 joint-1 angles. The mask
     asks for one sphere at every angle, so it may miss a point that several spheres cover in turn
     (a miss the network then answers), but it never claims a point that some angle clears."""
-    every = Everywhere(panda)
+    every = Everywhere(panda, fixed_links=True)
     gen = torch.Generator().manual_seed(1)
     pts = torch.rand(4000, 3, generator=gen) * torch.tensor([0.4, 0.4, 0.5]) - torch.tensor([0.2, 0.2, 0.0])
     q = panda.home.double().repeat(720, 1)

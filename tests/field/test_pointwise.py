@@ -35,15 +35,22 @@ def test_points_beyond_the_bounds_are_the_virtual_point(panda_field, panda):
     assert np.allclose(d, dv[0])
 
 
-def test_point_inside_a_base_sphere_collides_everywhere(panda_field, panda):
+def test_point_inside_a_base_sphere_is_the_mount_unless_fixed_links(panda_field, panda):
     base = panda.sphere_body == -1
     assert base.any()
     c = panda.spheres(panda.home.numpy())[base.numpy()][0, :3]
     q = np.stack([panda.home.numpy(), panda.lower.numpy(), panda.upper.numpy() + 0.5])  # the last: outside the limits
-    d = panda_field.pointwise(q, c[None])[:, 0]
     d_s = panda_field.query(q).distance  # the self term
     assert d_s[2] < 0
-    assert np.allclose(d, np.where(d_s < 0, d_s, -panda_field.cap))  # eq. 3: max of two negatives
+    assert np.all(panda_field.pointwise(q, c[None])[:, 0] > -panda_field.cap + 1e-3)  # default: not colliding everywhere
+    assert panda_field.query(q, c[None]).set_aside == 1
+    panda_field.fixed_links = True
+    try:
+        d = panda_field.pointwise(q, c[None])[:, 0]
+        assert np.allclose(d, np.where(d_s < 0, d_s, -panda_field.cap))  # eq. 3: max of two negatives
+        assert panda_field.query(q, c[None]).set_aside == 0
+    finally:
+        panda_field.fixed_links = False
 
 
 @pytest.mark.parametrize("q, pts, err, msg", [
@@ -68,3 +75,32 @@ def test_load_field_errors(tmp_path, planar_model, panda):
         load_field(planar_model.checkpoint, robot=panda)
     f = load_field(planar_model.checkpoint)
     assert f.robot.name == "planar2" and f.pointwise(np.zeros(2), np.ones((3, 2))).shape == (3,)
+
+
+def test_pointwise_memory_is_bounded_and_time_linear():
+    """Blocks of POINTWISE_PAIRS pairs: peak memory does not grow with B * N, time grows linearly.
+    Measured in a fresh process (peak RSS is per process)."""
+    import subprocess
+    import sys
+
+    code = r"""
+import resource, time, numpy as np, torch, cssdf
+torch.set_num_threads(2)
+f = cssdf.load_field("planar2")
+gen = torch.Generator().manual_seed(0)
+pts = f.robot.workspace_bounds[0] + (f.robot.workspace_bounds[1] - f.robot.workspace_bounds[0]) * torch.rand(1000, 2, generator=gen)
+f.pointwise(f.robot.sample_configurations(8, gen), pts)
+rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+times = []
+for B in (150, 600):
+    q = f.robot.sample_configurations(B, gen)
+    t = time.perf_counter(); d = f.pointwise(q, pts); times.append(time.perf_counter() - t)
+    assert d.shape == (B, 1000) and torch.isfinite(d).all()
+rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print((rss1 - rss0) / 1024, times[1] / times[0])
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    grown_mib, ratio = map(float, out.stdout.split()[-2:])
+    assert grown_mib < 400, grown_mib  # 6e5 pairs unblocked took > 1 GB
+    assert ratio < 4 * 1.5, ratio  # 4x the pairs

@@ -117,7 +117,7 @@ def test_types_follow_the_input(field):
     (np.zeros((2, 7)), np.zeros((3, 4, 3)), ShapeError, "points has 3 point sets for 2 configurations"),
     (np.full(7, np.inf), None, NonFiniteInputError, "q contains NaN or inf"),
     (np.zeros(7), np.array([[np.nan, 0.0, 0.0]]), NonFiniteInputError, "points contains NaN or inf"),
-    (np.array(["a"] * 7), None, InvalidInputError, "q must be an array of numbers, got dtype <U1"),
+    (np.array(["a"] * 7), None, InvalidInputError, "q must be an array of real numbers, got dtype <U1"),
 ])
 def test_bad_input(field, q, pts, err, msg):
     with pytest.raises(err, match=msg):

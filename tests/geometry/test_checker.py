@@ -7,7 +7,7 @@ import torch
 from cssdf.geometry.checker import ExactChecker
 from cssdf.scenes import Box, Circle, Pose, Rectangle, Scene, Sphere, scene_2d
 
-from ..conftest import BENCH, shared_or_skip
+from ..conftest import BENCH, shipped_data
 
 
 def test_home_free_and_folded_self_collision(panda, panda_checker):
@@ -50,7 +50,7 @@ def test_distance_is_consistent_with_spheres(panda, panda_checker):
     (Under penetration the per-sphere depths do not bound the union's depth, so only signs are compared.)
     """
     scene = Scene.from_problem(
-        shared_or_skip(BENCH / "motion_bench_maker" / "configs" / "problems" / "bookshelf_small_panda.yaml")
+        shipped_data(BENCH / "motion_bench_maker" / "configs" / "problems" / "bookshelf_small_panda.yaml")
     )
     q = panda.sample_configurations(100, torch.Generator().manual_seed(3))
     mesh = panda_checker.min_distance(q, scene)

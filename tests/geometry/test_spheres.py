@@ -8,7 +8,7 @@ from cssdf.geometry.spherize import SphereFitConfig, evaluate_spheres, fit_link_
 from cssdf.robots.sphere_file import read_spheres
 from cssdf.robots.urdf import example_robot_data_dir, load_urdf_model
 
-from ..conftest import BENCH, shared_or_skip
+from ..conftest import BENCH, shipped_data
 
 
 def test_shipped_panda_spheres_are_conservative(panda):
@@ -32,7 +32,7 @@ def test_fitter_on_ur5_is_conservative():
 
 
 def test_curobo_reference_file_loads(tmp_path):
-    ref = shared_or_skip(BENCH / "robometrics" / "franka_spheres.yml")
+    ref = shipped_data(BENCH / "robometrics" / "franka_spheres.yml")
     robot = cssdf.load_robot("panda", spheres=ref)
     assert robot.num_spheres == sum(len(v) for v in read_spheres(ref).values())
     assert robot.spheres(robot.home).shape == (robot.num_spheres, 4)

@@ -44,8 +44,19 @@ def test_wrong_dof_and_shape(panda, planar):
         planar.spheres(np.zeros(3))
     with pytest.raises(ShapeError, match=r"^q must have shape \(dof,\) or \(B, dof\), got \(2, 2, 7\)$"):
         panda.spheres(np.zeros((2, 2, 7)))
-    with pytest.raises(InvalidInputError, match=r"^q must be an array of numbers, got dtype <U1$"):
+    with pytest.raises(InvalidInputError, match=r"^q must be an array of real numbers, got dtype <U1$"):
         planar.spheres(np.array(["a", "b"]))
+
+
+def test_complex_and_boolean_q_are_rejected(planar):
+    with pytest.raises(InvalidInputError, match=r"^q must be an array of real numbers, got dtype complex128$"):
+        planar.spheres(np.array([0.1 + 1j, 0.2]))
+    with pytest.raises(InvalidInputError, match=r"^q must be an array of real numbers, got dtype bool$"):
+        planar.self_collision(np.array([True, False]))
+    with pytest.raises(InvalidInputError, match=r"^q must be an array of real numbers, got dtype torch.complex64$"):
+        planar.spheres(torch.zeros(2, dtype=torch.complex64))
+    with pytest.raises(InvalidInputError, match=r"^q must be an array of real numbers, got dtype torch.bool$"):
+        planar.spheres(torch.zeros(2, dtype=torch.bool))
 
 
 def test_wrong_point_dimension(planar):

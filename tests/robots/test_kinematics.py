@@ -152,3 +152,21 @@ def test_every_compiled_module_keys_the_kernel_cache():
     root = Path(cssdf.__file__).parent
     compiled = {str(f.relative_to(root)) for f in root.rglob("*.py") if "from numba import" in f.read_text()}
     assert compiled <= set(KERNEL_SOURCES), compiled - set(KERNEL_SOURCES)
+
+
+def test_public_spheres_take_the_compiled_path_without_a_gradient(panda, monkeypatch):
+    """Numpy input, a tensor without grad, and a grad-requiring tensor under torch.no_grad() all go to the
+    kernel (the torch path's ``_packed`` is never called); a gradient-tracking call goes to torch."""
+    q = panda.sample_configurations(100, torch.Generator().manual_seed(6))
+    ref = panda.spheres(q.clone().requires_grad_(True)).detach()
+    calls = []
+    real = panda._packed
+    monkeypatch.setattr(panda, "_packed", lambda qq: calls.append(1) or real(qq))
+    qg = q.clone().requires_grad_(True)
+    with torch.no_grad():
+        outs = [panda.spheres(q), torch.as_tensor(panda.spheres(q.numpy())), panda.spheres(qg)]
+    assert not calls
+    for o in outs:
+        assert torch.allclose(o, ref, atol=1e-5)
+    panda.spheres(qg)
+    assert calls

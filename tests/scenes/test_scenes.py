@@ -6,7 +6,7 @@ import pytest
 from cssdf.errors import FileFormatError, InvalidInputError, MissingFileError
 from cssdf.scenes import Box, Circle, Cylinder, Pose, Rectangle, Scene, Sphere, load_problems, scene_2d
 
-from ..conftest import BENCH, shared_or_skip
+from ..conftest import BENCH, shipped_data
 
 MBM = BENCH / "motion_bench_maker" / "configs"
 
@@ -27,7 +27,7 @@ def test_every_shared_scene_loads(path):
 
 
 def test_problem_files_apply_base_offset():
-    prob = shared_or_skip(MBM / "problems" / "bookshelf_small_panda.yaml")
+    prob = shipped_data(MBM / "problems" / "bookshelf_small_panda.yaml")
     raw = Scene.from_yaml(MBM / "scenes" / "bookshelf" / "scene_small.yaml")
     moved = Scene.from_problem(prob)
     shelf_raw = next(o for o in raw.obstacles if o.name == "shelf_bottom")
@@ -36,7 +36,7 @@ def test_problem_files_apply_base_offset():
 
 
 def test_every_problem_file_with_a_scene_loads():
-    problems = sorted((shared_or_skip(MBM) / "problems").glob("*.yaml"))
+    problems = sorted((shipped_data(MBM) / "problems").glob("*.yaml"))
     loaded = 0
     for p in problems:
         try:
@@ -48,7 +48,7 @@ def test_every_problem_file_with_a_scene_loads():
 
 
 def test_robometrics_problems():
-    problems = load_problems(shared_or_skip(BENCH / "robometrics" / "demo_set.yaml"))
+    problems = load_problems(shipped_data(BENCH / "robometrics" / "demo_set.yaml"))
     assert len(problems) == 5
     for pr in problems:
         assert pr.start.shape == (7,) and pr.goal_ik.shape[1] == 7 and len(pr.scene) > 0

@@ -20,11 +20,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="results")
     args = p.parse_args(argv)
     torch.set_num_threads(int(os.environ.get("CSSDF_THREADS", "2")))
+    unknown = [n for n in args.names if n not in BENCHMARKS]
+    if unknown:
+        p.error(f"unknown benchmark {', '.join(unknown)}; valid: {', '.join(BENCHMARKS)}")
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     for name in args.names:
         text = f"<!-- made by: make bench (python -m cssdf.bench {name}) on {machine_line()} -->\n" + BENCHMARKS[name]()
         print(text)
+        out.mkdir(parents=True, exist_ok=True)  # only once a table exists: a failed run leaves no empty folder
         fname = "latency.md" if name == "latency" else f"bench_{name}.md"  # the issue names results/latency.md
         tmp = out / f"{fname}.tmp"
         tmp.write_text(text)

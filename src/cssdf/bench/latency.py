@@ -48,17 +48,11 @@ def _median_ms(fn, configs: torch.Tensor, repeats: int) -> float:
     return 1e3 * statistics.median(times)
 
 
-BOOKSHELF = "benchmarks/motion_bench_maker/configs/problems/bookshelf_small_panda.yaml"
-
-
 def cloud(spacing: float = 0.005) -> np.ndarray:
-    """The small-bookshelf scene's surface points (``$CSSDF_SHARED``, default ``../shared``)."""
-    import os
-    from pathlib import Path
-
+    """The small-bookshelf scene's surface points (the MotionBenchMaker scene shipped in the package)."""
     from ..scenes.scene import Scene
 
-    return Scene.from_problem(Path(os.environ.get("CSSDF_SHARED", "../shared")) / BOOKSHELF).point_cloud(spacing)
+    return Scene.benchmark("bookshelf_small").point_cloud(spacing)
 
 
 def _colliding_case(field, torch_field, pts_all: torch.Tensor, rng: torch.Generator) -> list[list]:

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from ..geometry.spherize import evaluate_spheres
 from ..robots.registry import load_robot
 from ..robots.sphere_file import read_spheres
+from ..scenes.benchmarks import FRANKA_SPHERES
 from .timing import markdown_table
 
-REFERENCE = Path("../shared/benchmarks/robometrics/franka_spheres.yml")
+REFERENCE = FRANKA_SPHERES  # cuRobo's Panda spheres (robometrics, MIT), shipped in the package
 
 
 def run(samples: int = 30000) -> str:

@@ -82,12 +82,19 @@ def generate_shard(robot: Robot, oracle: Oracle, n: int, cfg: GenerateConfig, in
         d, grad = label_exact(oracle, q, p)
     else:
         d, grad = label_paper(robot, q, p, group, label, scfg, oracle.cap, spatial_hash)
-    return {
+    return without_unknown({
         "x": np.concatenate([q, p], 1).astype(np.float32),
         "d": d.astype(np.float32),
         "label": (d < 0).astype(np.uint8),
         "grad": grad.astype(np.float32),
-    }
+    })
+
+
+def without_unknown(shard: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The shard less its NaN labels (the oracle verified no answer: groundtruth/oracle.py); the manifest
+    counts them per shard (``failed_searches``)."""
+    ok = np.isfinite(shard["d"])
+    return shard if ok.all() else {k: v[ok] for k, v in shard.items()}
 
 
 def _stats(shards: list[dict[str, np.ndarray]]) -> dict[str, float]:
@@ -135,33 +142,33 @@ def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress
     doc["spatial_hash"] = {"configs": cfg.hash_configs, "resolution": cfg.hash_resolution, "mib": spatial_hash.memory_bytes / 2**20, "build_s": spatial_hash.build_seconds}
     t0 = time.perf_counter()
     made = 0
-    bar = tqdm(total=cfg.samples, unit="samples", disable=not progress, desc=f"generate {robot.name}")
-    for i in range(n_shards):
-        n = min(cfg.shard_size, cfg.samples - i * cfg.shard_size)
-        name = f"shard_{i:05d}.npz"
-        path = out / name
-        rec = doc["shards"].get(name)
-        if rec and path.exists():
-            if file_sha256(path) == rec["sha256"]:
-                bar.update(n)
-                continue  # done before the interruption
-            if not repair:
-                raise FileFormatError(f"shard {path} is corrupt (sha256 differs from the manifest): rerun with --repair to set it aside and regenerate it")
-            os.replace(path, path.with_suffix(".npz.corrupt"))
-        shard = generate_shard(robot, oracle, n, cfg, i, spatial_hash)
-        tmp = out / (name + ".tmp")
-        with open(tmp, "wb") as f:
-            np.savez(f, **shard)
-        os.replace(tmp, path)
-        doc["shards"][name] = {"count": n, "sha256": file_sha256(path), **_stats([shard])}
-        atomic_write_json(out / MANIFEST, doc)
-        made += n
-        bar.update(n)
-    bar.close()
+    with tqdm(total=cfg.samples, unit="samples", disable=not progress, desc=f"generate {robot.name}") as bar:  # closed on Ctrl-C too
+        for i in range(n_shards):
+            n = min(cfg.shard_size, cfg.samples - i * cfg.shard_size)
+            name = f"shard_{i:05d}.npz"
+            path = out / name
+            rec = doc["shards"].get(name)
+            if rec and path.exists():
+                if file_sha256(path) == rec["sha256"]:
+                    bar.update(n)  # the shard's share of the requested samples, failed searches included
+                    continue  # done before the interruption
+                if not repair:
+                    raise FileFormatError(f"shard {path} is corrupt (sha256 differs from the manifest): rerun with --repair to set it aside and regenerate it")
+                os.replace(path, path.with_suffix(".npz.corrupt"))
+            shard = generate_shard(robot, oracle, n, cfg, i, spatial_hash)
+            tmp = out / (name + ".tmp")
+            with open(tmp, "wb") as f:
+                np.savez(f, **shard)
+            os.replace(tmp, path)
+            kept = len(shard["d"])
+            doc["shards"][name] = {"count": kept, "failed_searches": n - kept, "sha256": file_sha256(path), **_stats([shard])}
+            atomic_write_json(out / MANIFEST, doc)
+            made += n
+            bar.update(n)
     dt = time.perf_counter() - t0
     counts = [r["count"] for r in doc["shards"].values()]
     w = np.array(counts, float)
-    doc["counts"] = {"samples": int(w.sum()), "shards": len(counts)}
+    doc["counts"] = {"samples": int(w.sum()), "shards": len(counts), "failed_searches": sum(r.get("failed_searches", 0) for r in doc["shards"].values())}
     doc["bsr"] = float(np.dot(w, [r["bsr"] for r in doc["shards"].values()]) / w.sum())
     doc["class_ratio"] = float(np.dot(w, [r["class_ratio"] for r in doc["shards"].values()]) / w.sum())
     if made:

@@ -25,7 +25,7 @@ from .._io import atomic_write_json, file_sha256, read_json
 from ..groundtruth.oracle import Oracle, OracleConfig
 from ..groundtruth.spatial_hash import SpatialHash
 from ..robots.registry import load_robot
-from .generate import MANIFEST, _stats, load_shard
+from .generate import MANIFEST, _stats, load_shard, without_unknown
 from .labels import label_exact
 
 GRAD_TRUST = 1e-5  # rad: below this |d| the stored gradient is kept (module doc)
@@ -55,11 +55,13 @@ def relabel(folder: str | os.PathLike, progress: bool = True) -> dict:
         d, grad = label_exact(oracle, x[:, : robot.dof], x[:, robot.dof :])
         grad = np.where((np.abs(d) < GRAD_TRUST)[:, None], shard["grad"], grad)
         shard.update(d=d.astype(np.float32), label=(d < 0).astype(np.uint8), grad=grad.astype(np.float32))
+        shard = without_unknown(shard)
         tmp = out / (name + ".tmp")
         with open(tmp, "wb") as f:
             np.savez(f, **shard)
         os.replace(tmp, out / name)
-        doc["shards"][name] = {"count": rec["count"], "sha256": file_sha256(out / name), **_stats([shard]), "relabelled": True}
+        failed = rec.get("failed_searches", 0) + rec["count"] - len(shard["d"])
+        doc["shards"][name] = {"count": len(shard["d"]), "failed_searches": failed, "sha256": file_sha256(out / name), **_stats([shard]), "relabelled": True}
         atomic_write_json(out / MANIFEST, doc)
         bar.update(rec["count"])
     bar.close()

@@ -8,6 +8,8 @@ shipped Panda field queried on the bookshelf point cloud against the exact mesh 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +21,15 @@ from ..robots.registry import load_robot
 from ..robots.robot import Robot
 from ..scenes import Circle, Rectangle, Scene, scene_2d
 
-SHARED_PROBLEM = Path("../shared/benchmarks/motion_bench_maker/configs/problems/bookshelf_small_panda.yaml")
+SCENE = "bookshelf_small"  # shipped in the package (scenes/benchmarks.py)
+
+
+@dataclass(frozen=True)
+class Check:
+    """One printed line of the demo and the numbers it claims (tests/experiments/test_demo.py asserts them)."""
+
+    text: str
+    values: dict = dc_field(default_factory=dict)
 
 
 def _plot_planar(robot: Robot, path: Path) -> None:
@@ -91,13 +101,10 @@ def _plot_panda(robot: Robot, path: Path) -> None:
     plt.close(fig)
 
 
-def _plot_planar_cspace(robot: Robot, path: Path, n: int = 72) -> str:
-    """The exact composite field (eq. 3-4) of planar2 over its joint box for a few obstacle points."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def planar_cspace(robot: Robot, n: int = 72) -> tuple[np.ndarray, np.ndarray, Check]:
+    """The exact composite field (eq. 3-4) of planar2 over its joint box for a few obstacle points and
+    the shipped learned one, ``(n, n)`` each, with the comparison the demo prints."""
+    from ..field.pretrained import load_field
     from ..groundtruth import cspace_distance
 
     points = np.array([[3.5, 2.5], [4.1, 2.5], [-3.0, -3.5]])
@@ -105,11 +112,23 @@ def _plot_planar_cspace(robot: Robot, path: Path, n: int = 72) -> str:
     q = np.stack(np.meshgrid(axis, axis, indexing="ij"), -1).reshape(-1, 2)
     d, _, _ = cspace_distance(robot, q, points)  # (n*n, 3), composite per point (eq. 3)
     exact = np.where((d < 0).all(1), d.max(1), d.min(1)).reshape(n, n)  # eq. 4 over the set
-    from ..field.pretrained import load_field
-
     learned = load_field("planar2").query(q, points, grad=False).distance.reshape(n, n)
+    mae = float(np.abs(learned - exact).mean())
+    agree = float(((learned < 0) == (exact < 0)).mean())
+    text = (f"planar2 field on a {n}x{n} grid: {100 * (exact < 0).mean():.1f} % of the joint box in collision; "
+            f"learned vs exact: MAE {mae:.4f} rad, sign agreement {100 * agree:.2f} %")
+    return exact, learned, Check(text, {"mae": mae, "sign_agreement": agree, "unknown": int(np.isnan(exact).sum())})
+
+
+def _plot_planar_cspace(robot: Robot, path: Path, n: int = 72) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
     from matplotlib.colors import TwoSlopeNorm
 
+    exact, learned, check = planar_cspace(robot, n)
+    axis = np.linspace(-np.pi, np.pi, n)
     norm = TwoSlopeNorm(vmin=min(exact.min(), -1e-3), vcenter=0.0, vmax=max(exact.max(), 1e-3))
     fig, axes = plt.subplots(1, 2, figsize=(11, 5))
     for ax, field, title in zip(axes, (exact, learned), ("exact (oracle)", "learned (shipped CSSDF-Net)")):
@@ -122,50 +141,44 @@ def _plot_planar_cspace(robot: Robot, path: Path, n: int = 72) -> str:
     fig.colorbar(im, ax=axes, label="d (rad); black: exact boundary, yellow: this panel's")
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
-    field = exact
-    mae = float(np.abs(learned - exact).mean())
-    return (f"planar2 field on a {n}x{n} grid: {100 * (field < 0).mean():.1f} % of the joint box in collision; "
-            f"learned vs exact: MAE {mae:.4f} rad, sign agreement {100 * ((learned < 0) == (exact < 0)).mean():.2f} %")
+    return check.text
 
 
-def _scene_check(robot: Robot) -> str:
-    if not SHARED_PROBLEM.exists():
-        return f"(shared benchmark {SHARED_PROBLEM} not found: scene check skipped)"
-    scene = Scene.from_problem(SHARED_PROBLEM)
-    q = robot.sample_configurations(500, torch.Generator().manual_seed(0))
-    mesh = ExactChecker(robot).scene_collision(q, scene)
+def scene_check(robot: Robot, configs: int = 500) -> Check:
+    """The exact mesh checker against the sphere model on the small bookshelf: the spheres are
+    conservative, so no configuration may collide by the meshes alone."""
+    scene = Scene.benchmark(SCENE)
+    q = robot.sample_configurations(configs, torch.Generator().manual_seed(0))
+    mesh = torch.as_tensor(ExactChecker(robot).scene_collision(q, scene))
     s = robot.spheres(q).double()
-    sph = (torch.as_tensor(scene.sdf(s[..., :3].reshape(-1, 3))).reshape(500, -1) < s[..., 3]).any(-1)
-    return (
-        f"bookshelf_small: {len(scene)} obstacles; of 500 random configurations the mesh checker finds "
-        f"{int(mesh.sum())} in collision, the spheres {int(sph.sum())}; mesh-only collisions: "
-        f"{int((mesh & ~sph).sum())} (must be 0)"
-    )
+    sph = (torch.as_tensor(scene.sdf(s[..., :3].reshape(-1, 3))).reshape(configs, -1) < s[..., 3]).any(-1)
+    mesh_only = int((mesh & ~sph).sum())
+    text = (f"{SCENE}: {len(scene)} obstacles; of {configs} random configurations the mesh checker finds "
+            f"{int(mesh.sum())} in collision, the spheres {int(sph.sum())}; mesh-only collisions: {mesh_only} (must be 0)")
+    return Check(text, {"mesh": int(mesh.sum()), "spheres": int(sph.sum()), "mesh_only": mesh_only})
 
 
-def _field_check(robot: Robot) -> str:
+def field_check(robot: Robot, configs: int = 300) -> Check:
     """The shipped Panda field on the bookshelf point cloud, against the exact mesh checker."""
-    if not SHARED_PROBLEM.exists():
-        return f"(shared benchmark {SHARED_PROBLEM} not found: field check skipped)"
     import time
 
     from ..field.pretrained import load_field
 
     field = load_field("panda")
-    scene = Scene.from_problem(SHARED_PROBLEM)
+    scene = Scene.benchmark(SCENE)
     cloud = torch.as_tensor(scene.point_cloud(0.01))
-    q = robot.sample_configurations(300, torch.Generator().manual_seed(1))
+    q = robot.sample_configurations(configs, torch.Generator().manual_seed(1))
     t0 = time.perf_counter()
     res = field.query(q, cloud)
     dt = time.perf_counter() - t0
     mesh = torch.as_tensor(ExactChecker(robot).scene_collision(q, scene))
     pred = res.distance < 0
-    return (
-        f"panda field, bookshelf_small cloud ({len(cloud)} points), 300 configurations in {1e3 * dt:.0f} ms "
-        f"({100 * res.evaluated / (len(q) * len(cloud)):.2f} % of pairs evaluated after certified culling): "
-        f"predicted colliding {int(pred.sum())}, mesh checker colliding {int(mesh.sum())}, "
-        f"missed collisions (field safe, mesh colliding) {int((~pred & mesh).sum())}, false alarms {int((pred & ~mesh).sum())}"
-    )
+    missed, alarms = int((~pred & mesh).sum()), int((pred & ~mesh).sum())
+    text = (f"panda field, {SCENE} cloud ({len(cloud)} points), {configs} configurations in {1e3 * dt:.0f} ms "
+            f"({100 * res.evaluated / (len(q) * len(cloud)):.2f} % of pairs evaluated after certified culling): "
+            f"predicted colliding {int(pred.sum())}, mesh checker colliding {int(mesh.sum())}, "
+            f"missed collisions (field safe, mesh colliding) {missed}, false alarms {alarms}")
+    return Check(text, {"predicted": int(pred.sum()), "mesh": int(mesh.sum()), "missed": missed, "false_alarms": alarms})
 
 
 def run_demo(out: Path) -> None:
@@ -173,8 +186,8 @@ def run_demo(out: Path) -> None:
     planar, panda = load_robot("planar2"), load_robot("panda")
     print(planar.summary())
     print(panda.summary())
-    print(_scene_check(panda))
-    print(_field_check(panda))
+    print(scene_check(panda).text)
+    print(field_check(panda).text)
     _plot_planar(planar, out / "planar2.png")
     _plot_panda(panda, out / "panda_spheres.png")
     print(_plot_planar_cspace(planar, out / "planar2_cspace.png"))

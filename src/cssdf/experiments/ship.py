@@ -115,15 +115,13 @@ def _spheres_hit(robot, q: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
 
 
 def scene_safety(field: DistanceField, configs: int = 400, spacing: float = 0.02) -> list[str]:
-    """Field vs the exact mesh checker on every loadable shared MotionBenchMaker scene: the rate of
+    """Field vs the exact mesh checker on every shipped MotionBenchMaker scene: the rate of
     missed collisions (field says free, convex-hull meshes collide) is the error that hurts people."""
-    import os
-
     from ..geometry.checker import ExactChecker
+    from ..scenes.benchmarks import scene_names
     from ..scenes.scene import Scene
 
-    root = Path(os.environ.get("CSSDF_SHARED", "../shared")) / "benchmarks/motion_bench_maker/configs/problems"
-    if field.robot.workspace_dim != 3 or not root.exists():
+    if field.robot.workspace_dim != 3:
         return []
     checker = ExactChecker(field.robot)
     lines = ["## Against the exact mesh checker on the shared scenes", "",
@@ -134,11 +132,8 @@ def scene_safety(field: DistanceField, configs: int = 400, spacing: float = 0.02
              "its network's (docs/query.md, 'Certified signs').", "",
              "| scene | points | mesh colliding | spheres colliding | field colliding | missed by the field (free, mesh colliding) "
              "| missed by the spheres | false alarms (field) |", "|---|---|---|---|---|---|---|---|"]
-    for k, path in enumerate(sorted(root.glob("*.yaml"))):
-        try:
-            scene = Scene.from_problem(path)
-        except Exception:  # problem files whose scene file is not shared
-            continue
+    for k, name in enumerate(scene_names()):
+        scene = Scene.benchmark(name)
         cloud = torch.as_tensor(scene.point_cloud(spacing))
         q = field.robot.sample_configurations(configs, generator=torch.Generator().manual_seed(k))
         self_ok = field.query(q, grad=False).distance >= 0

@@ -4,8 +4,8 @@ Exact rules shared by every query (docs/query.md):
 - a point outside the robot's certified workspace bounds, or one whose certified C-space lower bound
   ``LB`` exceeds the self term, cannot be touched before the self term is met: its value is the self
   term ``d_s_hat = d_hat(q, virtual point)``;
-- a point that collides in every configuration (inside a base sphere, or inside a root-link sphere for
-  every root-joint angle: everywhere.py): ``d_c = -cap``, so its value is ``-cap`` (or ``d_s_hat``
+- a point that collides in every configuration (inside a root-link sphere for every root-joint angle,
+  and with ``fixed_links=True`` inside a sphere of a link no joint moves: everywhere.py): ``d_c = -cap``, so its value is ``-cap`` (or ``d_s_hat``
   when that is negative: eq. 3 takes the max of two negatives);
 - every other point: ``eq3(d_s_hat, clamp(d_hat(q, p), LB, UB))`` (the true d_c is >= LB > 0 when no
   sphere is near p, <= UB < 0 when one holds it);
@@ -25,7 +25,7 @@ from ..groundtruth.oracle import cspace_cap
 from ..net.model import CSSDFNet
 from .culling import CullingBounds
 from .escape import Escape, EscapeSolver
-from .everywhere import Everywhere
+from ..groundtruth.everywhere import Everywhere, FixedLinkSpheres
 from .fast_net import FastNet
 from .first_order import Blend, blended_and_gradient
 from .self_bounds import SelfBounds
@@ -38,6 +38,9 @@ ENGINES = ("auto", "compiled", "torch")
 AUTO_TORCH_PAIRS = 4096
 AUTO_TORCH_BATCH = 48
 AUTO_TORCH_BATCH_POINTS = 20_000
+# pairs per block of pointwise(): its temporaries (bounds per pair and sphere, network activations) stay
+# well under 1 GB (tests/field/test_pointwise.py) and the per-block overhead is < 2 % of the block's time
+POINTWISE_PAIRS = 32_768
 DEFAULT_MARGIN = 0.0  # rad: extra allowance in the culling rules; exactness does not need one (docs/query.md)
 
 
@@ -55,7 +58,9 @@ class DistanceField:
         self._p_lower, self._p_upper = lo.float(), hi.float()
         self.virtual_point = hi.float().clone()
         self.cap = cspace_cap(robot)
-        self.everywhere = Everywhere(robot)  # points that collide in every configuration (rule 1)
+        self._fixed_links = False
+        self.everywhere = Everywhere(robot, fixed_links=False)  # points that collide in every configuration (rule 1)
+        self.fixed_link_spheres = FixedLinkSpheres(robot)  # to count the points set aside (the mount)
         self.self_bounds = SelfBounds(robot, self.cap)  # the certified interval of the self term
         self.blend = Blend.from_meta(self.meta)  # first-order estimate near the robot (first_order.py)
         self.escape = Escape.from_meta(self.meta)  # escape estimate where a sphere holds p (escape.py)
@@ -77,6 +82,23 @@ class DistanceField:
         self._engine = value
 
     @property
+    def fixed_links(self) -> bool:
+        """Whether obstacle points are checked against the links no joint moves (the root link and links
+        fixed to it). False (default): they are the robot's mount, like MoveIt's allowed-collision
+        entries for the mounting; a stand or table under the base is not a collision, and
+        ``FieldQuery.set_aside`` counts the points those links hold. True: such a point collides in
+        every configuration (``-cap``)."""
+        return self._fixed_links
+
+    @fixed_links.setter
+    def fixed_links(self, value: bool) -> None:
+        if not isinstance(value, bool):
+            raise InvalidInputError(f"fixed_links must be True or False, got {value!r}")
+        self._fixed_links = value
+        self.everywhere = Everywhere(self.robot, fixed_links=value).to(self._device)
+        self._compiled = None  # the compiled engine packs the rule's arrays: repacked at the next query
+
+    @property
     def dtype(self) -> torch.dtype:
         return torch.float32
 
@@ -94,6 +116,7 @@ class DistanceField:
         for name in ("_p_lower", "_p_upper", "virtual_point"):
             setattr(self, name, getattr(self, name).to(device))
         self.everywhere.to(device)
+        self.fixed_link_spheres.to(device)
         self.self_bounds.to(device)
         self._device = device
         return self
@@ -140,12 +163,23 @@ class DistanceField:
     # ------------------------------------------------------------------ queries
     @torch.no_grad()
     def pointwise(self, q: Any, points: Any) -> Any:
-        """``q (dof,) | (B, dof)``, ``points (N, dim) | (B, N, dim)`` -> ``d (B, N)`` (eq. 3, radians)."""
+        """``q (dof,) | (B, dof)``, ``points (N, dim) | (B, N, dim)`` -> ``d (B, N)`` (eq. 3, radians).
+
+        Blocks of at most ``POINTWISE_PAIRS`` (configuration, point) pairs: the memory is bounded
+        whatever the input and the time linear in ``B * N``."""
         qt, kind = self._configurations(q)
         pts = self._points(points, qt.shape[0])
-        ctx, outside, fixed = self._context(qt.float(), pts)
-        d, _, _, _ = point_values(ctx, outside, fixed, cull=False)
-        return kind.out(d.to(qt.dtype))
+        q32 = qt.float()
+        B, N = q32.shape[0], pts.shape[1]
+        out = q32.new_empty(B, N)
+        cols = max(1, min(N, POINTWISE_PAIRS))
+        rows = max(1, POINTWISE_PAIRS // cols)
+        for b0 in range(0, B, rows):
+            for i0 in range(0, N, cols):
+                pb = pts[:, i0 : i0 + cols] if pts.shape[0] == 1 else pts[b0 : b0 + rows, i0 : i0 + cols]
+                ctx, outside, fixed = self._context(q32[b0 : b0 + rows], pb)
+                out[b0 : b0 + rows, i0 : i0 + cols] = point_values(ctx, outside, fixed, cull=False)[0]
+        return kind.out(out.to(qt.dtype))
 
     @torch.no_grad()
     def query(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True) -> FieldQuery:
@@ -167,7 +201,8 @@ class DistanceField:
         else:
             dist, idx, gradient, evaluated = self._query_torch(q32, pts, grad, cull)
         gradient = kind.out(gradient.to(qt.dtype)) if grad else None
-        return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated)
+        set_aside = 0 if self._fixed_links else self.fixed_link_spheres.count(pts)
+        return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated, set_aside=set_aside)
 
     def _query_torch(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
         B = q32.shape[0]

@@ -33,12 +33,15 @@ SELF = -1  # index reported when the self term (self-collision / joint limits) d
 @dataclass(frozen=True)
 class FieldQuery:
     """``distance (B,)``, ``gradient (B, dof)`` (joint units; None without grad), ``index (B,)`` of the
-    deciding point (-1: the self term), ``evaluated`` = network evaluations spent (culling statistics)."""
+    deciding point (-1: the self term), ``evaluated`` = network evaluations spent (culling statistics),
+    ``set_aside`` = points held by the links no joint moves, not counted as collisions (the robot's
+    mount: ``DistanceField.fixed_links``; summed over the point sets of a ``(B, N, dim)`` query)."""
 
     distance: object
     gradient: object
     index: object
     evaluated: int
+    set_aside: int = 0
 
 
 def eq3(d_s: torch.Tensor, d_c: torch.Tensor) -> torch.Tensor:
@@ -70,9 +73,9 @@ class Seen:
     def direction(self, keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``found (M,)``: the escape gave the pair's value; ``direction (found.sum(), dof)`` (None if
         no pair's was)."""
-        if not self.esc_keys:
+        k, order = (torch.cat(self.esc_keys) if self.esc_keys else keys[:0]).sort()
+        if k.numel() == 0:  # no escape gave a value (batches append empty key sets too)
             return torch.zeros_like(keys, dtype=torch.bool), None
-        k, order = torch.cat(self.esc_keys).sort()
         pos = torch.searchsorted(k, keys).clamp_max(len(k) - 1)
         found = k[pos] == keys
         return found, torch.cat(self.esc_dirs)[order][pos[found]]

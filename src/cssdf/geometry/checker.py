@@ -23,12 +23,21 @@ from .hulls import robot_hulls
 
 
 class ExactChecker:
-    """Exact collision queries for ``robot``; answers follow the caller's array type like ``Robot``."""
+    """Exact collision queries for ``robot``; answers follow the caller's array type like ``Robot``.
 
-    def __init__(self, robot: Robot) -> None:
+    ``fixed_links=False`` (default): the links no joint moves (the root link and links fixed to it) are
+    not checked against obstacles or points -- they are the robot's mount, and a stand or table under
+    the base touches them by construction (MoveIt's allowed-collision entries for the mounting,
+    docs/robots.md "Mounts"). ``True`` checks them too. Self-collision is unaffected.
+    """
+
+    def __init__(self, robot: Robot, fixed_links: bool = False) -> None:
+        if not isinstance(fixed_links, bool):
+            raise InvalidInputError(f"fixed_links must be True or False, got {fixed_links!r}")
         self.robot = robot
+        self.fixed_links = fixed_links
         um = getattr(robot, "urdf_model", None)
-        self._impl = _MeshChecker(robot, um) if um is not None else _SphereChecker(robot)
+        self._impl = _MeshChecker(robot, um, fixed_links) if um is not None else _SphereChecker(robot, fixed_links)
 
     def self_collision(self, q: Any) -> Any:
         """``(B,)`` bool: two checked links' geometry intersects."""
@@ -69,11 +78,12 @@ class ExactChecker:
 class _SphereChecker:
     """Robots whose geometry is exactly their spheres (planar2)."""
 
-    def __init__(self, robot: Robot) -> None:
+    def __init__(self, robot: Robot, fixed_links: bool) -> None:
         self.robot = robot
+        self.checked = np.flatnonzero(fixed_links | (robot.sphere_body.numpy() >= 0))  # spheres against obstacles
 
     def _spheres(self, q: np.ndarray) -> np.ndarray:
-        return self.robot.spheres(q)
+        return self.robot.spheres(q)[:, self.checked]
 
     def self_collision(self, q: np.ndarray) -> np.ndarray:
         return self.robot.self_collision(q)
@@ -103,7 +113,7 @@ def _coal_shape(obstacle):
 
 
 class _MeshChecker:
-    def __init__(self, robot: Robot, um) -> None:
+    def __init__(self, robot: Robot, um, fixed_links: bool) -> None:
         import coal
         import pinocchio as pin
 
@@ -134,6 +144,7 @@ class _MeshChecker:
                 self.gm.addCollisionPair(pin.CollisionPair(a, b))
         self.gd = self.gm.createData()
         self.n_robot = n
+        self.checked = [a for a in range(n) if fixed_links or self.hulls[a].body >= 0]  # hulls against obstacles
 
     def self_collision(self, q: np.ndarray) -> np.ndarray:
         pin = self.pin
@@ -147,7 +158,7 @@ class _MeshChecker:
         out = np.zeros((len(q), len(points)), dtype=bool)
         for i, qi in enumerate(q):
             pin.forwardKinematics(self.model, self.data, qi)
-            for h in self.hulls:
+            for h in (self.hulls[a] for a in self.checked):
                 M = self.data.oMi[h.body + 1]
                 local = (points - M.translation) @ M.rotation  # into the joint frame
                 out[i] |= h.contains(local, tol=0.0)
@@ -160,7 +171,7 @@ class _MeshChecker:
         for k, o in enumerate(scene.obstacles):
             M = pin.SE3(o.pose.rotation, o.pose.position)
             idx = gm.addGeometryObject(pin.GeometryObject(f"obstacle_{k}", 0, 0, M, _coal_shape(o)))
-            for a in range(self.n_robot):
+            for a in self.checked:
                 gm.addCollisionPair(pin.CollisionPair(a, idx))
         return gm, gm.createData()
 

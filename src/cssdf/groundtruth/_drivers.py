@@ -1,9 +1,12 @@
 """Batched oracle drivers (numba, parallel over samples): d_c, d_s and their composite (eq. 3).
 
 Status codes per sample: 0 ok, 1 decided by a joint limit, 2 point unreachable (d_c = +cap), 3 point
-inside a sphere fixed to the base (always colliding, d_c = -cap), 4 no projection converged; the
+inside a sphere fixed to the base or inside a root-link sphere for every root-joint angle (always
+colliding, d_c = -cap), 4 no projection converged; the
 composite also reports 5 + (the self term's status) where d_s decided but no contact with p was found
-(the oracle then searches the point term below d_s with a wider ball).
+(the oracle then searches the point term below d_s with a wider ball). Status 4 inside a collision
+(``FAILED``, no free configuration verified) comes with ``-cap`` in the kernels; ``oracle.py`` turns
+it into NaN, so ``-cap`` as a label only ever means status 3: no free configuration exists.
 """
 
 from __future__ import annotations
@@ -18,10 +21,15 @@ BALL_TOP = 16  # candidates whose nearest ball sample starts an extra projection
 SELF_BALL_TOP = 4  # the same for the self term (measured: more found nothing nearer, docs/groundtruth.md)
 BALL_MAX = 3.0  # rad: ball radius when nothing was found yet
 BALL_MIN = 64  # fewest ball draws, however small the ball
+FAILED = 4  # status: no projection converged (inside a collision: no free configuration verified)
 POLISH_ITERS = 60  # descent steps of polish(), independent of the projection iterations (polish runs on TOP contacts only: cheap)
 
 
-INWARD_STEPS = np.array([0.1, 0.3])  # rad: extra starts inside the limits for a q outside them
+INWARD_STEPS = np.array([0.1, 0.3])  # rad: extra starts inside the limits for a q on or outside them
+# rad: when no other start verifies, starts q0 +- step along each joint in turn. A projection started
+# at a symmetric configuration (planar2 folded flat: every pair gradient vanishes or flips) cannot
+# move; one joint's offset breaks the symmetry. Only failed searches pay for them (2 * dof * 2 starts).
+FALLBACK_STEPS = np.array([0.05, 0.3])
 
 @njit(cache=True)
 def _hash_start(q0, p, s, radius, hgrid, offsets, entries, Qh, Ch):  # pragma: no cover
@@ -164,6 +172,44 @@ def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, i
 
 
 @njit(cache=True)
+def collides_everywhere(p, kr):  # pragma: no cover
+    """p held by the root link's spheres at every root-joint angle (``kr[11:18]``:
+    ``everywhere.root_sweep_arrays``): each sphere holds p over an open arc of angles; covered circle."""
+    origin, axis, e1, rho, z, radius, phase = kr[11], kr[12], kr[13], kr[14], kr[15], kr[16], kr[17]
+    K = radius.shape[0]
+    s = np.empty(2 * K)
+    e = np.empty(2 * K)
+    n = 0
+    for k in range(K):
+        v0, v1, v2 = p[0] - origin[k, 0], p[1] - origin[k, 1], p[2] - origin[k, 2]
+        zp = v0 * axis[k, 0] + v1 * axis[k, 1] + v2 * axis[k, 2]
+        w0, w1, w2 = v0 - zp * axis[k, 0], v1 - zp * axis[k, 1], v2 - zp * axis[k, 2]
+        rho_p = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        den = 2.0 * rho_p * rho[k]
+        num = rho_p * rho_p + rho[k] * rho[k] + (zp - z[k]) ** 2 - radius[k] * radius[k]
+        if num < -den:
+            return True  # inside at every angle (the single-sphere rule of the field)
+        if num >= den:
+            continue  # inside at no angle
+        half = np.arccos(num / den)
+        f0 = axis[k, 1] * e1[k, 2] - axis[k, 2] * e1[k, 1]  # e2 = axis x e1
+        f1 = axis[k, 2] * e1[k, 0] - axis[k, 0] * e1[k, 2]
+        f2 = axis[k, 0] * e1[k, 1] - axis[k, 1] * e1[k, 0]
+        phi_p = np.arctan2(w0 * f0 + w1 * f1 + w2 * f2, w0 * e1[k, 0] + w1 * e1[k, 1] + w2 * e1[k, 2])
+        c = (phi_p - phase[k] - half) % (2.0 * np.pi)  # the arc (c, c + 2 half), and its copy one turn down
+        s[n], e[n] = c, c + 2.0 * half
+        s[n + 1], e[n + 1] = c - 2.0 * np.pi, c + 2.0 * half - 2.0 * np.pi
+        n += 2
+    order = np.argsort(s[:n])
+    reach = 0.0
+    for m in range(n):  # open arcs: each must start strictly before the covered stretch ends
+        if s[order[m]] >= reach:
+            break
+        reach = max(reach, e[order[m]])
+    return n > 0 and reach > 2.0 * np.pi
+
+
+@njit(cache=True)
 def _point_terms(q0, p, kr, lip, reach, root, R, t, c):  # pragma: no cover
     """Candidate spheres for p (those that can reach it), their h at q0, and the inside flags."""
     body, radius = kr[7], kr[9]
@@ -181,6 +227,7 @@ def _point_terms(q0, p, kr, lip, reach, root, R, t, c):  # pragma: no cover
         elif dp <= reach[s] + radius[s] + 1e-9:
             cand[s] = True
             inside = inside or h[s] < 0
+    fixed_hit = fixed_hit or (inside and collides_everywhere(p, kr))
     idx = np.flatnonzero(cand)
     lb = np.empty(idx.shape[0])
     for k in range(idx.shape[0]):
@@ -213,8 +260,9 @@ def _self_terms(q0, kr, pairs, pair_lip, lo, hi, R, t, a, b):  # pragma: no cove
 @njit(cache=True)
 def _free_best(q0, p, kr, cs, co, use_limits, lo, hi, pert, iters, qb):  # pragma: no cover
     """The nearest verified-free configuration over the starts q0, q0 + perturbations and (with
-    limits, q0 outside them) q0 clipped into the limits and moved INWARD_STEPS further in on the
-    clipped joints; returns its distance (inf if none verified).
+    limits, q0 on or outside them) q0 clipped into the limits and moved INWARD_STEPS further in on the
+    clipped joints; if none verifies, the FALLBACK_STEPS starts. Returns its distance (inf if none
+    verified: the caller reports a failed search, never a distance).
 
     The inward starts matter where the clip is degenerate: planar2 folded exactly onto itself at
     q2 = -pi has pair gradients that flip sign there, so a projection started on it cannot cross."""
@@ -225,7 +273,7 @@ def _free_best(q0, p, kr, cs, co, use_limits, lo, hi, pert, iters, qb):  # pragm
     clipped = False
     if use_limits:
         for j in range(J):
-            clipped = clipped or q0[j] < lo[j] or q0[j] > hi[j]
+            clipped = clipped or q0[j] <= lo[j] or q0[j] >= hi[j]
     n_extra = (1 + INWARD_STEPS.shape[0]) if clipped else 0
     for e in range(pert.shape[0] + 1 + n_extra):
         k = e - pert.shape[0] - 1  # >= 0: the clip (k = 0) and its inward moves
@@ -233,14 +281,68 @@ def _free_best(q0, p, kr, cs, co, use_limits, lo, hi, pert, iters, qb):  # pragm
             step = INWARD_STEPS[k - 1] if k > 0 else 0.0
             for j in range(J):
                 c = min(max(q0[j], lo[j]), hi[j])
-                if q0[j] < lo[j]:
+                if q0[j] <= lo[j]:
                     c = min(lo[j] + step, hi[j])
-                elif q0[j] > hi[j]:
+                elif q0[j] >= hi[j]:
                     c = max(hi[j] - step, lo[j])
                 start[j] = c
         else:
             start_from(q0, pert, e, start)
         if free(q0, start, kr, cs, co, p, use_limits, lo, hi, iters, tmp) >= -1e-6:
+            best = _keep_nearer(tmp, q0, best, qb)
+    if best < np.inf:
+        return best
+    for e in range(2 * J * FALLBACK_STEPS.shape[0]):
+        j, rest = e % J, e // J
+        start[:] = q0
+        start[j] += FALLBACK_STEPS[rest // 2] * (1.0 if rest % 2 == 0 else -1.0)
+        if use_limits:
+            start[j] = min(max(start[j], lo[j]), hi[j])
+        if free(q0, start, kr, cs, co, p, use_limits, lo, hi, iters, tmp) >= -1e-6:
+            best = _keep_nearer(tmp, q0, best, qb)
+    return best
+
+
+# Inside self-collision the free projection's starts sit near q0, and the nearest free configuration
+# can lie in another direction (a limit face and a pair contact pulling apart: one of 40 Panda face
+# configurations came out 16 % too deep). Configurations drawn in the ball of the best radius that are
+# already free are witnesses themselves, and the nearest few start projections. The draws are fixed
+# (deterministic labels); a robot of dof J uses the first J columns, normalised: uniform in its ball.
+INSIDE_BALL = 512
+INSIDE_BALL_STARTS = 4
+_BALL_DIR = np.random.default_rng(20261215).standard_normal((INSIDE_BALL, 16))
+_BALL_RAD = np.random.default_rng(20261216).random(INSIDE_BALL)
+
+
+@njit(cache=True)
+def _self_free_ball(q0, kr, pairs, pair_lip, lo, hi, best, iters, qb):  # pragma: no cover
+    """``best`` (a verified free configuration's distance, in ``qb``) improved by the ball's draws."""
+    J = q0.shape[0]
+    R = np.empty((J, 3, 3))
+    t = np.empty((J, 3))
+    a, b = np.empty(3), np.empty(3)
+    n = _BALL_DIR.shape[0]
+    qs = np.empty((n, J))
+    dist = np.full(n, np.inf)
+    for m in range(n):
+        nrm = 0.0
+        for j in range(J):
+            nrm += _BALL_DIR[m, j] ** 2
+        rad = best * _BALL_RAD[m] ** (1.0 / J) / np.sqrt(nrm)
+        for j in range(J):
+            qs[m, j] = min(max(q0[j] + rad * _BALL_DIR[m, j], lo[j]), hi[j])
+        _, inside, _, _, _ = _self_terms(qs[m], kr, pairs, pair_lip, lo, hi, R, t, a, b)
+        if not inside:
+            dist[m] = norm_diff(qs[m], q0)
+    order = np.argsort(dist)
+    tmp = np.empty(J)
+    cs, co = pairs[:, 0].copy(), pairs[:, 1].copy()
+    for k in range(min(INSIDE_BALL_STARTS, n)):
+        m = order[k]
+        if dist[m] == np.inf:
+            break
+        best = _keep_nearer(qs[m], q0, best, qb)
+        if free(q0, qs[m], kr, cs, co, np.zeros(3), True, lo, hi, iters, tmp) >= -1e-6:
             best = _keep_nearer(tmp, q0, best, qb)
     return best
 
@@ -288,7 +390,7 @@ def _point_one(q0, p, kr, lip, reach, root, perts, ball, hash_, iters, cap, thre
     if inside:
         starts = _exit_starts(q0, p, kr, idx, lb, free_pert, iters)
         best = _free_best(q0, p, kr, idx, -np.ones(idx.shape[0], dtype=np.int64), False, q0, q0, starts, iters, qb)
-        return (-best, 0) if best < np.inf else (-cap, 4)
+        return (-best, 0) if best < np.inf else (-cap, FAILED)
     co = -np.ones(idx.shape[0], dtype=np.int64)
     best = nearest_contact(q0, p, kr, idx, co, lb, lip[idx], min(threshold, cap), pert, ball, hash_, iters, qb, BALL_TOP)
     return best, (0 if best < min(threshold, cap) else (4 if threshold >= cap else 0))
@@ -317,7 +419,9 @@ def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap, th
             return -norm_diff(clip, q0), 0
     if inside:
         best = _free_best(q0, np.zeros(3), kr, pairs[:, 0].copy(), pairs[:, 1].copy(), True, lo, hi, pert, iters, qb)
-        return (-best, 0) if best < np.inf else (-cap, 4)
+        if best < np.inf:
+            best = _self_free_ball(q0, kr, pairs, pair_lip, lo, hi, best, iters, qb)
+        return (-best, 0) if best < np.inf else (-cap, FAILED)
     qb[jlim] = at
     if lim <= threshold:
         threshold = lim
@@ -383,7 +487,10 @@ def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, per
         elif pt_in and self_in:
             ds, ss = _self_one(q0, kr, pairs, pair_lip, lo, hi, self_pert, self_ball, hh, iters, cap, cap, qs)
             dc, sc = _point_one(q0, p, kr, lip, reach, root, pert, ball, hh, iters, cap, cap, qc)
-            if ds >= dc:
+            if ss == FAILED or sc == FAILED:  # eq. 3 takes the max of both: one unknown term leaves it unknown
+                out_d[m], out_status[m] = -cap, FAILED
+                out_qb[m, :] = q0
+            elif ds >= dc:
                 out_d[m], out_status[m] = ds, ss
                 out_qb[m, :] = qs
             else:

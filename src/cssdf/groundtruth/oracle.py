@@ -10,6 +10,9 @@ Definitions and decisions:
 - Unreachable points (and virtual points, outside the extended workspace) get ``d_c = +cap`` and a zero
   gradient; a point inside a sphere fixed to the base collides in every configuration: ``-cap``.
   ``cap`` is the diagonal of the extended joint box (larger than any distance inside it).
+- A collision whose free search verifies no configuration (status 4) is labelled NaN and reported
+  (``failed_searches``; a warning from the public functions, a count in a dataset's manifest):
+  ``-cap`` only ever means that no free configuration exists.
 - Every reported boundary configuration is a converged contact (|h| < 1e-4 m) or a verified free
   configuration, so outside a collision the answer is an upper bound of the true distance; missing
   the global minimum shows up as an overestimate, which the tests hunt for adversarially.
@@ -17,6 +20,7 @@ Definitions and decisions:
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,10 +28,11 @@ import numpy as np
 import torch
 
 from .._arrays import as_configurations, as_points
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, OracleSearchWarning
 from ..robots.robot import Robot
 from . import _drivers
 from .bounds import kinematic_bounds
+from .everywhere import root_sweep_arrays
 
 
 @dataclass(frozen=True)
@@ -92,6 +97,9 @@ class Oracle:
             np.ascontiguousarray(robot._sphere_local, dtype=np.float64),
             robot.sphere_radius.double().numpy(),
             robot.chain.ancestors(),
+            # kr[11:18]: the root link's spheres about the root joint, to find points they hold at every
+            # root angle, where no free configuration exists (flat: parallel loops take no nested tuples)
+            *root_sweep_arrays(robot),
         )
         self.bounds = kinematic_bounds(robot)
         self.cap = cspace_cap(robot)
@@ -134,7 +142,8 @@ class Oracle:
 
     def point_distance(self, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Paired ``d_c(p_m, q_m)``: ``q (M, dof)``, ``p (M, dim)`` -> ``d (M,)``, ``q_b (M, dof)``, status."""
-        return self._with_retry(self._point_distance, q, self._points3(p))
+        d, qb, st = self._with_retry(self._point_distance, q, self._points3(p))
+        return _unknown_to_nan(d, st), qb, st
 
     def _point_distance(self, q, p3, ball):
         M = len(q)
@@ -160,7 +169,7 @@ class Oracle:
         d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
         pairs = self.pairs if len(self.pairs) else np.zeros((0, 2), np.int64)
         _drivers.self_distance(q, self.kr, pairs, self.bounds.pair_lip, self.lo, self.hi, self.self_pert, self.self_ball, self.hash_, self.config.iterations, self.cap, d, qb, st)
-        return d, qb, st
+        return _unknown_to_nan(d, st), qb, st
 
     def composite(self, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Eq. 3 for paired samples, computing only what decides each: ``d, grad, q_b, status``."""
@@ -177,6 +186,7 @@ class Oracle:
             found = dc < d[below]
             d[below[found]], qb[below[found]] = dc[found], qc[found]
             st[below] = np.where(found, 0, st[below] - 5)
+        d = _unknown_to_nan(d, st)
         return d, gradient(q, qb, d, self.cap), qb, st
 
     def _composite(self, q, p3, ball):
@@ -191,9 +201,28 @@ class Oracle:
         return d, qb, st
 
 
+def _unknown_to_nan(d: np.ndarray, st: np.ndarray) -> np.ndarray:
+    """A collision whose free search verified nothing (status FAILED, ``-cap`` from the kernels) has no
+    known distance: NaN, never ``-cap`` (which means: no free configuration exists)."""
+    d[(st == _drivers.FAILED) & (d < 0)] = np.nan
+    return d
+
+
+def failed_searches(d) -> int:
+    """How many answers are NaN: collisions whose free search verified no configuration."""
+    return int(np.isnan(np.asarray(d)).sum())
+
+
+def _warn_failed(d: np.ndarray, what: str) -> None:
+    n = failed_searches(d)
+    if n:
+        warnings.warn(f"{what}: {n} of {d.size} samples are NaN (colliding, but the search verified no free "
+                      "configuration: the distance is unknown, not -cap)", OracleSearchWarning, stacklevel=3)
+
+
 def gradient(q: np.ndarray, qb: np.ndarray, d: np.ndarray, cap: float) -> np.ndarray:
     """Eq. truth-gen: ``(q - q_b) / d`` (unit length); zero where no boundary exists (|d| = cap)."""
-    safe = (np.abs(d) > 1e-12) & (np.abs(d) < cap)
+    safe = (np.abs(d) > 1e-12) & (np.abs(d) < cap)  # NaN (unknown): False, a zero gradient
     return np.where(safe[:, None], (q - qb) / np.where(safe, d, 1.0)[:, None], 0.0)
 
 
@@ -228,6 +257,7 @@ def cspace_distance(robot: Robot, q: Any, points: Any, include_self: bool = True
     else:
         d, qb, _ = orc.point_distance(Q, P)
         grad = gradient(Q, qb, d, orc.cap)
+    _warn_failed(d, "cspace_distance")
     dtype = qt.dtype
     out = [torch.as_tensor(a, dtype=dtype) for a in (d.reshape(B, N), grad.reshape(B, N, -1), qb.reshape(B, N, -1))]
     return tuple(kind.out(o) for o in out)
@@ -239,5 +269,6 @@ def self_distance(robot: Robot, q: Any, oracle: Oracle | None = None):
     orc = oracle or oracle_for(robot)
     qn = qt.double().numpy()
     d, qb, _ = orc.self_distance(qn)
+    _warn_failed(d, "self_distance")
     grad = gradient(qn, qb, d, orc.cap)
     return kind.out(torch.as_tensor(d, dtype=qt.dtype)), kind.out(torch.as_tensor(grad, dtype=qt.dtype))

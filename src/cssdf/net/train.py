@@ -251,9 +251,9 @@ class Trainer:
                 stopped = "time"
                 break
             t0 = time.perf_counter()
-            bar = tqdm(total=(len(self.x_tr) // self.cfg.batch_size) * self.cfg.batch_size, unit="samples", disable=not progress, desc=f"epoch {self.epoch + 1}/{self.cfg.epochs}", leave=False)
-            train_loss = self._train_epoch(bar)
-            bar.close()
+            with tqdm(total=(len(self.x_tr) // self.cfg.batch_size) * self.cfg.batch_size, unit="samples", disable=not progress,
+                      desc=f"epoch {self.epoch + 1}/{self.cfg.epochs}", leave=False) as bar:  # closed on Ctrl-C too
+                train_loss = self._train_epoch(bar)
             val_loss, val_mae = self._val_loss()
             score = val_mae if self.cfg.monitor == "mae" else val_loss
             self.sched.step(score)

@@ -11,13 +11,14 @@ import yaml
 
 from .._arrays import as_points
 from ..errors import FileFormatError, InvalidInputError, MissingFileError
+from .benchmarks import problem_set_path, scene_problem_path
 from .primitives import Box, Circle, Cylinder, Pose, Primitive, Rectangle, Sphere
 
 
-def _read_yaml(path: str | os.PathLike) -> object:
+def _read_yaml(path: str | os.PathLike, what: str = "scene file") -> object:
     path = Path(path)
     if not path.is_file():
-        raise MissingFileError(f"scene file not found: {path}")
+        raise MissingFileError(f"{what} not found: {path}")
     try:
         return yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
@@ -84,6 +85,12 @@ class Scene:
         return scene.transformed(base_offset) if base_offset is not None else scene
 
     @classmethod
+    def benchmark(cls, name: str) -> "Scene":
+        """A shipped MotionBenchMaker scene by name (``cssdf.scenes.benchmarks.scene_names()``), in the
+        Panda's base frame: ``Scene.benchmark("bookshelf_small")``."""
+        return cls.from_problem(scene_problem_path(name))
+
+    @classmethod
     def from_problem(cls, path: str | os.PathLike) -> "Scene":
         """The scene a MotionBenchMaker problem file names, in the robot's frame.
 
@@ -92,7 +99,7 @@ class Scene:
         z = -0.7 sits 0.3 m above the base, matching the robometrics copy of that problem.
         """
         path = Path(path)
-        doc = _read_yaml(path)
+        doc = _read_yaml(path, "problem file")
         try:
             uri = doc["scene"]  # type: ignore[index]
             off = doc.get("base_offset", {})  # type: ignore[union-attr]
@@ -135,8 +142,12 @@ class Problem:
 
 
 def load_problems(path: str | os.PathLike) -> list[Problem]:
-    """robometrics problem sets (``demo_set.yaml``): cuboids and cylinders with ``[x, y, z, qw, qx, qy, qz]`` poses."""
-    doc = _read_yaml(path)
+    """robometrics problem sets: a shipped set by name (``"robometrics-demo"``) or a file in that format
+    (cuboids, cylinders and spheres with ``[x, y, z, qw, qx, qy, qz]`` poses). The obstacles are kept as
+    given, the robot's stand included: the checkers and the field leave the links that no joint moves
+    out of obstacle checks (docs/robots.md, "Mounts")."""
+    path = problem_set_path(path)
+    doc = _read_yaml(path, "problem file")
     if not isinstance(doc, dict):
         raise FileFormatError(f"{path}: expected a mapping of problem-set names to lists of problems")
     out = []

@@ -1,0 +1,52 @@
+"""A robot on a stand: the links no joint moves are its mount, not checked against obstacles (MoveIt's
+allowed-collision convention), in the field and in the exact checker; an option checks them."""
+
+import pytest
+import torch
+
+import cssdf
+from cssdf.errors import InvalidInputError
+from cssdf.geometry.checker import ExactChecker
+
+
+@pytest.fixture(scope="module")
+def problems():
+    out = cssdf.load_problems("robometrics-demo")
+    assert len(out) == 5 and all(any("stand" in o.name for o in p.scene.obstacles) for p in out)
+    return out
+
+
+def test_demo_starts_are_free_by_the_mesh_checker(panda, problems):
+    mount_free, strict = ExactChecker(panda), ExactChecker(panda, fixed_links=True)
+    for pr in problems:
+        assert not bool(mount_free.scene_collision(pr.start, pr.scene)), pr.name
+        assert float(mount_free.min_distance(pr.start, pr.scene)) > 0.05
+        assert bool(strict.scene_collision(pr.start, pr.scene))  # the stand touches the base link's mesh
+        cloud = pr.scene.point_cloud(0.03)
+        assert not bool(mount_free.points_collision(pr.start, cloud))
+
+
+@pytest.mark.parametrize("engine", ["compiled", "torch"])
+def test_demo_starts_are_free_by_the_field(problems, engine):
+    field = cssdf.load_field("panda")
+    field.engine = engine
+    for pr in problems:
+        cloud = pr.scene.point_cloud(0.02)
+        res = field.query(pr.start, cloud)
+        assert float(res.distance) > 0.3, (pr.name, float(res.distance))
+        assert res.set_aside > 0  # the stand's points inside the base link's spheres
+    field.fixed_links = True  # the strict convention: such points collide in every configuration
+    res = field.query(problems[0].start, problems[0].scene.point_cloud(0.02))
+    assert float(res.distance) == pytest.approx(-field.cap) and res.set_aside == 0
+
+
+def test_fixed_links_leave_other_clouds_unchanged():
+    field = cssdf.load_field("panda")
+    cloud = cssdf.Scene.benchmark("bookshelf_small").point_cloud(0.03)
+    q = field.robot.sample_configurations(40, torch.Generator().manual_seed(3))
+    a = field.query(q, cloud)
+    field.fixed_links = True
+    b = field.query(q, cloud)
+    assert a.set_aside == 0 and torch.equal(a.distance, b.distance) and torch.equal(a.gradient, b.gradient)
+    with pytest.raises(InvalidInputError):
+        field.fixed_links = "no"
