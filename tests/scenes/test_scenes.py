@@ -109,3 +109,19 @@ def test_bad_scene_files(tmp_path):
 def test_mixed_dimension_scene_rejected():
     with pytest.raises(InvalidInputError, match="is 3-D but holds a 2-D Circle"):
         Scene((Circle(np.zeros(2), 1.0),), 3, "mixed")
+
+
+def test_shipped_benchmarks_by_name_and_bad_names():
+    from cssdf.errors import MissingFileError, UnknownBenchmarkError
+    from cssdf.scenes.benchmarks import problem_set_names, scene_names
+
+    assert scene_names() == ["bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage", "table_pick", "table_under_pick"]
+    assert problem_set_names() == ["robometrics-demo"]
+    with pytest.raises(UnknownBenchmarkError, match=r"^unknown benchmark scene 'kitchen'; shipped: bookshelf_small, "):
+        Scene.benchmark("kitchen")  # its problem file names a URDF scene that is not shipped
+    with pytest.raises(UnknownBenchmarkError, match=r"^unknown problem set 'robometrics'; shipped: robometrics-demo"):
+        load_problems("robometrics")
+    with pytest.raises(MissingFileError, match=r"^problem file not found: missing\.yaml$"):
+        load_problems("missing.yaml")
+    for name in scene_names():
+        assert len(Scene.benchmark(name)) > 0

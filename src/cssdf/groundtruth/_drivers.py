@@ -308,20 +308,37 @@ def _free_best(q0, p, kr, cs, co, use_limits, lo, hi, pert, iters, qb):  # pragm
 # configurations came out 16 % too deep). Configurations drawn in the ball of the best radius that are
 # already free are witnesses themselves, and the nearest few start projections. The draws are fixed
 # (deterministic labels); a robot of dof J uses the first J columns, normalised: uniform in its ball.
-INSIDE_BALL = 512
+# Only for q0 within the limits (faces included): outside them the clip and its inward moves start the
+# search, and the ball there cost a quarter of the labelling time (bench data: 1247 vs 1706 samples/s).
+INSIDE_BALL = 512  # draws at a best radius of 1 rad and more; fewer in smaller balls (at least BALL_MIN)
 INSIDE_BALL_STARTS = 4
 _BALL_DIR = np.random.default_rng(20261215).standard_normal((INSIDE_BALL, 16))
 _BALL_RAD = np.random.default_rng(20261216).random(INSIDE_BALL)
 
 
 @njit(cache=True)
-def _self_free_ball(q0, kr, pairs, pair_lip, lo, hi, best, iters, qb):  # pragma: no cover
+def _self_free(q, kr, pairs, R, t, c):  # pragma: no cover
+    """``q`` (inside the limits) has no overlapping pair: every centre once, the first overlap stops."""
+    body, local, radius = kr[7], kr[8], kr[9]
+    fk(q, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+    for s in range(radius.shape[0]):
+        centre(R, t, body, local, s, c[s])
+    for k in range(pairs.shape[0]):
+        i, j = pairs[k, 0], pairs[k, 1]
+        rr = radius[i] + radius[j]
+        if (c[i, 0] - c[j, 0]) ** 2 + (c[i, 1] - c[j, 1]) ** 2 + (c[i, 2] - c[j, 2]) ** 2 < rr * rr:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _self_free_ball(q0, kr, pairs, lo, hi, best, iters, qb):  # pragma: no cover
     """``best`` (a verified free configuration's distance, in ``qb``) improved by the ball's draws."""
     J = q0.shape[0]
     R = np.empty((J, 3, 3))
     t = np.empty((J, 3))
-    a, b = np.empty(3), np.empty(3)
-    n = _BALL_DIR.shape[0]
+    c = np.empty((kr[9].shape[0], 3))
+    n = min(_BALL_DIR.shape[0], max(BALL_MIN, int(_BALL_DIR.shape[0] * best)))
     qs = np.empty((n, J))
     dist = np.full(n, np.inf)
     for m in range(n):
@@ -331,8 +348,7 @@ def _self_free_ball(q0, kr, pairs, pair_lip, lo, hi, best, iters, qb):  # pragma
         rad = best * _BALL_RAD[m] ** (1.0 / J) / np.sqrt(nrm)
         for j in range(J):
             qs[m, j] = min(max(q0[j] + rad * _BALL_DIR[m, j], lo[j]), hi[j])
-        _, inside, _, _, _ = _self_terms(qs[m], kr, pairs, pair_lip, lo, hi, R, t, a, b)
-        if not inside:
+        if _self_free(qs[m], kr, pairs, R, t, c):
             dist[m] = norm_diff(qs[m], q0)
     order = np.argsort(dist)
     tmp = np.empty(J)
@@ -419,8 +435,8 @@ def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap, th
             return -norm_diff(clip, q0), 0
     if inside:
         best = _free_best(q0, np.zeros(3), kr, pairs[:, 0].copy(), pairs[:, 1].copy(), True, lo, hi, pert, iters, qb)
-        if best < np.inf:
-            best = _self_free_ball(q0, kr, pairs, pair_lip, lo, hi, best, iters, qb)
+        if best < np.inf and lim >= 0:  # within the limits (faces included): see INSIDE_BALL
+            best = _self_free_ball(q0, kr, pairs, lo, hi, best, iters, qb)
         return (-best, 0) if best < np.inf else (-cap, FAILED)
     qb[jlim] = at
     if lim <= threshold:
