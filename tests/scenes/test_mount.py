@@ -1,6 +1,7 @@
 """A robot on a stand: the links no joint moves are its mount, not checked against obstacles (MoveIt's
 allowed-collision convention), in the field and in the exact checker; an option checks them."""
 
+import numpy as np
 import pytest
 import torch
 
@@ -26,18 +27,23 @@ def test_demo_starts_are_free_by_the_mesh_checker(panda, problems):
         assert not bool(mount_free.points_collision(pr.start, cloud))
 
 
-@pytest.mark.parametrize("engine", ["compiled", "torch"])
-def test_demo_starts_are_free_by_the_field(problems, engine):
-    field = cssdf.load_field("panda")
-    field.engine = engine
+def test_demo_starts_are_free_by_the_field_on_both_engines(problems):
+    comp, ref = cssdf.load_field("panda"), cssdf.load_field("panda")
+    comp.engine, ref.engine = "compiled", "torch"
+    starts = np.stack([pr.start for pr in problems])
     for pr in problems:
         cloud = pr.scene.point_cloud(0.02)
-        res = field.query(pr.start, cloud)
+        res = comp.query(pr.start, cloud)
         assert float(res.distance) > 0.3, (pr.name, float(res.distance))
         assert res.set_aside > 0  # the stand's points inside the base link's spheres
-    field.fixed_links = True  # the strict convention: such points collide in every configuration
-    res = field.query(problems[0].start, problems[0].scene.point_cloud(0.02))
-    assert float(res.distance) == pytest.approx(-field.cap) and res.set_aside == 0
+        # the same cloud from every start, torch vs compiled: the mount rule is the same in both
+        a, b = comp.query(starts, cloud), ref.query(starts, cloud)
+        assert np.abs(a.distance - b.distance).max() <= 1e-5 and np.array_equal(a.index, b.index)
+        assert np.allclose(a.gradient, b.gradient, atol=1e-4) and a.set_aside == b.set_aside
+    for field in (comp, ref):
+        field.fixed_links = True  # the strict convention: such points collide in every configuration
+        res = field.query(problems[0].start, problems[0].scene.point_cloud(0.02))
+        assert float(res.distance) == pytest.approx(-field.cap) and res.set_aside == 0
 
 
 def test_fixed_links_leave_other_clouds_unchanged():
