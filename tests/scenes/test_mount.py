@@ -56,3 +56,15 @@ def test_fixed_links_leave_other_clouds_unchanged():
     assert a.set_aside == 0 and torch.equal(a.distance, b.distance) and torch.equal(a.gradient, b.gradient)
     with pytest.raises(InvalidInputError):
         field.fixed_links = "no"
+
+
+def test_set_aside_count_twins_agree(panda):
+    """The compiled count (CPU) and the torch one (any device) on the same points around the base."""
+    from cssdf.groundtruth.everywhere import FixedLinkSpheres
+
+    spheres = FixedLinkSpheres(panda)
+    gen = torch.Generator().manual_seed(4)
+    pts = (torch.rand(3, 4000, 3, generator=gen) - 0.5) * torch.tensor([0.5, 0.5, 0.4])
+    n = spheres.count(pts)
+    assert n > 100 and n == spheres._count_torch(pts)
+    assert spheres.count(pts[:, :0]) == 0

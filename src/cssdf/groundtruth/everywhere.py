@@ -101,6 +101,15 @@ class FixedLinkSpheres:
         """``pts (1|B, N, dim)`` -> how many points lie strictly inside a fixed-link sphere."""
         if self.reach < 0 or pts.numel() == 0:
             return 0
+        if pts.device.type == "cpu":  # one compiled pass (a hot path: every query counts)
+            from ..robots._fast_spheres import count_inside
+
+            flat = np.ascontiguousarray(pts.reshape(-1, pts.shape[-1]).numpy(), dtype=np.float32)
+            return int(count_inside(flat, self.centre.numpy(), np.float32(self.reach), self.centres.numpy(), self.radius.numpy()))
+        return self._count_torch(pts)
+
+    def _count_torch(self, pts: torch.Tensor) -> int:
+        """``count`` on any device (the compiled twin's reference: tests/scenes/test_mount.py)."""
         near = pts[(pts - self.centre).square().sum(-1) < self.reach**2]  # (M, dim)
         if near.numel() == 0:
             return 0

@@ -87,3 +87,25 @@ def point_inside_kernel(spheres, points, out):  # pragma: no cover
                 hit = True
                 break
         out[b] = hit
+
+
+@njit(cache=True)
+def count_inside(points, centre, reach, centres, radius):  # pragma: no cover
+    """How many rows of ``points (N, dim)`` lie strictly inside a sphere ``(centres (K, dim), radius (K,))``;
+    ``(centre, reach)`` bounds them all, so most points cost one distance."""
+    dim = points.shape[1]
+    n = 0
+    for i in range(points.shape[0]):
+        d2 = 0.0
+        for a in range(dim):
+            d2 += (points[i, a] - centre[a]) ** 2
+        if d2 >= reach * reach:
+            continue
+        for k in range(radius.shape[0]):
+            d2 = 0.0
+            for a in range(dim):
+                d2 += (points[i, a] - centres[k, a]) ** 2
+            if d2 < radius[k] * radius[k]:
+                n += 1
+                break
+    return n
