@@ -5,8 +5,9 @@ Exact rules shared by every query (docs/query.md):
   ``LB`` exceeds the self term, cannot be touched before the self term is met: its value is the self
   term ``d_s_hat = d_hat(q, virtual point)``;
 - a point that collides in every configuration (inside a root-link sphere for every root-joint angle,
-  and with ``fixed_links=True`` inside a sphere of a link no joint moves: everywhere.py): ``d_c = -cap``, so its value is ``-cap`` (or ``d_s_hat``
-  when that is negative: eq. 3 takes the max of two negatives);
+  and with ``fixed_links=True`` inside a sphere of a link no joint moves: groundtruth/everywhere.py):
+  ``d_c = -cap``, so its value is ``-cap`` (or ``d_s_hat`` when that is negative: eq. 3 takes the max
+  of two negatives);
 - every other point: ``eq3(d_s_hat, clamp(d_hat(q, p), LB, UB))`` (the true d_c is >= LB > 0 when no
   sphere is near p, <= UB < 0 when one holds it);
 - ``d_s_hat`` itself is clamped into the certified interval of the self term (self_bounds.py).
@@ -83,7 +84,7 @@ class DistanceField:
 
     @property
     def fixed_links(self) -> bool:
-        """Whether obstacle points are checked against the links no joint moves (the root link and links
+        """Whether obstacle points are checked against the links no joint moves (the base link and links
         fixed to it). False (default): they are the robot's mount, like MoveIt's allowed-collision
         entries for the mounting; a stand or table under the base is not a collision, and
         ``FieldQuery.set_aside`` counts the points those links hold. True: such a point collides in

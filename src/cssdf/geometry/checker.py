@@ -25,7 +25,7 @@ from .hulls import robot_hulls
 class ExactChecker:
     """Exact collision queries for ``robot``; answers follow the caller's array type like ``Robot``.
 
-    ``fixed_links=False`` (default): the links no joint moves (the root link and links fixed to it) are
+    ``fixed_links=False`` (default): the links no joint moves (the base link and links fixed to it) are
     not checked against obstacles or points -- they are the robot's mount, and a stand or table under
     the base touches them by construction (MoveIt's allowed-collision entries for the mounting,
     docs/robots.md "Mounts"). ``True`` checks them too. Self-collision is unaffected.
