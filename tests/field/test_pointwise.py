@@ -104,3 +104,12 @@ print((rss1 - rss0) / 1024, times[1] / times[0])
     grown_mib, ratio = map(float, out.stdout.split()[-2:])
     assert grown_mib < 400, grown_mib  # 6e5 pairs unblocked took > 1 GB
     assert ratio < 4 * 1.5, ratio  # 4x the pairs
+
+
+def test_warmup_prepares_the_kernels_and_says_so(capsys):
+    field = load_field("planar2")
+    dt = field.warmup()
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("cssdf: preparing the field's compiled CPU kernels") and out[1].startswith("cssdf: kernels ready (")
+    assert dt >= 0 and field._compiled is not None  # the engine is built: the next query compiles nothing
+    assert field.warmup(quiet=True) < 5.0 and capsys.readouterr().out == ""

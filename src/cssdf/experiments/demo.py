@@ -165,6 +165,7 @@ def field_check(robot: Robot, configs: int = 300) -> Check:
     from ..field.pretrained import load_field
 
     field = load_field("panda")
+    field.warmup()  # the timing below is the query's, not the kernels' first compilation
     scene = Scene.benchmark(SCENE)
     cloud = torch.as_tensor(scene.point_cloud(0.01))
     q = robot.sample_configurations(configs, torch.Generator().manual_seed(1))

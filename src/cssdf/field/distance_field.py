@@ -218,6 +218,28 @@ class DistanceField:
             evaluated += B
         return dist, idx, self._gradient(ctx, q32, dist, idx, kept) if grad else None, evaluated
 
+    def warmup(self, quiet: bool = False) -> float:
+        """Compile (or load from numba's on-disk cache) the CPU kernels the queries use, now instead of in
+        the first query: about 40 s once after installing, well under a second afterwards. One line is
+        printed unless ``quiet``; returns the seconds spent. On another device there is nothing to do."""
+        import time
+
+        if self._device.type != "cpu":
+            return 0.0
+        if not quiet:
+            print("cssdf: preparing the field's compiled CPU kernels (about 40 s on first use after installing, then cached)", flush=True)
+        t0 = time.perf_counter()
+        robot = self.robot
+        held = self.robot.spheres(robot.home[None])[0, self.bounds.moving[-1], : robot.workspace_dim]  # inside a sphere
+        pts = torch.stack([held, self._p_upper - 1e-3])[None]
+        q = robot.home[None].float()
+        self._query_compiled(q, pts, True, True)  # one configuration: the serial path, the escape, the gradient
+        self._query_compiled(q.repeat(8, 1), pts, True, True)  # a batch: the threaded path
+        dt = time.perf_counter() - t0
+        if not quiet:
+            print(f"cssdf: kernels ready ({dt:.1f} s)", flush=True)
+        return dt
+
     def _compiled_for(self, batch: int, points: int, cull: bool) -> bool:
         if self._device.type != "cpu" or self._engine == "torch":
             return False
