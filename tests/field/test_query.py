@@ -6,16 +6,8 @@ from cssdf import Scene
 from cssdf.errors import DofMismatchError, InvalidInputError, NonFiniteInputError, PointDimensionError, ShapeError
 from cssdf.field import DistanceField, load_field
 from cssdf.net import CSSDFNet, NetConfig
-from tests.conftest import BENCH
+from cssdf.scenes.benchmarks import scene_names
 
-PROBLEMS = sorted((BENCH / "motion_bench_maker/configs/problems").glob("*.yaml"))
-
-
-def _loadable(path):
-    try:
-        return Scene.from_problem(path)
-    except Exception:  # kitchen and table_bars name scene files that are not shared
-        return None
 
 
 @pytest.fixture(scope="module")
@@ -27,26 +19,27 @@ def _eq4(v: torch.Tensor) -> torch.Tensor:
     return torch.where((v < 0).all(1), v.max(1).values, v.min(1).values)
 
 
+SCENES = scene_names()
+FAST_SCENES = ("bookshelf_small", "table_pick")  # in make test; the rest: make test-slow (marker "slow")
+
+
+@pytest.mark.parametrize("scene_name", [n if n in FAST_SCENES else pytest.param(n, marks=pytest.mark.slow) for n in SCENES])
 @pytest.mark.parametrize("engine, per_scene, spacing", [("torch", 100, 0.04), ("compiled", 150, 0.05)])
-def test_culled_equals_full_on_benchmark_scenes(engine, per_scene, spacing):
+def test_culled_equals_full_on_benchmark_scenes(engine, per_scene, spacing, scene_name):
     field = load_field("panda")
     field.engine = engine  # "compiled" forces the kernel for the unculled query too (auto would use torch)
-    scenes = [s for s in map(_loadable, PROBLEMS) if s is not None]
-    assert len(scenes) >= 6
-    same = total = 0
-    for k, scene in enumerate(scenes):
-        pts = torch.as_tensor(scene.point_cloud(spacing))
-        q = field.robot.sample_configurations(per_scene, generator=torch.Generator().manual_seed(k))
-        full, cul = field.query(q, pts, cull=False), field.query(q, pts, cull=True)
-        # torch: equal up to float32 round-off (its batched matmuls' blocking depends on how many pairs
-        # run); the compiled kernel's row values do not depend on the batch: bit for bit
-        tol = 1e-6 if engine == "torch" else 0.0
+    k = SCENES.index(scene_name)
+    pts = torch.as_tensor(Scene.benchmark(scene_name).point_cloud(spacing))
+    q = field.robot.sample_configurations(per_scene, generator=torch.Generator().manual_seed(k))
+    full, cul = field.query(q, pts, cull=False), field.query(q, pts, cull=True)
+    if engine == "compiled":  # the kernel's row values do not depend on which rows run: bit for bit
+        assert torch.equal(full.distance, cul.distance) and torch.equal(full.gradient, cul.gradient) and torch.equal(full.index, cul.index)
+    else:  # equal up to float32 round-off (batched matmuls' blocking depends on how many pairs run)
+        tol = 1e-6
         ok = ((full.distance - cul.distance).abs() <= tol) & torch.isclose(full.gradient, cul.gradient, atol=10 * tol, rtol=10 * tol).all(1) & (full.index == cul.index)
-        same += int(ok.sum())
-        total += len(q)
         assert (full.distance - cul.distance).abs().max() <= field.margin + tol
-        assert cul.evaluated < full.evaluated
-    assert same / total >= 0.999, (same, total)
+        assert int(ok.sum()) >= len(q) - 1, int(ok.sum())  # a tie within round-off may pick another point
+    assert cul.evaluated <= 0.5 * full.evaluated, (cul.evaluated, full.evaluated)  # culling skips most pairs
 
 
 def test_query_is_eq4_of_pointwise(field):
