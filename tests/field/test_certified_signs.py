@@ -93,7 +93,7 @@ def test_self_interval_contains_the_exact_self_term(fields, name):
     robot = field.robot
     q = _configurations(robot, 300, torch.Generator().manual_seed(0))
     d, _, _ = Oracle(robot).self_distance(q.double().numpy())
-    centres = robot._spheres3(q)[..., : robot.workspace_dim]
+    centres = robot.spheres_3d(q)[..., : robot.workspace_dim]
     lo, hi = (t.double().numpy() for t in field.self_bounds.interval(q, centres))
     assert (d >= lo - 1e-5).all() and (d <= hi + 1e-5).all()
     decided = (hi < 0) | (lo > 0)
@@ -107,7 +107,7 @@ def test_point_upper_bound_contains_the_exact_term(fields):
     gen = torch.Generator().manual_seed(1)
     q = _configurations(robot, 400, gen)[:200]  # within the limits
     p = _near_surfaces(robot, q, gen)
-    centres = robot._spheres3(q)[..., :3]
+    centres = robot.spheres_3d(q)[..., :3]
     rows = torch.arange(len(q))
     lb, ub = field.bounds.fine(centres, p[:, None, :], rows, torch.zeros_like(rows))
     inside = ub < 0
@@ -191,7 +191,7 @@ def _check_bound_gradients(field):
 def test_gap_tolerance_covers_float32_geometry(fields, name):
     robot = fields[name][1].robot
     q = _configurations(robot, 5000, torch.Generator().manual_seed(4)).double()
-    err = (robot._spheres3(q)[..., :3] - robot._spheres3(q.float())[..., :3].double()).norm(dim=-1)
+    err = (robot.spheres_3d(q)[..., :3] - robot.spheres_3d(q.float())[..., :3].double()).norm(dim=-1)
     assert err.max() < GAP_TOL / 10
 
 

@@ -10,7 +10,7 @@ import torch
 from cssdf.errors import FileFormatError, InvalidInputError
 from cssdf.field import load_field
 from cssdf.field.escape import ACCEPT, Escape
-from cssdf.groundtruth.oracle import Oracle, cspace_cap
+from cssdf.groundtruth.oracle import Oracle
 from tests.field.test_certified_signs import _configurations, _fd_checked
 from tests.field.helpers import near_spheres
 
@@ -39,7 +39,7 @@ def test_escape_configurations_are_free_and_bound_the_exact_distance(name):
     d_c, _, _ = Oracle(field.robot).point_distance(q.double().numpy(), p.double().numpy())
     known = ~np.isnan(d_c)  # NaN: the oracle verified no free configuration (deep near the shoulder axis)
     assert known.mean() >= 0.9 and (d_c[known] < 0).all()
-    exists = torch.as_tensor(known & (d_c > -0.999 * cspace_cap(field.robot)))  # else no configuration frees p (near the base)
+    exists = torch.as_tensor(known & (d_c > -0.999 * field.robot.cspace.cap))  # else no configuration frees p (near the base)
     assert exists.sum() >= 100
     est, direction, found = field.solver(q, p, ON)
     assert found[exists].float().mean() >= 0.75  # converged SQP runs only (escape.py)

@@ -8,7 +8,7 @@ import numpy as np
 from cssdf.errors import OracleSearchWarning
 from cssdf.groundtruth import self_distance
 from cssdf.groundtruth.brute_force import grid_axes, self_grid, signed_edt
-from cssdf.groundtruth.oracle import cspace_cap, failed_searches
+from cssdf.groundtruth.oracle import failed_searches
 
 N = 1024
 
@@ -33,7 +33,7 @@ def test_planar_faces_and_corners_match_the_grid(planar):
     with warnings.catch_warnings():
         warnings.simplefilter("error", OracleSearchWarning)  # a failed search fails the test
         d, _ = self_distance(planar, q)
-    assert np.all(np.abs(d) < cspace_cap(planar) - 1e-6)
+    assert np.all(np.abs(d) < planar.cspace.cap - 1e-6)
     axis, cell = grid_axes(planar, N)
     d_grid = signed_edt(self_grid(planar, N), cell)  # the grid is the box: distances within the limits
     idx = np.clip(np.round((q + np.pi) / (2 * np.pi) * (N - 1)).astype(int), 0, N - 1)
@@ -55,7 +55,7 @@ def test_panda_limit_faces_are_witnessed_and_not_beaten(panda):
     with warnings.catch_warnings():
         warnings.simplefilter("error", OracleSearchWarning)
         d, g = self_distance(panda, q)
-    assert np.all(d < 0) and np.all(d > -cspace_cap(panda) + 1e-6)
+    assert np.all(d < 0) and np.all(d > -panda.cspace.cap + 1e-6)
     qb = q - d[:, None] * g  # the witness (eq. truth-gen)
     assert not np.asarray(panda.self_collision(qb)).any()
     lo, hi = panda.lower.double().numpy(), panda.upper.double().numpy()

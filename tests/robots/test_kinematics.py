@@ -10,7 +10,7 @@ def _pin_sphere_centres(robot, q):
     um = robot.urdf_model
     data = um.model.createData()
     out = []
-    local = robot._sphere_local
+    local = robot.sphere_local
     for qi in q:
         pin.forwardKinematics(um.model, data, qi)
         c = np.empty((robot.num_spheres, 3))

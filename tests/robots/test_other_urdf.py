@@ -39,4 +39,4 @@ def test_ur5_fk_matches_pinocchio(ur5):
         pin.forwardKinematics(um.model, data, qi)
         for s, body in enumerate(ur5.sphere_body.tolist()):
             M = data.oMi[body + 1]
-            assert np.abs(ours[b, s] - (M.rotation @ ur5._sphere_local[s] + M.translation)).max() < 1e-9
+            assert np.abs(ours[b, s] - (M.rotation @ ur5.sphere_local[s] + M.translation)).max() < 1e-9

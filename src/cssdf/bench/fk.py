@@ -35,7 +35,7 @@ def run(batch: int = 100_000, pin_batch: int = 5_000) -> str:
 
     um = robot.urdf_model
     data = um.model.createData()
-    local = robot._sphere_local
+    local = robot.sphere_local
     bodies = robot.sphere_body.numpy() + 1
     qn = q[:pin_batch].double().numpy()
 

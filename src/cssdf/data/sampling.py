@@ -20,7 +20,6 @@ import torch
 from scipy.spatial import cKDTree
 
 from ..errors import InvalidInputError
-from ..groundtruth.oracle import extended_limits
 from ..robots._fast_spheres import point_inside_kernel
 from ..robots.robot import Robot
 
@@ -45,12 +44,7 @@ BOXES = ("extended", "limits")
 def sampling_box(robot: Robot, box: str) -> tuple[np.ndarray, np.ndarray]:
     if box == "limits":
         return robot.lower.double().numpy(), robot.upper.double().numpy()
-    return extended_limits(robot)
-
-
-def virtual_point(robot: Robot) -> np.ndarray:
-    """A point of the extended workspace no sphere can reach: the upper corner of the bounds box."""
-    return robot.workspace_bounds[1].double().numpy().copy()
+    return robot.cspace.extended_lower, robot.cspace.extended_upper
 
 
 def colliding(robot: Robot, q: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -71,7 +65,7 @@ def base_samples(robot: Robot, n: int, rng: np.random.Generator, cfg: SamplingCo
     wlo, whi = robot.workspace_bounds.double().numpy()
     kind = rng.random(n_groups)
     points = wlo + rng.random((n_groups, len(wlo))) * (whi - wlo)
-    points[kind < cfg.virtual_fraction] = virtual_point(robot)
+    points[kind < cfg.virtual_fraction] = robot.cspace.virtual_point
     q = lo + rng.random((n_groups * G, robot.dof)) * (hi - lo)
     if biased:
         # points on or near a sphere of a random configuration; that group's q around the configuration

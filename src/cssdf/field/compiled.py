@@ -30,13 +30,13 @@ class CompiledQuery:
         dof = net.dof
         parent, revolute, P_R, P_t, P_K, P_K2, axis = chain_arrays(robot.chain, np.float32)
         self.kin = (parent, revolute, P_R, P_t, P_K, P_K2, axis, robot.sphere_body.numpy().astype(np.int64),
-                    robot._sphere_local.astype(np.float32), bounds.moving.cpu().numpy().astype(np.int64), robot.chain.ancestors())
+                    robot.sphere_local.astype(np.float32), bounds.moving.cpu().numpy().astype(np.int64), robot.chain.ancestors())
         group_of = np.zeros(len(bounds.moving), dtype=np.int64)
         for k, members in enumerate(bounds.groups):
             group_of[members.cpu().numpy()] = k
         self.geo = (_f32(bounds.radius), _f32(bounds.inv_lip), np.float32(GAP_TOL), _f32(field._p_lower), _f32(field._p_upper),
                     *field.everywhere.arrays(),
-                    group_of, _f32(bounds.group_radius), _f32(bounds.group_inv_lip), robot._moves_mask(torch.device("cpu")).numpy().astype(np.bool_))
+                    group_of, _f32(bounds.group_radius), _f32(bounds.group_inv_lip), robot.moves_mask(torch.device("cpu")).numpy().astype(np.bool_))
         sb = field.self_bounds
         self.selfb = (sb.i.cpu().numpy().astype(np.int64), sb.j.cpu().numpy().astype(np.int64), _f32(sb.radius_sum), _f32(sb.inv_pair_lip),
                       _f32(sb.lower), _f32(sb.upper))
@@ -48,7 +48,7 @@ class CompiledQuery:
                     _f32(net.w_head), np.float32(net.b_head), ACTIVATION_CODES[net.act], bool(net.residual))
         self.dof = dof
         c64 = chain_arrays(robot.chain, np.float64)  # the GAP_TOL shell is decided in float64 (_centres64)
-        self.exact = (c64[2], c64[3], c64[4], c64[5], c64[6], robot._sphere_local.astype(np.float64))
+        self.exact = (c64[2], c64[3], c64[4], c64[5], c64[6], robot.sphere_local.astype(np.float64))
         self.box = (field.solver.lo, field.solver.hi)  # the escape's joint box (escape.py)
         self.field = field  # its blend and escape are read at every call (first_order.py, escape.py)
 

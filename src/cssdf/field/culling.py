@@ -91,7 +91,7 @@ class CullingBounds:
 
     def _exact_gaps(self, q: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """float64 gaps ``(M, S_moving)`` of ``p (M, dim)`` to the moving spheres at ``q (M, dof)``."""
-        c = self._robot._spheres3(q.double().cpu()).to(q.device)[:, self.moving.to(q.device), : self.dim]
+        c = self._robot.spheres_3d(q.double().cpu()).to(q.device)[:, self.moving.to(q.device), : self.dim]
         return torch.linalg.vector_norm(p.double()[:, None, :] - c, dim=-1) - self.radius.double().to(q.device)
 
     def fine_gradient(self, robot, q: torch.Tensor, centres: torch.Tensor, p: torch.Tensor, upper: bool = False, exact=None) -> torch.Tensor:

@@ -22,7 +22,6 @@ import torch
 
 from .._arrays import as_configurations, as_tensor, check_finite
 from ..errors import InvalidInputError, PointDimensionError, ShapeError
-from ..groundtruth.oracle import cspace_cap
 from ..net.model import CSSDFNet
 from .culling import CullingBounds
 from .escape import Escape, EscapeSolver
@@ -57,8 +56,8 @@ class DistanceField:
         self.bounds = CullingBounds(robot)
         lo, hi = robot.workspace_bounds
         self._p_lower, self._p_upper = lo.float(), hi.float()
-        self.virtual_point = hi.float().clone()
-        self.cap = cspace_cap(robot)
+        self.virtual_point = torch.tensor(robot.cspace.virtual_point, dtype=torch.float32)
+        self.cap = robot.cspace.cap
         self._fixed_links = False
         self.everywhere = Everywhere(robot, fixed_links=False)  # points that collide in every configuration (rule 1)
         self.fixed_link_spheres = FixedLinkSpheres(robot)  # to count the points set aside (the mount)
@@ -154,7 +153,7 @@ class DistanceField:
 
     def _context(self, q32: torch.Tensor, pts: torch.Tensor):
         """The shared query context and the masks ``outside`` and ``fixed`` ``(1|B, N)``."""
-        centres = self.robot._spheres3(q32)[..., : self.robot.workspace_dim]  # float32 in, float32 out
+        centres = self.robot.spheres_3d(q32)[..., : self.robot.workspace_dim]  # float32 in, float32 out
         J = self.robot._sphere_jacobian(q32)[:, self.bounds.moving] if self.blend.on and pts.shape[1] else None
         ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), centres, pts, self.margin, self.cap,
                       self.self_bounds.interval(q32, centres), self.blend, J, q32, self.escape, self.solver)

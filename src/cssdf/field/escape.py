@@ -21,7 +21,6 @@ import torch
 
 from .._config import meta_section
 from ..errors import InvalidInputError
-from ..groundtruth.oracle import extended_limits
 from ..robots._fast_spheres import chain_arrays
 from .culling import GAP_TOL
 
@@ -61,10 +60,10 @@ class EscapeSolver:
         parent, revolute, P_R, P_t, P_K, P_K2, axis = chain_arrays(robot.chain, np.float32)
         moving_np = moving.cpu().numpy().astype(np.int64)
         self.kin = (parent, revolute, P_R, P_t, P_K, P_K2, axis, robot.sphere_body.numpy().astype(np.int64),
-                    robot._sphere_local.astype(np.float32), moving_np, robot.chain.ancestors())
+                    robot.sphere_local.astype(np.float32), moving_np, robot.chain.ancestors())
         self.radius = robot.sphere_radius.numpy().astype(np.float32)[moving_np]
-        self.moves = robot._moves_mask(torch.device("cpu")).numpy().astype(np.bool_)
-        lo, hi = extended_limits(robot)
+        self.moves = robot.moves_mask(torch.device("cpu")).numpy().astype(np.bool_)
+        lo, hi = robot.cspace.extended_lower, robot.cspace.extended_upper
         self.lo, self.hi = lo.astype(np.float32), hi.astype(np.float32)
         self.dof = robot.dof
 

@@ -61,7 +61,7 @@ class SelfBounds:
             shell = ((lim >= 0) & (minus <= 0) & (plus >= 0)).nonzero(as_tuple=True)[0]
             if shell.numel():  # a pair within GAP_TOL of touching: decide it in float64, no tolerance
                 minus, k_minus, plus, k_plus = (t.clone() for t in (minus, k_minus, plus, k_plus))
-                c64 = self._robot._spheres3(q[shell].double().cpu()).to(q.device)[..., : c.shape[-1]]
+                c64 = self._robot.spheres_3d(q[shell].double().cpu()).to(q.device)[..., : c.shape[-1]]
                 g64 = torch.linalg.vector_norm(c64[:, self.i] - c64[:, self.j], dim=-1) - self.radius_sum.double().to(q.device)
                 v, k = (g64 * inv.double()).min(-1)
                 minus[shell], k_minus[shell], plus[shell], k_plus[shell] = v.to(minus), k, v.to(plus), k
@@ -82,7 +82,7 @@ class SelfBounds:
             free[rows] = True
             return free
         clip = torch.minimum(torch.maximum(q[rows], self.lower.to(q)), self.upper.to(q))
-        c = self._robot._spheres3(clip)[..., :3].to(q)
+        c = self._robot.spheres_3d(clip)[..., :3].to(q)
         g = torch.linalg.vector_norm(c[:, self.i] - c[:, self.j], dim=-1) - self.radius_sum.to(q)
         free[rows] = (g > GAP_TOL).all(-1)
         return free

@@ -48,7 +48,7 @@ def kinematic_bounds(robot: Robot) -> KinematicBounds:
             D[known, b] = D[known, p] + offset[b] + travel[b]
     anc = chain.ancestors()
     bodies = robot.sphere_body.numpy()
-    local = np.linalg.norm(robot._sphere_local, axis=1)
+    local = np.linalg.norm(robot.sphere_local, axis=1)
     S = len(bodies)
     rho = np.zeros((S, J))
     for s in range(S):

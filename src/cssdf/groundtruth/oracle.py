@@ -52,19 +52,6 @@ class OracleConfig:
     seed: int = 0
 
 
-def extended_limits(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    """``[min(-pi, q_min), max(pi, q_max)]`` per joint (the paper's sampling and normalisation box)."""
-    lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
-    return np.minimum(-np.pi, lo), np.maximum(np.pi, hi)
-
-
-def cspace_cap(robot: Robot) -> float:
-    """The finite stand-in for an infinite distance: the extended joint box's diagonal (larger than
-    any distance inside it). Labels use +-cap, the learned field answers -cap for base-fixed points."""
-    lo, hi = extended_limits(robot)
-    return float(np.linalg.norm(hi - lo))
-
-
 def unit_ball(rng: np.random.Generator, n: int, dim: int) -> np.ndarray:
     """``(n, dim)`` points uniform in the unit ball."""
     u = rng.standard_normal((n, dim))
@@ -94,7 +81,7 @@ class Oracle:
             P_K2,
             axis,
             robot.sphere_body.numpy().astype(np.int64),
-            np.ascontiguousarray(robot._sphere_local, dtype=np.float64),
+            np.array(robot.sphere_local, dtype=np.float64),  # a writable copy: numba types read-only arrays apart
             robot.sphere_radius.double().numpy(),
             robot.chain.ancestors(),
             # kr[11:18]: the root link's spheres about the root joint, to find points they hold at every
@@ -102,7 +89,7 @@ class Oracle:
             *root_sweep_arrays(robot),
         )
         self.bounds = kinematic_bounds(robot)
-        self.cap = cspace_cap(robot)
+        self.cap = robot.cspace.cap
         self.lo, self.hi = robot.lower.double().numpy(), robot.upper.double().numpy()
         rng = np.random.default_rng(self.config.seed)
         self._plain_pert = self._perturbations(rng, self.config.perturbations)

@@ -21,7 +21,6 @@ import torch
 from numba import njit
 
 from ..robots.robot import Robot
-from .oracle import extended_limits
 
 
 @njit(cache=True)
@@ -77,7 +76,7 @@ class SpatialHash:
     @classmethod
     def build(cls, robot: Robot, n_configs: int = 50000, resolution: float = 0.1, seed: int = 0) -> "SpatialHash":
         t0 = time.perf_counter()
-        lo, hi = extended_limits(robot)
+        lo, hi = robot.cspace.extended_lower, robot.cspace.extended_upper
         rng = np.random.default_rng(seed)
         Q = lo + rng.random((n_configs, robot.dof)) * (hi - lo)
         C = robot.spheres(torch.as_tensor(Q)).numpy()[..., :3].copy()

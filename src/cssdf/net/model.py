@@ -56,9 +56,7 @@ class NetConfig:
 
     @classmethod
     def for_robot(cls, robot, **overrides) -> "NetConfig":
-        from ..groundtruth.oracle import extended_limits
-
-        lo, hi = extended_limits(robot)
+        lo, hi = robot.cspace.extended_lower, robot.cspace.extended_upper
         wlo, whi = robot.workspace_bounds
         return cls(dof=robot.dof, dim=robot.workspace_dim, q_lower=tuple(map(float, lo)), q_upper=tuple(map(float, hi)),
                    p_lower=tuple(map(float, wlo)), p_upper=tuple(map(float, whi)), **overrides)

@@ -337,9 +337,7 @@ def learnable(ds, robot) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, int]
     """Leaves out samples labelled ``-cap``: points inside a base-fixed sphere collide in every
     configuration, so they have no boundary and no gradient to learn (a jump to ``-cap`` the network
     could only blur). The query engine answers them exactly by geometry instead (docs/net.md)."""
-    from ..groundtruth.oracle import cspace_cap
-
-    keep = ds.d > -0.999 * cspace_cap(robot)
+    keep = ds.d > -0.999 * robot.cspace.cap
     return ds.x[keep], ds.d[keep], ds.grad[keep], int((~keep).sum())
 
 

@@ -11,6 +11,7 @@ import torch
 from .._arrays import as_configurations
 from ..errors import RobotModelError
 from .chain import Chain
+from .cspace import CSpace
 
 
 @dataclass(frozen=True)
@@ -79,9 +80,11 @@ class Robot:
         self.sphere_body = torch.as_tensor([links[i].body for i in sphere_link], dtype=torch.long)
         self.sphere_radius = torch.as_tensor(sphere_radius, dtype=torch.float32)
         self.self_collision_pairs = torch.as_tensor(self_collision_pairs, dtype=torch.long).reshape(-1, 2)
-        self._sphere_local = np.asarray(sphere_local, dtype=np.float64)  # (S, 3) in the body's joint frame
+        self.sphere_local = np.asarray(sphere_local, dtype=np.float64).copy()  # (S, 3) in the body's joint frame
+        self.sphere_local.setflags(write=False)
         self._cache: dict[tuple[torch.dtype, torch.device], tuple[torch.Tensor, ...]] = {}
         self.workspace_bounds = self._workspace_bounds(workspace_margin)
+        self.cspace = CSpace.of(self.lower.double().numpy(), self.upper.double().numpy(), self.workspace_bounds[1].double().numpy())  # limits, extended box, cap, virtual point
 
     # ----------------------------------------------------------------- geometry
     @property
@@ -102,7 +105,7 @@ class Robot:
             L = np.zeros((4 * (J + 1) + 1, S))
             rows = 4 * (self.sphere_body.numpy() + 1)
             for k in range(3):
-                L[rows + k, np.arange(S)] = self._sphere_local[:, k]
+                L[rows + k, np.arange(S)] = self.sphere_local[:, k]
             L[rows + 3, np.arange(S)] = 1.0
             L[-1] = self.sphere_radius.numpy()
             self._cache[key] = (
@@ -144,11 +147,13 @@ class Robot:
         return kind.out(self._spheres(qt))
 
     def _spheres(self, q: torch.Tensor) -> torch.Tensor:
-        out = self._spheres3(q)
+        out = self.spheres_3d(q)
         return out[..., [0, 1, 3]] if self.workspace_dim == 2 else out
 
-    def _spheres3(self, q: torch.Tensor) -> torch.Tensor:
-        """``(B, S, 4)`` with 3-D centres whatever the workspace dimension."""
+    def spheres_3d(self, q: torch.Tensor) -> torch.Tensor:
+        """``q (B, dof)`` tensor (trusted: no validation, the hot path's call) -> ``(B, S, 4)``: 3-D
+        centres whatever the workspace dimension (a planar robot's z = 0) and radii; the compiled
+        kernel without a gradient to track, else the differentiable torch path."""
         if q.device.type == "cpu" and not (q.requires_grad and torch.is_grad_enabled()):
             return self._spheres_compiled(q)
         return self._packed(q).transpose(1, 2)  # differentiable torch path
@@ -163,7 +168,7 @@ class Robot:
             self._cache[key] = (
                 chain_arrays(self.chain, dt),
                 self.sphere_body.numpy().astype(np.int64),
-                self._sphere_local.astype(dt),
+                self.sphere_local.astype(dt),
                 self.sphere_radius.numpy().astype(dt),
             )
         arrays, body, local, radius = self._cache[key]
@@ -181,7 +186,7 @@ class Robot:
         R, t = self.chain.forward(q)
         centres = self._centres(q)  # (B, S, 3)
         axes_w = torch.einsum("bjkl,jl->bjk", R, self.chain.axes(q.dtype, q.device))  # (B, J, 3)
-        moves = self._moves_mask(q.device)  # (S, J) bool
+        moves = self.moves_mask(q.device)  # (S, J) bool
         lever = centres[:, :, None, :] - t[:, None, :, :]  # (B, S, J, 3)
         revolute = torch.tensor([j.kind == "revolute" for j in self.chain.joints], device=q.device)
         cols = torch.where(
@@ -192,7 +197,8 @@ class Robot:
         cols = cols * moves[None, :, :, None].to(q.dtype)
         return cols[..., : self.workspace_dim].transpose(-1, -2)
 
-    def _moves_mask(self, device: torch.device) -> torch.Tensor:
+    def moves_mask(self, device: torch.device | None = None) -> torch.Tensor:
+        """``(S, dof)`` bool: joint j moves sphere s (j is an ancestor of the sphere's body)."""
         A = self.chain.ancestors()  # (J, J)
         bodies = self.sphere_body.numpy()
         mask = np.zeros((self.num_spheres, self.dof), dtype=bool)
@@ -209,12 +215,12 @@ class Robot:
     def spheres_and_self_collision(self, q: Any) -> tuple[Any, Any]:
         """``spheres(q)`` and ``self_collision(q)`` from one forward-kinematics pass."""
         qt, kind = as_configurations(q, self.dof)
-        s3 = self._spheres3(qt)
+        s3 = self.spheres_3d(qt)
         s = s3[..., [0, 1, 3]] if self.workspace_dim == 2 else s3
         return kind.out(s), kind.out(self._pairs_overlap(s3))
 
     def _self_collision(self, q: torch.Tensor) -> torch.Tensor:
-        return self._pairs_overlap(self._spheres3(q))
+        return self._pairs_overlap(self.spheres_3d(q))
 
     def _pairs_overlap(self, s: torch.Tensor) -> torch.Tensor:
         """``s: (B, S, 4)`` (3-D centres, radii) -> ``(B,)`` some checked pair overlaps."""
@@ -256,14 +262,14 @@ class Robot:
         bodies = self.sphere_body.numpy()
         fixed = bodies < 0
         if fixed.any():
-            lo = np.minimum(lo, (self._sphere_local[fixed] - r[fixed, None]).min(0))
-            hi = np.maximum(hi, (self._sphere_local[fixed] + r[fixed, None]).max(0))
+            lo = np.minimum(lo, (self.sphere_local[fixed] - r[fixed, None]).min(0))
+            hi = np.maximum(hi, (self.sphere_local[fixed] + r[fixed, None]).max(0))
         reach = self._reach_from_root()
         for root in roots:
             origin = self.chain.joints[root].T_parent_joint[:3, 3]
             mine = (bodies >= 0) & (self._root_of(bodies) == root)
             if mine.any():
-                R = float((reach[bodies[mine]] + np.linalg.norm(self._sphere_local[mine], axis=1) + r[mine]).max())
+                R = float((reach[bodies[mine]] + np.linalg.norm(self.sphere_local[mine], axis=1) + r[mine]).max())
                 lo = np.minimum(lo, origin - R)
                 hi = np.maximum(hi, origin + R)
         box = np.stack([lo - margin, hi + margin])[:, : self.workspace_dim]
