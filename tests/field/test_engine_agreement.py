@@ -73,3 +73,16 @@ def test_engines_agree_near_boundaries(fields, name):
         _agree(comp.query(q, shared), ref.query(q, shared))
         auto = load_field(name)
         assert np.isfinite(auto.query(q.numpy(), shared.numpy()).distance).all()
+
+
+@pytest.mark.parametrize("name", ["planar2", "panda"])
+def test_engines_agree_on_single_held_pairs(fields, name):
+    """One configuration, one point a sphere holds, one query each: the escape runs for that pair alone
+    and may find nothing (20 % of planar2's inside pairs do not converge), the case that crashed torch."""
+    comp, ref = fields[name]
+    robot = comp.robot
+    gen = torch.Generator().manual_seed(11)
+    q = torch.cat([near_self_boundary(robot, 20, gen), robot.sample_configurations(40, generator=gen)])
+    p = near_spheres(robot, q, gen, -0.08, 0.0)  # inside a moving sphere, up to 8 cm deep
+    for qi, pi in zip(q, p):
+        _agree(comp.query(qi[None], pi[None]), ref.query(qi[None], pi[None]))
