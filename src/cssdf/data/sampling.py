@@ -42,9 +42,8 @@ BOXES = ("extended", "limits")
 
 
 def sampling_box(robot: Robot, box: str) -> tuple[np.ndarray, np.ndarray]:
-    if box == "limits":
-        return robot.lower.double().numpy(), robot.upper.double().numpy()
-    return robot.cspace.extended_lower, robot.cspace.extended_upper
+    c = robot.cspace
+    return (c.lower, c.upper) if box == "limits" else (c.extended_lower, c.extended_upper)
 
 
 def colliding(robot: Robot, q: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -8,8 +8,10 @@ Definitions and decisions:
 - The C-space is R^dof with the Euclidean norm (no angle wrap-around); ``Q_c^p`` is where some sphere
   strictly contains p; ``Q^c`` is self-collision (checked sphere pairs) or outside the joint limits.
 - Unreachable points (and virtual points, outside the extended workspace) get ``d_c = +cap`` and a zero
-  gradient; a point inside a sphere fixed to the base collides in every configuration: ``-cap``.
-  ``cap`` is the diagonal of the extended joint box (larger than any distance inside it).
+  gradient; a point inside a sphere fixed to the base, or held by the root link's spheres at every
+  root-joint angle (``everywhere.root_sweep_arrays``), collides in every configuration: ``-cap``.
+  ``cap`` (``robot.cspace.cap``) is the diagonal of the extended joint box (larger than any distance
+  inside it).
 - A collision whose free search verifies no configuration (status 4) is labelled NaN and reported
   (``failed_searches``; a warning from the public functions, a count in a dataset's manifest):
   ``-cap`` only ever means that no free configuration exists.
