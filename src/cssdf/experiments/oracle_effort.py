@@ -25,7 +25,7 @@ from ..robots.registry import load_robot
 REFERENCE = OracleConfig(iterations=80, perturbations=(0.2, 0.5, 1.0, 0.3, 0.7), hashed_perturbations=(0.2, 0.5, 1.0, 0.3, 0.7), self_perturbations=5, ball_samples=4096,
                          hashed_ball_samples=4096, self_ball_samples=1024, retry_ball_samples=8192)
 EARLIER = OracleConfig(iterations=40, perturbations=(0.2, 0.5, 1.0), hashed_perturbations=(0.2, 0.5, 1.0), self_perturbations=2, ball_samples=1024,
-                       hashed_ball_samples=1024, self_ball_samples=128)  # the defaults before issue 3's speed work
+                       hashed_ball_samples=1024, self_ball_samples=128)  # the heavier search that the defaults were measured against
 
 
 def _label(robot, cfg: OracleConfig, spatial_hash, q, p) -> tuple[np.ndarray, float]:

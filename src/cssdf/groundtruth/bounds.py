@@ -6,7 +6,7 @@ the sphere's body plus the sphere's local offset. Hence ``|grad h_s| <= |J_s|_F 
 ``h_s(q) - h_s(q0) >= -lip[s] |q - q0|``: a sphere clear of p by ``h`` cannot touch it within
 ``h / lip`` rad. For a pair, a joint moving both spheres moves them rigidly together and does not
 change their distance (``d|c_i - c_j|/dq_k = n . (a_k x n) |c_i - c_j| = 0``), so only joints moving
-exactly one of the two count, each with that sphere's ``rho``. These bounds prune the oracle's search and (issue 5) the query
+exactly one of the two count, each with that sphere's ``rho``. These bounds prune the oracle's search and the query
 engine's point culling.
 """
 

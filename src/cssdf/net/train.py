@@ -304,7 +304,7 @@ def train(robot, data: str | os.PathLike | Sequence[str | os.PathLike], out: str
 
     ``val_data``: folder(s) validated on instead of an 8:2 split of ``data``. Needed for a warm start
     on data that includes the earlier run's training points: a split would validate on points the
-    starting weights already fit (measured: run (f) picked its epoch 1 that way)."""
+    starting weights already fit (measured: results/model_panda_run_f.md, which picked its epoch 1 that way)."""
     from ..data.dataset import ShardDataset, dataset_folders
     from .checkpoint import check_robot
 
