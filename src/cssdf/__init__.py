@@ -1,6 +1,6 @@
 """cssdf: learned configuration-space signed distance fields for safe robot motion."""
 
-__version__ = "0.1.0"  # before the submodules: data.generate records it
+from ._version import __version__ as __version__
 
 from . import _numba_cache  # noqa: F401  (first: keys the compiled-kernel cache by the kernels' source)
 from . import errors as errors

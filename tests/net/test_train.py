@@ -48,7 +48,8 @@ def test_refuses_other_robots_data(panda, planar_data, tmp_path):
 
 
 def test_point_split_keeps_points_apart(planar_data, planar):
-    from cssdf.net.train import learnable, point_groups, split
+    from cssdf.data.dataset import learnable
+    from cssdf.net.train import point_groups, split
 
     x, _, _, _ = learnable(ShardDataset(planar_data), planar)
     groups = point_groups(x[:, 2:], planar.workspace_bounds[1].float())
@@ -86,7 +87,8 @@ def test_folders_of_different_robots_are_refused(planar_data, tmp_path):
 def test_separate_validation_folder(planar, planar_data, tmp_path):
     """With ``val_data`` every sample of ``data`` trains and validation is the other folder, whole."""
     from cssdf.data.generate import GenerateConfig, generate
-    from cssdf.net.train import dataset_sha256, learnable
+    from cssdf.data.dataset import learnable
+    from cssdf.net.train import dataset_sha256
 
     val_dir = tmp_path / "val"
     generate(planar, val_dir, GenerateConfig(samples=500, seed=99, shard_size=500), progress=False)

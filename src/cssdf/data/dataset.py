@@ -53,3 +53,12 @@ class ShardDataset(torch.utils.data.Dataset):
 
     def __getitem__(self, i):
         return self.x[i], self.d[i], self.label[i], self.grad[i]
+
+
+def learnable(ds: ShardDataset, robot) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, int]:
+    """``x, d, grad`` of the samples a network can learn, and how many were left out: those labelled
+    ``-cap`` (no free configuration exists, e.g. a point inside a base-fixed sphere) have no boundary and
+    no gradient to learn (a jump to ``-cap`` the network could only blur); the query engine answers them
+    by geometry instead (docs/net.md)."""
+    keep = ds.d > -0.999 * robot.cspace.cap
+    return ds.x[keep], ds.d[keep], ds.grad[keep], int((~keep).sum())

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from .._io import atomic_write_json, file_sha256, read_json
 from ..errors import FileFormatError, InvalidInputError
 from ..groundtruth.oracle import Oracle, OracleConfig

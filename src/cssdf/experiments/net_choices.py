@@ -18,7 +18,8 @@ import torch
 
 from ..data.dataset import ShardDataset
 from ..net.model import NetConfig
-from ..net.train import Trainer, TrainConfig, learnable
+from ..data.dataset import learnable
+from ..net.train import Trainer, TrainConfig
 from ..robots.registry import load_robot
 
 VARIANTS = {

@@ -25,7 +25,7 @@ from ..field.first_order import Blend
 from ..field.pretrained import PRETRAINED_DIR
 from ..net.checkpoint import check_robot, load_checkpoint, read_meta, save_checkpoint
 from ..net.metrics import evaluate, metrics_from_predictions
-from ..net.train import learnable
+from ..data.dataset import learnable
 from ..robots.registry import load_robot
 
 

@@ -103,9 +103,8 @@ def evaluate(model, x: torch.Tensor, d: torch.Tensor, g: torch.Tensor) -> Metric
 def evaluate_folder(model, folder, robot) -> Metrics:
     """Metrics on a generated dataset folder (checked to be the model's robot); samples labelled
     ``-cap`` (points inside base-fixed spheres, answered by geometry) are left out as in training."""
-    from ..data.dataset import ShardDataset
+    from ..data.dataset import ShardDataset, learnable
     from .checkpoint import check_robot
-    from .train import learnable
 
     ds = ShardDataset(folder)
     check_robot(ds.manifest, robot, f"dataset {folder}")

@@ -22,6 +22,7 @@ import torch
 from ..errors import FileFormatError, InvalidInputError
 from .._config import check_keys
 from .._io import atomic_write_json, read_json
+from ..data.dataset import learnable
 from .checkpoint import load_tensors, save_checkpoint, save_tensors
 from .loss import LossWeights, loss_terms, total_loss
 from .metrics import Metrics, evaluate
@@ -331,14 +332,6 @@ def train(robot, data: str | os.PathLike | Sequence[str | os.PathLike], out: str
         # the resume check compares one data hash: it covers the validation folders too
         meta["dataset"]["sha256"] = hashlib.sha256((meta["dataset"]["sha256"] + meta["validation_dataset"]["sha256"]).encode()).hexdigest()
     return Trainer(x, d, g, net, cfg, out, meta, val).run(progress)
-
-
-def learnable(ds, robot) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, int]:
-    """Leaves out samples labelled ``-cap``: points inside a base-fixed sphere collide in every
-    configuration, so they have no boundary and no gradient to learn (a jump to ``-cap`` the network
-    could only blur). The query engine answers them exactly by geometry instead (docs/net.md)."""
-    keep = ds.d > -0.999 * robot.cspace.cap
-    return ds.x[keep], ds.d[keep], ds.grad[keep], int((~keep).sum())
 
 
 __all__ = ["TrainConfig", "TrainResult", "Trainer", "train", "split"]
