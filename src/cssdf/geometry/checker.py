@@ -36,7 +36,7 @@ class ExactChecker:
             raise InvalidInputError(f"fixed_links must be True or False, got {fixed_links!r}")
         self.robot = robot
         self.fixed_links = fixed_links
-        um = getattr(robot, "urdf_model", None)
+        um = robot.urdf_model
         self._impl = _MeshChecker(robot, um, fixed_links) if um is not None else _SphereChecker(robot, fixed_links)
 
     def self_collision(self, q: Any) -> Any:
@@ -129,7 +129,7 @@ class _MeshChecker:
                 shape.buildConvexHull(True, "Qt")
                 shape = shape.convex
             self.gm.addGeometryObject(pin.GeometryObject(g.name, g.parentJoint, g.parentFrame, g.placement, shape))
-        srdf = getattr(robot, "srdf", None)
+        srdf = robot.srdf
         disabled = srdf.disabled if srdf is not None else set()
         parent = {i: j.parent for i, j in enumerate(robot.chain.joints)}
         parent[-1] = -2

@@ -112,28 +112,26 @@ def robot_from_urdf(
         radius.append(rows[:, 3])
     sphere_link = np.asarray(sphere_link)
     home = _home(um, sr.states)
-    return _attach(
-        Robot(
-            name=name,
-            chain=um.chain,
-            links=um.links,
-            lower=um.lower,
-            upper=um.upper,
-            sphere_link=sphere_link,
-            sphere_local=np.concatenate(local),
-            sphere_radius=np.concatenate(radius),
-            self_collision_pairs=sphere_pairs(sphere_link, um.links, um.chain, sr.disabled),
-            home=home,
-            description=RobotDescription(
-                urdf=str(urdf),
-                srdf=None if srdf is None else str(srdf),
-                spheres=None if spheres is None else str(spheres),
-                spheres_sha256=sha,
-                locked_joints=dict(locked or {}),
-            ),
+    return Robot(
+        name=name,
+        chain=um.chain,
+        links=um.links,
+        lower=um.lower,
+        upper=um.upper,
+        sphere_link=sphere_link,
+        sphere_local=np.concatenate(local),
+        sphere_radius=np.concatenate(radius),
+        self_collision_pairs=sphere_pairs(sphere_link, um.links, um.chain, sr.disabled),
+        home=home,
+        description=RobotDescription(
+            urdf=str(urdf),
+            srdf=None if srdf is None else str(srdf),
+            spheres=None if spheres is None else str(spheres),
+            spheres_sha256=sha,
+            locked_joints=dict(locked or {}),
         ),
-        um,
-        sr,
+        urdf_model=um,  # the exact checker judges against the same pinocchio model
+        srdf=sr,
     )
 
 
@@ -144,8 +142,3 @@ def _home(um, states: dict[str, dict[str, float]]) -> np.ndarray:
     home = np.array([state.get(n, 0.0) for n in names])
     return np.clip(home, um.lower, um.upper)
 
-
-def _attach(robot: Robot, um, sr) -> Robot:
-    robot.urdf_model = um  # the exact checker judges against the same pinocchio model
-    robot.srdf = sr
-    return robot

@@ -55,7 +55,11 @@ class Robot:
         workspace_dim: int = 3,
         workspace_margin: float = 0.1,
         description: RobotDescription | None = None,
+        urdf_model=None,
+        srdf=None,
     ) -> None:
+        """``urdf_model`` (``urdf.UrdfModel``: pinocchio model and collision geometry, what the exact
+        checker judges against) and ``srdf`` (``srdf.Srdf``) for robots read from URDF; None otherwise."""
         dof = chain.dof
         if lower.shape != (dof,) or upper.shape != (dof,) or home.shape != (dof,):
             raise RobotModelError(f"robot '{name}': joint limits and home must have shape ({dof},)")
@@ -73,6 +77,8 @@ class Robot:
         self.link_names = [link.name for link in links]
         self.workspace_dim = workspace_dim
         self.description = description or RobotDescription()
+        self.urdf_model = urdf_model
+        self.srdf = srdf
         self.lower = torch.as_tensor(lower, dtype=torch.float32)
         self.upper = torch.as_tensor(upper, dtype=torch.float32)
         self.home = torch.as_tensor(home, dtype=torch.float32)
