@@ -141,4 +141,3 @@ def _home(um, states: dict[str, dict[str, float]]) -> np.ndarray:
     state = states.get("default") or next(iter(states.values()), {})
     home = np.array([state.get(n, 0.0) for n in names])
     return np.clip(home, um.lower, um.upper)
-
