@@ -123,16 +123,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _kept(args: argparse.Namespace) -> str:
     """What an interrupted command left on disk, in one line: long jobs write atomically as they go."""
-    import json
+    from ._io import read_json
+    from .data.generate import MANIFEST
 
     out = Path(getattr(args, "out", None) or ".")
     try:
         if args.command == "generate":
-            doc = json.loads((out / "manifest.json").read_text())
+            doc = read_json(out / MANIFEST)
             n = sum(r["count"] for r in doc["shards"].values())
             return f"{len(doc['shards'])} finished shards ({n} samples) kept in {out}; rerun the same command to resume"
         if args.command == "train":
-            doc = json.loads((out / "state.json").read_text())
+            doc = read_json(out / "state.json")
             return f"the state after epoch {doc.get('epoch', '?')} kept in {out}; rerun the same command to resume"
     except (OSError, ValueError, KeyError):
         return f"nothing finished yet in {out}; rerun the same command to start again"

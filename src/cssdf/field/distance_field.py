@@ -58,16 +58,14 @@ class DistanceField:
         self._p_lower, self._p_upper = lo.float(), hi.float()
         self.virtual_point = torch.tensor(robot.cspace.virtual_point, dtype=torch.float32)
         self.cap = robot.cspace.cap
-        self._fixed_links = False
-        self.everywhere = Everywhere(robot, fixed_links=False)  # points that collide in every configuration (rule 1)
+        self._device = torch.device("cpu")
+        self.fixed_links = False  # builds self.everywhere: points that collide in every configuration (rule 1)
         self.fixed_link_spheres = FixedLinkSpheres(robot)  # to count the points set aside (the mount)
         self.self_bounds = SelfBounds(robot, self.cap)  # the certified interval of the self term
         self.blend = Blend.from_meta(self.meta)  # first-order estimate near the robot (first_order.py)
         self.escape = Escape.from_meta(self.meta)  # escape estimate where a sphere holds p (escape.py)
         self.solver = EscapeSolver(robot, self.bounds.moving)
-        self._device = torch.device("cpu")
         self.engine = engine  # "auto": the compiled kernel on the CPU, torch elsewhere (docs/query.md)
-        self._compiled = None
 
     @property
     def engine(self) -> str:

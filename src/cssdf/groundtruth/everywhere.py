@@ -9,8 +9,9 @@ free configuration exists); the network never learns them (docs/net.md), so the 
 them itself. The oracle's test (``root_sweep_arrays``, ``_drivers.collides_everywhere``) is exact and
 wider: the root link's spheres together, each holding p over an arc of root angles, must cover the
 whole circle (points near the shoulder axis that several spheres hold in turn). The field's test is
-the single-sphere case of it, so it claims no point the oracle does not. Deeper links are not covered: their swept solids need two or more joints' motion, and a
-point that stays inside those is not found here (the network answers it, as it answers any point).
+the single-sphere case of it, so it claims no point the oracle does not. Deeper links are not
+covered: their swept solids need two or more joints' motion, and a point that stays inside those is
+not found here (the network answers it, as it answers any point).
 """
 
 from __future__ import annotations
@@ -27,6 +28,18 @@ def _home_centres3(robot) -> np.ndarray:
     return np.pad(c, ((0, 0), (0, 3 - robot.workspace_dim)))
 
 
+def _root_link_spheres(robot, centres: np.ndarray):
+    """Per revolute root joint, its origin ``o`` and unit axis ``a`` (base frame) and, per sphere of the
+    link it moves, ``(s, v)``: the sphere index and its home centre relative to ``o``."""
+    body = robot.sphere_body.numpy()
+    for k, j in enumerate(robot.chain.joints):
+        if j.parent >= 0 or j.kind != "revolute":
+            continue
+        T = j.T_parent_joint  # the root joint's frame in the base frame
+        a = T[:3, :3] @ np.asarray(j.axis, float)
+        yield T[:3, 3], a / np.linalg.norm(a), [(s, centres[s] - T[:3, 3]) for s in np.flatnonzero(body == k)]
+
+
 class Everywhere:
     """``fixed_links=False`` (the default of the field): the spheres of links that no joint moves are the
     robot's mount, not checked against obstacles (MoveIt's allowed-collision convention for the
@@ -39,13 +52,8 @@ class Everywhere:
         origin, axis, rho, z, r = [], [], [], [], []
         for s in np.flatnonzero(body < 0) if fixed_links else ():
             origin.append(centres[s]), axis.append(np.array([0.0, 0.0, 1.0])), rho.append(0.0), z.append(0.0), r.append(radius[s])
-        roots = [k for k, j in enumerate(robot.chain.joints) if j.parent < 0 and j.kind == "revolute"]
-        for k in roots:
-            T = robot.chain.joints[k].T_parent_joint  # the root joint's frame in the base frame
-            o, a = T[:3, 3], T[:3, :3] @ np.asarray(robot.chain.joints[k].axis, float)
-            a = a / np.linalg.norm(a)
-            for s in np.flatnonzero(body == k):
-                v = centres[s] - o
+        for o, a, members in _root_link_spheres(robot, centres):
+            for s, v in members:
                 zs = float(v @ a)
                 origin.append(o), axis.append(a), rho.append(float(np.linalg.norm(v - zs * a))), z.append(zs), r.append(radius[s])
         self.dim = robot.workspace_dim
@@ -71,10 +79,9 @@ class Everywhere:
         rho_p = (v - zp[..., None] * self.axis).norm(dim=-1)
         return ((rho_p + self.rho).square() + (zp - self.z).square() < self.radius.square()).any(-1)
 
-    def arrays(self, dtype=np.float32) -> tuple[np.ndarray, ...]:
-        """``origin (K, 3), axis (K, 3), rho, z, radius (K,)`` for the compiled kernels (the field's in
-        float32; the oracle's, ``_drivers.collides_everywhere``, in float64)."""
-        return tuple(np.ascontiguousarray(t.cpu().numpy(), dtype=dtype) for t in (self.origin, self.axis, self.rho, self.z, self.radius))
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """``origin (K, 3), axis (K, 3), rho, z, radius (K,)`` float32 for the compiled query kernel."""
+        return tuple(np.ascontiguousarray(t.cpu().numpy(), dtype=np.float32) for t in (self.origin, self.axis, self.rho, self.z, self.radius))
 
 
 class FixedLinkSpheres:
@@ -85,7 +92,7 @@ class FixedLinkSpheres:
     def __init__(self, robot) -> None:
         fixed = np.flatnonzero(robot.sphere_body.numpy() < 0)
         dim = robot.workspace_dim
-        c = robot.spheres(robot.home[None].double().numpy())[0, fixed, :dim] if len(fixed) else np.zeros((0, dim))
+        c = _home_centres3(robot)[fixed, :dim]
         r = robot.sphere_radius.double().numpy()[fixed]
         self.centre = torch.tensor(c.mean(0) if len(fixed) else np.zeros(dim), dtype=torch.float32)
         self.reach = float((np.linalg.norm(c - self.centre.double().numpy(), axis=1) + r).max()) if len(fixed) else -1.0
@@ -122,21 +129,13 @@ def root_sweep_arrays(robot) -> tuple[np.ndarray, ...]:
     phase (K,)`` (the centre's angle about the axis from e1, at home). Sphere k holds p at the root-joint
     offsets ``t`` with ``cos(phase_k + t - phi_p) > (rho_p^2 + rho_k^2 + (z_p - z_k)^2 - r_k^2) /
     (2 rho_p rho_k)``: an arc of ``t``; p collides for every root angle iff the arcs cover the circle."""
-    body = robot.sphere_body.numpy()
-    centres = _home_centres3(robot)
     radius = robot.sphere_radius.double().numpy()
     rows = []
-    for k, j in enumerate(robot.chain.joints):
-        if j.parent >= 0 or j.kind != "revolute":
-            continue
-        T = j.T_parent_joint
-        o, a = T[:3, 3], T[:3, :3] @ np.asarray(j.axis, float)
-        a = a / np.linalg.norm(a)
+    for o, a, members in _root_link_spheres(robot, _home_centres3(robot)):
         e1 = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
         e1 /= np.linalg.norm(e1)
         e2 = np.cross(a, e1)
-        for s in np.flatnonzero(body == k):
-            v = centres[s] - o
+        for s, v in members:
             zs = float(v @ a)
             w = v - zs * a
             rows.append((o, a, e1, float(np.linalg.norm(w)), zs, radius[s], float(np.arctan2(w @ e2, w @ e1))))

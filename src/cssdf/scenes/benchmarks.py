@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
@@ -24,7 +25,12 @@ FRANKA_SPHERES = DATA / "robometrics" / "franka_spheres.yml"
 def scene_names() -> list[str]:
     """The MotionBenchMaker scenes shipped, by name (``Scene.benchmark(name)``). Two problem files
     (kitchen, table_bars) name URDF scenes that MotionBenchMaker's configs do not include: not listed."""
-    return sorted(p.stem.removesuffix("_panda") for p in MBM_PROBLEMS.glob("*_panda.yaml") if _scene_file(p).is_file())
+    return list(_scene_names())
+
+
+@functools.cache
+def _scene_names() -> tuple[str, ...]:  # the shipped files do not change: read them once
+    return tuple(sorted(p.stem.removesuffix("_panda") for p in MBM_PROBLEMS.glob("*_panda.yaml") if _scene_file(p).is_file()))
 
 
 def _scene_file(problem: Path) -> Path:
@@ -42,7 +48,7 @@ def problem_set_names() -> list[str]:
 def scene_problem_path(name: str) -> Path:
     """The MotionBenchMaker problem file of a shipped scene; an unknown name lists the valid ones."""
     path = MBM_PROBLEMS / f"{name}_panda.yaml"
-    if name not in scene_names():
+    if name not in _scene_names():
         raise UnknownBenchmarkError(f"unknown benchmark scene '{name}'; shipped: {', '.join(scene_names())}")
     return path
 
