@@ -25,6 +25,9 @@ data = pathlib.Path(cssdf.__file__).parent / "scenes" / "data"
 assert (data / "motion_bench_maker" / "LICENSE").is_file() and (data / "robometrics" / "LICENSE").is_file()
 field = cssdf.load_field("panda")
 assert field.robot.dof == 7
+field.engine = "torch"  # the compiled kernel would compile here (a minute): importing it shows it is packaged
+d, g, i = field.query(field.robot.home.numpy(), scene.point_cloud(0.05))
+import cssdf.build.ship, cssdf.field.rules.culling, cssdf.field.engines.kernel  # noqa: E401,F401
 print("ok")
 """
 

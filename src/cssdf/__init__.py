@@ -6,7 +6,7 @@ from . import _numba_cache  # noqa: F401  (first: keys the compiled-kernel cache
 from . import errors as errors
 from .field.distance_field import DistanceField as DistanceField
 from .field.pretrained import load_field as load_field
-from .field.query import FieldQuery as FieldQuery
+from .field.result import FieldQuery as FieldQuery
 from .geometry.checker import ExactChecker as ExactChecker
 from .robots.registry import load_robot as load_robot
 from .robots.registry import robot_names as robot_names

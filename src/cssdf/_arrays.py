@@ -81,3 +81,9 @@ def as_points(p: Any, dim: int, name: str = "points") -> tuple[torch.Tensor, boo
         raise PointDimensionError(f"{name} are {t.shape[-1]}-D, the robot's workspace is {dim}-D")
     check_finite(t, name)
     return t, is_numpy
+
+
+def contiguous_f32(t: Any) -> np.ndarray:
+    """A tensor or array as a C-contiguous, writable float32 numpy array on the CPU (what the compiled
+    kernels take: numba types read-only or strided arrays apart)."""
+    return np.array(torch.as_tensor(t).detach().cpu().numpy(), dtype=np.float32, order="C")

@@ -12,28 +12,16 @@ import hashlib
 import os
 from pathlib import Path
 
-KERNEL_SOURCES = (
-    "robots/_fk_kernels.py",
-    "robots/_fast_spheres.py",
-    "groundtruth/_kernels.py",
-    "groundtruth/_drivers.py",
-    "groundtruth/brute_force.py",
-    "groundtruth/validation.py",
-    "groundtruth/spatial_hash.py",
-    "field/_cpu_kernel.py",
-    "field/_cpu_net.py",
-    "field/_cpu_first_order.py",
-    "field/_cpu_self_bounds.py",
-    "field/_cpu_escape.py",
-    "field/_cpu_shell.py",
-)
+def kernel_sources() -> list[Path]:
+    """Every module that compiles kernels (it imports numba), in a fixed order."""
+    root = Path(__file__).parent
+    return sorted(p for p in root.rglob("*.py") if "from numba import" in p.read_text(encoding="utf-8"))
 
 
 def kernel_digest() -> str:
-    root = Path(__file__).parent
     h = hashlib.sha256()
-    for rel in KERNEL_SOURCES:
-        h.update((root / rel).read_bytes())
+    for path in kernel_sources():
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import torch
 
-from cssdf.field.culling import GAP_TOL
-from cssdf.field.escape import Escape
+from cssdf.field.rules.culling import GAP_TOL
+from cssdf.field.rules.escape import Escape
 from cssdf.groundtruth.oracle import Oracle
-from tests.field.helpers import near_spheres
+from tests.field.helpers import central_differences, near_spheres
 
 
 def _configurations(robot, n, gen, spread=0.3):
@@ -38,7 +38,7 @@ def _exact_sign_known(field, q, p):
     pair = torch.linalg.vector_norm(sph[:, i, :-1] - sph[:, j, :-1], dim=-1) - sph[:, i, -1] - sph[:, j, -1]
     lo, hi = robot.lower.double(), robot.upper.double()
     outside = ((q.double() < lo) | (q.double() > hi)).any(1)
-    fixed = field.everywhere.mask(p[:, None, :].float())[:, 0]
+    fixed = field.point_classes.everywhere.mask(p[:, None, :].float())[:, 0]
     colliding = outside | (pair < 0).any(1) | (gap < 0).any(1) | fixed
     margin = torch.minimum((q.double() - lo).abs().amin(1), (hi - q.double()).abs().amin(1))
     decided = (gap.abs().amin(1) > 2 * GAP_TOL) & (pair.abs().amin(1) > 2 * GAP_TOL) & (margin > 1e-4)
@@ -76,7 +76,7 @@ def test_the_float32_shell_is_decided_in_float64(fields, name, engine):
     gap = gap[:, robot.sphere_body >= 0]  # the field leaves the fixed links (the mount) out by default
     in_shell = gap.abs().amin(1) < GAP_TOL
     assert in_shell.float().mean() > 0.9
-    point_hit = (gap < 0).any(1) | field.everywhere.mask(p[:, None, :])[:, 0]
+    point_hit = (gap < 0).any(1) | field.point_classes.everywhere.mask(p[:, None, :])[:, 0]
     self_hit = torch.as_tensor(robot.spheres_and_self_collision(q.double().numpy())[1])
     res = field.query(q, p[:, None, :])
     assert ((res.distance < 0) == (point_hit | self_hit)).all()
@@ -135,22 +135,11 @@ def test_field_sign_is_the_sphere_models(fields, name, engine):
 
 def _fd_checked(field, q, p, res, h=1e-3):
     """Central differences of the value at steps h and h/2 where both agree (no kink or jump within
-    h: another deciding point or sphere, a bound taking over) -> (fd, analytic) rows."""
-    fds, gs = [], []
-    for b in range(len(q)):
-        pts = None if p is None else p[b : b + 1]
-        fd = np.zeros((2, field.robot.dof))
-        smooth = True
-        for k, step in enumerate((h, h / 2)):
-            for j in range(field.robot.dof):
-                e = torch.zeros(field.robot.dof, dtype=torch.float64)
-                e[j] = step
-                hi, lo = field.query(q[b] + e, pts, grad=False), field.query(q[b] - e, pts, grad=False)
-                fd[k, j] = (float(hi.distance) - float(lo.distance)) / (2 * step)
-                smooth &= hi.index == res.index[b] and lo.index == res.index[b]
-        if smooth and np.abs(fd[0] - fd[1]).max() < 2e-3:
-            fds.append(fd[1]), gs.append(res.gradient[b].numpy())
-    return np.array(fds), np.array(gs)
+    h: another deciding point or sphere, a bound taking over) -> (fd, analytic) rows. One query."""
+    fd, idx = central_differences(field, q, p, (h, h / 2))
+    index = torch.as_tensor(res.index).numpy()
+    smooth = (idx == index[None, :, None, None]).all(axis=(0, 2, 3)) & (np.abs(fd[0] - fd[1]).max(1) < 2e-3)
+    return fd[1][smooth], torch.as_tensor(res.gradient).numpy()[smooth]
 
 
 @pytest.mark.parametrize("engine", ["compiled", "torch"])

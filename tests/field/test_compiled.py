@@ -6,8 +6,8 @@ import torch
 
 from cssdf.errors import InvalidInputError
 from cssdf.field import load_field
-from cssdf.field.first_order import Blend
-from tests.field.helpers import near_spheres
+from cssdf.field.rules.first_order import Blend
+from tests.field.helpers import central_differences, near_spheres
 
 
 def _near_spheres(robot, q, gen, spread=0.15):
@@ -56,30 +56,22 @@ def test_compiled_gradient_matches_finite_differences(fields):
     gen = torch.Generator().manual_seed(2)
     q = comp.robot.sample_configurations(30, generator=gen).double()
     pts = _near_spheres(comp.robot, q.float(), gen).double()
-    h, checked = 1e-3, 0
-    for b in range(len(q)):
-        res = comp.query(q[b], pts[b : b + 1])
-        fd, smooth = np.zeros(7), True
-        for j in range(7):
-            e = torch.zeros(7, dtype=torch.float64)
-            e[j] = h
-            hi, lo = comp.query(q[b] + e, pts[b : b + 1], grad=False), comp.query(q[b] - e, pts[b : b + 1], grad=False)
-            fd[j] = (float(hi.distance) - float(lo.distance)) / (2 * h)
-            # a kink or jump within h has no derivative: another deciding point, eq. 3 switching, or a
-            # bound taking over (the upper bound starts where a sphere takes p in: the value jumps
-            # there by the network's error, docs/query.md)
-            one_sided = (float(hi.distance) - float(res.distance)) - (float(res.distance) - float(lo.distance))
-            smooth &= hi.index == res.index and lo.index == res.index and abs(one_sided) < 5e-3 * h
-        if smooth and res.distance != -comp.cap:
-            checked += 1
-            assert np.allclose(fd, res.gradient.numpy(), atol=3e-3), (b, fd, res.gradient)
+    res = comp.query(q, pts[:, None])
+    fd, idx = central_differences(comp, q, pts[:, None], (1e-3, 5e-4))  # one query for every step
+    # a kink or jump within h has no derivative: another deciding point, eq. 3 switching, or a bound
+    # taking over (the upper bound starts where a sphere takes p in: the value jumps there by the
+    # network's error, docs/query.md)
+    smooth = (idx == res.index.numpy()[None, :, None, None]).all(axis=(0, 2, 3)) & (np.abs(fd[0] - fd[1]).max(1) < 5e-3)
+    smooth &= res.distance.numpy() != -comp.cap
+    checked = int(smooth.sum())
+    assert np.allclose(fd[0][smooth], res.gradient.numpy()[smooth], atol=3e-3)
     assert checked >= 15
 
 
 def test_self_term_and_special_points(fields):
     comp, ref = fields["panda"]
     q = comp.robot.sample_configurations(8, generator=torch.Generator().manual_seed(3))
-    base = comp.everywhere.origin[0]
+    base = comp.point_classes.everywhere.origin[0]
     special = torch.stack([base, torch.tensor([9.0, 9.0, 9.0]), base + 0.01])  # inside a base sphere, outside the bounds
     for pts in (None, torch.zeros(0, 3), special):
         _agree(comp.query(q, pts), ref.query(q, pts))

@@ -33,12 +33,20 @@ def near_self_boundary(robot, n, gen, steps=30):
     return torch.cat(out)[:n].float()
 
 
-def _agree(a, b):
+def _agree(a, b, ref, q, pts):
+    """``a`` (compiled) and ``b`` (torch, the field ``ref``) answered ``q`` against ``pts`` ((N, dim) or
+    (B, N, dim)). Where a tie within round-off made them pick different points, the torch engine asked
+    about the compiled engine's point alone must give the compiled answer, gradient included."""
     assert torch.isfinite(a.distance).all() and torch.isfinite(b.distance).all()
     assert (a.distance - b.distance).abs().max() <= 1e-5
     same = a.index == b.index
     assert same.float().mean() >= 0.97  # a tie within round-off may pick another point
     assert torch.allclose(a.gradient[same], b.gradient[same], atol=1e-4, rtol=1e-4)
+    for row in (~same).nonzero()[:, 0].tolist():
+        own = pts if pts.ndim == 2 else pts[row]
+        alone = ref.query(q[row], None if a.index[row] < 0 else own[a.index[row]][None])
+        assert abs(float(alone.distance) - float(a.distance[row])) <= 1e-5, row
+        assert torch.allclose(alone.gradient, a.gradient[row], atol=1e-4, rtol=1e-4), row
 
 
 def test_torch_engine_regression_escape_finds_nothing():
@@ -68,9 +76,9 @@ def test_engines_agree_near_boundaries(fields, name):
         lo, hi = robot.workspace_bounds
         cloud = lo.float() + (hi - lo).float() * torch.rand(40, robot.workspace_dim, generator=gen)
         pts = torch.cat([own[:, None, :], cloud.expand(B, -1, -1)], 1)  # (B, 41, dim): per-configuration sets
-        _agree(comp.query(q, pts), ref.query(q, pts))
+        _agree(comp.query(q, pts), ref.query(q, pts), ref, q, pts)
         shared = torch.cat([own[:12], cloud])  # one cloud for the batch, several held points in it
-        _agree(comp.query(q, shared), ref.query(q, shared))
+        _agree(comp.query(q, shared), ref.query(q, shared), ref, q, shared)
         auto = load_field(name)
         assert np.isfinite(auto.query(q.numpy(), shared.numpy()).distance).all()
 
@@ -85,4 +93,4 @@ def test_engines_agree_on_single_held_pairs(fields, name):
     q = torch.cat([near_self_boundary(robot, 20, gen), robot.sample_configurations(40, generator=gen)])
     p = near_spheres(robot, q, gen, -0.08, 0.0)  # inside a moving sphere, up to 8 cm deep
     for qi, pi in zip(q, p):
-        _agree(comp.query(qi[None], pi[None]), ref.query(qi[None], pi[None]))
+        _agree(comp.query(qi[None], pi[None]), ref.query(qi[None], pi[None]), ref, qi[None], pi[None])

@@ -9,7 +9,7 @@ import torch
 
 from cssdf.errors import FileFormatError, InvalidInputError
 from cssdf.field import load_field
-from cssdf.field.escape import ACCEPT, Escape
+from cssdf.field.rules.escape import ACCEPT, Escape
 from cssdf.groundtruth.oracle import Oracle
 from tests.field.test_certified_signs import _configurations, _fd_checked
 from tests.field.helpers import near_spheres

@@ -7,9 +7,9 @@ import pytest
 import torch
 
 from cssdf.errors import FileFormatError, InvalidInputError
-from cssdf.experiments.ship import EIKONAL_SLACK, choose_estimates, field_metrics, held_out_samples
+from cssdf.build.ship import EIKONAL_SLACK, choose_estimates, field_metrics, held_out_samples
 from cssdf.field import load_field
-from cssdf.field.first_order import Blend, estimate
+from cssdf.field.rules.first_order import Blend, estimate
 from cssdf.groundtruth.oracle import Oracle
 from tests.field.test_certified_signs import _configurations, _fd_checked, _near_surfaces
 
@@ -72,9 +72,9 @@ def test_culling_stays_exact_with_the_blend(fields):
     gen = torch.Generator().manual_seed(3)
     q = comp.robot.sample_configurations(40, generator=gen)
     pts = torch.rand(3000, 3, generator=gen) * 1.6 - 0.8
-    full, cul = comp.query(q, pts, cull=False), comp.query(q, pts)
+    (full, full_stats), (cul, cul_stats) = comp.query_with_stats(q, pts, cull=False), comp.query_with_stats(q, pts)
     assert torch.equal(full.distance, cul.distance) and torch.equal(full.index, cul.index)
-    assert cul.evaluated < full.evaluated
+    assert cul_stats.evaluated <= 0.2 * full_stats.evaluated, (cul_stats, full_stats)  # most pairs culled
 
 
 @pytest.mark.parametrize("spec", [(0.2, 0.1, 0.1, 0.2), (0.1, 0.2, 0.0, 0.0), (-0.1, 0.2, 0.1, 0.2), (0.1, 0.1, 0.1, 0.2)])

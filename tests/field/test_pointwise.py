@@ -43,12 +43,12 @@ def test_point_inside_a_base_sphere_is_the_mount_unless_fixed_links(panda_field,
     d_s = panda_field.query(q).distance  # the self term
     assert d_s[2] < 0
     assert np.all(panda_field.pointwise(q, c[None])[:, 0] > -panda_field.cap + 1e-3)  # default: not colliding everywhere
-    assert panda_field.query(q, c[None]).set_aside == 1
+    assert panda_field.query_with_stats(q, c[None])[1].set_aside == 1
     panda_field.fixed_links = True
     try:
         d = panda_field.pointwise(q, c[None])[:, 0]
         assert np.allclose(d, np.where(d_s < 0, d_s, -panda_field.cap))  # eq. 3: max of two negatives
-        assert panda_field.query(q, c[None]).set_aside == 0
+        assert panda_field.query_with_stats(q, c[None])[1].set_aside == 0
     finally:
         panda_field.fixed_links = False
 

@@ -8,6 +8,8 @@ from cssdf.field import DistanceField, load_field
 from cssdf.net import CSSDFNet, NetConfig
 from cssdf.scenes.benchmarks import scene_names
 
+from tests.field.helpers import central_differences
+
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +33,7 @@ def test_culled_equals_full_on_benchmark_scenes(engine, per_scene, spacing, scen
     k = SCENES.index(scene_name)
     pts = torch.as_tensor(Scene.benchmark(scene_name).point_cloud(spacing))
     q = field.robot.sample_configurations(per_scene, generator=torch.Generator().manual_seed(k))
-    full, cul = field.query(q, pts, cull=False), field.query(q, pts, cull=True)
+    (full, full_stats), (cul, cul_stats) = field.query_with_stats(q, pts, cull=False), field.query_with_stats(q, pts, cull=True)
     if engine == "compiled":  # the kernel's row values do not depend on which rows run: bit for bit
         assert torch.equal(full.distance, cul.distance) and torch.equal(full.gradient, cul.gradient) and torch.equal(full.index, cul.index)
     else:  # equal up to float32 round-off (batched matmuls' blocking depends on how many pairs run)
@@ -39,7 +41,7 @@ def test_culled_equals_full_on_benchmark_scenes(engine, per_scene, spacing, scen
         ok = ((full.distance - cul.distance).abs() <= tol) & torch.isclose(full.gradient, cul.gradient, atol=10 * tol, rtol=10 * tol).all(1) & (full.index == cul.index)
         assert (full.distance - cul.distance).abs().max() <= field.margin + tol
         assert int(ok.sum()) >= len(q) - 1, int(ok.sum())  # a tie within round-off may pick another point
-    assert cul.evaluated <= 0.5 * full.evaluated, (cul.evaluated, full.evaluated)  # culling skips most pairs
+    assert cul_stats.evaluated <= 0.5 * full_stats.evaluated, (cul_stats, full_stats)  # culling skips most pairs
 
 
 def test_query_is_eq4_of_pointwise(field):
@@ -58,22 +60,11 @@ def test_gradient_matches_finite_differences(field):
     pts = pts[pts[:, 2] > 0.3]  # away from the base-fixed spheres (their points have no gradient)
     q = field.robot.sample_configurations(10, generator=torch.Generator().manual_seed(2)).double()
     res = field.query(q, pts)
-    h = 1e-3
-    checked = 0
-    for b in range(len(q)):
-        d0 = float(field.query(q[b], pts, grad=False).distance)
-        fwd, bwd, smooth = [], [], True
-        for j in range(7):
-            e = torch.zeros(7, dtype=torch.float64)
-            e[j] = h
-            hi, lo = field.query(q[b] + e, pts, grad=False), field.query(q[b] - e, pts, grad=False)
-            fwd.append((float(hi.distance) - d0) / h)
-            bwd.append((d0 - float(lo.distance)) / h)
-            # a kink within h (another deciding point, or eq. 3 / the bound switching) has no derivative
-            smooth &= hi.index == res.index[b] and lo.index == res.index[b] and abs(fwd[-1] - bwd[-1]) < 5e-3
-        if smooth:
-            checked += 1
-            assert np.allclose((np.array(fwd) + np.array(bwd)) / 2, res.gradient[b].numpy(), atol=2e-3)
+    fd, idx = central_differences(field, q, pts, (1e-3, 5e-4))  # one query for every step
+    # a kink within h (another deciding point, or eq. 3 / the bound switching) has no derivative
+    smooth = (idx == res.index.numpy()[None, :, None, None]).all(axis=(0, 2, 3)) & (np.abs(fd[0] - fd[1]).max(1) < 2e-3)
+    checked = int(smooth.sum())
+    assert np.allclose(fd[1][smooth], res.gradient.numpy()[smooth], atol=2e-3)
     assert checked >= 4
 
 

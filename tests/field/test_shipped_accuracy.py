@@ -9,9 +9,9 @@ import pytest
 
 import cssdf
 from cssdf.data.generate import GenerateConfig, generate
-from cssdf.experiments.ship import field_metrics, held_out_samples
+from cssdf.build.ship import field_metrics, held_out_samples
 from cssdf.field.distance_field import AUTO_TORCH_BATCH, AUTO_TORCH_BATCH_POINTS, AUTO_TORCH_PAIRS
-from cssdf.field.first_order import Blend
+from cssdf.field.rules.first_order import Blend
 
 
 @pytest.mark.parametrize("name, box, seed, mae, similarity", [("planar2", "extended", 101, 0.010, 0.96), ("panda", "limits", 102, 0.014, 0.95)])

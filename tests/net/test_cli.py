@@ -31,4 +31,4 @@ def test_eval_field_scores_the_query_engine(planar_data, capsys):
     assert main(["eval", "--model", "planar2", "--data", str(planar_data), "--json"]) == 0
     text = capsys.readouterr().out
     net = json.loads(text[text.index("{"):])
-    assert field["samples"] == net["samples"] and field.keys() == net.keys() and field["mae"] != net["mae"]
+    assert field["samples"] == net["samples"] and field.keys() == net.keys() and field["mae"] < net["mae"]  # the bounds only move values toward the truth

@@ -125,3 +125,8 @@ def test_cli_reports_errors(capsys):
     assert "cssdf: error: unknown robot 'nobot'" in capsys.readouterr().err
     assert main(["info", "planar2"]) == 0
     assert "robot planar2: 2 joints" in capsys.readouterr().out
+
+
+def test_urdf_without_a_sphere_file_says_how_to_make_one():
+    with pytest.raises(MissingFileError, match=r"robot 'panda' has no sphere file: fit one with `cssdf spherize .*panda\.urdf --out panda_spheres\.yaml`"):
+        cssdf.load_robot(str(PANDA_DIR / "urdf" / "panda.urdf"))

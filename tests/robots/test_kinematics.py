@@ -142,16 +142,23 @@ def test_kernel_cache_is_keyed_by_kernel_source():
         assert numba.config.CACHE_DIR.endswith(d)
 
 
-def test_every_compiled_module_keys_the_kernel_cache():
-    """numba checks only a kernel's own file; a module missing from the digest would leave stale inlined code."""
+def test_every_compiled_module_keys_the_kernel_cache(tmp_path, monkeypatch):
+    """numba checks only a kernel's own file; the digest covers every module that imports numba, and an
+    edit to any one of them changes it."""
     from pathlib import Path
 
     import cssdf
-    from cssdf._numba_cache import KERNEL_SOURCES
+    from cssdf import _numba_cache
 
     root = Path(cssdf.__file__).parent
-    compiled = {str(f.relative_to(root)) for f in root.rglob("*.py") if "from numba import" in f.read_text()}
-    assert compiled <= set(KERNEL_SOURCES), compiled - set(KERNEL_SOURCES)
+    sources = {str(f.relative_to(root)) for f in _numba_cache.kernel_sources()}
+    assert {"robots/_fk_kernels.py", "field/engines/kernel.py", "field/rules/culling.py", "groundtruth/_drivers.py"} <= sources
+    edited = tmp_path / "robots" / "_fk_kernels.py"
+    edited.parent.mkdir()
+    edited.write_text((root / "robots" / "_fk_kernels.py").read_text() + "\n# edited\n")
+    real, before = _numba_cache.kernel_sources, _numba_cache.kernel_digest()
+    monkeypatch.setattr(_numba_cache, "kernel_sources", lambda: [edited if p.name == "_fk_kernels.py" else p for p in real()])
+    assert _numba_cache.kernel_digest() != before
 
 
 def test_public_spheres_take_the_compiled_path_without_a_gradient(panda, monkeypatch):

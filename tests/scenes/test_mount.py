@@ -33,27 +33,27 @@ def test_demo_starts_are_free_by_the_field_on_both_engines(problems):
     starts = np.stack([pr.start for pr in problems])
     for pr in problems:
         cloud = pr.scene.point_cloud(0.02)
-        res = comp.query(pr.start, cloud)
+        res, stats = comp.query_with_stats(pr.start, cloud)
         assert float(res.distance) > 0.3, (pr.name, float(res.distance))
-        assert res.set_aside > 0  # the stand's points inside the base link's spheres
+        assert stats.set_aside > 0  # the stand's points inside the base link's spheres
         # the same cloud from every start, torch vs compiled: the mount rule is the same in both
-        a, b = comp.query(starts, cloud), ref.query(starts, cloud)
+        (a, sa), (b, sb) = comp.query_with_stats(starts, cloud), ref.query_with_stats(starts, cloud)
         assert np.abs(a.distance - b.distance).max() <= 1e-5 and np.array_equal(a.index, b.index)
-        assert np.allclose(a.gradient, b.gradient, atol=1e-4) and a.set_aside == b.set_aside
+        assert np.allclose(a.gradient, b.gradient, atol=1e-4) and sa.set_aside == sb.set_aside > 0
     for field in (comp, ref):
         field.fixed_links = True  # the strict convention: such points collide in every configuration
-        res = field.query(problems[0].start, problems[0].scene.point_cloud(0.02))
-        assert float(res.distance) == pytest.approx(-field.cap) and res.set_aside == 0
+        res, stats = field.query_with_stats(problems[0].start, problems[0].scene.point_cloud(0.02))
+        assert float(res.distance) == pytest.approx(-field.cap) and stats.set_aside == 0
 
 
 def test_fixed_links_leave_other_clouds_unchanged():
     field = cssdf.load_field("panda")
     cloud = cssdf.Scene.benchmark("bookshelf_small").point_cloud(0.03)
     q = field.robot.sample_configurations(40, torch.Generator().manual_seed(3))
-    a = field.query(q, cloud)
+    a, stats = field.query_with_stats(q, cloud)
     field.fixed_links = True
     b = field.query(q, cloud)
-    assert a.set_aside == 0 and torch.equal(a.distance, b.distance) and torch.equal(a.gradient, b.gradient)
+    assert stats.set_aside == 0 and torch.equal(a.distance, b.distance) and torch.equal(a.gradient, b.gradient)
     with pytest.raises(InvalidInputError):
         field.fixed_links = "no"
 

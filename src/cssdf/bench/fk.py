@@ -26,11 +26,11 @@ def run(batch: int = 100_000, pin_batch: int = 5_000) -> str:
 
     t_no_grad = median_time(no_grad_call, repeats=9, warmup=3)
     from ..robots._fast_spheres import sphere_kernel
+    from ..robots.kinematic_arrays import KinematicArrays
 
-    robot.spheres(q[:1])  # the kernel's arrays, cached by the robot
-    arrays, body, local, radius = robot._cache[("compiled", np.float32)]
+    kin = KinematicArrays.from_robot(robot, np.float32)
     qn, out = q.numpy(), np.empty((batch, robot.num_spheres, 4), np.float32)
-    t_kernel = median_time(lambda: sphere_kernel(qn, *arrays, body, local, radius, out), repeats=9, warmup=3)
+    t_kernel = median_time(lambda: sphere_kernel(qn, kin, out), repeats=9, warmup=3)
     t_torch = median_time(lambda: robot.spheres(q_grad), repeats=5, warmup=3)
 
     um = robot.urdf_model

@@ -57,7 +57,7 @@ def cloud(spacing: float = 0.005) -> np.ndarray:
 
 def _colliding_case(field, torch_field, pts_all: torch.Tensor, rng: torch.Generator) -> list[list]:
     """64 configurations that collide with a 1e3-point cloud, with the escape estimate and without it."""
-    from ..field.escape import Escape
+    from ..field.rules.escape import Escape
 
     pts = pts_all[torch.randperm(len(pts_all), generator=rng)[:1000]]
     q = field.robot.sample_configurations(4000, generator=rng)
@@ -112,10 +112,10 @@ def run(model: str = "panda") -> str:
             markdown_table(["trajectory case", "ours culled", "ours culled, torch engine", "ours no culling", "naive eager torch"], traj), "",
             "The colliding rows use configurations in which some sphere holds a cloud point: there the escape estimate "
             "(docs/query.md) runs for every held pair; 'escape off' is the same field without it, measured in the same run.", "",
-            "Engines: `ours` is `field.engine = \"auto\"`: the compiled CPU kernel (`field/_cpu_kernel.py`), except for an unculled "
+            "Engines: `ours` is `field.engine = \"auto\"`: the compiled CPU kernel (`field/engines/kernel.py`), except for an unculled "
             "query of more than 4096 pairs or a batch of 48 or more configurations against at most 2e4 points, which run on torch, whose batched products are "
             "faster there (the trajectory case); the torch engine is the reference path "
-            "(`field/query.py`), which also serves GPUs. First query of a process: numba loads its cached kernel (~1 s; ~20 s to compile "
+            "(`field/engines/torch_engine.py`), which also serves GPUs. First query of a process: numba loads its cached kernel (~1 s; ~20 s to compile "
             "on a fresh install).", "",
             "Targets (2 cores): Dis+Grad <= 1 ms at 1e3 points, <= 20 ms at 1e5, >= 2x faster than naive at every size."]
     return "\n".join(text) + "\n"

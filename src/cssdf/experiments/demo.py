@@ -170,13 +170,13 @@ def field_check(robot: Robot, configs: int = 300) -> Check:
     cloud = torch.as_tensor(scene.point_cloud(0.01))
     q = robot.sample_configurations(configs, torch.Generator().manual_seed(1))
     t0 = time.perf_counter()
-    res = field.query(q, cloud)
+    res, stats = field.query_with_stats(q, cloud)
     dt = time.perf_counter() - t0
     mesh = torch.as_tensor(ExactChecker(robot).scene_collision(q, scene))
     pred = res.distance < 0
     missed, alarms = int((~pred & mesh).sum()), int((pred & ~mesh).sum())
     text = (f"panda field, {SCENE} cloud ({len(cloud)} points), {configs} configurations in {1e3 * dt:.0f} ms "
-            f"({100 * res.evaluated / (len(q) * len(cloud)):.2f} % of pairs evaluated after certified culling): "
+            f"({100 * stats.evaluated / (len(q) * len(cloud)):.2f} % of pairs evaluated after certified culling): "
             f"predicted colliding {int(pred.sum())}, mesh checker colliding {int(mesh.sum())}, "
             f"missed collisions (field safe, mesh colliding) {missed}, false alarms {alarms}")
     return Check(text, {"predicted": int(pred.sum()), "mesh": int(mesh.sum()), "missed": missed, "false_alarms": alarms})

@@ -1,6 +1,6 @@
 """``DistanceField``: a trained CSSDF-Net bound to its robot — eq. 3 per point, eq. 4 per point set.
 
-Exact rules shared by every query (docs/query.md):
+Exact rules shared by every query (field/rules/, docs/query.md):
 - a point outside the robot's certified workspace bounds, or one whose certified C-space lower bound
   ``LB`` exceeds the self term, cannot be touched before the self term is met: its value is the self
   term ``d_s_hat = d_hat(q, virtual point)``;
@@ -10,26 +10,35 @@ Exact rules shared by every query (docs/query.md):
   of two negatives);
 - every other point: ``eq3(d_s_hat, clamp(d_hat(q, p), LB, UB))`` (the true d_c is >= LB > 0 when no
   sphere is near p, <= UB < 0 when one holds it);
-- ``d_s_hat`` itself is clamped into the certified interval of the self term (self_bounds.py).
+- ``d_s_hat`` itself is clamped into the certified interval of the self term (rules/self_bounds.py).
 The bounds make the sign of every answer the sphere model's own (docs/query.md, "Certified signs").
+
+Live settings (read at every query): ``engine``, ``margin``, ``blend``, ``escape``, ``fixed_links``, and
+``model``: assigning a new model rebuilds the engines; in-place changes to its parameters or buffers
+(an optimiser step, ``load_state_dict``) are seen at the next query through torch's version counters.
+``robot``, ``cap`` and ``virtual_point`` are fixed by the model and read-only.
 """
 
 from __future__ import annotations
 
+import numbers
+import time
 from typing import Any
 
 import torch
 
 from .._arrays import as_configurations, as_tensor, check_finite
 from ..errors import InvalidInputError, PointDimensionError, ShapeError
+from ..groundtruth.everywhere import FixedLinkSpheres
 from ..net.model import CSSDFNet
-from .culling import CullingBounds
-from .escape import Escape, EscapeSolver
-from ..groundtruth.everywhere import Everywhere, FixedLinkSpheres
-from .fast_net import FastNet
-from .first_order import Blend, blended_and_gradient
-from .self_bounds import SelfBounds
-from .query import SELF, Context, FieldQuery, Kept, decider_rows, first_pass, pair_points, point_values, reduce_eq4
+from .engines.torch_engine import TorchQuery
+from .network import FastNet
+from .result import FieldQuery, QueryStats
+from .rules.culling import CullingBounds
+from .rules.escape import Escape, EscapeSolver
+from .rules.first_order import Blend
+from .rules.point_classes import PointClasses
+from .rules.self_bounds import SelfBounds
 
 ENGINES = ("auto", "compiled", "torch")
 # engine "auto" on the CPU: torch's batched matrix products beat the compiled kernel's per-row loops
@@ -44,28 +53,107 @@ POINTWISE_PAIRS = 32_768
 DEFAULT_MARGIN = 0.0  # rad: extra allowance in the culling rules; exactness does not need one (docs/query.md)
 
 
+def _check_type(name: str, value: Any, kind: type) -> None:
+    if not isinstance(value, kind):
+        raise InvalidInputError(f"{name} must be a {kind.__name__} instance, got {type(value).__name__}")
+
+
+class _Setting:
+    """A live setting of one type, checked when set (a typed error, the old value kept)."""
+
+    def __init__(self, kind: type, doc: str) -> None:
+        self.kind, self.__doc__ = kind, doc
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        return self if obj is None else obj.__dict__["_" + self.name]
+
+    def __set__(self, obj, value) -> None:
+        _check_type(self.name, value, self.kind)
+        obj.__dict__["_" + self.name] = value
+
+
 class DistanceField:
+    blend = _Setting(Blend, "The first-order blend near the robot (``Blend``; off by default, the shipped models set theirs).")
+    escape = _Setting(Escape, "The escape estimate where a sphere holds the point (``Escape``; off by default).")
+
     def __init__(self, model: CSSDFNet, robot, meta: dict | None = None, margin: float | None = None, engine: str = "auto") -> None:
-        if model.cfg.dof != robot.dof or model.cfg.dim != robot.workspace_dim:
-            raise InvalidInputError(f"model has dof {model.cfg.dof}, dim {model.cfg.dim}; robot '{robot.name}' has dof {robot.dof}, dim {robot.workspace_dim}")
-        self.model = model.eval()
-        self.robot = robot
+        self._robot = robot
         self.meta = meta or {}
-        self.margin = float(margin if margin is not None else self.meta.get("query_margin", DEFAULT_MARGIN))
-        self.net = FastNet(self.model)
-        self.bounds = CullingBounds(robot)
-        lo, hi = robot.workspace_bounds
-        self._p_lower, self._p_upper = lo.float(), hi.float()
-        self.virtual_point = torch.tensor(robot.cspace.virtual_point, dtype=torch.float32)
-        self.cap = robot.cspace.cap
         self._device = torch.device("cpu")
-        self.fixed_links = False  # builds self.everywhere: points that collide in every configuration (rule 1)
+        self._compiled = None
+        self.model = model  # builds the inference network (checks dof and dim)
+        self.margin = margin if margin is not None else self.meta.get("query_margin", DEFAULT_MARGIN)
+        self.bounds = CullingBounds(robot)
+        self._virtual_point = torch.tensor(robot.cspace.virtual_point, dtype=torch.float32)
+        self.fixed_links = False  # builds self.point_classes: points decided without the network
         self.fixed_link_spheres = FixedLinkSpheres(robot)  # to count the points set aside (the mount)
         self.self_bounds = SelfBounds(robot, self.cap)  # the certified interval of the self term
-        self.blend = Blend.from_meta(self.meta)  # first-order estimate near the robot (first_order.py)
-        self.escape = Escape.from_meta(self.meta)  # escape estimate where a sphere holds p (escape.py)
+        self.blend = Blend.from_meta(self.meta)  # first-order estimate near the robot (rules/first_order.py)
+        self.escape = Escape.from_meta(self.meta)  # escape estimate where a sphere holds p (rules/escape.py)
         self.solver = EscapeSolver(robot, self.bounds.moving)
+        self._torch = TorchQuery(self)
         self.engine = engine  # "auto": the compiled kernel on the CPU, torch elsewhere (docs/query.md)
+
+    # ------------------------------------------------------------------ settings
+    @property
+    def robot(self):
+        return self._robot
+
+    @property
+    def cap(self) -> float:
+        """The C-space distance's bound (``robot.cspace.cap``): no value lies below ``-cap``."""
+        return self._robot.cspace.cap
+
+    @property
+    def virtual_point(self) -> torch.Tensor:
+        """``(dim,)``: the point whose value is the self term (paper eq. 2)."""
+        return self._virtual_point
+
+    @property
+    def model(self) -> CSSDFNet:
+        return self._model
+
+    @model.setter
+    def model(self, model: CSSDFNet) -> None:
+        _check_type("model", model, CSSDFNet)
+        robot = self._robot
+        if model.cfg.dof != robot.dof or model.cfg.dim != robot.workspace_dim:
+            raise InvalidInputError(f"model has dof {model.cfg.dof}, dim {model.cfg.dim}; robot '{robot.name}' has dof {robot.dof}, dim {robot.workspace_dim}")
+        self._model = model.eval()
+        self._rebuild_net()
+
+    def _model_version(self) -> tuple:
+        m = self._model
+        return (m.training, *(t._version for t in m.parameters()), *(t._version for t in m.buffers()))
+
+    def _rebuild_net(self) -> None:
+        self.net = FastNet(self._model)
+        if self._device.type != "cpu":  # fold on the CPU, as .to() does
+            self.net = FastNet(self._model.cpu()).to(self._device)
+            self._model.to(self._device)
+        self._net_version = self._model_version()
+        self._fv = None
+        self._compiled = None  # the compiled engine packs the weights: repacked at the next query
+
+    def _sync_model(self) -> None:
+        if self._model_version() != self._net_version:  # the model changed in place
+            self._model.eval()
+            self._rebuild_net()
+
+    @property
+    def margin(self) -> float:
+        """rad >= 0: extra allowance in the culling rules; any value gives the same answers (exact), a
+        larger one evaluates more points."""
+        return self._margin
+
+    @margin.setter
+    def margin(self, value: float) -> None:
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0 <= value < float("inf"):
+            raise InvalidInputError(f"margin must be a finite number >= 0, got {value!r}")
+        self._margin = float(value)
 
     @property
     def engine(self) -> str:
@@ -84,7 +172,7 @@ class DistanceField:
         """Whether obstacle points are checked against the links no joint moves (the base link and links
         fixed to it). False (default): they are the robot's mount, like MoveIt's allowed-collision
         entries for the mounting; a stand or table under the base is not a collision, and
-        ``FieldQuery.set_aside`` counts the points those links hold. True: such a point collides in
+        ``QueryStats.set_aside`` counts the points those links hold. True: such a point collides in
         every configuration (``-cap``)."""
         return self._fixed_links
 
@@ -93,7 +181,7 @@ class DistanceField:
         if not isinstance(value, bool):
             raise InvalidInputError(f"fixed_links must be True or False, got {value!r}")
         self._fixed_links = value
-        self.everywhere = Everywhere(self.robot, fixed_links=value).to(self._device)
+        self.point_classes = PointClasses(self._robot, fixed_links=value).to(self._device)
         self._compiled = None  # the compiled engine packs the rule's arrays: repacked at the next query
 
     @property
@@ -108,20 +196,23 @@ class DistanceField:
         device = torch.device(device)
         if device.type != "cpu" and self._engine == "compiled":
             raise InvalidInputError(f"the compiled engine runs on the CPU; set field.engine = 'auto' or 'torch' before .to({device})")
-        self.model.to(device)
-        self.net.to(device)
-        self.bounds.to(device)
-        for name in ("_p_lower", "_p_upper", "virtual_point"):
-            setattr(self, name, getattr(self, name).to(device))
-        self.everywhere.to(device)
-        self.fixed_link_spheres.to(device)
-        self.self_bounds.to(device)
-        self._device = device
+        self._model.to(device)
+        self.net.to(device)  # folded on the CPU, then moved: the same numbers on every device
+        self._net_version, self._fv, self._device = self._model_version(), None, device
+        for part in (self.bounds, self.point_classes, self.fixed_link_spheres, self.self_bounds):
+            part.to(device)
+        self._virtual_point = self._virtual_point.to(device)
         return self
+
+    def virtual_features(self) -> torch.Tensor:
+        """``(1, W)``: the virtual point's first-layer features (q-independent: once per network)."""
+        if self._fv is None:
+            self._fv = self.net.p_features(self._virtual_point[None])
+        return self._fv
 
     # --------------------------------------------------------------- validation
     def _configurations(self, q: Any):
-        qt, kind = as_configurations(q, self.robot.dof)
+        qt, kind = as_configurations(q, self._robot.dof)
         if qt.device != self._device:
             raise InvalidInputError(f"q is on {qt.device}, the field on {self._device}: move one with .to()")
         return qt, kind
@@ -131,7 +222,7 @@ class DistanceField:
         if points is None:
             return None
         t, _ = as_tensor(points, "points")
-        dim = self.robot.workspace_dim
+        dim = self._robot.workspace_dim
         if t.ndim not in (2, 3):
             raise ShapeError(f"points must have shape (N, {dim}) or (B, N, {dim}), got {tuple(t.shape)}")
         if t.shape[-1] != dim:
@@ -143,21 +234,6 @@ class DistanceField:
         check_finite(t, "points")
         return (t[None] if t.ndim == 2 else t).float()
 
-    # ------------------------------------------------------------------ pieces
-    def _virtual_features(self) -> torch.Tensor:
-        if getattr(self, "_fv", None) is None or self._fv.device != self._device:
-            self._fv = self.net.p_features(self.virtual_point[None])  # q-independent: once per field/device
-        return self._fv
-
-    def _context(self, q32: torch.Tensor, pts: torch.Tensor):
-        """The shared query context and the masks ``outside`` and ``fixed`` ``(1|B, N)``."""
-        centres = self.robot.spheres_3d(q32)[..., : self.robot.workspace_dim]  # float32 in, float32 out
-        J = self.robot._sphere_jacobian(q32)[:, self.bounds.moving] if self.blend.on and pts.shape[1] else None
-        ctx = Context(self.net, self.bounds, self.net.q_features(q32), self._virtual_features(), centres, pts, self.margin, self.cap,
-                      self.self_bounds.interval(q32, centres), self.blend, J, q32, self.escape, self.solver)
-        outside = ((pts < self._p_lower) | (pts > self._p_upper)).any(-1)
-        return ctx, outside, self.everywhere.mask(pts)
-
     # ------------------------------------------------------------------ queries
     @torch.no_grad()
     def pointwise(self, q: Any, points: Any) -> Any:
@@ -165,6 +241,7 @@ class DistanceField:
 
         Blocks of at most ``POINTWISE_PAIRS`` (configuration, point) pairs: the memory is bounded
         whatever the input and the time linear in ``B * N``."""
+        self._sync_model()
         qt, kind = self._configurations(q)
         pts = self._points(points, qt.shape[0])
         q32 = qt.float()
@@ -175,11 +252,9 @@ class DistanceField:
         for b0 in range(0, B, rows):
             for i0 in range(0, N, cols):
                 pb = pts[:, i0 : i0 + cols] if pts.shape[0] == 1 else pts[b0 : b0 + rows, i0 : i0 + cols]
-                ctx, outside, fixed = self._context(q32[b0 : b0 + rows], pb)
-                out[b0 : b0 + rows, i0 : i0 + cols] = point_values(ctx, outside, fixed, cull=False)[0]
+                out[b0 : b0 + rows, i0 : i0 + cols] = self._torch.pointwise(q32[b0 : b0 + rows], pb)
         return kind.out(out.to(qt.dtype))
 
-    @torch.no_grad()
     def query(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True) -> FieldQuery:
         """Eq. 4 over ``points`` (``None`` or empty: the self term only).
 
@@ -188,50 +263,44 @@ class DistanceField:
         point (-1: self-collision / joint limits decide). ``cull=False`` sends every point through the
         network (same answer, the baseline of the latency table).
         """
+        return self._query(q, points, grad, cull, stats=False)[0]
+
+    def query_with_stats(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True) -> tuple[FieldQuery, QueryStats]:
+        """``query`` and what it spent (``QueryStats``: network rows evaluated, points set aside)."""
+        return self._query(q, points, grad, cull, stats=True)
+
+    @torch.no_grad()
+    def _query(self, q: Any, points: Any, grad: bool, cull: bool, stats: bool) -> tuple[FieldQuery, QueryStats | None]:
+        self._sync_model()
         qt, kind = self._configurations(q)
         pts = self._points(points, qt.shape[0])
         q32 = qt.float()
-        B = q32.shape[0]
         if pts is None:
-            pts = q32.new_zeros(1, 0, self.robot.workspace_dim)  # no points: the self term only
-        if self._compiled_for(B, pts.shape[1], cull):
-            dist, idx, gradient, evaluated = self._query_compiled(q32, pts, grad, cull)
-        else:
-            dist, idx, gradient, evaluated = self._query_torch(q32, pts, grad, cull)
-        gradient = kind.out(gradient.to(qt.dtype)) if grad else None
-        set_aside = 0 if self._fixed_links else self.fixed_link_spheres.count(pts)
-        return FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=gradient, index=kind.out(idx), evaluated=evaluated, set_aside=set_aside)
-
-    def _query_torch(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
-        B = q32.shape[0]
-        if pts.shape[1] == 0:
-            ctx, _, _ = self._context(q32, pts)
-            d_s, kept = first_pass(ctx, q32.new_zeros(0, dtype=torch.long), q32.new_zeros(0, dtype=torch.long), grad)
-            dist, idx, evaluated = d_s, torch.full((B,), SELF, dtype=torch.long, device=q32.device), B
-        else:
-            ctx, outside, fixed = self._context(q32, pts)
-            vals, d_s, evaluated, kept = point_values(ctx, outside, fixed, cull, keep=grad)
-            dist, idx = reduce_eq4(vals, d_s)
-            evaluated += B
-        return dist, idx, self._gradient(ctx, q32, dist, idx, kept) if grad else None, evaluated
+            pts = q32.new_zeros(1, 0, self._robot.workspace_dim)  # no points: the self term only
+        engine = self._compiled_engine() if self._compiled_for(q32.shape[0], pts.shape[1], cull) else self._torch
+        dist, idx, gradient, evaluated = engine(q32, pts, grad, cull)
+        res = FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=kind.out(gradient.to(qt.dtype)) if grad else None, index=kind.out(idx))
+        if not stats:
+            return res, None
+        return res, QueryStats(evaluated=evaluated, set_aside=0 if self._fixed_links else self.fixed_link_spheres.count(pts))
 
     def warmup(self, quiet: bool = False) -> float:
         """Compile (or load from numba's on-disk cache) the CPU kernels the queries use, now instead of in
         the first query: about 40 s once after installing, well under a second afterwards. One line is
         printed unless ``quiet``; returns the seconds spent. On another device there is nothing to do."""
-        import time
-
         if self._device.type != "cpu":
             return 0.0
         if not quiet:
             print("cssdf: preparing the field's compiled CPU kernels (about 40 s on first use after installing, then cached)", flush=True)
         t0 = time.perf_counter()
-        robot = self.robot
-        held = self.robot.spheres(robot.home[None])[0, self.bounds.moving[-1], : robot.workspace_dim]  # inside a sphere
-        pts = torch.stack([held, self._p_upper - 1e-3])[None]
+        self._sync_model()
+        robot = self._robot
+        held = robot.spheres(robot.home[None])[0, self.bounds.moving[-1], : robot.workspace_dim]  # inside a sphere
+        pts = torch.stack([held, self.point_classes.p_upper - 1e-3])[None]
         q = robot.home[None].float()
-        self._query_compiled(q, pts, True, True)  # one configuration: the serial path, the escape, the gradient
-        self._query_compiled(q.repeat(8, 1), pts, True, True)  # a batch: the threaded path
+        engine = self._compiled_engine()
+        engine(q, pts, True, True)  # one configuration: the serial path, the escape, the gradient
+        engine(q.repeat(8, 1), pts, True, True)  # a batch: the threaded path
         dt = time.perf_counter() - t0
         if not quiet:
             print(f"cssdf: kernels ready ({dt:.1f} s)", flush=True)
@@ -248,61 +317,9 @@ class DistanceField:
         # (measured, 64 x 1e3 points with the gradient: torch 33.5 ms, compiled 15.4 ms): compiled
         return self.blend.on or batch < AUTO_TORCH_BATCH or points > AUTO_TORCH_BATCH_POINTS
 
-    def _query_compiled(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
+    def _compiled_engine(self):
         if self._compiled is None:
-            from .compiled import CompiledQuery  # numba compiles (or loads its cache) on first use
+            from .engines.compiled import CompiledQuery
 
             self._compiled = CompiledQuery(self)
-        return self._compiled(q32, pts, self.margin, self.cap, cull, grad)
-
-    def _gradient(self, ctx: Context, q32: torch.Tensor, dist: torch.Tensor, idx: torch.Tensor, kept: Kept) -> torch.Tensor:
-        """``(B, dof)``: the derivative of each returned value — the network's at the deciding pair (from
-        the first pass's kept pre-activations, else recomputed), a certified bound's where it moved the
-        network (LB / UB of the deciding point, an end of the self term's interval), zero where a
-        base-fixed point decides."""
-        B = q32.shape[0]
-        rows = decider_rows(kept, idx) if kept.Z is not None else torch.full_like(idx, -1)
-        if bool((rows >= 0).all()):
-            raw, g = kept.raw[rows], self.net.backward(kept.Z, rows, q32)
-        else:
-            p_sel = self.virtual_point.expand(B, -1)
-            if ctx.points.shape[1]:
-                p_sel = torch.where((idx == SELF)[:, None], p_sel, pair_points(ctx.points, torch.arange(B, device=idx.device), idx.clamp_min(0)))
-            raw, g = self.net.distance_and_gradient(q32, p_sel)
-        fixed_hit = (idx >= 0) & (dist == -self.cap)  # a base-fixed point decides: no gradient
-        pair = (idx >= 0) & ~fixed_hit
-        if pair.any():
-            g, raw = self._pair_gradient(ctx, q32, idx, pair.nonzero(as_tuple=True)[0], g, raw)
-        # the self term: where its interval moved the network (beyond float32 round-off of two evaluations)
-        moved = ~fixed_hit & ((dist - raw).abs() > 1e-5)
-        own = moved & (idx == SELF)
-        if own.any():
-            g[own] = self.self_bounds.gradient(self.robot, q32[own], ctx.centres[own], dist[own]).to(g)
-        return torch.where(fixed_hit[:, None], torch.zeros_like(g), g)
-
-    def _pair_gradient(self, ctx: Context, q32: torch.Tensor, idx: torch.Tensor, rows: torch.Tensor, g: torch.Tensor, raw: torch.Tensor):
-        """Where a point decides (``rows``): the blend's exact gradient, the escape's direction where it
-        gave the value, and a certified bound's where it decided (it moved the pair's first-pass value:
-        the compiled kernel's test). Returns ``g`` and the network values as the blend/escape changed them."""
-        p = pair_points(ctx.points, rows, idx[rows])
-        c = ctx.centres[rows]
-        raw = raw.clone()
-        if self.blend.on:  # first_order.py
-            v, gv, w = blended_and_gradient(self.robot, q32[rows], p, raw[rows], self.bounds.moving, self.blend)
-            g[rows] = (gv + (1 - w[:, None]) * g[rows].double()).to(g)
-            raw[rows] = v.to(raw)
-        keys = ctx.key(rows, idx[rows])
-        m = ctx.seen.lookup(keys)
-        if self.escape.on:  # where the first pass's escape gave the value: its direction (escape.py)
-            found, direction = ctx.seen.direction(keys)
-            if found.any():
-                raw[rows[found]], g[rows[found]] = m[found].to(raw), direction.to(g)
-        ar, zero = torch.arange(len(rows), device=p.device), torch.zeros(len(rows), dtype=torch.long, device=p.device)
-        lb0, ub0 = self.bounds.fine(c, p[:, None], ar, zero)
-        lb, ub = self.bounds.refine(q32[rows], p[:, None], ar, zero, lb0, ub0)
-        shell = (lb0 == 0) & (ub0 == 0)  # the bound came from the float64 shell test (culling.refine)
-        lifted = (lb > 0) & (lb > m)
-        for sel, upper in ((lifted, False), ((ub < 0) & (ub < m) & ~lifted, True)):
-            if sel.any():
-                g[rows[sel]] = self.bounds.fine_gradient(self.robot, q32[rows[sel]], c[sel], p[sel], upper, exact=shell[sel]).to(g)
-        return g, raw
+        return self._compiled

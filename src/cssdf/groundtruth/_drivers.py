@@ -14,14 +14,17 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ._kernels import TOL, _h, centre, contact_value, fk, free, norm_diff, polish, start_from, touch
+from ._kernels import TOL, _h, centre, contact_value, fk_of, free, norm_diff, polish, start_from, touch
 
 TOP = 3  # coarse contacts that get polished
 BALL_TOP = 16  # candidates whose nearest ball sample starts an extra projection (point term)
 SELF_BALL_TOP = 4  # the same for the self term (measured: more found nothing nearer, docs/groundtruth.md)
 BALL_MAX = 3.0  # rad: ball radius when nothing was found yet
 BALL_MIN = 64  # fewest ball draws, however small the ball
-FAILED = 4  # status: no projection converged (inside a collision: no free configuration verified)
+# status codes (module doc); one definition, read by oracle.py
+OK, LIMIT, UNREACHABLE, EVERYWHERE = 0, 1, 2, 3
+FAILED = 4  # no projection converged (inside a collision: no free configuration verified)
+SELF_DECIDED = 5  # + the self term's status: d_s decided, no contact with p found below it
 POLISH_ITERS = 60  # descent steps of polish(), independent of the projection iterations (polish runs on TOP contacts only: cheap)
 
 
@@ -116,7 +119,7 @@ def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, i
         if lb[k] >= min(threshold, topd[0]):
             break
         s, o = cs[k], co[k]
-        hs = _hash_start(q0, p, s, kr[9], hgrid, offsets, entries, Qh, Ch) if o < 0 else -1
+        hs = _hash_start(q0, p, s, kr.radius, hgrid, offsets, entries, Qh, Ch) if o < 0 else -1
         for e in range(E + 2):
             if e == E + 1:
                 if hs < 0:
@@ -145,7 +148,7 @@ def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, i
         for m in range(n_ball):
             for j in range(J):
                 qs[j] = q0[j] + radius * ball[m, j]
-            fk(qs, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+            fk_of(qs, kr, R, t)
             for k in range(cs.shape[0]):
                 if lb[k] >= radius:
                     continue
@@ -173,9 +176,9 @@ def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, i
 
 @njit(cache=True)
 def collides_everywhere(p, kr):  # pragma: no cover
-    """p held by the root link's spheres at every root-joint angle (``kr[11:18]``:
+    """p held by the root link's spheres at every root-joint angle (the ``sweep_*`` fields of ``kr``:
     ``everywhere.root_sweep_arrays``): each sphere holds p over an open arc of angles; covered circle."""
-    origin, axis, e1, rho, z, radius, phase = kr[11], kr[12], kr[13], kr[14], kr[15], kr[16], kr[17]
+    origin, axis, e1, rho, z, radius, phase = kr.sweep_origin, kr.sweep_axis, kr.sweep_e1, kr.sweep_rho, kr.sweep_z, kr.sweep_radius, kr.sweep_phase
     K = radius.shape[0]
     s = np.empty(2 * K)
     e = np.empty(2 * K)
@@ -212,15 +215,15 @@ def collides_everywhere(p, kr):  # pragma: no cover
 @njit(cache=True)
 def _point_terms(q0, p, kr, lip, reach, root, R, t, c):  # pragma: no cover
     """Candidate spheres for p (those that can reach it), their h at q0, and the inside flags."""
-    body, radius = kr[7], kr[9]
+    body, radius = kr.body, kr.radius
     S = radius.shape[0]
-    fk(q0, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+    fk_of(q0, kr, R, t)
     dp = np.sqrt((p[0] - root[0]) ** 2 + (p[1] - root[1]) ** 2 + (p[2] - root[2]) ** 2)
     h = np.empty(S)
     cand = np.zeros(S, dtype=np.bool_)
     inside, fixed_hit = False, False
     for s in range(S):
-        centre(R, t, body, kr[8], s, c)
+        centre(R, t, body, kr.local, s, c)
         h[s] = np.sqrt((c[0] - p[0]) ** 2 + (c[1] - p[1]) ** 2 + (c[2] - p[2]) ** 2) - radius[s]
         if body[s] < 0:
             fixed_hit = fixed_hit or h[s] < 0
@@ -237,8 +240,8 @@ def _point_terms(q0, p, kr, lip, reach, root, R, t, c):  # pragma: no cover
 
 @njit(cache=True)
 def _self_terms(q0, kr, pairs, pair_lip, lo, hi, R, t, a, b):  # pragma: no cover
-    body, local, radius = kr[7], kr[8], kr[9]
-    fk(q0, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+    body, local, radius = kr.body, kr.local, kr.radius
+    fk_of(q0, kr, R, t)
     NP = pairs.shape[0]
     lb = np.empty(NP)
     inside = False
@@ -319,8 +322,8 @@ _BALL_RAD = np.random.default_rng(20261216).random(INSIDE_BALL)
 @njit(cache=True)
 def _self_free(q, kr, pairs, R, t, c):  # pragma: no cover
     """``q`` (inside the limits) has no overlapping pair: every centre once, the first overlap stops."""
-    body, local, radius = kr[7], kr[8], kr[9]
-    fk(q, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+    body, local, radius = kr.body, kr.local, kr.radius
+    fk_of(q, kr, R, t)
     for s in range(radius.shape[0]):
         centre(R, t, body, local, s, c[s])
     for k in range(pairs.shape[0]):
@@ -337,7 +340,7 @@ def _self_free_ball(q0, kr, pairs, lo, hi, best, iters, qb):  # pragma: no cover
     J = q0.shape[0]
     R = np.empty((J, 3, 3))
     t = np.empty((J, 3))
-    c = np.empty((kr[9].shape[0], 3))
+    c = np.empty((kr.radius.shape[0], 3))
     n = min(_BALL_DIR.shape[0], max(BALL_MIN, int(_BALL_DIR.shape[0] * best)))
     qs = np.empty((n, J))
     dist = np.full(n, np.inf)
@@ -400,16 +403,16 @@ def _point_one(q0, p, kr, lip, reach, root, perts, ball, hash_, iters, cap, thre
     idx, lb, inside, fixed_hit = _point_terms(q0, p, kr, lip, reach, root, R, t, c)
     qb[:] = q0
     if fixed_hit:
-        return -cap, 3
+        return -cap, EVERYWHERE
     if idx.shape[0] == 0:
-        return cap, 2
+        return cap, UNREACHABLE
     if inside:
         starts = _exit_starts(q0, p, kr, idx, lb, free_pert, iters)
         best = _free_best(q0, p, kr, idx, -np.ones(idx.shape[0], dtype=np.int64), False, q0, q0, starts, iters, qb)
-        return (-best, 0) if best < np.inf else (-cap, FAILED)
+        return (-best, OK) if best < np.inf else (-cap, FAILED)
     co = -np.ones(idx.shape[0], dtype=np.int64)
     best = nearest_contact(q0, p, kr, idx, co, lb, lip[idx], min(threshold, cap), pert, ball, hash_, iters, qb, BALL_TOP)
-    return best, (0 if best < min(threshold, cap) else (4 if threshold >= cap else 0))
+    return best, (OK if best < min(threshold, cap) else (FAILED if threshold >= cap else OK))
 
 
 @njit(cache=True)
@@ -432,12 +435,12 @@ def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap, th
             free_c = free_c and lb_c[k] * pair_lip[k] >= 1e-5  # every pair clear: g >= 1e-5 m
         if free_c:
             qb[:] = clip
-            return -norm_diff(clip, q0), 0
+            return -norm_diff(clip, q0), OK
     if inside:
         best = _free_best(q0, np.zeros(3), kr, pairs[:, 0].copy(), pairs[:, 1].copy(), True, lo, hi, pert, iters, qb)
         if best < np.inf and lim >= 0:  # within the limits (faces included): see INSIDE_BALL
             best = _self_free_ball(q0, kr, pairs, lo, hi, best, iters, qb)
-        return (-best, 0) if best < np.inf else (-cap, FAILED)
+        return (-best, OK) if best < np.inf else (-cap, FAILED)
     qb[jlim] = at
     if lim <= threshold:
         threshold = lim
@@ -447,8 +450,8 @@ def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap, th
     best = nearest_contact(q0, np.zeros(3), kr, pairs[:, 0].copy(), co, lb, pair_lip, threshold, pert, ball, hash_, iters, tmp, SELF_BALL_TOP)
     if best < threshold:
         qb[:] = tmp
-        return best, 0
-    return threshold, 1
+        return best, OK
+    return threshold, LIMIT
 
 
 @njit(parallel=True, cache=True)
@@ -521,6 +524,6 @@ def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, per
             else:
                 out_d[m], out_status[m] = dc, sc
                 out_qb[m, :] = qc
-            if sc == 4:
+            if sc == FAILED:
                 # no contact found for p, d_s decided: the retry searches the point term below d_s only
-                out_status[m] = 5 + ss
+                out_status[m] = SELF_DECIDED + ss

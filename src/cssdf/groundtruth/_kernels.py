@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..robots._fk_kernels import centre, fk, fk_upto  # noqa: F401  (re-exported for the drivers)
+from ..robots._fk_kernels import centre, fk_of, fk_upto  # noqa: F401  (re-exported for the drivers)
 
 STEP_CLIP = 0.3  # rad: largest step per iteration
 TOL = 1e-4  # m: a surface is reached when |h| < TOL
@@ -50,7 +50,7 @@ def add_grad(R, t, anc, revolute, axis, b, c, n, sign, g):  # pragma: no cover
 def contact_value(kr, s, o, p, R, t, ci, co):  # pragma: no cover
     """``h`` (o < 0: sphere s vs point p) or ``g_so`` (o >= 0: pair) for frames ``R, t``; the two
     centres are left in ``ci`` and ``co``."""
-    body, local, radius = kr[7], kr[8], kr[9]
+    body, local, radius = kr.body, kr.local, kr.radius
     centre(R, t, body, local, s, ci)
     if o >= 0:
         centre(R, t, body, local, o, co)
@@ -64,7 +64,7 @@ def contact_value(kr, s, o, p, R, t, ci, co):  # pragma: no cover
 @njit(cache=True, inline="always")
 def constraint(q, kr, s, o, p, R, t, ci, co, n, g):  # pragma: no cover
     """Value and gradient of ``h`` (o < 0: sphere s vs point p) or ``g_so`` (o >= 0: pair)."""
-    revolute, axis, body, radius, anc = kr[1], kr[6], kr[7], kr[9], kr[10]
+    revolute, axis, body, radius, anc = kr.revolute, kr.axis, kr.body, kr.radius, kr.ancestors
     value = contact_value(kr, s, o, p, R, t, ci, co)
     d0, d1, d2 = ci[0] - co[0], ci[1] - co[1], ci[2] - co[2]
     dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
@@ -93,14 +93,14 @@ def _dots(g, q, q0):  # pragma: no cover
 @njit(cache=True, inline="always")
 def depth(kr, s, o):  # pragma: no cover
     """How many leading joints place sphere s (and o, a pair's other sphere): ``fk_upto``'s ``n``."""
-    body = kr[7]
+    body = kr.body
     b = body[s] if o < 0 else max(body[s], body[o])
     return b + 1
 
 
 @njit(cache=True, inline="always")
 def _h(q, kr, s, o, p, R, t, ci, co, n, g):  # pragma: no cover
-    fk_upto(q, depth(kr, s, o), kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+    fk_upto(q, depth(kr, s, o), kr.parent, kr.revolute, kr.P_R, kr.P_t, kr.P_K, kr.P_K2, kr.axis, R, t)
     return constraint(q, kr, s, o, p, R, t, ci, co, n, g)
 
 
@@ -220,7 +220,7 @@ def free(q0, start, kr, cs, co_, p, use_limits, lo, hi, iters, out):  # pragma: 
     q = start.copy()
     worst = -np.inf
     for it in range(iters + 1):
-        fk(q, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+        fk_of(q, kr, R, t)
         m = 0
         worst = np.inf
         for k in range(K):
@@ -285,7 +285,7 @@ def free(q0, start, kr, cs, co_, p, use_limits, lo, hi, iters, out):  # pragma: 
         for j in range(J):
             q[j] += scale * (x[j] - q[j])
         if norm2 < 1e-18 and worst >= 0.0:  # a fixed point that is already free: done
-            fk(q, kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+            fk_of(q, kr, R, t)
             worst = np.inf
             for k in range(K):
                 worst = min(worst, contact_value(kr, cs[k], co_[k], p, R, t, ci, cc))

@@ -13,23 +13,23 @@ from numba import njit, prange
 from scipy.ndimage import distance_transform_edt
 
 from ..robots.robot import Robot
-from ._kernels import centre, fk
+from ._kernels import centre, fk_of
 
 
 @njit(parallel=True, cache=True)
 def min_h(Q, kr, p, out_h, out_s):  # pragma: no cover
     """Per configuration, the smallest h_s (sphere vs point p) and its sphere."""
     J = Q.shape[1]
-    S = kr[9].shape[0]
+    S = kr.radius.shape[0]
     for m in prange(Q.shape[0]):
         R = np.empty((J, 3, 3))
         t = np.empty((J, 3))
         c = np.empty(3)
-        fk(Q[m], kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+        fk_of(Q[m], kr, R, t)
         best, arg = np.inf, -1
         for s in range(S):
-            centre(R, t, kr[7], kr[8], s, c)
-            h = np.sqrt((c[0] - p[0]) ** 2 + (c[1] - p[1]) ** 2 + (c[2] - p[2]) ** 2) - kr[9][s]
+            centre(R, t, kr.body, kr.local, s, c)
+            h = np.sqrt((c[0] - p[0]) ** 2 + (c[1] - p[1]) ** 2 + (c[2] - p[2]) ** 2) - kr.radius[s]
             if h < best:
                 best, arg = h, s
         out_h[m], out_s[m] = best, arg
@@ -39,19 +39,19 @@ def min_h(Q, kr, p, out_h, out_s):  # pragma: no cover
 def _self_label(Q, kr, pairs, out):  # pragma: no cover
     """out[m] = configuration m self-collides (some checked pair overlaps)."""
     J = Q.shape[1]
-    S = kr[9].shape[0]
+    S = kr.radius.shape[0]
     for m in prange(Q.shape[0]):
         R = np.empty((J, 3, 3))
         t = np.empty((J, 3))
-        fk(Q[m], kr[0], kr[1], kr[2], kr[3], kr[4], kr[5], kr[6], R, t)
+        fk_of(Q[m], kr, R, t)
         hit = False
         C = np.empty((S, 3))
         for s in range(S):
-            centre(R, t, kr[7], kr[8], s, C[s])
+            centre(R, t, kr.body, kr.local, s, C[s])
         for k in range(pairs.shape[0]):
             i, j = pairs[k, 0], pairs[k, 1]
             d2 = (C[i, 0] - C[j, 0]) ** 2 + (C[i, 1] - C[j, 1]) ** 2 + (C[i, 2] - C[j, 2]) ** 2
-            if d2 < (kr[9][i] + kr[9][j]) ** 2:
+            if d2 < (kr.radius[i] + kr.radius[j]) ** 2:
                 hit = True
                 break
         out[m] = hit

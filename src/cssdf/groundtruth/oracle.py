@@ -24,17 +24,29 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
 
 from .._arrays import as_configurations, as_points
 from ..errors import InvalidInputError, OracleSearchWarning
+from ..robots.kinematic_arrays import KinematicArrays
 from ..robots.robot import Robot
 from . import _drivers
 from .bounds import kinematic_bounds
 from .everywhere import root_sweep_arrays
+
+
+# What the oracle's kernels read (``kr``): the float64 ``KinematicArrays`` fields, then the root link's
+# spheres about the root joint (``sweep_*``: ``everywhere.root_sweep_arrays``), to find points they hold
+# at every root angle, where no free configuration exists. Flat: parallel loops take no nested tuples.
+OracleArrays = NamedTuple("OracleArrays", [*((name, np.ndarray) for name in KinematicArrays._fields),
+                                           *((f"sweep_{name}", np.ndarray) for name in ("origin", "axis", "e1", "rho", "z", "radius", "phase"))])
+
+
+def oracle_arrays(robot) -> OracleArrays:
+    return OracleArrays(*KinematicArrays.from_robot(robot, np.float64), *root_sweep_arrays(robot))
 
 
 @dataclass(frozen=True)
@@ -71,25 +83,7 @@ class Oracle:
     def __init__(self, robot: Robot, config: OracleConfig | None = None, spatial_hash=None) -> None:
         self.robot = robot
         self.config = config or OracleConfig()
-        from ..robots._fast_spheres import chain_arrays
-
-        parent, revolute, P_R, P_t, P_K, P_K2, axis = chain_arrays(robot.chain, np.float64)
-        self.kr = (
-            parent,
-            revolute,
-            P_R,
-            P_t,
-            P_K,
-            P_K2,
-            axis,
-            robot.sphere_body.numpy().astype(np.int64),
-            np.array(robot.sphere_local, dtype=np.float64),  # a writable copy: numba types read-only arrays apart
-            robot.sphere_radius.double().numpy(),
-            robot.chain.ancestors(),
-            # kr[11:18]: the root link's spheres about the root joint, to find points they hold at every
-            # root angle, where no free configuration exists (flat: parallel loops take no nested tuples)
-            *root_sweep_arrays(robot),
-        )
+        self.kr = oracle_arrays(robot)
         self.bounds = kinematic_bounds(robot)
         self.cap = robot.cspace.cap
         self.lo, self.hi = robot.lower.double().numpy(), robot.upper.double().numpy()
@@ -145,7 +139,7 @@ class Oracle:
         """Run ``fn``; samples whose point got no contact (status 4) run again with the wide ball."""
         q = np.ascontiguousarray(q, dtype=np.float64)
         d, qb, st = fn(q, p3, self.ball)
-        redo = np.flatnonzero(st == 4)
+        redo = np.flatnonzero(st == _drivers.FAILED)
         if len(redo):
             d2, qb2, st2 = fn(np.ascontiguousarray(q[redo]), np.ascontiguousarray(p3[redo]), self.wide_ball)
             d[redo], qb[redo], st[redo] = d2, qb2, st2

@@ -11,48 +11,33 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ._fk_kernels import centre, fk
+from ._fk_kernels import centre, fk_of
 
 
 @njit(cache=True, inline="always")
-def _one(qb, parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, radius, out_b):  # pragma: no cover
+def _one(qb, kin, out_b):  # pragma: no cover
     J = qb.shape[0]
     R = np.empty((J, 3, 3), dtype=qb.dtype)
     t = np.empty((J, 3), dtype=qb.dtype)
     c = np.empty(3, dtype=qb.dtype)
-    fk(qb, parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t)
-    for s in range(body.shape[0]):
-        centre(R, t, body, local, s, c)
-        out_b[s, 0], out_b[s, 1], out_b[s, 2], out_b[s, 3] = c[0], c[1], c[2], radius[s]
+    fk_of(qb, kin, R, t)
+    for s in range(kin.body.shape[0]):
+        centre(R, t, kin.body, kin.local, s, c)
+        out_b[s, 0], out_b[s, 1], out_b[s, 2], out_b[s, 3] = c[0], c[1], c[2], kin.radius[s]
 
 
 @njit(parallel=True, cache=True)
-def sphere_kernel(q, parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, radius, out):  # pragma: no cover
+def sphere_kernel(q, kin, out):  # pragma: no cover
+    """``out (B, S, 4)``: every sphere's centre and radius at ``q (B, dof)``; ``kin`` a ``KinematicArrays``."""
     for b in prange(q.shape[0]):
-        _one(q[b], parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, radius, out[b])
+        _one(q[b], kin, out[b])
 
 
 @njit(cache=True)
-def sphere_kernel_serial(q, parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, radius, out):  # pragma: no cover
+def sphere_kernel_serial(q, kin, out):  # pragma: no cover
     """Small batches (a query's few configurations): no thread start-up."""
     for b in range(q.shape[0]):
-        _one(q[b], parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, radius, out[b])
-
-
-def chain_arrays(chain, dtype) -> tuple[np.ndarray, ...]:
-    """The chain's constants in the kernel's layout."""
-    J = chain.dof
-    P_R = np.stack([j.T_parent_joint[:3, :3] for j in chain.joints]).astype(dtype)
-    P_t = np.stack([j.T_parent_joint[:3, 3] for j in chain.joints]).astype(dtype)
-    axis = np.stack([np.asarray(j.axis, float) for j in chain.joints]).astype(dtype)
-    K = np.zeros((J, 3, 3))
-    for i, a in enumerate(axis.astype(float)):
-        K[i] = [[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]]
-    P_K = np.einsum("jab,jbc->jac", P_R.astype(float), K)
-    P_K2 = np.einsum("jab,jbc->jac", P_K, K)
-    parent = np.array([j.parent for j in chain.joints], dtype=np.int64)
-    revolute = np.array([j.kind == "revolute" for j in chain.joints])
-    return parent, revolute, P_R, P_t, P_K.astype(dtype), P_K2.astype(dtype), axis
+        _one(q[b], kin, out[b])
 
 
 @njit(parallel=True, cache=True)

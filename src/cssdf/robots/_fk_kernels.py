@@ -1,7 +1,9 @@
 """Compiled per-configuration kinematics shared by the sphere kernel and the oracle (numba).
 
-``fk`` fills every joint frame (``R (J, 3, 3)``, ``t (J, 3)``) of one configuration; ``centre`` maps
-sphere s's local centre to the base frame. Works for float32 and float64 ``q``.
+``fk`` fills every joint frame (``R (J, 3, 3)``, ``t (J, 3)``) of one configuration (``fk_of`` from a
+``KinematicArrays`` pack); ``centre`` maps sphere s's local centre to the base frame; ``column`` and
+``jacobians`` give the Jacobian columns of points rigidly on the chain. ``fk`` and ``centre`` work for
+float32 and float64 ``q``.
 """
 
 from __future__ import annotations
@@ -56,3 +58,49 @@ def centre(R, t, body, local, s, out):  # pragma: no cover
     else:
         for a in range(3):
             out[a] = R[b, a, 0] * local[s, 0] + R[b, a, 1] * local[s, 1] + R[b, a, 2] * local[s, 2] + t[b, a]
+
+
+@njit(cache=True, inline="always")
+def fk_of(q, kin, R, t):  # pragma: no cover
+    """``fk`` with the chain of a ``KinematicArrays`` pack (robots/kinematic_arrays.py)."""
+    fk(q, kin.parent, kin.revolute, kin.P_R, kin.P_t, kin.P_K, kin.P_K2, kin.axis, R, t)
+
+
+@njit(cache=True, inline="always")
+def axis_world(R, axis, j, out):  # pragma: no cover
+    for a in range(3):
+        out[a] = R[j, a, 0] * axis[j, 0] + R[j, a, 1] * axis[j, 1] + R[j, a, 2] * axis[j, 2]
+
+
+@njit(cache=True, inline="always")
+def column(R, t, axis, revolute, j, c, col):  # pragma: no cover
+    """Column j of a point's Jacobian (the point c rigidly on a body that joint j moves):
+    ``a_j x (c - o_j)`` revolute, ``a_j`` prismatic (a_j: the joint axis in the base frame)."""
+    aw = np.zeros(3, dtype=np.float32)
+    axis_world(R, axis, j, aw)
+    if revolute[j]:
+        l0, l1, l2 = c[0] - t[j, 0], c[1] - t[j, 1], c[2] - t[j, 2]
+        col[0], col[1], col[2] = aw[1] * l2 - aw[2] * l1, aw[2] * l0 - aw[0] * l2, aw[0] * l1 - aw[1] * l0
+    else:
+        col[0], col[1], col[2] = aw[0], aw[1], aw[2]
+
+
+@njit(cache=True)
+def jacobians(cm, moving, moves, R, t, axis, revolute, Jm):  # pragma: no cover
+    """``Jm (S_moving, dof, 3)``: every moving sphere centre's Jacobian columns (0 where j does not move it)."""
+    J = Jm.shape[1]
+    aw = np.empty((J, 3), dtype=np.float32)  # the joint axes in the base frame, once
+    for j in range(J):
+        for a in range(3):
+            aw[j, a] = R[j, a, 0] * axis[j, 0] + R[j, a, 1] * axis[j, 1] + R[j, a, 2] * axis[j, 2]
+    for s in range(cm.shape[0]):
+        for j in range(J):
+            if not moves[moving[s], j]:
+                Jm[s, j, 0], Jm[s, j, 1], Jm[s, j, 2] = 0.0, 0.0, 0.0
+            elif revolute[j]:
+                l0, l1, l2 = cm[s, 0] - t[j, 0], cm[s, 1] - t[j, 1], cm[s, 2] - t[j, 2]
+                Jm[s, j, 0] = aw[j, 1] * l2 - aw[j, 2] * l1
+                Jm[s, j, 1] = aw[j, 2] * l0 - aw[j, 0] * l2
+                Jm[s, j, 2] = aw[j, 0] * l1 - aw[j, 1] * l0
+            else:
+                Jm[s, j, 0], Jm[s, j, 1], Jm[s, j, 2] = aw[j, 0], aw[j, 1], aw[j, 2]

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import os
-import warnings
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from ..errors import RobotModelError, UnknownRobotError
+from ..errors import MissingFileError, RobotModelError, UnknownRobotError
 from .planar import planar2
 from .robot import Robot, RobotDescription, sphere_pairs
 from .._io import file_sha256
@@ -71,8 +70,7 @@ def load_robot(
 ) -> Robot:
     """A registered robot (``"planar2"``, ``"panda"``) or a robot built from a URDF path.
 
-    For a URDF without ``spheres``, spheres are fitted to its collision meshes on the fly (seconds; save
-    them once with ``cssdf spherize`` and pass the file instead).
+    A URDF needs its sphere file (``spheres``): fit it once with ``cssdf spherize`` (geometry/spherize.py).
     """
     key = str(name_or_urdf)
     if key in REGISTRY:
@@ -93,14 +91,12 @@ def robot_from_urdf(
     sr = read_srdf(srdf)
     name = name or Path(urdf).stem
     if spheres is None:
-        from ..geometry.spherize import fit_link_spheres
-
-        warnings.warn(f"no sphere file for {name}: fitting spheres now (save them with `cssdf spherize`)", stacklevel=2)
-        per_link = fit_link_spheres(um).spheres
-        sha = ""
-    else:
-        per_link = read_spheres(spheres)
-        sha = file_sha256(spheres)
+        # spheres are the robot's collision model, and checkpoints are checked against their file's hash:
+        # they are fitted once, by the geometry stage, and saved, not refitted silently at every load
+        raise MissingFileError(f"robot '{name}' has no sphere file: fit one with `cssdf spherize {urdf} --out {name}_spheres.yaml` "
+                               f"and pass spheres='{name}_spheres.yaml'")
+    per_link = read_spheres(spheres)
+    sha = file_sha256(spheres)
     link_index = {link.name: i for i, link in enumerate(um.links)}
     sphere_link, local, radius = [], [], []
     for link, rows in per_link.items():

@@ -12,6 +12,7 @@ from .._arrays import as_configurations
 from ..errors import RobotModelError
 from .chain import Chain
 from .cspace import CSpace
+from .kinematic_arrays import KinematicArrays
 
 
 @dataclass(frozen=True)
@@ -166,21 +167,15 @@ class Robot:
 
     def _spheres_compiled(self, q: torch.Tensor) -> torch.Tensor:
         """``(B, S, 4)`` from the numba kernel (no autograd; same numbers as the torch path)."""
-        from ._fast_spheres import chain_arrays, sphere_kernel, sphere_kernel_serial
+        from ._fast_spheres import sphere_kernel, sphere_kernel_serial
 
         dt = np.float64 if q.dtype == torch.float64 else np.float32
         key = ("compiled", dt)
         if key not in self._cache:
-            self._cache[key] = (
-                chain_arrays(self.chain, dt),
-                self.sphere_body.numpy().astype(np.int64),
-                self.sphere_local.astype(dt),
-                self.sphere_radius.numpy().astype(dt),
-            )
-        arrays, body, local, radius = self._cache[key]
+            self._cache[key] = KinematicArrays.from_robot(self, dt)
         qn = np.ascontiguousarray(q.detach().numpy())
         out = np.empty((qn.shape[0], self.num_spheres, 4), dtype=dt)
-        (sphere_kernel if qn.shape[0] >= 64 else sphere_kernel_serial)(qn, *arrays, body, local, radius, out)
+        (sphere_kernel if qn.shape[0] >= 64 else sphere_kernel_serial)(qn, self._cache[key], out)
         return torch.from_numpy(out)
 
     def sphere_jacobian(self, q: Any) -> Any:

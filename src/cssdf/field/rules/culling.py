@@ -10,21 +10,47 @@ call a point on a sphere's surface clear of it.
 
 Two levels keep it cheap for 1e5 points: each link's spheres sit inside one bounding sphere (radius
 ``R_g``, speed bound ``max lip``), whose gap over speed bounds every member's from below; only points
-that this coarse bound cannot dismiss get the per-sphere bound.
+that this coarse bound cannot dismiss get the per-sphere bound. A query evaluates the ``FIRST_ROUND``
+points of smallest coarse bound first; they bound the answer from above, and the rest is culled
+against that.
+
+Both engines' forms live here: ``CullingBounds`` (torch) and the numba functions below it, named after
+the method they mirror (``fine`` / ``fine_nb``); ``CullingBounds.arrays()`` packs what the numba side reads.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import torch
+from numba import njit
 
-from ..groundtruth.bounds import kinematic_bounds
+from ..._arrays import contiguous_f32
+from ...groundtruth.bounds import kinematic_bounds
+from ...robots._fk_kernels import centre, column, fk_of
+from .first_order import unit_towards
 
 
 # m: gaps this small count as touching, so float32 geometry can never call a touching point clear
 # (or a grazing one held). Measured float32 sphere-centre error vs float64: <= 2.6e-7 m Panda, 9.4e-7 m
 # planar2 over 2e4 configurations (tests/field/test_certified_signs.py keeps it below GAP_TOL / 10).
 GAP_TOL = 1e-5
+FIRST_ROUND = 16  # points of smallest coarse bound evaluated first (both engines)
+
+
+class CullingArrays(NamedTuple):
+    """The bounds as the compiled kernel reads them: the moving spheres' indices ``moving (S_m,)``,
+    ``radius`` and ``inv_lip (S_m,)``; ``group_of (S_m,)`` each one's link group, whose bounding sphere has
+    ``group_radius`` and ``group_inv_lip (G,)``; ``gap_tol``."""
+
+    moving: np.ndarray
+    radius: np.ndarray
+    inv_lip: np.ndarray
+    group_of: np.ndarray
+    group_radius: np.ndarray
+    group_inv_lip: np.ndarray
+    gap_tol: np.float32
 
 
 class CullingBounds:
@@ -46,6 +72,13 @@ class CullingBounds:
         self._member = torch.zeros(len(groups), len(moving))
         for k, g in enumerate(groups):
             self._member[k, g] = 1.0 / len(g)  # group centre = mean of its (rigidly attached) centres
+
+    def arrays(self) -> CullingArrays:
+        group_of = np.zeros(len(self.moving), dtype=np.int64)
+        for k, members in enumerate(self.groups):
+            group_of[members.cpu().numpy()] = k
+        return CullingArrays(self.moving.cpu().numpy().astype(np.int64), contiguous_f32(self.radius), contiguous_f32(self.inv_lip), group_of,
+                             contiguous_f32(self.group_radius), contiguous_f32(self.group_inv_lip), np.float32(GAP_TOL))
 
     def to(self, device) -> "CullingBounds":
         for k in ("moving", "radius", "inv_lip", "group_radius", "group_inv_lip", "_member"):
@@ -109,3 +142,98 @@ class CullingBounds:
         rows = torch.arange(len(q))
         n = diff[rows, s] / dist[rows, s, None].clamp_min(1e-12)
         return (-(n[:, None, :] @ J[rows, s])[:, 0] * self.inv_lip.double()[s, None]).to(q.dtype)
+
+
+# ------------------------------------------------------------------ the compiled twins (numba)
+@njit(cache=True, inline="always")
+def bound_nb(p, c, radius, inv_lip, gap_tol):  # pragma: no cover
+    """``min_k max(|p - c_k| - r_k - tol, 0) / lip_k`` over the spheres (or link spheres) ``c``, and
+    the k that gives it."""
+    best, arg = np.float32(np.inf), 0
+    for k in range(c.shape[0]):
+        d2 = np.float32(0.0)
+        for a in range(p.shape[0]):
+            d2 += (p[a] - c[k, a]) ** 2
+        gap = np.sqrt(d2) - (radius[k] + gap_tol)
+        v = (gap if gap > 0 else np.float32(0.0)) * inv_lip[k]
+        if v < best:
+            best, arg = v, k
+    return best, arg
+
+
+@njit(cache=True)
+def fine_nb(p, c, radius, inv_lip, gap_tol):  # pragma: no cover
+    """The per-sphere ``LB = min_k max(|p - c_k| - (r_k + tol), 0) / lip_k`` and ``UB = min_k
+    min(|p - c_k| - (r_k - tol), 0) / lip_k`` (``CullingBounds.fine``), with the k of each."""
+    lb, k_lb, ub, k_ub = np.float32(np.inf), 0, np.float32(0.0), 0
+    for k in range(c.shape[0]):
+        d2 = np.float32(0.0)
+        for a in range(p.shape[0]):
+            d2 += (p[a] - c[k, a]) ** 2
+        dist = np.sqrt(d2)
+        gap = dist - (radius[k] + gap_tol)
+        v = (gap if gap > 0 else np.float32(0.0)) * inv_lip[k]
+        if v < lb:
+            lb, k_lb = v, k
+        gap = dist - (radius[k] - gap_tol)
+        v = (gap if gap < 0 else np.float32(0.0)) * inv_lip[k]
+        if v < ub:
+            ub, k_ub = v, k
+    return lb, k_lb, ub, k_ub
+
+
+@njit(cache=True)
+def link_centres_nb(cm, group_of, n_groups):  # pragma: no cover
+    """Centres of the per-link bounding spheres: the mean of each link's (rigidly attached) centres."""
+    gc = np.zeros((n_groups, 3), dtype=np.float32)
+    count = np.zeros(n_groups, dtype=np.float32)
+    for k in range(cm.shape[0]):
+        count[group_of[k]] += 1
+        for a in range(3):
+            gc[group_of[k], a] += cm[k, a]
+    for g in range(n_groups):
+        for a in range(3):
+            gc[g, a] /= count[g]
+    return gc
+
+
+@njit(cache=True)
+def fine_gradient_nb(p, cm, s, inv_lip, moving, kin, R, t, g_out):  # pragma: no cover
+    """``dLB/dq = -n^T J_s / lip_s`` for the moving sphere s that gives a nonzero bound (LB or UB: both
+    are ``(|p - c_s| - r_s -+ tol) / lip_s`` there; n: unit vector c_s -> p; ``CullingBounds.fine_gradient``)."""
+    dim = p.shape[0]
+    n = np.zeros(3, dtype=np.float32)
+    unit_towards(p, cm, s, n)
+    col = np.zeros(3, dtype=np.float32)
+    for j in range(g_out.shape[0]):
+        g_out[j] = 0.0
+        if not kin.moves[moving[s], j]:
+            continue
+        column(R, t, kin.axis, kin.revolute, j, cm[s], col)
+        acc = np.float32(0.0)
+        for a in range(dim):
+            acc += n[a] * col[a]
+        g_out[j] = -acc * inv_lip[s]
+
+
+@njit(cache=True)
+def centres64_nb(q, kin64, out):  # pragma: no cover
+    """Every sphere's centre ``out (S, 3)`` in float64 at the float32 configuration ``q`` (the GAP_TOL
+    shell is decided in float64: ``CullingBounds.refine``, self_bounds.py); ``kin64`` the float64
+    ``KinematicArrays``."""
+    J = q.shape[0]
+    R = np.empty((J, 3, 3))
+    t = np.empty((J, 3))
+    fk_of(q.astype(np.float64), kin64, R, t)
+    for k in range(kin64.body.shape[0]):
+        centre(R, t, kin64.body, kin64.local, k, out[k])
+
+
+@njit(cache=True, inline="always")
+def moving_rows_nb(c64, moving, dim):  # pragma: no cover
+    """The moving spheres' rows of ``c64``, first ``dim`` coordinates."""
+    out = np.empty((moving.shape[0], dim))
+    for k in range(moving.shape[0]):
+        for a in range(dim):
+            out[k, a] = c64[moving[k], a]
+    return out

@@ -1,7 +1,7 @@
 """Ship a trained model inside the package: held-out metrics into its JSON, then copy it to
 ``cssdf/field/pretrained/<name>/``.
 
-    python -m cssdf.experiments.ship --model models/panda --name panda --test data/panda_test data/panda_test_balanced
+    python -m cssdf.build.ship --model models/panda --name panda --test data/panda_test data/panda_test_balanced
 
 Two kinds of metrics per test set: ``network`` (the raw CSSDF-Net, as `cssdf eval` prints) and
 ``field`` (what `DistanceField.query` answers: the network closed with its own self term and corrected
@@ -20,8 +20,8 @@ import torch
 
 from ..data.dataset import ShardDataset
 from ..field.distance_field import DistanceField
-from ..field.escape import Escape
-from ..field.first_order import Blend
+from ..field.rules.escape import Escape
+from ..field.rules.first_order import Blend
 from ..field.pretrained import PRETRAINED_DIR
 from ..net.checkpoint import check_robot, load_checkpoint, read_meta, save_checkpoint
 from ..net.metrics import evaluate, metrics_from_predictions
@@ -194,14 +194,14 @@ def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str,
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m cssdf.experiments.ship")
+    p = argparse.ArgumentParser(prog="python -m cssdf.build.ship")
     p.add_argument("--model", required=True)
     p.add_argument("--name", required=True)
     p.add_argument("--test", nargs="+", default=[])
     p.add_argument("--reason", default="")
     p.add_argument("--val", help="validation folder on which the first-order blend and the escape estimate are chosen (else the model's own, or off)")
     args = p.parse_args(argv)
-    command = "python -m cssdf.experiments.ship " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
+    command = "python -m cssdf.build.ship " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
     print(f"shipped to {ship(args.model, args.name, args.test, args.reason, command, args.val)}")
     return 0
 

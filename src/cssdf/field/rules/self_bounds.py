@@ -17,17 +17,43 @@ checked sphere pair k, its gap ``g_k = |c_a - c_b| - r_a - r_b`` and speed bound
 
 The field clamps its network self term into this interval: the true value lies in it, so the clamp
 only moves the estimate toward it, and the sign of the self term becomes exactly the sphere model's.
+
+Both engines' forms live here: ``SelfBounds`` (torch) and the numba functions below it
+(``interval_nb``, ``gradient_nb``, ``clip_free_nb``); ``SelfBounds.arrays()`` packs what they read. Each
+end of the interval is reported as a kind (``NONE``, ``FACE``, ``BOX``, ``PAIR``) and an argument: for
+``FACE`` the face ``2 * joint + side`` (side 0 the lower limit, 1 the upper), for ``PAIR`` the pair's row.
 """
 
 from __future__ import annotations
 
-import torch
+from typing import NamedTuple
 
-from ..groundtruth.bounds import kinematic_bounds
+import numpy as np
+import torch
+from numba import njit
+
+from ...groundtruth.bounds import kinematic_bounds
+from ...robots._fk_kernels import centre, column, fk_of
+from ..._arrays import contiguous_f32
 from .culling import GAP_TOL
 
 # which bound gives an end of the interval (``gradient`` needs it)
 NONE, FACE, BOX, PAIR = 0, 1, 2, 3
+# rad: a network self term moved by more than this (float32 round-off of two evaluations) was clamped
+# to an end of the interval, whose gradient is then the answer's
+CLAMPED = 1e-5
+
+
+class SelfArrays(NamedTuple):
+    """The checked sphere pairs ``pi, pj (K,)``, their ``radius_sum`` and ``inv_pair_lip (K,)``, and the
+    joint limits ``lower, upper (dof,)``, as the compiled kernel reads them."""
+
+    pi: np.ndarray
+    pj: np.ndarray
+    radius_sum: np.ndarray
+    inv_pair_lip: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
 
 
 class SelfBounds:
@@ -40,16 +66,20 @@ class SelfBounds:
         self.lower, self.upper = robot.lower.float().clone(), robot.upper.float().clone()
         self.cap = float(cap)
 
+    def arrays(self) -> SelfArrays:
+        return SelfArrays(self.i.cpu().numpy().astype(np.int64), self.j.cpu().numpy().astype(np.int64), contiguous_f32(self.radius_sum),
+                          contiguous_f32(self.inv_pair_lip), contiguous_f32(self.lower), contiguous_f32(self.upper))
+
     def to(self, device) -> "SelfBounds":
         for k in ("i", "j", "radius_sum", "inv_pair_lip", "lower", "upper"):
             setattr(self, k, getattr(self, k).to(device))
         return self
 
     def _pieces(self, q: torch.Tensor, centres: torch.Tensor):
-        """Per configuration: ``lim``, ``face`` (side * dof + joint; side 0 lower, 1 upper), the box
-        distance, the pair bounds ``-`` / ``+`` tolerance and their pairs."""
+        """Per configuration: ``lim``, ``face`` (2 * joint + side), the box distance, the pair bounds
+        ``-`` / ``+`` tolerance and their pairs."""
         lo, hi = self.lower.to(q), self.upper.to(q)
-        to_face = torch.cat([q - lo, hi - q], -1)  # (B, 2 dof): side 0 lower, 1 upper
+        to_face = torch.stack([q - lo, hi - q], -1).flatten(-2)  # (B, 2 dof): face 2 * joint + side
         lim, face = to_face.min(-1)
         box = torch.linalg.vector_norm(q - torch.minimum(torch.maximum(q, lo), hi), dim=-1)
         if self.i.numel():
@@ -115,7 +145,7 @@ class SelfBounds:
         g = q.new_zeros(M, dof)
         rows = torch.arange(M, device=q.device)
         f = kind == FACE
-        g[rows[f], (face % dof)[f]] = torch.where(face < dof, 1.0, -1.0).to(q)[f]  # d(q - lo)/dq = +1, d(hi - q)/dq = -1
+        g[rows[f], (face // 2)[f]] = torch.where(face % 2 == 0, 1.0, -1.0).to(q)[f]  # d(q - lo)/dq = +1, d(hi - q)/dq = -1
         b = kind == BOX
         if b.any():
             d = q[b] - torch.minimum(torch.maximum(q[b], self.lower.to(q)), self.upper.to(q))
@@ -131,3 +161,108 @@ class SelfBounds:
             n = diff / torch.linalg.vector_norm(diff, dim=-1, keepdim=True).clamp_min(1e-12)
             g[pr] = ((n[:, None, :] @ (J[m, ia] - J[m, ib]))[:, 0] * self.inv_pair_lip.to(q.device).double()[kk, None]).to(q)
         return g
+
+
+# ------------------------------------------------------------------ the compiled twins (numba)
+@njit(cache=True)
+def interval_nb(q, call, selfb, dim, cap, gap_tol, out):  # pragma: no cover
+    """``SelfBounds.interval`` -> ``lo, hi``, from every sphere's centre ``call (S, 3)``; ``out`` (int64,
+    4) receives how each end is given: ``kind_lo, kind_hi`` and ``arg_lo, arg_hi`` (module doc)."""
+    pi, pj, rsum, inv_pl, q_lo, q_hi = selfb.pi, selfb.pj, selfb.radius_sum, selfb.inv_pair_lip, selfb.lower, selfb.upper
+    J = q.shape[0]
+    lim, face, box2 = np.float32(np.inf), 0, np.float32(0.0)
+    for j in range(J):
+        if q[j] - q_lo[j] < lim:
+            lim, face = q[j] - q_lo[j], 2 * j
+        if q_hi[j] - q[j] < lim:
+            lim, face = q_hi[j] - q[j], 2 * j + 1
+        e = max(q_lo[j] - q[j], q[j] - q_hi[j], np.float32(0.0))
+        box2 += e * e
+    minus, k_minus, plus, k_plus = np.float32(np.inf), 0, np.float32(np.inf), 0
+    for k in range(pi.shape[0]):
+        d2 = np.float32(0.0)
+        for c in range(dim):
+            d2 += (call[pi[k], c] - call[pj[k], c]) ** 2
+        g = np.sqrt(d2) - rsum[k]
+        if (g - gap_tol) * inv_pl[k] < minus:
+            minus, k_minus = (g - gap_tol) * inv_pl[k], k
+        if (g + gap_tol) * inv_pl[k] < plus:
+            plus, k_plus = (g + gap_tol) * inv_pl[k], k
+    if lim < 0:
+        hi, out[1], out[3] = -np.sqrt(box2), BOX, 0
+    elif plus < 0:
+        hi, out[1], out[3] = plus, PAIR, k_plus
+    else:
+        hi, out[1], out[3] = lim, FACE, face
+    if lim >= 0 and minus > 0:
+        lo, out[0], out[2] = (lim, FACE, face) if lim <= minus else (minus, PAIR, k_minus)
+    else:
+        lo, out[0], out[2] = np.float32(-cap), NONE, 0
+    return lo, hi
+
+
+@njit(cache=True)
+def gradient_nb(q, R, t, kin, selfb, dim, kind, arg, g_out):  # pragma: no cover
+    """The derivative of the interval end ``(kind, arg)`` (``SelfBounds.gradient``)."""
+    axis, revolute, body, local, moves = kin.axis, kin.revolute, kin.body, kin.local, kin.moves
+    pi, pj, inv_pl, q_lo, q_hi = selfb.pi, selfb.pj, selfb.inv_pair_lip, selfb.lower, selfb.upper
+    J = q.shape[0]
+    for j in range(J):
+        g_out[j] = 0.0
+    if kind == FACE:  # d(q_j - lo_j)/dq_j = +1, d(hi_j - q_j)/dq_j = -1
+        g_out[arg // 2] = 1.0 if arg % 2 == 0 else -1.0
+    elif kind == BOX:
+        e = np.empty(J, dtype=np.float32)
+        n2 = np.float32(0.0)
+        for j in range(J):
+            e[j] = q[j] - min(max(q[j], q_lo[j]), q_hi[j])
+            n2 += e[j] * e[j]
+        n = max(np.sqrt(n2), np.float32(1e-12))
+        for j in range(J):
+            g_out[j] = -e[j] / n
+    elif kind == PAIR:
+        a, b = np.empty(3, dtype=np.float32), np.empty(3, dtype=np.float32)
+        centre(R, t, body, local, pi[arg], a)
+        centre(R, t, body, local, pj[arg], b)
+        n = np.zeros(3, dtype=np.float32)
+        norm = np.float32(0.0)
+        for c in range(dim):
+            n[c] = a[c] - b[c]
+            norm += n[c] * n[c]
+        norm = max(np.sqrt(norm), np.float32(1e-12))
+        ca, cb = np.zeros(3, dtype=np.float32), np.zeros(3, dtype=np.float32)
+        for j in range(J):
+            ma, mb = moves[pi[arg], j], moves[pj[arg], j]
+            if ma:
+                column(R, t, axis, revolute, j, a, ca)
+            if mb:
+                column(R, t, axis, revolute, j, b, cb)
+            acc = np.float32(0.0)
+            for c in range(dim):
+                acc += n[c] * ((ca[c] if ma else np.float32(0.0)) - (cb[c] if mb else np.float32(0.0)))
+            g_out[j] = acc / norm * inv_pl[arg]
+
+
+@njit(cache=True)
+def clip_free_nb(q, kin, selfb, dim, gap_tol):  # pragma: no cover
+    """q outside the limits and ``clip(q)`` free of self-collision (every pair clear by gap_tol): then
+    ``d_s = -|q - clip(q)|`` exactly (``SelfBounds._clip_free``)."""
+    body, local = kin.body, kin.local
+    pi, pj, rsum, q_lo, q_hi = selfb.pi, selfb.pj, selfb.radius_sum, selfb.lower, selfb.upper
+    J = q.shape[0]
+    clip = np.empty(J, dtype=np.float32)
+    for j in range(J):
+        clip[j] = min(max(q[j], q_lo[j]), q_hi[j])
+    R = np.empty((J, 3, 3), dtype=np.float32)
+    t = np.empty((J, 3), dtype=np.float32)
+    fk_of(clip, kin, R, t)
+    a, b = np.empty(3, dtype=np.float32), np.empty(3, dtype=np.float32)
+    for k in range(pi.shape[0]):
+        centre(R, t, body, local, pi[k], a)
+        centre(R, t, body, local, pj[k], b)
+        d2 = np.float32(0.0)
+        for c in range(dim):
+            d2 += (a[c] - b[c]) ** 2
+        if not np.sqrt(d2) - rsum[k] > gap_tol:
+            return False
+    return True

@@ -1,4 +1,17 @@
-"""Compiled escape estimate of the point term for a point a sphere holds (escape.py).
+"""Escape estimate of the point term where a sphere holds the point (docs/query.md, "Escape estimate").
+
+Inside the robot the network is at its weakest (held-out Panda points a sphere holds, within the
+joint limits: gradient similarity 0.69, against 0.97 for free points), and there the answer has a
+geometric certificate of its own: any configuration ``q_f`` in which no sphere holds p gives
+``d_c(q, p) >= -|q - q_f|``. the search below ``EscapeSolver`` looks for the nearest such ``q_f`` by SQP on the
+projection problem; where it converges, the field answers ``min(-|q - q_f|, UB)`` (UB: culling.py's
+certified upper bound) with the unit gradient towards ``q_f``, the value's derivative there. Where it
+does not converge within the iterations the network answers as before.
+
+One implementation (numba, CPU): the escape runs only for pairs a sphere holds, a handful per
+configuration in practice, so the torch engine sends those pairs to it too, from any device.
+
+The search (below ``EscapeSolver``): Compiled escape estimate of the point term for a point a sphere holds (escape.py).
 
 From ``q0`` (p inside the robot's sphere model), sequential quadratic programming on the projection
 problem ``min |q - q0|^2  s.t.  h_s(q) >= target`` for every moving sphere s, ``h_s = |p - c_s(q)| - r_s``,
@@ -10,15 +23,95 @@ where no moving sphere holds p (``h_s >= accept``, a float32-safe margin above 0
 free configuration, so ``-|q0 - q*|`` is a certified lower bound of ``d_c``, and at a KKT point the
 value's derivative is the unit vector ``(q* - q0) / |q* - q0|`` (envelope theorem), returned as the
 gradient. Unconverged runs (cycles between active sets, deep points near the iteration limit) report
-nothing, and the network answers."""
+nothing, and the network answers.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import NamedTuple
+
 import numpy as np
+import torch
 from numba import njit
 
-from ..robots._fk_kernels import centre, fk
-from ._cpu_first_order import jacobians
+from ..._config import meta_section
+from ...errors import InvalidInputError
+from ...robots._fk_kernels import centre, fk_of, jacobians
+from ...robots.kinematic_arrays import KinematicArrays
+from .culling import GAP_TOL
+
+TARGET = 2.0 * GAP_TOL  # m: the SQP aims this far outside every sphere ...
+ACCEPT = GAP_TOL  # ... and an iterate counts as free at this gap (float32 centres err by < GAP_TOL / 10)
+
+
+class EscapeParams(NamedTuple):
+    """What the compiled search reads: ``iterations`` (0: off), ``step`` (rad), ``target`` / ``accept``
+    (m) and the extended joint box ``lo, hi (dof,)`` it stays inside."""
+
+    iterations: int
+    step: float
+    target: float
+    accept: float
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+@dataclass(frozen=True)
+class Escape:
+    """``iterations``: SQP steps (0: off, the default); ``step``: the largest step, rad. A model's JSON
+    holds the values chosen for it on validation data (``build/ship.py``)."""
+
+    iterations: int = 0
+    step: float = 0.6
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.iterations, int) and self.iterations >= 0) or not self.step > 0:
+            raise InvalidInputError(f"escape needs iterations >= 0 (an int) and step > 0, got {self}")
+
+    @classmethod
+    def from_meta(cls, meta: dict) -> "Escape":
+        doc = meta_section(meta, "escape", {"iterations": int, "step": (int, float)}, "iterations (int) and step (number)")
+        return cls(**doc) if doc else cls()
+
+    def to_dict(self) -> dict:
+        return {"iterations": self.iterations, "step": self.step}
+
+    @property
+    def on(self) -> bool:
+        return self.iterations > 0
+
+    def params(self, robot) -> EscapeParams:
+        cs = robot.cspace
+        return EscapeParams(int(self.iterations), float(self.step), float(TARGET), float(ACCEPT),
+                            cs.extended_lower.astype(np.float32), cs.extended_upper.astype(np.float32))
+
+
+class EscapeSolver:
+    """The robot's kinematics in the kernel's layout, packed once; ``__call__`` for pairs."""
+
+    def __init__(self, robot, moving: torch.Tensor) -> None:
+        self.robot = robot
+        self.kin = KinematicArrays.from_robot(robot, np.float32)
+        self.moving = moving.cpu().numpy().astype(np.int64)
+        self.radius = self.kin.radius[self.moving].copy()
+        self.dof = robot.dof
+
+    def __call__(self, q: torch.Tensor, points: torch.Tensor, escape: Escape) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``q (M, dof)``, ``points (M, dim)`` (p inside a sphere) -> ``estimate (M,)`` (<= d_c; -inf where
+        the search did not converge), ``direction (M, dof)`` (unit, towards the free configuration; 0
+        where not found) and ``found (M,)``, on the inputs' device."""
+        M = q.shape[0]
+        qn = np.ascontiguousarray(q.detach().cpu().numpy(), dtype=np.float32)
+        pn = np.ascontiguousarray(points.detach().cpu().numpy(), dtype=np.float32)
+        est, ok, direction = np.empty(M, np.float32), np.empty(M, np.bool_), np.empty((M, self.dof), np.float32)
+        if M:
+            escape_batch(qn, pn, self.kin, self.moving, self.radius, escape.params(self.robot), est, ok, direction)
+        dev = q.device
+        return torch.from_numpy(est).to(dev), torch.from_numpy(direction).to(dev), torch.from_numpy(ok).to(dev)
+
+
+# ------------------------------------------------------------------ the search (numba)
 
 GS_SWEEPS = 30  # at most, per step: the active set is a handful of spheres (adjacent ones nearly parallel)
 CONVERGED = 1e-6  # rad: a smaller step ends the search: a few float32 ulps of q (a looser stop makes the value jump where the count of steps changes)
@@ -27,13 +120,12 @@ NEAR = 0.1  # m: spheres whose gap is below this enter a step's linearised probl
 
 
 @njit(cache=True)
-def _gaps(q, p, kin, radius_m, moves, R, t, cm, Jm, h, G):  # pragma: no cover
+def _gaps(q, p, kin, moving, radius_m, R, t, cm, Jm, h, G):  # pragma: no cover
     """At ``q``: ``h (S_m,)`` the gaps of the moving spheres and ``G (S_m, dof)`` their gradients."""
-    parent, revolute, P_R, P_t, P_K, P_K2, axis, body, local, moving, _ = kin
-    fk(q, parent, revolute, P_R, P_t, P_K, P_K2, axis, R, t)
+    fk_of(q, kin, R, t)
     for k in range(moving.shape[0]):
-        centre(R, t, body, local, moving[k], cm[k])
-    jacobians(cm, moving, moves, R, t, axis, revolute, Jm)
+        centre(R, t, kin.body, kin.local, moving[k], cm[k])
+    jacobians(cm, moving, kin.moves, R, t, kin.axis, kin.revolute, Jm)
     dim, J = p.shape[0], q.shape[0]
     n = np.zeros(3, dtype=np.float32)
     for s in range(moving.shape[0]):
@@ -174,10 +266,11 @@ def _distance(q, q0):  # pragma: no cover
 
 
 @njit(cache=True)
-def escape_one(q0, p, kin, radius_m, moves, lo, hi, iterations, cap, target, accept, direction):  # pragma: no cover
+def escape_one(q0, p, kin, moving, radius_m, esc, direction):  # pragma: no cover
     """``(estimate, escaped)`` for one pair; ``direction (dof,)`` := the unit vector q0 -> the returned
-    free configuration (zeros when none was found: then the estimate is -inf)."""
-    moving = kin[9]  # the moving spheres' indices
+    free configuration (zeros when none was found: then the estimate is -inf). ``moving``: the moving
+    spheres' indices, ``radius_m`` their radii; ``esc`` an ``EscapeParams``."""
+    iterations, cap, target, accept, lo, hi = esc.iterations, esc.step, esc.target, esc.accept, esc.lo, esc.hi
     J, S = q0.shape[0], moving.shape[0]
     R = np.empty((J, 3, 3), dtype=np.float32)
     t = np.empty((J, 3), dtype=np.float32)
@@ -191,7 +284,7 @@ def escape_one(q0, p, kin, radius_m, moves, lo, hi, iterations, cap, target, acc
     for j in range(J):
         direction[j] = 0.0
     for k in range(iterations + 1):
-        _gaps(q, p, kin, radius_m, moves, R, t, cm, Jm, h, G)
+        _gaps(q, p, kin, moving, radius_m, R, t, cm, Jm, h, G)
         free = k > 0
         for s in range(S):
             if h[s] < accept:
@@ -214,20 +307,19 @@ def escape_one(q0, p, kin, radius_m, moves, lo, hi, iterations, cap, target, acc
 
 
 @njit(cache=True, nogil=True)
-def escape_batch(q0, p, kin, radius_m, moves, lo, hi, iterations, cap, target, accept, est, ok, direction):  # pragma: no cover
+def escape_batch(q0, p, kin, moving, radius_m, esc, est, ok, direction):  # pragma: no cover
     """``escape_one`` for the pairs ``q0 (M, dof)``, ``p (M, dim)``."""
     for m in range(q0.shape[0]):
-        est[m], ok[m] = escape_one(q0[m], p[m], kin, radius_m, moves, lo, hi, iterations, cap, target, accept, direction[m])
+        est[m], ok[m] = escape_one(q0[m], p[m], kin, moving, radius_m, esc, direction[m])
 
 
 @njit(cache=True, inline="always")
-def escaped(q, p, mix, ub, kin, radius_m, moves, esc, direction):  # pragma: no cover
+def escaped(q, p, mix, ub, kin, moving, radius_m, esc, direction):  # pragma: no cover
     """``mix``, or the escape estimate where a sphere holds p (UB < 0) and a free configuration was
-    found (escape.py); ``esc = (iterations, step, target, accept, lo, hi)``, iterations 0: off.
-    Returns the value and whether the escape gave it."""
-    if esc[0] <= 0 or not ub < 0:
+    found; ``esc.iterations`` 0: off. Returns the value and whether the escape gave it."""
+    if esc.iterations <= 0 or not ub < 0:
         return mix, False
-    est, found = escape_one(q, p, kin, radius_m, moves, esc[4], esc[5], esc[0], esc[1], esc[2], esc[3], direction)
+    est, found = escape_one(q, p, kin, moving, radius_m, esc, direction)
     return (est, True) if found else (mix, False)
 
 

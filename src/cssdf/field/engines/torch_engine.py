@@ -1,20 +1,19 @@
-"""Eq. 4 over a point set, with certified culling (docs/query.md).
+"""The torch query engine: eq. 3-4 over a point set with certified culling, on any device (docs/query.md).
 
 Per point the value is ``v_i = eq3(d_s_hat, clamp(mix(d_hat(q, p_i), e_i), LB_i, UB_i))`` (``mix``: the
-first-order blend near the robot, first_order.py; replaced by the escape estimate, escape.py, where a
-sphere holds p and a free configuration was found): the network's own self
-term ``d_s_hat = d_hat(q, virtual point)``, clamped into its certified interval (self_bounds.py),
-closes eq. 3, and the certified bounds of the true ``d_c`` (culling.py: ``LB_i > 0`` when no sphere is
-near p, ``UB_i < 0`` when a sphere holds it) correct the network wherever it leaves them. True values
-obey all of them, so they only move the network toward the truth, and the sign of every value is the
-sphere model's. Consequences, applied in every mode:
-- a point that collides in every configuration (everywhere.py): ``-cap``;
-- a point outside the workspace bounds, or with ``LB > 0`` and ``LB > d_s_hat + margin``:
-  ``v_i = d_s_hat`` exactly (``max(., LB) > d_s_hat``); the self term decides (``index = -1``).
-Culling (``cull=True``) additionally skips points with ``LB > max(u, 0) + margin``, where ``u`` is the smallest
-value among the points of smallest LB: their value is ``>= LB > u``, so they can be neither the
-minimum nor negative. With the LB correction this is exact for any margin >= 0 (tested: culled ==
-full); the margin (default 0) only widens the set evaluated.
+first-order blend near the robot, rules/first_order.py; replaced by the escape estimate,
+rules/escape.py, where a sphere holds p and a free configuration was found): the network's own self
+term ``d_s_hat = d_hat(q, virtual point)``, clamped into its certified interval (rules/self_bounds.py),
+closes eq. 3, and the certified bounds of the true ``d_c`` (rules/culling.py: ``LB_i > 0`` when no sphere
+is near p, ``UB_i < 0`` when a sphere holds it) correct the network wherever it leaves them (rules/composite.py).
+True values obey all of them, so they only move the network toward the truth, and the sign of every
+value is the sphere model's. Points outside the workspace or colliding everywhere are decided without the
+network (rules/point_classes.py).
+
+Culling (``cull=True``) skips points with ``LB > max(u, 0) + margin``, where ``u`` is the smallest value
+among the ``FIRST_ROUND`` points of smallest coarse LB: their value is ``>= LB > u``, so they can be
+neither the minimum nor negative. With the LB correction this is exact for any margin >= 0 (tested:
+culled == full); the margin (default 0) only widens the set evaluated.
 """
 
 from __future__ import annotations
@@ -23,30 +22,12 @@ from dataclasses import dataclass, field
 
 import torch
 
-from .escape import Escape
-from .fast_net import FastNet
-from .first_order import Blend, estimate
-
-SELF = -1  # index reported when the self term (self-collision / joint limits) decides
-
-
-@dataclass(frozen=True)
-class FieldQuery:
-    """``distance (B,)``, ``gradient (B, dof)`` (joint units; None without grad), ``index (B,)`` of the
-    deciding point (-1: the self term), ``evaluated`` = network evaluations spent (culling statistics),
-    ``set_aside`` = points held by the links no joint moves, not counted as collisions (the robot's
-    mount: ``DistanceField.fixed_links``; summed over the point sets of a ``(B, N, dim)`` query)."""
-
-    distance: object
-    gradient: object
-    index: object
-    evaluated: int
-    set_aside: int = 0
-
-
-def eq3(d_s: torch.Tensor, d_c: torch.Tensor) -> torch.Tensor:
-    both = (d_s < 0) & (d_c < 0)
-    return torch.where(both, torch.maximum(d_s, d_c), torch.minimum(d_s, d_c))
+from ..network import FastNet
+from ..rules.composite import SELF, reduce_eq4, rule_values
+from ..rules.culling import FIRST_ROUND, CullingBounds
+from ..rules.escape import Escape, EscapeSolver
+from ..rules.first_order import Blend, blended_and_gradient, estimate
+from ..rules.self_bounds import CLAMPED
 
 
 def pair_points(points: torch.Tensor, b_idx: torch.Tensor, p_idx: torch.Tensor) -> torch.Tensor:
@@ -83,10 +64,11 @@ class Seen:
 
 @dataclass
 class Context:
-    """What one query shares: the network, the configurations' features, sphere centres and points."""
+    """What one query shares: the network, the configurations' features, sphere centres and points
+    (built by ``TorchQuery.context``)."""
 
     net: FastNet
-    bounds: object  # CullingBounds
+    bounds: CullingBounds
     fq: torch.Tensor  # (B, W) q part of the first layer
     fv: torch.Tensor  # (1, W) p part of the virtual point (the self term)
     centres: torch.Tensor  # (B, S, dim)
@@ -98,7 +80,7 @@ class Context:
     jacobians: torch.Tensor | None = None  # (B, S_moving, dim, dof), for the first-order estimate
     q: torch.Tensor | None = None  # (B, dof), for the escape estimate
     escape: Escape = Escape()  # escape.py; off unless the field sets it
-    solver: object = None  # escape.EscapeSolver
+    solver: EscapeSolver | None = None
     seen: Seen = field(default_factory=Seen)  # filled by point_values, read by the gradient
 
     def key(self, b: torch.Tensor, i: torch.Tensor) -> torch.Tensor:
@@ -181,16 +163,6 @@ def first_pass(ctx: Context, b, i, keep: bool) -> tuple[torch.Tensor, Kept]:
     return d_s, Kept(b, i, raw, Z)
 
 
-def rule_values(d_s: torch.Tensor, raw: torch.Tensor, lb: torch.Tensor, ub: torch.Tensor, margin: float, cap: float) -> torch.Tensor:
-    """Rules 3-4 (module doc): ``eq3(d_s, clamp(raw, LB, UB))`` (``LB > 0``: no sphere near p, d_c >=
-    LB; ``UB < 0``: a sphere holds p, d_c <= UB; 0 says nothing), never below ``-cap`` (a sphere that
-    barely moves gives a UB far beyond the box; d_c >= -cap always), exactly ``d_s`` where ``LB > d_s +
-    margin``; ``d_s`` per pair."""
-    d_c = torch.where(lb > 0, torch.maximum(raw, lb), torch.where(ub < 0, torch.minimum(raw, ub), raw)).clamp_min(-cap)
-    v = eq3(d_s, d_c)
-    return torch.where((lb > 0) & (lb > d_s + margin), d_s, v)
-
-
 def _evaluate(ctx: Context, vals: torch.Tensor, d_s: torch.Tensor, b, i, lb, ub) -> int:
     """Second-round pairs: rule 4 settles ``LB > d_s + margin`` without the network. Returns the number
     of network evaluations."""
@@ -206,7 +178,7 @@ def _evaluate(ctx: Context, vals: torch.Tensor, d_s: torch.Tensor, b, i, lb, ub)
     return int(ev.sum())
 
 
-def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, first: int = 16) -> tuple[torch.Tensor, torch.Tensor, int, Kept]:
+def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, first: int = FIRST_ROUND) -> tuple[torch.Tensor, torch.Tensor, int, Kept]:
     """``(B, N)`` values (inf = skipped: provably neither the minimum nor negative), ``d_s (B,)``, the
     number of network evaluations and the first pass. ``outside/fixed (1|B, N)``. ``keep``: keep the
     first pass's pre-activations for the gradient. ``cull=False`` evaluates every point that is not
@@ -245,17 +217,6 @@ def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, f
     return vals, d_s, n, kept
 
 
-def reduce_eq4(vals: torch.Tensor, d_s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Eq. 4: max if every point is negative, else min (skipped points, inf, are non-negative: they are
-    skipped only when d_s >= 0). ``index = -1`` wherever the value is the self term's."""
-    all_neg = (vals < 0).all(1)
-    v_min, i_min = vals.min(1)
-    v_max, i_max = vals.max(1)
-    dist = torch.where(all_neg, v_max, v_min)
-    idx = torch.where(all_neg, i_max, i_min)
-    return dist, torch.where(dist == d_s, torch.full_like(idx, SELF), idx)
-
-
 def decider_rows(kept: Kept, idx: torch.Tensor) -> torch.Tensor:
     """``(B,)`` row of each configuration's deciding pair in the first pass (-1: not in it)."""
     B = idx.numel()
@@ -263,3 +224,95 @@ def decider_rows(kept: Kept, idx: torch.Tensor) -> torch.Tensor:
     hit = (kept.i == idx[kept.b]).nonzero(as_tuple=True)[0]
     rows[kept.b[hit]] = B + hit
     return rows
+
+
+class TorchQuery:
+    """The torch engine bound to a field: reads the field's network, bounds, blend and escape at every
+    call (so changes to them take effect), on the field's device."""
+
+    def __init__(self, field) -> None:
+        self.field = field
+
+    def context(self, q32: torch.Tensor, pts: torch.Tensor) -> tuple[Context, torch.Tensor, torch.Tensor]:
+        """The shared query context and the masks ``outside`` and ``everywhere`` ``(1|B, N)``."""
+        f = self.field
+        robot = f.robot
+        centres = robot.spheres_3d(q32)[..., : robot.workspace_dim]  # float32 in, float32 out
+        J = robot.sphere_jacobian(q32)[:, f.bounds.moving] if f.blend.on and pts.shape[1] else None
+        ctx = Context(net=f.net, bounds=f.bounds, fq=f.net.q_features(q32), fv=f.virtual_features(), centres=centres, points=pts,
+                      margin=f.margin, cap=f.cap, self_interval=f.self_bounds.interval(q32, centres), blend=f.blend, jacobians=J,
+                      q=q32, escape=f.escape, solver=f.solver)
+        outside, everywhere = f.point_classes.masks(pts)
+        return ctx, outside, everywhere
+
+    def pointwise(self, q32: torch.Tensor, pts: torch.Tensor) -> torch.Tensor:
+        """``(B, N)`` eq. 3 values, every point evaluated."""
+        ctx, outside, everywhere = self.context(q32, pts)
+        return point_values(ctx, outside, everywhere, cull=False)[0]
+
+    def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
+        """Same contract as ``CompiledQuery.__call__`` (gradient None without ``grad``)."""
+        B = q32.shape[0]
+        ctx, outside, everywhere = self.context(q32, pts)
+        if pts.shape[1] == 0:
+            d_s, kept = first_pass(ctx, q32.new_zeros(0, dtype=torch.long), q32.new_zeros(0, dtype=torch.long), grad)
+            dist, idx, evaluated = d_s, torch.full((B,), SELF, dtype=torch.long, device=q32.device), B
+        else:
+            vals, d_s, evaluated, kept = point_values(ctx, outside, everywhere, cull, keep=grad)
+            dist, idx = reduce_eq4(vals, d_s)
+            evaluated += B
+        return dist, idx, self._gradient(ctx, q32, dist, idx, kept) if grad else None, evaluated
+
+    def _gradient(self, ctx: Context, q32: torch.Tensor, dist: torch.Tensor, idx: torch.Tensor, kept: Kept) -> torch.Tensor:
+        """``(B, dof)``: the derivative of each returned value — the network's at the deciding pair (from
+        the first pass's kept pre-activations, else recomputed), a certified bound's where it moved the
+        network (LB / UB of the deciding point, an end of the self term's interval), zero where a
+        point colliding everywhere decides."""
+        f = self.field
+        B = q32.shape[0]
+        rows = decider_rows(kept, idx) if kept.Z is not None else torch.full_like(idx, -1)
+        if bool((rows >= 0).all()):
+            raw, g = kept.raw[rows], f.net.backward(kept.Z, rows, q32)
+        else:
+            p_sel = f.virtual_point.expand(B, -1)
+            if ctx.points.shape[1]:
+                p_sel = torch.where((idx == SELF)[:, None], p_sel, pair_points(ctx.points, torch.arange(B, device=idx.device), idx.clamp_min(0)))
+            raw, g = f.net.distance_and_gradient(q32, p_sel)
+        fixed_hit = (idx >= 0) & (dist == -f.cap)  # a point colliding everywhere decides: no gradient
+        pair = (idx >= 0) & ~fixed_hit
+        if pair.any():
+            g, raw = self._pair_gradient(ctx, q32, idx, pair.nonzero(as_tuple=True)[0], g, raw)
+        # the self term: where its interval moved the network (beyond float32 round-off of two evaluations)
+        moved = ~fixed_hit & ((dist - raw).abs() > CLAMPED)
+        own = moved & (idx == SELF)
+        if own.any():
+            g[own] = f.self_bounds.gradient(f.robot, q32[own], ctx.centres[own], dist[own]).to(g)
+        return torch.where(fixed_hit[:, None], torch.zeros_like(g), g)
+
+    def _pair_gradient(self, ctx: Context, q32: torch.Tensor, idx: torch.Tensor, rows: torch.Tensor, g: torch.Tensor, raw: torch.Tensor):
+        """Where a point decides (``rows``): the blend's exact gradient, the escape's direction where it
+        gave the value, and a certified bound's where it decided (it moved the pair's first-pass value:
+        the compiled kernel's test). Returns ``g`` and the network values as the blend/escape changed them."""
+        f = self.field
+        p = pair_points(ctx.points, rows, idx[rows])
+        c = ctx.centres[rows]
+        raw = raw.clone()
+        if f.blend.on:  # rules/first_order.py
+            v, gv, w = blended_and_gradient(f.robot, q32[rows], p, raw[rows], f.bounds.moving, f.blend)
+            g[rows] = (gv + (1 - w[:, None]) * g[rows].double()).to(g)
+            raw[rows] = v.to(raw)
+        keys = ctx.key(rows, idx[rows])
+        m = ctx.seen.lookup(keys)
+        if f.escape.on:  # where the first pass's escape gave the value: its direction (rules/escape.py)
+            found, direction = ctx.seen.direction(keys)
+            if found.any():
+                raw[rows[found]], g[rows[found]] = m[found].to(raw), direction.to(g)
+        ar, zero = torch.arange(len(rows), device=p.device), torch.zeros(len(rows), dtype=torch.long, device=p.device)
+        lb0, ub0 = f.bounds.fine(c, p[:, None], ar, zero)
+        lb, ub = f.bounds.refine(q32[rows], p[:, None], ar, zero, lb0, ub0)
+        shell = (lb0 == 0) & (ub0 == 0)  # the bound came from the float64 shell test (CullingBounds.refine)
+        lifted = (lb > 0) & (lb > m)
+        for sel, upper in ((lifted, False), ((ub < 0) & (ub < m) & ~lifted, True)):
+            if sel.any():
+                g[rows[sel]] = f.bounds.fine_gradient(f.robot, q32[rows[sel]], c[sel], p[sel], upper, exact=shell[sel]).to(g)
+        return g, raw

@@ -1,0 +1,54 @@
+"""The compiled CPU query engine (kernel.py): packs a field's network, bounds and kinematics into the
+kernel's arrays once, answers ``query`` for CPU tensors. Same rules and answers as the torch engine."""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import torch
+
+from ...robots.kinematic_arrays import KinematicArrays
+from ..rules.culling import FIRST_ROUND
+from .kernel import FieldArrays, QueryRules, query_kernel
+
+PARALLEL_FROM = 8  # configurations: below this, handing slices to threads costs more than it saves
+_POOL: dict[int, ThreadPoolExecutor] = {}
+
+
+class CompiledQuery:
+    def __init__(self, field) -> None:
+        robot = field.robot
+        self.arrays = FieldArrays(
+            kin=KinematicArrays.from_robot(robot, np.float32),
+            kin64=KinematicArrays.from_robot(robot, np.float64),  # the GAP_TOL shell is decided in float64
+            culling=field.bounds.arrays(),
+            classes=field.point_classes.arrays(),
+            self_bounds=field.self_bounds.arrays(),
+            net=field.net.arrays(field.virtual_point.cpu()),
+        )
+        self.dof = robot.dof
+        self.field = field  # its blend and escape are read at every call (rules/first_order.py, rules/escape.py)
+
+    def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
+        """``q32 (B, dof)``, ``pts (1|B, N, dim)`` float32 CPU -> distance ``(B,)``, index ``(B,)``,
+        gradient ``(B, dof)`` (zeros without ``grad``) and the network rows spent; the field's margin,
+        blend and escape as they are now."""
+        q = np.ascontiguousarray(q32.numpy())
+        p = np.ascontiguousarray(pts.numpy())
+        B = q.shape[0]
+        dist, idx = np.empty(B, np.float32), np.empty(B, np.int64)
+        g, evaluated = np.zeros((B, self.dof), np.float32), np.zeros(B, np.int64)
+        rules = QueryRules(float(self.field.margin), float(self.field.cap), bool(cull), FIRST_ROUND, bool(grad))
+        per_call = (self.arrays, rules, self.field.blend.params(), self.field.escape.params(self.field.robot))
+        threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
+        if threads <= 1:
+            query_kernel(q, p, *per_call, dist, idx, g, evaluated)
+        else:  # contiguous slices of the batch on torch's thread count (the kernel releases the GIL)
+            pool = _POOL.setdefault(threads, ThreadPoolExecutor(threads, thread_name_prefix="cssdf-query"))
+            cuts = np.linspace(0, B, threads + 1).astype(int)
+            jobs = [pool.submit(query_kernel, q[a:b], p if p.shape[0] == 1 else p[a:b], *per_call, dist[a:b], idx[a:b], g[a:b], evaluated[a:b])
+                    for a, b in zip(cuts[:-1], cuts[1:])]
+            for job in jobs:
+                job.result()
+        return torch.from_numpy(dist), torch.from_numpy(idx), torch.from_numpy(g), int(evaluated.sum())

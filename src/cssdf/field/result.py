@@ -1,0 +1,27 @@
+"""What a query returns: small typed results a controller can unpack (``d, g, i = field.query(q, p)``)."""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+from .rules.composite import SELF as SELF
+
+
+class FieldQuery(NamedTuple):
+    """``distance (B,)`` in radians (eq. 4), ``gradient (B, dof)`` in joint units (None with
+    ``grad=False``), ``index (B,)`` of the deciding point (``SELF`` = -1: self-collision or a joint limit
+    decides). Unbatched ``q (dof,)`` gives unbatched fields; numpy in gives numpy out."""
+
+    distance: Any
+    gradient: Any
+    index: Any
+
+
+class QueryStats(NamedTuple):
+    """What a query spent and set aside (``DistanceField.query_with_stats``): ``evaluated`` network rows
+    (the culling's effect), ``set_aside`` points held by the links no joint moves and not counted as
+    collisions (the robot's mount, ``DistanceField.fixed_links``; summed over the point sets of a
+    ``(B, N, dim)`` query; 0 with ``fixed_links=True``)."""
+
+    evaluated: int
+    set_aside: int
