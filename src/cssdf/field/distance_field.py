@@ -15,7 +15,8 @@ The bounds make the sign of every answer the sphere model's own (docs/query.md, 
 
 Live settings (read at every query): ``engine``, ``margin``, ``blend``, ``escape``, ``fixed_links``, and
 ``model``: assigning a new model rebuilds the engines; in-place changes to its parameters or buffers
-(an optimiser step, ``load_state_dict``) are seen at the next query through torch's version counters.
+(an optimiser step, ``load_state_dict``) are seen at the next query through torch's version counters
+(not changes through ``.data``, nor a parameter replaced by assignment: assign ``field.model`` again).
 ``robot``, ``cap`` and ``virtual_point`` are fixed by the model and read-only.
 """
 
@@ -126,8 +127,12 @@ class DistanceField:
         self._rebuild_net()
 
     def _model_version(self) -> tuple:
+        # the tensors are listed once per model (walking the modules costs ~60 us a query); a parameter
+        # object replaced by assignment is not seen: assign ``field.model`` again after that
         m = self._model
-        return (m.training, *(t._version for t in m.parameters()), *(t._version for t in m.buffers()))
+        if getattr(self, "_tensors_of", None) is not m:
+            self._tensors, self._tensors_of = [*m.parameters(), *m.buffers()], m
+        return (m.training, *[t._version for t in self._tensors])
 
     def _rebuild_net(self) -> None:
         self.net = FastNet(self._model)

@@ -7,6 +7,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import torch
+from numba import typeof
 
 from ...robots.kinematic_arrays import KinematicArrays
 from ..rules.culling import FIRST_ROUND
@@ -28,6 +29,8 @@ class CompiledQuery:
             net=field.net.arrays(field.virtual_point.cpu()),
         )
         self.dof = robot.dof
+        self._entry = None  # the compiled kernel's entry point (_kernel)
+        self._params: dict = {}  # per-call packs by the settings they come from (a small query notices their cost)
         self.field = field  # its blend and escape are read at every call (rules/first_order.py, rules/escape.py)
 
     def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
@@ -39,16 +42,40 @@ class CompiledQuery:
         B = q.shape[0]
         dist, idx = np.empty(B, np.float32), np.empty(B, np.int64)
         g, evaluated = np.zeros((B, self.dof), np.float32), np.zeros(B, np.int64)
-        rules = QueryRules(float(self.field.margin), float(self.field.cap), bool(cull), FIRST_ROUND, bool(grad))
-        per_call = (self.arrays, rules, self.field.blend.params(), self.field.escape.params(self.field.robot))
+        per_call = self._per_call(bool(cull), bool(grad))
+        kernel = self._kernel(q, p, per_call, dist, idx, g, evaluated)
         threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
         if threads <= 1:
-            query_kernel(q, p, *per_call, dist, idx, g, evaluated)
+            kernel(q, p, *per_call, dist, idx, g, evaluated)
         else:  # contiguous slices of the batch on torch's thread count (the kernel releases the GIL)
             pool = _POOL.setdefault(threads, ThreadPoolExecutor(threads, thread_name_prefix="cssdf-query"))
             cuts = np.linspace(0, B, threads + 1).astype(int)
-            jobs = [pool.submit(query_kernel, q[a:b], p if p.shape[0] == 1 else p[a:b], *per_call, dist[a:b], idx[a:b], g[a:b], evaluated[a:b])
+            jobs = [pool.submit(kernel, q[a:b], p if p.shape[0] == 1 else p[a:b], *per_call, dist[a:b], idx[a:b], g[a:b], evaluated[a:b])
                     for a, b in zip(cuts[:-1], cuts[1:])]
             for job in jobs:
                 job.result()
         return torch.from_numpy(dist), torch.from_numpy(idx), torch.from_numpy(g), int(evaluated.sum())
+
+    def _per_call(self, cull: bool, grad: bool) -> tuple:
+        """The kernel's per-call packs for the field's settings now (rebuilt when one changes)."""
+        f = self.field
+        key = (f.margin, cull, grad, f.blend, f.escape)
+        packs = self._params.get(key)
+        if packs is None:
+            if len(self._params) > 64:
+                self._params.clear()
+            rules = QueryRules(float(f.margin), float(f.cap), cull, FIRST_ROUND, grad)
+            packs = self._params[key] = (self.arrays, rules, f.blend.params(), f.escape.params(f.robot))
+        return packs
+
+    def _kernel(self, *args):
+        """``query_kernel``'s compiled entry point. Calling the dispatcher types every argument at every
+        call, and typing the packs (NamedTuples of ~60 arrays) costs more than a small query; the entry
+        point only unboxes them. Its argument types never change: the packs are fixed per field (their
+        settings' types are fixed by ``QueryRules``, ``BlendParams``, ``EscapeParams``) and ``__call__``
+        makes every array C-contiguous, writable, float32 or int64."""
+        if self._entry is None:
+            sig = tuple(typeof(a) for a in (args[0], args[1], *args[2], *args[3:]))
+            query_kernel.compile(sig)
+            self._entry = query_kernel.overloads[sig].entry_point
+        return self._entry

@@ -114,7 +114,7 @@ def _rows4(n):  # pragma: no cover
     return max(4, m + 3 - (m + 3) % 4)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _pose(q, kin, moving):  # pragma: no cover
     J = q.shape[0]
     R = np.empty((J, 3, 3), dtype=np.float32)
@@ -129,7 +129,7 @@ def _pose(q, kin, moving):  # pragma: no cover
     return Pose(R, t, call, cm)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _q_features(q, net):  # pragma: no cover
     """The encoded q and its part of the first layer ``fq (W,)``."""
     enc_q = np.empty(net.Wq_t.shape[0], dtype=np.float32)
@@ -165,7 +165,7 @@ def _smallest(key, cls, first, sel):  # pragma: no cover
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _first_round(pts, st, todo, pose, cull, rules, rows, key):  # pragma: no cover
     """Fill ``rows[1:]`` with the first round's points; their per-sphere bounds into ``st``. Returns
     their number and whether culling is staged (then ``key`` holds every point's per-link bound)."""
@@ -190,7 +190,7 @@ def _first_round(pts, st, todo, pose, cull, rules, rows, key):  # pragma: no cov
     return n1, staged
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _self_term(q, pose, arrays, d_s_net, dim, cap, gap_tol):  # pragma: no cover
     """The network's self term clamped into its certified interval; a pair within GAP_TOL of touching is
     decided in float64, no tolerance. Returns the ``SelfTerm`` and the float64 centres if computed."""
@@ -209,7 +209,7 @@ def _self_term(q, pose, arrays, d_s_net, dim, cap, gap_tol):  # pragma: no cover
     return SelfTerm(d_s, d_s_net, s_lo, s_hi, ends), c64
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _estimate_rows(q, pts, rows, r0, r1, st, pose, Jm, arrays, blend, esc, ext, direction):  # pragma: no cover
     """For the points ``rows[r0:r1]``: the network's value blended (first order) or replaced by the
     escape estimate, with the escaped extremes kept for the gradient."""
@@ -222,7 +222,7 @@ def _estimate_rows(q, pts, rows, r0, r1, st, pose, Jm, arrays, blend, esc, ext, 
             keep_extremes(i, st.mixed[i], direction, ext.v, ext.i, ext.direction)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _first_values(st, d_s, margin, neg_cap):  # pragma: no cover
     """Values of the points decided so far: outside (the self term), colliding everywhere (``d_c = -cap``;
     eq. 3 gives ``max(d_s, -cap) = d_s`` when ``d_s < 0``) and the first round's."""
@@ -235,7 +235,7 @@ def _first_values(st, d_s, margin, neg_cap):  # pragma: no cover
             st.vals[i] = rule_nb(d_s, st.mixed[i], st.lb[i], st.ub[i], margin, neg_cap)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _round_two(pts, st, key, cm, cull, d_s, margin, rows):  # pragma: no cover
     """After the first round: settle or select every other evaluated point. Skipped: coarse or fine
     ``LB > max(u, 0) + margin`` (then d_c > 0 and the value >= min(d_s, LB) > u); the composite rule
@@ -265,7 +265,7 @@ def _round_two(pts, st, key, cm, cull, d_s, margin, rows):  # pragma: no cover
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _shell(q, pts, st, arrays, c64, d_s, margin, neg_cap):  # pragma: no cover
     """Evaluated pairs in the float32 shell (``LB = UB = 0``): bounds in float64 at the float32 inputs,
     no tolerance (``CullingBounds.refine``). Returns the moving spheres' float64 centres (empty if none
@@ -285,7 +285,7 @@ def _shell(q, pts, st, arrays, c64, d_s, margin, neg_cap):  # pragma: no cover
     return c64m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bound_sphere(p, refined, c64m, cm, cull, upper):  # pragma: no cover
     """The sphere that gives the pair's LB (or UB with ``upper``), found as the bound was computed."""
     if refined:
@@ -295,7 +295,7 @@ def _bound_sphere(p, refined, c64m, cm, cull, upper):  # pragma: no cover
     return k_ub if upper else k_lb
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _network_gradient(q, pts, idx, st, pose, Jm, arrays, blend, kept, rows, fq, enc_q, bufs, out, g_out):  # pragma: no cover
     """The network's gradient at the deciding pair (from the kept pre-activations, else one more pass
     for its row alone), with the first-order blend's exact gradient where the blend moved the value."""
@@ -325,7 +325,7 @@ def _network_gradient(q, pts, idx, st, pose, Jm, arrays, blend, kept, rows, fq, 
             g_out[j] = w * ge[j] + (1 - w) * g_out[j] + k * (dw_de * ge[j] + dw_dx * gx[j])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gradient(q, pts, dist, idx, st, sterm, pose, Jm, c64m, arrays, blend, esc, ext, neg_cap, net_state, g_out):  # pragma: no cover
     """``g_out`` := the derivative of whatever gave the answer ``(dist, idx)``."""
     cull = arrays.culling
