@@ -36,8 +36,25 @@ def _float_dtype(x: Any) -> torch.dtype:
     return torch.float64 if dt in (np.float64, torch.float64) else torch.float32
 
 
+def _stacked(x: list | tuple, name: str) -> Any:
+    """A sequence of arrays / tensors (a horizon's states, per-configuration point sets) stacked, or a
+    typed error when its members disagree in kind, dtype or device (numpy would upcast or fail deep inside)."""
+    kinds = {(type(v).__name__, str(v.dtype), str(getattr(v, "device", "cpu"))) for v in x if isinstance(v, (np.ndarray, torch.Tensor))}
+    if not kinds:
+        return x
+    if len(kinds) > 1 or any(not isinstance(v, (np.ndarray, torch.Tensor)) for v in x):
+        found = ", ".join(sorted(f"{k} {d} on {dev}" for k, d, dev in kinds))
+        raise InvalidInputError(f"{name} mixes arrays of different kinds, dtypes or devices ({found}): give one array, or members of one dtype and device")
+    try:
+        return torch.stack(list(x)) if isinstance(x[0], torch.Tensor) else np.stack(x)
+    except (RuntimeError, ValueError) as exc:
+        raise ShapeError(f"{name} members have different shapes: {exc}") from exc
+
+
 def as_tensor(x: Any, name: str) -> tuple[torch.Tensor, bool]:
     """``x`` as a float tensor (no copy for float torch input) and whether it came as numpy."""
+    if isinstance(x, (list, tuple)) and x:
+        x = _stacked(x, name)
     if isinstance(x, torch.Tensor):
         if x.dtype.is_complex or x.dtype == torch.bool:
             raise InvalidInputError(f"{name} must be an array of real numbers, got dtype {x.dtype}")

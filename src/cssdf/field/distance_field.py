@@ -59,6 +59,15 @@ def _check_type(name: str, value: Any, kind: type) -> None:
         raise InvalidInputError(f"{name} must be a {kind.__name__} instance, got {type(value).__name__}")
 
 
+def _truncation(max_distance: float | None) -> float:
+    """``max_distance`` as the engines take it: inf for none."""
+    if max_distance is None:
+        return float("inf")
+    if isinstance(max_distance, bool) or not isinstance(max_distance, numbers.Real) or not max_distance > 0:
+        raise InvalidInputError(f"max_distance must be a number > 0 (rad) or None, got {max_distance!r}")
+    return float(max_distance)
+
+
 class _Setting:
     """A live setting of one type, checked when set (a typed error, the old value kept)."""
 
@@ -260,22 +269,27 @@ class DistanceField:
                 out[b0 : b0 + rows, i0 : i0 + cols] = self._torch.pointwise(q32[b0 : b0 + rows], pb)
         return kind.out(out.to(qt.dtype))
 
-    def query(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True) -> FieldQuery:
+    def query(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True, max_distance: float | None = None) -> FieldQuery:
         """Eq. 4 over ``points`` (``None`` or empty: the self term only).
 
         ``q (dof,) | (B, dof)``; ``points (N, dim) | (B, N, dim)``. Returns ``distance (B,)``,
         ``gradient (B, dof)`` in joint units (None if ``grad=False``) and ``index (B,)`` of the deciding
-        point (-1: self-collision / joint limits decide). ``cull=False`` sends every point through the
-        network (same answer, the baseline of the latency table).
+        point (``SELF`` = -1: self-collision / joint limits decide). ``cull=False`` sends every point
+        through the network (same answer, the baseline of the latency table). ``max_distance`` (rad,
+        > 0): answers below it are exact; an answer that is not is certified ``>= max_distance`` and
+        reported as ``max_distance`` with index ``FAR`` (-2) and gradient 0, which lets the culling skip
+        every point provably that far (for controllers whose constraint is inactive beyond it).
         """
-        return self._query(q, points, grad, cull, stats=False)[0]
+        return self._query(q, points, grad, cull, max_distance, stats=False)[0]
 
-    def query_with_stats(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True) -> tuple[FieldQuery, QueryStats]:
+    def query_with_stats(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True,
+                         max_distance: float | None = None) -> tuple[FieldQuery, QueryStats]:
         """``query`` and what it spent (``QueryStats``: network rows evaluated, points set aside)."""
-        return self._query(q, points, grad, cull, stats=True)
+        return self._query(q, points, grad, cull, max_distance, stats=True)
 
     @torch.no_grad()
-    def _query(self, q: Any, points: Any, grad: bool, cull: bool, stats: bool) -> tuple[FieldQuery, QueryStats | None]:
+    def _query(self, q: Any, points: Any, grad: bool, cull: bool, max_distance: float | None, stats: bool) -> tuple[FieldQuery, QueryStats | None]:
+        tau = _truncation(max_distance)
         self._sync_model()
         qt, kind = self._configurations(q)
         pts = self._points(points, qt.shape[0])
@@ -283,7 +297,7 @@ class DistanceField:
         if pts is None:
             pts = q32.new_zeros(1, 0, self._robot.workspace_dim)  # no points: the self term only
         engine = self._compiled_engine() if self._compiled_for(q32.shape[0], pts.shape[1], cull) else self._torch
-        dist, idx, gradient, evaluated = engine(q32, pts, grad, cull)
+        dist, idx, gradient, evaluated = engine(q32, pts, grad, cull, tau)
         res = FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=kind.out(gradient.to(qt.dtype)) if grad else None, index=kind.out(idx))
         if not stats:
             return res, None

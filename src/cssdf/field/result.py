@@ -4,13 +4,15 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+from .rules.composite import FAR as FAR
 from .rules.composite import SELF as SELF
 
 
 class FieldQuery(NamedTuple):
     """``distance (B,)`` in radians (eq. 4), ``gradient (B, dof)`` in joint units (None with
     ``grad=False``), ``index (B,)`` of the deciding point (``SELF`` = -1: self-collision or a joint limit
-    decides). Unbatched ``q (dof,)`` gives unbatched fields; numpy in gives numpy out."""
+    decides; ``FAR`` = -2: beyond a query's ``max_distance``). Unbatched ``q (dof,)`` gives unbatched
+    fields; numpy in gives numpy out."""
 
     distance: Any
     gradient: Any

@@ -33,7 +33,7 @@ class CompiledQuery:
         self._params: dict = {}  # per-call packs by the settings they come from (a small query notices their cost)
         self.field = field  # its blend and escape are read at every call (rules/first_order.py, rules/escape.py)
 
-    def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
+    def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool, max_distance: float = float("inf")):
         """``q32 (B, dof)``, ``pts (1|B, N, dim)`` float32 CPU -> distance ``(B,)``, index ``(B,)``,
         gradient ``(B, dof)`` (zeros without ``grad``) and the network rows spent; the field's margin,
         blend and escape as they are now."""
@@ -42,7 +42,7 @@ class CompiledQuery:
         B = q.shape[0]
         dist, idx = np.empty(B, np.float32), np.empty(B, np.int64)
         g, evaluated = np.zeros((B, self.dof), np.float32), np.zeros(B, np.int64)
-        per_call = self._per_call(bool(cull), bool(grad))
+        per_call = self._per_call(bool(cull), bool(grad), float(max_distance))
         kernel = self._kernel(q, p, per_call, dist, idx, g, evaluated)
         threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
         if threads <= 1:
@@ -56,15 +56,15 @@ class CompiledQuery:
                 job.result()
         return torch.from_numpy(dist), torch.from_numpy(idx), torch.from_numpy(g), int(evaluated.sum())
 
-    def _per_call(self, cull: bool, grad: bool) -> tuple:
+    def _per_call(self, cull: bool, grad: bool, max_distance: float) -> tuple:
         """The kernel's per-call packs for the field's settings now (rebuilt when one changes)."""
         f = self.field
-        key = (f.margin, cull, grad, f.blend, f.escape)
+        key = (f.margin, cull, grad, max_distance, f.blend, f.escape)
         packs = self._params.get(key)
         if packs is None:
             if len(self._params) > 64:
                 self._params.clear()
-            rules = QueryRules(float(f.margin), float(f.cap), cull, FIRST_ROUND, grad)
+            rules = QueryRules(float(f.margin), float(f.cap), cull, FIRST_ROUND, grad, max_distance)
             packs = self._params[key] = (self.arrays, rules, f.blend.params(), f.escape.params(f.robot))
         return packs
 

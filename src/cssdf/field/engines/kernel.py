@@ -15,7 +15,8 @@ one configuration, in named steps:
    (rules/first_order.py, rules/escape.py); ``_first_values``: each point's value (rules/composite.py);
 6. ``_round_two``: cull the remaining points against the first round's answer, evaluate the rest;
 7. ``_shell``: pairs inside the float32 shell decided in float64;
-8. eq. 4 (``eq4_nb``), then ``_gradient``: the derivative of whatever gave the answer.
+8. eq. 4 (``eq4_nb``), the truncation (``max_distance``), then ``_gradient``: the derivative of whatever
+   gave the answer.
 
 A row's network value does not depend on the rows evaluated with it, so culled and unculled answers are
 bit for bit equal. The torch engine (torch_engine.py) serves every other device; tests check both agree.
@@ -30,7 +31,7 @@ from numba import njit
 
 from ...robots._fk_kernels import centre, fk_of, jacobians
 from ..network import CHUNK, NetBuffers, encode, evaluate_rows, row_gradient
-from ..rules.composite import SELF, eq4_nb, rule_nb
+from ..rules.composite import FAR, SELF, eq4_nb, rule_nb
 from ..rules.culling import bound_nb, centres64_nb, fine_gradient_nb, fine_nb, link_centres_nb, moving_rows_nb
 from ..rules.escape import escape_one, escaped, keep_extremes
 from ..rules.first_order import depth_gradient, depth_ratio, estimate_gradient_nb, estimate_nb, mix_nb, weight_nb
@@ -51,14 +52,15 @@ class FieldArrays(NamedTuple):
 
 
 class QueryRules(NamedTuple):
-    """Per call: the culling ``margin`` (rad), ``cap``, whether to ``cull``, the first round's size and
-    whether to compute the gradient."""
+    """Per call: the culling ``margin`` (rad), ``cap``, whether to ``cull``, the first round's size,
+    whether to compute the gradient, and the truncation ``max_distance`` (rad; inf: none)."""
 
     margin: float
     cap: float
     cull: bool
     first: int
     grad: bool
+    max_distance: float
 
 
 class Pose(NamedTuple):
@@ -236,15 +238,16 @@ def _first_values(st, d_s, margin, neg_cap):  # pragma: no cover
 
 
 @njit(cache=True, inline="always")
-def _round_two(pts, st, key, cm, cull, d_s, margin, rows):  # pragma: no cover
+def _round_two(pts, st, key, cm, cull, d_s, margin, max_distance, rows):  # pragma: no cover
     """After the first round: settle or select every other evaluated point. Skipped: coarse or fine
-    ``LB > max(u, 0) + margin`` (then d_c > 0 and the value >= min(d_s, LB) > u); the composite rule
-    settles ``LB > d_s + margin`` without the network. Returns how many points ``rows`` holds for it."""
+    ``LB > min(max(u, 0), max_distance) + margin`` (then d_c > 0 and the value >= min(d_s, LB) > u, or
+    the truncation's bound: rules/composite.py); the composite rule settles ``LB > d_s + margin``
+    without the network. Returns how many points ``rows`` holds for it."""
     dim, vals = pts.shape[1], st.vals
     u = np.float32(np.inf)
     for i in range(pts.shape[0]):
         u = min(u, vals[i])
-    thr = max(min(d_s, u), np.float32(0.0)) + margin
+    thr = min(max(min(d_s, u), np.float32(0.0)), max_distance) + margin
     neg = d_s < 0  # self-collision: eq. 4 may take the max branch, nothing is skipped
     n = 0
     for i in range(pts.shape[0]):
@@ -385,7 +388,7 @@ def _query_one(q, pts, arrays, rules, blend, esc, g_out):  # pragma: no cover
     _estimate_rows(q, pts, rows, 1, n1 + 1, st, pose, Jm, arrays, blend, esc, ext, direction)
     _first_values(st, d_s, rules.margin, neg_cap)
     if staged:
-        n2 = _round_two(pts, st, key, pose.cm, cull, d_s, rules.margin, rows)
+        n2 = _round_two(pts, st, key, pose.cm, cull, d_s, rules.margin, rules.max_distance, rows)
         if n2 > 0:
             m2 = _rows4(n2)
             if m2 > m1:
@@ -399,6 +402,9 @@ def _query_one(q, pts, arrays, rules, blend, esc, g_out):  # pragma: no cover
                 st.vals[i] = rule_nb(d_s, st.mixed[i], st.lb[i], st.ub[i], rules.margin, neg_cap)
     c64m = _shell(q, pts, st, arrays, c64, d_s, rules.margin, neg_cap)
     dist, idx = eq4_nb(st.vals, d_s)
+    if dist >= rules.max_distance:  # certified >= max_distance (rules/composite.py)
+        g_out[:] = 0.0
+        return np.float32(rules.max_distance), FAR, evaluated
     if rules.grad:
         _gradient(q, pts, dist, idx, st, sterm, pose, Jm, c64m, arrays, blend, esc, ext, neg_cap, (kept, rows, fq, enc_q, bufs, out), g_out)
     return dist, idx, evaluated

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import torch
 
 from ..network import FastNet
-from ..rules.composite import SELF, reduce_eq4, rule_values
+from ..rules.composite import FAR, SELF, reduce_eq4, rule_values
 from ..rules.culling import FIRST_ROUND, CullingBounds
 from ..rules.escape import Escape, EscapeSolver
 from ..rules.first_order import Blend, blended_and_gradient, estimate
@@ -75,6 +75,7 @@ class Context:
     points: torch.Tensor  # (1|B, N, dim)
     margin: float
     cap: float
+    max_distance: float  # rad: inf, or the truncation of rules/composite.py
     self_interval: tuple[torch.Tensor, torch.Tensor] | None = None  # (lo, hi) (B,): self_bounds.py
     blend: Blend = Blend()  # first_order.py; off unless the field sets it
     jacobians: torch.Tensor | None = None  # (B, S_moving, dim, dof), for the first-order estimate
@@ -207,7 +208,7 @@ def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, f
     far = todo & ~sel & (coarse > 0) & (coarse > (d_s + ctx.margin)[:, None])  # the fine bound >= coarse
     vals = torch.where(far, d_s[:, None], vals)
     # skip points with LB > max(u, 0) + margin: then d_c > 0 and their value is >= min(d_s, LB) > u
-    thr = torch.minimum(d_s, vals.amin(1)).clamp_min(0.0) + ctx.margin
+    thr = torch.minimum(d_s, vals.amin(1)).clamp_min(0.0).clamp_max(ctx.max_distance) + ctx.margin
     neg = d_s < 0  # self-collision: eq. 4 may take the max branch, nothing is skipped
     b, i = (todo & ~sel & ~far & ((coarse <= thr[:, None]) | neg[:, None])).nonzero(as_tuple=True)
     if b.numel():
@@ -233,14 +234,14 @@ class TorchQuery:
     def __init__(self, field) -> None:
         self.field = field
 
-    def context(self, q32: torch.Tensor, pts: torch.Tensor) -> tuple[Context, torch.Tensor, torch.Tensor]:
+    def context(self, q32: torch.Tensor, pts: torch.Tensor, max_distance: float = float("inf")) -> tuple[Context, torch.Tensor, torch.Tensor]:
         """The shared query context and the masks ``outside`` and ``everywhere`` ``(1|B, N)``."""
         f = self.field
         robot = f.robot
         centres = robot.spheres_3d(q32)[..., : robot.workspace_dim]  # float32 in, float32 out
         J = robot.sphere_jacobian(q32)[:, f.bounds.moving] if f.blend.on and pts.shape[1] else None
         ctx = Context(net=f.net, bounds=f.bounds, fq=f.net.q_features(q32), fv=f.virtual_features(), centres=centres, points=pts,
-                      margin=f.margin, cap=f.cap, self_interval=f.self_bounds.interval(q32, centres), blend=f.blend, jacobians=J,
+                      margin=f.margin, cap=f.cap, max_distance=max_distance, self_interval=f.self_bounds.interval(q32, centres), blend=f.blend, jacobians=J,
                       q=q32, escape=f.escape, solver=f.solver)
         outside, everywhere = f.point_classes.masks(pts)
         return ctx, outside, everywhere
@@ -250,10 +251,10 @@ class TorchQuery:
         ctx, outside, everywhere = self.context(q32, pts)
         return point_values(ctx, outside, everywhere, cull=False)[0]
 
-    def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool):
+    def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool, max_distance: float = float("inf")):
         """Same contract as ``CompiledQuery.__call__`` (gradient None without ``grad``)."""
         B = q32.shape[0]
-        ctx, outside, everywhere = self.context(q32, pts)
+        ctx, outside, everywhere = self.context(q32, pts, max_distance)
         if pts.shape[1] == 0:
             d_s, kept = first_pass(ctx, q32.new_zeros(0, dtype=torch.long), q32.new_zeros(0, dtype=torch.long), grad)
             dist, idx, evaluated = d_s, torch.full((B,), SELF, dtype=torch.long, device=q32.device), B
@@ -261,7 +262,12 @@ class TorchQuery:
             vals, d_s, evaluated, kept = point_values(ctx, outside, everywhere, cull, keep=grad)
             dist, idx = reduce_eq4(vals, d_s)
             evaluated += B
-        return dist, idx, self._gradient(ctx, q32, dist, idx, kept) if grad else None, evaluated
+        g = self._gradient(ctx, q32, dist, idx, kept) if grad else None
+        far = dist >= max_distance  # certified >= max_distance (rules/composite.py)
+        if bool(far.any()):
+            dist, idx = torch.where(far, torch.full_like(dist, max_distance), dist), torch.where(far, torch.full_like(idx, FAR), idx)
+            g = None if g is None else torch.where(far[:, None], torch.zeros_like(g), g)
+        return dist, idx, g, evaluated
 
     def _gradient(self, ctx: Context, q32: torch.Tensor, dist: torch.Tensor, idx: torch.Tensor, kept: Kept) -> torch.Tensor:
         """``(B, dof)``: the derivative of each returned value — the network's at the deciding pair (from

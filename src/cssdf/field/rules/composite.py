@@ -7,6 +7,11 @@ sphere holds p, so ``d_c <= UB``; 0 says nothing), never below ``-cap`` (a spher
 UB far beyond the box; ``d_c >= -cap`` always), and exactly ``d_s`` where ``LB > d_s + margin`` (then
 ``d_c > d_s``). Over the set: the max if every value is negative, else the min; the index is ``SELF``
 where the self term's value decides.
+
+Truncation (``max_distance = tau``): the culling skips every point whose certified lower bound exceeds
+``min(max(u, 0), tau) + margin`` (u the answer so far). A skipped point's value is ``>= min(d_s, LB)``, so
+an answer ``a < tau`` over the rest is exact (``a <= d_s``), and ``a >= tau`` certifies that the exact
+answer is ``>= tau`` too: it is reported as ``tau`` with index ``FAR`` and gradient 0.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import torch
 from numba import njit
 
 SELF = -1  # index reported when the self term (self-collision / joint limits) decides
+FAR = -2  # index reported by a truncated query (max_distance) whose answer is certified >= max_distance
 
 
 def eq3(d_s: torch.Tensor, d_c: torch.Tensor) -> torch.Tensor:
