@@ -113,3 +113,24 @@ def test_compiled_matches_torch_for_every_activation(panda, activation, batch_no
     pts = torch.rand(300, 3, generator=gen) * 1.6 - 0.8
     for cull in (True, False):
         _agree(comp.query(q, pts, cull=cull), ref.query(q, pts, cull=cull))
+
+
+def test_cloud_split_between_threads_is_bit_identical(monkeypatch):
+    """A small batch against a large cloud runs its even and odd points on two threads: the same answers
+    as one call, bit for bit, free and colliding configurations alike (these answered again whole)."""
+    from cssdf import Scene
+    from cssdf.field.engines import compiled
+
+    torch.set_num_threads(2)
+    field = load_field("panda")
+    field.engine = "compiled"
+    cloud = torch.as_tensor(Scene.benchmark("bookshelf_small").point_cloud(0.01))
+    assert len(cloud) >= compiled.SPLIT_FROM
+    gen = torch.Generator().manual_seed(12)
+    q = field.robot.sample_configurations(60, generator=gen)
+    split = [field.query_with_stats(q[k : k + 1 + k % 3], cloud) for k in range(0, 60, 3)]  # batches of 1-3
+    monkeypatch.setattr(compiled, "SPLIT_FROM", 10**9)
+    whole = [field.query_with_stats(q[k : k + 1 + k % 3], cloud) for k in range(0, 60, 3)]
+    for (a, sa), (b, sb) in zip(split, whole):
+        assert torch.equal(a.distance, b.distance) and torch.equal(a.index, b.index) and torch.equal(a.gradient, b.gradient)
+    assert any(bool((a.distance < 0).any()) for a, _ in split) and any(bool((a.distance > 0).all()) for a, _ in split)

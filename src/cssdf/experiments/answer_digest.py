@@ -7,7 +7,9 @@ Cases: both robots x both engines x {free, colliding, outside-limit} configurati
 against clouds of every shipped scene and the first robometrics problem's (a robot on a stand; Panda,
 2 cm spacing) or a seeded 2-D cloud (planar2), with the
 gradient, culled; plus the self term alone. Each case records the sha256 of the float32 distance, the
-gradient and the int64 index, bit for bit, and a few values to read.
+gradient and the int64 index, bit for bit, and a few values to read. The oracle's labels too (both
+robots, configurations within, on and beyond the limits, points near the spheres and anywhere in the
+workspace): composite (eq. 3) and self term, distance, boundary configuration and status.
 """
 
 from __future__ import annotations
@@ -71,12 +73,38 @@ def digest() -> dict:
     return out
 
 
+def oracle_digest() -> dict:
+    """The exact oracle's labels on a fixed set, bit for bit (its kernels share the robot's packs)."""
+    import warnings
+
+    from ..groundtruth.oracle import Oracle
+    from ..robots.registry import load_robot
+
+    out = {}
+    for name, n in (("planar2", 60), ("panda", 24)):
+        robot = load_robot(name)
+        rng = np.random.default_rng(5)
+        lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
+        q = lo - 0.2 + (hi - lo + 0.4) * rng.random((n, robot.dof))
+        plo, phi = (t.double().numpy() for t in robot.workspace_bounds)
+        p = plo + (phi - plo) * rng.random((n, robot.workspace_dim))
+        home = robot.spheres(robot.home[None].double().numpy())[0, :, : robot.workspace_dim]
+        p[: n // 4] = home[rng.integers(0, len(home), n // 4)] + 0.02 * rng.standard_normal((n // 4, robot.workspace_dim))
+        oracle = Oracle(robot)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a failed search warns; its NaN is part of the digest
+            for term, values in (("composite", oracle.composite(q, p)), ("self", oracle.self_distance(q))):
+                out[f"oracle/{name}/{term}"] = {"arrays": [_sha(torch.as_tensor(np.ascontiguousarray(v))) for v in values],
+                                                "first_distances": [round(float(v), 6) for v in np.asarray(values[0])[:3]]}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cssdf.experiments.answer_digest", description=__doc__.splitlines()[0])
     ap.add_argument("--out")
     ap.add_argument("--check")
     args = ap.parse_args(argv)
-    doc = digest()
+    doc = {**digest(), **oracle_digest()}
     if args.out:
         from .._io import atomic_write_json
 

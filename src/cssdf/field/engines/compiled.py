@@ -14,6 +14,9 @@ from ..rules.culling import FIRST_ROUND
 from .kernel import FieldArrays, QueryRules, query_kernel
 
 PARALLEL_FROM = 8  # configurations: below this, handing slices to threads costs more than it saves
+# points: from this many, a batch too small for PARALLEL_FROM splits its cloud between two threads instead
+# (measured: a second thread pays for itself once a query evaluates a few hundred network rows)
+SPLIT_FROM = 2048
 _POOL: dict[int, ThreadPoolExecutor] = {}
 
 
@@ -45,7 +48,9 @@ class CompiledQuery:
         per_call = self._per_call(bool(cull), bool(grad), float(max_distance))
         kernel = self._kernel(q, p, per_call, dist, idx, g, evaluated)
         threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
-        if threads <= 1:
+        if threads <= 1 and p.shape[1] >= SPLIT_FROM and torch.get_num_threads() >= 2:
+            self._split_cloud(kernel, q, p, per_call, (dist, idx, g, evaluated))
+        elif threads <= 1:
             kernel(q, p, *per_call, dist, idx, g, evaluated)
         else:  # contiguous slices of the batch on torch's thread count (the kernel releases the GIL)
             pool = _POOL.setdefault(threads, ThreadPoolExecutor(threads, thread_name_prefix="cssdf-query"))
@@ -55,6 +60,34 @@ class CompiledQuery:
             for job in jobs:
                 job.result()
         return torch.from_numpy(dist), torch.from_numpy(idx), torch.from_numpy(g), int(evaluated.sum())
+
+    def _split_cloud(self, kernel, q, p, per_call, out) -> None:
+        """A small batch against a large cloud: the even and the odd points on two threads, each with its
+        own culling, combined by eq. 4. Where both halves' answers are non-negative the union's is their
+        minimum (ties to the lower point index, as one call would pick), bit for bit what one call gives:
+        a row's network value does not depend on the rows evaluated with it. Configurations where a half
+        answers a negative value (a collision: eq. 4 may take the max) are answered again on the whole
+        cloud."""
+        dist, idx, g, evaluated = out
+        B = q.shape[0]
+        halves = [np.ascontiguousarray(p[:, k::2]) for k in (0, 1)]
+        parts = [(np.empty(B, np.float32), np.empty(B, np.int64), np.zeros((B, self.dof), np.float32), np.zeros(B, np.int64)) for _ in halves]
+        pool = _POOL.setdefault(2, ThreadPoolExecutor(2, thread_name_prefix="cssdf-query"))
+        for job in [pool.submit(kernel, q, h, *per_call, *part) for h, part in zip(halves, parts)]:
+            job.result()
+        (d0, i0, g0, e0), (d1, i1, g1, e1) = parts
+        i0 = np.where(i0 >= 0, 2 * i0, i0)  # back to the cloud's indices (SELF and FAR stay)
+        i1 = np.where(i1 >= 0, 2 * i1 + 1, i1)
+        odd = (d1 < d0) | ((d1 == d0) & (i0 >= 0) & (i1 >= 0) & (i1 < i0))
+        dist[:], idx[:], g[:] = np.where(odd, d1, d0), np.where(odd, i1, i0), np.where(odd[:, None], g1, g0)
+        evaluated[:] = e0 + e1
+        again = np.flatnonzero((d0 < 0) | (d1 < 0))
+        if again.size:
+            m = again.size
+            d, i, gg, e = np.empty(m, np.float32), np.empty(m, np.int64), np.zeros((m, self.dof), np.float32), np.zeros(m, np.int64)
+            kernel(np.ascontiguousarray(q[again]), p if p.shape[0] == 1 else np.ascontiguousarray(p[again]), *per_call, d, i, gg, e)
+            dist[again], idx[again], g[again] = d, i, gg
+            evaluated[again] += e
 
     def _per_call(self, cull: bool, grad: bool, max_distance: float) -> tuple:
         """The kernel's per-call packs for the field's settings now (rebuilt when one changes)."""
