@@ -10,7 +10,13 @@ bound is at most the answer ``u``; the table counts such points per configuratio
    configuration-dependent speed bound could dismiss;
 3. a certified local bound: along a unit-speed C-space segment the sphere's speed is at most
    ``|J_s(q)|_2 + K_s t`` with ``K_s = sqrt(sum_jk max(rho_sj, rho_sk)^2)`` (``|d col_j / dq_k| <=
-   max(rho_j, rho_k)``), so touching p needs ``r`` with ``|J_s| r + K_s r^2 / 2 >= gap_s``.
+   max(rho_j, rho_k)``), so touching p needs ``r`` with ``|J_s| r + K_s r^2 / 2 >= gap_s``;
+4. a certified box bound: over the joint box ``q +- u`` each Jacobian column is at most the sphere's
+   largest distance from that joint's axis, found by carrying a ball (centre, radius) from the sphere's
+   link up the chain (a rotation by ``+-u`` about an axis at distance rho adds ``2 sin(u/2) rho``); the
+   speed is at most the root of the sum of their squares;
+5. the largest speed of each sphere over 512 configurations drawn in the C-space ball of radius u around
+   q: not certified (a sample), an estimate of what an exact bound of the speed over that ball would give.
 And interval bound propagation of the network itself over voxels of the cloud (the network's value minus
 its certified lower bound over the voxel), the route that would bound the network rather than the truth.
 """
@@ -44,6 +50,33 @@ def _silu(lo, hi):
     floor = _SILU_MIN_AT / (1 + math.exp(-_SILU_MIN_AT))
     low = torch.where((lo <= _SILU_MIN_AT) & (hi >= _SILU_MIN_AT), torch.full_like(lo, floor), torch.minimum(s(lo), s(hi)))
     return low, torch.maximum(s(lo), s(hi))
+
+
+def _unit_ball(n: int, dim: int, seed: int) -> torch.Tensor:
+    """``(n, dim)`` draws uniform in the unit ball, seeded."""
+    gen = torch.Generator().manual_seed(seed)
+    u = torch.randn(n, dim, generator=gen)
+    return u / u.norm(dim=1, keepdim=True) * torch.rand(n, 1, generator=gen) ** (1.0 / dim)
+
+
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def box_speed_bound(robot, q: np.ndarray, u: float, s: int) -> float:
+    """Route 4 of the module doc for sphere ``s`` over the box ``q +- u`` (float64)."""
+    joints, k = robot.chain.joints, int(robot.sphere_body[s])
+    c, r, arms = np.asarray(robot.sphere_local[s], float).copy(), 0.0, []
+    while k >= 0:
+        jk = joints[k]
+        a = np.asarray(jk.axis, float)
+        rho = float(np.linalg.norm(np.cross(c, a))) + r  # the ball's largest distance from joint k's axis
+        arms.append(rho if jk.kind == "revolute" else 1.0)
+        c, r = _rotation(a, float(q[k])) @ c, r + 2 * math.sin(min(u, math.pi) / 2) * rho
+        c = jk.T_parent_joint[:3, :3] @ c + jk.T_parent_joint[:3, 3]
+        k = jk.parent
+    return math.sqrt(sum(x * x for x in arms))
 
 
 def network_lower_bound(net, q: torch.Tensor, lo_p: torch.Tensor, hi_p: torch.Tensor) -> torch.Tensor:
@@ -80,7 +113,7 @@ def run() -> str:
     K = (torch.maximum(rho[:, :, None], rho[:, None, :]) * both).square().sum((1, 2)).sqrt()
     rows = []
     for (lo, hi), configs in bins.items():
-        counts = np.zeros((len(configs), 3))
+        counts = np.zeros((len(configs), 5))
         for k, q in enumerate(configs):
             u = float(field.query(q, pts).distance)
             c = field.robot.spheres_3d(q[None])[0, mv, :3]
@@ -88,9 +121,14 @@ def run() -> str:
             gap = (torch.cdist(pts, c) - field.bounds.radius).clamp_min(0)
             lb = (gap * field.bounds.inv_lip).amin(1)
             local = torch.maximum(((-speed + torch.sqrt(speed**2 + 2 * K * gap)) / K).amin(1), lb)
-            counts[k] = [(lb <= u).sum(), ((gap / speed).amin(1) <= u).sum(), (local <= u).sum()]
+            box = torch.tensor([box_speed_bound(field.robot, q.double().numpy(), u, int(m)) for m in mv], dtype=gap.dtype)
+            ball = q[None] + u * _unit_ball(512, q.shape[0], k).to(q)
+            ball_speed = torch.linalg.matrix_norm(field.robot.sphere_jacobian(ball)[:, mv], ord=2).amax(0)
+            counts[k] = [(lb <= u).sum(), ((gap / speed).amin(1) <= u).sum(), (local <= u).sum(),
+                         (torch.maximum((gap / box).amin(1), lb) <= u).sum(), ((gap / ball_speed).amin(1) <= u).sum()]
         m = counts.mean(0)
-        rows.append(f"| {lo:g}-{hi:g} | {len(configs)} | {m[0]:.0f} | {m[1]:.0f} ({m[0] / max(m[1], 1):.1f}x fewer) | {m[2]:.0f} ({m[0] / max(m[2], 1):.2f}x fewer) |")
+        rows.append(f"| {lo:g}-{hi:g} | {len(configs)} | {m[0]:.0f} | {m[1]:.0f} ({m[0] / max(m[1], 1):.1f}x fewer) | {m[2]:.0f} ({m[0] / max(m[2], 1):.2f}x fewer) "
+                    f"| {m[3]:.0f} ({m[0] / max(m[3], 1):.2f}x fewer) | {m[4]:.0f} ({m[0] / max(m[4], 1):.1f}x fewer) |")
     q = bins[(0.3, 0.6)][0]
     raw = field.net.distance(field.net.q_features(q[None]), field.net.p_features(pts[:2000])[None])[0]
     ibp = []
@@ -104,12 +142,16 @@ def run() -> str:
         "A tighter bound of the true distance culls only if the field also clamps the network with it (rule 3 of docs/query.md): it then changes "
         "answers, though only toward the truth, where the network lies below a certified bound. The network's own bound would change none.", "",
         "Points per configuration that a bound cannot dismiss (bound <= the answer), mean over the configurations:", "",
-        "| clearance (rad) | configs | field's bound (global lip) | speed at q only (not certified) | certified local bound |", "|---|---|---|---|---|",
+        "| clearance (rad) | configs | field's bound (global lip) | speed at q only (not certified) | certified local bound | certified box bound "
+        "| largest sampled speed over the ball (not certified) |",
+        "|---|---|---|---|---|---|---|",
         *rows, "",
         f"`K_s` for the hand's spheres: {float(K[-1]):.2f} m/rad^2 against a global speed bound of {float(1 / field.bounds.inv_lip[-1]):.2f} m/rad: at "
         "r ~ 0.5 rad the curvature term dominates, which is why the certified local bound gains little beyond 0.3 rad while the speed at q alone "
         "would gain 25-80x. A tighter growth term (lever arms at q instead of the global `rho`, the Jacobian's ellipsoid instead of its norm) is "
-        "where the gain lies.", "",
+        "where the gain lies; the sampled column estimates how far an exact bound of the speed over the ball could go (20-40x), the two "
+        "certified ones reach 1-2.6x: the loss is in the growth of the lever arms over the ball and in summing the columns' squares "
+        "(Frobenius) where the spectral norm is the speed.", "",
         "Interval bound propagation of the network over voxels (one configuration of the 0.3-0.6 bin, 2000 points): network value minus its certified lower bound over the point's voxel, rad:", "",
         "| voxel | median | 90th percentile |", "|---|---|---|", *ibp, "",
         "The network's interval bounds are useless at every voxel size (the answers are ~0.5 rad): through five residual SiLU blocks of width 216 "
