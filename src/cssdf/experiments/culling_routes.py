@@ -15,8 +15,9 @@ bound is at most the answer ``u``; the table counts such points per configuratio
    largest distance from that joint's axis, found by carrying a ball (centre, radius) from the sphere's
    link up the chain (a rotation by ``+-u`` about an axis at distance rho adds ``2 sin(u/2) rho``); the
    speed is at most the root of the sum of their squares;
-5. the largest speed of each sphere over 512 configurations drawn in the C-space ball of radius u around
-   q: not certified (a sample), an estimate of what an exact bound of the speed over that ball would give.
+5. the largest spectral speed of each sphere over the C-space ball of radius u around q, found by
+   projected gradient ascent from 64 starts: not certified (a maximum found, at most the true one), an
+   estimate of what an exact bound of the speed over that ball would give.
 And interval bound propagation of the network itself over voxels of the cloud (the network's value minus
 its certified lower bound over the voxel), the route that would bound the network rather than the truth.
 """
@@ -52,11 +53,25 @@ def _silu(lo, hi):
     return low, torch.maximum(s(lo), s(hi))
 
 
-def _unit_ball(n: int, dim: int, seed: int) -> torch.Tensor:
-    """``(n, dim)`` draws uniform in the unit ball, seeded."""
-    gen = torch.Generator().manual_seed(seed)
-    u = torch.randn(n, dim, generator=gen)
-    return u / u.norm(dim=1, keepdim=True) * torch.rand(n, 1, generator=gen) ** (1.0 / dim)
+def max_speed_over_ball(robot, moving: torch.Tensor, q: torch.Tensor, r: float, starts: int = 64, steps: int = 40) -> torch.Tensor:
+    """Route 5: per moving sphere, the largest ``|J_s(q')|_2`` found over ``|q' - q| <= r`` by projected
+    gradient ascent (steps of 0.05 rad) from ``starts`` points on the sphere of radius r."""
+    gen = torch.Generator().manual_seed(0)
+    q = q.double()
+    d = torch.randn(starts, robot.dof, generator=gen, dtype=torch.float64)
+    S = len(moving)
+    x = (q[None] + d / d.norm(dim=1, keepdim=True) * r).repeat(S, 1)
+    owner = torch.arange(S).repeat_interleave(starts)
+    best = torch.zeros(S, dtype=torch.float64)
+    for _ in range(steps):
+        x = x.detach().requires_grad_(True)
+        speed = torch.linalg.matrix_norm(robot.sphere_jacobian(x)[torch.arange(len(x)), moving[owner]], ord=2)
+        best = torch.maximum(best, torch.zeros(S, dtype=torch.float64).scatter_reduce(0, owner, speed.detach(), "amax"))
+        (g,) = torch.autograd.grad(speed.sum(), x)
+        with torch.no_grad():
+            step = x + 0.05 * g / g.norm(dim=1, keepdim=True).clamp_min(1e-12) - q
+            x = q + step * (r / step.norm(dim=1, keepdim=True).clamp_min(1e-12)).clamp(max=1.0)
+    return best
 
 
 def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -122,8 +137,7 @@ def run() -> str:
             lb = (gap * field.bounds.inv_lip).amin(1)
             local = torch.maximum(((-speed + torch.sqrt(speed**2 + 2 * K * gap)) / K).amin(1), lb)
             box = torch.tensor([box_speed_bound(field.robot, q.double().numpy(), u, int(m)) for m in mv], dtype=gap.dtype)
-            ball = q[None] + u * _unit_ball(512, q.shape[0], k).to(q)
-            ball_speed = torch.linalg.matrix_norm(field.robot.sphere_jacobian(ball)[:, mv], ord=2).amax(0)
+            ball_speed = max_speed_over_ball(field.robot, mv, q, u).to(gap.dtype)
             counts[k] = [(lb <= u).sum(), ((gap / speed).amin(1) <= u).sum(), (local <= u).sum(),
                          (torch.maximum((gap / box).amin(1), lb) <= u).sum(), ((gap / ball_speed).amin(1) <= u).sum()]
         m = counts.mean(0)
@@ -143,15 +157,16 @@ def run() -> str:
         "answers, though only toward the truth, where the network lies below a certified bound. The network's own bound would change none.", "",
         "Points per configuration that a bound cannot dismiss (bound <= the answer), mean over the configurations:", "",
         "| clearance (rad) | configs | field's bound (global lip) | speed at q only (not certified) | certified local bound | certified box bound "
-        "| largest sampled speed over the ball (not certified) |",
+        "| largest speed found over the ball (not certified) |",
         "|---|---|---|---|---|---|---|",
         *rows, "",
         f"`K_s` for the hand's spheres: {float(K[-1]):.2f} m/rad^2 against a global speed bound of {float(1 / field.bounds.inv_lip[-1]):.2f} m/rad: at "
         "r ~ 0.5 rad the curvature term dominates, which is why the certified local bound gains little beyond 0.3 rad while the speed at q alone "
         "would gain 25-80x. A tighter growth term (lever arms at q instead of the global `rho`, the Jacobian's ellipsoid instead of its norm) is "
-        "where the gain lies; the sampled column estimates how far an exact bound of the speed over the ball could go (20-40x), the two "
-        "certified ones reach 1-2.6x: the loss is in the growth of the lever arms over the ball and in summing the columns' squares "
-        "(Frobenius) where the spectral norm is the speed.", "",
+        "where the gain lies: the last column estimates how far an exact bound of the speed over the ball could go, the two "
+        "certified ones reach 1-2.7x; the loss is in the growth of the lever arms over the ball (the box bound treats every joint as "
+        "moving by u at once, a box sqrt(7) times wider than the ball) and in summing the columns' squares (Frobenius) where the "
+        "spectral norm is the speed.", "",
         "Interval bound propagation of the network over voxels (one configuration of the 0.3-0.6 bin, 2000 points): network value minus its certified lower bound over the point's voxel, rad:", "",
         "| voxel | median | 90th percentile |", "|---|---|---|", *ibp, "",
         "The network's interval bounds are useless at every voxel size (the answers are ~0.5 rad): through five residual SiLU blocks of width 216 "
