@@ -20,7 +20,6 @@ from __future__ import annotations
 import statistics
 import time
 
-import numpy as np
 import torch
 
 from .latency import naive_query

@@ -64,7 +64,7 @@ def contact_value(kr, s, o, p, R, t, ci, co):  # pragma: no cover
 @njit(cache=True, inline="always")
 def constraint(q, kr, s, o, p, R, t, ci, co, n, g):  # pragma: no cover
     """Value and gradient of ``h`` (o < 0: sphere s vs point p) or ``g_so`` (o >= 0: pair)."""
-    revolute, axis, body, radius, anc = kr.revolute, kr.axis, kr.body, kr.radius, kr.ancestors
+    revolute, axis, body, anc = kr.revolute, kr.axis, kr.body, kr.ancestors
     value = contact_value(kr, s, o, p, R, t, ci, co)
     d0, d1, d2 = ci[0] - co[0], ci[1] - co[1], ci[2] - co[2]
     dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
