@@ -19,6 +19,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from .._arrays import contiguous_f32
+
 
 def _home_centres3(robot) -> np.ndarray:
     """``(S, 3)`` sphere centres at home, float64; a planar robot's in its plane z = 0 (``spheres`` gives
@@ -81,7 +83,7 @@ class Everywhere:
 
     def arrays(self) -> tuple[np.ndarray, ...]:
         """``origin (K, 3), axis (K, 3), rho, z, radius (K,)`` float32 for the compiled query kernel."""
-        return tuple(np.ascontiguousarray(t.cpu().numpy(), dtype=np.float32) for t in (self.origin, self.axis, self.rho, self.z, self.radius))
+        return tuple(contiguous_f32(t) for t in (self.origin, self.axis, self.rho, self.z, self.radius))
 
 
 class FixedLinkSpheres:
