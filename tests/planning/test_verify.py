@@ -51,7 +51,7 @@ def test_free_path_and_later_segments(planar, planar_checker):
     path = np.stack([a, a + [0, 1.0], b + [0, 1.0], b])  # around the circle: the elbow bent
     states = densify(path, 0.01)[0]
     free = ~planar_checker.scene_collision(states, scene) & ~planar_checker.self_collision(states) & planar.within_limits(states)
-    res = verify_path(planar_checker, path, scene=scene)
+    res = verify_path(planar_checker, path, scene=scene, certify=False)
     assert free.all() and res.ok  # every sampled state free by the checker: the path is
     assert res.states_checked == len(states) and res.first_bad_segment == -1 and res.reason == ""
     res2 = verify_path(planar_checker, np.stack([a + [0, 1.0], a, b]), scene=scene)
@@ -93,3 +93,46 @@ def test_panda_path_through_the_shelf():
 def test_bad_input(planar_checker, waypoints, kw, err, msg):
     with pytest.raises(err, match=msg):
         verify_path(planar_checker, waypoints, **kw)
+
+
+def _random_segments(robot, n, length, seed):
+    gen = torch.Generator().manual_seed(seed)
+    a = robot.sample_configurations(n, generator=gen).double()
+    d = torch.randn(n, robot.dof, generator=gen, dtype=torch.float64)
+    b = a + length * d / d.norm(dim=1, keepdim=True) * torch.rand(n, 1, generator=gen, dtype=torch.float64)
+    return a.numpy(), b.numpy()
+
+
+@pytest.mark.parametrize("name, obstacles, n, length, resolution", [("planar2", "circles", 60, 0.3, 0.002), ("panda", "bookshelf_small", 8, 0.15, 0.005)])
+def test_certified_segments_are_free_when_sampled_finely(name, obstacles, n, length, resolution):
+    """Soundness: every segment the sphere-model certificate passes is free when sampled finely by the
+    exact checker, and it passes a good share of short free segments (else it would be no use). Panda:
+    a few segments, against the scene only (its cloud against the meshes costs ~170 ms a state)."""
+    from cssdf.planning.verify import certified_segments
+
+    robot = cssdf.load_robot(name)
+    checker = cssdf.ExactChecker(robot)
+    circles = [Circle(center=np.array([1.2, 0.9]), radius=0.3), Circle(center=np.array([-1.0, -1.4]), radius=0.4)]
+    scene = scene_2d(circles) if obstacles == "circles" else cssdf.Scene.benchmark(obstacles)
+    a, b = _random_segments(robot, n, length, 3)
+    ok = np.array([certified_segments(robot, np.stack([x, y]), scene=scene)[0] for x, y in zip(a, b)])
+    dense = np.array([verify_path(checker, np.stack([x, y]), scene=scene, resolution=resolution, certify=False).ok for x, y in zip(a, b)])
+    assert not (ok & ~dense).any()  # never certifies a colliding segment
+    assert ok.sum() >= 0.3 * dense.sum() and ok.any()
+    if name == "panda":
+        return
+    cloud = scene.point_cloud(0.02)
+    ok_pts = np.array([certified_segments(robot, np.stack([x, y]), points=cloud)[0] for x, y in zip(a, b)])
+    dense_pts = np.array([verify_path(checker, np.stack([x, y]), points=cloud, resolution=resolution, certify=False).ok for x, y in zip(a, b)])
+    assert not (ok_pts & ~dense_pts).any()
+
+
+def test_certify_changes_the_work_not_the_verdict(planar, planar_checker):
+    a, b, scene = _obstacle_in_the_middle(planar, planar_checker)
+    paths = [np.stack([a, a + [0, 1.0], b + [0, 1.0], b]), np.stack([a + [0, 1.0], a, b]), np.stack([a, b])]
+    for path in paths:
+        fast, slow = verify_path(planar_checker, path, scene=scene), verify_path(planar_checker, path, scene=scene, certify=False)
+        assert (fast.ok, fast.first_bad_segment, fast.reason) == (slow.ok, slow.first_bad_segment, slow.reason)
+        assert fast.states_checked <= slow.states_checked
+    free = verify_path(planar_checker, paths[0], scene=scene)
+    assert free.ok and free.segments_certified >= 1 and free.states_checked < len(densify(paths[0], 0.01)[0])
