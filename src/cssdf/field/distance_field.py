@@ -144,8 +144,9 @@ class DistanceField:
         return (m.training, *[t._version for t in self._tensors])
 
     def _rebuild_net(self) -> None:
-        self.net = FastNet(self._model)
-        if self._device.type != "cpu":  # fold on the CPU, as .to() does
+        if self._device.type == "cpu":
+            self.net = FastNet(self._model)
+        else:  # fold on the CPU, then move, as .to() does: the same numbers on every device
             self.net = FastNet(self._model.cpu()).to(self._device)
             self._model.to(self._device)
         self._net_version = self._model_version()

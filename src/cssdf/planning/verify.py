@@ -83,7 +83,6 @@ def verify_path(checker, waypoints: Any, scene=None, points: Any = None, resolut
         certified = certified_segments(robot, w, scene=scene, points=cloud, fixed_links=checker.fixed_links)
         keep = ~certified[segment]  # a certified segment is free end to end: none of its states needs the checker
         states, segment = states[keep], segment[keep]
-    n = 0
     for a in range(0, len(states), CHUNK):
         q, seg = states[a : a + CHUNK], segment[a : a + CHUNK]
         for reason, bad in (("joint limits", lambda x: ~np.asarray(robot.within_limits(x))),
@@ -92,8 +91,7 @@ def verify_path(checker, waypoints: Any, scene=None, points: Any = None, resolut
             hit = np.flatnonzero(bad(q))
             if hit.size:
                 return PathCheck(False, int(seg[hit[0]]), reason, a + int(hit[0]) + 1, int(certified.sum()))
-        n = a + len(q)
-    return PathCheck(True, -1, "", n, int(certified.sum()))
+    return PathCheck(True, -1, "", len(states), int(certified.sum()))
 
 
 def certified_segments(robot, waypoints: np.ndarray, scene=None, points: np.ndarray | None = None, fixed_links: bool = False,
@@ -121,6 +119,7 @@ def certified_segments(robot, waypoints: np.ndarray, scene=None, points: np.ndar
     checked = (robot.sphere_body >= 0) if not fixed_links else torch.ones(robot.num_spheres, dtype=torch.bool)
     s_idx = checked.nonzero()[:, 0]
     lip = torch.as_tensor(kb.lip, dtype=torch.float64)[s_idx]  # base-fixed spheres do not move: lip 1e-9
+    cloud = None if points is None or not len(points) else torch.as_tensor(points, dtype=torch.float64)
     for a in range(0, K - 1, chunk):  # segments a .. b-1 use waypoints a .. b
         b = min(K - 1, a + chunk)
         c = centres[a : b + 1, s_idx]  # (m + 1, S', dim)
@@ -128,9 +127,8 @@ def certified_segments(robot, waypoints: np.ndarray, scene=None, points: np.ndar
             gap = torch.as_tensor(scene.sdf(c.reshape(-1, dim).numpy())).reshape(c.shape[:2]) - radius[s_idx] - PROTRUSION
             free = (gap[1:] + gap[:-1]) > lip * L[a:b, None]
             ok[a:b] &= free.all(1).numpy()
-        elif points is not None and len(points):
-            p = torch.as_tensor(points, dtype=torch.float64)
-            gap = torch.cdist(c.reshape(-1, dim), p).reshape(*c.shape[:2], -1) - (radius[s_idx] + PROTRUSION)[:, None]  # (m + 1, S', N)
+        elif cloud is not None:
+            gap = torch.cdist(c.reshape(-1, dim), cloud).reshape(*c.shape[:2], -1) - (radius[s_idx] + PROTRUSION)[:, None]  # (m + 1, S', N)
             free = (gap[1:] + gap[:-1]) > lip[:, None] * L[a:b, None, None]
             ok[a:b] &= free.all(2).all(1).numpy()
     return ok

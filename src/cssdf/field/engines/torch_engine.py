@@ -263,8 +263,8 @@ class TorchQuery:
             dist, idx = reduce_eq4(vals, d_s)
             evaluated += B
         g = self._gradient(ctx, q32, dist, idx, kept) if grad else None
-        far = dist >= max_distance  # certified >= max_distance (rules/composite.py)
-        if bool(far.any()):
+        far = dist >= max_distance if max_distance < float("inf") else None  # certified >= max_distance (rules/composite.py)
+        if far is not None and bool(far.any()):
             dist, idx = torch.where(far, torch.full_like(dist, max_distance), dist), torch.where(far, torch.full_like(idx, FAR), idx)
             g = None if g is None else torch.where(far[:, None], torch.zeros_like(g), g)
         return dist, idx, g, evaluated
