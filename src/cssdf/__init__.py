@@ -4,10 +4,15 @@ from ._version import __version__ as __version__
 
 from . import _numba_cache  # noqa: F401  (first: keys the compiled-kernel cache by the kernels' source)
 from . import errors as errors
+from . import planning as planning
 from .field.distance_field import DistanceField as DistanceField
 from .field.pretrained import load_field as load_field
 from .field.result import FieldQuery as FieldQuery
+from .control.mpc import SafeMPC as SafeMPC
 from .geometry.checker import ExactChecker as ExactChecker
+from .planning.optimize import OptimizerConfig as OptimizerConfig
+from .planning.plan import plan as plan
+from .planning.result import PlanResult as PlanResult
 from .robots.registry import load_robot as load_robot
 from .robots.registry import robot_names as robot_names
 from .robots.robot import Robot as Robot
@@ -21,8 +26,12 @@ __all__ = [
     "ExactChecker",
     "FieldQuery",
     "load_field",
+    "OptimizerConfig",
+    "plan",
+    "PlanResult",
     "Problem",
     "Robot",
+    "SafeMPC",
     "Scene",
     "errors",
     "load_problems",

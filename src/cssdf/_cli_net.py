@@ -87,6 +87,26 @@ def _experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def _experiment_planning(args: argparse.Namespace) -> int:
+    from .experiments.planning import COMPARED, PlanningExperimentConfig, run_planning_experiment
+
+    n = args.problems or (100 if args.robot == "planar2" else 205)
+    compare = COMPARED if args.robot == "panda" else ("InformedRRTstar",)  # planar: the length reference only
+    cfg = PlanningExperimentConfig(robot=args.robot, problems=n, seed=args.seed, time_limit=args.time_limit,
+                                   compare=compare, compare_every=args.compare_every, out=args.out)
+    path = run_planning_experiment(cfg)
+    print(f"wrote {path}")
+    return 0
+
+
+def _experiment_mpc(args: argparse.Namespace) -> int:
+    from .experiments.mpc import run_mpc_experiment
+
+    path = run_mpc_experiment(args.robot, runs=args.runs, horizons=tuple(args.horizons), seed=args.seed, out=args.out, runs_long=args.runs_long)
+    print(f"wrote {path}")
+    return 0
+
+
 def _export(args: argparse.Namespace) -> int:
     import contextlib
     import io
@@ -160,3 +180,19 @@ def add_net_commands(sub) -> None:
     ab.add_argument("--workdir", default="data/ablation")
     ab.add_argument("--out", default=None, help="default: results/ablation_<robot>.md")
     ab.set_defaults(func=_experiment)
+    pl = exs.add_parser("planning", help="planning tables: ours vs OMPL on saved problems (paper Tables planar / 7-DoF)")
+    pl.add_argument("--robot", default="planar2", choices=["planar2", "panda"])
+    pl.add_argument("--problems", type=int, default=None, help="default: 100 (planar2), 205 (panda)")
+    pl.add_argument("--time-limit", type=float, default=5.0, help="s, sampling stage and first-solution planners")
+    pl.add_argument("--compare-every", type=int, default=1, help="run the OMPL comparison planners on every k-th problem")
+    pl.add_argument("--seed", type=int, default=0)
+    pl.add_argument("--out", default="results")
+    pl.set_defaults(func=_experiment_planning)
+    mp = exs.add_parser("mpc", help="safe MPC among a moving obstacle for H = 1, 10, 50, 100 (paper Table MPC online control)")
+    mp.add_argument("--robot", default="planar2", choices=["planar2", "panda"])
+    mp.add_argument("--runs", type=int, default=100)
+    mp.add_argument("--runs-long", type=int, default=None, help="runs for H = 50 and 100 (default: --runs)")
+    mp.add_argument("--horizons", type=int, nargs="+", default=[1, 10, 50, 100])
+    mp.add_argument("--seed", type=int, default=0)
+    mp.add_argument("--out", default="results")
+    mp.set_defaults(func=_experiment_mpc)

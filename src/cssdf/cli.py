@@ -1,4 +1,4 @@
-"""The ``cssdf`` command line: ``info``, ``spherize``, ``generate``, ``train``, ``eval``, ``experiment``, ``demo``."""
+"""The ``cssdf`` command line: ``info``, ``spherize``, ``generate``, ``train``, ``eval``, ``experiment``, ``plan``, ``demo``."""
 
 from __future__ import annotations
 
@@ -114,6 +114,10 @@ def build_parser() -> argparse.ArgumentParser:
     from ._cli_net import add_net_commands
 
     add_net_commands(sub)
+
+    from ._cli_plan import add_plan_command
+
+    add_plan_command(sub)
 
     demo = sub.add_parser("demo", help="the main job on shipped defaults")
     demo.add_argument("--out", default="out/demo")

@@ -3,7 +3,8 @@
 Now: both robots' summaries, the exact checker against the sphere model on a real benchmark scene,
 pictures of the planar arm and of the Panda's spheres over its collision hulls, and the exact C-space
 distance field of the planar arm (the oracle) beside the shipped learned one in ``out/demo/``, and the
-shipped Panda field queried on the bookshelf point cloud against the exact mesh checker.
+shipped Panda field queried on the bookshelf point cloud against the exact mesh checker; then planning
+(experiments/demo_planning.py): a planar scene with the three methods, a Panda bookshelf problem.
 """
 
 from __future__ import annotations
@@ -193,3 +194,7 @@ def run_demo(out: Path) -> None:
     _plot_panda(panda, out / "panda_spheres.png")
     print(_plot_planar_cspace(planar, out / "planar2_cspace.png"))
     print(f"wrote {out / 'planar2.png'}, {out / 'panda_spheres.png'} and {out / 'planar2_cspace.png'}")
+    from .demo_planning import run_planning_demo
+
+    for line in run_planning_demo(out):
+        print(line)

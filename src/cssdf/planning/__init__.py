@@ -1,7 +1,18 @@
-"""Safe motion planning on the field. ``verify`` is the last step of every planner: no trajectory is
-returned as a success before the exact checker has seen every part of it."""
+"""Safe motion planning on the field (docs/planning.md). ``verify`` is the last step of every planner: no
+trajectory is returned as a success before the exact checker has seen every part of it."""
 
+from .limits import MotionLimits as MotionLimits
+from .limits import motion_limits as motion_limits
+from .optimize import OptimizerConfig as OptimizerConfig
+from .plan import methods as methods
+from .plan import plan as plan
+from .problems import PlanningProblem as PlanningProblem
+from .problems import make_problems as make_problems
+from .problems import read_problems as read_problems
+from .problems import write_problems as write_problems
+from .result import PlanResult as PlanResult
 from .verify import PathCheck as PathCheck
 from .verify import verify_path as verify_path
 
-__all__ = ["PathCheck", "verify_path"]
+__all__ = ["MotionLimits", "OptimizerConfig", "PathCheck", "PlanResult", "PlanningProblem", "make_problems", "methods",
+           "motion_limits", "plan", "read_problems", "verify_path", "write_problems"]

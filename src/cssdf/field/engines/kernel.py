@@ -7,7 +7,8 @@ one configuration, in named steps:
 
 1. ``_pose``: forward kinematics, every sphere's centre;
 2. ``classify_nb`` (rules/point_classes.py): outside the workspace, colliding everywhere, or evaluated;
-3. ``_first_round``: the ``FIRST_ROUND`` points of smallest per-link bound (every point without
+3. ``_first_round``: the ``FIRST_ROUND`` points of smallest per-link bound (under a truncation, only
+   those whose per-sphere bound is within ``max_distance + margin``; every point without
    culling) and their per-sphere bounds (rules/culling.py);
 4. the network on the self term's virtual point and those points (network.py), then ``_self_term``:
    the network's self term clamped into its certified interval (rules/self_bounds.py);
@@ -185,11 +186,19 @@ def _first_round(pts, st, todo, pose, cull, rules, rows, key):  # pragma: no cov
             if st.cls[i] == EVALUATE:
                 n1 += 1
                 rows[n1] = i
+    # under a truncation, a point whose per-sphere bound passes max_distance + margin is skipped by
+    # round two whatever the first round finds: it is left out of the first round too (round two
+    # meets it again and skips it)
+    lim = rules.max_distance + rules.margin if staged else np.inf
+    k = 0
     for r in range(1, n1 + 1):
         i = rows[r]
         st.lb[i], _, st.ub[i], _ = fine_nb(pts[i], pose.cm[:, :dim], cull.radius, cull.inv_lip, cull.gap_tol)
-        st.chosen[i] = True
-    return n1, staged
+        if st.lb[i] <= lim:
+            k += 1
+            rows[k] = i
+            st.chosen[i] = True
+    return k, staged
 
 
 @njit(cache=True, inline="always")

@@ -1,0 +1,120 @@
+"""``cssdf plan``: a robot, obstacles (scene YAML, shipped benchmark, cloud .npy or a robometrics
+problem), start and goal -> a trajectory file (JSON or CSV with times) and a PNG."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .errors import FileFormatError, InvalidInputError, MissingFileError
+
+
+def _vector(text: str | None, name: str) -> np.ndarray | None:
+    if text is None:
+        return None
+    try:
+        return np.array([float(x) for x in text.replace(",", " ").split()])
+    except ValueError as exc:
+        raise InvalidInputError(f"--{name} must be joint values separated by commas, got '{text}'") from exc
+
+
+def _obstacles(args, field):
+    """``(scene or None, points, start or None, goal or None)`` from the arguments."""
+    from .scenes.scene import Scene, load_problems
+
+    dim = field.robot.workspace_dim
+    given = [x for x in (args.scene, args.benchmark, args.cloud, args.problem) if x]
+    if len(given) > 1:
+        raise InvalidInputError("give one of --scene, --benchmark, --cloud, --problem")
+    if args.problem:
+        problems = load_problems(args.problem)
+        if not 0 <= args.index < len(problems):
+            raise InvalidInputError(f"--index {args.index}: {args.problem} has problems 0 .. {len(problems) - 1}")
+        p = problems[args.index]
+        from .geometry.checker import ExactChecker
+
+        d = np.asarray(ExactChecker(field.robot).min_distance(p.goal_ik, p.scene))
+        return p.scene, p.scene.point_cloud(args.spacing), p.start, p.goal_ik[int(np.argmax(d))]
+    if args.scene:
+        scene = Scene.from_yaml(args.scene)
+        return scene, scene.point_cloud(args.spacing), None, None
+    if args.benchmark:
+        scene = Scene.benchmark(args.benchmark)
+        return scene, scene.point_cloud(args.spacing), None, None
+    if args.cloud:
+        path = Path(args.cloud)
+        if not path.is_file():
+            raise MissingFileError(f"cloud file {path} does not exist")
+        if path.suffix != ".npy":
+            raise FileFormatError(f"{path}: clouds are read from .npy files of shape (N, {dim})")
+        try:
+            pts = np.load(path, allow_pickle=False)
+        except ValueError as exc:
+            raise FileFormatError(f"{path}: not a readable .npy array ({exc})") from exc
+        return None, pts, None, None
+    return None, np.zeros((0, dim), np.float32), None, None
+
+
+def _write(path: Path, field, result) -> None:
+    from ._io import atomic_write_text
+
+    names = field.robot.joint_names
+    if path.suffix == ".csv":
+        rows = ["t," + ",".join(names)] + [f"{t:.6f}," + ",".join(f"{v:.9f}" for v in q) for t, q in zip(result.times, result.waypoints)]
+        atomic_write_text(path, "\n".join(rows) + "\n")
+        return
+    info = {k: v for k, v in result.info.items() if k != "candidates"}
+    doc = {"robot": field.robot.name, "joints": names, "method": result.method, "success": result.success,
+           "planning_time_s": result.planning_time_s, "length_rad": result.length, "times": result.times.tolist(),
+           "waypoints": result.waypoints.tolist(), "info": info}
+    atomic_write_text(path, json.dumps(doc, indent=1, default=float))
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from .field.pretrained import load_field
+    from .planning.figures import planar_figure, swept_spheres_figure
+    from .planning.plan import plan
+
+    field = load_field(args.model or args.robot)
+    scene, pts, start, goal = _obstacles(args, field)
+    start = _vector(args.start, "start") if args.start else start
+    goal = _vector(args.goal, "goal") if args.goal else goal
+    if start is None or goal is None:
+        raise InvalidInputError("give --start and --goal (or --problem with --index)")
+    r = plan(field, start, goal, pts, scene=scene, method=args.method, margin=args.margin, time_limit=args.time_limit, seed=args.seed)
+    out = Path(args.out)
+    _write(out, field, r)
+    png = Path(args.png) if args.png else out.with_suffix(".png")
+    if field.robot.workspace_dim == 2:
+        planar_figure(field, np.asarray(pts, np.float32), {args.method: r}, png)
+    else:
+        swept_spheres_figure(field.robot, np.asarray(pts, np.float32), r, png)
+    verdict = "verified collision-free" if r.success else f"failed: {r.info.get('reason')}"
+    print(f"{args.method}: {verdict}; {len(r.waypoints)} waypoints, {r.length:.2f} rad, {1e3 * r.planning_time_s:.0f} ms; wrote {out} and {png}")
+    return 0 if r.success else 1
+
+
+def add_plan_command(sub) -> None:
+    from .planning.plan import methods
+
+    p = sub.add_parser("plan", help="plan a verified trajectory on the field (planar2 or panda)")
+    p.add_argument("--robot", default="panda")
+    p.add_argument("--model", help="a shipped name or checkpoint path (default: the robot's shipped field)")
+    p.add_argument("--scene", help="a MoveIt planning-scene YAML (obstacles in the base frame)")
+    p.add_argument("--benchmark", help="a shipped MotionBenchMaker scene, e.g. bookshelf_small")
+    p.add_argument("--cloud", help="an obstacle cloud, .npy of shape (N, dim), base frame")
+    p.add_argument("--problem", help="a robometrics problem set (robometrics-demo or a file); with --index")
+    p.add_argument("--index", type=int, default=0)
+    p.add_argument("--start", help="joint values, comma-separated")
+    p.add_argument("--goal", help="joint values, comma-separated")
+    p.add_argument("--method", default="safe-opt", help=f"one of: {', '.join(methods())}")
+    p.add_argument("--margin", type=float, default=0.01, help="rad of field clearance (ours)")
+    p.add_argument("--time-limit", type=float, default=5.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--spacing", type=float, default=0.03, help="m between cloud points sampled on scene primitives")
+    p.add_argument("--out", default="trajectory.json", help=".json or .csv")
+    p.add_argument("--png", help="default: the --out path with .png")
+    p.set_defaults(func=_plan)

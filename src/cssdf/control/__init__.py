@@ -1,0 +1,6 @@
+"""Safe control on the field: an MPC whose safety constraint is the field's linearised barrier (docs/control.md)."""
+
+from .mpc import MPCInfo as MPCInfo
+from .mpc import SafeMPC as SafeMPC
+
+__all__ = ["MPCInfo", "SafeMPC"]

@@ -1,0 +1,174 @@
+"""``cssdf experiment mpc --robot planar2|panda``: the safe MPC among a moving obstacle (paper Table
+"MPC online control"), for H in {1, 10, 50, 100}.
+
+Runs (seeded, ``make_runs``):
+- ``planar2``: the paper's 0.3 m square moving leftward (-x) at 1-2 m/s across the arm's nominal motion
+  from a start to a goal, no static obstacle; the cloud is its outline at 5 cm.
+- ``panda``: a forearm-sized box (0.1 x 0.1 x 0.3 m) moving horizontally at 0.2-0.5 m/s in a random
+  direction across the nominal motion, inside the shared ``table_pick`` scene (its cloud at 3 cm); the
+  box is seen as a depth camera at (1.5, 0, 1.2) m would (near faces only, 1 cm spacing, 3 mm noise, up to
+  30 % of points missing per frame, so the count changes every frame), refreshed every step (100 Hz).
+Timing: the nominal motion (the same MPC with no moving obstacle) is simulated first; the obstacle is
+placed to pass through a sphere of the arm's outer links at a random moment of it, and a run is kept
+only if that nominal motion collides with it (tracking alone collides).
+Metrics (exact checker, every step and between steps): CR (share of steps in collision), runs with any
+collision, MCI (largest joint speed, rad/s), CF (loop rate: 1 / mean time of ``mpc.step``, field query
+and QP included), goal reached after the obstacle has passed (within 0.02 rad), time to goal.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from .._io import atomic_write_text
+from ..control.mpc import SafeMPC
+from ..control.simulate import MovingObstacle, Sensor, run_episode
+from ..scenes.scene import Scene
+
+HORIZONS = (1, 10, 50, 100)
+PAPER = {1: (0.62, 3.000, 280.275), 10: (3.44, 2.001, 204.230), 50: (3.21, 2.001, 56.425), 100: (4.83, 2.001, 39.098)}
+DT = 0.01
+TRAVEL = {2: 1.5, 3: 0.5}  # m the obstacle travels to the crossing point and beyond it before it leaves
+CAMERA = np.array([1.5, 0.0, 1.2])
+
+
+@dataclass(frozen=True)
+class Run:
+    start: np.ndarray
+    goal: np.ndarray
+    obstacle: MovingObstacle
+
+
+@dataclass(frozen=True)
+class Setting:
+    robot: str
+    static: Scene
+    static_points: np.ndarray
+    sensor: Sensor
+    duration: float
+
+
+def setting(robot: str) -> Setting:
+    if robot == "planar2":
+        return Setting(robot, Scene((), 2, "empty"), np.zeros((0, 2), np.float32), Sensor(0.05), 5.0)
+    static = Scene.benchmark("table_pick")
+    return Setting(robot, static, static.point_cloud(0.03), Sensor(0.01, CAMERA, 0.003, 0.3), 5.0)
+
+
+def _nominal(mpc, start, goal, duration) -> np.ndarray:
+    mpc.reset()
+    q, out = start.copy(), []
+    for _ in range(int(round(duration / DT))):
+        q = q + DT * mpc.step(q, goal, None)
+        out.append(q.copy())
+    return np.array(out)
+
+
+def make_runs(field, checker, st: Setting, n: int, seed: int) -> list[Run]:
+    rng = np.random.default_rng(seed)
+    robot = field.robot
+    mpc = SafeMPC(field, horizon=1, dt=DT)
+    runs: list[Run] = []
+    dim = robot.workspace_dim
+    while len(runs) < n:
+        q = robot.sample_configurations(64, torch.Generator().manual_seed(int(rng.integers(1 << 31)))).double().numpy()
+        ok = ~np.asarray(checker.self_collision(q))
+        if len(st.static):
+            ok &= np.asarray(checker.min_distance(q, st.static)) > 0.05
+        q = q[ok]
+        if len(q) < 2 or np.linalg.norm(q[0] - q[1]) < 1.0:
+            continue
+        start, goal = q[0], q[1]
+        nominal = _nominal(mpc, start, goal, st.duration)
+        if np.linalg.norm(nominal[-1] - goal) > 0.02:
+            continue
+        moving_until = int(np.argmax(np.linalg.norm(nominal - goal, axis=1) < 0.05))
+        if moving_until < 10:
+            continue
+        k = int(rng.integers(moving_until // 4, max(moving_until // 4 + 1, 3 * moving_until // 4)))
+        sph = robot.spheres(torch.as_tensor(nominal[k], dtype=torch.float32)).numpy()
+        outer = np.flatnonzero(robot.sphere_body.numpy() >= robot.dof // 2)
+        p = sph[rng.choice(outer), :dim]
+        if dim == 2:
+            size, v = np.array([0.3, 0.3]), np.array([-rng.uniform(1.0, 2.0), 0.0])
+        else:
+            a = rng.uniform(0, 2 * np.pi)
+            size, v = np.array([0.1, 0.1, 0.3]), rng.uniform(0.2, 0.5) * np.array([np.cos(a), np.sin(a), 0.0])
+        t_cross = (k + 1) * DT
+        travel = TRAVEL[dim] / np.linalg.norm(v)  # s from entering to the crossing point, and as long to leave
+        obs = MovingObstacle(size, p - v * t_cross, v, max(0.0, t_cross - travel), t_cross + travel)
+        hits = [np.asarray(checker.scene_collision(nominal[j][None], Scene((obs.at((j + 1) * DT),), dim)))[0]
+                for j in range(len(nominal)) if obs.at((j + 1) * DT) is not None]
+        if any(hits):
+            runs.append(Run(start, goal, obs))
+    return runs
+
+
+def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZONS, seed: int = 0, out: str = "results",
+                       runs_long: int | None = None) -> Path:
+    import cssdf
+
+    field = cssdf.load_field(robot)
+    field.warmup()
+    checker = cssdf.ExactChecker(field.robot)
+    st = setting(robot)
+    all_runs = make_runs(field, checker, st, runs, seed)
+    rows = []
+    log = Path(out) / f"mpc_{robot}.jsonl"
+    log.parent.mkdir(parents=True, exist_ok=True)
+    log.write_text("")
+    for H in horizons:
+        mpc = SafeMPC(field, horizon=H, dt=DT)
+        use = all_runs if runs_long is None or H <= 10 else all_runs[:runs_long]
+        rng = np.random.default_rng(seed + H)
+        eps = []
+        for r in tqdm(use, desc=f"mpc {robot} H={H}", unit="run"):
+            ep = run_episode(mpc, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng)
+            eps.append(ep)
+            with log.open("a") as fh:
+                fh.write(json.dumps({"H": H, "steps": ep.steps, "collided": ep.collided_steps, "mci": ep.max_speed,
+                                     "loop_ms": 1e3 * float(np.mean(ep.loop_s)), "reached_at": ep.reached_at, "fallbacks": ep.fallbacks}) + "\n")
+        rows.append((H, eps))
+    _figures(field, checker, st, all_runs[0], Path(out), seed)
+    return _write_table(robot, rows, st, Path(out), runs, seed)
+
+
+def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10) -> list[Path]:
+    """The three-panel figure and the GIF of the first run at H = 10."""
+    from ..control.figures import run_figure, run_gif
+
+    mpc = SafeMPC(field, horizon=horizon, dt=DT)
+    ep = run_episode(mpc, checker, run.start, run.goal, run.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
+                     np.random.default_rng(seed), keep_trajectory=True)
+    fig, gif = out / f"mpc_{st.robot}.png", out / f"mpc_{st.robot}.gif"
+    run_figure(field.robot, ep, run.obstacle, DT, fig, st.static_points)
+    run_gif(field.robot, ep, run.obstacle, DT, gif, st.static_points)
+    return [fig, gif]
+
+
+def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int) -> Path:
+    n_static = len(st.static_points)
+    L = [f"# Safe MPC among a moving obstacle: {robot}", "",
+         f"Command: `cssdf experiment mpc --robot {robot} --runs {runs} --seed {seed}`; {platform.machine()}, 2 cores, dt = {DT} s, "
+         f"gamma 0.05 rad, cloud refreshed every step ({n_static} static points + the obstacle's). Runs drawn as experiments/mpc.py says.", "",
+         "| H | runs | CR % (steps) | runs with a collision | MCI rad/s | CF Hz (mean step ms) | goal reached | time to goal s (median) | fallbacks | paper CR % / MCI / CF Hz |",
+         "|---|---|---|---|---|---|---|---|---|---|"]
+    for H, eps in rows:
+        steps = sum(e.steps for e in eps)
+        coll = sum(e.collided_steps for e in eps)
+        loop = float(np.mean(np.concatenate([e.loop_s for e in eps])))
+        reached = [e.reached_at for e in eps if e.reached_at is not None]
+        pc = PAPER[H]
+        L.append(f"| {H} | {len(eps)} | {100 * coll / max(steps, 1):.3f} | {sum(e.any_collision for e in eps)} | {max(e.max_speed for e in eps):.3f} | "
+                 f"{1 / loop:.0f} ({1e3 * loop:.2f}) | {len(reached)} / {len(eps)} ({100 * len(reached) / len(eps):.0f} %) | "
+                 f"{np.median(reached) if reached else float('nan'):.2f} | {sum(e.fallbacks for e in eps)} | {pc[0]} / {pc[1]} / {pc[2]} |")
+    path = out / f"mpc_{robot}.md"
+    atomic_write_text(path, "\n".join(L) + "\n")
+    return path

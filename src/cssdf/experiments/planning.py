@@ -1,0 +1,133 @@
+"""``cssdf experiment planning --robot planar2|panda``: the paper's planning tables on saved problems.
+
+Every planner sees the same problems (``planning/problems.py``; generated once, seeded, into
+``results/planning_problems_<robot>.json``, read back afterwards). Per problem:
+- **solvable**: OMPL RRTConnect under the exact checker solves it within ``SOLVABLE_S`` (5 s) -- that
+  run is also the RRTConnect row of the comparison;
+- on a solvable problem only (the others are recorded as skipped: no metric counts them),
+  ours (``sampling``, ``sampling+opt``, ``safe-opt``) with the shipped field, ``time_limit`` for the
+  sampling stage; the OMPL planners of ``COMPARED`` under the exact checker (first-solution planners
+  with ``time_limit``, the anytime ones with ``ANYTIME_S``: the paper ran RRT* and InformedRRT* for 500 ms).
+Metrics per the exact checker, on the returned trajectory at <= 0.01 rad: CR (share of states in
+collision; for ours 0 by construction -- every success was verified -- and measured anyway), TL
+(joint-space length, rad), AT (planning time, ms, verification included), success on solvable
+problems. For the optimisers also the CR of their first, unverified output (``CR raw``: what the
+paper's table measures for the non-safe optimiser, before our verification replaces a colliding
+result by the verified sampling path).
+Results go to ``results/planning_<robot>.jsonl`` as they come (a rerun resumes) and the tables to
+``results/planning_<robot>.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from ..planning import ompl_planners
+from ..planning.plan import plan
+from ..planning.problems import make_problems, read_problems, write_problems
+from ..planning.verify import densify
+
+OURS = ("sampling", "sampling+opt", "safe-opt")
+COMPARED = ("RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM", "RRTstar", "InformedRRTstar", "BITstar", "AORRTC")
+ANYTIME_S = 0.5
+SOLVABLE_S = 5.0
+PAPER_PLANAR = {"sampling": (0.0, 8.359, 1.702), "sampling+opt": (6.100, 5.793, 3.216), "safe-opt": (0.0, 5.928, 130.48)}
+PAPER_7DOF = {"sampling": (0.274, 34.279, 8.846), "sampling+opt": (15.066, 17.898, 31.738), "safe-opt": (0.561, 18.054, 171.117)}
+PAPER_COMPARISON = {"RRTConnect": (0.274, 34.279, 8.846), "BiEST": (0.256, 51.036, 7.715), "LazyPRM": (0.258, 8.903, 422.712),
+                    "KPIECE1": (0.558, 89.549, 42.256), "CHOMP": (0.236, 31.492, 641.569), "STOMP": (0.312, 26.792, 796.784),
+                    "TrajOpt": (0.296, 23.594, 191.232), "RRTstar": (0.342, 5.858, 501.234), "EST": (0.997, 29.488, 8.1041),
+                    "PDST": (1.278, 18.677, 40.621), "InformedRRTstar": (0.242, 5.754, 501.454), "RRT": (1.233, 19.510, 7.903),
+                    "ours (safe-opt)": (0.561, 16.758, 161.117)}
+NOT_IN_WHEEL = ("BiEST", "EST", "LazyPRM", "PDST")
+NOT_RUN = ("CHOMP", "STOMP", "TrajOpt")
+
+
+@dataclass(frozen=True)
+class PlanningExperimentConfig:
+    robot: str = "planar2"
+    problems: int = 100
+    seed: int = 0
+    time_limit: float = 5.0
+    compare: tuple[str, ...] = COMPARED
+    compare_every: int = 1  # OMPL comparison planners on every k-th problem
+    out: str = "results"
+
+
+def collision_rate(checker, waypoints: np.ndarray, scene) -> float:
+    states, _ = densify(np.asarray(waypoints, np.float64), 0.01)
+    bad = np.asarray(checker.scene_collision(states, scene)) | np.asarray(checker.self_collision(states))
+    return float(bad.mean())
+
+
+def _record(checker, problem, scene, method: str, r) -> dict:
+    rec = {"problem": problem.name, "group": problem.group, "method": method, "success": bool(r.success),
+           "time_ms": 1e3 * r.planning_time_s, "length": r.length, "reason": r.info.get("reason", ""),
+           "repairs": len(r.info.get("repairs", [])), "approach": sum(r.info.get("approach", {}).values())}
+    rec["cr"] = collision_rate(checker, r.waypoints, scene) if r.success else None
+    cands = r.info.get("candidates", [])
+    rec["cr_raw"] = collision_rate(checker, cands[0], scene) if cands else rec["cr"]
+    opt = r.info.get("optimisation", [])
+    if opt:
+        rec["opt_ms"] = 1e3 * sum(o["seconds"] for o in opt)
+        rec["field_states"] = sum(o.get("field_states", 0) for o in opt)
+    return rec
+
+
+def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
+    import cssdf
+
+    out = Path(cfg.out)
+    prob_path = out / f"planning_problems_{cfg.robot}.json"
+    if prob_path.is_file():
+        problems = read_problems(prob_path)
+    else:
+        problems = make_problems(cfg.robot, cfg.problems, cfg.seed)
+        write_problems(problems, prob_path)
+    problems = problems[: cfg.problems]
+    field = cssdf.load_field(cfg.robot)
+    field.warmup()
+    checker = cssdf.ExactChecker(field.robot)
+    log = out / f"planning_{cfg.robot}.jsonl"
+    done: dict[tuple[str, str], bool] = {}  # what a killed run finished: (problem, method) -> success
+    if log.is_file():
+        for line in log.read_text().splitlines():
+            if line.strip():
+                d = json.loads(line)
+                done[(d["problem"], d["method"])] = bool(d["success"])
+    first = problems[0]  # one untimed plan: the first call of each stage pays one-off set-up costs
+    plan(field, first.start, first.goal, first.points(), scene=first.scene(), method="safe-opt", time_limit=cfg.time_limit, seed=cfg.seed)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    with log.open("a") as fh:
+        for k, p in enumerate(tqdm(problems, desc=f"planning {cfg.robot}", unit="problem")):
+            scene = p.scene()
+            pts = p.points(scene)
+            methods = ["ompl:RRTConnect@solvable", *OURS]
+            if k % cfg.compare_every == 0:
+                methods += [f"ompl:{n}" for n in cfg.compare]
+            solvable = done.get((p.name, methods[0]))
+            for m in methods:
+                if (p.name, m) in done:
+                    continue
+                if solvable is False:
+                    fh.write(json.dumps({"problem": p.name, "group": p.group, "method": m, "success": False, "skipped": "unsolvable",
+                                         "time_ms": None, "length": None, "cr": None, "cr_raw": None}) + "\n")
+                    continue
+                if m.endswith("@solvable"):
+                    r = plan(field, p.start, p.goal, pts, scene=scene, method="ompl:RRTConnect", time_limit=SOLVABLE_S, seed=cfg.seed)
+                else:
+                    tl = ANYTIME_S if m.startswith("ompl:") and m[5:] in ompl_planners.ANYTIME else cfg.time_limit
+                    r = plan(field, p.start, p.goal, pts, scene=scene, method=m, time_limit=tl, seed=cfg.seed)
+                if m.endswith("@solvable"):
+                    solvable = bool(r.success)
+                fh.write(json.dumps(_record(checker, p, scene, m, r)) + "\n")
+                fh.flush()
+    from .planning_tables import write_tables
+
+    return write_tables(cfg.robot, log, out, cfg)

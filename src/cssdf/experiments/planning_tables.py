@@ -1,0 +1,123 @@
+"""The tables of ``cssdf experiment planning`` from its JSONL log (experiments/planning.py)."""
+
+from __future__ import annotations
+
+import json
+import platform
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write_text
+
+SOLVABLE = "ompl:RRTConnect@solvable"
+
+
+def _load(log: Path) -> list[dict]:
+    return [json.loads(x) for x in log.read_text().splitlines() if x.strip()]
+
+
+def _fmt(x, nd=3) -> str:
+    return "-" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.{nd}f}"
+
+
+def _stats(rows: list[dict], problems: set[str]) -> dict:
+    rows = [r for r in rows if r["problem"] in problems]
+    ok = [r for r in rows if r["success"]]
+    crs = [r["cr"] for r in ok if r["cr"] is not None]
+    raw = [r["cr_raw"] for r in rows if r.get("cr_raw") is not None]
+    t = [r["time_ms"] for r in ok]
+    return {"n": len(rows), "success": len(ok), "cr": 100 * np.mean(crs) if crs else None,
+            "any": sum(c > 0 for c in crs), "cr_raw": 100 * np.mean(raw) if raw else None,
+            "raw_any": sum(c > 0 for c in raw), "tl_med": float(np.median([r["length"] for r in ok])) if ok else None,
+            "tl_mean": float(np.mean([r["length"] for r in ok])) if ok else None,
+            "at_mean": float(np.mean(t)) if t else None, "at_med": float(np.median(t)) if t else None}
+
+
+def _paired_length(by: dict, a: str, b: str) -> tuple[float | None, int]:
+    """Median over problems both solved of TL(a) / TL(b)."""
+    la = {r["problem"]: r["length"] for r in by.get(a, []) if r["success"]}
+    lb = {r["problem"]: r["length"] for r in by.get(b, []) if r["success"]}
+    common = sorted(set(la) & set(lb))
+    if not common:
+        return None, 0
+    return float(np.median([la[p] / max(lb[p], 1e-9) for p in common])), len(common)
+
+
+def write_tables(robot: str, log: Path, out: Path, cfg) -> Path:
+    from .planning import NOT_IN_WHEEL, NOT_RUN, OURS, PAPER_7DOF, PAPER_COMPARISON, PAPER_PLANAR
+
+    rows = _load(log)
+    by: dict[str, list[dict]] = {}
+    for r in rows:
+        by.setdefault(r["method"], []).append(r)
+    problems = sorted({r["problem"] for r in rows})
+    solvable = {r["problem"] for r in by.get(SOLVABLE, []) if r["success"]}
+    feasible = solvable & {r["problem"] for r in by.get("sampling", []) if r["success"]}
+    approach = {r["problem"] for m in OURS for r in by.get(m, []) if r.get("approach")}
+    paper = PAPER_PLANAR if robot == "planar2" else PAPER_7DOF
+    L = [f"# Planning: {robot}", "",
+         f"Command: `cssdf experiment planning --robot {robot} --problems {cfg.problems} --time-limit {cfg.time_limit}`"
+         + (f" `--compare-every {cfg.compare_every}`" if cfg.compare_every != 1 else "")
+         + f"; {platform.processor() or platform.machine()}, 2 cores. Problems: `{out.name}/planning_problems_{robot}.json` "
+         "(planning/problems.py says how they were drawn).", "",
+         f"- problems: {len(problems)}; solvable (OMPL RRTConnect + exact checker within 5 s): {len(solvable)}",
+         f"- solvable but not solved by our field-based sampling (sphere model / margin; counted apart): {len(solvable - feasible)}",
+         f"- problems whose start or goal the field called colliding while the mesh checker calls it free "
+         f"(planned to a field-free configuration and joined by an exactly verified motion): {len(approach)}", "",
+         "## Ours (paper Table planar / 7-DoF planning)", "",
+         "CR: share of trajectory states (<= 0.01 rad) in collision by the exact checker, over successes; "
+         "'any': successes with any colliding state; 'CR raw': the optimiser's first output before verification "
+         "(what the paper measures). Success over solvable problems, and over solvable problems the field solved.", "",
+         "| method | CR % | any | CR raw % (any) | TL median (mean) rad | AT mean / median ms | success / solvable | success / field-feasible | paper CR % / TL / AT ms |",
+         "|---|---|---|---|---|---|---|---|---|"]
+    for m in OURS:
+        s = _stats(by.get(m, []), solvable)
+        f = _stats(by.get(m, []), feasible)
+        pc = paper[m]
+        L.append(f"| {m} | {_fmt(s['cr'])} | {s['any']} | {_fmt(s['cr_raw'])} ({s['raw_any']}) | {_fmt(s['tl_med'], 2)} ({_fmt(s['tl_mean'], 2)}) | "
+                 f"{_fmt(s['at_mean'], 1)} / {_fmt(s['at_med'], 1)} | {s['success']} / {len(solvable)} ({_pct(s['success'], len(solvable))}) | "
+                 f"{f['success']} / {len(feasible)} ({_pct(f['success'], len(feasible))}) | {pc[0]} / {pc[1]} / {pc[2]} |")
+    if robot == "panda":
+        L += ["", "## Comparison (paper Table 7-DoF comparison)", "",
+              f"OMPL planners under the exact checker (motion checks at 0.01 rad, or the sphere certificate), simplified by OMPL's "
+              f"simplifier; first-solution planners with {cfg.time_limit} s, anytime ones (RRTstar, InformedRRTstar, BITstar, AORRTC, PRM) "
+              f"with 0.5 s. Over solvable problems each planner was run on.", "",
+              "| planner | CR % | TL median rad | AT mean / median ms | success | paper CR % / TL / AT ms |", "|---|---|---|---|---|---|"]
+        names = [("RRTConnect", SOLVABLE)] + [(m[5:], m) for m in sorted(by) if m.startswith("ompl:") and m != SOLVABLE] + [("ours (safe-opt)", "safe-opt")]
+        for label, m in names:
+            ran = {r["problem"] for r in by.get(m, [])} & solvable
+            s = _stats(by.get(m, []), ran)
+            pc = PAPER_COMPARISON.get(label)
+            L.append(f"| {label} | {_fmt(s['cr'])} | {_fmt(s['tl_med'], 2)} | {_fmt(s['at_mean'], 1)} / {_fmt(s['at_med'], 1)} | "
+                     f"{s['success']} / {len(ran)} | {'-' if pc is None else f'{pc[0]} / {pc[1]} / {pc[2]}'} |")
+        for label in NOT_IN_WHEEL:
+            pc = PAPER_COMPARISON[label]
+            L.append(f"| {label} | not in the ompl 2.0.1 wheel | | | | {pc[0]} / {pc[1]} / {pc[2]} |")
+        for label in NOT_RUN:
+            pc = PAPER_COMPARISON[label]
+            L.append(f"| {label} | not run (paper's numbers only) | | | | {pc[0]} / {pc[1]} / {pc[2]} |")
+    L += ["", "## Length against OMPL (median over problems both solved of TL ours / TL theirs)", ""]
+    for m in OURS:
+        for other in (SOLVABLE, "ompl:InformedRRTstar"):
+            ratio, n = _paired_length(by, m, other)
+            if n:
+                L.append(f"- {m} / {other.replace('@solvable', '')}: {_fmt(ratio, 2)} over {n} problems")
+    groups = sorted({r["group"] for r in rows})
+    if len(groups) > 1:
+        L += ["", "## Per scene (solvable problems): success, TL median rad, AT median ms", "",
+              "| scene | solvable | " + " | ".join(("RRTConnect",) + OURS) + " |", "|---|---|" + "---|" * (len(OURS) + 1)]
+        for g in groups:
+            gp = {r["problem"] for r in rows if r["group"] == g} & solvable
+            cells = []
+            for m in (SOLVABLE,) + OURS:
+                s = _stats(by.get(m, []), gp)
+                cells.append(f"{s['success']} / {_fmt(s['tl_med'], 2)} / {_fmt(s['at_med'], 0)}")
+            L.append(f"| {g} | {len(gp)} | " + " | ".join(cells) + " |")
+    path = out / f"planning_{robot}.md"
+    atomic_write_text(path, "\n".join(L) + "\n")
+    return path
+
+
+def _pct(a: int, b: int) -> str:
+    return f"{100 * a / b:.1f} %" if b else "-"

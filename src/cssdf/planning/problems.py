@@ -1,0 +1,182 @@
+"""Planning problems that every planner of an experiment sees alike, written to and read from one JSON file.
+
+- ``planar2``: seeded random scenes of circular obstacles in the paper's 12 x 12 m workspace (radii
+  ``CIRCLE_RADII`` m, centres kept ``BASE_CLEAR`` m beyond the base so the arm is not walled in), start
+  and goal free by the exact checker, the straight line between them colliding.
+- ``panda``: the shipped MotionBenchMaker scenes (``Scene.benchmark``) with seeded start / goal pairs --
+  start free by ``START_CLEARANCE``, goal ``GOAL_CLEARANCE`` from the nearest obstacle by the mesh
+  checker (real goals sit a few mm to cm from a shelf), the straight line colliding -- plus the five
+  robometrics demo problems, each at the goal IK solution the mesh checker gives the most clearance.
+  MotionBenchMaker's own queries (gripper poses at tagged offsets, solved by IK) are not used: cssdf has
+  no IK solver; the seeded pairs with near-obstacle goals stand in for them.
+A problem names its scene (``{"benchmark": name}``, ``{"robometrics": set, "index": i}`` or
+``{"circles": [[x, y, r], ...]}``) and the cloud spacing, so a reader rebuilds the same obstacles.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from .._io import atomic_write_text
+from ..errors import FileFormatError, InvalidInputError
+from ..scenes.primitives import Circle
+from ..scenes.scene import Scene, load_problems, scene_2d
+
+CIRCLE_RADII = (0.4, 1.2)
+BASE_CLEAR = 1.0
+PLANAR_SPACING = 0.1  # m between cloud points on the circles
+PANDA_SPACING = 0.03  # m between cloud points on the primitives
+START_CLEARANCE = 0.02  # m
+GOAL_CLEARANCE = (0.005, 0.03)  # m
+LINE_RESOLUTION = 0.01  # rad: the straight line is judged at this resolution
+
+
+@dataclass(frozen=True)
+class PlanningProblem:
+    name: str
+    robot: str
+    scene_spec: dict
+    start: np.ndarray
+    goal: np.ndarray
+    spacing: float
+
+    def scene(self) -> Scene:
+        s = self.scene_spec
+        if "circles" in s:
+            return scene_2d([Circle(np.array(c[:2], float), float(c[2]), f"c{i}") for i, c in enumerate(s["circles"])], self.name)
+        if "benchmark" in s:
+            return Scene.benchmark(s["benchmark"])
+        if "robometrics" in s:
+            return load_problems(s["robometrics"])[int(s["index"])].scene
+        raise FileFormatError(f"problem {self.name}: unknown scene {s}")
+
+    def points(self, scene: Scene | None = None) -> np.ndarray:
+        return (scene or self.scene()).point_cloud(self.spacing)
+
+    @property
+    def group(self) -> str:
+        s = self.scene_spec
+        return s.get("benchmark") or (s.get("robometrics") and "robometrics") or "circles"
+
+    def to_json(self) -> dict:
+        return {"name": self.name, "robot": self.robot, "scene": self.scene_spec, "start": self.start.tolist(),
+                "goal": self.goal.tolist(), "spacing": self.spacing}
+
+
+def write_problems(problems: list[PlanningProblem], path: str | os.PathLike) -> None:
+    atomic_write_text(path, json.dumps({"problems": [p.to_json() for p in problems]}, indent=1))
+
+
+def read_problems(path: str | os.PathLike) -> list[PlanningProblem]:
+    try:
+        doc = json.loads(open(path).read())
+        return [PlanningProblem(d["name"], d["robot"], d["scene"], np.asarray(d["start"], float), np.asarray(d["goal"], float), float(d["spacing"]))
+                for d in doc["problems"]]
+    except FileNotFoundError:
+        raise
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FileFormatError(f"{path}: not a cssdf problem file ({exc!r})") from exc
+
+
+def _line_collides(validity, a: np.ndarray, b: np.ndarray) -> bool:
+    from .verify import densify
+
+    states, _ = densify(np.stack([a, b]), LINE_RESOLUTION)
+    return not validity.states(states).all()
+
+
+def _planar_components(robot, validity, cells: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The free C-space of a 2-joint robot on a ``cells x cells`` grid: component labels (0: colliding),
+    and the grid's axes."""
+    from scipy.ndimage import label
+
+    lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
+    a0, a1 = np.linspace(lo[0], hi[0], cells), np.linspace(lo[1], hi[1], cells)
+    grid = np.stack(np.meshgrid(a0, a1, indexing="ij"), -1).reshape(-1, 2)
+    free = validity.states(grid).reshape(cells, cells)
+    labels, _ = label(free)
+    return labels, a0, a1
+
+
+def planar_problems(robot, checker, n: int, seed: int = 0) -> list[PlanningProblem]:
+    """Start and goal are drawn in the same free component of a 256 x 256 grid of C-space (so that
+    almost every problem is solvable: a 2-D scene of several circles often cuts the free space apart)."""
+    from .validity import ExactValidity
+
+    rng = np.random.default_rng(seed)
+    out: list[PlanningProblem] = []
+    while len(out) < n:
+        k = int(rng.integers(4, 9))
+        circles = []
+        while len(circles) < k:
+            r = rng.uniform(*CIRCLE_RADII)
+            c = rng.uniform(-6 + r, 6 - r, size=2)
+            if np.linalg.norm(c) > r + BASE_CLEAR:
+                circles.append([float(c[0]), float(c[1]), float(r)])
+        spec = {"circles": circles}
+        scene = scene_2d([Circle(np.array(c[:2]), c[2]) for c in circles])
+        v = ExactValidity(checker, scene=scene)
+        labels, a0, a1 = _planar_components(robot, v, 256)
+        q = robot.sample_configurations(256, torch.Generator().manual_seed(int(rng.integers(1 << 31)))).double().numpy()
+        q = q[v.states(q)]
+        comp = labels[np.abs(a0[None] - q[:, :1]).argmin(1), np.abs(a1[None] - q[:, 1:]).argmin(1)]
+        for i in range(len(q)):
+            j = np.flatnonzero((comp == comp[i]) & (comp > 0) & (np.arange(len(q)) > i))
+            hit = next((int(x) for x in j if _line_collides(v, q[i], q[x])), None)
+            if hit is not None:
+                out.append(PlanningProblem(f"planar2/{len(out)}", "planar2", spec, q[i], q[hit], PLANAR_SPACING))
+                break
+    return out
+
+
+def panda_problems(robot, checker, per_scene: int, seed: int = 0, scenes: list[str] | None = None) -> list[PlanningProblem]:
+    from ..scenes.benchmarks import scene_names
+    from .validity import ExactValidity
+
+    rng = np.random.default_rng(seed)
+    out: list[PlanningProblem] = []
+    for name in scenes or scene_names():
+        scene = Scene.benchmark(name)
+        v = ExactValidity(checker, scene=scene)
+        starts, goals = [], []
+        while len(starts) < per_scene or len(goals) < per_scene:
+            q = robot.sample_configurations(512, torch.Generator().manual_seed(int(rng.integers(1 << 31)))).double().numpy()
+            q = q[~np.asarray(checker.self_collision(q))]
+            d = np.asarray(checker.min_distance(q, scene))
+            starts += list(q[d >= START_CLEARANCE])
+            goals += list(q[(d >= GOAL_CLEARANCE[0]) & (d <= GOAL_CLEARANCE[1])])
+        k = 0
+        for s in starts:
+            for j, g in enumerate(goals):
+                if _line_collides(v, s, g):
+                    out.append(PlanningProblem(f"{name}/{k}", "panda", {"benchmark": name}, s, g, PANDA_SPACING))
+                    goals.pop(j)
+                    k += 1
+                    break
+            if k == per_scene:
+                break
+    for i, p in enumerate(load_problems("robometrics-demo")):
+        d = np.asarray(checker.min_distance(p.goal_ik, p.scene))
+        out.append(PlanningProblem(f"robometrics/{i}", "panda", {"robometrics": "robometrics-demo", "index": i},
+                                   p.start, p.goal_ik[int(np.argmax(d))], PANDA_SPACING))
+    return out
+
+
+def make_problems(robot_name: str, n: int, seed: int = 0) -> list[PlanningProblem]:
+    from ..geometry.checker import ExactChecker
+    from ..robots.registry import load_robot
+    from ..scenes.benchmarks import scene_names
+
+    robot = load_robot(robot_name)
+    checker = ExactChecker(robot)
+    if robot_name == "planar2":
+        return planar_problems(robot, checker, n, seed)
+    if robot_name == "panda":
+        per_scene = max(1, int(np.ceil((n - 5) / len(scene_names()))))
+        return panda_problems(robot, checker, per_scene, seed)
+    raise InvalidInputError(f"planning problems exist for planar2 and panda, not '{robot_name}'")
