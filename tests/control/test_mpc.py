@@ -5,7 +5,7 @@ import pytest
 
 import cssdf
 from cssdf.control import SafeMPC
-from cssdf.control.qp import CondensedQP
+from cssdf.control.qp import SparseQP
 from cssdf.errors import DofMismatchError, InvalidInputError, NonFiniteInputError, ShapeError
 from cssdf.scenes.primitives import Circle
 from cssdf.scenes.scene import scene_2d
@@ -16,22 +16,22 @@ def field():
     return cssdf.load_field("planar2")
 
 
-def test_condensed_qp_tracks_without_constraints():
+def test_qp_tracks_and_builds_the_paper_rows():
     n, H, dt = 2, 5, 0.1
-    qp = CondensedQP(n, H, dt, np.eye(n), 1e-6 * np.eye(n), np.full(n, 10.0), np.full(n, -5.0), np.full(n, 5.0))
+    qp = SparseQP(n, H, dt, np.eye(n), 1e-6 * np.eye(n), np.full(n, 10.0), np.full(n, -5.0), np.full(n, 5.0))
     q, goal = np.zeros(n), np.array([0.3, -0.2])
     res = qp.solve(q, np.tile(goal, (H, 1)), np.zeros((H, n)), np.full(H, -np.inf), None)
-    u = res.x.reshape(H, n)
+    u = res.x[: H * n].reshape(H, n)
     assert np.allclose(q + dt * u[0], goal, atol=1e-3)  # one step reaches the goal when nothing binds
-    # the safety rows' values are g_k^T u_k + dt g_k^T S_k u, in the pattern's order
-    g = np.arange(H * n, dtype=float).reshape(H, n) + 1
-    vals = qp.safety_values(g)
-    A = np.zeros((H, H * n))
-    A[qp._rows, qp._cols] = vals
-    u = np.random.default_rng(0).standard_normal(H * n)
-    U = u.reshape(H, n)
-    x = dt * np.concatenate([np.zeros((1, n)), np.cumsum(U[:-1], 0)])  # x_k - q
-    assert np.allclose(A @ u, np.einsum("kn,kn->k", g, U) + np.einsum("kn,kn->k", g, x))
+    x = res.x[H * n : 2 * H * n].reshape(H, n)
+    assert np.allclose(x, q + dt * np.cumsum(u, 0), atol=1e-4)  # the dynamics rows
+    # a safety row that binds: g^T u_0 >= 2 with g = e_1 while the goal pulls the other way
+    g = np.zeros((H, n))
+    g[0] = [1.0, 0.0]
+    rhs = np.full(H, -np.inf)
+    rhs[0] = 2.0
+    res = qp.solve(q, np.tile(-goal, (H, 1)), g, rhs, None)
+    assert res.x[0] >= 2.0 - 1e-3
 
 
 def test_barrier_row_holds_at_every_step(field):

@@ -36,10 +36,10 @@ import numpy as np
 from .._arrays import as_points
 from ..errors import DofMismatchError, InvalidInputError, NonFiniteInputError, ShapeError
 from ..planning.limits import motion_limits
-from .qp import CondensedQP
+from .qp import SparseQP
 
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
-TRUNCATION_ABOVE = 0.3  # rad above gamma
+TRUNCATION_ABOVE = 0.1  # rad above gamma
 
 
 @dataclass
@@ -94,7 +94,7 @@ class SafeMPC:
         self.u_max = um
         self.max_distance = float(max_distance) if max_distance is not None else self.gamma + TRUNCATION_ABOVE
         self._lower, self._upper = lim.lower, lim.upper
-        self._qp = CondensedQP(n, horizon, self.dt, self.Q, self.R, self.u_max, lim.lower, lim.upper)
+        self._qp = SparseQP(n, horizon, self.dt, self.Q, self.R, self.u_max, lim.lower, lim.upper)
         self.reset()
 
     def reset(self) -> None:
@@ -149,8 +149,9 @@ class SafeMPC:
         phi, g = np.asarray(r.distance, np.float64), np.asarray(r.gradient, np.float64)
         index0 = int(np.asarray(r.index)[0])
         self._update_rho(q, phi[0], g[0])
-        # g_k^T u_k + dt g_k^T S_k u >= gamma + rho - phi_k - g_k^T (q - xbar_k)
-        rhs = self.gamma + self._rho - phi - np.einsum("kn,kn->k", g, q - xbar)
+        # g_k^T u_k + g_k^T x_k >= gamma + rho - phi_k + g_k^T xbar_k  (x_0 = q = xbar_0: the x term is the constant g_0^T q)
+        rhs = self.gamma + self._rho - phi + np.einsum("kn,kn->k", g, xbar)
+        rhs[0] -= g[0] @ q
         far = phi >= self.max_distance  # the truncation: inactive rows
         rhs[far] = -np.inf
         t1 = time.perf_counter()
@@ -167,7 +168,8 @@ class SafeMPC:
             sol = res.x[: H * n].reshape(H, n)
             u = np.clip(sol[0], -self.u_max, self.u_max)
             self._u_prev = sol
-            lhs = np.einsum("kn,kn->k", g, sol) + dt * np.einsum("kn,kn->k", g, np.concatenate([np.zeros((1, n)), np.cumsum(sol[:-1], 0)]))
+            x = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(sol[:-1], 0)])  # x_0..x_{H-1}
+            lhs = np.concatenate([[g[0] @ sol[0]], np.einsum("kn,kn->k", g[1:], sol[1:] + x[1:])])
             info.active = [int(k) for k in np.flatnonzero(~far & (lhs - rhs < 1e-4))]
         info.status, info.solve_s, info.query_s, info.phi, info.index, info.rho = status, solve_s, query_s, float(phi[0]), index0, self._rho
         info.steps += 1

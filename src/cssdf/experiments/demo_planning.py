@@ -1,5 +1,6 @@
-"""The planning part of ``make demo``: one planar scene with the paper's three methods side by side, and
-a robometrics bookshelf problem on the Panda, each verified, with their figures."""
+"""The planning and control part of ``make demo``: one planar scene with the paper's three methods side by
+side, a robometrics bookshelf problem on the Panda, each verified, and the planar dynamic scene under
+the safe MPC, with their figures and GIF."""
 
 from __future__ import annotations
 
@@ -42,4 +43,27 @@ def run_planning_demo(out: Path) -> list[str]:
     lines.append(f"planning, Panda, robometrics-demo problem {PANDA_PROBLEM} ({len(pts)} cloud points, goal {1e3 * d.max():.0f} mm from the shelf):")
     lines.append(_line("safe-opt", r))
     lines.append(f"wrote {out / 'planning_planar2.png'} and {out / 'planning_bookshelf.png'}")
+    lines += _mpc_demo(out)
     return lines
+
+
+def _mpc_demo(out: Path) -> list[str]:
+    """The planar dynamic scene: the paper's 0.3 m square crossing the arm's motion, H = 10."""
+    from ..control.figures import run_figure, run_gif
+    from ..control.mpc import SafeMPC
+    from ..control.simulate import run_episode
+    from .mpc import DT, make_runs, setting
+
+    field = load_field("planar2")
+    checker = ExactChecker(field.robot)
+    st = setting("planar2")
+    run = make_runs(field, checker, st, 1, seed=0)[0]
+    mpc = SafeMPC(field, horizon=10, dt=DT)
+    ep = run_episode(mpc, checker, run.start, run.goal, run.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
+                     np.random.default_rng(0), keep_trajectory=True)
+    run_figure(field.robot, ep, run.obstacle, DT, out / "mpc_planar2.png")
+    run_gif(field.robot, ep, run.obstacle, DT, out / "mpc_planar2.gif")
+    reached = f"goal reached at {ep.reached_at:.2f} s" if ep.reached_at is not None else "goal not reached"
+    return [f"safe MPC, planar2, H = 10, a 0.3 m square at {abs(run.obstacle.velocity[0]):.1f} m/s across the motion: "
+            f"{ep.collided_steps} of {ep.steps} steps in collision (exact checker), {reached}, {1 / np.mean(ep.loop_s):.0f} Hz",
+            f"wrote {out / 'mpc_planar2.png'} and {out / 'mpc_planar2.gif'}"]

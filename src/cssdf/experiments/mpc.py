@@ -36,7 +36,7 @@ HORIZONS = (1, 10, 50, 100)
 PAPER = {1: (0.62, 3.000, 280.275), 10: (3.44, 2.001, 204.230), 50: (3.21, 2.001, 56.425), 100: (4.83, 2.001, 39.098)}
 DT = 0.01
 TRAVEL = {2: 1.5, 3: 0.5}  # m the obstacle travels to the crossing point and beyond it before it leaves
-CAMERA = np.array([1.5, 0.0, 1.2])
+CAMERA = np.array([-0.6, 0.0, 1.3])
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,8 @@ collision; for ours 0 by construction -- every success was verified -- and measu
 problems. For the optimisers also the CR of their first, unverified output (``CR raw``: what the
 paper's table measures for the non-safe optimiser, before our verification replaces a colliding
 result by the verified sampling path).
-Results go to ``results/planning_<robot>.jsonl`` as they come (a rerun resumes) and the tables to
-``results/planning_<robot>.md``.
+Results go to ``results/planning_<robot>.jsonl`` as they come (a rerun resumes), the tables to
+``results/planning_<robot>.md`` and the figure of the first problem to ``results/planning_<robot>.png``.
 """
 
 from __future__ import annotations
@@ -128,6 +128,24 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
                     solvable = bool(r.success)
                 fh.write(json.dumps(_record(checker, p, scene, m, r)) + "\n")
                 fh.flush()
+    _figure(field, problems[0], out, cfg)
     from .planning_tables import write_tables
 
     return write_tables(cfg.robot, log, out, cfg)
+
+
+def _figure(field, problem, out: Path, cfg: PlanningExperimentConfig) -> Path:
+    """The paper's figure on the first problem: planar2, the three methods over the C-space field and in
+    the workspace; Panda, the safe-opt trajectory's swept spheres over the scene."""
+    from ..planning.figures import planar_figure, swept_spheres_figure
+
+    scene = problem.scene()
+    pts = problem.points(scene)
+    path = out / f"planning_{cfg.robot}.png"
+    if field.robot.workspace_dim == 2:
+        res = {m: plan(field, problem.start, problem.goal, pts, scene=scene, method=m, time_limit=cfg.time_limit, seed=cfg.seed) for m in OURS}
+        planar_figure(field, pts, res, path, scene=scene)
+    else:
+        r = plan(field, problem.start, problem.goal, pts, scene=scene, method="safe-opt", time_limit=cfg.time_limit, seed=cfg.seed)
+        swept_spheres_figure(field.robot, pts, r, path)
+    return path

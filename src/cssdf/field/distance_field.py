@@ -48,6 +48,7 @@ ENGINES = ("auto", "compiled", "torch")
 AUTO_TORCH_PAIRS = 4096
 AUTO_TORCH_BATCH = 48
 AUTO_TORCH_BATCH_POINTS = 20_000
+AUTO_TORCH_MIN_POINTS = 1000
 # pairs per block of pointwise(): its temporaries (bounds per pair and sphere, network activations) stay
 # well under 1 GB (tests/field/test_pointwise.py) and the per-block overhead is < 2 % of the block's time
 POINTWISE_PAIRS = 32_768
@@ -297,7 +298,7 @@ class DistanceField:
         q32 = qt.float()
         if pts is None:
             pts = q32.new_zeros(1, 0, self._robot.workspace_dim)  # no points: the self term only
-        engine = self._compiled_engine() if self._compiled_for(q32.shape[0], pts.shape[1], cull) else self._torch
+        engine = self._compiled_engine() if self._compiled_for(q32.shape[0], pts.shape[1], cull, tau) else self._torch
         dist, idx, gradient, evaluated = engine(q32, pts, grad, cull, tau)
         res = FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=kind.out(gradient.to(qt.dtype)) if grad else None, index=kind.out(idx))
         if not stats:
@@ -326,7 +327,7 @@ class DistanceField:
             print(f"cssdf: kernels ready ({dt:.1f} s)", flush=True)
         return dt
 
-    def _compiled_for(self, batch: int, points: int, cull: bool) -> bool:
+    def _compiled_for(self, batch: int, points: int, cull: bool, tau: float = float("inf")) -> bool:
         if self._device.type != "cpu" or self._engine == "torch":
             return False
         if self._engine == "compiled":
@@ -334,7 +335,12 @@ class DistanceField:
         if not cull and batch * points > AUTO_TORCH_PAIRS:
             return False
         # the first-order blend costs the torch path a Jacobian per configuration and a backward pass
-        # (measured, 64 x 1e3 points with the gradient: torch 33.5 ms, compiled 15.4 ms): compiled
+        # (measured, 64 x 1e3 points with the gradient: torch 33.5 ms, compiled 15.4 ms): compiled. A
+        # truncated query leaves the kernel little to evaluate, and few points leave torch's per-operation
+        # cost uncovered (planar2, 50 configurations x 24 points with the gradient and a truncation:
+        # torch 133 ms median): compiled too
+        if cull and (tau < float("inf") or points < AUTO_TORCH_MIN_POINTS):
+            return True
         return self.blend.on or batch < AUTO_TORCH_BATCH or points > AUTO_TORCH_BATCH_POINTS
 
     def _compiled_engine(self):

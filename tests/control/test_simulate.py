@@ -1,0 +1,71 @@
+"""Closed-loop runs: tracking alone collides with the moving obstacle (the runs are drawn so), the safe
+MPC does not, and the judge sees collisions between steps."""
+
+import numpy as np
+import pytest
+
+import cssdf
+from cssdf.control import SafeMPC
+from cssdf.control.mpc import MPCInfo
+from cssdf.control.simulate import MovingObstacle, Sensor, _collides, run_episode
+from cssdf.experiments.mpc import DT, make_runs, setting
+from cssdf.scenes.primitives import Box, Pose
+from cssdf.scenes.scene import Scene
+
+
+class Tracker:
+    """Goal tracking at the velocity limit, blind to obstacles."""
+
+    def __init__(self, u_max):
+        self.u_max = u_max
+        self.last_info = MPCInfo()
+
+    def reset(self):
+        self.last_info = MPCInfo()
+
+    def step(self, q, goal, points):
+        return np.clip((goal - q) / DT, -self.u_max, self.u_max)
+
+
+@pytest.fixture(scope="module")
+def planar_setup():
+    field = cssdf.load_field("planar2")
+    checker = cssdf.ExactChecker(field.robot)
+    st = setting("planar2")
+    return field, checker, st, make_runs(field, checker, st, 2, seed=5)
+
+
+def test_tracking_collides_and_the_safe_mpc_does_not(planar_setup):
+    field, checker, st, runs = planar_setup
+    for r in runs:
+        blind = run_episode(Tracker(np.full(2, 2.0)), checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points,
+                            st.duration, DT, np.random.default_rng(0))
+        safe = run_episode(SafeMPC(field, horizon=5, dt=DT), checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points,
+                           st.duration, DT, np.random.default_rng(0))
+        assert blind.collided_steps > 0
+        assert safe.collided_steps == 0 and safe.max_speed <= 2.0 + 1e-9
+
+
+def test_collisions_between_steps_are_found():
+    robot = cssdf.load_robot("planar2")
+    checker = cssdf.ExactChecker(robot)
+    from cssdf.scenes.primitives import Rectangle
+
+    tip0 = np.asarray(robot.spheres(np.zeros(2, np.float32)))[-1, :2]
+    obs = MovingObstacle(np.array([0.2, 0.2]), tip0, np.zeros(2))
+    # a step from -0.2 to +0.2 rad sweeps the tip through the obstacle; both ends are clear of it
+    a, b = np.array([-0.2, 0.0]), np.array([0.2, 0.0])
+    one = Scene((Rectangle(tip0, np.array([0.2, 0.2])),), 2)
+    assert not checker.scene_collision(np.stack([a, b]), one).any()
+    assert _collides(checker, a, b, obs, Scene((), 2), 0.0, DT)
+
+
+def test_depth_camera_sees_the_near_faces_with_noise():
+    box = Box(np.array([0.2, 0.2, 0.2]), Pose(position=np.array([1.0, 0.0, 0.5])))
+    rng = np.random.default_rng(0)
+    full = Sensor(0.02).points(box, rng)
+    seen = Sensor(0.02, camera=np.array([3.0, 0.0, 0.5])).points(box, rng)
+    assert 0 < len(seen) < 0.6 * len(full)
+    assert np.all(seen[:, 0] >= 0.9 - 1e-9)  # nothing from the far face
+    counts = {len(Sensor(0.02, camera=np.array([3.0, 0.0, 0.5]), noise=0.003, dropout=0.3).points(box, rng)) for _ in range(5)}
+    assert len(counts) > 1  # the count changes from frame to frame
