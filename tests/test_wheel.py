@@ -28,6 +28,11 @@ assert field.robot.dof == 7
 field.engine = "torch"  # the compiled kernel would compile here (a minute): importing it shows it is packaged
 d, g, i = field.query(field.robot.home.numpy(), scene.point_cloud(0.05))
 import cssdf.build.ship, cssdf.field.rules.culling, cssdf.field.engines.kernel  # noqa: E401,F401
+planar = cssdf.load_field("planar2")
+planar.engine = "torch"
+mpc = cssdf.SafeMPC(planar, horizon=2)  # OSQP from the installed dependencies
+assert mpc.step(np.zeros(2), np.ones(2), None).shape == (2,)
+assert "ompl:RRTConnect" in cssdf.planning.methods()
 print("ok")
 """
 

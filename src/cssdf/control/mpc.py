@@ -13,7 +13,11 @@ barrier of the paper, ``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))
   the obstacles close in on it in C-space, ``rho`` (rad/s, >= 0): the drop of ``phi`` at the measured
   state from one step to the next that its own motion does not explain, smoothed; each row asks for
   ``rho`` more, as a time-varying barrier does (``phi_t <= -rho``). Without it, an obstacle moving at
-  0.5 m/s pushes ``phi`` below ``gamma`` faster than the barrier lets the robot react.
+  0.5 m/s pushes ``phi`` below ``gamma`` faster than the barrier lets the robot react. The margin also
+  grows by ``rho * ANTICIPATION`` (0.1 s of closing) while they close in, so a fast obstacle is met
+  farther out.
+- **Gradient direction.** ``phi`` is a distance, ``|grad phi| = 1`` wherever it is differentiable; the rows
+  use the network gradient's direction (unit length), which it gets right more often than its length.
 
 The field's truncation (``max_distance``, default ``gamma + 0.3`` rad) answers far states at the
 truncation with zero gradient: their rows are inactive (``0 >= gamma - tau`` holds), and a state enters
@@ -39,7 +43,8 @@ from ..planning.limits import motion_limits
 from .qp import SparseQP
 
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
-TRUNCATION_ABOVE = 0.1  # rad above gamma
+TRUNCATION_ABOVE = 0.3  # rad above gamma
+ANTICIPATION = 0.1  # s: the margin grows by rho * ANTICIPATION (rad) while obstacles close in
 
 
 @dataclass
@@ -149,8 +154,13 @@ class SafeMPC:
         phi, g = np.asarray(r.distance, np.float64), np.asarray(r.gradient, np.float64)
         index0 = int(np.asarray(r.index)[0])
         self._update_rho(q, phi[0], g[0])
+        # phi is a distance: |grad phi| = 1 wherever it is differentiable. The network's gradient points the
+        # right way more reliably than it is long (norms of 0.1 were met near obstacles, which made the
+        # barrier row unmeetable); the rows use its direction
+        norm = np.linalg.norm(g, axis=1, keepdims=True)
+        g = np.where(norm > 1e-3, g / np.maximum(norm, 1e-12), 0.0)
         # g_k^T u_k + g_k^T x_k >= gamma + rho - phi_k + g_k^T xbar_k  (x_0 = q = xbar_0: the x term is the constant g_0^T q)
-        rhs = self.gamma + self._rho - phi + np.einsum("kn,kn->k", g, xbar)
+        rhs = self.gamma + self._rho * (1 + ANTICIPATION) - phi + np.einsum("kn,kn->k", g, xbar)
         rhs[0] -= g[0] @ q
         far = phi >= self.max_distance  # the truncation: inactive rows
         rhs[far] = -np.inf
@@ -186,7 +196,7 @@ class SafeMPC:
         self._last = (q.copy(), float(phi), g.copy())
 
     def _fallback(self, phi: float, g: np.ndarray) -> np.ndarray:
-        need = self.gamma + self._rho - phi  # g^T u >= need
+        need = self.gamma + self._rho * (1 + ANTICIPATION) - phi  # g^T u >= need (g of unit length)
         if need <= 0:
             return np.zeros(self.n)
         n2 = float(g @ g)

@@ -44,27 +44,33 @@ class MovingObstacle:
 class Sensor:
     """What the controller sees of the obstacle: surface points ``spacing`` apart; in 3-D only those facing
     ``camera`` (a depth camera sees the near side), ``noise`` (m, Gaussian) and a random share ``dropout``
-    (0 .. 1, drawn per frame) of them missing, so the count changes every frame."""
+    (0 .. 1, drawn per frame) of them missing, so the count changes every frame. ``shadow`` (m, default 0):
+    each seen point is also repeated behind itself along the camera ray, every ``spacing``, to that depth
+    (the space a seen surface hides treated as occupied)."""
 
     spacing: float
     camera: np.ndarray | None = None
     noise: float = 0.0
     dropout: float = 0.0
+    shadow: float = 0.0
 
     def points(self, prim, rng: np.random.Generator) -> np.ndarray:
         p = prim.surface_points(self.spacing)
         if self.camera is not None:
-            c = np.asarray(prim.pose.position)
             half = np.asarray(prim.size) / 2
             local = prim.pose.to_local(p)
             n = np.where(np.abs(np.abs(local) - half) < 1e-6, np.sign(local), 0.0)  # outward face normals
             n = n @ np.asarray(prim.pose.rotation).T
             p = p[np.einsum("nd,nd->n", n, self.camera - p) > 0]
-            del c
         if self.dropout > 0:
             p = p[rng.random(len(p)) >= rng.uniform(0, self.dropout)]
         if self.noise > 0:
             p = p + rng.normal(0, self.noise, p.shape)
+        if self.shadow > 0 and self.camera is not None and len(p):
+            ray = p - self.camera
+            ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+            depth = np.arange(1, int(self.shadow / self.spacing) + 1) * self.spacing
+            p = np.concatenate([p, (p[None] + depth[:, None, None] * ray[None]).reshape(-1, 3)])
         return p.astype(np.float32)
 
 
