@@ -163,7 +163,7 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
                                      "loop_ms": 1e3 * float(np.mean(ep.loop_s)), "reached_at": ep.reached_at, "fallbacks": ep.fallbacks}) + "\n")
         rows.append((H, eps))
     _figures(field, checker, st, all_runs[0], Path(out), seed)
-    return _write_table(robot, rows, st, Path(out), runs, seed)
+    return _write_table(robot, rows, st, Path(out), runs, seed, runs_long)
 
 
 def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10) -> list[Path]:
@@ -179,10 +179,11 @@ def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizo
     return [fig, gif]
 
 
-def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int) -> Path:
+def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int, runs_long: int | None = None) -> Path:
     n_static = len(st.static_points)
     L = [f"# Safe MPC among a moving obstacle: {robot}", "",
-         f"Command: `cssdf experiment mpc --robot {robot} --runs {runs} --seed {seed}`; {platform.machine()}, 2 cores, dt = {DT} s, "
+         f"Command: `cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
+         + f" --seed {seed}`; {platform.machine()}, 2 cores, dt = {DT} s, "
          f"gamma 0.05 rad, cloud refreshed every step ({n_static} static points + the obstacle's). Runs drawn as experiments/mpc.py says.", "",
          "| H | runs | CR % (steps) | runs with a collision | MCI rad/s | CF Hz (mean step ms) | goal reached | time to goal s (median) | fallbacks | paper CR % / MCI / CF Hz |",
          "|---|---|---|---|---|---|---|---|---|---|"]
