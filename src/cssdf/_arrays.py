@@ -104,3 +104,19 @@ def contiguous_f32(t: Any) -> np.ndarray:
     """A tensor or array as a C-contiguous, writable float32 numpy array on the CPU (what the compiled
     kernels take: numba types read-only or strided arrays apart)."""
     return np.array(torch.as_tensor(t).detach().cpu().numpy(), dtype=np.float32, order="C")
+
+
+def joint_vector(x: Any, dof: int, name: str) -> np.ndarray:
+    """One configuration ``(dof,)`` as float64 numpy (a planner's start, a controller's state), or the
+    typed error: not numbers, the wrong shape or number of joints, NaN or inf."""
+    try:
+        a = np.asarray(x.detach().cpu().numpy() if isinstance(x, torch.Tensor) else x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be an array of {dof} joint values, got {type(x).__name__}") from exc
+    if a.ndim != 1:
+        raise ShapeError(f"{name} must have shape ({dof},), got {a.shape}")
+    if a.shape[0] != dof:
+        raise DofMismatchError(f"{name} has {a.shape[0]} joint values, the robot has {dof}")
+    if not np.all(np.isfinite(a)):
+        raise NonFiniteInputError(f"{name} holds NaN or inf: {a}")
+    return a

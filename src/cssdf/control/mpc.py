@@ -37,8 +37,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._arrays import as_points
-from ..errors import DofMismatchError, InvalidInputError, NonFiniteInputError, ShapeError
+from .._arrays import as_points, joint_vector
+from ..errors import InvalidInputError, NonFiniteInputError, ShapeError
 from ..planning.limits import motion_limits
 from .qp import SparseQP
 
@@ -109,14 +109,6 @@ class SafeMPC:
         self.last_info = MPCInfo()
 
     # ---------------------------------------------------------------- input
-    def _state(self, q) -> np.ndarray:
-        a = np.asarray(q.detach().cpu().numpy() if hasattr(q, "detach") else q, dtype=np.float64)
-        if a.shape != (self.n,):
-            raise (DofMismatchError if a.ndim == 1 else ShapeError)(f"q must have shape ({self.n},), got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise NonFiniteInputError(f"q holds NaN or inf: {a}")
-        return a
-
     def _reference(self, reference) -> np.ndarray:
         r = np.asarray(reference.detach().cpu().numpy() if hasattr(reference, "detach") else reference, dtype=np.float64)
         if r.shape == (self.n,):
@@ -141,7 +133,7 @@ class SafeMPC:
     def step(self, q, reference, points) -> np.ndarray:
         """``q (n,)`` measured, ``reference (H, n)`` (x_1..x_H) or one goal ``(n,)``, ``points (N, dim)``
         the cloud now (any N, rows with NaN dropped) -> ``u (n,)`` rad/s for the next ``dt``."""
-        q = self._state(q)
+        q = joint_vector(q, self.n, "q")
         ref = self._reference(reference)
         pts = self._points(points)
         H, n, dt = self.H, self.n, self.dt

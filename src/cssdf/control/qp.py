@@ -53,7 +53,6 @@ class SparseQP:
         slack = sp.hstack([sp.csc_matrix((M, 2 * N)), sp.identity(M)])
         A = sp.vstack([dyn, box, safe, slack], format="csc")
         A.sort_indices()
-        self._A = A
         coo_c = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
         key = {(int(rr), int(cc)): i for i, (rr, cc) in enumerate(zip(A.indices, coo_c))}
         base = 3 * N

@@ -20,8 +20,8 @@ import time
 import numpy as np
 import torch
 
-from .._arrays import as_points
-from ..errors import DofMismatchError, InvalidInputError, NonFiniteInputError, ShapeError
+from .._arrays import as_points, joint_vector
+from ..errors import InvalidInputError
 from . import ompl_planners, retime, spline
 from .approach import join
 from .limits import motion_limits
@@ -52,20 +52,6 @@ def _checker(robot):
     return _CHECKERS[key]
 
 
-def _configuration(x, dof: int, name: str) -> np.ndarray:
-    try:
-        a = np.asarray(x.detach().cpu().numpy() if hasattr(x, "detach") else x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be an array of {dof} joint values, got {type(x).__name__}") from exc
-    if a.ndim != 1:
-        raise ShapeError(f"{name} must have shape ({dof},), got {a.shape}")
-    if a.shape[0] != dof:
-        raise DofMismatchError(f"{name} has {a.shape[0]} joint values, the robot has {dof}")
-    if not np.all(np.isfinite(a)):
-        raise NonFiniteInputError(f"{name} holds NaN or inf: {a}")
-    return a
-
-
 def _check_arguments(field, method: str, margin: float, time_limit: float) -> None:
     from ..field.distance_field import DistanceField
 
@@ -87,7 +73,7 @@ def plan(field, start, goal, points=None, *, scene=None, method: str = "safe-opt
     t0 = time.perf_counter()
     _check_arguments(field, method, margin, time_limit)
     robot = field.robot
-    q_s, q_g = _configuration(start, robot.dof, "start"), _configuration(goal, robot.dof, "goal")
+    q_s, q_g = joint_vector(start, robot.dof, "start"), joint_vector(goal, robot.dof, "goal")
     cloud = np.zeros((0, robot.workspace_dim), np.float32) if points is None else as_points(points, robot.workspace_dim)[0].numpy()
     config = config or OptimizerConfig()
     checker = _checker(robot)
@@ -195,11 +181,12 @@ class _Context:
             safe = self.method == "safe-opt"
             config = self.config if safe else _replace(self.config, safety=0.0)
             margin = validity.margin
+            near = self._near(path) if safe else None  # the penalty's cloud: built once for every attempt
             for attempt in range(2 if safe else 1):
                 cap = margin + config.reach
                 clearance = None
                 if safe:
-                    v = FieldValidity(self.field, self._near(path), margin)
+                    v = FieldValidity(self.field, near, margin)
                     clearance = lambda x, cap=cap, v=v: v.clearance_and_gradient(x, cap=cap)  # noqa: E731
                 t = time.perf_counter()
                 q, T, opt_info = optimize(path, lim, config, clearance=clearance, margin=margin)

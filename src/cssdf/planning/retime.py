@@ -18,19 +18,20 @@ def segment_durations(path: np.ndarray, velocity: np.ndarray, acceleration: np.n
 
 def sample_polyline(path: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, max_step: float) -> tuple[np.ndarray, np.ndarray]:
     """``(states (K, dof), times (K,))``: ``path``'s vertices and states at most ``max_step`` rad apart
-    between them, stamped by the per-segment cubic above."""
+    between them (``verify.densify``), stamped by the per-segment cubic above."""
+    from .verify import densify
+
     if len(path) == 1:
         return path.copy(), np.zeros(1)
     T = segment_durations(path, velocity, acceleration)
-    states, times, t0 = [path[:1]], [np.zeros(1)], 0.0
-    for i in range(len(path) - 1):
-        L = np.linalg.norm(path[i + 1] - path[i])
-        k = max(1, int(np.ceil(L / max_step)))
-        s = np.arange(1, k + 1) / k  # arc fractions
-        states.append(path[i] + s[:, None] * (path[i + 1] - path[i]))
-        times.append(t0 + T[i] * _cubic_inverse(s))
-        t0 += T[i]
-    return np.concatenate(states), np.concatenate(times)
+    states, seg = densify(path, max_step)
+    L = np.linalg.norm(np.diff(path, axis=0), axis=1)[seg]
+    frac = np.where(L > 0, np.linalg.norm(states - path[seg], axis=1) / np.where(L > 0, L, 1.0), 1.0)  # arc fraction
+    frac[0] = 0.0
+    start = np.concatenate([[0.0], np.cumsum(T)[:-1]])[seg]
+    times = start + T[seg] * _cubic_inverse(np.clip(frac, 0.0, 1.0))
+    times[0] = 0.0  # the closed form gives ~1e-16 at 0
+    return states, times
 
 
 def _cubic_inverse(s: np.ndarray) -> np.ndarray:
