@@ -1,4 +1,4 @@
-"""The ``cssdf`` command line: ``info``, ``spherize``, ``generate``, ``train``, ``eval``, ``experiment``, ``plan``, ``demo``."""
+"""The ``cssdf`` command line: ``info``, ``spherize``, ``generate``, ``train``, ``eval``, ``experiment``, ``plan``, ``build``, ``demo``."""
 
 from __future__ import annotations
 
@@ -59,7 +59,7 @@ def _generate(args: argparse.Namespace) -> int:
     if args.workers:
         numba.set_num_threads(args.workers)
     cfg = GenerateConfig(samples=args.samples, strategy=args.strategy, labels=args.labels, seed=args.seed, shard_size=args.shard_size, knn=args.knn, box=args.box, group_size=args.group_size)
-    doc = generate(load_robot(args.robot), args.out, cfg, repair=args.repair)
+    doc = generate(load_robot(args.robot), args.out, cfg, repair=args.repair, ray=args.ray, workers=args.workers)
     run = doc.get("last_run", {})
     print(
         f"{doc['counts']['samples']} samples in {doc['counts']['shards']} shards at {args.out}: "
@@ -109,6 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--group-size", type=int, default=16, help="configurations per point p (default 16)")
     gen.add_argument("--box", default="extended", help="q sampling box: extended (paper) | limits")
     gen.add_argument("--repair", action="store_true", help="set corrupt shards aside and regenerate them")
+    gen.add_argument("--ray", help="shards as Ray tasks: auto (a local instance of --workers CPUs) or a cluster address HOST:PORT (extra cssdf[ray])")
     gen.set_defaults(func=_generate)
 
     from ._cli_net import add_net_commands
@@ -118,6 +119,10 @@ def build_parser() -> argparse.ArgumentParser:
     from ._cli_plan import add_plan_command
 
     add_plan_command(sub)
+
+    from ._cli_build import add_build_command
+
+    add_build_command(sub)
 
     demo = sub.add_parser("demo", help="the main job on shipped defaults")
     demo.add_argument("--out", default="out/demo")
@@ -139,6 +144,10 @@ def _kept(args: argparse.Namespace) -> str:
         if args.command == "train":
             doc = read_json(out / "state.json")
             return f"the state after epoch {doc.get('epoch', '?')} kept in {out}; rerun the same command to resume"
+        if args.command == "build":
+            doc = read_json(out / "build.json")
+            done = [k for k, v in doc["stages"].items() if v["status"] == "done"]
+            return f"stages done ({', '.join(done) or 'none'}) and the partial one's work kept in {out}; rerun the same command to resume"
     except (OSError, ValueError, KeyError):
         return f"nothing finished yet in {out}; rerun the same command to start again"
     return "nothing partial is left behind"

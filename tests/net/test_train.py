@@ -103,3 +103,17 @@ def test_separate_validation_folder(planar, planar_data, tmp_path):
     generate(planar, other, GenerateConfig(samples=500, seed=98, shard_size=500), progress=False)
     with pytest.raises(FileFormatError, match="other settings or data"):
         train(planar, planar_data, tmp_path / "m", TrainConfig(epochs=2, batch_size=256), net, progress=False, val_data=other)
+
+
+def test_cuda_device_without_a_gpu_is_a_typed_error():
+    import torch
+
+    from cssdf.errors import InvalidInputError
+    from cssdf.net.train import TrainConfig
+
+    if torch.cuda.is_available():
+        pytest.skip("a GPU is present")
+    with pytest.raises(InvalidInputError, match="no CUDA device is available"):
+        TrainConfig(device="cuda")
+    with pytest.raises(InvalidInputError, match="must be 'cpu' or 'cuda"):
+        TrainConfig(device="tpu")

@@ -28,7 +28,7 @@ PANDA_DIR = example_robot_data_dir() / "example-robot-data" / "robots" / "panda_
 def test_unknown_robot_lists_valid_names():
     with pytest.raises(UnknownRobotError) as e:
         cssdf.load_robot("pandaa")
-    assert str(e.value) == "unknown robot 'pandaa': valid names are panda, planar2, or a path to a .urdf file"
+    assert str(e.value) == "unknown robot 'pandaa': valid names are panda, planar2, ur5, or a path to a .urdf file or a robot bundle folder"
     assert isinstance(e.value, KeyError) and isinstance(e.value, CssdfError)
 
 

@@ -1,3 +1,8 @@
-"""The build pipeline's last stages: from a trained model to a field users load. ``ship`` measures a
-model on held-out data, chooses its query settings (the first-order blend and the escape) on
-validation data, and writes the field folder (``cssdf/field/pretrained/<name>/`` for the shipped ones)."""
+"""``cssdf build``: from a URDF to a loadable, evaluated field (docs/build.md). ``build(BuildConfig)``
+runs spheres -> data -> train -> ship in one budget; ``ship.py`` measures a trained model and chooses
+its query settings (also used for the shipped fields)."""
+
+from .config import BuildConfig
+from .pipeline import BuildResult, build
+
+__all__ = ["BuildConfig", "BuildResult", "build"]

@@ -61,12 +61,13 @@ EIKONAL_SLACK = 1.1  # a blend may raise the mean | |grad| - 1 | by at most 10 %
 ESCAPES = (0, 12, 24)  # candidate SQP iterations of the escape estimate (0: off; escape.py)
 
 
-def choose_estimates(field: DistanceField, folder: str) -> tuple[Blend, list[str]]:
+def choose_estimates(field: DistanceField, folder: str, limit: int | None = None) -> tuple[Blend, list[str]]:
     """The first-order blend and the escape estimate for this model, chosen together on a validation
     folder (never the test sets): the highest gradient similarity among the candidates whose gradient
     norm error stays within ``EIKONAL_SLACK`` of the field's with both off (a blend can buy direction
-    with steep gradients, first_order.py). Sets both on ``field``; returns the blend and the table."""
-    x, d, g = held_out_samples(field.robot, folder)
+    with steep gradients, first_order.py). Sets both on ``field``; returns the blend and the table.
+    ``limit``: the folder's first ``limit`` samples only (shards are shuffled; cssdf build uses 5 000)."""
+    x, d, g = (t[:limit] for t in held_out_samples(field.robot, folder))
     rows, best, base = [], None, None
     for iterations in ESCAPES:
         for spec in BLENDS:
@@ -80,7 +81,7 @@ def choose_estimates(field: DistanceField, folder: str) -> tuple[Blend, list[str
                 best = (field.blend, field.escape, m)
             rows.append(f"| {iterations} | {spec} | {m.mae:.4f} | {m.grad_similarity:.4f} | {m.grad_norm_error:.4f} | {100 * steep:.2f} % | {'yes' if ok else 'no'} |")
     field.blend, field.escape = best[0], best[1]
-    lines = [f"## First-order blend and escape estimate, chosen on `{folder}`", "",
+    lines = [f"## First-order blend and escape estimate, chosen on `{folder}` ({len(x)} samples)", "",
              f"Highest gradient similarity whose gradient norm error is within {EIKONAL_SLACK}x the field's with both off "
              f"(docs/query.md, 'First-order blend', 'Escape estimate'). Chosen: blend {best[0].to_dict()}, escape {best[1].to_dict()}.", "",
              "| escape iterations | blend (full, none, inside_full, inside_none) rad | MAE | similarity | gradient norm error "

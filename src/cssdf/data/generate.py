@@ -119,11 +119,15 @@ def _check_manifest(out: Path, robot: Robot, cfg: GenerateConfig) -> dict | None
     return doc
 
 
-def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress: bool = True, repair: bool = False) -> dict:
+def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress: bool = True, repair: bool = False,
+             ray: str | None = None, workers: int = 0) -> dict:
     """Generate (or resume) a dataset in ``out``; returns the manifest.
 
     A shard the manifest lists whose bytes no longer match its sha256 stops the run with an error;
     with ``repair`` it is moved aside to ``*.corrupt`` (nothing is deleted) and generated again.
+    ``ray``: ``"auto"`` (a local Ray instance of ``workers`` CPUs, default all) or a cluster address:
+    shards become Ray tasks (data/ray_shards.py); this process still writes every shard and the
+    manifest, and each shard's arrays are those of the path without Ray, bit for bit (tested).
     """
     from tqdm import tqdm
 
@@ -137,32 +141,31 @@ def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress
         "shards": {},
     }
     n_shards = int(np.ceil(cfg.samples / cfg.shard_size))
-    spatial_hash = SpatialHash.build(robot, cfg.hash_configs, cfg.hash_resolution, seed=cfg.seed)
-    oracle = Oracle(robot, OracleConfig(), spatial_hash=spatial_hash)
-    doc["spatial_hash"] = {"configs": cfg.hash_configs, "resolution": cfg.hash_resolution, "mib": spatial_hash.memory_bytes / 2**20, "build_s": spatial_hash.build_seconds}
+    todo = []  # (index, requested samples) of the shards still to make
+    for i in range(n_shards):
+        n = min(cfg.shard_size, cfg.samples - i * cfg.shard_size)
+        name = f"shard_{i:05d}.npz"
+        path = out / name
+        rec = doc["shards"].get(name)
+        if rec and path.exists():
+            if file_sha256(path) == rec["sha256"]:
+                continue  # done before the interruption
+            if not repair:
+                raise FileFormatError(f"shard {path} is corrupt (sha256 differs from the manifest): rerun with --repair to set it aside and regenerate it")
+            os.replace(path, path.with_suffix(".npz.corrupt"))
+        todo.append((i, n))
     t0 = time.perf_counter()
     made = 0
-    with tqdm(total=cfg.samples, unit="samples", disable=not progress, desc=f"generate {robot.name}") as bar:  # closed on Ctrl-C too
-        for i in range(n_shards):
-            n = min(cfg.shard_size, cfg.samples - i * cfg.shard_size)
-            name = f"shard_{i:05d}.npz"
-            path = out / name
-            rec = doc["shards"].get(name)
-            if rec and path.exists():
-                if file_sha256(path) == rec["sha256"]:
-                    bar.update(n)  # the shard's share of the requested samples, failed searches included
-                    continue  # done before the interruption
-                if not repair:
-                    raise FileFormatError(f"shard {path} is corrupt (sha256 differs from the manifest): rerun with --repair to set it aside and regenerate it")
-                os.replace(path, path.with_suffix(".npz.corrupt"))
-            shard = generate_shard(robot, oracle, n, cfg, i, spatial_hash)
-            tmp = out / (name + ".tmp")
-            with open(tmp, "wb") as f:
-                np.savez(f, **shard)
-            os.replace(tmp, path)
-            kept = len(shard["d"])
-            doc["shards"][name] = {"count": kept, "failed_searches": n - kept, "sha256": file_sha256(path), **_stats([shard])}
-            atomic_write_json(out / MANIFEST, doc)
+    with tqdm(total=cfg.samples, initial=cfg.samples - sum(n for _, n in todo), unit="samples", disable=not progress,
+              desc=f"generate {robot.name}") as bar:  # closed on Ctrl-C too
+        if ray is None:
+            shards = _local_shards(robot, cfg, todo, doc)
+        else:
+            from .ray_shards import ray_shard_results
+
+            shards = ray_shard_results(robot, cfg, todo, ray, workers)
+        for i, n, shard in shards:
+            _write_shard(out, doc, f"shard_{i:05d}.npz", n, shard)
             made += n
             bar.update(n)
     dt = time.perf_counter() - t0
@@ -172,9 +175,37 @@ def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress
     doc["bsr"] = float(np.dot(w, [r["bsr"] for r in doc["shards"].values()]) / w.sum())
     doc["class_ratio"] = float(np.dot(w, [r["class_ratio"] for r in doc["shards"].values()]) / w.sum())
     if made:
-        doc["last_run"] = {"samples": made, "seconds": dt, "samples_per_s": made / dt}
+        doc["last_run"] = {"samples": made, "seconds": dt, "samples_per_s": made / dt, "executor": "local" if ray is None else f"ray {ray}"}
     atomic_write_json(out / MANIFEST, doc)
     return doc
+
+
+def shard_tools(robot: Robot, cfg: GenerateConfig) -> tuple[Oracle, SpatialHash]:
+    """The oracle and spatial hash every shard of ``cfg`` is labelled with (the hash is seeded by
+    ``cfg.seed``, so every process that builds it gets the same one)."""
+    spatial_hash = SpatialHash.build(robot, cfg.hash_configs, cfg.hash_resolution, seed=cfg.seed)
+    return Oracle(robot, OracleConfig(), spatial_hash=spatial_hash), spatial_hash
+
+
+def _local_shards(robot: Robot, cfg: GenerateConfig, todo: list[tuple[int, int]], doc: dict):
+    if not todo:
+        return
+    oracle, spatial_hash = shard_tools(robot, cfg)
+    doc["spatial_hash"] = {"configs": cfg.hash_configs, "resolution": cfg.hash_resolution, "mib": spatial_hash.memory_bytes / 2**20, "build_s": spatial_hash.build_seconds}
+    for i, n in todo:
+        yield i, n, generate_shard(robot, oracle, n, cfg, i, spatial_hash)
+
+
+def _write_shard(out: Path, doc: dict, name: str, n: int, shard: dict[str, np.ndarray]) -> None:
+    """Temp file + rename, then the manifest entry (also atomic): a kill leaves whole shards only."""
+    path = out / name
+    tmp = out / (name + ".tmp")
+    with open(tmp, "wb") as f:
+        np.savez(f, **shard)
+    os.replace(tmp, path)
+    kept = len(shard["d"])
+    doc["shards"][name] = {"count": kept, "failed_searches": n - kept, "sha256": file_sha256(path), **_stats([shard])}
+    atomic_write_json(out / MANIFEST, doc)
 
 
 def load_shard(path: str | os.PathLike, expected_sha256: str | None = None) -> dict[str, np.ndarray]:

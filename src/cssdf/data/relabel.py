@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write_json, file_sha256, read_json
+from ..errors import InvalidInputError
 from ..groundtruth.oracle import Oracle, OracleConfig
 from ..groundtruth.spatial_hash import SpatialHash
 from ..robots.registry import load_robot
@@ -31,16 +32,21 @@ from .labels import label_exact
 GRAD_TRUST = 1e-5  # rad: below this |d| the stored gradient is kept (module doc)
 
 
-def relabel(folder: str | os.PathLike, progress: bool = True) -> dict:
-    """Exact labels of every stored input of ``folder``; returns the updated manifest."""
+def relabel(folder: str | os.PathLike, progress: bool = True, robot=None) -> dict:
+    """Exact labels of every stored input of ``folder``; returns the updated manifest. ``robot``
+    defaults to the registered robot the manifest names (pass it for a URDF robot)."""
     from tqdm import tqdm
 
     out = Path(folder)
     doc = read_json(out / MANIFEST, "dataset manifest")
-    robot = load_robot(doc["robot"])
+    if robot is None:
+        robot = load_robot(doc["robot"])
+    from ..net.checkpoint import check_robot
+
+    check_robot(doc, robot, f"dataset {folder}")
     cfg = doc["config"]
     if cfg.get("labels") != "exact":
-        raise ValueError(f"{folder} has '{cfg.get('labels')}' labels; only exact-labelled datasets are relabelled")
+        raise InvalidInputError(f"{folder} has '{cfg.get('labels')}' labels; only exact-labelled datasets are relabelled")
     hashed = SpatialHash.build(robot, cfg["hash_configs"], cfg["hash_resolution"], seed=cfg["seed"])
     oracle = Oracle(robot, OracleConfig(), spatial_hash=hashed)
     names = sorted(doc["shards"])

@@ -17,7 +17,8 @@ def pretrained_names() -> list[str]:
 
 
 def load_field(name_or_path: str | os.PathLike, robot=None) -> DistanceField:
-    """A shipped field by robot name (``"planar2"``, ``"panda"``) or a checkpoint folder / JSON path.
+    """A shipped field by robot name (``"planar2"``, ``"panda"``, ``"ur5"``) or a checkpoint folder / JSON
+    path (a folder ``cssdf build`` wrote carries its robot: robots/bundle.py).
 
     ``robot`` defaults to the registered robot the checkpoint names; a checkpoint trained for another
     robot or sphere set raises :class:`~cssdf.errors.RobotModelError`.
@@ -32,8 +33,12 @@ def load_field(name_or_path: str | os.PathLike, robot=None) -> DistanceField:
     else:
         raise UnknownRobotError(f"no pretrained field '{key}': shipped are {', '.join(pretrained_names()) or 'none'}, or give a checkpoint path")
     if robot is None:
-        from ..robots.registry import load_robot
+        from ..robots.bundle import is_bundle
+        from ..robots.registry import load_robot, robot_names
 
-        robot = load_robot(read_meta(path)["robot"])
+        name = read_meta(path)["robot"]
+        folder = path if path.is_dir() else path.parent
+        # a registered name wins; a built field of any other robot carries its bundle (cssdf build)
+        robot = load_robot(name if name in robot_names() or not is_bundle(folder) else folder)
     model, meta = load_checkpoint(path, robot=robot)
     return DistanceField(model, robot, meta)

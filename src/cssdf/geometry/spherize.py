@@ -196,8 +196,12 @@ def fit_link_spheres(urdf_model, config: SphereFitConfig | None = None, progress
         samples[link] = np.concatenate([_surface(hs, 2 * cfg.fit_samples // 3, rng), vol])
     volume = {link: UnionVolume(hs, rng) for link, hs in hulls.items()}
     fits = {link: {1: fit_k(x, 1, cfg.iterations, rng, volume[link])} for link, x in samples.items()}
+    from tqdm import tqdm
+
     counts = {link: 1 for link in hulls}
     saturated: set[str] = set()  # links where one more sphere no longer lowers the volume
+    # the bar counts the budget's spheres (with an ETA); it ends early where every link saturates
+    bar = tqdm(total=cfg.budget, unit="steps", desc="spheres", disable=not progress)
     for _ in range(cfg.budget - len(hulls)):
         gains = {}
         for link, k in counts.items():
@@ -212,13 +216,17 @@ def fit_link_spheres(urdf_model, config: SphereFitConfig | None = None, progress
             break
         best = max(gains, key=gains.get)
         counts[best] += 1
-        if progress:
-            print(f"  {sum(counts.values()):3d} spheres: +1 on {best}")
+        bar.update()
+        bar.set_postfix_str(f"{sum(counts.values())} spheres, +1 on {best}")
+    bar.total = bar.n + len(hulls)  # growing and checking each link's spheres: the last steps
+    bar.refresh()
     spheres, reports = {}, []
     for link, hs in hulls.items():
         s = _grow_to_cover(fits[link][counts[link]], _surface(hs, cfg.check_samples, rng), cfg.padding)
         spheres[link] = s
         reports.append(evaluate_link(s, hs, cfg.report_samples, rng, link))
+        bar.update()
+    bar.close()
     return SphereFitResult(spheres=spheres, reports=reports)
 
 

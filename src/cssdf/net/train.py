@@ -4,7 +4,7 @@ Resumable: after every epoch the full state (weights, optimiser, scheduler, coun
 atomically to ``state.safetensors`` + ``state.json`` in the output folder; the best weights so far go
 to ``model.safetensors`` + ``model.json``. Each epoch's shuffling and dropout draw from seeds derived
 from (seed, epoch), so a killed run that resumes reproduces the uninterrupted one bit for bit.
-Stopping criteria (``epochs``, ``max_minutes``) may change between runs; anything else may not.
+Stopping criteria (``epochs``, ``max_minutes``) and ``device`` may change between runs; anything else may not.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from .loss import LossWeights, loss_terms, total_loss
 from .metrics import Metrics, evaluate
 from .model import CSSDFNet, NetConfig
 
-_STOPPING = ("epochs", "max_minutes")
+_STOPPING = ("epochs", "max_minutes", "device")  # may change between runs of one folder
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,7 @@ class TrainConfig:
     monitor: str = "mae"  # validation metric for the best model, the scheduler and early stopping: "mae" | "loss"
     init_from: str | None = None  # start from these weights (a checkpoint JSON/folder or a state.json) instead of random
     split: str = "point"  # "point": validation points p never seen in training; "sample": the paper's per-sample split
+    device: str = "cpu"  # where the batches run ("cuda" on a GPU); checkpoints are written from the CPU either way
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 2 or self.lr <= 0 or not 0.0 < self.val_fraction < 1.0:
@@ -56,6 +57,11 @@ class TrainConfig:
             raise InvalidInputError(f"TrainConfig.split must be 'point' or 'sample', got '{self.split}'")
         if self.monitor not in ("mae", "loss"):
             raise InvalidInputError(f"TrainConfig.monitor must be 'mae' or 'loss', got '{self.monitor}'")
+        if self.device != "cpu":
+            if not (self.device == "cuda" or self.device.startswith("cuda:")):
+                raise InvalidInputError(f"TrainConfig.device must be 'cpu' or 'cuda[:N]', got '{self.device}'")
+            if not torch.cuda.is_available():
+                raise InvalidInputError(f"TrainConfig.device '{self.device}': no CUDA device is available (torch.cuda.is_available() is False)")
 
     @classmethod
     def from_dict(cls, doc: dict) -> "TrainConfig":
@@ -159,6 +165,18 @@ class Trainer:
         if cfg.init_from and not (self.out / "state.json").exists():
             self._init_weights(Path(cfg.init_from))
         self._resume()
+        self._to_device(torch.device(cfg.device))
+
+    def _to_device(self, device: torch.device) -> None:
+        if device.type == "cpu":
+            return
+        self.model.to(device)
+        for st in self.opt.state.values():  # a resumed optimiser's moments were loaded on the CPU
+            for k, v in st.items():
+                if torch.is_tensor(v) and k != "step":
+                    st[k] = v.to(device)
+        for name in ("x_tr", "d_tr", "g_tr", "x_va", "d_va", "g_va"):
+            setattr(self, name, getattr(self, name).to(device))
 
     def _init_weights(self, path: Path) -> None:
         """Warm start (e.g. from a run stopped by a criterion that was later changed)."""
@@ -216,6 +234,7 @@ class Trainer:
         total = 0.0
         with torch.random.fork_rng():
             torch.manual_seed(self.cfg.seed * 7_919 + self.epoch)  # dropout masks
+            perm = perm.to(self.x_tr.device)
             for i in range(0, n - bs + 1, bs):  # full batches only (batch norm)
                 idx = perm[i : i + bs]
                 loss, terms = self._batch_loss(self.x_tr[idx], self.d_tr[idx], self.g_tr[idx])
@@ -248,8 +267,9 @@ class Trainer:
             if self.opt.param_groups[0]["lr"] <= self.cfg.min_lr * 1.0001 and self.bad_epochs >= self.cfg.plateau_patience:
                 stopped = "min-lr"
                 break
-            if self.cfg.max_minutes is not None and time.perf_counter() - t_start > 60 * self.cfg.max_minutes:
-                stopped = "time"
+            mean_epoch = self.seconds / self.epoch if self.epoch else 0.0
+            if self.cfg.max_minutes is not None and self.epoch and time.perf_counter() - t_start + mean_epoch > 60 * self.cfg.max_minutes:
+                stopped = "time"  # the next epoch would end past the budget (the mean epoch as its estimate); a fresh run trains one at least
                 break
             t0 = time.perf_counter()
             with tqdm(total=(len(self.x_tr) // self.cfg.batch_size) * self.cfg.batch_size, unit="samples", disable=not progress,
@@ -275,7 +295,8 @@ class Trainer:
         from .checkpoint import load_checkpoint
 
         best, _ = load_checkpoint(self.out / "model.json")
-        val = evaluate(best, self.x_va, self.d_va, self.g_va)
+        val = evaluate(best.to(self.x_va.device), self.x_va, self.d_va, self.g_va)
+        best = best.cpu()
         sps = seen / wall if seen else (len(self.x_tr) * self.epoch / self.seconds if self.seconds else 0.0)
         meta = self._model_meta(val)
         meta["training_run"] = {"epochs": self.epoch, "stopped": stopped, "train_seconds": self.seconds, "samples_per_s": sps}
