@@ -153,3 +153,15 @@ def test_cli_build_unreachable_ray_fails_fast(tmp_path, built):
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert "cssdf: error: Ray cluster at '127.0.0.1:9' cannot be reached" in proc.stderr
+
+
+def test_shipped_ur5_field():
+    """The field `cssdf build` made for the UR5 (results/model_ur5.md) loads by name with its registered robot."""
+    field = cssdf.load_field("ur5")
+    assert field.robot.name == "ur5" and field.robot.dof == 6
+    assert field.meta["built"]["record"] == "build.json"
+    home = field.robot.home
+    far = field.query(home, torch.tensor([[1.2, 1.2, 1.3]])).distance  # a point the arm at home is far from
+    sph = field.robot.spheres(home.double())[-1]
+    near = field.query(home, sph[None, :3].float()).distance  # the centre of the last sphere: inside it
+    assert float(near) < 0 < float(far)

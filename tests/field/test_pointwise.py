@@ -67,8 +67,8 @@ def test_bad_input(panda_field, q, pts, err, msg):
 
 
 def test_load_field_errors(tmp_path, planar_model, panda):
-    with pytest.raises(UnknownRobotError, match="no pretrained field 'ur5': shipped are"):
-        load_field("ur5")
+    with pytest.raises(UnknownRobotError, match="no pretrained field 'ur10': shipped are panda, planar2, ur5"):
+        load_field("ur10")
     with pytest.raises(MissingFileError, match="not found"):
         load_field(str(tmp_path / "nothing" / "model.json"))
     with pytest.raises(RobotModelError, match="trained for robot 'planar2'"):

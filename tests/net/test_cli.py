@@ -18,8 +18,8 @@ def test_train_then_eval(planar_data, tmp_path, capsys):
 
 
 def test_eval_unknown_model(planar_data, capsys):
-    assert main(["eval", "--model", "ur5", "--data", str(planar_data)]) == 2
-    assert "no pretrained field 'ur5'" in capsys.readouterr().err
+    assert main(["eval", "--model", "ur10", "--data", str(planar_data)]) == 2
+    assert "no pretrained field 'ur10'" in capsys.readouterr().err
 
 
 def test_eval_field_scores_the_query_engine(planar_data, capsys):

@@ -34,11 +34,11 @@ def load_field(name_or_path: str | os.PathLike, robot=None) -> DistanceField:
         raise UnknownRobotError(f"no pretrained field '{key}': shipped are {', '.join(pretrained_names()) or 'none'}, or give a checkpoint path")
     if robot is None:
         from ..robots.bundle import is_bundle
-        from ..robots.registry import load_robot, robot_names
+        from ..robots.registry import load_robot
 
-        name = read_meta(path)["robot"]
         folder = path if path.is_dir() else path.parent
-        # a registered name wins; a built field of any other robot carries its bundle (cssdf build)
-        robot = load_robot(name if name in robot_names() or not is_bundle(folder) else folder)
+        # a built field carries its robot (cssdf build writes the bundle; it wins over a registered
+        # robot of the same name, whose spheres may differ); else the registered robot it names
+        robot = load_robot(folder if is_bundle(folder) else read_meta(path)["robot"])
     model, meta = load_checkpoint(path, robot=robot)
     return DistanceField(model, robot, meta)
