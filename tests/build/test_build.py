@@ -56,8 +56,10 @@ def test_report_card_holds_every_stage(built):
     for heading in ("## Sphere fit", "## Data", "## Training", "## Held-out metrics", "## Wall time per stage", "## Commands"):
         assert heading in text
     assert (out / "curve.png").stat().st_size > 1000
-    # 18 s cannot buy a useful field: the report says so, and the field still loads (above)
-    assert res.warnings and "minimum" in " ".join(res.warnings)
+    # 18 s cannot buy a useful field: the report says so (which warnings depends on the machine's
+    # labelling rate: minimum folder sizes, too few epochs, a high MAE), and the field still loads (above)
+    assert res.warnings and all(("minimum" in w) or ("not useful" in w) or ("epochs fit" in w) for w in res.warnings)
+    assert text.count("**Warning:**") == len(res.warnings)
 
 
 def test_rerun_resumes_without_redoing_work(built):

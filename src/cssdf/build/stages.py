@@ -10,13 +10,11 @@ from __future__ import annotations
 import shlex
 import shutil
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from .._io import file_sha256
 from ..data.generate import GenerateConfig, generate
 from ..errors import RobotModelError
 from .config import (DATA_SHARE, HELD_OUT_MAX, HELD_OUT_SHARE, LIMITS_SHARE, MIN_HELD_OUT, MIN_TRAIN, PHASES, SHIP_SHARE,
@@ -50,8 +48,6 @@ def check_joints(urdf: str, locked: dict[str, float]) -> list[str]:
     """Refuses prismatic joints (the field's distance is in joint units: metres and radians would mix
     in one norm); returns notes for continuous joints (modelled revolute in [-pi, pi], robots/urdf.py,
     so the field has a seam at +-pi)."""
-    import pinocchio as pin
-
     from ..robots.urdf import load_urdf_model
 
     um = load_urdf_model(urdf, locked=locked)
@@ -65,7 +61,6 @@ def check_joints(urdf: str, locked: dict[str, float]) -> list[str]:
             notes.append(f"joint '{um.model.names[jid]}' is continuous: modelled as revolute in [-pi, pi] (a seam at +-pi)")
     if len(um.geom.geometryObjects) == 0:
         raise RobotModelError(f"URDF {urdf} has no collision geometry: the sphere model and the exact checker need <collision> elements")
-    del pin
     return notes
 
 
@@ -276,4 +271,3 @@ def curve(out: Path) -> list[dict]:
 
 
 __all__ = ["spheres_stage", "data_stage", "train_stage", "plan_held_out", "size_training", "check_joints", "robot_source", "sphere_check", "curve"]
-del replace, file_sha256

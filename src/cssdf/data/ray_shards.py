@@ -60,14 +60,14 @@ def check_address(address: str) -> None:
 
 def robot_spec(robot) -> dict:
     """What a worker needs to rebuild ``robot`` exactly (checked against its sphere file's sha256)."""
-    from ..robots.bundle import _portable
+    from ..robots.bundle import portable_path
     from ..robots.registry import robot_names
 
     desc = robot.description
     spec = {"name": robot.name, "spheres_sha256": desc.spheres_sha256}
     if robot.name in robot_names() or desc.urdf is None:
         return spec | {"registered": True}
-    return spec | {"registered": False, "urdf": _portable(desc.urdf), "srdf": _portable(desc.srdf),
+    return spec | {"registered": False, "urdf": portable_path(desc.urdf), "srdf": portable_path(desc.srdf),
                    "locked": dict(desc.locked_joints), "spheres_yaml": Path(desc.spheres).read_text()}
 
 
@@ -76,7 +76,7 @@ _CACHE: dict = {}
 
 def _worker_tools(spec: dict, cfg):
     from ..net.checkpoint import check_robot
-    from ..robots.bundle import _resolved
+    from ..robots.bundle import resolved_path
     from ..robots.registry import load_robot, robot_from_urdf
     from .generate import shard_tools
 
@@ -87,7 +87,7 @@ def _worker_tools(spec: dict, cfg):
         else:
             path = Path(tempfile.gettempdir()) / f"cssdf_spheres_{spec['spheres_sha256'][:16]}.yaml"
             path.write_text(spec["spheres_yaml"])
-            robot = robot_from_urdf(_resolved(spec["urdf"]), srdf=_resolved(spec["srdf"]), spheres=path, name=spec["name"],
+            robot = robot_from_urdf(resolved_path(spec["urdf"]), srdf=resolved_path(spec["srdf"]), spheres=path, name=spec["name"],
                                     locked=spec["locked"] or None)
         check_robot({"robot": spec["name"], "spheres_sha256": spec["spheres_sha256"]}, robot, "Ray worker's robot")
         _CACHE.clear()  # one dataset at a time per worker

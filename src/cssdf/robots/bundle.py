@@ -23,7 +23,8 @@ FORMAT = "cssdf-robot/1"
 _ERD = "erd:"
 
 
-def _portable(path: str | os.PathLike | None) -> str | None:
+def portable_path(path: str | os.PathLike | None) -> str | None:
+    """``erd:<path>`` inside example-robot-data (survives a reinstall or another node), else absolute."""
     if path is None:
         return None
     from .urdf import example_robot_data_dir
@@ -35,7 +36,8 @@ def _portable(path: str | os.PathLike | None) -> str | None:
         return str(path)
 
 
-def _resolved(ref: str | None) -> str | None:
+def resolved_path(ref: str | None) -> str | None:
+    """The file a ``portable_path`` reference names on this machine."""
     if ref is None or not ref.startswith(_ERD):
         return ref
     from .urdf import example_robot_data_dir
@@ -60,7 +62,7 @@ def write_bundle(folder: str | os.PathLike, robot) -> Path:
         tmp = dest.with_name(dest.name + ".tmp")
         shutil.copyfile(desc.spheres, tmp)
         os.replace(tmp, dest)
-    doc = {"format": FORMAT, "name": robot.name, "urdf": _portable(desc.urdf), "srdf": _portable(desc.srdf),
+    doc = {"format": FORMAT, "name": robot.name, "urdf": portable_path(desc.urdf), "srdf": portable_path(desc.srdf),
            "spheres": SPHERES, "spheres_sha256": file_sha256(dest), "locked_joints": dict(desc.locked_joints)}
     atomic_write_json(folder / BUNDLE, doc)
     return folder / BUNDLE
@@ -83,8 +85,8 @@ def load_bundle(path: str | os.PathLike):
         raise MissingFileError(f"robot bundle {jpath}: sphere file {spheres} not found")
     if file_sha256(spheres) != doc["spheres_sha256"]:
         raise FileFormatError(f"robot bundle {jpath}: sphere file {spheres} differs from the one recorded (sha256)")
-    return robot_from_urdf(_resolved(doc["urdf"]), srdf=_resolved(doc["srdf"]), spheres=spheres, name=doc["name"],
+    return robot_from_urdf(resolved_path(doc["urdf"]), srdf=resolved_path(doc["srdf"]), spheres=spheres, name=doc["name"],
                            locked=doc.get("locked_joints") or None)
 
 
-__all__ = ["BUNDLE", "is_bundle", "write_bundle", "load_bundle"]
+__all__ = ["BUNDLE", "is_bundle", "write_bundle", "load_bundle", "portable_path", "resolved_path"]
