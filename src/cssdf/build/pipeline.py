@@ -25,11 +25,9 @@ class BuildResult:
     warnings: list[str]
 
 
-def identity(cfg: BuildConfig) -> dict:
-    """What makes two builds the same robot: a folder holding another is refused."""
-    from .stages import robot_source
-
-    urdf, srdf, locked = robot_source(cfg)
+def identity(cfg: BuildConfig, source) -> dict:
+    """What makes two builds the same robot (``source``: stages.RobotSource): a folder holding another is refused."""
+    urdf, srdf, locked = source.urdf, source.srdf, source.locked
     return {"robot": cfg.robot_name, "urdf_sha256": file_sha256(urdf) if Path(urdf).is_file() else None,
             "srdf_sha256": None if srdf is None else file_sha256(srdf), "locked": {k: float(v) for k, v in sorted(locked.items())},
             "spheres": file_sha256(cfg.spheres) if cfg.spheres else f"fit:{cfg.sphere_budget}:{cfg.seed}"}
@@ -52,10 +50,10 @@ def build(cfg: BuildConfig, progress: bool = True, command: str = "", redo: str 
         raise MissingFileError(f"sphere file {cfg.spheres} not found")
     from .stages import check_joints, robot_source
 
-    urdf, _, locked = robot_source(cfg)
-    check_joints(urdf, locked)  # a robot cssdf cannot build is refused before anything is written
+    source = robot_source(cfg)
+    notes = check_joints(source.urdf, source.locked)  # a robot cssdf cannot build is refused before anything is written
     out = Path(cfg.out)
-    rec = BuildRecord(out, identity(cfg), cfg.to_dict())
+    rec = BuildRecord(out, identity(cfg, source), cfg.to_dict())
     out.mkdir(parents=True, exist_ok=True)
     if redo is not None:
         for name in STAGES[STAGES.index(redo):]:
@@ -68,7 +66,7 @@ def build(cfg: BuildConfig, progress: bool = True, command: str = "", redo: str 
     command = command or f"cssdf build {cfg.robot} --out {cfg.out} --budget-hours {cfg.budget_hours}"
 
     with rec.timed("spheres") as st:
-        robot = spheres_stage(cfg, out, st, progress)
+        robot = spheres_stage(cfg, source, notes, out, st, progress)
     rec.finish("spheres")
     write_report(out, cfg, rec.doc, command)
     with rec.timed("data") as st:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import shlex
 import shutil
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -29,8 +30,17 @@ def _q(*args) -> str:
 
 
 # ------------------------------------------------------------------ robot
-def robot_source(cfg: BuildConfig) -> tuple[str, str | None, dict[str, float]]:
-    """``(urdf, srdf, locked)`` of the robot to build (a registered name stands for its URDF)."""
+@dataclass(frozen=True)
+class RobotSource:
+    """Where the robot to build comes from (a registered name resolved to its URDF)."""
+
+    urdf: str
+    srdf: str | None
+    locked: dict[str, float]
+
+
+def robot_source(cfg: BuildConfig) -> RobotSource:
+    """The URDF, SRDF and locked joints of the robot to build, resolved once per build."""
     from ..robots.registry import REGISTRY, load_robot, registered_urdf
 
     urdf, locked = registered_urdf(cfg.robot)
@@ -41,7 +51,7 @@ def robot_source(cfg: BuildConfig) -> tuple[str, str | None, dict[str, float]]:
         from ..errors import UnknownRobotError
 
         raise UnknownRobotError(f"cannot build '{cfg.robot}': give a .urdf path or a registered name with a URDF (panda)")
-    return urdf, srdf, {**locked, **cfg.lock}
+    return RobotSource(urdf=urdf, srdf=srdf, locked={**locked, **cfg.lock})
 
 
 def check_joints(urdf: str, locked: dict[str, float]) -> list[str]:
@@ -64,14 +74,13 @@ def check_joints(urdf: str, locked: dict[str, float]) -> list[str]:
     return notes
 
 
-def spheres_stage(cfg: BuildConfig, out: Path, rec: dict, progress: bool):
+def spheres_stage(cfg: BuildConfig, source: RobotSource, notes: list[str], out: Path, rec: dict, progress: bool):
     """Fits (or copies) the sphere file to ``out/spheres.yaml``, writes the robot bundle, and measures
-    the sphere model against the exact mesh checker; returns the robot."""
+    the sphere model against the exact mesh checker; returns the robot. ``notes``: ``check_joints``'."""
     from ..robots.bundle import SPHERES, write_bundle
     from ..robots.registry import robot_from_urdf
 
-    urdf, srdf, locked = robot_source(cfg)
-    notes = check_joints(urdf, locked)
+    urdf, srdf, locked = source.urdf, source.srdf, source.locked
     dest = out / SPHERES
     if not dest.exists():
         if cfg.spheres:
@@ -270,4 +279,4 @@ def curve(out: Path) -> list[dict]:
     return history
 
 
-__all__ = ["spheres_stage", "data_stage", "train_stage", "plan_held_out", "size_training", "check_joints", "robot_source", "sphere_check", "curve"]
+__all__ = ["spheres_stage", "data_stage", "train_stage", "plan_held_out", "size_training", "check_joints", "robot_source", "RobotSource", "sphere_check", "curve"]
