@@ -99,3 +99,23 @@ def test_fallback_when_the_qp_is_infeasible(field):
     u = mpc.step(q, np.zeros(2), None)
     assert "fallback" in mpc.last_info.status and mpc.last_info.fallbacks == 1
     assert np.all(np.abs(u) <= 0.01 + 1e-12)
+
+
+def test_default_truncation_covers_a_step_at_the_speed_limit(field):
+    """phi is 1-Lipschitz: a state beyond the truncation stays above gamma after a step at the speed limit."""
+    for H, dt in ((1, 0.01), (10, 0.05)):
+        mpc = SafeMPC(field, horizon=H, dt=dt, gamma=0.05)
+        assert mpc.max_distance - dt * float(np.linalg.norm(mpc.u_max)) > mpc.gamma
+
+
+def test_voxel_option_downsamples_the_cloud(field):
+    sc = scene_2d([Circle(np.array([4.6, 2.2]), 0.4)])
+    dense = sc.point_cloud(0.005)
+    q, goal = np.array([0.0, 0.3]), np.array([1.5, 0.3])
+    coarse = SafeMPC(field, horizon=3, voxel=0.05)
+    plain = SafeMPC(field, horizon=3)
+    assert len(coarse._points(dense)) < len(dense) / 4 and len(plain._points(dense)) == len(dense)
+    u = coarse.step(q, goal, dense)
+    assert np.all(np.isfinite(u)) and coarse.last_info.status == "solved"
+    with pytest.raises(InvalidInputError, match="voxel size"):
+        SafeMPC(field, voxel=-0.01)

@@ -6,7 +6,11 @@ import pytest
 
 from cssdf.errors import InvalidInputError
 from cssdf.planning.limits import MotionLimits
-from cssdf.planning.optimize import OptimizerConfig, _Objective, initial_knots, optimize, penalty
+import torch
+
+from cssdf.planning import spline
+from cssdf.planning.objective import SplineObjective, knot_accelerations
+from cssdf.planning.optimize import OptimizerConfig, initial_knots, optimize, penalty
 
 LIMITS = MotionLimits(np.full(2, -3.0), np.full(2, 3.0), np.full(2, 2.0), np.full(2, 4.0))
 CENTRE, RADIUS = np.array([0.0, 0.05]), 0.4
@@ -30,18 +34,59 @@ def test_penalty_is_c1_at_the_margin():
         assert np.isclose(fd[0], penalty(np.array([x0]), cfg.alpha, cfg.d0)[1][0], rtol=1e-5)
 
 
-def test_objective_gradient_matches_finite_differences():
+class _Exact(SplineObjective):
+    """The objective with the field asked at every evaluation (no expansion): what the gradient must
+    differentiate in a finite-difference test."""
+
+    def __call__(self, x):
+        self.linearise(x)
+        return super().__call__(x)
+
+
+def truncated_disc(cap):
+    """``disc`` as the field answers it under a truncation: ``cap`` and gradient 0 beyond it."""
+    def f(q):
+        phi, g = disc(q)
+        return np.minimum(phi, cap), np.where((phi >= cap)[:, None], 0.0, g)
+    return f
+
+
+def _setup(vel=(0.0, 0.0)):
     cfg = OptimizerConfig(alpha=10.0)  # a smooth penalty over this test's scale
     path = np.array([[-1.0, 0.47], [1.0, 0.47]])  # grazing the disc: both branches of the penalty are met
     knots = initial_knots(path, 0.5, 16)
-    obj = _Objective(knots, LIMITS, cfg, disc, 0.0, np.zeros(2), np.zeros(2))
-    obj._clearance = lambda flat: disc(flat)  # no re-use of old answers in a finite-difference test
     rng = np.random.default_rng(0)
-    x = np.concatenate([knots[1:-1].ravel() + 0.05 * rng.standard_normal(knots[1:-1].size), np.log(np.full(len(knots) - 1, 0.4))])
-    _, g = obj(x)
+    x = np.concatenate([knots[1:-1].ravel() + 0.05 * rng.standard_normal(knots[1:-1].size), np.log(0.4 + 0.3 * rng.random(len(knots) - 1))])
+    return cfg, knots, x, np.asarray(vel, float)
+
+
+@pytest.mark.parametrize("vel", [(0.0, 0.0), (0.3, -0.2)])
+def test_objective_gradient_matches_finite_differences(vel):
+    # tight limits, so that the velocity, acceleration and box terms are active too
+    limits = MotionLimits(np.full(2, -1.2), np.full(2, 1.2), np.full(2, 0.8), np.full(2, 1.0))
+    cfg, knots, x, v = _setup(vel)
+    obj = _Exact(knots, limits, cfg, truncated_disc(cfg.reach), 0.0, v, -v)
+    value, g = obj(x)
+    assert all(obj.last_terms[k] > 0 for k in ("smooth", "time", "time_reg", "length", "limits", "safety"))
     h = 1e-6
     fd = np.array([(obj(x + h * e)[0] - obj(x - h * e)[0]) / (2 * h) for e in np.eye(len(x))])
     assert np.allclose(g, fd, rtol=1e-4, atol=1e-6)
+
+
+def test_numpy_spline_matches_the_torch_reference():
+    """The objective's numpy spline (planning/objective.py) against planning/spline.py on the same input."""
+    cfg, knots, x, v = _setup((0.2, 0.1))
+    obj = SplineObjective(knots, LIMITS, cfg, None, 0.0, v, -v)
+    q, T = obj.unpack(x)
+    m, _, dq = knot_accelerations(q, T, v, -v)
+    qt, Tt = torch.as_tensor(q), torch.as_tensor(T)
+    m_ref = spline.knot_accelerations(qt, Tt, torch.as_tensor(v), torch.as_tensor(-v))
+    s = torch.as_tensor(obj.s)
+    assert np.allclose(m, m_ref.numpy(), atol=1e-12)
+    assert np.allclose(obj.samples(q, m, T), spline.sample(qt, m_ref, Tt, s).numpy(), atol=1e-12)
+    assert np.allclose(obj.velocities(q, m, T, dq), spline.velocities(qt, m_ref, Tt, s).numpy(), atol=1e-12)
+    obj(x)
+    assert np.isclose(obj.last_terms["smooth"], cfg.smooth * float(spline.smoothness(m_ref, Tt)), rtol=1e-12)
 
 
 def test_safe_objective_leaves_the_obstacle_the_nonsafe_one_cuts():

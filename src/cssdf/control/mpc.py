@@ -20,8 +20,15 @@ barrier of the paper, ``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))
   use the network gradient's direction (unit length), which it gets right more often than its length.
 
 The field's truncation (``max_distance``, default ``gamma + 0.3`` rad) answers far states at the
-truncation with zero gradient: their rows are inactive (``0 >= gamma - tau`` holds), and a state enters
-the constraint 0.3 rad before the margin, far more than one step (``<= dt |u_max|``) away.
+truncation with zero gradient: their rows are inactive (``0 >= gamma - tau`` holds). ``phi`` is
+1-Lipschitz, so any truncation above ``gamma + dt |u_max|`` brings a row back before one step at the
+speed limit could cross the margin (0.063 rad for the Panda at 100 Hz); the default keeps 0.3 rad
+because the closing-speed estimate ``rho`` needs a few steps of answers below the truncation to build
+up. Measured on the same 20 Panda runs at H = 1: ``gamma + 0.125`` made the step 1.6x cheaper (5.7 vs
+9.1 ms) and turned 5 colliding runs into 7.
+
+``voxel`` (m, default None): the cloud is voxel-downsampled to that size before the query
+(scenes/voxel.py), a measured point per occupied voxel (docs/control.md).
 
 Rows k >= 1 are softened by slacks (control/qp.py): only row 0 and the limits are hard. If OSQP does
 not return a solution, the fallback (counted in ``last_info.fallbacks``) is the smallest
@@ -40,10 +47,11 @@ import numpy as np
 from .._arrays import as_points, joint_vector
 from ..errors import InvalidInputError, NonFiniteInputError, ShapeError
 from ..planning.limits import motion_limits
+from ..scenes.voxel import voxel_downsample
 from .qp import SparseQP
 
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
-TRUNCATION_ABOVE = 0.3  # rad above gamma
+TRUNCATION_ABOVE = 0.3  # rad above gamma (module doc)
 ANTICIPATION = 0.1  # s: the margin grows by rho * ANTICIPATION (rad) while obstacles close in
 
 
@@ -77,7 +85,7 @@ def _check_matrix(M, n: int, name: str) -> np.ndarray:
 
 class SafeMPC:
     def __init__(self, field, horizon: int = 10, dt: float = 0.01, gamma: float = 0.05, Q=None, R=None, u_max=None,
-                 max_distance: float | None = None) -> None:
+                 max_distance: float | None = None, voxel: float | None = None) -> None:
         from ..field.distance_field import DistanceField
 
         if not isinstance(field, DistanceField):
@@ -98,6 +106,9 @@ class SafeMPC:
             raise InvalidInputError(f"u_max must be positive and finite, got {u_max!r}")
         self.u_max = um
         self.max_distance = float(max_distance) if max_distance is not None else self.gamma + TRUNCATION_ABOVE
+        if voxel is not None:
+            voxel_downsample(np.zeros((0, robot.workspace_dim)), voxel)  # checks the size
+        self.voxel = voxel
         self._lower, self._upper = lim.lower, lim.upper
         self._qp = SparseQP(n, horizon, self.dt, self.Q, self.R, self.u_max, lim.lower, lim.upper)
         self.reset()
@@ -127,6 +138,8 @@ class SafeMPC:
             as_points(p, self.robot.workspace_dim)  # raises the typed error
         keep = np.all(np.isfinite(p), axis=1)  # a depth camera's invalid returns: dropped, not an error
         p = p[keep]
+        if self.voxel is not None and len(p):
+            p = voxel_downsample(p, self.voxel)
         return np.ascontiguousarray(p) if len(p) else None
 
     # ---------------------------------------------------------------- step

@@ -61,12 +61,15 @@ class Setting:
     static_points: np.ndarray
     sensor: Sensor
     duration: float
+    voxel: float | None = None  # m: the controller's voxel downsampling of the cloud (SafeMPC voxel)
 
 
 def setting(robot: str) -> Setting:
     if robot == "planar2":
         return Setting(robot, Scene((), 2, "empty"), np.zeros((0, 2), np.float32), Sensor(0.05), 5.0)
     static = Scene.benchmark("table_pick")
+    # the controller takes the camera's 1 cm returns as they are: 2 cm voxels (SafeMPC voxel) made a
+    # step 1.15x cheaper and the colliding runs' contact longer (docs/control.md)
     return Setting(robot, static, static.point_cloud(0.03), Sensor(0.01, CAMERA, 0.003, 0.3), 5.0)
 
 
@@ -151,7 +154,7 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     log.parent.mkdir(parents=True, exist_ok=True)
     log.write_text("")
     for H in horizons:
-        mpc = SafeMPC(field, horizon=H, dt=DT)
+        mpc = SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel)
         use = all_runs if runs_long is None or H <= 10 else all_runs[:runs_long]
         rng = np.random.default_rng(seed + H)
         eps = []
@@ -163,14 +166,14 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
                                      "loop_ms": 1e3 * float(np.mean(ep.loop_s)), "reached_at": ep.reached_at, "fallbacks": ep.fallbacks}) + "\n")
         rows.append((H, eps))
     _figures(field, checker, st, all_runs[0], Path(out), seed)
-    return _write_table(robot, rows, st, Path(out), runs, seed, runs_long)
+    return _write_table(robot, rows, st, Path(out), runs, seed, runs_long, tau=mpc.max_distance)
 
 
 def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10) -> list[Path]:
     """The three-panel figure and the GIF of the first run at H = 10."""
     from ..control.figures import run_figure, run_gif
 
-    mpc = SafeMPC(field, horizon=horizon, dt=DT)
+    mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel)
     ep = run_episode(mpc, checker, run.start, run.goal, run.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
                      np.random.default_rng(seed), keep_trajectory=True)
     fig, gif = out / f"mpc_{st.robot}.png", out / f"mpc_{st.robot}.gif"
@@ -179,12 +182,14 @@ def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizo
     return [fig, gif]
 
 
-def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int, runs_long: int | None = None) -> Path:
+def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int, runs_long: int | None = None, tau: float = float("nan")) -> Path:
     n_static = len(st.static_points)
     L = [f"# Safe MPC among a moving obstacle: {robot}", "",
          f"Command: `cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
          + f" --seed {seed}`; {platform.machine()}, 2 cores, dt = {DT} s, "
-         f"gamma 0.05 rad, cloud refreshed every step ({n_static} static points + the obstacle's). Runs drawn as experiments/mpc.py says.", "",
+         f"gamma 0.05 rad, cloud refreshed every step ({n_static} static points + the obstacle's"
+         + (f", voxel-downsampled by the controller to {st.voxel} m" if st.voxel else "")
+         + f"; truncation max_distance {tau:.3f} rad). Runs drawn as experiments/mpc.py says.", "",
          "| H | runs | CR % (steps) | runs with a collision | MCI rad/s | CF Hz (mean step ms) | goal reached | time to goal s (median) | fallbacks | paper CR % / MCI / CF Hz |",
          "|---|---|---|---|---|---|---|---|---|---|"]
     for H, eps in rows:

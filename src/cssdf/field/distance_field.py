@@ -106,6 +106,8 @@ class DistanceField:
         self.escape = Escape.from_meta(self.meta)  # escape estimate where a sphere holds p (rules/escape.py)
         self.solver = EscapeSolver(robot, self.bounds.moving)
         self._torch = TorchQuery(self)
+        self._reach = None  # rules/reach.py, built at the first truncated query
+        self.reach_filter = True
         self.engine = engine  # "auto": the compiled kernel on the CPU, torch elsewhere (docs/query.md)
 
     # ------------------------------------------------------------------ settings
@@ -199,6 +201,20 @@ class DistanceField:
         self._fixed_links = value
         self.point_classes = PointClasses(self._robot, fixed_links=value).to(self._device)
         self._compiled = None  # the compiled engine packs the rule's arrays: repacked at the next query
+        self._reach = None  # and so does the reach filter
+
+    @property
+    def reach_filter(self) -> bool:
+        """Whether a truncated query (``max_distance``) on the CPU first cuts the cloud to the points the
+        spheres can reach (rules/reach.py): the same answers, value and index, for a fraction of the cost
+        when the cloud is large and the configurations are near one another. True by default."""
+        return self._reach_filter
+
+    @reach_filter.setter
+    def reach_filter(self, value: bool) -> None:
+        if not isinstance(value, bool):
+            raise InvalidInputError(f"reach_filter must be True or False, got {value!r}")
+        self._reach_filter = value
 
     @property
     def dtype(self) -> torch.dtype:
@@ -298,12 +314,27 @@ class DistanceField:
         q32 = qt.float()
         if pts is None:
             pts = q32.new_zeros(1, 0, self._robot.workspace_dim)  # no points: the self term only
-        engine = self._compiled_engine() if self._compiled_for(q32.shape[0], pts.shape[1], cull, tau) else self._torch
-        dist, idx, gradient, evaluated = engine(q32, pts, grad, cull, tau)
+        reached = self._reached(q32, pts, cull, tau)
+        rows = pts if reached is None else torch.from_numpy(reached.points)
+        engine = self._compiled_engine() if self._compiled_for(q32.shape[0], rows.shape[1], cull, tau) else self._torch
+        dist, idx, gradient, evaluated = engine(q32, rows, grad, cull, tau)
+        if reached is not None:
+            idx = torch.from_numpy(reached.cloud_index(idx.numpy()))
         res = FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=kind.out(gradient.to(qt.dtype)) if grad else None, index=kind.out(idx))
         if not stats:
             return res, None
         return res, QueryStats(evaluated=evaluated, set_aside=0 if self._fixed_links else self.fixed_link_spheres.count(pts))
+
+    def _reached(self, q32: torch.Tensor, pts: torch.Tensor, cull: bool, tau: float):
+        """The reach filter's rows (rules/reach.py) where it applies, else None."""
+        from .rules.reach import FILTER_FROM, ReachFilter
+
+        if not (self._reach_filter and cull and tau < float("inf") and self._device.type == "cpu"
+                and pts.shape[0] == 1 and pts.shape[1] >= FILTER_FROM):
+            return None
+        if self._reach is None:
+            self._reach = ReachFilter(self)
+        return self._reach.select(q32.numpy(), pts[0].numpy(), tau + self._margin)
 
     def warmup(self, quiet: bool = False) -> float:
         """Compile (or load from numba's on-disk cache) the CPU kernels the queries use, now instead of in
@@ -322,6 +353,9 @@ class DistanceField:
         engine = self._compiled_engine()
         engine(q, pts, True, True)  # one configuration: the serial path, the escape, the gradient
         engine(q.repeat(8, 1), pts, True, True)  # a batch: the threaded path
+        from .rules.reach import FILTER_FROM, ReachFilter
+
+        ReachFilter(self).select(q.numpy(), pts[0, :1].repeat(FILTER_FROM, 1).numpy(), 0.1)  # the reach filter's kernel
         dt = time.perf_counter() - t0
         if not quiet:
             print(f"cssdf: kernels ready ({dt:.1f} s)", flush=True)

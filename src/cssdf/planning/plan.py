@@ -27,7 +27,7 @@ from .approach import join
 from .limits import motion_limits
 from .optimize import OptimizerConfig, optimize
 from .result import PlanResult
-from .shortcut import shortcut
+from .shortcut import partial_shortcut, shortcut
 from .validity import ExactValidity, FieldValidity
 from .verify import verify_path
 
@@ -36,6 +36,7 @@ MAX_STEP = 0.05  # rad between consecutive output waypoints
 DEFAULT_MARGIN = 0.01  # rad: real goals sit 0.02-0.03 rad from a shelf (robometrics); a larger margin shuts them out
 NEAR_PATH = 0.2  # m: the optimiser's penalty sees the points this close to the sampling path's spheres
 REPAIRS = 2
+SHORTCUTS = 20  # random partial shortcuts after the vertex pass (one motion check, one or two field calls, each)
 _CHECKERS: dict[int, object] = {}
 
 
@@ -154,6 +155,7 @@ class _Context:
         if path is None:
             raise _Failure(f"RRTConnect found no path under the field at margin {validity.margin:.3f} in {self.time_limit} s")
         path = shortcut(path, validity.motion)
+        path = partial_shortcut(path, validity.motion, SHORTCUTS, np.random.default_rng(self.seed))
         self.info["sampling"]["seconds"] = time.perf_counter() - t
         self.info["field_queries"] = validity.calls
         self._ends = (q_s, q_g, a, b)
