@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from cssdf import Scene
-from cssdf.field import FAR, SELF, load_field
+from cssdf.field import FAR, SELF
 from cssdf.field.rules.reach import FILTER_FROM, ReachFilter
 
 
