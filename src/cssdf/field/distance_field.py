@@ -39,6 +39,7 @@ from .rules.culling import CullingBounds
 from .rules.escape import Escape, EscapeSolver
 from .rules.first_order import Blend
 from .rules.point_classes import PointClasses
+from .rules.reach import FILTER_FROM, ReachFilter
 from .rules.self_bounds import SelfBounds
 
 ENGINES = ("auto", "compiled", "torch")
@@ -327,8 +328,6 @@ class DistanceField:
 
     def _reached(self, q32: torch.Tensor, pts: torch.Tensor, cull: bool, tau: float):
         """The reach filter's rows (rules/reach.py) where it applies, else None."""
-        from .rules.reach import FILTER_FROM, ReachFilter
-
         if not (self._reach_filter and cull and tau < float("inf") and self._device.type == "cpu"
                 and pts.shape[0] == 1 and pts.shape[1] >= FILTER_FROM):
             return None
@@ -353,8 +352,6 @@ class DistanceField:
         engine = self._compiled_engine()
         engine(q, pts, True, True)  # one configuration: the serial path, the escape, the gradient
         engine(q.repeat(8, 1), pts, True, True)  # a batch: the threaded path
-        from .rules.reach import FILTER_FROM, ReachFilter
-
         ReachFilter(self).select(q.numpy(), pts[0, :1].repeat(FILTER_FROM, 1).numpy(), 0.1)  # the reach filter's kernel
         dt = time.perf_counter() - t0
         if not quiet:
