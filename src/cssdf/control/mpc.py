@@ -47,7 +47,7 @@ import numpy as np
 from .._arrays import as_points, joint_vector
 from ..errors import InvalidInputError, NonFiniteInputError, ShapeError
 from ..planning.limits import motion_limits
-from ..scenes.voxel import voxel_downsample
+from ..scenes.voxel import voxel_downsample, voxel_size
 from .qp import SparseQP
 
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
@@ -106,9 +106,7 @@ class SafeMPC:
             raise InvalidInputError(f"u_max must be positive and finite, got {u_max!r}")
         self.u_max = um
         self.max_distance = float(max_distance) if max_distance is not None else self.gamma + TRUNCATION_ABOVE
-        if voxel is not None:
-            voxel_downsample(np.zeros((0, robot.workspace_dim)), voxel)  # checks the size
-        self.voxel = voxel
+        self.voxel = None if voxel is None else voxel_size(voxel)
         self._lower, self._upper = lim.lower, lim.upper
         self._qp = SparseQP(n, horizon, self.dt, self.Q, self.R, self.u_max, lim.lower, lim.upper)
         self.reset()

@@ -352,7 +352,7 @@ class DistanceField:
         engine = self._compiled_engine()
         engine(q, pts, True, True)  # one configuration: the serial path, the escape, the gradient
         engine(q.repeat(8, 1), pts, True, True)  # a batch: the threaded path
-        ReachFilter(self).select(q.numpy(), pts[0, :1].repeat(FILTER_FROM, 1).numpy(), 0.1)  # the reach filter's kernel
+        self._reached(q, pts[:, :1].repeat(1, FILTER_FROM, 1), True, 0.1)  # the reach filter's kernel
         dt = time.perf_counter() - t0
         if not quiet:
             print(f"cssdf: kernels ready ({dt:.1f} s)", flush=True)

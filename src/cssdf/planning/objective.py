@@ -3,8 +3,8 @@
 Why not autograd: an evaluation of the spline objective is ~100 small tensor operations, and torch's
 per-operation cost made one evaluation ~10 ms on the 2-core machine (forward and backward) -- more than
 the field calls it was meant to sit beside. The same terms in numpy with a hand-written adjoint are
-~0.2 ms. The torch spline (planning/spline.py) stays the reference: tests/planning/test_objective.py
-feeds both the same input and checks this gradient against finite differences.
+~1 ms. The torch spline (planning/spline.py) stays the reference: tests/planning/test_optimize.py feeds
+both the same input and checks this gradient against finite differences.
 
 The gradient through the knot accelerations ``m = A(T)^-1 r(q, T)`` (spline.knot_accelerations) uses
 the adjoint: with ``G = dL/dm``, ``lam = A^-1 G`` (A is symmetric), ``dL/dr = lam`` and ``dL/dA = -lam
@@ -30,7 +30,6 @@ def penalty(x: np.ndarray, alpha: float, d0: float) -> tuple[np.ndarray, np.ndar
     out[inside] = e * (1 + np.maximum(z - CLIP, 0.0)) - 1 + a  # continued along its tangent past CLIP: no overflow, still C1
     slope[inside] = -e / d0
     return out, slope
-
 
 
 def _matrix(T: np.ndarray) -> np.ndarray:
@@ -74,7 +73,7 @@ class SplineObjective:
         self.alpha, self.beta = u**3 - u, s**3 - s
         self.gamma, self.delta = 1 - 3 * u**2, 3 * s**2 - 1
         self.evaluations = self.asked = self.linearisations = 0
-        self._linear: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._linear: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None  # x0, phi0, grad0, far
         self.last_terms: dict[str, float] = {}
 
     def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -91,11 +90,15 @@ class SplineObjective:
         """Velocities ``(n, S, dof)`` (spline.velocities)."""
         return dq[:, None] + (T / 6)[:, None, None] * (self.gamma[None, :, None] * m[:-1, None] + self.delta[None, :, None] * m[1:, None])
 
-    def linearise(self, x: np.ndarray) -> None:
-        """Ask the field once at the samples of ``x``: the expansion point until the next call."""
+    def _samples_of(self, x: np.ndarray) -> np.ndarray:
+        """``(n * S, dof)``: the samples of the trajectory ``x``."""
         q, T = self.unpack(x)
         m, _, _ = knot_accelerations(q, T, self.vs, self.ve)
-        flat = self.samples(q, m, T).reshape(-1, self.dof)
+        return self.samples(q, m, T).reshape(-1, self.dof)
+
+    def linearise(self, x: np.ndarray) -> None:
+        """Ask the field once at the samples of ``x``: the expansion point until the next call."""
+        flat = self._samples_of(x)
         phi, grad = self.clearance(flat)
         far = phi >= self.margin + self.c.reach  # answered at the truncation (``expansion``)
         self._linear = (flat, phi, np.where(far[:, None], 0.0, grad), far)
@@ -116,9 +119,7 @@ class SplineObjective:
 
     def moved(self, x: np.ndarray) -> float:
         """How far (rad) the samples of ``x`` are from where the field was last asked."""
-        q, T = self.unpack(x)
-        m, _, _ = knot_accelerations(q, T, self.vs, self.ve)
-        return float(np.max(np.linalg.norm(self.samples(q, m, T).reshape(-1, self.dof) - self._linear[0], axis=1)))
+        return float(np.max(np.linalg.norm(self._samples_of(x) - self._linear[0], axis=1)))
 
     def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         self.evaluations += 1

@@ -17,11 +17,17 @@ from ..errors import InvalidInputError
 _OFFSET = 1 << 20  # voxel indices within +-2^20 (about +-20 km at 2 cm) pack into one int64
 
 
+def voxel_size(size: float) -> float:
+    """``size`` checked: a finite number > 0 (m)."""
+    if isinstance(size, bool) or not isinstance(size, (int, float)) or not np.isfinite(size) or size <= 0:
+        raise InvalidInputError(f"voxel size must be a finite number > 0 (m), got {size!r}")
+    return float(size)
+
+
 def voxel_downsample(points: np.ndarray, size: float) -> np.ndarray:
     """``points (N, dim)`` (dim 2 or 3, finite) -> ``(M, dim)``, M <= N, the first point of every occupied
     voxel of side ``size`` (m), in input order."""
-    if isinstance(size, bool) or not isinstance(size, (int, float)) or not np.isfinite(size) or size <= 0:
-        raise InvalidInputError(f"voxel size must be a finite number > 0 (m), got {size!r}")
+    size = voxel_size(size)
     p = np.asarray(points)
     if len(p) == 0:
         return p

@@ -19,7 +19,7 @@ nearby configurations instead and hands the engines only the points that can mat
   their value is the self term's, ``d_s``, and a row without a non-negative value would turn eq. 4 to
   its all-negative branch (the max) where the full cloud's skipped points keep it at the min.
 
-The answer is the full cloud's, value and index (tests/field/test_reach.py feeds both the same input);
+The answer is the full cloud's, value and index (tests/field/rules/test_reach.py feeds both the same input);
 the rows are padded to one length with sentinels so that one engine call serves the whole batch.
 """
 
@@ -29,6 +29,8 @@ import numpy as np
 from numba import njit
 
 from ...robots._fk_kernels import centre, fk_of
+from .composite import SELF
+from .culling import link_centres_nb
 from .point_classes import EVERYWHERE, OUTSIDE, classify_nb
 
 SPREAD = 0.05  # m: a run's spheres stay this close to where they were at its first configuration
@@ -89,9 +91,7 @@ def candidates_nb(q, pts, kin, cull, classes, limit, spread, slack):  # pragma: 
     ptr = np.zeros(C + 1, dtype=np.int64)
     idx = np.empty(max(N, 16), dtype=np.int64)  # grown as runs add to it
     reach = np.empty(S, dtype=np.float32)
-    gc = np.empty((G, 3), dtype=np.float32)
     g_reach = np.empty(G, dtype=np.float32)
-    count = np.empty(G, dtype=np.float32)
     n = 0
     for c in range(C):
         b0, b1 = starts[c], starts[c + 1]
@@ -103,15 +103,7 @@ def candidates_nb(q, pts, kin, cull, classes, limit, spread, slack):  # pragma: 
                     d2 += (cm[b, s, a] - cm[b0, s, a]) ** 2
                 moved = max(moved, np.sqrt(d2))
             reach[s] = cull.radius[s] + cull.gap_tol + limit / cull.inv_lip[s] + moved + slack
-        gc[:] = 0.0
-        count[:] = 0.0
-        for s in range(S):
-            count[group_of[s]] += 1
-            for a in range(3):
-                gc[group_of[s], a] += cm[b0, s, a]
-        for g in range(G):
-            for a in range(3):
-                gc[g, a] /= count[g]
+        gc = link_centres_nb(cm[b0], group_of, G)
         g_reach[:] = 0.0
         for s in range(S):
             d2 = np.float32(0.0)
@@ -188,8 +180,6 @@ class Reached:
     def cloud_index(self, idx: np.ndarray) -> np.ndarray:
         """An engine's answer index ``(B,)`` (into the rows) -> the cloud's (SELF / FAR kept; a sentinel,
         whose value is the self term's, reads as SELF)."""
-        from .composite import SELF
-
         out = idx.copy()
         hit = np.flatnonzero(idx >= 0)
         out[hit] = self.index[hit, idx[hit]]
