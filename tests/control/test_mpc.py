@@ -119,3 +119,59 @@ def test_voxel_option_downsamples_the_cloud(field):
     assert np.all(np.isfinite(u)) and coarse.last_info.status == "solved"
     with pytest.raises(InvalidInputError, match="voxel size"):
         SafeMPC(field, voxel=-0.01)
+
+
+def test_qp_keeps_a_row_per_term():
+    """Two terms: the hard row holds exactly, the soft one holds when it can, and a soft row that cannot
+    be met together with the hard one leaves the step solved (its slack), not infeasible."""
+    n, H, dt = 2, 3, 0.1
+    qp = SparseQP(n, H, dt, np.eye(n), 1e-6 * np.eye(n), np.full(n, 10.0), np.full(n, -5.0), np.full(n, 5.0), terms=2)
+    q, ref = np.zeros(n), np.tile([-0.3, -0.3], (H, 1))  # the reference pulls both joints down
+    g = np.zeros((2, H, n))
+    g[0, 0], g[1, 0] = [1.0, 0.0], [0.0, 1.0]
+    rhs = np.full((2, H), -np.inf)
+    rhs[:, 0] = [1.0, 0.5]
+    hard = 0  # term 0's k = 0 row is also imposed without slack
+    u = qp.solve(q, ref, g, rhs, None, hard).x[:n]
+    assert u[0] >= 1.0 - 1e-4 and u[1] >= 0.5 - 1e-3  # both rows
+    g[1, 0] = [-1.0, 0.0]  # now u_x >= 1 (hard) and -u_x >= 0.5 (soft) cannot both hold
+    res = qp.solve(q, ref, g, rhs, None, hard)
+    assert str(res.info.status).lower() == "solved" and res.x[0] >= 1.0 - 1e-4
+    # x_scale: a row on x_1 with gain c: g^T u_1 + c g^T x_1 >= b
+    g[:] = 0.0
+    g[1, 1] = [1.0, 0.0]
+    rhs[:] = -np.inf
+    rhs[1, 1] = 5.0
+    c = np.ones((2, H))
+    c[1, 1] = 1 / dt
+    x = qp.solve(q, ref, g, rhs, None, None, c).x
+    u1, x1 = x[n : 2 * n], x[H * n : H * n + n]
+    assert u1[0] + x1[0] / dt >= 5.0 - 1e-3 and x1[0] < 0.5  # met mostly through x_1 / dt
+
+
+def test_a_barrier_per_cloud(field):
+    """Two clouds (a static map, a second obstacle) and the self term: every step says which term decides,
+    its index points into that cloud, the arm reaches a goal between the two without touching either,
+    and every term stays clear of its margin by the field."""
+    # two circles just beyond the tip's reach on either side of the way (at +-0.15 rad): the tip must dip
+    a, b = (Circle(6.5 * np.array([np.cos(t), np.sin(t)]), 0.4) for t in (0.15, -0.15))
+    clouds = [scene_2d([a]).point_cloud(0.05), scene_2d([b]).point_cloud(0.05)]
+    mpc = SafeMPC(field, horizon=5, dt=0.01, gamma=0.05)
+    ch = cssdf.ExactChecker(field.robot)
+    both = scene_2d([a, b])
+    q, goal = np.array([-0.6, 0.0]), np.array([0.6, 0.0])
+    seen = set()
+    for _ in range(250):
+        u = mpc.step(q, goal, clouds)
+        info = mpc.last_info
+        seen.add(info.cloud)
+        if info.cloud >= 0 and info.index >= 0:
+            cloud = clouds[info.cloud]
+            d = field.query(q.astype(np.float32), cloud[info.index : info.index + 1], self_term=False)
+            assert abs(float(d.distance) - info.phi) < 1e-5  # the deciding point, in its own cloud
+        q = q + 0.01 * u
+        assert not ch.scene_collision(q, both)
+        for cloud in clouds:
+            assert float(field.query(q.astype(np.float32), cloud, self_term=False).distance) > 0
+    assert {0, 1} <= seen
+    assert np.linalg.norm(q - goal) < 0.02 and info.fallbacks == 0

@@ -2,22 +2,36 @@
 
 Model ``q_{k+1} = q_k + dt u_k``; cost ``sum_k (x_k - r_k)^T Q (x_k - r_k) + u_k^T R u_k`` over x_1..x_H;
 ``|u| <= u_max`` (URDF velocity limits), joint limits on x_1..x_H; and per k = 0..H-1 the linearised
-barrier of the paper, ``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))``, with two decisions:
+barrier of the paper, ``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))``, with these decisions:
 
-- **Linearisation points.** ``phi`` and ``grad phi`` come from one field call at the predicted states
+- **A barrier per term** (control/barrier.py). ``phi`` is eq. 4's minimum over the self term and the
+  points; one row on the minimum follows whichever term is smallest now and can walk the robot into
+  another. So each term has rows of its own: the self term and each cloud ``step`` is given (a user with
+  a static map of the cell and a camera's moving points passes both, ``step(q, goal, [static, seen])``;
+  one cloud gives two terms, self and cloud). The term leading eq. 4 at ``x_k`` gets the paper's row
+  from one query over everything (``phi`` may fall towards ``gamma`` at ``(phi - gamma)`` rad/s: the
+  single-row controller's row); every other term only keeps ``x_{k+1}`` out of its margin,
+  ``g^T u_k >= (gamma - phi(x_k)) / dt``, which binds only within one step at the speed limit of
+  ``gamma``, so it is asked with a truncation just beyond that (``_tau_other``). (The paper's row on
+  every term held planar2's arm at ~0.06 rad/s against its self term, 0.3 rad away, while the obstacle
+  pressed on it: 74 colliding steps on tests/control/test_simulate.py's three runs, where one row on
+  the minimum had 1; asking every term at the full truncation made a Panda step ~3x dearer.)
+- **Linearisation points.** ``phi`` and ``grad phi`` come from the field at the predicted states
   ``xbar_k`` (the previous solution shifted by one step, rolled forward from the measured state). At
   k = 0 that is the measured state itself, against the cloud just received: the row that keeps the
-  robot safe now. For k >= 1, ``phi(x_k)`` is its first-order expansion about ``xbar_k``, so the row
-  stays linear in u. H = 1 is the k = 0 row alone.
-- **Moving obstacles.** The field does not know that the cloud moves. The controller estimates how fast
-  the obstacles close in on it in C-space, ``rho`` (rad/s, >= 0): the drop of ``phi`` at the measured
+  robot safe now; the k = 0 row of the term nearest now is hard, every other row carries a slack
+  (control/qp.py), so a second term or a prediction that cannot be met does not make the step
+  infeasible. For k >= 1, ``phi(x_k)`` is its first-order expansion about ``xbar_k``, so the row stays
+  linear in u. H = 1 is the k = 0 rows alone.
+- **Moving obstacles.** The field does not know that the cloud moves. The controller estimates, per term,
+  how fast it closes in on the robot in C-space, ``rho`` (rad/s, >= 0): the drop of ``phi`` at the measured
   state from one step to the next that its own motion does not explain, smoothed; each row asks for
   ``rho`` more, as a time-varying barrier does (``phi_t <= -rho``). Without it, an obstacle moving at
   0.5 m/s pushes ``phi`` below ``gamma`` faster than the barrier lets the robot react. The margin also
   grows by ``rho * ANTICIPATION`` (0.1 s of closing) while they close in, so a fast obstacle is met
   farther out.
-- **Gradient direction.** ``phi`` is a distance, ``|grad phi| = 1`` wherever it is differentiable; the rows
-  use the network gradient's direction (unit length), which it gets right more often than its length.
+- **Gradient direction.** The rows use the network gradient's direction (unit length), which it gets
+  right more often than its length (control/barrier.py).
 
 The field's truncation (``max_distance``, default ``gamma + 0.3`` rad) answers far states at the
 truncation with zero gradient: their rows are inactive (``0 >= gamma - tau`` holds). ``phi`` is
@@ -30,10 +44,9 @@ up. Measured on the same 20 Panda runs at H = 1: ``gamma + 0.125`` made the step
 ``voxel`` (m, default None): the cloud is voxel-downsampled to that size before the query
 (scenes/voxel.py), a measured point per occupied voxel (docs/control.md).
 
-Rows k >= 1 are softened by slacks (control/qp.py): only row 0 and the limits are hard. If OSQP does
-not return a solution, the fallback (counted in ``last_info.fallbacks``) is the smallest
-velocity that satisfies the k = 0 row within the velocity limits (``u = g s / |g|^2``, scaled into the
-box), or zero when there is none.
+If OSQP does not return a solution, the fallback (counted in ``last_info.fallbacks``) is the smallest
+velocity that satisfies the nearest term's k = 0 row within the velocity limits (``u = g s / |g|^2``,
+scaled into the box), or zero when there is none.
 """
 
 from __future__ import annotations
@@ -48,25 +61,29 @@ from .._arrays import as_points, joint_vector
 from ..errors import InvalidInputError, NonFiniteInputError, ShapeError
 from ..planning.limits import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
+from .barrier import ClosingSpeed, term_rows, unit_directions
 from .qp import SparseQP
 
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
 TRUNCATION_ABOVE = 0.3  # rad above gamma (module doc)
 ANTICIPATION = 0.1  # s: the margin grows by rho * ANTICIPATION (rad) while obstacles close in
+OTHER_ABOVE = 0.02  # rad: a non-leading term is asked this far beyond where its row could bind (_tau_other)
 
 
 @dataclass
 class MPCInfo:
     """What the last ``step`` did: ``status`` (OSQP's, or "fallback"), ``solve_s`` (QP), ``query_s``
-    (field), ``active`` (safety rows at their bound, by k), ``phi`` (field at the measured state), ``index`` (its deciding point),
-    ``rho`` (closing speed, rad/s), ``fallbacks`` (since ``reset``), ``steps``."""
+    (field), ``active`` (the k of safety rows at their bound, any term), ``phi`` (field at the measured state: the smallest
+    term), ``index`` and ``cloud`` (its deciding point), ``rho`` (that term's closing speed, rad/s), ``fallbacks``
+    (since ``reset``), ``steps``."""
 
     status: str = ""
     solve_s: float = 0.0
     query_s: float = 0.0
     active: list = field(default_factory=list)
     phi: float = math.nan
-    index: int = -1  # the point deciding phi at the measured state (-1: the self term, -2: beyond the truncation)
+    index: int = -1  # the point deciding phi at the measured state, in its cloud (-1: the self term, -2: beyond the truncation)
+    cloud: int = -1  # the cloud of that point (its place in step's list; -1: the self term decides)
     rho: float = 0.0
     fallbacks: int = 0
     steps: int = 0
@@ -108,13 +125,14 @@ class SafeMPC:
         self.max_distance = float(max_distance) if max_distance is not None else self.gamma + TRUNCATION_ABOVE
         self.voxel = None if voxel is None else voxel_size(voxel)
         self._lower, self._upper = lim.lower, lim.upper
-        self._qp = SparseQP(n, horizon, self.dt, self.Q, self.R, self.u_max, lim.lower, lim.upper)
+        self._qps: dict[int, SparseQP] = {}
+        self._closing = ClosingSpeed(self.dt, RHO_SMOOTHING)
+        self._qp_for(2)  # the self term and one cloud: the common case, set up now rather than in the first step
         self.reset()
 
     def reset(self) -> None:
         self._u_prev: np.ndarray | None = None  # (H, n), the last solution
-        self._last: tuple[np.ndarray, float, np.ndarray] | None = None  # (q, phi, grad) at the last measured state
-        self._rho = 0.0
+        self._closing.reset(0)
         self.last_info = MPCInfo()
 
     # ---------------------------------------------------------------- input
@@ -127,6 +145,12 @@ class SafeMPC:
         if not np.all(np.isfinite(r)):
             raise NonFiniteInputError("reference holds NaN or inf")
         return r
+
+    def _clouds(self, points) -> list:
+        """``points`` -> one array (or None: nothing seen) per cloud."""
+        if isinstance(points, (list, tuple)) and all(p is None or hasattr(p, "shape") for p in points):
+            return [self._points(p) for p in points]
+        return [self._points(points)]
 
     def _points(self, points) -> np.ndarray | None:
         if points is None:
@@ -142,38 +166,42 @@ class SafeMPC:
 
     # ---------------------------------------------------------------- step
     def step(self, q, reference, points) -> np.ndarray:
-        """``q (n,)`` measured, ``reference (H, n)`` (x_1..x_H) or one goal ``(n,)``, ``points (N, dim)``
-        the cloud now (any N, rows with NaN dropped) -> ``u (n,)`` rad/s for the next ``dt``."""
+        """``q (n,)`` measured, ``reference (H, n)`` (x_1..x_H) or one goal ``(n,)``, ``points`` the cloud now:
+        one ``(N, dim)`` array (any N, rows with NaN dropped), or a list / tuple of such clouds (e.g. the
+        cell's static map and what the camera sees moving), each with barrier rows of its own ->
+        ``u (n,)`` rad/s for the next ``dt``."""
         q = joint_vector(q, self.n, "q")
         ref = self._reference(reference)
-        pts = self._points(points)
+        clouds = self._clouds(points)
         H, n, dt = self.H, self.n, self.dt
         u_prev = np.zeros((H, n)) if self._u_prev is None else np.concatenate([self._u_prev[1:], self._u_prev[-1:]])
         xbar = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(u_prev[:-1], axis=0)])  # (H, n): x_0..x_{H-1}
         xbar = np.clip(xbar, self._lower, self._upper)
         t0 = time.perf_counter()
-        r = self.field.query(xbar.astype(np.float32), pts, grad=True, max_distance=self.max_distance)
+        rho_prev = self._closing.rho if len(self._closing.rho) == 1 + len(clouds) else np.zeros(1 + len(clouds))
+        terms = term_rows(self.field, xbar, clouds, self.max_distance, self._tau_other(rho_prev))
         query_s = time.perf_counter() - t0
-        phi, g = np.asarray(r.distance, np.float64), np.asarray(r.gradient, np.float64)
-        index0 = int(np.asarray(r.index)[0])
-        self._update_rho(q, phi[0], g[0])
-        # phi is a distance: |grad phi| = 1 wherever it is differentiable. The network's gradient points the
-        # right way more reliably than it is long (norms of 0.1 were met near obstacles, which made the
-        # barrier row unmeetable); the rows use its direction
-        norm = np.linalg.norm(g, axis=1, keepdims=True)
-        g = np.where(norm > 1e-3, g / np.maximum(norm, 1e-12), 0.0)
-        # g_k^T u_k + g_k^T x_k >= gamma + rho - phi_k + g_k^T xbar_k  (x_0 = q = xbar_0: the x term is the constant g_0^T q)
-        rhs = self.gamma + self._rho * (1 + ANTICIPATION) - phi + np.einsum("kn,kn->k", g, xbar)
-        rhs[0] -= g[0] @ q
-        far = phi >= self.max_distance  # the truncation: inactive rows
-        rhs[far] = -np.inf
+        phi, far = terms.phi, terms.far
+        rho = self._closing.update(q, phi[:, 0], terms.grad[:, 0], far[:, 0])
+        g = unit_directions(terms.grad)
+        rho_t = rho[:, None]
+        margin = self.gamma + rho_t * ANTICIPATION - phi  # (T, H)
+        # the term deciding phi at x_k: the paper's barrier, g^T u_k >= margin + rho (phi may approach gamma at
+        # 1/s); every other term: only x_{k+1} kept out of its margin, g^T u_k >= margin / dt + rho
+        c = np.where(terms.lead, 1.0, 1.0 / dt)  # the gain on phi(x_k) - gamma; phi(x_k) ~ phi_tk + g^T (x_k - xbar_k)
+        rhs = c * margin + rho_t + c * np.einsum("tkn,kn->tk", g, xbar)
+        rhs[:, 0] -= c[:, 0] * (g[:, 0] @ q)  # x_0 = q = xbar_0: the x term is a constant
+        rhs[far] = -np.inf  # beyond the truncation: inactive rows
+        lead0 = np.flatnonzero(terms.lead[:, 0])
+        near = int(lead0[0]) if lead0.size else int(np.argmin(phi[:, 0]))  # the term deciding phi now: its k = 0 row is hard
+        hard = None if far[near, 0] else near
         t1 = time.perf_counter()
-        res = self._qp.solve(q, ref, g, rhs, u_prev.ravel())
+        res = self._qp_for(len(phi)).solve(q, ref, g, rhs, u_prev.ravel(), hard, c)
         solve_s = time.perf_counter() - t1
         status = str(res.info.status)
         info = self.last_info
         if res.x is None or status.lower() != "solved" or not np.all(np.isfinite(res.x)):
-            u = self._fallback(phi[0], g[0])
+            u = self._fallback(phi[near, 0], g[near, 0], rho[near])
             info.fallbacks += 1
             status = f"fallback ({status})"
             self._u_prev = None
@@ -182,24 +210,30 @@ class SafeMPC:
             u = np.clip(sol[0], -self.u_max, self.u_max)
             self._u_prev = sol
             x = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(sol[:-1], 0)])  # x_0..x_{H-1}
-            lhs = np.concatenate([[g[0] @ sol[0]], np.einsum("kn,kn->k", g[1:], sol[1:] + x[1:])])
-            info.active = [int(k) for k in np.flatnonzero(~far & (lhs - rhs < 1e-4))]
-        info.status, info.solve_s, info.query_s, info.phi, info.index, info.rho = status, solve_s, query_s, float(phi[0]), index0, self._rho
+            lhs = np.einsum("tkn,kn->tk", g, sol) + c * np.einsum("tkn,kn->tk", g, np.concatenate([np.zeros((1, n)), x[1:]]))
+            info.active = [int(k) for k in np.flatnonzero((~far & (lhs - rhs < 1e-4)).any(0))]
+        phi_now = float(phi[near, 0]) if lead0.size else self.max_distance  # every term beyond the truncation
+        info.status, info.solve_s, info.query_s, info.phi, info.rho = status, solve_s, query_s, phi_now, float(rho[near])
+        info.index, info.cloud = int(terms.index[near, 0]), near - 1
         info.steps += 1
         return u
 
-    def _update_rho(self, q: np.ndarray, phi: float, g: np.ndarray) -> None:
-        if self._last is not None and phi < self.max_distance and self._last[1] < self.max_distance:
-            q0, phi0, g0 = self._last
-            own = 0.5 * (g + g0) @ (q - q0)  # what the robot's own motion explains
-            closing = max(0.0, -((phi - phi0) - own) / self.dt)
-            self._rho = (1 - RHO_SMOOTHING) * self._rho + RHO_SMOOTHING * closing
-        elif phi >= self.max_distance:
-            self._rho = 0.0
-        self._last = (q.copy(), float(phi), g.copy())
+    def _tau_other(self, rho: np.ndarray) -> np.ndarray:
+        """Per term, the truncation it is asked with where it does not lead: beyond ``gamma + dt |u_max| +
+        (ANTICIPATION + dt) rho + OTHER_ABOVE`` its k = 0 row, ``g^T u >= (gamma + rho A - phi) / dt + rho``
+        with ``|g| = 1``, cannot bind at any velocity within the limits; never above ``max_distance``."""
+        reach = self.gamma + self.dt * float(np.linalg.norm(self.u_max)) + OTHER_ABOVE
+        return np.minimum(reach + (ANTICIPATION + self.dt) * rho, self.max_distance)
 
-    def _fallback(self, phi: float, g: np.ndarray) -> np.ndarray:
-        need = self.gamma + self._rho * (1 + ANTICIPATION) - phi  # g^T u >= need (g of unit length)
+    def _qp_for(self, terms: int) -> SparseQP:
+        """The QP for this many barrier terms, built once (its OSQP factorisation kept) per count."""
+        qp = self._qps.get(terms)
+        if qp is None:
+            qp = self._qps[terms] = SparseQP(self.n, self.H, self.dt, self.Q, self.R, self.u_max, self._lower, self._upper, terms)
+        return qp
+
+    def _fallback(self, phi: float, g: np.ndarray, rho: float) -> np.ndarray:
+        need = self.gamma + rho * (1 + ANTICIPATION) - phi  # g^T u >= need (g of unit length)
         if need <= 0:
             return np.zeros(self.n)
         n2 = float(g @ g)

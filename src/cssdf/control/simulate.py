@@ -92,7 +92,10 @@ class Episode:
 
 def run_episode(controller, checker, start: np.ndarray, goal: np.ndarray, obstacle: MovingObstacle, sensor: Sensor,
                 static: Scene, static_points: np.ndarray, duration: float, dt: float, rng: np.random.Generator,
-                goal_tol: float = 0.02, keep_trajectory: bool = False) -> Episode:
+                goal_tol: float = 0.02, keep_trajectory: bool = False, separate: bool = False) -> Episode:
+    """One run (module doc). ``separate``: the controller gets ``[static_points, seen]``, the cell's
+    static map and what the sensor sees of the obstacle as two clouds (SafeMPC keeps a barrier per
+    cloud), instead of their union."""
     controller.reset()
     q = np.asarray(start, np.float64).copy()
     ep = Episode()
@@ -101,7 +104,7 @@ def run_episode(controller, checker, start: np.ndarray, goal: np.ndarray, obstac
         t = k * dt
         prim = obstacle.at(t)
         seen = sensor.points(prim, rng) if prim is not None else np.zeros((0, dim), np.float32)
-        pts = np.concatenate([static_points.reshape(-1, dim), seen])
+        pts = [static_points.reshape(-1, dim), seen] if separate else np.concatenate([static_points.reshape(-1, dim), seen])
         t0 = time.perf_counter()
         u = controller.step(q, goal, pts)
         ep.loop_s.append(time.perf_counter() - t0)

@@ -10,7 +10,9 @@ Runs (seeded, ``make_runs``):
   3 mm noise, up to 30 % of points missing per frame, so the count changes every frame), refreshed every
   step (100 Hz). A camera behind the robot sees the faces the arm meets first; from the front (1.5, 0,
   1.2) the arm met the unseen back faces in 26 of 100 runs at H = 1 (filling 15 cm behind every seen
-  point did not cure it and made the cloud 15 times larger).
+  point did not cure it and made the cloud 15 times larger). The controller gets the static scene's
+  cloud (the cell's map) and the camera's points as two clouds (``Setting.separate``), so the table and
+  the box each have a barrier (control/barrier.py).
 Timing: the nominal motion (the same MPC with no moving obstacle) is simulated first; the obstacle is
 placed to pass through a sphere of the arm's outer links at a random moment of it, travelling ``TRAVEL``
 before and after that point (it appears and leaves), and a run is kept only if the obstacle appears at
@@ -62,6 +64,7 @@ class Setting:
     sensor: Sensor
     duration: float
     voxel: float | None = None  # m: the controller's voxel downsampling of the cloud (SafeMPC voxel)
+    separate: bool = True  # the static map and the camera's points as two clouds, a barrier each (run_episode)
 
 
 def setting(robot: str) -> Setting:
@@ -159,7 +162,8 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
         rng = np.random.default_rng(seed + H)
         eps = []
         for r in tqdm(use, desc=f"mpc {robot} H={H}", unit="run"):
-            ep = run_episode(mpc, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng)
+            ep = run_episode(mpc, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng,
+                             separate=st.separate)
             eps.append(ep)
             with log.open("a") as fh:
                 fh.write(json.dumps({"H": H, "steps": ep.steps, "collided": ep.collided_steps, "mci": ep.max_speed,
@@ -175,7 +179,7 @@ def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizo
 
     mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel)
     ep = run_episode(mpc, checker, run.start, run.goal, run.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
-                     np.random.default_rng(seed), keep_trajectory=True)
+                     np.random.default_rng(seed), keep_trajectory=True, separate=st.separate)
     fig, gif = out / f"mpc_{st.robot}.png", out / f"mpc_{st.robot}.gif"
     run_figure(field.robot, ep, run.obstacle, DT, fig, st.static_points)
     run_gif(field.robot, ep, run.obstacle, DT, gif, st.static_points)
@@ -188,6 +192,7 @@ def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int, runs
          f"Command: `cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
          + f" --seed {seed}`; {platform.machine()}, 2 cores, dt = {DT} s, "
          f"gamma 0.05 rad, cloud refreshed every step ({n_static} static points + the obstacle's"
+         + ("; the two as separate clouds, a barrier each" if st.separate and n_static else "")
          + (f", voxel-downsampled by the controller to {st.voxel} m" if st.voxel else "")
          + f"; truncation max_distance {tau:.3f} rad). Runs drawn as experiments/mpc.py says.", "",
          "| H | runs | CR % (steps) | runs with a collision | MCI rad/s | CF Hz (mean step ms) | goal reached | time to goal s (median) | fallbacks | paper CR % / MCI / CF Hz |",

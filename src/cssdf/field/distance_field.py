@@ -288,7 +288,8 @@ class DistanceField:
                 out[b0 : b0 + rows, i0 : i0 + cols] = self._torch.pointwise(q32[b0 : b0 + rows], pb)
         return kind.out(out.to(qt.dtype))
 
-    def query(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True, max_distance: float | None = None) -> FieldQuery:
+    def query(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True, max_distance: float | None = None,
+              self_term: bool = True) -> FieldQuery:
         """Eq. 4 over ``points`` (``None`` or empty: the self term only).
 
         ``q (dof,) | (B, dof)``; ``points (N, dim) | (B, N, dim)``. Returns ``distance (B,)``,
@@ -298,17 +299,22 @@ class DistanceField:
         > 0): answers below it are exact; an answer that is not is certified ``>= max_distance`` and
         reported as ``max_distance`` with index ``FAR`` (-2) and gradient 0, which lets the culling skip
         every point provably that far (for controllers whose constraint is inactive beyond it).
+        ``self_term=False``: eq. 4 over the points alone (the obstacles' own distance, for a controller
+        that keeps a barrier per term); where no point can be met the answer is ``max_distance`` (or
+        ``cap`` without one) with index ``FAR`` and gradient 0.
         """
-        return self._query(q, points, grad, cull, max_distance, stats=False)[0]
+        return self._query(q, points, grad, cull, max_distance, self_term, stats=False)[0]
 
     def query_with_stats(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True,
-                         max_distance: float | None = None) -> tuple[FieldQuery, QueryStats]:
+                         max_distance: float | None = None, self_term: bool = True) -> tuple[FieldQuery, QueryStats]:
         """``query`` and what it spent (``QueryStats``: network rows evaluated, points set aside)."""
-        return self._query(q, points, grad, cull, max_distance, stats=True)
+        return self._query(q, points, grad, cull, max_distance, self_term, stats=True)
 
     @torch.no_grad()
-    def _query(self, q: Any, points: Any, grad: bool, cull: bool, max_distance: float | None, stats: bool) -> tuple[FieldQuery, QueryStats | None]:
+    def _query(self, q: Any, points: Any, grad: bool, cull: bool, max_distance: float | None, self_term: bool,
+               stats: bool) -> tuple[FieldQuery, QueryStats | None]:
         tau = _truncation(max_distance)
+        _check_type("self_term", self_term, bool)
         self._sync_model()
         qt, kind = self._configurations(q)
         pts = self._points(points, qt.shape[0])
@@ -318,7 +324,7 @@ class DistanceField:
         reached = self._reached(q32, pts, cull, tau)
         rows = pts if reached is None else torch.from_numpy(reached.points)
         engine = self._compiled_engine() if self._compiled_for(q32.shape[0], rows.shape[1], cull, tau) else self._torch
-        dist, idx, gradient, evaluated = engine(q32, rows, grad, cull, tau)
+        dist, idx, gradient, evaluated = engine(q32, rows, grad, cull, tau, self_term)
         if reached is not None:
             idx = torch.from_numpy(reached.cloud_index(idx.numpy()))
         res = FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=kind.out(gradient.to(qt.dtype)) if grad else None, index=kind.out(idx))

@@ -36,16 +36,17 @@ class CompiledQuery:
         self._params: dict = {}  # per-call packs by the settings they come from (a small query notices their cost)
         self.field = field  # its blend and escape are read at every call (rules/first_order.py, rules/escape.py)
 
-    def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool, max_distance: float = float("inf")):
+    def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool, max_distance: float = float("inf"),
+                 self_term: bool = True):
         """``q32 (B, dof)``, ``pts (1|B, N, dim)`` float32 CPU -> distance ``(B,)``, index ``(B,)``,
         gradient ``(B, dof)`` (zeros without ``grad``) and the network rows spent; the field's margin,
-        blend and escape as they are now."""
+        blend and escape as they are now. ``self_term=False``: eq. 4 over the points alone."""
         q = np.ascontiguousarray(q32.numpy())
         p = np.ascontiguousarray(pts.numpy())
         B = q.shape[0]
         dist, idx = np.empty(B, np.float32), np.empty(B, np.int64)
         g, evaluated = np.zeros((B, self.dof), np.float32), np.zeros(B, np.int64)
-        per_call = self._per_call(bool(cull), bool(grad), float(max_distance))
+        per_call = self._per_call(bool(cull), bool(grad), float(max_distance), bool(self_term))
         kernel = self._kernel(q, p, per_call, dist, idx, g, evaluated)
         threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
         if threads <= 1 and p.shape[1] >= SPLIT_FROM and torch.get_num_threads() >= 2:
@@ -89,15 +90,15 @@ class CompiledQuery:
             dist[again], idx[again], g[again] = d, i, gg
             evaluated[again] += e
 
-    def _per_call(self, cull: bool, grad: bool, max_distance: float) -> tuple:
+    def _per_call(self, cull: bool, grad: bool, max_distance: float, with_self: bool = True) -> tuple:
         """The kernel's per-call packs for the field's settings now (rebuilt when one changes)."""
         f = self.field
-        key = (f.margin, cull, grad, max_distance, f.blend, f.escape)
+        key = (f.margin, cull, grad, max_distance, with_self, f.blend, f.escape)
         packs = self._params.get(key)
         if packs is None:
             if len(self._params) > 64:
                 self._params.clear()
-            rules = QueryRules(float(f.margin), float(f.cap), cull, FIRST_ROUND, grad, max_distance)
+            rules = QueryRules(float(f.margin), float(f.cap), cull, FIRST_ROUND, grad, max_distance, with_self)
             packs = self._params[key] = (self.arrays, rules, f.blend.params(), f.escape.params(f.robot))
         return packs
 

@@ -54,7 +54,8 @@ class FieldArrays(NamedTuple):
 
 class QueryRules(NamedTuple):
     """Per call: the culling ``margin`` (rad), ``cap``, whether to ``cull``, the first round's size,
-    whether to compute the gradient, and the truncation ``max_distance`` (rad; inf: none)."""
+    whether to compute the gradient, the truncation ``max_distance`` (rad; inf: none) and whether the
+    self term takes part (``with_self``; without it eq. 4 runs over the points alone)."""
 
     margin: float
     cap: float
@@ -62,6 +63,7 @@ class QueryRules(NamedTuple):
     first: int
     grad: bool
     max_distance: float
+    with_self: bool
 
 
 class Pose(NamedTuple):
@@ -386,7 +388,8 @@ def _query_one(q, pts, arrays, rules, blend, esc, g_out):  # pragma: no cover
     out = np.empty(CHUNK, np.float32)
     d_s_net = evaluate_rows(rows, n1 + 1, pts, fq, net, bufs, True, out, st.raw)
     sterm, c64 = _self_term(q, pose, arrays, d_s_net, dim, rules.cap, cull.gap_tol)
-    d_s = sterm.value
+    # without the self term every rule sees d_s = +inf: eq. 3 gives d_c, nothing is settled as d_s
+    d_s = sterm.value if rules.with_self else np.float32(np.inf)
     kept = rows[: min(CHUNK, n1 + 1)].copy()  # the points whose pre-activations stay in the keep buffers
     evaluated = n1 + 1
     Jm = np.empty((cull.moving.shape[0] if blend.none > 0 and todo > 0 else 0, J, 3), dtype=np.float32)  # rules/first_order.py
@@ -411,9 +414,9 @@ def _query_one(q, pts, arrays, rules, blend, esc, g_out):  # pragma: no cover
                 st.vals[i] = rule_nb(d_s, st.mixed[i], st.lb[i], st.ub[i], rules.margin, neg_cap)
     c64m = _shell(q, pts, st, arrays, c64, d_s, rules.margin, neg_cap)
     dist, idx = eq4_nb(st.vals, d_s)
-    if dist >= rules.max_distance:  # certified >= max_distance (rules/composite.py)
+    if dist >= rules.max_distance or dist == np.inf:  # certified >= max_distance; inf: no point can be met (rules/composite.py)
         g_out[:] = 0.0
-        return np.float32(rules.max_distance), FAR, evaluated
+        return np.float32(rules.max_distance if rules.max_distance < np.inf else rules.cap), FAR, evaluated
     if rules.grad:
         _gradient(q, pts, dist, idx, st, sterm, pose, Jm, c64m, arrays, blend, esc, ext, neg_cap, (kept, rows, fq, enc_q, bufs, out), g_out)
     return dist, idx, evaluated

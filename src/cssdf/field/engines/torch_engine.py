@@ -83,6 +83,7 @@ class Context:
     escape: Escape = Escape()  # escape.py; off unless the field sets it
     solver: EscapeSolver | None = None
     seen: Seen = field(default_factory=Seen)  # filled by point_values, read by the gradient
+    self_term: bool = True  # False: eq. 4 over the points alone (every rule sees d_s = +inf)
 
     def key(self, b: torch.Tensor, i: torch.Tensor) -> torch.Tensor:
         return b * self.points.shape[1] + i
@@ -161,6 +162,8 @@ def first_pass(ctx: Context, b, i, keep: bool) -> tuple[torch.Tensor, Kept]:
     d_s = raw[:B]
     if ctx.self_interval is not None:  # certified: the true d_s lies inside (self_bounds.py)
         d_s = torch.minimum(torch.maximum(d_s, ctx.self_interval[0]), ctx.self_interval[1])
+    if not ctx.self_term:
+        d_s = torch.full_like(d_s, float("inf"))
     return d_s, Kept(b, i, raw, Z)
 
 
@@ -234,7 +237,8 @@ class TorchQuery:
     def __init__(self, field) -> None:
         self.field = field
 
-    def context(self, q32: torch.Tensor, pts: torch.Tensor, max_distance: float = float("inf")) -> tuple[Context, torch.Tensor, torch.Tensor]:
+    def context(self, q32: torch.Tensor, pts: torch.Tensor, max_distance: float = float("inf"),
+                self_term: bool = True) -> tuple[Context, torch.Tensor, torch.Tensor]:
         """The shared query context and the masks ``outside`` and ``everywhere`` ``(1|B, N)``."""
         f = self.field
         robot = f.robot
@@ -242,7 +246,7 @@ class TorchQuery:
         J = robot.sphere_jacobian(q32)[:, f.bounds.moving] if f.blend.on and pts.shape[1] else None
         ctx = Context(net=f.net, bounds=f.bounds, fq=f.net.q_features(q32), fv=f.virtual_features(), centres=centres, points=pts,
                       margin=f.margin, cap=f.cap, max_distance=max_distance, self_interval=f.self_bounds.interval(q32, centres), blend=f.blend, jacobians=J,
-                      q=q32, escape=f.escape, solver=f.solver)
+                      q=q32, escape=f.escape, solver=f.solver, self_term=self_term)
         outside, everywhere = f.point_classes.masks(pts)
         return ctx, outside, everywhere
 
@@ -251,10 +255,11 @@ class TorchQuery:
         ctx, outside, everywhere = self.context(q32, pts)
         return point_values(ctx, outside, everywhere, cull=False)[0]
 
-    def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool, max_distance: float = float("inf")):
+    def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool, max_distance: float = float("inf"),
+                 self_term: bool = True):
         """Same contract as ``CompiledQuery.__call__`` (gradient None without ``grad``)."""
         B = q32.shape[0]
-        ctx, outside, everywhere = self.context(q32, pts, max_distance)
+        ctx, outside, everywhere = self.context(q32, pts, max_distance, self_term)
         if pts.shape[1] == 0:
             d_s, kept = first_pass(ctx, q32.new_zeros(0, dtype=torch.long), q32.new_zeros(0, dtype=torch.long), grad)
             dist, idx, evaluated = d_s, torch.full((B,), SELF, dtype=torch.long, device=q32.device), B
@@ -262,10 +267,13 @@ class TorchQuery:
             vals, d_s, evaluated, kept = point_values(ctx, outside, everywhere, cull, keep=grad)
             dist, idx = reduce_eq4(vals, d_s)
             evaluated += B
+        none = torch.isinf(dist)  # only without the self term: no point can be met
+        idx = torch.where(none, torch.full_like(idx, FAR), idx)
         g = self._gradient(ctx, q32, dist, idx, kept) if grad else None
-        far = dist >= max_distance if max_distance < float("inf") else None  # certified >= max_distance (rules/composite.py)
-        if far is not None and bool(far.any()):
-            dist, idx = torch.where(far, torch.full_like(dist, max_distance), dist), torch.where(far, torch.full_like(idx, FAR), idx)
+        far = (dist >= max_distance) | none  # certified >= max_distance (rules/composite.py)
+        if bool(far.any()):
+            dist = torch.where(far, torch.full_like(dist, max_distance if max_distance < float("inf") else ctx.cap), dist)
+            idx = torch.where(far, torch.full_like(idx, FAR), idx)
             g = None if g is None else torch.where(far[:, None], torch.zeros_like(g), g)
         return dist, idx, g, evaluated
 

@@ -1,0 +1,65 @@
+"""The MPC's barrier terms: one per term of eq. 4 (the self term, each cloud), their truncation, closing
+speeds and directions."""
+
+import numpy as np
+import pytest
+
+import cssdf
+from cssdf.control.barrier import ClosingSpeed, term_rows, unit_directions
+from cssdf.field import FAR, SELF
+from cssdf.scenes.primitives import Circle
+from cssdf.scenes.scene import scene_2d
+
+
+@pytest.fixture(scope="module")
+def field():
+    return cssdf.load_field("planar2")
+
+
+def test_a_term_per_cloud_and_the_self_term(field):
+    near = scene_2d([Circle(np.array([3.0, 2.0]), 0.4)]).point_cloud(0.05).astype(np.float32)
+    other = scene_2d([Circle(np.array([3.0, -2.6]), 0.4)]).point_cloud(0.05).astype(np.float32)
+    far = scene_2d([Circle(np.array([-4.0, -4.0]), 0.3)]).point_cloud(0.05).astype(np.float32)
+    x = np.array([[0.2, 0.3], [0.25, 0.3], [0.3, 0.3], [-0.35, 0.3]], np.float32)
+    tau, tau_other = 0.35, np.array([0.3, 0.25, 0.25, 0.25, 0.25])
+    clouds = [near, None, far, other]
+    rows = term_rows(field, x, clouds, tau, tau_other)
+    assert rows.phi.shape == (5, 4) and rows.grad.shape == (5, 4, 2) and rows.index.shape == (5, 4)
+    union = field.query(x, np.concatenate([near, far, other]), max_distance=tau)  # the single-row controller's query
+    assert (rows.lead.sum(0) == 1).all()
+    lead = rows.lead.argmax(0)
+    assert np.array_equal(rows.phi[lead, range(4)], np.asarray(union.distance, np.float64))
+    assert np.array_equal(lead, [1, 1, 1, 4])  # near leads the first three, other the last
+    assert rows.index[4, 3] == int(union.index[3]) - len(near) - len(far)  # an index into its own cloud
+    # the terms that do not lead: each alone, at its own truncation
+    own = field.query(x, None, max_distance=0.3)
+    assert np.array_equal(rows.phi[0][~rows.far[0]], np.asarray(own.distance, np.float64)[~rows.far[0]])
+    alone = field.query(x, other, max_distance=0.25, self_term=False)
+    ks = [0, 1, 2]
+    assert np.array_equal(rows.index[4, ks], np.asarray(alone.index)[ks])
+    assert (rows.far[2] & (rows.phi[2] == 0.25)).all() and not rows.grad[2].any()  # nothing seen
+    assert (rows.far[3] & (rows.phi[3] == 0.25)).all()  # beyond its truncation: tau_other itself, not float32(tau_other)
+    assert not (rows.far & rows.lead).any()
+
+
+def test_closing_speed_tells_own_motion_from_an_approaching_obstacle():
+    dt, tau = 0.01, 0.35
+    cs = ClosingSpeed(dt, smoothing=0.5)
+    g = np.array([[1.0, 0.0], [0.0, 1.0]])  # two terms, unit gradients along different joints
+    q = np.zeros(2)
+    for k in range(40):
+        # term 0 static: its phi changes only by the robot's own motion (q_0 grows at 1 rad/s);
+        # term 1 closes in at 0.5 rad/s while the robot does not move along joint 2
+        phi = np.array([0.2 + 0.01 * k, 0.3 - 0.005 * k])
+        rho = cs.update(q, phi, g, np.zeros(2, bool))
+        q = q + dt * np.array([1.0, 0.0])
+    assert abs(rho[0]) < 1e-9 and abs(rho[1] - 0.5) < 1e-6
+    rho = cs.update(q, np.array([tau, tau]), g, np.ones(2, bool))  # both beyond the truncation: no closing speed
+    assert (rho == 0).all()
+    assert cs.update(q, np.array([0.1]), g[:1], np.zeros(1, bool)).shape == (1,)  # another number of terms: started afresh
+
+
+def test_unit_directions():
+    g = np.array([[3.0, 4.0], [1e-4, 0.0], [0.0, 0.0]])
+    u = unit_directions(g)
+    assert np.allclose(u[0], [0.6, 0.8]) and not u[1:].any()
