@@ -40,6 +40,11 @@ def test_a_term_per_cloud_and_the_self_term(field):
     assert (rows.far[2] & (rows.phi[2] == 0.25)).all() and not rows.grad[2].any()  # nothing seen
     assert (rows.far[3] & (rows.phi[3] == 0.25)).all()  # beyond its truncation: tau_other itself, not float32(tau_other)
     assert not (rows.far & rows.lead).any()
+    # a term left unasked (eq. 4's minimum already beyond its truncation) is far by its own query too
+    for t, pts in ((0, None), (1, near), (4, other)):
+        alone = field.query(x, pts, max_distance=float(tau_other[t]), self_term=t == 0)
+        skipped = rows.far[t] & ~rows.lead[t]
+        assert (np.asarray(alone.index)[skipped] == FAR).all()
 
 
 def test_closing_speed_tells_own_motion_from_an_approaching_obstacle():

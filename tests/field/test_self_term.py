@@ -7,24 +7,13 @@ import numpy as np
 import pytest
 import torch
 
-from cssdf import Scene
 from cssdf.errors import InvalidInputError
-from cssdf.field import FAR, SELF, load_field
-
-
-@pytest.fixture(scope="module")
-def setup():
-    cloud = torch.as_tensor(Scene.benchmark("bookshelf_small").point_cloud(0.02))
-    comp, ref = load_field("panda"), load_field("panda")
-    comp.engine, ref.engine = "compiled", "torch"
-    q = comp.robot.sample_configurations(400, generator=torch.Generator().manual_seed(4))
-    q = q[~torch.as_tensor(comp.robot.self_collision(q))][:60]
-    return comp, ref, q, cloud
+from cssdf.field import FAR, SELF
 
 
 @pytest.mark.parametrize("engine", ["compiled", "torch"])
-def test_obstacles_alone(setup, engine):
-    comp, ref, q, cloud = setup
+def test_obstacles_alone(bookshelf_panda, engine):
+    comp, ref, q, cloud = bookshelf_panda
     field = comp if engine == "compiled" else ref
     full, obs = field.query(q, cloud), field.query(q, cloud, self_term=False)
     point = (full.index >= 0) & (full.distance >= 0)
@@ -38,8 +27,8 @@ def test_obstacles_alone(setup, engine):
     assert torch.equal(unculled.distance, obs.distance) and torch.equal(unculled.index, obs.index)
 
 
-def test_engines_agree(setup):
-    comp, ref, q, cloud = setup
+def test_engines_agree(bookshelf_panda):
+    comp, ref, q, cloud = bookshelf_panda
     a, b = comp.query(q, cloud, self_term=False), ref.query(q, cloud, self_term=False)
     assert torch.equal(a.index, b.index)
     assert (a.distance - b.distance).abs().max() <= 1e-6
@@ -47,8 +36,8 @@ def test_engines_agree(setup):
 
 
 @pytest.mark.parametrize("tau", [0.1, 0.3])
-def test_truncated_and_filtered(setup, tau):
-    comp, _, q, cloud = setup
+def test_truncated_and_filtered(bookshelf_panda, tau):
+    comp, _, q, cloud = bookshelf_panda
     full = comp.query(q, cloud, self_term=False)
     cut = comp.query(q, cloud, self_term=False, max_distance=tau)
     below = full.distance < tau
@@ -64,8 +53,8 @@ def test_truncated_and_filtered(setup, tau):
 
 
 @pytest.mark.parametrize("engine", ["compiled", "torch"])
-def test_nothing_to_meet(setup, engine):
-    comp, ref, q, _ = setup
+def test_nothing_to_meet(bookshelf_panda, engine):
+    comp, ref, q, _ = bookshelf_panda
     field = comp if engine == "compiled" else ref
     far_away = torch.tensor([[40.0, 0.0, 0.0], [0.0, -40.0, 3.0]])  # outside every reach
     for pts, tau, value in ((None, None, field.cap), (far_away, None, field.cap), (far_away, 0.3, 0.3)):
@@ -74,7 +63,7 @@ def test_nothing_to_meet(setup, engine):
 
 
 @pytest.mark.parametrize("bad", [0, "no", None])
-def test_bad_self_term(setup, bad):
-    comp, _, q, cloud = setup
+def test_bad_self_term(bookshelf_panda, bad):
+    comp, _, q, cloud = bookshelf_panda
     with pytest.raises(InvalidInputError, match=r"^self_term must be a bool instance, got "):
         comp.query(q[0], cloud, self_term=bad)

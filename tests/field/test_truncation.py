@@ -5,25 +5,14 @@ import numpy as np
 import pytest
 import torch
 
-from cssdf import Scene
 from cssdf.errors import InvalidInputError, ShapeError
 from cssdf.field import FAR, load_field
 
 
-@pytest.fixture(scope="module")
-def setup():
-    cloud = torch.as_tensor(Scene.benchmark("bookshelf_small").point_cloud(0.02))
-    comp, ref = load_field("panda"), load_field("panda")
-    comp.engine, ref.engine = "compiled", "torch"
-    q = comp.robot.sample_configurations(400, generator=torch.Generator().manual_seed(4))
-    q = q[~torch.as_tensor(comp.robot.self_collision(q))][:60]
-    return comp, ref, q, cloud
-
-
 @pytest.mark.parametrize("tau", [0.05, 0.2, 0.5])
 @pytest.mark.parametrize("engine", ["compiled", "torch"])
-def test_exact_below_and_certified_above(setup, engine, tau):
-    comp, ref, q, cloud = setup
+def test_exact_below_and_certified_above(bookshelf_panda, engine, tau):
+    comp, ref, q, cloud = bookshelf_panda
     field = comp if engine == "compiled" else ref
     (full, full_stats), (cut, cut_stats) = field.query_with_stats(q, cloud), field.query_with_stats(q, cloud, max_distance=tau)
     below = full.distance < tau
@@ -40,8 +29,8 @@ def test_exact_below_and_certified_above(setup, engine, tau):
     assert cut_stats.evaluated < full_stats.evaluated  # the truncation skips points
 
 
-def test_single_configuration_and_no_points(setup):
-    comp, _, q, cloud = setup
+def test_single_configuration_and_no_points(bookshelf_panda):
+    comp, _, q, cloud = bookshelf_panda
     far = comp.query(q[0], cloud, max_distance=1e-3)
     assert far.index == FAR and float(far.distance) == np.float32(1e-3) and not far.gradient.any()
     self_only = comp.query(q[:5], max_distance=10.0)  # the self term alone, below a large tau: exact
@@ -49,15 +38,15 @@ def test_single_configuration_and_no_points(setup):
 
 
 @pytest.mark.parametrize("bad", [0, -0.1, float("nan"), "0.2", True, [0.1]])
-def test_bad_max_distance(setup, bad):
-    comp, _, q, cloud = setup
+def test_bad_max_distance(bookshelf_panda, bad):
+    comp, _, q, cloud = bookshelf_panda
     with pytest.raises(InvalidInputError, match=r"^max_distance must be a number > 0 \(rad\) or None, got "):
         comp.query(q[0], cloud, max_distance=bad)
 
 
-def test_clouds_that_change_size(setup):
+def test_clouds_that_change_size(bookshelf_panda):
     """A cloud of another size at every call (a depth camera) gives what a fresh field gives."""
-    comp, _, q, cloud = setup
+    comp, _, q, cloud = bookshelf_panda
     gen = torch.Generator().manual_seed(8)
     for n in (100, 5000, 37, 5000, 1):
         pts = cloud[torch.randperm(len(cloud), generator=gen)[:n]]
@@ -65,8 +54,8 @@ def test_clouds_that_change_size(setup):
         assert torch.equal(a.distance, b.distance) and torch.equal(a.index, b.index)
 
 
-def test_horizons_of_mixed_members_are_refused_clearly(setup):
-    comp, _, q, cloud = setup
+def test_horizons_of_mixed_members_are_refused_clearly(bookshelf_panda):
+    comp, _, q, cloud = bookshelf_panda
     msg = r"^q mixes arrays of different kinds, dtypes or devices \(.*\): give one array"
     with pytest.raises(InvalidInputError, match=msg):
         comp.query([q[0], q[1].double()], cloud)  # a horizon of states in two dtypes

@@ -40,7 +40,8 @@ def term_rows(field, xbar: np.ndarray, clouds: list, tau: float, tau_other: np.n
     One query of eq. 4 over the self term and every cloud at the truncation ``tau`` gives, per state, the
     leading term and its value (exactly the single-row controller's). The other terms are asked only for
     what their rows need, each at its own ``tau_other (T,)``: the self term alone (one network row a
-    state), and each cloud, without the self term, at the states it does not lead. Asking every cloud
+    state), and each cloud, without the self term, at the states it does not lead -- and only where eq. 4's
+    minimum is below that truncation (every term is at least the minimum). Asking every cloud
     at ``tau`` made a Panda step ~3x dearer near the table (the table's 8 257 points have loose bounds
     out to 0.35 rad); a non-leading term's row is inactive beyond ``tau_other`` (control/mpc.py)."""
     from ..field.rules.composite import FAR, SELF
@@ -64,11 +65,12 @@ def term_rows(field, xbar: np.ndarray, clouds: list, tau: float, tau_other: np.n
     grad[t_lead[k], k] = np.asarray(r.gradient, np.float64)[k]
     index[t_lead[k], k] = np.where(idx[k] == SELF, SELF, idx[k] - start[np.maximum(t_lead[k] - 1, 0)])  # into its own cloud
     far[t_lead[k], k] = False
+    least = np.asarray(r.distance, np.float64)  # every term is at least eq. 4's minimum (tau where FAR)
     for t, cloud in enumerate([None, *clouds]):
-        ks = np.flatnonzero(~lead[t] & (idx != FAR))  # every term is beyond tau where the union is
+        tt = float(tau_other[t])
+        ks = np.flatnonzero(~lead[t] & (least < tt))  # elsewhere the term is certified beyond tt: far, not asked
         if ks.size == 0 or (t > 0 and cloud is None):
             continue
-        tt = float(tau_other[t])
         o = field.query(x32[ks], cloud, grad=True, max_distance=tt, self_term=t == 0)
         oi = np.asarray(o.index)
         index[t, ks], far[t, ks] = oi, oi == FAR

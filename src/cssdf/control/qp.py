@@ -22,14 +22,12 @@ import numpy as np
 import scipy.sparse as sp
 
 SLACK_WEIGHT = 1e4  # per (rad/s)^2 of violated prediction row: far above the tracking cost
-SCALING = 0  # OSQP's equilibration passes (setup below)
+SCALING = 10  # OSQP's equilibration passes for the first solve (OSQP's default); the rescue solve has none
 
 
 class SparseQP:
     def __init__(self, n: int, H: int, dt: float, Q: np.ndarray, R: np.ndarray, u_max: np.ndarray, lower: np.ndarray,
                  upper: np.ndarray, terms: int = 1) -> None:
-        import osqp
-
         self.n, self.H, self.dt, self.T = n, H, dt, terms
         N = n * H
         M = terms * H  # safety rows and their slacks, term-major: row t * H + k; then the hard row
@@ -71,13 +69,17 @@ class SparseQP:
         inf = np.inf
         self.l = np.concatenate([np.zeros(N), np.tile(-u_max, H), np.tile(lower, H), np.full(M + 1, -inf), np.zeros(M)])
         self.u = np.concatenate([np.zeros(N), np.tile(u_max, H), np.tile(upper, H), np.full(M + 1, inf), np.full(M, inf)])
-        self.solver = osqp.OSQP()
-        # no equilibration (scaling=0): where a soft row cannot be met beside the hard one its multiplier is
-        # ~SLACK_WEIGHT, and OSQP's Ruiz scaling then stalled at the iteration limit with the hard row unmet
-        # (tests/control/test_mpc.py: 4 000 iterations); unscaled it solved in 175. The safety rows are unit
-        # vectors and the dynamics rows carry dt, so the problem is not badly scaled without it
-        self.solver.setup(P=self.P, q=np.zeros(self.nz), A=A, l=self.l, u=self.u, warm_starting=True, verbose=False,
-                          polishing=False, eps_abs=1e-5, eps_rel=1e-5, max_iter=4000, scaling=SCALING)
+        self.A = A
+        self.solver = self._setup(SCALING)
+        self._rescue = None  # set up at the first solve that needs it
+
+    def _setup(self, scaling: int):
+        import osqp
+
+        solver = osqp.OSQP()
+        solver.setup(P=self.P, q=np.zeros(self.nz), A=self.A, l=self.l, u=self.u, warm_starting=True, verbose=False,
+                     polishing=False, eps_abs=1e-5, eps_rel=1e-5, max_iter=4000, scaling=scaling)
+        return solver
 
     def solve(self, q: np.ndarray, ref: np.ndarray, g: np.ndarray, rhs: np.ndarray, warm: np.ndarray | None,
               hard: int | None = 0, x_scale: np.ndarray | None = None):
@@ -101,9 +103,24 @@ class SparseQP:
         self.u[:n] = q
         self.l[3 * N : 3 * N + M] = rhs.ravel()
         self.l[3 * N + M] = -np.inf if hard is None else rhs[hard, 0]
-        self.solver.update(q=lin, l=self.l, u=self.u, Ax=self.Ax)
+        z0 = None
         if warm is not None:
-            u = warm.reshape(H, n)
-            x = q + self.dt * np.cumsum(u, axis=0)
-            self.solver.warm_start(x=np.concatenate([warm, x.ravel(), np.zeros(M)]))
-        return self.solver.solve(raise_error=False)
+            z0 = np.concatenate([warm, (q + self.dt * np.cumsum(warm.reshape(H, n), axis=0)).ravel(), np.zeros(M)])
+        res = self._run(self.solver, lin, z0)
+        if str(res.info.status).lower() == "solved":
+            return res
+        # where a soft row cannot be met beside the hard one its multiplier is ~SLACK_WEIGHT, and the
+        # equilibrated solver can stall at its iteration limit with the hard row unmet (4 000 iterations on
+        # tests/control/test_mpc.py's conflict; unscaled: 175); unscaled, long horizons stall more often
+        # (planar2 H = 50: 215 fallbacks in 30 runs where the scaled solver had 5). So: scaled first, then
+        # unscaled
+        if self._rescue is None:
+            self._rescue = self._setup(0)
+        rescue = self._run(self._rescue, lin, z0)
+        return rescue if str(rescue.info.status).lower() == "solved" else res
+
+    def _run(self, solver, lin: np.ndarray, z0: np.ndarray | None):
+        solver.update(q=lin, l=self.l, u=self.u, Ax=self.Ax)
+        if z0 is not None:
+            solver.warm_start(x=z0)
+        return solver.solve(raise_error=False)

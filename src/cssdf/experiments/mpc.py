@@ -170,7 +170,7 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
                                      "loop_ms": 1e3 * float(np.mean(ep.loop_s)), "reached_at": ep.reached_at, "fallbacks": ep.fallbacks}) + "\n")
         rows.append((H, eps))
     _figures(field, checker, st, all_runs[0], Path(out), seed)
-    return _write_table(robot, rows, st, Path(out), runs, seed, runs_long, tau=mpc.max_distance)
+    return _write_table(robot, rows, st, Path(out), runs, seed, runs_long, tau=mpc.max_distance, horizons=tuple(horizons))
 
 
 def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10) -> list[Path]:
@@ -186,11 +186,13 @@ def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizo
     return [fig, gif]
 
 
-def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int, runs_long: int | None = None, tau: float = float("nan")) -> Path:
+def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int, runs_long: int | None = None, tau: float = float("nan"),
+                 horizons: tuple = HORIZONS) -> Path:
     n_static = len(st.static_points)
     L = [f"# Safe MPC among a moving obstacle: {robot}", "",
          f"Command: `cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
-         + f" --seed {seed}`; {platform.machine()}, 2 cores, dt = {DT} s, "
+         + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
+         + f" --seed {seed}" + (f" --out {out}" if str(out) != "results" else "") + f"`; {platform.machine()}, 2 cores, dt = {DT} s, "
          f"gamma 0.05 rad, cloud refreshed every step ({n_static} static points + the obstacle's"
          + ("; the two as separate clouds, a barrier each" if st.separate and n_static else "")
          + (f", voxel-downsampled by the controller to {st.voxel} m" if st.voxel else "")
