@@ -102,6 +102,11 @@ class ClosingSpeed:
         self.rho = np.zeros(terms)
         self._last: tuple | None = None  # q (n,), phi (T,), grad (T, n), far (T,)
 
+    def current(self, terms: int) -> np.ndarray:
+        """``rho (T,)`` as it stands, for ``terms`` terms (zeros where the count differs from the last
+        step's: ``update`` then starts afresh)."""
+        return self.rho if len(self.rho) == terms else np.zeros(terms)
+
     def update(self, q: np.ndarray, phi: np.ndarray, grad: np.ndarray, far: np.ndarray) -> np.ndarray:
         """``q (n,)`` measured, ``phi (T,)``, raw ``grad (T, n)`` and ``far (T,)`` (beyond the truncation)
         there -> ``rho (T,)``."""

@@ -178,8 +178,7 @@ class SafeMPC:
         xbar = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(u_prev[:-1], axis=0)])  # (H, n): x_0..x_{H-1}
         xbar = np.clip(xbar, self._lower, self._upper)
         t0 = time.perf_counter()
-        rho_prev = self._closing.rho if len(self._closing.rho) == 1 + len(clouds) else np.zeros(1 + len(clouds))
-        terms = term_rows(self.field, xbar, clouds, self.max_distance, self._tau_other(rho_prev))
+        terms = term_rows(self.field, xbar, clouds, self.max_distance, self._tau_other(self._closing.current(1 + len(clouds))))
         query_s = time.perf_counter() - t0
         phi, far = terms.phi, terms.far
         rho = self._closing.update(q, phi[:, 0], terms.grad[:, 0], far[:, 0])
