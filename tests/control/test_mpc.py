@@ -101,6 +101,29 @@ def test_fallback_when_the_qp_is_infeasible(field):
     assert np.all(np.abs(u) <= 0.01 + 1e-12)
 
 
+def test_one_step_qp_answers_where_the_horizon_qp_stalls(field):
+    """H > 1: where OSQP stops short on the whole horizon (here: one iteration allowed, both solvers),
+    the k = 0 rows alone are solved (status "one-step"), counted as a fallback, and the hard row holds."""
+    sc = scene_2d([Circle(np.array([4.6, 2.2]), 0.4)])
+    pts = sc.point_cloud(0.05)
+    mpc = SafeMPC(field, horizon=10)
+    q, goal = np.array([0.35, 0.1]), np.array([0.5, 0.0])  # inside the sphere model (phi -0.036): the hard row binds
+    mpc.step(q, goal, pts)  # sets the horizon QP up for the self term and one cloud
+    qp = mpc._qp_for(2)
+    qp._rescue = qp._setup(0)
+    for solver in (qp.solver, qp._rescue):
+        solver.update_settings(max_iter=1)
+    mpc.reset()
+    u = mpc.step(q, goal, pts)
+    info = mpc.last_info
+    assert info.status.startswith("one-step") and info.fallbacks == 1
+    assert np.all(np.abs(u) <= mpc.u_max + 1e-9) and np.linalg.norm(u) > 0
+    d = field.query(q[None], pts)
+    if float(d.distance[0]) < mpc.max_distance:  # the leading term's k = 0 row holds for the applied input
+        g = d.gradient[0] / np.linalg.norm(d.gradient[0])
+        assert g @ u >= mpc.gamma - float(d.distance[0]) - 1e-3
+
+
 def test_default_truncation_covers_a_step_at_the_speed_limit(field):
     """phi is 1-Lipschitz: a state beyond the truncation stays above gamma after a step at the speed limit."""
     for H, dt in ((1, 0.01), (10, 0.05)):

@@ -44,9 +44,11 @@ up. Measured on the same 20 Panda runs at H = 1: ``gamma + 0.125`` made the step
 ``voxel`` (m, default None): the cloud is voxel-downsampled to that size before the query
 (scenes/voxel.py), a measured point per occupied voxel (docs/control.md).
 
-If OSQP does not return a solution, the fallback (counted in ``last_info.fallbacks``) is the smallest
-velocity that satisfies the nearest term's k = 0 row within the velocity limits (``u = g s / |g|^2``,
-scaled into the box), or zero when there is none.
+If OSQP does not return a solution (counted in ``last_info.fallbacks``), a controller with H > 1 solves
+the k = 0 rows alone, the H = 1 controller's QP (status ``one-step (...)``): long horizons stall where a
+predicted row cannot be met, and the one-step QP keeps every term's row for the step that is taken. If
+that fails too, or H = 1, the answer is the smallest velocity that satisfies the nearest term's k = 0 row
+within the velocity limits (``u = g s / |g|^2``, scaled into the box), or zero when there is none.
 """
 
 from __future__ import annotations
@@ -89,6 +91,10 @@ class MPCInfo:
     steps: int = 0
 
 
+def _solved(res) -> bool:
+    return res.x is not None and str(res.info.status).lower() == "solved" and bool(np.all(np.isfinite(res.x)))
+
+
 def _check_matrix(M, n: int, name: str) -> np.ndarray:
     if M is None:
         return None
@@ -125,7 +131,7 @@ class SafeMPC:
         self.max_distance = float(max_distance) if max_distance is not None else self.gamma + TRUNCATION_ABOVE
         self.voxel = None if voxel is None else voxel_size(voxel)
         self._lower, self._upper = lim.lower, lim.upper
-        self._qps: dict[int, SparseQP] = {}
+        self._qps: dict[tuple[int, int], SparseQP] = {}
         self._closing = ClosingSpeed(self.dt, RHO_SMOOTHING)
         self._qp_for(2)  # the self term and one cloud: the common case, set up now rather than in the first step
         self.reset()
@@ -199,7 +205,16 @@ class SafeMPC:
         solve_s = time.perf_counter() - t1
         status = str(res.info.status)
         info = self.last_info
-        if res.x is None or status.lower() != "solved" or not np.all(np.isfinite(res.x)):
+        if not _solved(res) and H > 1:  # the k = 0 rows alone: the H = 1 controller's QP, small and well posed
+            one = self._qp_for(len(phi), 1).solve(q, ref[:1], g[:, :1], rhs[:, :1], None, hard, c[:, :1])
+            solve_s = time.perf_counter() - t1
+            if _solved(one):
+                u = np.clip(one.x[:n], -self.u_max, self.u_max)
+                info.fallbacks += 1
+                info.status, self._u_prev = f"one-step ({status})", None
+                info.active = [0] if np.any(~far[:, 0] & (g[:, 0] @ u - rhs[:, 0] < 1e-4)) else []
+                return self._finish(u, info, solve_s, query_s, phi, rho, near, lead0, terms)
+        if not _solved(res):
             u = self._fallback(phi[near, 0], g[near, 0], rho[near])
             info.fallbacks += 1
             status = f"fallback ({status})"
@@ -211,8 +226,12 @@ class SafeMPC:
             x = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(sol[:-1], 0)])  # x_0..x_{H-1}
             lhs = np.einsum("tkn,kn->tk", g, sol) + c * np.einsum("tkn,kn->tk", g, np.concatenate([np.zeros((1, n)), x[1:]]))
             info.active = [int(k) for k in np.flatnonzero((~far & (lhs - rhs < 1e-4)).any(0))]
+        info.status = status
+        return self._finish(u, info, solve_s, query_s, phi, rho, near, lead0, terms)
+
+    def _finish(self, u, info: MPCInfo, solve_s, query_s, phi, rho, near, lead0, terms) -> np.ndarray:
         phi_now = float(phi[near, 0]) if lead0.size else self.max_distance  # every term beyond the truncation
-        info.status, info.solve_s, info.query_s, info.phi, info.rho = status, solve_s, query_s, phi_now, float(rho[near])
+        info.solve_s, info.query_s, info.phi, info.rho = solve_s, query_s, phi_now, float(rho[near])
         info.index, info.cloud = int(terms.index[near, 0]), near - 1
         info.steps += 1
         return u
@@ -224,11 +243,13 @@ class SafeMPC:
         reach = self.gamma + self.dt * float(np.linalg.norm(self.u_max)) + OTHER_ABOVE
         return np.minimum(reach + (ANTICIPATION + self.dt) * rho, self.max_distance)
 
-    def _qp_for(self, terms: int) -> SparseQP:
-        """The QP for this many barrier terms, built once (its OSQP factorisation kept) per count."""
-        qp = self._qps.get(terms)
+    def _qp_for(self, terms: int, horizon: int | None = None) -> SparseQP:
+        """The QP for this many barrier terms and ``horizon`` (default the controller's), built once (its
+        OSQP factorisation kept) per pair."""
+        H = self.H if horizon is None else horizon
+        qp = self._qps.get((H, terms))
         if qp is None:
-            qp = self._qps[terms] = SparseQP(self.n, self.H, self.dt, self.Q, self.R, self.u_max, self._lower, self._upper, terms)
+            qp = self._qps[(H, terms)] = SparseQP(self.n, H, self.dt, self.Q, self.R, self.u_max, self._lower, self._upper, terms)
         return qp
 
     def _fallback(self, phi: float, g: np.ndarray, rho: float) -> np.ndarray:

@@ -3,7 +3,7 @@
 - ``FieldValidity``: the learned field at a margin (what our planners search with): a state is valid when
   it is inside the joint limits and ``phi(q) >= margin``, asked with the truncation just above the
   margin (docs/query.md, "Truncation"), so points farther than that cost only their bound. A motion
-  takes one or two field calls (``motion``): states ``COARSE`` apart certify their neighbourhoods where
+  takes a few field calls (``motion``): states ``COARSE`` apart certify their neighbourhoods where
   the field is ``>= margin + COARSE / 2`` (the true field is 1-Lipschitz in q), and only the rest is
   sampled at ``resolution`` (0.02 rad, twice the default margin: between two valid samples, where the
   field is right, ``phi >= margin - resolution / 2 >= 0``).
@@ -72,7 +72,8 @@ class FieldValidity:
         return ok
 
     def motion(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """Two field calls at most: states ``COARSE`` rad apart, truncated at ``margin + COARSE / 2``; a
+        """Three field calls at most: states ``COARSE`` rad apart (every ``PROBE_STRIDE``-th first, the
+        others if those are valid: ``_probe_order``), truncated at ``margin + COARSE / 2``; a
         state that reaches the truncation shows (1-Lipschitz) its neighbourhood out to the next coarse
         states valid. Only the coarse intervals next to a state below it are sampled at
         ``resolution`` in a second call, and any state below the margin ends the check."""
@@ -81,9 +82,11 @@ class FieldValidity:
         if not inside.all():
             return False
         cap = self.margin + 0.5 * COARSE
-        d = self.clearance(coarse, cap=cap + CAP_ABOVE)
-        if np.any(d < self.margin):
-            return False
+        d = np.empty(len(coarse))
+        for part in _probe_order(len(coarse)):
+            d[part] = self.clearance(coarse[part], cap=cap + CAP_ABOVE)
+            if np.any(d[part] < self.margin):
+                return False
         near = d < cap
         open_interval = near[:-1] | near[1:]  # interval k: coarse states k, k + 1
         if not open_interval.any():
@@ -129,3 +132,18 @@ class ExactValidity:
             return True
         states, _ = densify(w, self.resolution)
         return bool(self.states(states[1:]).all())
+
+
+PROBE_STRIDE = 4  # coarse states: the first call of a long motion check asks every 4th (0.4 rad apart)
+PROBE_FROM = 8  # coarse states: shorter motions are asked in one call
+
+
+def _probe_order(n: int) -> list[np.ndarray]:
+    """The coarse states of a motion check in one call or two: most of the motions a tree search asks
+    for are invalid (84 % on planar2's problems) and an obstacle's region in C-space is rarely narrower
+    than ``PROBE_STRIDE * COARSE``, so a first call on every ``PROBE_STRIDE``-th state ends most invalid
+    checks at a quarter of the network rows; a valid motion pays one more call."""
+    if n < PROBE_FROM:
+        return [np.arange(n)]
+    first = np.arange(PROBE_STRIDE // 2, n, PROBE_STRIDE)
+    return [first, np.setdiff1d(np.arange(n), first)]

@@ -116,3 +116,45 @@ def test_setting_is_typed(fields):
         comp.reach_filter = 1
     assert comp.reach_filter is True
     assert SELF == -1  # the sentinel's index reads as the self term's
+
+
+@pytest.mark.parametrize("robot", ["panda", "planar2"])
+def test_grid_twin_keeps_the_full_pass_points(fields, robot):
+    """``candidates_grid_nb`` (the cloud's grid) and ``candidates_nb`` (a pass over the whole cloud) give
+    the same runs and the same kept indices, in the same order, on edges near a real cloud, on a cloud
+    with points outside the workspace and colliding everywhere, and at a wide truncation."""
+    from cssdf.field.rules.reach import SLACK, SPREAD, candidates_grid_nb, candidates_nb
+
+    comp, _ = fields[robot]
+    rf = ReachFilter(comp)
+    if robot == "panda":
+        cloud = Scene.benchmark("bookshelf_small").point_cloud(0.02).astype(np.float32)
+        root = comp.robot.spheres(comp.robot.home[None].float())[0, 0, :3].numpy()[None]
+        hi = comp.point_classes.p_upper.numpy()[None]
+        cloud = np.ascontiguousarray(np.concatenate([cloud[::2], root, hi + 0.5, cloud[1::2]]), dtype=np.float32)
+    else:
+        ang = np.linspace(0, 2 * np.pi, 300)
+        cloud = np.concatenate([np.stack([c[0] + c[2] * np.cos(ang), c[1] + c[2] * np.sin(ang)], 1)
+                                for c in ((2.5, 1.0, 0.6), (-1.5, 3.0, 0.8), (0.0, -3.5, 1.0), (0.05, 0.0, 0.01))]).astype(np.float32)
+    compared = 0
+    for limit in (0.06, 0.5):
+        for q in _edge_batches(comp.robot, cloud, seed=7):
+            q32 = np.ascontiguousarray(q.float().numpy())
+            a = candidates_nb(q32, cloud, rf.kin, rf.culling, rf.classes, np.float32(limit), np.float32(SPREAD), np.float32(SLACK))
+            b = candidates_grid_nb(q32, cloud, rf.kin, rf.culling, np.float32(limit), np.float32(SPREAD), np.float32(SLACK), *rf.grid(cloud))
+            for x, y in zip(a, b):
+                np.testing.assert_array_equal(x, y)
+            compared += len(a[2])
+    assert compared > 0
+
+
+def test_grid_follows_the_cloud_by_value(fields):
+    """A caller that refills its array between calls gets the new cloud's grid, not the old one's."""
+    comp, _ = fields["panda"]
+    rf = ReachFilter(comp)
+    cloud = Scene.benchmark("bookshelf_small").point_cloud(0.02).astype(np.float32)
+    g1 = rf.grid(cloud)
+    assert rf.grid(cloud.copy()) is g1  # same values: reused
+    cloud[:] = cloud[::-1]
+    g2 = rf.grid(cloud)
+    assert g2 is not g1 and not np.array_equal(g2.order, g1.order)
