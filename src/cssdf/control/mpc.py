@@ -202,36 +202,30 @@ class SafeMPC:
         hard = None if far[near, 0] else near
         t1 = time.perf_counter()
         res = self._qp_for(len(phi)).solve(q, ref, g, rhs, u_prev.ravel(), hard, c)
-        solve_s = time.perf_counter() - t1
         status = str(res.info.status)
         info = self.last_info
-        if not _solved(res) and H > 1:  # the k = 0 rows alone: the H = 1 controller's QP, small and well posed
-            one = self._qp_for(len(phi), 1).solve(q, ref[:1], g[:, :1], rhs[:, :1], None, hard, c[:, :1])
-            solve_s = time.perf_counter() - t1
-            if _solved(one):
-                u = np.clip(one.x[:n], -self.u_max, self.u_max)
-                info.fallbacks += 1
-                info.status, self._u_prev = f"one-step ({status})", None
-                info.active = [0] if np.any(~far[:, 0] & (g[:, 0] @ u - rhs[:, 0] < 1e-4)) else []
-                return self._finish(u, info, solve_s, query_s, phi, rho, near, lead0, terms)
-        if not _solved(res):
-            u = self._fallback(phi[near, 0], g[near, 0], rho[near])
-            info.fallbacks += 1
-            status = f"fallback ({status})"
-            self._u_prev = None
-        else:
+        if _solved(res):
             sol = res.x[: H * n].reshape(H, n)
             u = np.clip(sol[0], -self.u_max, self.u_max)
             self._u_prev = sol
             x = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(sol[:-1], 0)])  # x_0..x_{H-1}
             lhs = np.einsum("tkn,kn->tk", g, sol) + c * np.einsum("tkn,kn->tk", g, np.concatenate([np.zeros((1, n)), x[1:]]))
             info.active = [int(k) for k in np.flatnonzero((~far & (lhs - rhs < 1e-4)).any(0))]
-        info.status = status
-        return self._finish(u, info, solve_s, query_s, phi, rho, near, lead0, terms)
-
-    def _finish(self, u, info: MPCInfo, solve_s, query_s, phi, rho, near, lead0, terms) -> np.ndarray:
+        else:
+            info.fallbacks += 1
+            self._u_prev = None
+            # H > 1: the k = 0 rows alone, the H = 1 controller's QP (small and well posed); then the minimum-norm velocity
+            one = self._qp_for(len(phi), 1).solve(q, ref[:1], g[:, :1], rhs[:, :1], None, hard, c[:, :1]) if H > 1 else None
+            if one is not None and _solved(one):
+                u = np.clip(one.x[:n], -self.u_max, self.u_max)
+                status = f"one-step ({status})"
+                info.active = [0] if np.any(~far[:, 0] & (g[:, 0] @ u - rhs[:, 0] < 1e-4)) else []
+            else:
+                u = self._fallback(phi[near, 0], g[near, 0], rho[near])
+                status = f"fallback ({status})"
+        solve_s = time.perf_counter() - t1
         phi_now = float(phi[near, 0]) if lead0.size else self.max_distance  # every term beyond the truncation
-        info.solve_s, info.query_s, info.phi, info.rho = solve_s, query_s, phi_now, float(rho[near])
+        info.status, info.solve_s, info.query_s, info.phi, info.rho = status, solve_s, query_s, phi_now, float(rho[near])
         info.index, info.cloud = int(terms.index[near, 0]), near - 1
         info.steps += 1
         return u
