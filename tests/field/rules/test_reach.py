@@ -141,7 +141,7 @@ def test_grid_twin_keeps_the_full_pass_points(fields, robot):
         for q in _edge_batches(comp.robot, cloud, seed=7):
             q32 = np.ascontiguousarray(q.float().numpy())
             a = candidates_nb(q32, cloud, rf.kin, rf.culling, rf.classes, np.float32(limit), np.float32(SPREAD), np.float32(SLACK))
-            b = candidates_grid_nb(q32, cloud, rf.kin, rf.culling, np.float32(limit), np.float32(SPREAD), np.float32(SLACK), *rf.grid(cloud))
+            b = candidates_grid_nb(q32, cloud, rf.kin, rf.culling, np.float32(limit), np.float32(SPREAD), np.float32(SLACK), rf.grid(cloud))
             for x, y in zip(a, b):
                 np.testing.assert_array_equal(x, y)
             compared += len(a[2])

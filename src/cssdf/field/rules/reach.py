@@ -159,9 +159,10 @@ def candidates_nb(q, pts, kin, cull, classes, limit, spread, slack):  # pragma: 
 
 
 @njit(cache=True)
-def candidates_grid_nb(q, pts, kin, cull, limit, spread, slack, origin, inv_cell, dims, start, order, always):  # pragma: no cover
+def candidates_grid_nb(q, pts, kin, cull, limit, spread, slack, grid):  # pragma: no cover
     """``candidates_nb``'s arrays, visiting only the cells of the cloud's grid (rules/cloud_grid.py)
-    that each link's ball can touch."""
+    that each link's ball can touch (``grid`` a ``CloudGrid`` of ``pts``)."""
+    origin, inv_cell, dims, start, order = grid.origin, grid.inv_cell, grid.dims, grid.start, grid.order
     N = pts.shape[0]
     G, S = cull.group_radius.shape[0], cull.moving.shape[0]
     cm = _moving_centres(q, kin, cull.moving)
@@ -178,7 +179,7 @@ def candidates_grid_nb(q, pts, kin, cull, limit, spread, slack, origin, inv_cell
         b0 = starts[c]
         gc = _run_reach(cm, b0, starts[c + 1], cull, limit, slack, reach, g_reach)
         n0 = n
-        for i in always:
+        for i in grid.always:
             stamp[i] = c + 1
             idx = _append(idx, n, i)
             n += 1
@@ -241,7 +242,7 @@ class ReachFilter:
 
     def select(self, q: np.ndarray, pts: np.ndarray, limit: float) -> "Reached | None":
         starts, ptr, idx = candidates_grid_nb(q, pts, self.kin, self.culling, np.float32(limit), np.float32(SPREAD), np.float32(SLACK),
-                                              *self.grid(pts))
+                                              self.grid(pts))
         counts = np.diff(ptr)
         if counts.max(initial=0) >= pts.shape[0]:
             return None
