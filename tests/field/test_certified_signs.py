@@ -9,6 +9,7 @@ import torch
 
 from cssdf.field.rules.culling import GAP_TOL
 from cssdf.field.rules.escape import Escape
+from cssdf.groundtruth._drivers import EVERYWHERE
 from cssdf.groundtruth.oracle import Oracle
 from tests.field.helpers import central_differences, near_spheres
 
@@ -101,7 +102,9 @@ def test_self_interval_contains_the_exact_self_term(fields, name):
     assert (np.sign(d[decided]) == np.where(hi[decided] < 0, -1, 1)).all()
 
 
-def test_point_upper_bound_contains_the_exact_term(fields):
+def test_point_bounds_contain_the_exact_term(fields):
+    """UB (a sphere holds p) and LB (with each sphere's speed at q, rules/culling.py) against the exact
+    oracle's d_c at the same pairs."""
     field = fields["panda"][1]
     robot = field.robot
     gen = torch.Generator().manual_seed(1)
@@ -109,14 +112,18 @@ def test_point_upper_bound_contains_the_exact_term(fields):
     p = _near_surfaces(robot, q, gen)
     centres = robot.spheres_3d(q)[..., :3]
     rows = torch.arange(len(q))
-    lb, ub = field.bounds.fine(centres, p[:, None, :], rows, torch.zeros_like(rows))
-    inside = ub < 0
-    assert inside.sum() >= 60
-    d_c, _, _ = Oracle(robot).point_distance(q[inside].double().numpy(), p[inside].double().numpy())
+    speed = field.bounds.speeds(robot.sphere_jacobian(q)[:, field.bounds.moving])
+    lb, ub = field.bounds.fine(centres, p[:, None, :], rows, torch.zeros_like(rows), speed)
+    inside, outside = ub < 0, lb > 0
+    assert inside.sum() >= 60 and outside.sum() >= 40 and (lb[inside] == 0).all()
+    asked = inside | outside
+    d_c, _, status = Oracle(robot).point_distance(q[asked].double().numpy(), p[asked].double().numpy())
     known = ~np.isnan(d_c)  # NaN: no free configuration verified (points near the shoulder axis)
     assert known.mean() >= 0.9
-    assert (d_c[known] <= ub[inside].double().numpy()[known] + 1e-6).all()
-    assert (lb[inside] == 0).all()
+    known &= status != EVERYWHERE  # inside a base-fixed sphere: the point classes decide it, not the bounds
+    up, low = inside[asked].numpy() & known, outside[asked].numpy() & known
+    assert (d_c[up] <= ub[asked].double().numpy()[up] + 1e-6).all()
+    assert (d_c[low] >= lb[asked].double().numpy()[low] - 1e-6).all() and low.sum() >= 36
 
 
 @pytest.mark.parametrize("name", ["panda", "planar2"])

@@ -44,7 +44,8 @@ def test_bound_decided_gradient_matches_torch():
     pts = _near_spheres(comp.robot, q, gen)[:, None, :]
     a, b = comp.query(q, pts), ref.query(q, pts)
     rows = torch.arange(len(q))
-    lb, _ = ref.bounds.fine(ref.robot.spheres_3d(q)[..., :3], pts, rows, torch.zeros_like(rows))
+    speed = ref.bounds.speeds(ref.robot.sphere_jacobian(q)[:, ref.bounds.moving])
+    lb, _ = ref.bounds.fine(ref.robot.spheres_3d(q)[..., :3], pts, rows, torch.zeros_like(rows), speed)
     lifted = (b.index >= 0) & (lb > 0) & ((b.distance - lb).abs() < 1e-6)  # the lower bound is the value
     assert lifted.sum() >= 20  # the case exists in this sample
     _agree(a, b)

@@ -5,7 +5,7 @@
 Inputs: the obstacle-decided Panda configurations of ``cssdf.bench.near_obstacles`` (shipped field,
 bookshelf cloud at 5 mm, a 1e4-point subsample). A point must be evaluated when its certified lower
 bound is at most the answer ``u``; the table counts such points per configuration for:
-1. the field's bound: ``min_s gap_s / lip_s`` with the global speed bound ``lip_s`` (groundtruth/bounds.py);
+1. the global bound (the field's until it took each sphere's speed at q, docs/query.md): ``min_s gap_s / lip_s`` with the global speed bound ``lip_s`` (groundtruth/bounds.py);
 2. the speed at q alone, ``gap_s / |J_s(q)|_2``: not certified (the speed grows away from q), the most any
    configuration-dependent speed bound could dismiss;
 3. a certified local bound: along a unit-speed C-space segment the sphere's speed is at most
@@ -156,7 +156,7 @@ def run() -> str:
         "A tighter bound of the true distance culls only if the field also clamps the network with it (rule 3 of docs/query.md): it then changes "
         "answers, though only toward the truth, where the network lies below a certified bound. The network's own bound would change none.", "",
         "Points per configuration that a bound cannot dismiss (bound <= the answer), mean over the configurations:", "",
-        "| clearance (rad) | configs | field's bound (global lip) | speed at q only (not certified) | certified local bound | certified box bound "
+        "| clearance (rad) | configs | global lip bound | speed at q only (not certified) | certified local bound | certified box bound "
         "| largest speed found over the ball (not certified) |",
         "|---|---|---|---|---|---|---|",
         *rows, "",

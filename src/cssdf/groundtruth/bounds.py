@@ -8,6 +8,15 @@ the sphere's body plus the sphere's local offset. Hence ``|grad h_s| <= |J_s|_F 
 change their distance (``d|c_i - c_j|/dq_k = n . (a_k x n) |c_i - c_j| = 0``), so only joints moving
 exactly one of the two count, each with that sphere's ``rho``. These bounds prune the oracle's search and the query
 engine's point culling.
+
+The speed at a configuration grows at most linearly away from it (``growth``). For a revolute joint k the
+Jacobian column ``a_k x (c_s - o_k)`` has the length ``d_k``, the centre's distance from joint k's axis.
+Joints upstream of k and k itself move that axis and the centre rigidly together (``d_k`` unchanged);
+a joint j downstream of k moves the centre relative to the axis at most ``rho[s, j]`` per radian, so
+along a unit-speed C-space path ``|d d_k / dt| <= L_k = sqrt(sum_{j downstream of k} rho[s, j]^2)``
+(Cauchy-Schwarz); a prismatic column has length 1 always (``L_k = 0``). By Minkowski's inequality
+``|J_s(q(t))|_F <= |J_s(q(0))|_F + t * growth[s]`` with ``growth[s] = sqrt(sum_k L_k^2)``: a sphere whose
+speed at q is ``A`` moves at most ``A r + growth r^2 / 2`` over ``r`` rad (field/rules/culling.py).
 """
 
 from __future__ import annotations
@@ -27,6 +36,7 @@ class KinematicBounds:
     reach: np.ndarray  # (S,): max distance of the centre from the root joint's origin
     root: np.ndarray  # (3,): origin of the root joint (fixed in the base frame)
     pair_lip: np.ndarray  # (P,)
+    growth: np.ndarray  # (S,): m/rad^2, how fast sphere s's speed bound |J_s|_F can grow along a unit-speed path
 
 
 def kinematic_bounds(robot: Robot) -> KinematicBounds:
@@ -67,4 +77,18 @@ def kinematic_bounds(robot: Robot) -> KinematicBounds:
     for n, (i, j) in enumerate(pairs):
         only = moves[i] ^ moves[j]  # joints moving both leave the distance unchanged
         pair_lip[n] = np.sqrt(((rho[i] + rho[j])[only] ** 2).sum())
-    return KinematicBounds(rho=rho, lip=np.maximum(lip, 1e-9), reach=reach, root=chain.joints[root].T_parent_joint[:3, 3].copy(), pair_lip=np.maximum(pair_lip, 1e-9))
+    return KinematicBounds(rho=rho, lip=np.maximum(lip, 1e-9), reach=reach, root=chain.joints[root].T_parent_joint[:3, 3].copy(),
+                           pair_lip=np.maximum(pair_lip, 1e-9), growth=_growth(chain, rho, moves))
+
+
+def _growth(chain, rho: np.ndarray, moves: np.ndarray) -> np.ndarray:
+    """``(S,)``: the module doc's ``growth[s] = sqrt(sum_k L_k^2)`` over the revolute joints k moving s."""
+    anc = chain.ancestors()  # anc[j, k]: joint k moves joint j's body
+    revolute = np.array([j.kind != "prismatic" for j in chain.joints])
+    J = chain.dof
+    below = anc & ~np.eye(J, dtype=bool)  # below[j, k]: j is downstream of k
+    out = np.zeros(len(rho))
+    for s in range(len(rho)):
+        L2 = [(rho[s, below[:, k] & moves[s]] ** 2).sum() for k in range(J) if moves[s, k] and revolute[k]]
+        out[s] = np.sqrt(sum(L2))
+    return out

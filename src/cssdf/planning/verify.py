@@ -4,9 +4,11 @@ A path is the straight-line interpolation between consecutive waypoints ``(K, do
 either of which shows a segment free (docs/planning.md):
 
 - **certified** (``certified_segments``): on the conservative sphere model, a segment of length L whose
-  end configurations are inside the limits and whose sphere clearances at its two ends sum to more than
-  the motion bound (``g_a + g_b > lip_s L`` per moving sphere and obstacle, ``> pair_lip_k L`` per
-  checked sphere pair) cannot collide anywhere along it: no sampling, the whole segment;
+  end configurations are inside the limits and whose ends are each far enough in joint motion from
+  touching (per moving sphere and obstacle, ``lower_a(g_a) + lower_b(g_b) > L``: the motion each end
+  needs to close its clearance, rules/culling.py's bound with the sphere's speed at that end; ``g_a +
+  g_b > pair_lip_k L`` per checked sphere pair) cannot collide anywhere along it: no sampling, the
+  whole segment;
 - **sampled** (``verify_path`` on the segments the certificate leaves): states at ``resolution`` rad or
   finer, each inside the joint limits, free of self-collision and free of the obstacles by the exact
   checker (the scene's primitives when a scene is given, else the cloud against the robot's meshes),
@@ -25,6 +27,7 @@ import torch
 
 from .._arrays import as_configurations, as_points
 from ..errors import InvalidInputError, ShapeError
+from ..field.rules.culling import CullingBounds
 from ..groundtruth.bounds import kinematic_bounds
 
 DEFAULT_RESOLUTION = 0.01  # rad between checked states
@@ -118,19 +121,24 @@ def certified_segments(robot, waypoints: np.ndarray, scene=None, points: np.ndar
         ok &= ((g[1:] + g[:-1]) > pair_lip * L[:, None]).all(1).numpy()
     checked = (robot.sphere_body >= 0) if not fixed_links else torch.ones(robot.num_spheres, dtype=torch.bool)
     s_idx = checked.nonzero()[:, 0]
-    lip = torch.as_tensor(kb.lip, dtype=torch.float64)[s_idx]  # base-fixed spheres do not move: lip 1e-9
+    inv_lip = 1.0 / torch.as_tensor(kb.lip, dtype=torch.float64)[s_idx]  # base-fixed spheres do not move: lip 1e-9
+    growth = torch.as_tensor(kb.growth, dtype=torch.float64)[s_idx]
     cloud = None if points is None or not len(points) else torch.as_tensor(points, dtype=torch.float64)
+    if scene is None and cloud is None:
+        return ok
+    speed = CullingBounds.speeds(robot.sphere_jacobian(w)[:, s_idx])  # (K, S'): each sphere's speed at each waypoint
     for a in range(0, K - 1, chunk):  # segments a .. b-1 use waypoints a .. b
         b = min(K - 1, a + chunk)
         c = centres[a : b + 1, s_idx]  # (m + 1, S', dim)
+        A = speed[a : b + 1]
         if scene is not None:
             gap = torch.as_tensor(scene.sdf(c.reshape(-1, dim).numpy())).reshape(c.shape[:2]) - radius[s_idx] - PROTRUSION
-            free = (gap[1:] + gap[:-1]) > lip * L[a:b, None]
-            ok[a:b] &= free.all(1).numpy()
-        elif cloud is not None:
+            need = CullingBounds.lower(gap, inv_lip, A, growth)  # (m + 1, S'): joint motion to close each gap
+            ok[a:b] &= ((need[1:] + need[:-1]) > L[a:b, None]).all(1).numpy()
+        else:
             gap = torch.cdist(c.reshape(-1, dim), cloud).reshape(*c.shape[:2], -1) - (radius[s_idx] + PROTRUSION)[:, None]  # (m + 1, S', N)
-            free = (gap[1:] + gap[:-1]) > lip[:, None] * L[a:b, None, None]
-            ok[a:b] &= free.all(2).all(1).numpy()
+            need = CullingBounds.lower(gap, inv_lip[:, None], A[..., None], growth[:, None])
+            ok[a:b] &= ((need[1:] + need[:-1]) > L[a:b, None, None]).all(2).all(1).numpy()
     return ok
 
 

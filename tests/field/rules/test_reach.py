@@ -102,7 +102,9 @@ def test_filter_keeps_what_the_bounds_need(fields):
         assert reached is not None and reached.runs >= 1
         c = robot.spheres(q.double())[:, comp.bounds.moving]  # (B, S_m, 4)
         gap = torch.cdist(torch.as_tensor(cloud, dtype=torch.float64)[None].expand(len(q), -1, -1), c[..., :3]) - c[..., 3][:, None, :]
-        lb = (gap.clamp_min(0) * comp.bounds.inv_lip.double()).amin(-1)  # (B, N)
+        bounds = comp.bounds
+        speed = bounds.speeds(robot.sphere_jacobian(q.double())[:, bounds.moving])  # (B, S_m)
+        lb = bounds.lower(gap, bounds.inv_lip.double(), speed[:, None, :], bounds.growth.double()).amin(-1)  # (B, N): the engines' LB
         for b in range(len(q)):
             need = set(np.flatnonzero(lb[b].numpy() <= 0.1 - 1e-4).tolist())
             kept = set(reached.index[b][reached.index[b] >= 0].tolist())

@@ -33,7 +33,8 @@ from numba import njit
 from ...robots._fk_kernels import centre, fk_of, jacobians
 from ..network import CHUNK, NetBuffers, encode, evaluate_rows, row_gradient
 from ..rules.composite import FAR, SELF, eq4_nb, rule_nb
-from ..rules.culling import bound_nb, centres64_nb, fine_gradient_nb, fine_nb, link_centres_nb, moving_rows_nb
+from ..rules.culling import (bound_nb, centres64_nb, fine_gradient_nb, fine_nb, group_speeds_nb, link_centres_nb, lower_gradient_nb,
+                             moving_rows_nb, speeds_nb)
 from ..rules.escape import escape_one, escaped, keep_extremes
 from ..rules.first_order import depth_gradient, depth_ratio, estimate_gradient_nb, estimate_nb, mix_nb, weight_nb
 from ..rules.point_classes import EVALUATE, EVERYWHERE, OUTSIDE, classify_nb
@@ -68,12 +69,13 @@ class QueryRules(NamedTuple):
 
 class Pose(NamedTuple):
     """One configuration's joint frames ``R (J, 3, 3)``, ``t (J, 3)``, every sphere's centre ``call (S,
-    3)`` and the moving spheres' ``cm (S_m, 3)``."""
+    3)``, the moving spheres' ``cm (S_m, 3)`` and their speed bounds ``speed (S_m,)`` (rules/culling.py)."""
 
     R: np.ndarray
     t: np.ndarray
     call: np.ndarray
     cm: np.ndarray
+    speed: np.ndarray
 
 
 class PairState(NamedTuple):
@@ -131,7 +133,9 @@ def _pose(q, kin, moving):  # pragma: no cover
     cm = np.empty((moving.shape[0], 3), dtype=np.float32)
     for k in range(moving.shape[0]):
         cm[k] = call[moving[k]]
-    return Pose(R, t, call, cm)
+    speed = np.empty(moving.shape[0], dtype=np.float32)
+    speeds_nb(cm, moving, kin, R, t, speed)
+    return Pose(R, t, call, cm, speed)
 
 
 @njit(cache=True, inline="always")
@@ -177,10 +181,12 @@ def _first_round(pts, st, todo, pose, cull, rules, rows, key):  # pragma: no cov
     N, dim = pts.shape[0], pts.shape[1]
     staged = rules.cull and todo > rules.first
     if staged:
-        gc = link_centres_nb(pose.cm, cull.group_of, cull.group_radius.shape[0])
+        G = cull.group_radius.shape[0]
+        gc = link_centres_nb(pose.cm, cull.group_of, G)
+        g_speed = group_speeds_nb(pose.speed, cull.group_of, G)
         for i in range(N):
             if st.cls[i] == EVALUATE:
-                key[i] = bound_nb(pts[i], gc[:, :dim], cull.group_radius, cull.group_inv_lip, cull.gap_tol)[0]
+                key[i] = bound_nb(pts[i], gc[:, :dim], cull.group_radius, cull.group_inv_lip, g_speed, cull.group_growth, cull.gap_tol)[0]
         n1 = _smallest(key, st.cls, rules.first, rows[1:])
     else:
         n1 = 0
@@ -195,7 +201,7 @@ def _first_round(pts, st, todo, pose, cull, rules, rows, key):  # pragma: no cov
     k = 0
     for r in range(1, n1 + 1):
         i = rows[r]
-        st.lb[i], _, st.ub[i], _ = fine_nb(pts[i], pose.cm[:, :dim], cull.radius, cull.inv_lip, cull.gap_tol)
+        st.lb[i], _, st.ub[i], _ = fine_nb(pts[i], pose.cm[:, :dim], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol)
         if st.lb[i] <= lim:
             k += 1
             rows[k] = i
@@ -249,7 +255,7 @@ def _first_values(st, d_s, margin, neg_cap):  # pragma: no cover
 
 
 @njit(cache=True, inline="always")
-def _round_two(pts, st, key, cm, cull, d_s, margin, max_distance, rows):  # pragma: no cover
+def _round_two(pts, st, key, pose, cull, d_s, margin, max_distance, rows):  # pragma: no cover
     """After the first round: settle or select every other evaluated point. Skipped: coarse or fine
     ``LB > min(max(u, 0), max_distance) + margin`` (then d_c > 0 and the value >= min(d_s, LB) > u, or
     the truncation's bound: rules/composite.py); the composite rule settles ``LB > d_s + margin``
@@ -270,7 +276,7 @@ def _round_two(pts, st, key, cm, cull, d_s, margin, max_distance, rows):  # prag
             continue
         if not (c <= thr or neg):
             continue
-        st.lb[i], _, st.ub[i], _ = fine_nb(pts[i], cm[:, :dim], cull.radius, cull.inv_lip, cull.gap_tol)
+        st.lb[i], _, st.ub[i], _ = fine_nb(pts[i], pose.cm[:, :dim], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol)
         if st.lb[i] > 0 and st.lb[i] > d_s + margin:
             vals[i] = d_s
         elif st.lb[i] <= thr or neg:
@@ -280,7 +286,7 @@ def _round_two(pts, st, key, cm, cull, d_s, margin, max_distance, rows):  # prag
 
 
 @njit(cache=True, inline="always")
-def _shell(q, pts, st, arrays, c64, d_s, margin, neg_cap):  # pragma: no cover
+def _shell(q, pts, st, arrays, c64, speed, d_s, margin, neg_cap):  # pragma: no cover
     """Evaluated pairs in the float32 shell (``LB = UB = 0``): bounds in float64 at the float32 inputs,
     no tolerance (``CullingBounds.refine``). Returns the moving spheres' float64 centres (empty if none
     was needed)."""
@@ -293,19 +299,19 @@ def _shell(q, pts, st, arrays, c64, d_s, margin, neg_cap):  # pragma: no cover
                 centres64_nb(q, arrays.kin64, c64)
             if c64m.shape[0] == 0:
                 c64m = moving_rows_nb(c64, cull.moving, dim)
-            st.lb[i], _, st.ub[i], _ = fine_nb(pts[i], c64m, cull.radius, cull.inv_lip, 0.0)
+            st.lb[i], _, st.ub[i], _ = fine_nb(pts[i], c64m, cull.radius, cull.inv_lip, speed, cull.growth, 0.0)
             st.refined[i] = True
             st.vals[i] = rule_nb(d_s, st.mixed[i], st.lb[i], st.ub[i], margin, neg_cap)
     return c64m
 
 
 @njit(cache=True, inline="always")
-def _bound_sphere(p, refined, c64m, cm, cull, upper):  # pragma: no cover
+def _bound_sphere(p, refined, c64m, pose, cull, upper):  # pragma: no cover
     """The sphere that gives the pair's LB (or UB with ``upper``), found as the bound was computed."""
     if refined:
-        _, k_lb, _, k_ub = fine_nb(p, c64m, cull.radius, cull.inv_lip, 0.0)
+        _, k_lb, _, k_ub = fine_nb(p, c64m, cull.radius, cull.inv_lip, pose.speed, cull.growth, 0.0)
     else:
-        _, k_lb, _, k_ub = fine_nb(p, cm[:, : p.shape[0]], cull.radius, cull.inv_lip, cull.gap_tol)
+        _, k_lb, _, k_ub = fine_nb(p, pose.cm[:, : p.shape[0]], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol)
     return k_ub if upper else k_lb
 
 
@@ -346,10 +352,11 @@ def _gradient(q, pts, dist, idx, st, sterm, pose, Jm, c64m, arrays, blend, esc, 
     if idx >= 0 and dist == neg_cap:  # a point colliding everywhere decides: no gradient
         g_out[:] = 0.0
     elif idx >= 0 and st.lb[idx] > 0 and st.lb[idx] > st.mixed[idx]:  # the lower bound decided
-        s = _bound_sphere(pts[idx], st.refined[idx], c64m, pose.cm, cull, False)
-        fine_gradient_nb(pts[idx], pose.cm, s, cull.inv_lip, cull.moving, arrays.kin, pose.R, pose.t, g_out)
+        s = _bound_sphere(pts[idx], st.refined[idx], c64m, pose, cull, False)
+        tol = np.float32(0.0) if st.refined[idx] else cull.gap_tol
+        lower_gradient_nb(pts[idx], pose.cm, s, cull.radius, cull.inv_lip, pose.speed, cull.growth, tol, cull.moving, arrays.kin, pose.R, pose.t, g_out)
     elif idx >= 0 and st.ub[idx] < 0 and st.ub[idx] < st.mixed[idx]:  # the upper bound decided
-        s = _bound_sphere(pts[idx], st.refined[idx], c64m, pose.cm, cull, True)
+        s = _bound_sphere(pts[idx], st.refined[idx], c64m, pose, cull, True)
         fine_gradient_nb(pts[idx], pose.cm, s, cull.inv_lip, cull.moving, arrays.kin, pose.R, pose.t, g_out)
     elif idx >= 0 and st.escaped[idx]:  # the escape estimate decided: the unit vector towards its free configuration
         if idx == ext.i[0] or idx == ext.i[1]:
@@ -400,7 +407,7 @@ def _query_one(q, pts, arrays, rules, blend, esc, g_out):  # pragma: no cover
     _estimate_rows(q, pts, rows, 1, n1 + 1, st, pose, Jm, arrays, blend, esc, ext, direction)
     _first_values(st, d_s, rules.margin, neg_cap)
     if staged:
-        n2 = _round_two(pts, st, key, pose.cm, cull, d_s, rules.margin, rules.max_distance, rows)
+        n2 = _round_two(pts, st, key, pose, cull, d_s, rules.margin, rules.max_distance, rows)
         if n2 > 0:
             m2 = _rows4(n2)
             if m2 > m1:
@@ -412,7 +419,7 @@ def _query_one(q, pts, arrays, rules, blend, esc, g_out):  # pragma: no cover
             for r in range(n2):
                 i = rows[r]
                 st.vals[i] = rule_nb(d_s, st.mixed[i], st.lb[i], st.ub[i], rules.margin, neg_cap)
-    c64m = _shell(q, pts, st, arrays, c64, d_s, rules.margin, neg_cap)
+    c64m = _shell(q, pts, st, arrays, c64, pose.speed, d_s, rules.margin, neg_cap)
     dist, idx = eq4_nb(st.vals, d_s)
     if dist >= rules.max_distance or dist == np.inf:  # certified >= max_distance; inf: no point can be met (rules/composite.py)
         g_out[:] = 0.0

@@ -72,6 +72,7 @@ class Context:
     fq: torch.Tensor  # (B, W) q part of the first layer
     fv: torch.Tensor  # (1, W) p part of the virtual point (the self term)
     centres: torch.Tensor  # (B, S, dim)
+    speed: torch.Tensor  # (B, S_moving): the moving spheres' speed bounds at q (rules/culling.py)
     points: torch.Tensor  # (1|B, N, dim)
     margin: float
     cap: float
@@ -171,7 +172,7 @@ def _evaluate(ctx: Context, vals: torch.Tensor, d_s: torch.Tensor, b, i, lb, ub)
     """Second-round pairs: rule 4 settles ``LB > d_s + margin`` without the network. Returns the number
     of network evaluations."""
     held = ub < 0
-    lb, ub = ctx.bounds.refine(ctx.q, ctx.points, b, i, lb, ub)
+    lb, ub = ctx.bounds.refine(ctx.q, ctx.points, b, i, lb, ub, ctx.speed)
     far = (lb > 0) & (lb > d_s[b] + ctx.margin)
     vals[b[far], i[far]] = d_s[b[far]]
     ev = ~far
@@ -189,16 +190,16 @@ def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, f
     outside/fixed (for the points rule 4 settles, the rule gives exactly the same value)."""
     B, N = ctx.fq.shape[0], ctx.points.shape[1]
     todo = ~(outside | fixed).expand(B, N)
-    coarse = ctx.bounds.coarse(ctx.centres, ctx.points) if cull and N > first else None
+    coarse = ctx.bounds.coarse(ctx.centres, ctx.points, ctx.speed) if cull and N > first else None
     if coarse is None:
         sel = todo
     else:  # the points of smallest bound first: they bound the answer from above
         key = torch.where(todo, coarse, torch.full_like(coarse, float("inf")))
         sel = torch.zeros_like(todo).scatter_(1, key.topk(first, dim=1, largest=False).indices, True) & todo
     b, i = sel.nonzero(as_tuple=True)
-    lb, ub = ctx.bounds.fine(ctx.centres, ctx.points, b, i)
+    lb, ub = ctx.bounds.fine(ctx.centres, ctx.points, b, i, ctx.speed)
     held = ub < 0  # beyond GAP_TOL: the escape's pairs
-    lb, ub = ctx.bounds.refine(ctx.q, ctx.points, b, i, lb, ub)  # the shell decided in float64
+    lb, ub = ctx.bounds.refine(ctx.q, ctx.points, b, i, lb, ub, ctx.speed)  # the shell decided in float64
     d_s, kept = first_pass(ctx, b, i, keep)
     vals = torch.where(outside, d_s[:, None], torch.full((B, N), float("inf"), device=d_s.device))
     # collides everywhere: d_c = -cap; eq. 3 then gives max(d_s, -cap) = d_s when d_s < 0
@@ -215,7 +216,7 @@ def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, f
     neg = d_s < 0  # self-collision: eq. 4 may take the max branch, nothing is skipped
     b, i = (todo & ~sel & ~far & ((coarse <= thr[:, None]) | neg[:, None])).nonzero(as_tuple=True)
     if b.numel():
-        lb, ub = ctx.bounds.fine(ctx.centres, ctx.points, b, i)
+        lb, ub = ctx.bounds.fine(ctx.centres, ctx.points, b, i, ctx.speed)
         keep2 = (lb <= thr[b]) | neg[b]
         n += _evaluate(ctx, vals, d_s, b[keep2], i[keep2], lb[keep2], ub[keep2]) if keep2.any() else 0
     return vals, d_s, n, kept
@@ -243,9 +244,11 @@ class TorchQuery:
         f = self.field
         robot = f.robot
         centres = robot.spheres_3d(q32)[..., : robot.workspace_dim]  # float32 in, float32 out
-        J = robot.sphere_jacobian(q32)[:, f.bounds.moving] if f.blend.on and pts.shape[1] else None
-        ctx = Context(net=f.net, bounds=f.bounds, fq=f.net.q_features(q32), fv=f.virtual_features(), centres=centres, points=pts,
-                      margin=f.margin, cap=f.cap, max_distance=max_distance, self_interval=f.self_bounds.interval(q32, centres), blend=f.blend, jacobians=J,
+        J = robot.sphere_jacobian(q32)[:, f.bounds.moving]
+        ctx = Context(net=f.net, bounds=f.bounds, fq=f.net.q_features(q32), fv=f.virtual_features(), centres=centres,
+                      speed=f.bounds.speeds(J), points=pts,
+                      margin=f.margin, cap=f.cap, max_distance=max_distance, self_interval=f.self_bounds.interval(q32, centres), blend=f.blend,
+                      jacobians=J if f.blend.on and pts.shape[1] else None,
                       q=q32, escape=f.escape, solver=f.solver, self_term=self_term)
         outside, everywhere = f.point_classes.masks(pts)
         return ctx, outside, everywhere
@@ -322,8 +325,8 @@ class TorchQuery:
             if found.any():
                 raw[rows[found]], g[rows[found]] = m[found].to(raw), direction.to(g)
         ar, zero = torch.arange(len(rows), device=p.device), torch.zeros(len(rows), dtype=torch.long, device=p.device)
-        lb0, ub0 = f.bounds.fine(c, p[:, None], ar, zero)
-        lb, ub = f.bounds.refine(q32[rows], p[:, None], ar, zero, lb0, ub0)
+        lb0, ub0 = f.bounds.fine(c, p[:, None], ar, zero, ctx.speed[rows])
+        lb, ub = f.bounds.refine(q32[rows], p[:, None], ar, zero, lb0, ub0, ctx.speed[rows])
         shell = (lb0 == 0) & (ub0 == 0)  # the bound came from the float64 shell test (CullingBounds.refine)
         lifted = (lb > 0) & (lb > m)
         for sel, upper in ((lifted, False), ((ub < 0) & (ub < m) & ~lifted, True)):

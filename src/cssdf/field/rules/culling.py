@@ -2,7 +2,13 @@
 
 Sphere s moves at most ``lip[s]`` metres per radian of joint motion (``groundtruth.bounds``: only the
 joints upstream of its link count). To touch p it must close its gap ``|p - c_s(q)| - r_s``, so
-``d_c(p, q) >= LB(p, q) = min_s max(gap_s, 0) / lip[s]`` over the moving spheres. Base-fixed spheres
+``d_c(p, q) >= gap_s / lip[s]``. Near q the sphere is slower than that: its speed at q is ``A_s =
+|J_s(q)|_F`` (the centre's distances from the joint axes) and along a unit-speed path it grows by at
+most ``growth[s]`` per radian (groundtruth.bounds), so over ``r`` rad it moves at most ``A_s r + growth_s
+r^2 / 2``, and closing the gap needs ``r >= 2 gap / (A_s + sqrt(A_s^2 + 2 growth_s gap))``. The bound
+is the larger of the two, ``LB(p, q) = min_s lower(gap_s)`` over the moving spheres (``lower_nb``);
+measured on Panda MPC and planning states 2-3x fewer points fall below the answer than with
+``lip`` alone. ``A_s`` is raised by ``SPEED_ROUNDOFF`` so that float32 columns cannot understate it. Base-fixed spheres
 never move: a point inside one collides in every configuration, a point outside it is never touched
 by it. The bound is exact geometry (no network), so culling with it is certified up to the network's
 own error (the margin). Gaps below ``GAP_TOL`` (0.01 mm) count as zero, so float32 round-off can never
@@ -28,7 +34,7 @@ from numba import njit
 
 from ..._arrays import contiguous_f32
 from ...groundtruth.bounds import kinematic_bounds
-from ...robots._fk_kernels import centre, column, fk_of
+from ...robots._fk_kernels import axis_world, centre, column, fk_of
 from .first_order import unit_towards
 
 
@@ -37,19 +43,23 @@ from .first_order import unit_towards
 # planar2 over 2e4 configurations (tests/field/test_certified_signs.py keeps it below GAP_TOL / 10).
 GAP_TOL = 1e-5
 FIRST_ROUND = 16  # points of smallest coarse bound evaluated first (both engines)
+# relative and absolute (m/rad) raise of the speed at q: float32 columns are within ~1e-6 of the exact ones
+SPEED_ROUNDOFF, SPEED_FLOOR = 1e-4, 1e-6
 
 
 class CullingArrays(NamedTuple):
     """The bounds as the compiled kernel reads them: the moving spheres' indices ``moving (S_m,)``,
-    ``radius`` and ``inv_lip (S_m,)``; ``group_of (S_m,)`` each one's link group, whose bounding sphere has
-    ``group_radius`` and ``group_inv_lip (G,)``; ``gap_tol``."""
+    ``radius``, ``inv_lip`` and ``growth (S_m,)``; ``group_of (S_m,)`` each one's link group, whose bounding
+    sphere has ``group_radius``, ``group_inv_lip`` and ``group_growth (G,)``; ``gap_tol``."""
 
     moving: np.ndarray
     radius: np.ndarray
     inv_lip: np.ndarray
+    growth: np.ndarray
     group_of: np.ndarray
     group_radius: np.ndarray
     group_inv_lip: np.ndarray
+    group_growth: np.ndarray
     gap_tol: np.float32
 
 
@@ -62,6 +72,7 @@ class CullingBounds:
         self.moving = torch.as_tensor(moving)
         self.radius = robot.sphere_radius.float()[self.moving]
         self.inv_lip = torch.as_tensor(1.0 / kb.lip[moving], dtype=torch.float32)
+        self.growth = torch.as_tensor(kb.growth[moving], dtype=torch.float32)
         self.dim = robot.workspace_dim
         centres = robot.spheres(robot.home[None].double().numpy())[0, moving, : self.dim]
         groups = [np.flatnonzero(body[moving] == b) for b in np.unique(body[moving])]
@@ -69,6 +80,7 @@ class CullingBounds:
         R = [max(np.linalg.norm(centres[g] - centres[g].mean(0), axis=1) + self.radius.numpy()[g]) for g in groups]
         self.group_radius = torch.tensor(R, dtype=torch.float32)
         self.group_inv_lip = torch.tensor([float(self.inv_lip[g].min()) for g in self.groups], dtype=torch.float32)
+        self.group_growth = torch.tensor([float(self.growth[g].max()) for g in self.groups], dtype=torch.float32)
         self._member = torch.zeros(len(groups), len(moving))
         for k, g in enumerate(groups):
             self._member[k, g] = 1.0 / len(g)  # group centre = mean of its (rigidly attached) centres
@@ -77,49 +89,72 @@ class CullingBounds:
         group_of = np.zeros(len(self.moving), dtype=np.int64)
         for k, members in enumerate(self.groups):
             group_of[members.cpu().numpy()] = k
-        return CullingArrays(self.moving.cpu().numpy().astype(np.int64), contiguous_f32(self.radius), contiguous_f32(self.inv_lip), group_of,
-                             contiguous_f32(self.group_radius), contiguous_f32(self.group_inv_lip), np.float32(GAP_TOL))
+        return CullingArrays(self.moving.cpu().numpy().astype(np.int64), contiguous_f32(self.radius), contiguous_f32(self.inv_lip),
+                             contiguous_f32(self.growth), group_of, contiguous_f32(self.group_radius), contiguous_f32(self.group_inv_lip),
+                             contiguous_f32(self.group_growth), np.float32(GAP_TOL))
 
     def to(self, device) -> "CullingBounds":
-        for k in ("moving", "radius", "inv_lip", "group_radius", "group_inv_lip", "_member"):
+        for k in ("moving", "radius", "inv_lip", "growth", "group_radius", "group_inv_lip", "group_growth", "_member"):
             setattr(self, k, getattr(self, k).to(device))
         self.groups = [g.to(device) for g in self.groups]
         return self
 
-    def coarse(self, centres: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-        """``centres (B, S, dim)`` (all spheres), ``points (1|B, N, dim)`` -> ``(B, N)``: the per-link
-        bound, <= the per-sphere one (valid, cheaper)."""
+    @staticmethod
+    def speeds(jacobian: torch.Tensor) -> torch.Tensor:
+        """``jacobian (B, S_m, dim, dof)`` of the moving spheres -> their speed bounds at q ``(B, S_m)``
+        (``|J_s|_F`` raised by the round-off allowance; ``speeds_nb``)."""
+        return torch.linalg.matrix_norm(jacobian) * (1 + SPEED_ROUNDOFF) + SPEED_FLOOR
+
+    def group_speeds(self, speed: torch.Tensor) -> torch.Tensor:
+        """``(B, S_m)`` -> each link's largest member speed ``(B, G)`` (``group_speeds_nb``)."""
+        return torch.stack([speed[:, g].amax(1) for g in self.groups], 1)
+
+    @staticmethod
+    def lower(gap: torch.Tensor, inv_lip: torch.Tensor, speed: torch.Tensor, growth: torch.Tensor) -> torch.Tensor:
+        """The joint motion a sphere needs to close ``gap`` (0 where ``gap <= 0``), broadcast: the larger of
+        ``gap / lip`` and ``2 gap / (A + sqrt(A^2 + 2 growth gap))`` (the module doc; ``lower_nb``)."""
+        g = gap.clamp_min(0.0)
+        local = 2 * g / (speed + torch.sqrt(speed * speed + 2 * growth * g))
+        return torch.maximum(g * inv_lip, local)
+
+    def coarse(self, centres: torch.Tensor, points: torch.Tensor, speed: torch.Tensor) -> torch.Tensor:
+        """``centres (B, S, dim)`` (all spheres), ``points (1|B, N, dim)``, the moving spheres' ``speed (B,
+        S_m)`` -> ``(B, N)``: the per-link bound, <= the per-sphere one (valid, cheaper)."""
         c = centres[:, self.moving]
         B, N = c.shape[0], points.shape[1]
         if N == 0:
             return c.new_zeros(B, 0)
         gc = self._member.to(c) @ c  # (B, G, dim)
-        lb = (torch.cdist(points, gc) - (self.group_radius + GAP_TOL)).clamp_min_(0.0).mul_(self.group_inv_lip).amin(-1)
+        gap = torch.cdist(points, gc) - (self.group_radius + GAP_TOL)
+        lb = self.lower(gap, self.group_inv_lip, self.group_speeds(speed)[:, None], self.group_growth).amin(-1)
         return lb.expand(B, N) if lb.shape[0] != B else lb
 
-    def fine(self, centres: torch.Tensor, points: torch.Tensor, b: torch.Tensor, i: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def fine(self, centres: torch.Tensor, points: torch.Tensor, b: torch.Tensor, i: torch.Tensor, speed: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The per-sphere bounds of the pairs ``(b, i)`` -> ``LB, UB (M,)``: ``d_c >= LB`` (> 0 when no
         sphere comes within GAP_TOL of p) and ``d_c <= UB`` (< 0 when a sphere holds p deeper than
-        GAP_TOL: escaping sphere s needs ``depth_s / lip_s`` of joint motion; 0 otherwise, no bound)."""
+        GAP_TOL: escaping sphere s needs ``depth_s / lip_s`` of joint motion; 0 otherwise, no bound).
+        ``speed (B, S_m)``: the moving spheres' speed bounds at each configuration (``speeds``)."""
         c = centres[:, self.moving]
         p = points[b if points.shape[0] > 1 else torch.zeros_like(b), i]  # (M, dim)
         dist = torch.linalg.vector_norm(p[:, None, :] - c[b], dim=-1)
-        lb = ((dist - (self.radius + GAP_TOL)).clamp_min_(0.0) * self.inv_lip).amin(-1)
+        lb = self.lower(dist - (self.radius + GAP_TOL), self.inv_lip, speed[b], self.growth).amin(-1)
         ub = ((dist - (self.radius - GAP_TOL)).clamp_max_(0.0) * self.inv_lip).amin(-1)
         return lb, ub
 
-    def refine(self, q: torch.Tensor, points: torch.Tensor, b: torch.Tensor, i: torch.Tensor, lb: torch.Tensor, ub: torch.Tensor):
+    def refine(self, q: torch.Tensor, points: torch.Tensor, b: torch.Tensor, i: torch.Tensor, lb: torch.Tensor, ub: torch.Tensor,
+               speed: torch.Tensor):
         """Inside the float32 shell (``LB = UB = 0``: a sphere within GAP_TOL of p, none holding it deeper)
-        the sphere model's answer is decided in float64 at the float32 inputs: ``LB = min_s gap_s / lip_s
+        the sphere model's answer is decided in float64 at the float32 inputs: ``LB = min_s lower(gap_s)
         > 0`` if every gap is positive, ``UB = min_s min(gap_s, 0) / lip_s < 0`` if one is negative (the
-        same bounds with no tolerance). ``q (B, dof)``; returns new ``lb, ub``."""
+        same bounds with no tolerance). ``q (B, dof)``, ``speed (B, S_m)``; returns new ``lb, ub``."""
         shell = ((lb == 0) & (ub == 0)).nonzero(as_tuple=True)[0]
         if shell.numel() == 0:
             return lb, ub
-        v = self._exact_gaps(q[b[shell]], points[b[shell] if points.shape[0] > 1 else torch.zeros_like(shell), i[shell]]) * self.inv_lip.double().to(q.device)
+        gap = self._exact_gaps(q[b[shell]], points[b[shell] if points.shape[0] > 1 else torch.zeros_like(shell), i[shell]])
+        inv = self.inv_lip.double().to(q.device)
         lb, ub = lb.clone(), ub.clone()
-        lb[shell] = v.clamp_min(0.0).amin(-1).to(lb)
-        ub[shell] = v.clamp_max(0.0).amin(-1).to(ub)
+        lb[shell] = self.lower(gap, inv, speed[b[shell]].double(), self.growth.double()).amin(-1).to(lb)
+        ub[shell] = (gap.clamp_max(0.0) * inv).amin(-1).to(ub)
         return lb, ub
 
     def _exact_gaps(self, q: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
@@ -129,50 +164,106 @@ class CullingBounds:
 
     def fine_gradient(self, robot, q: torch.Tensor, centres: torch.Tensor, p: torch.Tensor, upper: bool = False, exact=None) -> torch.Tensor:
         """``dLB/dq`` (or ``dUB/dq`` with ``upper``) ``(M, dof)`` of one pair per configuration (``q (M,
-        dof)``, its sphere ``centres (M, S, dim)``, ``p (M, dim)``), where the bound is not 0: ``-n^T
-        J_s / lip_s`` for the sphere s that gives it (n: unit vector c_s -> p; both bounds are
-        ``(|p - c_s| - r_s -+ tol) / lip_s`` at their sphere; ``exact (M,)``: rows whose bound ``refine``
-        gave, with no tolerance)."""
+        dof)``, its sphere ``centres (M, S, dim)``, ``p (M, dim)``), where the bound is not 0, at the sphere
+        s that gives it (n: unit vector c_s -> p). UB is ``(|p - c_s| - r_s + tol) / lip_s``: ``-n^T J_s /
+        lip_s``. LB is ``lower(gap_s)``, whose speed at q depends on q too: differentiated by autograd in
+        float64 (the reference for ``lower_gradient_nb``'s closed form). ``exact (M,)``: rows whose bound
+        ``refine`` gave, with no tolerance."""
+        if not upper:
+            return self._lower_gradient(robot, q, p, exact)
         J = robot.sphere_jacobian(q.double())[:, self.moving]  # (M, S', dim, dof)
         diff = p.double()[:, None, :] - centres[:, self.moving].double()
         dist = torch.linalg.vector_norm(diff, dim=-1)
-        s = ((dist - self.radius.double() + (GAP_TOL if upper else -GAP_TOL)) * self.inv_lip.double()).argmin(1)
+        s = ((dist - self.radius.double() + GAP_TOL) * self.inv_lip.double()).argmin(1)
         if exact is not None and exact.any():  # a bound refined in float64 (refine): its sphere, found the same way
             s[exact] = (self._exact_gaps(q[exact], p[exact]) * self.inv_lip.double()).argmin(1)
         rows = torch.arange(len(q))
         n = diff[rows, s] / dist[rows, s, None].clamp_min(1e-12)
         return (-(n[:, None, :] @ J[rows, s])[:, 0] * self.inv_lip.double()[s, None]).to(q.dtype)
 
+    def _lower_gradient(self, robot, q: torch.Tensor, p: torch.Tensor, exact) -> torch.Tensor:
+        tol = torch.full((len(q), 1), GAP_TOL, dtype=torch.float64, device=q.device)
+        if exact is not None:
+            tol[exact] = 0.0
+        q64 = q.detach().double().requires_grad_(True)
+        with torch.enable_grad():
+            c = robot._centres(q64)[:, self.moving, : self.dim]
+            speed = self.speeds(robot._sphere_jacobian(q64)[:, self.moving])
+            gap = torch.linalg.vector_norm(p.double()[:, None, :] - c, dim=-1) - self.radius.double() - tol
+            lbs = self.lower(gap, self.inv_lip.double(), speed, self.growth.double())  # (M, S_m)
+            v = lbs.gather(1, lbs.detach().argmin(1, keepdim=True))
+            (g,) = torch.autograd.grad(v.sum(), q64)
+        return g.to(q.dtype)
+
 
 # ------------------------------------------------------------------ the compiled twins (numba)
 @njit(cache=True, inline="always")
-def bound_nb(p, c, radius, inv_lip, gap_tol):  # pragma: no cover
-    """``min_k max(|p - c_k| - r_k - tol, 0) / lip_k`` over the spheres (or link spheres) ``c``, and
-    the k that gives it."""
+def lower_nb(gap, inv_lip, speed, growth):  # pragma: no cover
+    """``CullingBounds.lower`` for one sphere: the joint motion needed to close ``gap`` (0 if ``gap <= 0``)."""
+    if not gap > 0:
+        return gap * 0
+    local = (gap + gap) / (speed + np.sqrt(speed * speed + (growth + growth) * gap))
+    return max(gap * inv_lip, local)
+
+
+@njit(cache=True)
+def speeds_nb(cm, moving, kin, R, t, out):  # pragma: no cover
+    """``out (S_m,)``: each moving sphere's speed bound at q, ``|J_s|_F`` raised by the round-off
+    allowance (``CullingBounds.speeds``): the root sum of its Jacobian columns' squared lengths."""
+    J = R.shape[0]
+    aw = np.empty((J, 3), dtype=np.float32)  # the joint axes in the base frame, once
+    for j in range(J):
+        for a in range(3):
+            aw[j, a] = R[j, a, 0] * kin.axis[j, 0] + R[j, a, 1] * kin.axis[j, 1] + R[j, a, 2] * kin.axis[j, 2]
+    for s in range(cm.shape[0]):
+        acc = np.float32(0.0)
+        for j in range(J):
+            if not kin.moves[moving[s], j]:
+                continue
+            if kin.revolute[j]:
+                l0, l1, l2 = cm[s, 0] - t[j, 0], cm[s, 1] - t[j, 1], cm[s, 2] - t[j, 2]
+                c0, c1, c2 = aw[j, 1] * l2 - aw[j, 2] * l1, aw[j, 2] * l0 - aw[j, 0] * l2, aw[j, 0] * l1 - aw[j, 1] * l0
+                acc += c0 * c0 + c1 * c1 + c2 * c2
+            else:
+                acc += np.float32(1.0)
+        out[s] = np.sqrt(acc) * np.float32(1 + SPEED_ROUNDOFF) + np.float32(SPEED_FLOOR)
+
+
+@njit(cache=True)
+def group_speeds_nb(speed, group_of, n_groups):  # pragma: no cover
+    """Each link's largest member speed (``CullingBounds.group_speeds``)."""
+    out = np.zeros(n_groups, dtype=np.float32)
+    for k in range(speed.shape[0]):
+        out[group_of[k]] = max(out[group_of[k]], speed[k])
+    return out
+
+
+@njit(cache=True, inline="always")
+def bound_nb(p, c, radius, inv_lip, speed, growth, gap_tol):  # pragma: no cover
+    """``min_k lower(|p - c_k| - r_k - tol)`` over the spheres (or link spheres) ``c`` with their
+    ``inv_lip``, ``speed`` and ``growth``, and the k that gives it."""
     best, arg = np.float32(np.inf), 0
     for k in range(c.shape[0]):
         d2 = np.float32(0.0)
         for a in range(p.shape[0]):
             d2 += (p[a] - c[k, a]) ** 2
-        gap = np.sqrt(d2) - (radius[k] + gap_tol)
-        v = (gap if gap > 0 else np.float32(0.0)) * inv_lip[k]
+        v = lower_nb(np.sqrt(d2) - (radius[k] + gap_tol), inv_lip[k], speed[k], growth[k])
         if v < best:
             best, arg = v, k
     return best, arg
 
 
 @njit(cache=True)
-def fine_nb(p, c, radius, inv_lip, gap_tol):  # pragma: no cover
-    """The per-sphere ``LB = min_k max(|p - c_k| - (r_k + tol), 0) / lip_k`` and ``UB = min_k
-    min(|p - c_k| - (r_k - tol), 0) / lip_k`` (``CullingBounds.fine``), with the k of each."""
+def fine_nb(p, c, radius, inv_lip, speed, growth, gap_tol):  # pragma: no cover
+    """The per-sphere ``LB = min_k lower(|p - c_k| - (r_k + tol))`` and ``UB = min_k min(|p - c_k| -
+    (r_k - tol), 0) / lip_k`` (``CullingBounds.fine``), with the k of each."""
     lb, k_lb, ub, k_ub = np.float32(np.inf), 0, np.float32(0.0), 0
     for k in range(c.shape[0]):
         d2 = np.float32(0.0)
         for a in range(p.shape[0]):
             d2 += (p[a] - c[k, a]) ** 2
         dist = np.sqrt(d2)
-        gap = dist - (radius[k] + gap_tol)
-        v = (gap if gap > 0 else np.float32(0.0)) * inv_lip[k]
+        v = lower_nb(dist - (radius[k] + gap_tol), inv_lip[k], speed[k], growth[k])
         if v < lb:
             lb, k_lb = v, k
         gap = dist - (radius[k] - gap_tol)
@@ -214,6 +305,57 @@ def fine_gradient_nb(p, cm, s, inv_lip, moving, kin, R, t, g_out):  # pragma: no
         for a in range(dim):
             acc += n[a] * col[a]
         g_out[j] = -acc * inv_lip[s]
+
+
+@njit(cache=True)
+def lower_gradient_nb(p, cm, s, radius, inv_lip, speed, growth, gap_tol, moving, kin, R, t, g_out):  # pragma: no cover
+    """``dLB/dq`` where ``LB = lower(gap_s)`` decides (``CullingBounds._lower_gradient``). Where ``gap /
+    lip`` gives it, ``fine_gradient_nb``. Where the local term ``f = 2 gap / (A + S)``, ``S = sqrt(A^2 + 2
+    growth gap)``, does: ``df = (dgap - f dA) / S`` with ``dgap_j = -n . col_j`` and ``dA_j = (1 +
+    SPEED_ROUNDOFF) / |J_s| sum_k (a_k x r_k) . (a_k x col_j)`` over the revolute joints k upstream of j
+    (a joint downstream of k moves the centre relative to k's axis; upstream ones and k itself rotate
+    both together: groundtruth/bounds.py)."""
+    J = g_out.shape[0]
+    d2 = np.float32(0.0)
+    for a in range(p.shape[0]):
+        d2 += (p[a] - cm[s, a]) ** 2
+    gap = np.sqrt(d2) - (radius[s] + gap_tol)
+    A, B = speed[s], growth[s]
+    S = np.sqrt(A * A + (B + B) * gap)
+    f = (gap + gap) / (A + S)
+    if not f > gap * inv_lip[s]:
+        fine_gradient_nb(p, cm, s, inv_lip, moving, kin, R, t, g_out)
+        return
+    n = np.zeros(3, dtype=np.float32)
+    unit_towards(p, cm, s, n)
+    aw = np.empty((J, 3), dtype=np.float32)
+    w = np.zeros((J, 3), dtype=np.float32)  # a_k x (c - o_k), 0 where k is prismatic or does not move s
+    col = np.zeros((J, 3), dtype=np.float32)
+    a0 = np.float32(0.0)
+    for j in range(J):
+        axis_world(R, kin.axis, j, aw[j])
+        if not kin.moves[moving[s], j]:
+            continue
+        column(R, t, kin.axis, kin.revolute, j, cm[s], col[j])
+        a0 += col[j, 0] ** 2 + col[j, 1] ** 2 + col[j, 2] ** 2
+        if kin.revolute[j]:
+            w[j] = col[j]
+    a0 = np.sqrt(a0)
+    for j in range(J):
+        g_out[j] = 0.0
+        if not kin.moves[moving[s], j]:
+            continue
+        dgap = -(n[0] * col[j, 0] + n[1] * col[j, 1] + n[2] * col[j, 2])  # n is 0 beyond dim
+        dA = np.float32(0.0)
+        for k in range(J):
+            if k == j or not kin.ancestors[j, k] or not kin.revolute[k] or not kin.moves[moving[s], k]:
+                continue
+            x0 = aw[k, 1] * col[j, 2] - aw[k, 2] * col[j, 1]  # a_k x col_j
+            x1 = aw[k, 2] * col[j, 0] - aw[k, 0] * col[j, 2]
+            x2 = aw[k, 0] * col[j, 1] - aw[k, 1] * col[j, 0]
+            dA += w[k, 0] * x0 + w[k, 1] * x1 + w[k, 2] * x2
+        dA *= np.float32(1 + SPEED_ROUNDOFF) / max(a0, np.float32(1e-12))
+        g_out[j] = (dgap - f * dA) / S
 
 
 @njit(cache=True)

@@ -9,9 +9,11 @@ nearby configurations instead and hands the engines only the points that can mat
 
 - a batch is cut into runs of consecutive configurations whose moving spheres stay within ``SPREAD`` m of
   the run's first configuration (a planner's edge, an MPC horizon: neighbours in joint space);
-- a point is kept for a run when, for some moving sphere s, it lies within ``r_s + GAP_TOL +
-  lip_s (tau + margin) + spread_s + SLACK`` of the sphere's centre at the run's first configuration
-  (``spread_s``: how far that centre moves over the run). Every point the engines would not skip at
+- a point is kept for a run when, for some moving sphere s, it lies within ``r_s + GAP_TOL + m_s +
+  spread_s + SLACK`` of the sphere's centre at the run's first configuration (``spread_s``: how far that
+  centre moves over the run; ``m_s = min(lip_s l, A_s l + growth_s l^2 / 2)`` with ``l = tau + margin``,
+  the farthest the sphere can move within ``l`` rad, ``A_s`` its largest speed bound over the run:
+  rules/culling.py). Every point the engines would not skip at
   some configuration of the run passes (triangle inequality), so no answer changes; a link's bounding
   ball is tested first, and only the points in the grid cells that ball touches are tested at all
   (rules/cloud_grid.py: the cloud's grid is built once and kept for the next calls on the same cloud);
@@ -32,7 +34,7 @@ from numba import njit
 from ...robots._fk_kernels import centre, fk_of
 from .composite import SELF
 from .cloud_grid import CloudGrid, build_grid, cell_range
-from .culling import link_centres_nb
+from .culling import link_centres_nb, speeds_nb
 from .point_classes import EVERYWHERE, OUTSIDE, classify_nb
 
 SPREAD = 0.05  # m: a run's spheres stay this close to where they were at its first configuration
@@ -43,16 +45,19 @@ GRIDS_KEPT = 4  # clouds whose grids a filter keeps (rules/cloud_grid.py)
 
 @njit(cache=True)
 def _moving_centres(q, kin, moving):  # pragma: no cover
-    """``(B, S_m, 3)`` float32 centres of the moving spheres."""
+    """``(B, S_m, 3)`` float32 centres of the moving spheres and their speed bounds ``(B, S_m)``, computed
+    as the engines compute them."""
     B, J = q.shape
     R = np.empty((J, 3, 3), dtype=np.float32)
     t = np.empty((J, 3), dtype=np.float32)
     out = np.empty((B, moving.shape[0], 3), dtype=np.float32)
+    speed = np.empty((B, moving.shape[0]), dtype=np.float32)
     for b in range(B):
         fk_of(q[b], kin, R, t)
         for k in range(moving.shape[0]):
             centre(R, t, kin.body, kin.local, moving[k], out[b, k])
-    return out
+        speeds_nb(out[b], moving, kin, R, t, speed[b])
+    return out, speed
 
 
 @njit(cache=True)
@@ -79,19 +84,21 @@ def _runs(cm, spread):  # pragma: no cover
 
 
 @njit(cache=True, inline="always")
-def _run_reach(cm, b0, b1, cull, limit, slack, reach, g_reach):  # pragma: no cover
+def _run_reach(cm, speed, b0, b1, cull, limit, slack, reach, g_reach):  # pragma: no cover
     """For the run ``b0:b1``: each moving sphere's reach ``reach (S,)`` about its centre at ``b0`` and each
     link's ball ``g_reach (G,)`` about the link centre it returns ``(G, 3)``."""
     moving, group_of = cull.moving, cull.group_of
     G, S = cull.group_radius.shape[0], moving.shape[0]
     for s in range(S):
-        moved = np.float32(0.0)
+        moved, fastest = np.float32(0.0), speed[b0, s]
         for b in range(b0 + 1, b1):
             d2 = np.float32(0.0)
             for a in range(3):
                 d2 += (cm[b, s, a] - cm[b0, s, a]) ** 2
             moved = max(moved, np.sqrt(d2))
-        reach[s] = cull.radius[s] + cull.gap_tol + limit / cull.inv_lip[s] + moved + slack
+            fastest = max(fastest, speed[b, s])
+        motion = min(limit / cull.inv_lip[s], fastest * limit + cull.growth[s] * limit * limit / 2)
+        reach[s] = cull.radius[s] + cull.gap_tol + motion + moved + slack
     gc = link_centres_nb(cm[b0], group_of, G)
     g_reach[:] = 0.0
     for s in range(S):
@@ -132,7 +139,7 @@ def candidates_nb(q, pts, kin, cull, classes, limit, spread, slack):  # pragma: 
     G, S = cull.group_radius.shape[0], cull.moving.shape[0]
     cls = np.empty(N, dtype=np.int8)
     classify_nb(pts, classes, cls)
-    cm = _moving_centres(q, kin, cull.moving)
+    cm, speed = _moving_centres(q, kin, cull.moving)
     starts = _runs(cm, spread)
     C = starts.shape[0] - 1
     ptr = np.zeros(C + 1, dtype=np.int64)
@@ -142,7 +149,7 @@ def candidates_nb(q, pts, kin, cull, classes, limit, spread, slack):  # pragma: 
     n = 0
     for c in range(C):
         b0 = starts[c]
-        gc = _run_reach(cm, b0, starts[c + 1], cull, limit, slack, reach, g_reach)
+        gc = _run_reach(cm, speed, b0, starts[c + 1], cull, limit, slack, reach, g_reach)
         for i in range(N):
             if cls[i] == OUTSIDE:
                 continue
@@ -165,7 +172,7 @@ def candidates_grid_nb(q, pts, kin, cull, limit, spread, slack, grid):  # pragma
     origin, inv_cell, dims, start, order = grid.origin, grid.inv_cell, grid.dims, grid.start, grid.order
     N = pts.shape[0]
     G, S = cull.group_radius.shape[0], cull.moving.shape[0]
-    cm = _moving_centres(q, kin, cull.moving)
+    cm, speed = _moving_centres(q, kin, cull.moving)
     starts = _runs(cm, spread)
     C = starts.shape[0] - 1
     ptr = np.zeros(C + 1, dtype=np.int64)
@@ -177,7 +184,7 @@ def candidates_grid_nb(q, pts, kin, cull, limit, spread, slack, grid):  # pragma
     n = 0
     for c in range(C):
         b0 = starts[c]
-        gc = _run_reach(cm, b0, starts[c + 1], cull, limit, slack, reach, g_reach)
+        gc = _run_reach(cm, speed, b0, starts[c + 1], cull, limit, slack, reach, g_reach)
         n0 = n
         for i in grid.always:
             stamp[i] = c + 1
