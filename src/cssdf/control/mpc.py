@@ -164,8 +164,8 @@ class SafeMPC:
         p = np.asarray(points.detach().cpu().numpy() if hasattr(points, "detach") else points, dtype=np.float32)
         if p.ndim != 2 or p.shape[-1] != self.robot.workspace_dim:
             as_points(p, self.robot.workspace_dim)  # raises the typed error
-        keep = np.all(np.isfinite(p), axis=1)  # a depth camera's invalid returns: dropped, not an error
-        p = p[keep]
+        if not np.isfinite(p).all():  # a depth camera's invalid returns: dropped, not an error
+            p = p[np.isfinite(p).all(axis=1)]  # (the row-wise test alone costs ~0.4 ms on 8 257 points: only when needed)
         if self.voxel is not None and len(p):
             p = voxel_downsample(p, self.voxel)
         return np.ascontiguousarray(p) if len(p) else None
