@@ -72,7 +72,7 @@ class Context:
     fq: torch.Tensor  # (B, W) q part of the first layer
     fv: torch.Tensor  # (1, W) p part of the virtual point (the self term)
     centres: torch.Tensor  # (B, S, dim)
-    speed: torch.Tensor  # (B, S_moving): the moving spheres' speed bounds at q (rules/culling.py)
+    speed: torch.Tensor | None  # (B, S_moving): the moving spheres' speed bounds at q (rules/culling.py); None without points
     points: torch.Tensor  # (1|B, N, dim)
     margin: float
     cap: float
@@ -244,11 +244,11 @@ class TorchQuery:
         f = self.field
         robot = f.robot
         centres = robot.spheres_3d(q32)[..., : robot.workspace_dim]  # float32 in, float32 out
-        J = robot.sphere_jacobian(q32)[:, f.bounds.moving]
+        J = robot.sphere_jacobian(q32)[:, f.bounds.moving] if pts.shape[1] else None  # the bounds' speeds and the blend's estimate
         ctx = Context(net=f.net, bounds=f.bounds, fq=f.net.q_features(q32), fv=f.virtual_features(), centres=centres,
-                      speed=f.bounds.speeds(J), points=pts,
+                      speed=f.bounds.speeds(J) if J is not None else None, points=pts,
                       margin=f.margin, cap=f.cap, max_distance=max_distance, self_interval=f.self_bounds.interval(q32, centres), blend=f.blend,
-                      jacobians=J if f.blend.on and pts.shape[1] else None,
+                      jacobians=J if f.blend.on else None,
                       q=q32, escape=f.escape, solver=f.solver, self_term=self_term)
         outside, everywhere = f.point_classes.masks(pts)
         return ctx, outside, everywhere
