@@ -85,22 +85,32 @@ def column(R, t, axis, revolute, j, c, col):  # pragma: no cover
         col[0], col[1], col[2] = aw[0], aw[1], aw[2]
 
 
+@njit(cache=True, inline="always")
+def world_axes(R, axis, aw):  # pragma: no cover
+    """``aw (J, 3)``: every joint axis in the base frame, once per configuration."""
+    for j in range(aw.shape[0]):
+        axis_world(R, axis, j, aw[j])
+
+
+@njit(cache=True, inline="always")
+def column_from(aw, t, revolute, j, c, col):  # pragma: no cover
+    """``column`` with the base-frame axes ``aw`` already computed (``world_axes``)."""
+    if revolute[j]:
+        l0, l1, l2 = c[0] - t[j, 0], c[1] - t[j, 1], c[2] - t[j, 2]
+        col[0], col[1], col[2] = aw[j, 1] * l2 - aw[j, 2] * l1, aw[j, 2] * l0 - aw[j, 0] * l2, aw[j, 0] * l1 - aw[j, 1] * l0
+    else:
+        col[0], col[1], col[2] = aw[j, 0], aw[j, 1], aw[j, 2]
+
+
 @njit(cache=True)
 def jacobians(cm, moving, moves, R, t, axis, revolute, Jm):  # pragma: no cover
     """``Jm (S_moving, dof, 3)``: every moving sphere centre's Jacobian columns (0 where j does not move it)."""
     J = Jm.shape[1]
-    aw = np.empty((J, 3), dtype=np.float32)  # the joint axes in the base frame, once
-    for j in range(J):
-        for a in range(3):
-            aw[j, a] = R[j, a, 0] * axis[j, 0] + R[j, a, 1] * axis[j, 1] + R[j, a, 2] * axis[j, 2]
+    aw = np.empty((J, 3), dtype=np.float32)
+    world_axes(R, axis, aw)
     for s in range(cm.shape[0]):
         for j in range(J):
             if not moves[moving[s], j]:
                 Jm[s, j, 0], Jm[s, j, 1], Jm[s, j, 2] = 0.0, 0.0, 0.0
-            elif revolute[j]:
-                l0, l1, l2 = cm[s, 0] - t[j, 0], cm[s, 1] - t[j, 1], cm[s, 2] - t[j, 2]
-                Jm[s, j, 0] = aw[j, 1] * l2 - aw[j, 2] * l1
-                Jm[s, j, 1] = aw[j, 2] * l0 - aw[j, 0] * l2
-                Jm[s, j, 2] = aw[j, 0] * l1 - aw[j, 1] * l0
             else:
-                Jm[s, j, 0], Jm[s, j, 1], Jm[s, j, 2] = aw[j, 0], aw[j, 1], aw[j, 2]
+                column_from(aw, t, revolute, j, cm[s], Jm[s, j])

@@ -34,7 +34,7 @@ from numba import njit
 
 from ..._arrays import contiguous_f32
 from ...groundtruth.bounds import kinematic_bounds
-from ...robots._fk_kernels import axis_world, centre, column, fk_of
+from ...robots._fk_kernels import centre, column, column_from, fk_of, world_axes
 from .first_order import unit_towards
 
 
@@ -211,21 +211,15 @@ def speeds_nb(cm, moving, kin, R, t, out):  # pragma: no cover
     """``out (S_m,)``: each moving sphere's speed bound at q, ``|J_s|_F`` raised by the round-off
     allowance (``CullingBounds.speeds``): the root sum of its Jacobian columns' squared lengths."""
     J = R.shape[0]
-    aw = np.empty((J, 3), dtype=np.float32)  # the joint axes in the base frame, once
-    for j in range(J):
-        for a in range(3):
-            aw[j, a] = R[j, a, 0] * kin.axis[j, 0] + R[j, a, 1] * kin.axis[j, 1] + R[j, a, 2] * kin.axis[j, 2]
+    aw = np.empty((J, 3), dtype=np.float32)
+    world_axes(R, kin.axis, aw)
+    col = np.empty(3, dtype=np.float32)
     for s in range(cm.shape[0]):
         acc = np.float32(0.0)
         for j in range(J):
-            if not kin.moves[moving[s], j]:
-                continue
-            if kin.revolute[j]:
-                l0, l1, l2 = cm[s, 0] - t[j, 0], cm[s, 1] - t[j, 1], cm[s, 2] - t[j, 2]
-                c0, c1, c2 = aw[j, 1] * l2 - aw[j, 2] * l1, aw[j, 2] * l0 - aw[j, 0] * l2, aw[j, 0] * l1 - aw[j, 1] * l0
-                acc += c0 * c0 + c1 * c1 + c2 * c2
-            else:
-                acc += np.float32(1.0)
+            if kin.moves[moving[s], j]:
+                column_from(aw, t, kin.revolute, j, cm[s], col)
+                acc += col[0] * col[0] + col[1] * col[1] + col[2] * col[2]
         out[s] = np.sqrt(acc) * np.float32(1 + SPEED_ROUNDOFF) + np.float32(SPEED_FLOOR)
 
 
@@ -332,11 +326,11 @@ def lower_gradient_nb(p, cm, s, radius, inv_lip, speed, growth, gap_tol, moving,
     w = np.zeros((J, 3), dtype=np.float32)  # a_k x (c - o_k), 0 where k is prismatic or does not move s
     col = np.zeros((J, 3), dtype=np.float32)
     a0 = np.float32(0.0)
+    world_axes(R, kin.axis, aw)
     for j in range(J):
-        axis_world(R, kin.axis, j, aw[j])
         if not kin.moves[moving[s], j]:
             continue
-        column(R, t, kin.axis, kin.revolute, j, cm[s], col[j])
+        column_from(aw, t, kin.revolute, j, cm[s], col[j])
         a0 += col[j, 0] ** 2 + col[j, 1] ** 2 + col[j, 2] ** 2
         if kin.revolute[j]:
             w[j] = col[j]
