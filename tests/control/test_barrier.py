@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import cssdf
-from cssdf.control.barrier import ClosingSpeed, term_rows, unit_directions
+from cssdf.control.barrier import ClosingSpeed, nearby_minima, term_rows, unit_directions
 from cssdf.field import FAR, SELF
 from cssdf.scenes.primitives import Circle
 from cssdf.scenes.scene import scene_2d
@@ -45,6 +45,38 @@ def test_a_term_per_cloud_and_the_self_term(field):
         alone = field.query(x, pts, max_distance=float(tau_other[t]), self_term=t == 0)
         skipped = rows.far[t] & ~rows.lead[t]
         assert (np.asarray(alone.index)[skipped] == FAR).all()
+
+
+def test_nearby_minima_are_the_cloud_without_the_points_taken(field):
+    """Each further minimum is the deciding point of its cloud without the points within the separation
+    of those already taken; where a cloud's term is far, or nothing is left within the truncation, the
+    row is far (inactive)."""
+    near = scene_2d([Circle(np.array([3.0, 2.0]), 0.4), Circle(np.array([3.6, -1.4]), 0.4)]).point_cloud(0.05).astype(np.float32)
+    far = scene_2d([Circle(np.array([-4.0, -4.0]), 0.3)]).point_cloud(0.05).astype(np.float32)
+    x = np.array([[0.2, 0.3], [0.25, 0.3], [-0.3, 0.3], [-0.35, 0.3]], np.float32)
+    tau, tau_other, sep = 0.35, np.full(3, 0.3), 0.3
+    clouds = [near, far]
+    terms = term_rows(field, x, clouds, tau, tau_other)
+    extra = nearby_minima(field, x, clouds, terms, tau_other, sep, 3)
+    assert extra.phi.shape == (6, 4) and extra.grad.shape == (6, 4, 2) and np.array_equal(extra.term, [1, 1, 1, 2, 2, 2])
+    assert extra.far[3:].all() and (extra.phi[3:] == 0.3).all()  # the far cloud has no rows
+    ks = np.flatnonzero(~terms.far[1])
+    assert ks.size >= 2
+    for k in range(4):
+        taken = [near[terms.index[1, k]]] if k in ks else []
+        for j in range(3):
+            if not taken or extra.far[j, k]:
+                assert extra.far[j:, k].all() and not extra.grad[j:, k].any()
+                break
+            keep = np.all([np.linalg.norm(near - p, axis=1) >= sep for p in taken], axis=0)
+            ref = field.query(x[k], near[keep], max_distance=0.3, self_term=False)
+            assert int(ref.index) >= 0 and abs(extra.phi[j, k] - float(ref.distance)) < 1e-6
+            assert np.allclose(extra.grad[j, k], np.asarray(ref.gradient), atol=1e-5)
+            assert extra.phi[j, k] >= terms.phi[1, k]  # a minimum over fewer points
+            taken.append(near[keep][int(ref.index)])
+    assert (~extra.far[:3, ks]).sum() >= len(ks)  # the second circle gives a further minimum
+    none = nearby_minima(field, x, clouds, terms, tau_other, sep, 0)
+    assert none.phi.shape == (0, 4) and none.term.shape == (0,)
 
 
 def test_closing_speed_tells_own_motion_from_an_approaching_obstacle():

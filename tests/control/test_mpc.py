@@ -108,8 +108,8 @@ def test_one_step_qp_answers_where_the_horizon_qp_stalls(field):
     pts = sc.point_cloud(0.05)
     mpc = SafeMPC(field, horizon=10)
     q, goal = np.array([0.35, 0.1]), np.array([0.5, 0.0])  # inside the sphere model (phi -0.036): the hard row binds
-    mpc.step(q, goal, pts)  # sets the horizon QP up for the self term and one cloud
-    qp = mpc._qp_for(2)
+    mpc.step(q, goal, pts)  # sets the horizon QP up for the self term, one cloud and its further minima
+    qp = mpc._qp_for(2 + mpc.minima)
     qp._rescue = qp._setup(0)
     for solver in (qp.solver, qp._rescue):
         solver.update_settings(max_iter=1)
@@ -198,3 +198,27 @@ def test_a_barrier_per_cloud(field):
             assert float(field.query(q.astype(np.float32), cloud, self_term=False).distance) > 0
     assert {0, 1} <= seen
     assert np.linalg.norm(q - goal) < 0.02 and info.fallbacks == 0
+
+
+def test_rows_for_nearby_minima_keep_the_next_point_clear(field):
+    """Two points 0.7 m apart at nearly the same value: the row on the nearest alone lets the step walk
+    into the other (its value falls from 0.059 to 0.040 rad in one step, below gamma); with a row per
+    separated minimum the step keeps every point out of its margin (a case found by random search over
+    planar2 states)."""
+    q, goal = np.array([-1.69702626, -1.98607311]), np.array([-2.50315962, -1.94868148])
+    pts = np.array([[-0.6223594, -2.3144631], [0.05198596, -2.0759742]], np.float32)
+    phi = field.pointwise(q[None].astype(np.float32), pts)[0]
+    assert phi.min() > 0.055 and abs(phi[0] - phi[1]) < 0.002
+    after = {}
+    for m in (0, 1, 3):
+        mpc = SafeMPC(field, horizon=1, dt=0.01, gamma=0.05, minima=m)
+        u = mpc.step(q, goal, pts)
+        assert mpc.last_info.status == "solved"
+        after[m] = field.pointwise((q + 0.01 * u)[None].astype(np.float32), pts)[0]
+    assert after[0].min() < mpc.gamma - 0.005
+    for m in (1, 3):
+        assert after[m].min() >= mpc.gamma - 1e-3
+    with pytest.raises(InvalidInputError, match="minima"):
+        SafeMPC(field, minima=-1)
+    with pytest.raises(InvalidInputError, match="separation"):
+        SafeMPC(field, separation=0.0)

@@ -80,6 +80,67 @@ def term_rows(field, xbar: np.ndarray, clouds: list, tau: float, tau_other: np.n
     return TermRows(phi, grad, index, far, lead)
 
 
+@dataclass(frozen=True)
+class MinimaRows:
+    """Rows for the further minima of each cloud (``nearby_minima``), ``E = count * len(clouds)`` of them,
+    cloud-major: ``phi (E, H)``, ``grad (E, H, n)``, ``far (E, H)`` (nothing within the truncation: the
+    row is inactive) and ``term (E,)``, the barrier term each belongs to (``1 + c`` for cloud ``c``)."""
+
+    phi: np.ndarray
+    grad: np.ndarray
+    far: np.ndarray
+    term: np.ndarray
+
+
+def nearby_minima(field, xbar: np.ndarray, clouds: list, terms: TermRows, tau_other: np.ndarray, separation: float,
+                  count: int) -> MinimaRows:
+    """Per cloud and state ``x_k`` where the cloud's term is within ``tau_other``: the minima of the
+    cloud's points away from the one deciding it -- ``count`` more, each the deciding point of the cloud
+    without every point within ``separation`` (m) of those already taken.
+
+    Why: a cloud's term is itself a minimum over its points. Where the arm faces an obstacle's face or
+    edge, points a few cm apart decide in turn with gradients up to 90 degrees apart, and one row on the
+    minimum walks the arm into the next one: a replayed Panda run (results/mpc_terms, H = 10, run 1)
+    lost 0.015-0.03 rad a step at the speed limit with every QP solved, the deciding point's own row met
+    (its first-order prediction right to 10 %) while the next point's value fell at 3 rad/s. A row per
+    separated minimum keeps them all in the problem (control/mpc.py gives them their cloud's gain).
+    The points are selected once per cloud (``DistanceField.candidates``) and masked with its sentinel,
+    so each further minimum costs one batched query over the states that need it."""
+    H, n = xbar.shape
+    E = count * len(clouds)
+    phi = np.zeros((E, H))
+    grad = np.zeros((E, H, n))
+    far = np.ones((E, H), bool)
+    term = np.repeat(np.arange(1, 1 + len(clouds)), count)
+    for c, cloud in enumerate(clouds):
+        t, rows = 1 + c, slice(c * count, (c + 1) * count)
+        tt = float(tau_other[t])
+        phi[rows] = tt
+        ks = np.flatnonzero(~terms.far[t] & (terms.phi[t] < tt) & (terms.index[t] >= 0))
+        if count == 0 or cloud is None or ks.size == 0:
+            continue
+        x32 = xbar[ks].astype(np.float32)
+        cand = field.candidates(x32, cloud, tt)
+        pts, taken = cand.points, cloud[terms.index[t, ks]]  # (K, M, dim), the deciding points (K, dim)
+        hidden = np.zeros(pts.shape[:2], bool)
+        live = np.arange(ks.size)  # the states with a minimum still within the truncation
+        for j in range(count):
+            hidden[live] |= np.linalg.norm(pts[live] - taken[live, None, :], axis=-1) < separation
+            masked = np.where(hidden[live, :, None], cand.sentinel, pts[live]).astype(np.float32)
+            r = field.query(x32[live], masked, grad=True, max_distance=tt, self_term=False)
+            idx = np.asarray(r.index)
+            ok = idx >= 0
+            masked, idx, live = masked[ok], idx[ok], live[ok]
+            if live.size == 0:
+                break
+            e = c * count + j
+            phi[e, ks[live]] = np.asarray(r.distance, np.float64)[ok]
+            grad[e, ks[live]] = np.asarray(r.gradient, np.float64)[ok]
+            far[e, ks[live]] = False
+            taken[live] = masked[np.arange(live.size), idx]
+    return MinimaRows(phi, grad, far, term)
+
+
 def unit_directions(grad: np.ndarray) -> np.ndarray:
     """``grad (..., n)`` -> its direction (0 where shorter than 1e-3). ``phi`` is a distance, ``|grad phi|
     = 1`` wherever it is differentiable; the network's gradient points the right way more reliably than

@@ -30,6 +30,16 @@ barrier of the paper, ``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))
   0.5 m/s pushes ``phi`` below ``gamma`` faster than the barrier lets the robot react. The margin also
   grows by ``rho * ANTICIPATION`` (0.1 s of closing) while they close in, so a fast obstacle is met
   farther out.
+- **Nearby minima.** A cloud's term is itself a minimum over its points, and one row on it walks the arm
+  from one point into the next where it faces an obstacle's face or edge (control/barrier.py,
+  ``nearby_minima``). So each cloud also has rows for up to ``minima`` further minima, each the deciding
+  point of the cloud without the points within ``separation`` (m; default the median radius of the
+  robot's moving spheres) of those already taken, asked at the cloud's ``_tau_other`` truncation, with
+  the cloud's closing speed and a non-leading term's row (none of them decides eq. 4). Each such row
+  is one that point's own distance obeys, so they only remove motions that one of those points forbids.
+- **Never stricter than the paper's row.** Inside its margin a non-leading row would ask to leave the
+  margin within one step, more than the arm has where two terms sit together; there it gets the paper's
+  row (gain 1) instead (docs/control.md).
 - **Gradient direction.** The rows use the network gradient's direction (unit length), which it gets
   right more often than its length (control/barrier.py).
 
@@ -63,13 +73,14 @@ from .._arrays import as_points, joint_vector
 from ..errors import InvalidInputError, NonFiniteInputError, ShapeError
 from ..planning.limits import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
-from .barrier import ClosingSpeed, term_rows, unit_directions
+from .barrier import ClosingSpeed, nearby_minima, term_rows, unit_directions
 from .qp import SparseQP
 
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
 TRUNCATION_ABOVE = 0.3  # rad above gamma (module doc)
 ANTICIPATION = 0.1  # s: the margin grows by rho * ANTICIPATION (rad) while obstacles close in
 OTHER_ABOVE = 0.02  # rad: a non-leading term is asked this far beyond where its row could bind (_tau_other)
+MINIMA = 3  # further minima per cloud with rows of their own (control/barrier.py nearby_minima)
 
 
 @dataclass
@@ -108,7 +119,8 @@ def _check_matrix(M, n: int, name: str) -> np.ndarray:
 
 class SafeMPC:
     def __init__(self, field, horizon: int = 10, dt: float = 0.01, gamma: float = 0.05, Q=None, R=None, u_max=None,
-                 max_distance: float | None = None, voxel: float | None = None) -> None:
+                 max_distance: float | None = None, voxel: float | None = None, minima: int = MINIMA,
+                 separation: float | None = None) -> None:
         from ..field.distance_field import DistanceField
 
         if not isinstance(field, DistanceField):
@@ -130,10 +142,18 @@ class SafeMPC:
         self.u_max = um
         self.max_distance = float(max_distance) if max_distance is not None else self.gamma + TRUNCATION_ABOVE
         self.voxel = None if voxel is None else voxel_size(voxel)
+        if isinstance(minima, bool) or not isinstance(minima, int) or minima < 0:
+            raise InvalidInputError(f"minima must be an int >= 0, got {minima!r}")
+        if separation is None:  # points closer than a sphere's radius give nearly the same row
+            body = robot.sphere_body.numpy()
+            separation = float(np.median(robot.sphere_radius.numpy()[body >= 0]))
+        if isinstance(separation, bool) or not isinstance(separation, (int, float)) or not math.isfinite(separation) or separation <= 0:
+            raise InvalidInputError(f"separation must be a finite number > 0 (m), got {separation!r}")
+        self.minima, self.separation = minima, float(separation)
         self._lower, self._upper = lim.lower, lim.upper
         self._qps: dict[tuple[int, int], SparseQP] = {}
         self._closing = ClosingSpeed(self.dt, RHO_SMOOTHING)
-        self._qp_for(2)  # the self term and one cloud: the common case, set up now rather than in the first step
+        self._qp_for(2 + self.minima)  # the self term and one cloud (and its minima): the common case, set up now rather than in the first step
         self.reset()
 
     def reset(self) -> None:
@@ -184,16 +204,28 @@ class SafeMPC:
         xbar = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(u_prev[:-1], axis=0)])  # (H, n): x_0..x_{H-1}
         xbar = np.clip(xbar, self._lower, self._upper)
         t0 = time.perf_counter()
-        terms = term_rows(self.field, xbar, clouds, self.max_distance, self._tau_other(self._closing.current(1 + len(clouds))))
+        tau_other = self._tau_other(self._closing.current(1 + len(clouds)))
+        terms = term_rows(self.field, xbar, clouds, self.max_distance, tau_other)
+        extra = nearby_minima(self.field, xbar, clouds, terms, tau_other, self.separation, self.minima)
         query_s = time.perf_counter() - t0
-        phi, far = terms.phi, terms.far
-        rho = self._closing.update(q, phi[:, 0], terms.grad[:, 0], far[:, 0])
-        g = unit_directions(terms.grad)
-        rho_t = rho[:, None]
-        margin = self.gamma + rho_t * ANTICIPATION - phi  # (T, H)
+        T = len(terms.phi)
+        rho = self._closing.update(q, terms.phi[:, 0], terms.grad[:, 0], terms.far[:, 0])
+        # rows: the terms, then each cloud's further minima with their cloud's closing speed and gain
+        phi, far = np.concatenate([terms.phi, extra.phi]), np.concatenate([terms.far, extra.far])
+        g = unit_directions(np.concatenate([terms.grad, extra.grad]))
+        owner = np.concatenate([np.arange(T), extra.term])
+        rho_t = rho[owner][:, None]
+        margin = self.gamma + rho_t * ANTICIPATION - phi  # (rows, H)
         # the term deciding phi at x_k: the paper's barrier, g^T u_k >= margin + rho (phi may approach gamma at
-        # 1/s); every other term: only x_{k+1} kept out of its margin, g^T u_k >= margin / dt + rho
-        c = np.where(terms.lead, 1.0, 1.0 / dt)  # the gain on phi(x_k) - gamma; phi(x_k) ~ phi_tk + g^T (x_k - xbar_k)
+        # 1/s); every other term: only x_{k+1} kept out of its margin, g^T u_k >= margin / dt + rho, but never
+        # stricter than the paper's row: inside its margin (margin > 0) that one-step row asks to leave it
+        # within one step, which no velocity can where two terms sit together (a replayed planar2 run, arm
+        # between its joint limit and the square: 5 rad/s asked of a 2 rad/s arm, slacked, and the slack
+        # traded against the other rows), so there it gets the paper's row too (equal at margin = 0). A
+        # further minimum never leads: its point is not the one deciding eq. 4 (the paper's row on it at any
+        # distance held a planar2 arm back from passing in front of the square until the square cornered it)
+        lead = np.concatenate([terms.lead, np.zeros_like(extra.far)])
+        c = np.where(lead | (margin > 0), 1.0, 1.0 / dt)  # the gain on phi(x_k) - gamma; phi(x_k) ~ phi_tk + g^T (x_k - xbar_k)
         rhs = c * margin + rho_t + c * np.einsum("tkn,kn->tk", g, xbar)
         rhs[:, 0] -= c[:, 0] * (g[:, 0] @ q)  # x_0 = q = xbar_0: the x term is a constant
         rhs[far] = -np.inf  # beyond the truncation: inactive rows

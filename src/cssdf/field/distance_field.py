@@ -34,7 +34,7 @@ from ..groundtruth.everywhere import FixedLinkSpheres
 from ..net.model import CSSDFNet
 from .engines.torch_engine import TorchQuery
 from .network import FastNet
-from .result import FieldQuery, QueryStats
+from .result import Candidates, FieldQuery, QueryStats
 from .rules.culling import CullingBounds
 from .rules.escape import Escape, EscapeSolver
 from .rules.first_order import Blend
@@ -331,6 +331,32 @@ class DistanceField:
         if not stats:
             return res, None
         return res, QueryStats(evaluated=evaluated, set_aside=0 if self._fixed_links else self.fixed_link_spheres.count(pts))
+
+    @torch.no_grad()
+    def candidates(self, q: Any, points: Any, max_distance: float) -> Candidates:
+        """``q (B, dof)``, ``points (N, dim)`` -> ``Candidates``: per configuration, the points that a query
+        truncated at ``max_distance`` can need (the reach filter's selection, docs/query.md; every point
+        where it does not apply), as numpy arrays. A caller that asks several queries of subsets of the
+        same points near the same configurations (a controller's rows for several nearby minima) selects
+        once and masks with the sentinel."""
+        import numpy as np
+
+        tau = _truncation(max_distance)
+        if tau == float("inf"):
+            raise InvalidInputError("candidates needs a finite max_distance")
+        qt, _ = self._configurations(q)
+        pts = self._points(points, qt.shape[0])
+        if pts.shape[0] != 1:
+            raise ShapeError(f"candidates takes one cloud (N, {self._robot.workspace_dim}), got {tuple(pts.shape)}")
+        if self._reach is None:
+            self._reach = ReachFilter(self)
+        sentinel = self._reach.sentinel
+        q32 = qt.float()
+        reached = self._reached(q32, pts, True, tau)
+        if reached is None:
+            B, N = q32.shape[0], pts.shape[1]
+            return Candidates(np.broadcast_to(pts.numpy(), (B, N, pts.shape[2])).copy(), np.tile(np.arange(N), (B, 1)), sentinel)
+        return Candidates(reached.points, reached.index, sentinel)
 
     def _reached(self, q32: torch.Tensor, pts: torch.Tensor, cull: bool, tau: float):
         """The reach filter's rows (rules/reach.py) where it applies, else None."""

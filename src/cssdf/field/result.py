@@ -27,3 +27,14 @@ class QueryStats(NamedTuple):
 
     evaluated: int
     set_aside: int
+
+
+class Candidates(NamedTuple):
+    """The points a truncated query can need (``DistanceField.candidates``): ``points (B, M, dim)`` per
+    configuration, padded with ``sentinel (dim,)`` (a point no sphere can reach: its value is the self
+    term's, so it never decides a query of the points alone), and ``index (B, M)`` into the cloud (-1: a
+    sentinel). A query over ``points`` at the same or a smaller truncation answers as over the cloud."""
+
+    points: Any
+    index: Any
+    sentinel: Any
