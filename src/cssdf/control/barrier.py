@@ -103,7 +103,8 @@ def nearby_minima(field, xbar: np.ndarray, clouds: list, terms: TermRows, tau_ot
     minimum walks the arm into the next one: a replayed Panda run (results/mpc_terms, H = 10, run 1)
     lost 0.015-0.03 rad a step at the speed limit with every QP solved, the deciding point's own row met
     (its first-order prediction right to 10 %) while the next point's value fell at 3 rad/s. A row per
-    separated minimum keeps them all in the problem (control/mpc.py gives them their cloud's gain).
+    separated minimum keeps them all in the problem (control/mpc.py gives each a non-leading term's row
+    with its cloud's closing speed).
     The points are selected once per cloud (``DistanceField.candidates``) and masked with its sentinel,
     so each further minimum costs one batched query over the states that need it."""
     H, n = xbar.shape

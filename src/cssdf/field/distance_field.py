@@ -26,6 +26,7 @@ import numbers
 import time
 from typing import Any
 
+import numpy as np
 import torch
 
 from .._arrays import as_configurations, as_tensor, check_finite
@@ -339,8 +340,6 @@ class DistanceField:
         where it does not apply), as numpy arrays. A caller that asks several queries of subsets of the
         same points near the same configurations (a controller's rows for several nearby minima) selects
         once and masks with the sentinel."""
-        import numpy as np
-
         tau = _truncation(max_distance)
         if tau == float("inf"):
             raise InvalidInputError("candidates needs a finite max_distance")
