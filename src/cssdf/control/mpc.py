@@ -106,6 +106,12 @@ def _solved(res) -> bool:
     return res.x is not None and str(res.info.status).lower() == "solved" and bool(np.all(np.isfinite(res.x)))
 
 
+def _check_number(name: str, v, strict: bool, unit: str) -> None:
+    """``v`` a finite real number, ``> 0`` (``strict``) or ``>= 0``, else InvalidInputError."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (v <= 0 if strict else v < 0):
+        raise InvalidInputError(f"{name} must be a finite number {'>' if strict else '>='} 0 ({unit}), got {v!r}")
+
+
 def _check_matrix(M, n: int, name: str) -> np.ndarray:
     if M is None:
         return None
@@ -127,9 +133,8 @@ class SafeMPC:
             raise InvalidInputError(f"field must be a cssdf DistanceField, got {type(field).__name__}")
         if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
             raise InvalidInputError(f"horizon must be an int >= 1, got {horizon!r}")
-        for name, v in (("dt", dt), ("gamma", gamma)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or (name == "dt" and v == 0):
-                raise InvalidInputError(f"{name} must be a finite number {'> 0 (s)' if name == 'dt' else '>= 0 (rad)'}, got {v!r}")
+        _check_number("dt", dt, True, "s")
+        _check_number("gamma", gamma, False, "rad")
         robot = field.robot
         n = robot.dof
         lim = motion_limits(robot)
@@ -147,8 +152,7 @@ class SafeMPC:
         if separation is None:  # points closer than a sphere's radius give nearly the same row
             body = robot.sphere_body.numpy()
             separation = float(np.median(robot.sphere_radius.numpy()[body >= 0]))
-        if isinstance(separation, bool) or not isinstance(separation, (int, float)) or not math.isfinite(separation) or separation <= 0:
-            raise InvalidInputError(f"separation must be a finite number > 0 (m), got {separation!r}")
+        _check_number("separation", separation, True, "m")
         self.minima, self.separation = minima, float(separation)
         self._lower, self._upper = lim.lower, lim.upper
         self._qps: dict[tuple[int, int], SparseQP] = {}
@@ -210,7 +214,7 @@ class SafeMPC:
         query_s = time.perf_counter() - t0
         T = len(terms.phi)
         rho = self._closing.update(q, terms.phi[:, 0], terms.grad[:, 0], terms.far[:, 0])
-        # rows: the terms, then each cloud's further minima with their cloud's closing speed and gain
+        # rows: the terms, then each cloud's further minima with their cloud's closing speed
         phi, far = np.concatenate([terms.phi, extra.phi]), np.concatenate([terms.far, extra.far])
         g = unit_directions(np.concatenate([terms.grad, extra.grad]))
         owner = np.concatenate([np.arange(T), extra.term])
