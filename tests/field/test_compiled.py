@@ -135,3 +135,28 @@ def test_cloud_split_between_threads_is_bit_identical(monkeypatch):
     for (a, sa), (b, sb) in zip(split, whole):
         assert torch.equal(a.distance, b.distance) and torch.equal(a.index, b.index) and torch.equal(a.gradient, b.gradient)
     assert any(bool((a.distance < 0).any()) for a, _ in split) and any(bool((a.distance > 0).all()) for a, _ in split)
+
+
+def test_a_filtered_cloud_splits_too_with_the_same_answers(monkeypatch):
+    """A truncated query's reach-filtered cloud splits between two threads from SPLIT_FILTERED_FROM points:
+    the same answers as one call, bit for bit."""
+    from cssdf import Scene
+    from cssdf.field.engines import compiled
+
+    torch.set_num_threads(2)
+    field = load_field("panda")
+    field.engine = "compiled"
+    cloud = torch.as_tensor(Scene.benchmark("bookshelf_small").point_cloud(0.02))
+    q = field.robot.sample_configurations(200, generator=torch.Generator().manual_seed(13))
+    q = q[~torch.as_tensor(field.robot.self_collision(q))][:40]
+    splits = []
+    real = compiled.CompiledQuery._split_cloud
+    monkeypatch.setattr(compiled.CompiledQuery, "_split_cloud", lambda self, *a: splits.append(a[2].shape[1]) or real(self, *a))
+    for self_term in (True, False):
+        split = [field.query(q[k : k + 2], cloud, max_distance=0.4, self_term=self_term) for k in range(0, 40, 2)]
+        with monkeypatch.context() as m:
+            m.setattr(compiled, "SPLIT_FILTERED_FROM", 10**9)
+            whole = [field.query(q[k : k + 2], cloud, max_distance=0.4, self_term=self_term) for k in range(0, 40, 2)]
+        for a, b in zip(split, whole):
+            assert torch.equal(a.distance, b.distance) and torch.equal(a.index, b.index) and torch.equal(a.gradient, b.gradient)
+    assert len(splits) >= 10 and max(splits) < len(cloud) and min(splits) >= compiled.SPLIT_FILTERED_FROM

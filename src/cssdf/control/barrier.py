@@ -105,8 +105,7 @@ def nearby_minima(field, xbar: np.ndarray, clouds: list, terms: TermRows, tau_ot
     (its first-order prediction right to 10 %) while the next point's value fell at 3 rad/s. A row per
     separated minimum keeps them all in the problem (control/mpc.py gives each a non-leading term's row
     with its cloud's closing speed).
-    The points are selected once per cloud (``DistanceField.candidates``) and masked with its sentinel,
-    so each further minimum costs one batched query over the states that need it."""
+    ``DistanceField.minima`` asks them all in one pass (each network row evaluated once per state)."""
     H, n = xbar.shape
     E = count * len(clouds)
     phi = np.zeros((E, H))
@@ -120,25 +119,11 @@ def nearby_minima(field, xbar: np.ndarray, clouds: list, terms: TermRows, tau_ot
         ks = np.flatnonzero(~terms.far[t] & (terms.phi[t] < tt) & (terms.index[t] >= 0))
         if count == 0 or cloud is None or ks.size == 0:
             continue
-        x32 = xbar[ks].astype(np.float32)
-        cand = field.candidates(x32, cloud, tt)
-        pts, taken = cand.points, cloud[terms.index[t, ks]]  # (K, M, dim), the deciding points (K, dim)
-        hidden = np.zeros(pts.shape[:2], bool)
-        live = np.arange(ks.size)  # the states with a minimum still within the truncation
-        for j in range(count):
-            hidden[live] |= np.linalg.norm(pts[live] - taken[live, None, :], axis=-1) < separation
-            masked = np.where(hidden[live, :, None], cand.sentinel, pts[live]).astype(np.float32)
-            r = field.query(x32[live], masked, grad=True, max_distance=tt, self_term=False)
-            idx = np.asarray(r.index)
-            ok = idx >= 0
-            masked, idx, live = masked[ok], idx[ok], live[ok]
-            if live.size == 0:
-                break
-            e = c * count + j
-            phi[e, ks[live]] = np.asarray(r.distance, np.float64)[ok]
-            grad[e, ks[live]] = np.asarray(r.gradient, np.float64)[ok]
-            far[e, ks[live]] = False
-            taken[live] = masked[np.arange(live.size), idx]
+        m = field.minima(xbar[ks].astype(np.float32), cloud, cloud[terms.index[t, ks]], separation, count, tt)
+        found = (m.index >= 0).T  # (count, K)
+        phi[rows, ks] = np.where(found, m.distance.T.astype(np.float64), tt)
+        grad[rows, ks] = np.where(found[..., None], np.transpose(m.gradient, (1, 0, 2)).astype(np.float64), 0.0)
+        far[rows, ks] = ~found
     return MinimaRows(phi, grad, far, term)
 
 

@@ -10,9 +10,12 @@ from .pretrained import load_field as load_field
 from .pretrained import pretrained_names as pretrained_names
 from .result import FAR as FAR
 from .result import SELF as SELF
+from .result import Candidates as Candidates
 from .result import FieldQuery as FieldQuery
+from .result import Minima as Minima
 from .result import QueryStats as QueryStats
 from .rules.escape import Escape as Escape
 from .rules.first_order import Blend as Blend
 
-__all__ = ["FAR", "SELF", "Blend", "DistanceField", "Escape", "FieldQuery", "QueryStats", "load_field", "pretrained_names"]
+__all__ = ["FAR", "SELF", "Blend", "Candidates", "DistanceField", "Escape", "FieldQuery", "Minima", "QueryStats", "load_field",
+           "pretrained_names"]

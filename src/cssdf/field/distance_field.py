@@ -35,7 +35,8 @@ from ..groundtruth.everywhere import FixedLinkSpheres
 from ..net.model import CSSDFNet
 from .engines.torch_engine import TorchQuery
 from .network import FastNet
-from .result import Candidates, FieldQuery, QueryStats
+from .minima import separated_minima
+from .result import Candidates, FieldQuery, Minima, QueryStats
 from .rules.culling import CullingBounds
 from .rules.escape import Escape, EscapeSolver
 from .rules.first_order import Blend
@@ -324,8 +325,10 @@ class DistanceField:
             pts = q32.new_zeros(1, 0, self._robot.workspace_dim)  # no points: the self term only
         reached = self._reached(q32, pts, cull, tau)
         rows = pts if reached is None else torch.from_numpy(reached.points)
-        engine = self._compiled_engine() if self._compiled_for(q32.shape[0], rows.shape[1], cull, tau) else self._torch
-        dist, idx, gradient, evaluated = engine(q32, rows, grad, cull, tau, self_term)
+        if self._compiled_for(q32.shape[0], rows.shape[1], cull, tau):
+            dist, idx, gradient, evaluated = self._compiled_engine()(q32, rows, grad, cull, tau, self_term, filtered=reached is not None)
+        else:
+            dist, idx, gradient, evaluated = self._torch(q32, rows, grad, cull, tau, self_term)
         if reached is not None:
             idx = torch.from_numpy(reached.cloud_index(idx.numpy()))
         res = FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=kind.out(gradient.to(qt.dtype)) if grad else None, index=kind.out(idx))
@@ -347,15 +350,29 @@ class DistanceField:
         pts = self._points(points, qt.shape[0])
         if pts.shape[0] != 1:
             raise ShapeError(f"candidates takes one cloud (N, {self._robot.workspace_dim}), got {tuple(pts.shape)}")
-        if self._reach is None:
-            self._reach = ReachFilter(self)
-        sentinel = self._reach.sentinel
+        sentinel = self._sentinel()
         q32 = qt.float()
         reached = self._reached(q32, pts, True, tau)
         if reached is None:
             B, N = q32.shape[0], pts.shape[1]
             return Candidates(np.broadcast_to(pts.numpy(), (B, N, pts.shape[2])).copy(), np.tile(np.arange(N), (B, 1)), sentinel)
         return Candidates(reached.points, reached.index, sentinel)
+
+    def minima(self, q: Any, points: Any, away: Any, separation: float, count: int, max_distance: float,
+               grad: bool = True) -> Minima:
+        """``q (B, dof)``, ``points (N, dim)``, ``away (B, dim)`` -> ``Minima`` (numpy): per configuration
+        ``count`` minima of the cloud alone, each the deciding point once the points within ``separation``
+        (m) of ``away[b]`` and of the minima before it are left out, truncated at ``max_distance`` (rad,
+        finite). Each is the answer of ``query(q[b], masked cloud, max_distance=..., self_term=False)``;
+        the compiled engine evaluates every network row once for all of them (field/minima.py)."""
+        self._sync_model()
+        return separated_minima(self, q, points, away, separation, count, _truncation(max_distance), grad)
+
+    def _sentinel(self) -> np.ndarray:
+        """A point no sphere can reach (the reach filter's): its value is the self term's."""
+        if self._reach is None:
+            self._reach = ReachFilter(self)
+        return self._reach.sentinel
 
     def _reached(self, q32: torch.Tensor, pts: torch.Tensor, cull: bool, tau: float):
         """The reach filter's rows (rules/reach.py) where it applies, else None."""
@@ -384,6 +401,7 @@ class DistanceField:
         engine(q, pts, True, True)  # one configuration: the serial path, the escape, the gradient
         engine(q.repeat(8, 1), pts, True, True)  # a batch: the threaded path
         self._reached(q, pts[:, :1].repeat(1, FILTER_FROM, 1), True, 0.1)  # the reach filter's kernel
+        engine.minima(q, pts, pts[0, :1].numpy(), 0.05, 2, 0.3)  # the separated minima's kernel
         dt = time.perf_counter() - t0
         if not quiet:
             print(f"cssdf: kernels ready ({dt:.1f} s)", flush=True)

@@ -38,3 +38,13 @@ class Candidates(NamedTuple):
     points: Any
     index: Any
     sentinel: Any
+
+
+class Minima(NamedTuple):
+    """A cloud's separated minima (``DistanceField.minima``): ``distance (B, count)`` (rad), ``gradient (B,
+    count, dof)`` (None with ``grad=False``) and ``index (B, count)`` into the cloud; ``FAR`` where no
+    point is left within the truncation (the distance is then ``max_distance``, the gradient 0)."""
+
+    distance: Any
+    gradient: Any
+    index: Any

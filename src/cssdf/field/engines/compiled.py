@@ -12,11 +12,16 @@ from numba import typeof
 from ...robots.kinematic_arrays import KinematicArrays
 from ..rules.culling import FIRST_ROUND
 from .kernel import FieldArrays, QueryRules, query_kernel
+from .minima_kernel import minima_kernel
 
 PARALLEL_FROM = 8  # configurations: below this, handing slices to threads costs more than it saves
 # points: from this many, a batch too small for PARALLEL_FROM splits its cloud between two threads instead
 # (measured: a second thread pays for itself once a query evaluates a few hundred network rows)
 SPLIT_FROM = 2048
+# the same for a cloud the reach filter has already cut (rules/reach.py): what is left is near the arm, so
+# most of it is evaluated (Panda MPC rows at tau 0.35: ~120 rows of ~450 points left); measured on the
+# MPC's captured queries (docs/query.md, Engines): 5.9 -> 4.6 ms a query
+SPLIT_FILTERED_FROM = 128
 _POOL: dict[int, ThreadPoolExecutor] = {}
 
 
@@ -32,24 +37,25 @@ class CompiledQuery:
             net=field.net.arrays(field.virtual_point.cpu()),
         )
         self.dof = robot.dof
-        self._entry = None  # the compiled kernel's entry point (_kernel)
+        self._entries: dict = {}  # the compiled kernels' entry points (_entry)
         self._params: dict = {}  # per-call packs by the settings they come from (a small query notices their cost)
         self.field = field  # its blend and escape are read at every call (rules/first_order.py, rules/escape.py)
 
     def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool, max_distance: float = float("inf"),
-                 self_term: bool = True):
+                 self_term: bool = True, filtered: bool = False):
         """``q32 (B, dof)``, ``pts (1|B, N, dim)`` float32 CPU -> distance ``(B,)``, index ``(B,)``,
         gradient ``(B, dof)`` (zeros without ``grad``) and the network rows spent; the field's margin,
-        blend and escape as they are now. ``self_term=False``: eq. 4 over the points alone."""
+        blend and escape as they are now. ``self_term=False``: eq. 4 over the points alone. ``filtered``:
+        ``pts`` is the reach filter's selection (a smaller cloud splits between two threads)."""
         q = np.ascontiguousarray(q32.numpy())
         p = np.ascontiguousarray(pts.numpy())
         B = q.shape[0]
         dist, idx = np.empty(B, np.float32), np.empty(B, np.int64)
         g, evaluated = np.zeros((B, self.dof), np.float32), np.zeros(B, np.int64)
         per_call = self._per_call(bool(cull), bool(grad), float(max_distance), bool(self_term))
-        kernel = self._kernel(q, p, per_call, dist, idx, g, evaluated)
+        kernel = self._entry(query_kernel, (q, p, *per_call, dist, idx, g, evaluated))
         threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
-        if threads <= 1 and p.shape[1] >= SPLIT_FROM and torch.get_num_threads() >= 2:
+        if threads <= 1 and p.shape[1] >= (SPLIT_FILTERED_FROM if filtered else SPLIT_FROM) and torch.get_num_threads() >= 2:
             self._split_cloud(kernel, q, p, per_call, (dist, idx, g, evaluated))
         elif threads <= 1:
             kernel(q, p, *per_call, dist, idx, g, evaluated)
@@ -61,6 +67,32 @@ class CompiledQuery:
             for job in jobs:
                 job.result()
         return torch.from_numpy(dist), torch.from_numpy(idx), torch.from_numpy(g), int(evaluated.sum())
+
+    def minima(self, q32: torch.Tensor, pts: torch.Tensor, away: np.ndarray, separation: float, count: int, max_distance: float,
+               grad: bool = True):
+        """``q32 (B, dof)``, ``pts (1|B, N, dim)`` float32 CPU, ``away (B, dim)`` -> ``dist, idx (B, count)``,
+        ``grad (B, count, dof)`` and the network rows spent: minima_kernel.py, the field's margin, blend
+        and escape as they are now."""
+        q = np.ascontiguousarray(q32.numpy())
+        p = np.ascontiguousarray(pts.numpy())
+        a = np.ascontiguousarray(away, dtype=np.float32)
+        B = q.shape[0]
+        dist, idx = np.empty((B, count), np.float32), np.empty((B, count), np.int64)
+        g, evaluated = np.zeros((B, count, self.dof), np.float32), np.zeros(B, np.int64)
+        per_call = self._per_call(True, bool(grad), float(max_distance), False)
+        sep2 = float(separation) ** 2
+        kernel = self._entry(minima_kernel, (q, p, a, sep2, int(count), *per_call, dist, idx, g, evaluated))
+        threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
+        if threads <= 1:
+            kernel(q, p, a, sep2, int(count), *per_call, dist, idx, g, evaluated)
+        else:
+            pool = _POOL.setdefault(threads, ThreadPoolExecutor(threads, thread_name_prefix="cssdf-query"))
+            cuts = np.linspace(0, B, threads + 1).astype(int)
+            jobs = [pool.submit(kernel, q[c0:c1], p if p.shape[0] == 1 else p[c0:c1], a[c0:c1], sep2, int(count), *per_call,
+                                dist[c0:c1], idx[c0:c1], g[c0:c1], evaluated[c0:c1]) for c0, c1 in zip(cuts[:-1], cuts[1:])]
+            for job in jobs:
+                job.result()
+        return dist, idx, g, int(evaluated.sum())
 
     def _split_cloud(self, kernel, q, p, per_call, out) -> None:
         """A small batch against a large cloud: the even and the odd points on two threads, each with its
@@ -102,14 +134,15 @@ class CompiledQuery:
             packs = self._params[key] = (self.arrays, rules, f.blend.params(), f.escape.params(f.robot))
         return packs
 
-    def _kernel(self, *args):
-        """``query_kernel``'s compiled entry point. Calling the dispatcher types every argument at every
-        call, and typing the packs (NamedTuples of ~60 arrays) costs more than a small query; the entry
-        point only unboxes them. Its argument types never change: the packs are fixed per field (their
-        settings' types are fixed by ``QueryRules``, ``BlendParams``, ``EscapeParams``) and ``__call__``
-        makes every array C-contiguous, writable, float32 or int64."""
-        if self._entry is None:
-            sig = tuple(typeof(a) for a in (args[0], args[1], *args[2], *args[3:]))
-            query_kernel.compile(sig)
-            self._entry = query_kernel.overloads[sig].entry_point
-        return self._entry
+    def _entry(self, kernel, args: tuple):
+        """``kernel``'s compiled entry point for these arguments' types. Calling the dispatcher types every
+        argument at every call, and typing the packs (NamedTuples of ~60 arrays) costs more than a small
+        query; the entry point only unboxes them. The argument types never change: the packs are fixed
+        per field (their settings' types are fixed by ``QueryRules``, ``BlendParams``, ``EscapeParams``)
+        and the callers make every array C-contiguous, writable, float32 or int64."""
+        entry = self._entries.get(kernel.__name__)
+        if entry is None:
+            sig = tuple(typeof(a) for a in args)
+            kernel.compile(sig)
+            entry = self._entries[kernel.__name__] = kernel.overloads[sig].entry_point
+        return entry
