@@ -14,7 +14,8 @@ one configuration, in named steps:
    the network's self term clamped into its certified interval (rules/self_bounds.py);
 5. ``_estimate_rows``: the first-order blend and the escape estimate where they apply
    (rules/first_order.py, rules/escape.py); ``_first_values``: each point's value (rules/composite.py);
-6. ``_round_two``: cull the remaining points against the first round's answer, evaluate the rest;
+6. ``_evaluate_round_two``: cull the remaining points against the first round's answer (``_round_two``),
+   evaluate the rest;
 7. ``_shell``: pairs inside the float32 shell decided in float64;
 8. eq. 4 (``eq4_nb``), the truncation (``max_distance``), then ``_gradient``: the derivative of whatever
    gave the answer.
@@ -286,6 +287,28 @@ def _round_two(pts, st, key, pose, cull, d_s, margin, max_distance, rows):  # pr
 
 
 @njit(cache=True, inline="always")
+def _evaluate_round_two(q, pts, st, key, pose, Jm, arrays, rules, blend, esc, ext, direction, d_s, neg_cap, rows, fq, bufs, out):  # pragma: no cover
+    """``_round_two``, then the network, the blend or escape and the values of the rows it selected
+    (marked ``chosen``: a later round two passes over them). Returns their number and the buffers
+    (grown if they were too small)."""
+    net = arrays.net
+    n2 = _round_two(pts, st, key, pose, arrays.culling, d_s, rules.margin, rules.max_distance, rows)
+    if n2 > 0:
+        m2 = _rows4(n2)
+        if m2 > bufs.Z0s.shape[0]:
+            W, L = net.Wq_t.shape[1], net.Ws.shape[0]
+            bufs = NetBuffers(bufs.Z0k, bufs.Zkk, np.empty((m2, W), np.float32), np.empty((L, m2, W), np.float32),
+                              np.empty((m2, W), np.float32), bufs.enc_p)
+        evaluate_rows(rows, n2, pts, fq, net, bufs, False, out, st.raw)
+        _estimate_rows(q, pts, rows, 0, n2, st, pose, Jm, arrays, blend, esc, ext, direction)
+        for r in range(n2):
+            i = rows[r]
+            st.vals[i] = rule_nb(d_s, st.mixed[i], st.lb[i], st.ub[i], rules.margin, neg_cap)
+            st.chosen[i] = True
+    return n2, bufs
+
+
+@njit(cache=True, inline="always")
 def _shell(q, pts, st, arrays, c64, speed, d_s, margin, neg_cap):  # pragma: no cover
     """Evaluated pairs in the float32 shell (``LB = UB = 0``): bounds in float64 at the float32 inputs,
     no tolerance (``CullingBounds.refine``). Returns the moving spheres' float64 centres (empty if none
@@ -407,18 +430,8 @@ def _query_one(q, pts, arrays, rules, blend, esc, g_out):  # pragma: no cover
     _estimate_rows(q, pts, rows, 1, n1 + 1, st, pose, Jm, arrays, blend, esc, ext, direction)
     _first_values(st, d_s, rules.margin, neg_cap)
     if staged:
-        n2 = _round_two(pts, st, key, pose, cull, d_s, rules.margin, rules.max_distance, rows)
-        if n2 > 0:
-            m2 = _rows4(n2)
-            if m2 > m1:
-                bufs = NetBuffers(bufs.Z0k, bufs.Zkk, np.empty((m2, W), np.float32), np.empty((L, m2, W), np.float32),
-                                  np.empty((m2, W), np.float32), bufs.enc_p)
-            evaluate_rows(rows, n2, pts, fq, net, bufs, False, out, st.raw)
-            evaluated += n2
-            _estimate_rows(q, pts, rows, 0, n2, st, pose, Jm, arrays, blend, esc, ext, direction)
-            for r in range(n2):
-                i = rows[r]
-                st.vals[i] = rule_nb(d_s, st.mixed[i], st.lb[i], st.ub[i], rules.margin, neg_cap)
+        n2, bufs = _evaluate_round_two(q, pts, st, key, pose, Jm, arrays, rules, blend, esc, ext, direction, d_s, neg_cap, rows, fq, bufs, out)
+        evaluated += n2
     c64m = _shell(q, pts, st, arrays, c64, pose.speed, d_s, rules.margin, neg_cap)
     dist, idx = eq4_nb(st.vals, d_s)
     if dist >= rules.max_distance or dist == np.inf:  # certified >= max_distance; inf: no point can be met (rules/composite.py)

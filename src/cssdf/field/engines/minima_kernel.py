@@ -7,7 +7,7 @@ same network rows again (measured on the Panda MPC's rows, control/barrier.py: ~
 queries, over ~400 candidate points). Here every row is evaluated at most once per configuration:
 
 1. the query's first round (kernel.py ``_first_round``) over the points not left out;
-2. per minimum: round two (``_round_two``) against the smallest value known among the points not left
+2. per minimum: round two (``_evaluate_round_two``) against the smallest value known among the points not left
    out, then the float32 shell (``_shell``), then the smallest value among those points (ties to the
    lower index) and the derivative of what gave it (``_gradient``); then the points within the
    separation of it are left out.
@@ -26,10 +26,10 @@ from numba import njit
 
 from ...robots._fk_kernels import jacobians
 from ..network import CHUNK, NetBuffers, evaluate_rows
-from ..rules.composite import FAR, rule_nb
+from ..rules.composite import FAR
 from ..rules.point_classes import EVALUATE, EVERYWHERE, classify_nb
-from .kernel import (Extremes, PairState, SelfTerm, _estimate_rows, _first_round, _first_values, _gradient, _pose, _q_features,
-                     _round_two, _rows4, _shell)
+from .kernel import (Extremes, PairState, SelfTerm, _estimate_rows, _evaluate_round_two, _first_round, _first_values, _gradient, _pose,
+                     _q_features, _rows4, _shell)
 
 LEFT_OUT = 3  # a point class beside point_classes' EVALUATE / OUTSIDE / EVERYWHERE: within the separation of a taken point
 
@@ -102,20 +102,10 @@ def _minima_one(q, pts, away, sep2, count, arrays, rules, blend, esc, dist, idx,
     scratch = np.full(1, -3, dtype=np.int64)  # _network_gradient's row buffer: it writes the row it evaluates again
     c64m = np.empty((0, dim))
     for j in range(count):
-        if staged:
-            n2 = _round_two(pts, st, key, pose, cull, d_s, rules.margin, rules.max_distance, rows)
-            if n2 > 0:
-                m2 = _rows4(n2)
-                if m2 > bufs.Z0s.shape[0]:
-                    bufs = NetBuffers(bufs.Z0k, bufs.Zkk, np.empty((m2, W), np.float32), np.empty((L, m2, W), np.float32),
-                                      np.empty((m2, W), np.float32), bufs.enc_p)
-                evaluate_rows(rows, n2, pts, fq, net, bufs, False, out, st.raw)
-                evaluated += n2
-                _estimate_rows(q, pts, rows, 0, n2, st, pose, Jm, arrays, blend, esc, ext, direction)
-                for r in range(n2):
-                    i = rows[r]
-                    st.vals[i] = rule_nb(d_s, st.mixed[i], st.lb[i], st.ub[i], rules.margin, neg_cap)
-                    st.chosen[i] = True  # evaluated: round two passes over it from now on
+        if staged:  # evaluated rows are marked chosen: round two passes over them from now on
+            n2, bufs = _evaluate_round_two(q, pts, st, key, pose, Jm, arrays, rules, blend, esc, ext, direction, d_s, neg_cap, rows, fq,
+                                           bufs, out)
+            evaluated += n2
         shell64 = _shell(q, pts, st, arrays, np.empty((0, 3)), pose.speed, d_s, rules.margin, neg_cap)
         if shell64.shape[0]:
             c64m = shell64
