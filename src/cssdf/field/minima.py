@@ -96,7 +96,8 @@ def separated_minima(field, q: Any, points: Any, away: Any, separation: float, c
     rows = pts.numpy() if reached is None else reached.points
     sep2 = float(separation) ** 2
     if field._compiled_for(B, rows.shape[1], True, tau):
-        dist, idx, g, _ = field._compiled_engine().minima(q32, torch.from_numpy(np.ascontiguousarray(rows)), a, separation, count, tau, grad)
+        rows_t = torch.from_numpy(np.ascontiguousarray(rows))
+        dist, idx, g, _ = field._compiled_engine().minima(q32, rows_t, a, separation, count, tau, grad)
     else:
         dist, idx, g = masked_minima(field, q32, rows, a, sep2, count, tau, grad, field._sentinel())
     if reached is not None:

@@ -19,10 +19,20 @@ PARALLEL_FROM = 8  # configurations: below this, handing slices to threads costs
 # (measured: a second thread pays for itself once a query evaluates a few hundred network rows)
 SPLIT_FROM = 2048
 # the same for a cloud the reach filter has already cut (rules/reach.py): what is left is near the arm, so
-# most of it is evaluated (Panda MPC rows at tau 0.35: ~120 rows of ~450 points left); measured on the
-# MPC's captured queries (docs/query.md, Engines): 5.9 -> 4.6 ms a query
+# most of it is evaluated (Panda MPC rows at tau 0.35: ~120 rows of ~450 points left); measured on 444
+# of the MPC's captured queries (docs/query.md, Reach filter): 9.74 -> 6.46 ms a query (512: 7.03 ms)
 SPLIT_FILTERED_FROM = 128
 _POOL: dict[int, ThreadPoolExecutor] = {}
+
+
+def _in_slices(kernel, threads: int, B: int, args: tuple, batched: tuple) -> None:
+    """``kernel(*args)`` over contiguous slices of the batch on ``threads`` threads (the kernels release
+    the GIL); ``batched[k]``: ``args[k]`` has one row per configuration and is sliced with it."""
+    pool = _POOL.setdefault(threads, ThreadPoolExecutor(threads, thread_name_prefix="cssdf-query"))
+    cuts = np.linspace(0, B, threads + 1).astype(int)
+    jobs = [pool.submit(kernel, *(v[a:b] if cut else v for v, cut in zip(args, batched))) for a, b in zip(cuts[:-1], cuts[1:])]
+    for job in jobs:
+        job.result()
 
 
 class CompiledQuery:
@@ -59,13 +69,9 @@ class CompiledQuery:
             self._split_cloud(kernel, q, p, per_call, (dist, idx, g, evaluated))
         elif threads <= 1:
             kernel(q, p, *per_call, dist, idx, g, evaluated)
-        else:  # contiguous slices of the batch on torch's thread count (the kernel releases the GIL)
-            pool = _POOL.setdefault(threads, ThreadPoolExecutor(threads, thread_name_prefix="cssdf-query"))
-            cuts = np.linspace(0, B, threads + 1).astype(int)
-            jobs = [pool.submit(kernel, q[a:b], p if p.shape[0] == 1 else p[a:b], *per_call, dist[a:b], idx[a:b], g[a:b], evaluated[a:b])
-                    for a, b in zip(cuts[:-1], cuts[1:])]
-            for job in jobs:
-                job.result()
+        else:
+            outs = (dist, idx, g, evaluated)
+            _in_slices(kernel, threads, B, (q, p, *per_call, *outs), (True, p.shape[0] > 1, *[False] * len(per_call), *[True] * len(outs)))
         return torch.from_numpy(dist), torch.from_numpy(idx), torch.from_numpy(g), int(evaluated.sum())
 
     def minima(self, q32: torch.Tensor, pts: torch.Tensor, away: np.ndarray, separation: float, count: int, max_distance: float,
@@ -81,17 +87,13 @@ class CompiledQuery:
         g, evaluated = np.zeros((B, count, self.dof), np.float32), np.zeros(B, np.int64)
         per_call = self._per_call(True, bool(grad), float(max_distance), False)
         sep2 = float(separation) ** 2
-        kernel = self._entry(minima_kernel, (q, p, a, sep2, int(count), *per_call, dist, idx, g, evaluated))
+        args = (q, p, a, sep2, int(count), *per_call, dist, idx, g, evaluated)
+        kernel = self._entry(minima_kernel, args)
         threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
         if threads <= 1:
-            kernel(q, p, a, sep2, int(count), *per_call, dist, idx, g, evaluated)
+            kernel(*args)
         else:
-            pool = _POOL.setdefault(threads, ThreadPoolExecutor(threads, thread_name_prefix="cssdf-query"))
-            cuts = np.linspace(0, B, threads + 1).astype(int)
-            jobs = [pool.submit(kernel, q[c0:c1], p if p.shape[0] == 1 else p[c0:c1], a[c0:c1], sep2, int(count), *per_call,
-                                dist[c0:c1], idx[c0:c1], g[c0:c1], evaluated[c0:c1]) for c0, c1 in zip(cuts[:-1], cuts[1:])]
-            for job in jobs:
-                job.result()
+            _in_slices(kernel, threads, B, args, (True, p.shape[0] > 1, True, False, False, *[False] * len(per_call), *[True] * 4))
         return dist, idx, g, int(evaluated.sum())
 
     def _split_cloud(self, kernel, q, p, per_call, out) -> None:
