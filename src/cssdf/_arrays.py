@@ -6,6 +6,7 @@ Public functions accept numpy or torch and answer in the caller's type: numpy in
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -120,3 +121,15 @@ def joint_vector(x: Any, dof: int, name: str) -> np.ndarray:
     if not np.all(np.isfinite(a)):
         raise NonFiniteInputError(f"{name} holds NaN or inf: {a}")
     return a
+
+
+def check_number(name: str, v: Any, strict: bool, unit: str) -> None:
+    """``v`` a finite real number, ``> 0`` (``strict``) or ``>= 0``, else InvalidInputError."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (v <= 0 if strict else v < 0):
+        raise InvalidInputError(f"{name} must be a finite number {'>' if strict else '>='} 0 ({unit}), got {v!r}")
+
+
+def check_count(name: str, v: Any, least: int) -> None:
+    """``v`` an int (not a bool) ``>= least``, else InvalidInputError."""
+    if isinstance(v, bool) or not isinstance(v, int) or v < least:
+        raise InvalidInputError(f"{name} must be an int >= {least}, got {v!r}")

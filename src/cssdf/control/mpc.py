@@ -69,7 +69,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._arrays import as_points, joint_vector
+from .._arrays import as_points, check_count, check_number, joint_vector
 from ..errors import InvalidInputError, NonFiniteInputError, ShapeError
 from ..planning.limits import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
@@ -106,12 +106,6 @@ def _solved(res) -> bool:
     return res.x is not None and str(res.info.status).lower() == "solved" and bool(np.all(np.isfinite(res.x)))
 
 
-def _check_number(name: str, v, strict: bool, unit: str) -> None:
-    """``v`` a finite real number, ``> 0`` (``strict``) or ``>= 0``, else InvalidInputError."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (v <= 0 if strict else v < 0):
-        raise InvalidInputError(f"{name} must be a finite number {'>' if strict else '>='} 0 ({unit}), got {v!r}")
-
-
 def _check_matrix(M, n: int, name: str) -> np.ndarray:
     if M is None:
         return None
@@ -131,10 +125,9 @@ class SafeMPC:
 
         if not isinstance(field, DistanceField):
             raise InvalidInputError(f"field must be a cssdf DistanceField, got {type(field).__name__}")
-        if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
-            raise InvalidInputError(f"horizon must be an int >= 1, got {horizon!r}")
-        _check_number("dt", dt, True, "s")
-        _check_number("gamma", gamma, False, "rad")
+        check_count("horizon", horizon, 1)
+        check_number("dt", dt, True, "s")
+        check_number("gamma", gamma, False, "rad")
         robot = field.robot
         n = robot.dof
         lim = motion_limits(robot)
@@ -147,12 +140,11 @@ class SafeMPC:
         self.u_max = um
         self.max_distance = float(max_distance) if max_distance is not None else self.gamma + TRUNCATION_ABOVE
         self.voxel = None if voxel is None else voxel_size(voxel)
-        if isinstance(minima, bool) or not isinstance(minima, int) or minima < 0:
-            raise InvalidInputError(f"minima must be an int >= 0, got {minima!r}")
+        check_count("minima", minima, 0)
         if separation is None:  # points closer than a sphere's radius give nearly the same row
             body = robot.sphere_body.numpy()
             separation = float(np.median(robot.sphere_radius.numpy()[body >= 0]))
-        _check_number("separation", separation, True, "m")
+        check_number("separation", separation, True, "m")
         self.minima, self.separation = minima, float(separation)
         self._lower, self._upper = lim.lower, lim.upper
         self._qps: dict[tuple[int, int], SparseQP] = {}

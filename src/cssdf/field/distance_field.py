@@ -343,13 +343,7 @@ class DistanceField:
         where it does not apply), as numpy arrays. A caller that asks several queries of subsets of the
         same points near the same configurations (a controller's rows for several nearby minima) selects
         once and masks with the sentinel."""
-        tau = _truncation(max_distance)
-        if tau == float("inf"):
-            raise InvalidInputError("candidates needs a finite max_distance")
-        qt, _ = self._configurations(q)
-        pts = self._points(points, qt.shape[0])
-        if pts.shape[0] != 1:
-            raise ShapeError(f"candidates takes one cloud (N, {self._robot.workspace_dim}), got {tuple(pts.shape)}")
+        qt, pts, tau = self._one_cloud(q, points, max_distance, "candidates")
         sentinel = self._sentinel()
         q32 = qt.float()
         reached = self._reached(q32, pts, True, tau)
@@ -366,7 +360,19 @@ class DistanceField:
         finite). Each is the answer of ``query(q[b], masked cloud, max_distance=..., self_term=False)``;
         the compiled engine evaluates every network row once for all of them (field/minima.py)."""
         self._sync_model()
-        return separated_minima(self, q, points, away, separation, count, _truncation(max_distance), grad)
+        return separated_minima(self, q, points, away, separation, count, max_distance, grad)
+
+    def _one_cloud(self, q: Any, points: Any, max_distance: float | None, what: str) -> tuple:
+        """``candidates`` and ``minima``'s input: ``(q (B, dof), points (1, N, dim), tau)``, one cloud and a
+        finite truncation, or the typed error naming ``what``."""
+        tau = _truncation(max_distance)
+        if tau == float("inf"):
+            raise InvalidInputError(f"{what} needs a finite max_distance")
+        qt, _ = self._configurations(q)
+        pts = self._points(points, qt.shape[0])
+        if pts is None or pts.shape[0] != 1:
+            raise ShapeError(f"{what} takes one cloud (N, {self._robot.workspace_dim}), got {None if pts is None else tuple(pts.shape)}")
+        return qt, pts, tau
 
     def _sentinel(self) -> np.ndarray:
         """A point no sphere can reach (the reach filter's): its value is the self term's."""

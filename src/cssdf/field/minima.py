@@ -16,14 +16,13 @@ selection (``DistanceField.candidates``). Tested against each other (tests/field
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 import torch
 
-from .._arrays import as_tensor
-from ..errors import InvalidInputError, NonFiniteInputError, ShapeError
+from .._arrays import as_tensor, check_count, check_number
+from ..errors import NonFiniteInputError, ShapeError
 from .result import FAR, Minima
 
 
@@ -65,21 +64,13 @@ def masked_minima(field, q32: torch.Tensor, rows: np.ndarray, away: np.ndarray, 
     return dist, idx, g
 
 
-def separated_minima(field, q: Any, points: Any, away: Any, separation: float, count: int, max_distance: float,
+def separated_minima(field, q: Any, points: Any, away: Any, separation: float, count: int, max_distance: float | None,
                      grad: bool = True) -> Minima:
     """``q (B, dof)``, ``points (N, dim)`` one cloud, ``away (B, dim)`` -> ``Minima`` (numpy, float32)."""
-    if isinstance(count, bool) or not isinstance(count, int) or count < 0:
-        raise InvalidInputError(f"count must be an int >= 0, got {count!r}")
-    if isinstance(separation, bool) or not isinstance(separation, (int, float)) or not math.isfinite(separation) or separation <= 0:
-        raise InvalidInputError(f"separation must be a finite number > 0 (m), got {separation!r}")
-    if max_distance is None or not math.isfinite(max_distance):
-        raise InvalidInputError("minima needs a finite max_distance")
-    tau = float(max_distance)
-    qt, _ = field._configurations(q)
+    check_count("count", count, 0)
+    check_number("separation", separation, True, "m")
+    qt, pts, tau = field._one_cloud(q, points, max_distance, "minima")
     B, dof, dim = qt.shape[0], field.robot.dof, field.robot.workspace_dim
-    pts = field._points(points, B)
-    if pts is None or pts.shape[0] != 1:
-        raise ShapeError(f"minima takes one cloud (N, {dim}), got {None if pts is None else tuple(pts.shape)}")
     a, _ = as_tensor(away, "away")
     a = a.detach().cpu().numpy().astype(np.float32)
     if a.shape != (B, dim):
