@@ -76,3 +76,14 @@ def test_depth_camera_sees_the_near_faces_with_noise():
     assert np.all(seen[:, 0] >= 0.9 - 1e-9)  # nothing from the far face
     counts = {len(Sensor(0.02, camera=np.array([3.0, 0.0, 0.5]), noise=0.003, dropout=0.3).points(box, rng)) for _ in range(5)}
     assert len(counts) > 1  # the count changes from frame to frame
+
+
+def test_depth_camera_with_its_hidden_space_filled_reaches_the_far_face():
+    box = Box(np.array([0.2, 0.2, 0.2]), Pose(position=np.array([1.0, 0.0, 0.5])))
+    camera = np.array([3.0, 0.0, 0.5])
+    rng = np.random.default_rng(0)
+    seen = Sensor(0.02, camera=camera).points(box, rng)
+    filled = Sensor(0.02, camera=camera, shadow=0.2, shadow_step=0.05, shadow_spacing=0.04).points(box, rng)
+    np.testing.assert_array_equal(filled[: len(seen)], seen)
+    assert len(seen) < len(filled) < 5 * len(seen)
+    assert filled[:, 0].min() < 0.9 + 0.03  # a layer near the face the camera cannot see

@@ -18,6 +18,7 @@ import numpy as np
 from ..planning.verify import densify
 from ..scenes.primitives import Box, Pose, Rectangle
 from ..scenes.scene import Scene
+from ..scenes.shadow import fill_shadow
 
 
 @dataclass(frozen=True)
@@ -45,14 +46,17 @@ class Sensor:
     """What the controller sees of the obstacle: surface points ``spacing`` apart; in 3-D only those facing
     ``camera`` (a depth camera sees the near side), ``noise`` (m, Gaussian) and a random share ``dropout``
     (0 .. 1, drawn per frame) of them missing, so the count changes every frame. ``shadow`` (m, default 0):
-    each seen point is also repeated behind itself along the camera ray, every ``spacing``, to that depth
-    (the space a seen surface hides treated as occupied)."""
+    the space behind the returns treated as occupied to that depth, filled every ``shadow_step`` (m;
+    ``spacing`` when None) along the camera rays, thinned to ``shadow_spacing`` (m; None keeps all)
+    (scenes/shadow.py ``fill_shadow``)."""
 
     spacing: float
     camera: np.ndarray | None = None
     noise: float = 0.0
     dropout: float = 0.0
     shadow: float = 0.0
+    shadow_step: float | None = None
+    shadow_spacing: float | None = None
 
     def points(self, prim, rng: np.random.Generator) -> np.ndarray:
         p = prim.surface_points(self.spacing)
@@ -66,11 +70,8 @@ class Sensor:
             p = p[rng.random(len(p)) >= rng.uniform(0, self.dropout)]
         if self.noise > 0:
             p = p + rng.normal(0, self.noise, p.shape)
-        if self.shadow > 0 and self.camera is not None and len(p):
-            ray = p - self.camera
-            ray /= np.linalg.norm(ray, axis=1, keepdims=True)
-            depth = np.arange(1, int(self.shadow / self.spacing) + 1) * self.spacing
-            p = np.concatenate([p, (p[None] + depth[:, None, None] * ray[None]).reshape(-1, 3)])
+        if self.shadow > 0 and self.camera is not None:
+            p = fill_shadow(p, self.camera, self.shadow, self.shadow_step or self.spacing, self.shadow_spacing)
         return p.astype(np.float32)
 
 

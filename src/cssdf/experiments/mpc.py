@@ -8,8 +8,9 @@ Runs (seeded, ``make_runs``):
   direction across the nominal motion, inside the shared ``table_pick`` scene (its cloud at 3 cm); the
   box is seen as a depth camera behind the robot at (-0.6, 0, 1.3) m would (near faces only, 1 cm spacing,
   3 mm noise, up to 30 % of points missing per frame, so the count changes every frame), refreshed every
-  step (100 Hz). A camera behind the robot sees the faces the arm meets first; from the front (1.5, 0,
-  1.2) the arm met the unseen back faces in 26 of 100 runs at H = 1 (filling 15 cm behind every seen
+  step (100 Hz); the cloud counts the 10 cm behind every return as occupied (``fill_shadow``: two layers
+  5 cm apart, thinned to 2 cm voxels; the space the seen faces hide). A camera behind the robot sees the faces the arm meets
+  first; from the front (1.5, 0, 1.2) the arm met the unseen back faces in 26 of 100 runs at H = 1 (filling 15 cm behind every seen
   point did not cure it and made the cloud 15 times larger). The controller gets the static scene's
   cloud (the cell's map) and the camera's points as two clouds (``Setting.separate``), so the table and
   the box each have a barrier (control/barrier.py).
@@ -43,10 +44,14 @@ from ..scenes.scene import Scene
 HORIZONS = (1, 10, 50, 100)
 PAPER = {1: (0.62, 3.000, 280.275), 10: (3.44, 2.001, 204.230), 50: (3.21, 2.001, 56.425), 100: (4.83, 2.001, 39.098)}
 DT = 0.01
-TRAVEL = {2: 1.5, 3: 0.5}
+TRAVEL = {2: 1.5, 3: 0.5}  # m the obstacle travels to the crossing point and beyond it before it leaves
 APPEAR_CLEAR = {2: 0.5, 3: 0.2}  # m between the robot and the obstacle when it appears
-INNER_CLEAR = 0.15  # m: the obstacle's path keeps this far from the inner links of the nominal motion  # m the obstacle travels to the crossing point and beyond it before it leaves
+INNER_CLEAR = 0.15  # m: the obstacle's path keeps this far from the inner links of the nominal motion
 CAMERA = np.array([-0.6, 0.0, 1.3])
+# m: the space behind the camera's returns counted as occupied (scenes/shadow.py), the box's smaller side,
+# in layers SHADOW_STEP apart thinned to SHADOW_SPACING voxels: without it the arm met a face the camera
+# never saw; unthinned the step cost 1.37x more (docs/control.md, Occlusion)
+SHADOW, SHADOW_STEP, SHADOW_SPACING = 0.10, 0.05, 0.02
 
 
 @dataclass(frozen=True)
@@ -73,7 +78,7 @@ def setting(robot: str) -> Setting:
     static = Scene.benchmark("table_pick")
     # the controller takes the camera's 1 cm returns as they are: 2 cm voxels (SafeMPC voxel) made a
     # step 1.15x cheaper and the colliding runs' contact longer (docs/control.md)
-    return Setting(robot, static, static.point_cloud(0.03), Sensor(0.01, CAMERA, 0.003, 0.3), 5.0)
+    return Setting(robot, static, static.point_cloud(0.03), Sensor(0.01, CAMERA, 0.003, 0.3, SHADOW, SHADOW_STEP, SHADOW_SPACING), 5.0)
 
 
 def _nominal(mpc, start, goal, duration) -> np.ndarray:
@@ -196,6 +201,9 @@ def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int, runs
          f"gamma 0.05 rad, cloud refreshed every step ({n_static} static points + the obstacle's"
          + ("; the two as separate clouds, a barrier each" if st.separate and n_static else "")
          + (f", voxel-downsampled by the controller to {st.voxel} m" if st.voxel else "")
+         + (f", the camera's returns filled {st.sensor.shadow} m deep behind (layers {st.sensor.shadow_step or st.sensor.spacing} m apart"
+            + (f", {st.sensor.shadow_spacing} m voxels" if st.sensor.shadow_spacing else "") + ")"
+            if st.sensor.shadow and st.sensor.camera is not None else "")
          + f"; truncation max_distance {tau:.3f} rad). Runs drawn as experiments/mpc.py says.", "",
          "| H | runs | CR % (steps) | runs with a collision | MCI rad/s | CF Hz (mean step ms) | goal reached | time to goal s (median) | fallbacks | paper CR % / MCI / CF Hz |",
          "|---|---|---|---|---|---|---|---|---|---|"]
