@@ -23,11 +23,11 @@ def test_layers_lie_behind_each_return_on_its_ray():
 
 def test_thinned_layers_keep_one_layer_point_per_voxel():
     camera = np.array([-0.6, 0.0, 1.3])
-    seen = Box(np.array([0.1, 0.1, 0.3]), Pose(position=np.array([0.5, 0.2, 0.8]))).surface_points(0.01)
-    full = fill_shadow(seen, camera, 0.1, 0.05)
-    thin = fill_shadow(seen, camera, 0.1, 0.05, spacing=0.02)
-    np.testing.assert_array_equal(thin[: len(seen)], seen)  # every return kept
-    layers, kept = full[len(seen):], thin[len(seen):]
+    returns = Box(np.array([0.1, 0.1, 0.3]), Pose(position=np.array([0.5, 0.2, 0.8]))).surface_points(0.01)
+    full = fill_shadow(returns, camera, 0.1, 0.05)
+    thin = fill_shadow(returns, camera, 0.1, 0.05, spacing=0.02)
+    np.testing.assert_array_equal(thin[: len(returns)], returns)  # every return kept
+    layers, kept = full[len(returns):], thin[len(returns):]
     assert len(kept) < len(layers) / 2
     assert {tuple(r) for r in kept.tolist()} <= {tuple(r) for r in layers.tolist()}
     cells = np.floor(kept / 0.02).astype(int)

@@ -9,9 +9,10 @@ Runs (seeded, ``make_runs``):
   box is seen as a depth camera behind the robot at (-0.6, 0, 1.3) m would (near faces only, 1 cm spacing,
   3 mm noise, up to 30 % of points missing per frame, so the count changes every frame), refreshed every
   step (100 Hz); the cloud counts the 10 cm behind every return as occupied (``fill_shadow``: two layers
-  5 cm apart, thinned to 2 cm voxels; the space the seen faces hide). A camera behind the robot sees the faces the arm meets
-  first; from the front (1.5, 0, 1.2) the arm met the unseen back faces in 26 of 100 runs at H = 1 (filling 15 cm behind every seen
-  point did not cure it and made the cloud 15 times larger). The controller gets the static scene's
+  5 cm apart, thinned to 2 cm voxels; the space the seen faces hide). A camera behind the robot sees the
+  faces the arm meets first; from the front (1.5, 0, 1.2) the arm met the unseen back faces in 26 of 100
+  runs at H = 1 (with an earlier controller; filling 15 cm behind every seen point at 1 cm did not cure
+  it and made the cloud 15 times larger). The controller gets the static scene's
   cloud (the cell's map) and the camera's points as two clouds (``Setting.separate``), so the table and
   the box each have a barrier (control/barrier.py).
 Timing: the nominal motion (the same MPC with no moving obstacle) is simulated first; the obstacle is

@@ -45,14 +45,14 @@ def fill_shadow(points: np.ndarray, camera: np.ndarray, depth: float, step: floa
     layers = int(round(depth / step))
     if len(p) == 0 or layers == 0:
         return p
-    ray = p.astype(np.float64) - c
+    p64 = p.astype(np.float64)
+    ray = p64 - c
     rng = np.linalg.norm(ray, axis=1, keepdims=True)
     if np.any(rng == 0):
         raise InvalidInputError("a return lies at the camera's position: it has no ray")
     ray /= rng
     offsets = step * np.arange(1, layers + 1)
-    behind = p[None].astype(np.float64) + offsets[:, None, None] * ray[None]
-    behind = behind.reshape(-1, 3).astype(p.dtype)
+    behind = (p64[None] + offsets[:, None, None] * ray[None]).reshape(-1, 3).astype(p.dtype)
     if spacing is not None:
         behind = voxel_downsample(behind, spacing)
     return np.concatenate([p, behind])
