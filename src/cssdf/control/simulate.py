@@ -58,6 +58,14 @@ class Sensor:
     shadow_step: float | None = None
     shadow_spacing: float | None = None
 
+    @property
+    def fills_shadow(self) -> bool:
+        return self.shadow > 0 and self.camera is not None
+
+    @property
+    def layer_step(self) -> float:
+        return self.shadow_step or self.spacing
+
     def points(self, prim, rng: np.random.Generator) -> np.ndarray:
         p = prim.surface_points(self.spacing)
         if self.camera is not None:
@@ -70,8 +78,8 @@ class Sensor:
             p = p[rng.random(len(p)) >= rng.uniform(0, self.dropout)]
         if self.noise > 0:
             p = p + rng.normal(0, self.noise, p.shape)
-        if self.shadow > 0 and self.camera is not None:
-            p = fill_shadow(p, self.camera, self.shadow, self.shadow_step or self.spacing, self.shadow_spacing)
+        if self.fills_shadow:
+            p = fill_shadow(p, self.camera, self.shadow, self.layer_step, self.shadow_spacing)
         return p.astype(np.float32)
 
 
