@@ -77,6 +77,11 @@ def test_nearby_minima_are_the_cloud_without_the_points_taken(field):
     assert (~extra.far[:3, ks]).sum() >= len(ks)  # the second circle gives a further minimum
     none = nearby_minima(field, x, clouds, terms, tau_other, sep, 0)
     assert none.phi.shape == (0, 4) and none.term.shape == (0,)
+    # rows at the first two states only: the same there, far (inactive) after
+    two = nearby_minima(field, x, clouds, terms, tau_other, sep, 3, states=2)
+    assert np.array_equal(two.phi[:, :2], extra.phi[:, :2]) and np.array_equal(two.grad[:, :2], extra.grad[:, :2])
+    assert two.far[:, 2:].all() and (two.phi[:, 2:] == 0.3).all() and not two.grad[:, 2:].any()
+    assert not extra.far[:3, 2:].all()  # so the states cut off had rows before
 
 
 def test_closing_speed_tells_own_motion_from_an_approaching_obstacle():

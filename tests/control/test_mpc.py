@@ -108,12 +108,12 @@ def test_one_step_qp_answers_where_the_horizon_qp_stalls(field):
     pts = sc.point_cloud(0.05)
     mpc = SafeMPC(field, horizon=10)
     q, goal = np.array([0.35, 0.1]), np.array([0.5, 0.0])  # inside the sphere model (phi -0.036): the hard row binds
-    mpc.step(q, goal, pts)  # sets the horizon QP up for the self term, one cloud and its further minima
+    mpc.step(q, goal, pts)
+    mpc.reset()  # sets the horizon QP up afresh, for the self term, one cloud and its further minima
     qp = mpc._qp_for(2 + mpc.minima)
     qp._rescue = qp._setup(0)
     for solver in (qp.solver, qp._rescue):
         solver.update_settings(max_iter=1)
-    mpc.reset()
     u = mpc.step(q, goal, pts)
     info = mpc.last_info
     assert info.status.startswith("one-step") and info.fallbacks == 1
@@ -222,3 +222,35 @@ def test_rows_for_nearby_minima_keep_the_next_point_clear(field):
         SafeMPC(field, minima=-1)
     with pytest.raises(InvalidInputError, match="separation"):
         SafeMPC(field, separation=0.0)
+
+
+def test_further_minima_rows_reach_minima_ahead_only(field):
+    """The further minima get rows at the states within ``minima_ahead`` seconds (x_0 always): the cloud
+    is the one seen now, and rows far ahead on it stalled planar2's horizon QP (docs/control.md)."""
+    assert SafeMPC(field, horizon=50, dt=0.01)._minima_states == 20  # the default, 0.2 s
+    assert SafeMPC(field, horizon=10, dt=0.01)._minima_states == 10  # H <= 20: every state, as before
+    assert SafeMPC(field, horizon=50, dt=0.01, minima_ahead=None)._minima_states == 50
+    assert SafeMPC(field, horizon=50, dt=0.01, minima_ahead=0.001)._minima_states == 1
+    assert SafeMPC(field, horizon=50, dt=0.05, minima_ahead=0.2)._minima_states == 4
+    with pytest.raises(InvalidInputError, match="minima_ahead"):
+        SafeMPC(field, minima_ahead=0.0)
+
+
+def test_reset_forgets_the_last_episode(field):
+    """After ``reset`` a controller answers exactly as a new one: OSQP's iterates and adapted step size
+    from the last episode would otherwise be the next episode's first warm start."""
+    square = scene_2d([Circle(np.array([2.2, 1.6]), 0.3)]).point_cloud(0.05).astype(np.float32)
+    goal = np.array([0.9, -0.4])
+
+    def episode(mpc, start, shift):
+        q, out = np.array(start, np.float64), []
+        for k in range(40):
+            q = q + 0.01 * mpc.step(q, goal, square + np.float32([-0.02 * k + shift, 0.0]))
+            out.append(q.copy())
+        return np.array(out)
+
+    fresh = episode(SafeMPC(field, horizon=10, dt=0.01), [0.1, 0.5], 0.0)
+    used = SafeMPC(field, horizon=10, dt=0.01)
+    episode(used, [0.6, -0.2], 0.3)
+    used.reset()
+    assert np.array_equal(episode(used, [0.1, 0.5], 0.0), fresh)

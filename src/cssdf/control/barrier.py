@@ -93,7 +93,7 @@ class MinimaRows:
 
 
 def nearby_minima(field, xbar: np.ndarray, clouds: list, terms: TermRows, tau_other: np.ndarray, separation: float,
-                  count: int) -> MinimaRows:
+                  count: int, states: int | None = None) -> MinimaRows:
     """Per cloud and state ``x_k`` where the cloud's term is within ``tau_other``: the minima of the
     cloud's points away from the one deciding it -- ``count`` more, each the deciding point of the cloud
     without every point within ``separation`` (m) of those already taken.
@@ -105,7 +105,8 @@ def nearby_minima(field, xbar: np.ndarray, clouds: list, terms: TermRows, tau_ot
     (its first-order prediction right to 10 %) while the next point's value fell at 3 rad/s. A row per
     separated minimum keeps them all in the problem (control/mpc.py gives each a non-leading term's row
     with its cloud's closing speed).
-    ``DistanceField.minima`` asks them all in one pass (each network row evaluated once per state)."""
+    ``DistanceField.minima`` asks them all in one pass (each network row evaluated once per state).
+    ``states``: only ``x_0 .. x_{states-1}`` get rows (None: all; control/mpc.py ``minima_ahead``)."""
     H, n = xbar.shape
     E = count * len(clouds)
     phi = np.zeros((E, H))
@@ -117,6 +118,8 @@ def nearby_minima(field, xbar: np.ndarray, clouds: list, terms: TermRows, tau_ot
         tt = float(tau_other[t])
         phi[rows] = tt
         ks = np.flatnonzero(~terms.far[t] & (terms.phi[t] < tt) & (terms.index[t] >= 0))
+        if states is not None:
+            ks = ks[ks < states]
         if count == 0 or cloud is None or ks.size == 0:
             continue
         m = field.minima(xbar[ks].astype(np.float32), cloud, cloud[terms.index[t, ks]], separation, count, tt)

@@ -37,6 +37,11 @@ barrier of the paper, ``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))
   robot's moving spheres) of those already taken, asked at the cloud's ``_tau_other`` truncation, with
   the cloud's closing speed and a non-leading term's row (none of them decides eq. 4). Each such row
   is one that point's own distance obeys, so they only remove motions that one of those points forbids.
+  They are asked at the states within ``minima_ahead`` (default 0.2 s) of now only: the cloud is the one
+  seen now, and at long horizons rows on its minima far ahead are rows the horizon QP cannot meet, so it
+  stalls and the one-step QP answers step after step (planar2's run 23 at H = 50: 91 such steps and 87
+  colliding ones with rows at all 50 states; none colliding with rows within 0.1, 0.15, 0.2 or 0.3 s; 83-88
+  again within 0.01-0.08 s: docs/control.md). H <= 20 at 100 Hz is unchanged by it.
 - **Never stricter than the paper's row.** Inside its margin a non-leading row would ask to leave the
   margin within one step, more than the arm has where two terms sit together; there it gets the paper's
   row (gain 1) instead (docs/control.md).
@@ -81,6 +86,7 @@ TRUNCATION_ABOVE = 0.3  # rad above gamma (module doc)
 ANTICIPATION = 0.1  # s: the margin grows by rho * ANTICIPATION (rad) while obstacles close in
 OTHER_ABOVE = 0.02  # rad: a non-leading term is asked this far beyond where its row could bind (_tau_other)
 MINIMA = 3  # further minima per cloud with rows of their own (control/barrier.py nearby_minima)
+MINIMA_AHEAD = 0.2  # s: the further minima get rows at the predicted states this far ahead only (module doc)
 
 
 @dataclass
@@ -120,7 +126,7 @@ def _check_matrix(M, n: int, name: str) -> np.ndarray:
 class SafeMPC:
     def __init__(self, field, horizon: int = 10, dt: float = 0.01, gamma: float = 0.05, Q=None, R=None, u_max=None,
                  max_distance: float | None = None, voxel: float | None = None, minima: int = MINIMA,
-                 separation: float | None = None) -> None:
+                 separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD) -> None:
         from ..field.distance_field import DistanceField
 
         if not isinstance(field, DistanceField):
@@ -146,15 +152,26 @@ class SafeMPC:
             separation = float(np.median(robot.sphere_radius.numpy()[body >= 0]))
         check_number("separation", separation, True, "m")
         self.minima, self.separation = minima, float(separation)
+        if minima_ahead is not None:
+            check_number("minima_ahead", minima_ahead, True, "s")
+        self.minima_ahead = minima_ahead
+        # the states x_0 .. x_{K-1} within minima_ahead of now (x_0 always)
+        self._minima_states = horizon if minima_ahead is None else max(1, min(horizon, math.ceil(minima_ahead / self.dt - 1e-9)))
         self._lower, self._upper = lim.lower, lim.upper
-        self._qps: dict[tuple[int, int], SparseQP] = {}
         self._closing = ClosingSpeed(self.dt, RHO_SMOOTHING)
-        self._qp_for(2 + self.minima)  # the self term and one cloud (and its minima): the common case, set up now rather than in the first step
         self.reset()
 
     def reset(self) -> None:
+        """Forget the episode: the last solution, the closing speeds, the counts, and OSQP's own state. The
+        QPs are set up afresh (15-45 ms each for the Panda at H = 10-100) because OSQP carries its last
+        iterates and adapted step size into the next solve: a planar2 run replayed alone and the same run
+        after 23 others differed (0 and 83 colliding steps at H = 50, minima at the first 0.2 s), and zeroing the iterates and step
+        size in place still left answers 1e-12 apart, which such a run amplifies. After ``reset`` the
+        answers depend on the episode's own inputs only (tests/control/test_mpc.py)."""
         self._u_prev: np.ndarray | None = None  # (H, n), the last solution
         self._closing.reset(0)
+        self._qps: dict[tuple[int, int], SparseQP] = {}
+        self._qp_for(2 + self.minima)  # the self term and one cloud (and its minima): the common case, set up now rather than in the first step
         self.last_info = MPCInfo()
 
     # ---------------------------------------------------------------- input
@@ -202,7 +219,7 @@ class SafeMPC:
         t0 = time.perf_counter()
         tau_other = self._tau_other(self._closing.current(1 + len(clouds)))
         terms = term_rows(self.field, xbar, clouds, self.max_distance, tau_other)
-        extra = nearby_minima(self.field, xbar, clouds, terms, tau_other, self.separation, self.minima)
+        extra = nearby_minima(self.field, xbar, clouds, terms, tau_other, self.separation, self.minima, self._minima_states)
         query_s = time.perf_counter() - t0
         T = len(terms.phi)
         rho = self._closing.update(q, terms.phi[:, 0], terms.grad[:, 0], terms.far[:, 0])
