@@ -40,7 +40,7 @@ from tqdm import tqdm
 
 from .._io import atomic_write_text
 from ..control.mpc import SafeMPC
-from ..control.simulate import MovingObstacle, Sensor, run_episode
+from ..control.simulate import Episode, MovingObstacle, Sensor, run_episode
 from ..scenes.scene import Scene
 
 HORIZONS = (1, 10, 50, 100)
@@ -151,7 +151,12 @@ def _near_inner_links(robot, nominal: np.ndarray, obs: MovingObstacle, present: 
 
 
 def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZONS, seed: int = 0, out: str = "results",
-                       runs_long: int | None = None) -> Path:
+                       runs_long: int | None = None, table_from_log: bool = False) -> Path:
+    """Runs the table's rows (module doc) and writes ``out/mpc_<robot>.md``, logging every run to
+    ``out/mpc_<robot>.jsonl`` as it ends. ``table_from_log``: run nothing; write the table from that log
+    as it stands (a job stopped part-way keeps every run it finished: its last row then counts fewer runs)."""
+    if table_from_log:
+        return _table_from_log(robot, Path(out), runs, seed, runs_long)
     import cssdf
 
     field = cssdf.load_field(robot)
@@ -173,11 +178,33 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
                              separate=st.separate)
             eps.append(ep)
             with log.open("a") as fh:
-                fh.write(json.dumps({"H": H, "steps": ep.steps, "collided": ep.collided_steps, "mci": ep.max_speed,
+                fh.write(json.dumps({"H": H, "run": len(eps) - 1, "steps": ep.steps, "collided": ep.collided_steps, "mci": ep.max_speed,
                                      "loop_ms": 1e3 * float(np.mean(ep.loop_s)), "reached_at": ep.reached_at, "fallbacks": ep.fallbacks}) + "\n")
         rows.append((H, eps))
     _figures(field, checker, st, all_runs[0], Path(out), seed)
     return _write_table(robot, rows, st, Path(out), runs, seed, runs_long, tau=mpc.max_distance, horizons=tuple(horizons))
+
+
+def _table_from_log(robot: str, out: Path, runs: int, seed: int, runs_long: int | None) -> Path:
+    from ..control.mpc import TRUNCATION_ABOVE
+    from ..errors import FileFormatError
+
+    log = out / f"mpc_{robot}.jsonl"
+    try:
+        rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        by_h: dict[int, list[Episode]] = {}
+        for r in rows:
+            by_h.setdefault(int(r["H"]), []).append(Episode(steps=int(r["steps"]), collided_steps=int(r["collided"]), max_speed=float(r["mci"]),
+                                                          loop_s=[1e-3 * float(r["loop_ms"])] * int(r["steps"]),
+                                                          reached_at=r["reached_at"], fallbacks=int(r["fallbacks"])))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise FileFormatError(f"{log}: not a cssdf MPC experiment log ({exc!r})") from exc
+    if not by_h:
+        raise FileFormatError(f"{log}: no runs logged")
+    counts = ", ".join(f"H = {H}: {len(e)}" for H, e in by_h.items())
+    footer = f"Written from the log `{log.name}` (`--table-from-log`), runs per row as logged ({counts})."
+    return _write_table(robot, list(by_h.items()), setting(robot), out, runs, seed, runs_long, tau=0.05 + TRUNCATION_ABOVE,
+                        horizons=tuple(by_h), footer=footer)
 
 
 def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10) -> list[Path]:
@@ -194,7 +221,7 @@ def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizo
 
 
 def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int, runs_long: int | None = None, tau: float = float("nan"),
-                 horizons: tuple = HORIZONS) -> Path:
+                 horizons: tuple = HORIZONS, footer: str = "") -> Path:
     n_static = len(st.static_points)
     L = [f"# Safe MPC among a moving obstacle: {robot}", "",
          f"Command: `cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
@@ -217,6 +244,8 @@ def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int, runs
         L.append(f"| {H} | {len(eps)} | {100 * coll / max(steps, 1):.3f} | {sum(e.any_collision for e in eps)} | {max(e.max_speed for e in eps):.3f} | "
                  f"{1 / loop:.0f} ({1e3 * loop:.2f}) | {len(reached)} / {len(eps)} ({100 * len(reached) / len(eps):.0f} %) | "
                  f"{np.median(reached) if reached else float('nan'):.2f} | {sum(e.fallbacks for e in eps)} | {pc[0]} / {pc[1]} / {pc[2]} |")
+    if footer:
+        L += ["", footer]
     path = out / f"mpc_{robot}.md"
     atomic_write_text(path, "\n".join(L) + "\n")
     return path
