@@ -164,10 +164,10 @@ class SafeMPC:
     def reset(self) -> None:
         """Forget the episode: the last solution, the closing speeds, the counts, and OSQP's own state. The
         QPs are set up afresh (15-45 ms each for the Panda at H = 10-100) because OSQP carries its last
-        iterates and adapted step size into the next solve: a planar2 run replayed alone and the same run
-        after 23 others differed (0 and 83 colliding steps at H = 50, minima at the first 0.2 s), and zeroing the iterates and step
-        size in place still left answers 1e-12 apart, which such a run amplifies. After ``reset`` the
-        answers depend on the episode's own inputs only (tests/control/test_mpc.py)."""
+        iterates and adapted step size into the next solve: planar2's run 23 at H = 50 (minima within 0.2
+        s) replayed alone and after 23 other runs had 0 and 83 colliding steps, and zeroing the iterates
+        and step size in place still left answers 1e-12 apart, which such a run amplifies. After ``reset``
+        the answers depend on the episode's own inputs only (tests/control/test_mpc.py)."""
         self._u_prev: np.ndarray | None = None  # (H, n), the last solution
         self._closing.reset(0)
         self._qps: dict[tuple[int, int], SparseQP] = {}
