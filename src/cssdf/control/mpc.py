@@ -81,6 +81,7 @@ from ..scenes.voxel import voxel_downsample, voxel_size
 from .barrier import ClosingSpeed, nearby_minima, term_rows, unit_directions
 from .qp import SparseQP
 
+GAMMA = 0.05  # rad: the default margin of the barrier
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
 TRUNCATION_ABOVE = 0.3  # rad above gamma (module doc)
 ANTICIPATION = 0.1  # s: the margin grows by rho * ANTICIPATION (rad) while obstacles close in
@@ -124,7 +125,7 @@ def _check_matrix(M, n: int, name: str) -> np.ndarray:
 
 
 class SafeMPC:
-    def __init__(self, field, horizon: int = 10, dt: float = 0.01, gamma: float = 0.05, Q=None, R=None, u_max=None,
+    def __init__(self, field, horizon: int = 10, dt: float = 0.01, gamma: float = GAMMA, Q=None, R=None, u_max=None,
                  max_distance: float | None = None, voxel: float | None = None, minima: int = MINIMA,
                  separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD) -> None:
         from ..field.distance_field import DistanceField

@@ -51,6 +51,7 @@ class EscapeSets:
                 return k - 1
         return K
 
+
 def escape_sets(robot, obstacle, dt: float) -> EscapeSets:
     """For a 2-joint ``robot`` with equal velocity limits and a ``MovingObstacle`` (control/simulate.py)
     with a finite ``until``."""
@@ -105,6 +106,7 @@ def main(argv=None) -> None:
     last = sets.escapable_until(traj)
     print(f"run {a.run}, H = {a.horizon}: {ep.collided_steps} colliding steps; escapable at step 0: {last >= 0}; "
           f"escapable up to step {last} (q {np.round(traj[max(last, 0)], 3)}); the obstacle leaves at step {len(sets.escapable) - 1}")
+
 
 if __name__ == "__main__":
     main()

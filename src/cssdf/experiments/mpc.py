@@ -39,7 +39,7 @@ import torch
 from tqdm import tqdm
 
 from .._io import atomic_write_text
-from ..control.mpc import SafeMPC
+from ..control.mpc import GAMMA, SafeMPC
 from ..control.simulate import Episode, MovingObstacle, Sensor, run_episode
 from ..scenes.scene import Scene
 
@@ -178,11 +178,23 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
                              separate=st.separate)
             eps.append(ep)
             with log.open("a") as fh:
-                fh.write(json.dumps({"H": H, "run": len(eps) - 1, "steps": ep.steps, "collided": ep.collided_steps, "mci": ep.max_speed,
-                                     "loop_ms": 1e3 * float(np.mean(ep.loop_s)), "reached_at": ep.reached_at, "fallbacks": ep.fallbacks}) + "\n")
+                fh.write(json.dumps(_log_row(H, len(eps) - 1, ep)) + "\n")
         rows.append((H, eps))
     _figures(field, checker, st, all_runs[0], Path(out), seed)
     return _write_table(robot, rows, st, Path(out), runs, seed, runs_long, tau=mpc.max_distance, horizons=tuple(horizons))
+
+
+def _log_row(H: int, run: int, ep: Episode) -> dict:
+    """One run as the log keeps it (``_episode_from_log`` reads it back; the step time as its mean)."""
+    return {"H": H, "run": run, "steps": ep.steps, "collided": ep.collided_steps, "mci": ep.max_speed,
+            "loop_ms": 1e3 * float(np.mean(ep.loop_s)), "reached_at": ep.reached_at, "fallbacks": ep.fallbacks}
+
+
+def _episode_from_log(r: dict) -> Episode:
+    """``_log_row``'s twin: an Episode with what the table needs (every step at the mean step time, so the
+    step-weighted mean over runs is the same)."""
+    return Episode(steps=int(r["steps"]), collided_steps=int(r["collided"]), max_speed=float(r["mci"]),
+                   loop_s=[1e-3 * float(r["loop_ms"])] * int(r["steps"]), reached_at=r["reached_at"], fallbacks=int(r["fallbacks"]))
 
 
 def _table_from_log(robot: str, out: Path, runs: int, seed: int, runs_long: int | None) -> Path:
@@ -194,16 +206,14 @@ def _table_from_log(robot: str, out: Path, runs: int, seed: int, runs_long: int 
         rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
         by_h: dict[int, list[Episode]] = {}
         for r in rows:
-            by_h.setdefault(int(r["H"]), []).append(Episode(steps=int(r["steps"]), collided_steps=int(r["collided"]), max_speed=float(r["mci"]),
-                                                          loop_s=[1e-3 * float(r["loop_ms"])] * int(r["steps"]),
-                                                          reached_at=r["reached_at"], fallbacks=int(r["fallbacks"])))
+            by_h.setdefault(int(r["H"]), []).append(_episode_from_log(r))
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise FileFormatError(f"{log}: not a cssdf MPC experiment log ({exc!r})") from exc
     if not by_h:
         raise FileFormatError(f"{log}: no runs logged")
     counts = ", ".join(f"H = {H}: {len(e)}" for H, e in by_h.items())
     footer = f"Written from the log `{log.name}` (`--table-from-log`), runs per row as logged ({counts})."
-    return _write_table(robot, list(by_h.items()), setting(robot), out, runs, seed, runs_long, tau=0.05 + TRUNCATION_ABOVE,
+    return _write_table(robot, list(by_h.items()), setting(robot), out, runs, seed, runs_long, tau=GAMMA + TRUNCATION_ABOVE,
                         horizons=tuple(by_h), footer=footer)
 
 
@@ -227,7 +237,7 @@ def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int, runs
          f"Command: `cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
          + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
          + f" --seed {seed}" + (f" --out {out}" if str(out) != "results" else "") + f"`; {platform.machine()}, 2 cores, dt = {DT} s, "
-         f"gamma 0.05 rad, cloud refreshed every step ({n_static} static points + the obstacle's"
+         f"gamma {GAMMA} rad, cloud refreshed every step ({n_static} static points + the obstacle's"
          + ("; the two as separate clouds, a barrier each" if st.separate and n_static else "")
          + (f", voxel-downsampled by the controller to {st.voxel} m" if st.voxel else "")
          + (f", the camera's returns filled {st.sensor.shadow} m deep behind (layers {st.sensor.layer_step} m apart"
