@@ -103,7 +103,7 @@ def _experiment_mpc(args: argparse.Namespace) -> int:
     from .experiments.mpc import run_mpc_experiment
 
     path = run_mpc_experiment(args.robot, runs=args.runs, horizons=tuple(args.horizons), seed=args.seed, out=args.out, runs_long=args.runs_long,
-                              table_from_log=args.table_from_log)
+                              table_from_log=args.table_from_log is not None, logs=tuple(args.table_from_log or ()))
     print(f"wrote {path}")
     return 0
 
@@ -196,5 +196,6 @@ def add_net_commands(sub) -> None:
     mp.add_argument("--horizons", type=int, nargs="+", default=[1, 10, 50, 100])
     mp.add_argument("--seed", type=int, default=0)
     mp.add_argument("--out", default="results")
-    mp.add_argument("--table-from-log", action="store_true", help="run nothing: write the table from OUT/mpc_ROBOT.jsonl as it stands")
+    mp.add_argument("--table-from-log", nargs="*", metavar="LOG", default=None,
+                    help="run nothing: write OUT/mpc_ROBOT.md from these run logs as they stand (default OUT/mpc_ROBOT.jsonl), one log per horizon's rows")
     mp.set_defaults(func=_experiment_mpc)

@@ -1,31 +1,65 @@
-"""The MPC experiment's table written from its log (``--table-from-log``): what a job stopped part-way
-kept."""
+"""The MPC experiment's table written from run logs (``--table-from-log``): what a job stopped part-way
+kept, and rows of separate jobs in one table."""
 
 import json
 
 import pytest
 
+from cssdf.cli import main
 from cssdf.errors import FileFormatError
 from cssdf.experiments.mpc import run_mpc_experiment
+from cssdf.experiments.mpc_tables import episode_from_log, log_row
 
 
-def _row(H, steps, collided, loop_ms, reached, fallbacks=0, mci=2.0):
-    return {"H": H, "steps": steps, "collided": collided, "mci": mci, "loop_ms": loop_ms, "reached_at": reached, "fallbacks": fallbacks}
+def _row(H, steps, collided, loop_ms, reached, fallbacks=0, mci=2.0, run=0):
+    return {"H": H, "run": run, "steps": steps, "collided": collided, "mci": mci, "loop_ms": loop_ms, "reached_at": reached,
+            "fallbacks": fallbacks}
+
+
+def _write(path, records):
+    path.write_text("\n".join(json.dumps(r) for r in records) + "\n")
+    return path
+
+
+def _table(text):
+    return {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[1:-1]] for line in text.splitlines()
+            if line.startswith("| ") and line.split("|")[1].strip().isdigit()}
 
 
 def test_table_from_log(tmp_path):
-    rows = [_row(1, 500, 0, 2.0, 3.0), _row(1, 500, 10, 4.0, None, 2, 1.5), _row(50, 250, 0, 20.0, 2.0, 5)]
-    (tmp_path / "mpc_planar2.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    rows = [_row(1, 500, 0, 2.0, 3.0), _row(1, 500, 10, 4.0, None, 2, 1.5, run=1), _row(50, 250, 0, 20.0, 2.0, 5)]
+    _write(tmp_path / "mpc_planar2.jsonl", rows)  # a log from before logs had a header
     path = run_mpc_experiment("planar2", runs=2, horizons=(1, 10, 50), out=str(tmp_path), table_from_log=True)
     text = path.read_text()
-    lines = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[1:-1]] for line in text.splitlines() if line.startswith("| 1 ") or line.startswith("| 50 ")}
+    lines = _table(text)
     assert set(lines) == {"1", "50"}  # the horizons logged, no row for H = 10
     h1 = lines["1"]
     assert h1[1] == "2" and h1[2] == "1.000" and h1[3] == "1" and h1[4] == "2.000"  # runs, CR % (10 of 1000 steps), colliding runs, MCI
     assert h1[5] == "333 (3.00)"  # the step-weighted mean: 3 ms
     assert h1[6].startswith("1 / 2") and h1[8] == "2"
     assert lines["50"][1] == "1" and lines["50"][5] == "50 (20.00)"
-    assert "--horizons 1 50" in text and "(H = 1: 2, H = 50: 1)" in text
+    assert f"H = 1: 2 runs from `{tmp_path / 'mpc_planar2.jsonl'}`, a log without its command" in text
+
+
+def test_rows_of_separate_logs_in_one_table(tmp_path):
+    a = _write(tmp_path / "a.jsonl", [{"command": "cssdf experiment mpc --robot panda --runs 2 --horizons 1"},
+                                      _row(1, 100, 0, 10.0, 2.0), _row(1, 100, 0, 12.0, 2.5, run=1)])
+    b = _write(tmp_path / "b.jsonl", [{"command": "cssdf experiment mpc --robot panda --runs 1 --horizons 50"}, _row(50, 100, 3, 300.0, None)])
+    out = tmp_path / "out"
+    assert main(["experiment", "mpc", "--robot", "panda", "--out", str(out), "--table-from-log", str(a), str(b)]) == 0
+    text = (out / "mpc_panda.md").read_text()
+    lines = _table(text)
+    assert list(lines) == ["1", "50"] and lines["1"][1] == "2" and lines["50"][3] == "1" and lines["50"][6].startswith("0 / 1")
+    assert "made by `cssdf experiment mpc --robot panda --runs 2 --horizons 1`" in text
+    assert "made by `cssdf experiment mpc --robot panda --runs 1 --horizons 50`" in text
+    assert f"--table-from-log {a} {b}`" in text  # the command that wrote the table
+    with pytest.raises(FileFormatError, match="horizon 1 is logged in both"):
+        run_mpc_experiment("panda", out=str(out), table_from_log=True, logs=(a, a))
+
+
+def test_log_row_round_trip():
+    ep = episode_from_log(_row(10, 300, 4, 7.5, 2.25, 3, 1.9))
+    assert log_row(10, 0, ep) == _row(10, 300, 4, 7.5, 2.25, 3, 1.9)
 
 
 def test_table_from_log_bad_log(tmp_path):
@@ -34,6 +68,9 @@ def test_table_from_log_bad_log(tmp_path):
     (tmp_path / "mpc_planar2.jsonl").write_text('{"H": 1, "steps": 5}\n')
     with pytest.raises(FileFormatError, match="not a cssdf MPC experiment log"):
         run_mpc_experiment("planar2", out=str(tmp_path), table_from_log=True)
-    (tmp_path / "mpc_planar2.jsonl").write_text("")
+    (tmp_path / "mpc_planar2.jsonl").write_text('{"H": 7, "run": 0, "steps": 5, "collided": 0, "mci": 1, "loop_ms": 1, "reached_at": null, "fallbacks": 0}\n')
+    with pytest.raises(FileFormatError, match="horizon 7 is not one of"):
+        run_mpc_experiment("planar2", out=str(tmp_path), table_from_log=True)
+    (tmp_path / "mpc_planar2.jsonl").write_text('{"command": "x"}\n')
     with pytest.raises(FileFormatError, match="no runs logged"):
         run_mpc_experiment("planar2", out=str(tmp_path), table_from_log=True)

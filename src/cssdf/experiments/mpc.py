@@ -30,7 +30,6 @@ and QP included), goal reached after the obstacle has passed (within 0.02 rad), 
 from __future__ import annotations
 
 import json
-import platform
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,13 +37,11 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from .._io import atomic_write_text
-from ..control.mpc import GAMMA, SafeMPC
-from ..control.simulate import Episode, MovingObstacle, Sensor, run_episode
+from ..control.mpc import SafeMPC
+from ..control.simulate import MovingObstacle, Sensor, run_episode
 from ..scenes.scene import Scene
+from .mpc_tables import HORIZONS, Row, command_line, log_header, log_row, read_logs, write_table
 
-HORIZONS = (1, 10, 50, 100)
-PAPER = {1: (0.62, 3.000, 280.275), 10: (3.44, 2.001, 204.230), 50: (3.21, 2.001, 56.425), 100: (4.83, 2.001, 39.098)}
 DT = 0.01
 TRAVEL = {2: 1.5, 3: 0.5}  # m the obstacle travels to the crossing point and beyond it before it leaves
 APPEAR_CLEAR = {2: 0.5, 3: 0.2}  # m between the robot and the obstacle when it appears
@@ -151,12 +148,16 @@ def _near_inner_links(robot, nominal: np.ndarray, obs: MovingObstacle, present: 
 
 
 def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZONS, seed: int = 0, out: str = "results",
-                       runs_long: int | None = None, table_from_log: bool = False) -> Path:
+                       runs_long: int | None = None, table_from_log: bool = False, logs: tuple = ()) -> Path:
     """Runs the table's rows (module doc) and writes ``out/mpc_<robot>.md``, logging every run to
-    ``out/mpc_<robot>.jsonl`` as it ends. ``table_from_log``: run nothing; write the table from that log
-    as it stands (a job stopped part-way keeps every run it finished: its last row then counts fewer runs)."""
+    ``out/mpc_<robot>.jsonl`` as it ends (experiments/mpc_tables.py). ``table_from_log``: run nothing;
+    write the table from ``logs`` (default: that log) as they stand: a job stopped part-way keeps every run
+    it finished, and rows of separate jobs can stand in one table."""
+    out = Path(out)
     if table_from_log:
-        return _table_from_log(robot, Path(out), runs, seed, runs_long)
+        paths = [Path(p) for p in logs] or [out / f"mpc_{robot}.jsonl"]
+        command = f"cssdf experiment mpc --robot {robot}" + (f" --out {out}" if str(out) != "results" else "") + " --table-from-log" + "".join(f" {p}" for p in logs)
+        return write_table(robot, read_logs(paths), setting(robot), DT, out / f"mpc_{robot}.md", command)
     import cssdf
 
     field = cssdf.load_field(robot)
@@ -165,9 +166,10 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     st = setting(robot)
     all_runs = make_runs(field, checker, st, runs, seed)
     rows = []
-    log = Path(out) / f"mpc_{robot}.jsonl"
+    command = command_line(robot, runs, seed, out, runs_long, tuple(horizons))
+    log = out / f"mpc_{robot}.jsonl"
     log.parent.mkdir(parents=True, exist_ok=True)
-    log.write_text("")
+    log.write_text(json.dumps(log_header(command)) + "\n")
     for H in horizons:
         mpc = SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel)
         use = all_runs if runs_long is None or H <= 10 else all_runs[:runs_long]
@@ -178,43 +180,10 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
                              separate=st.separate)
             eps.append(ep)
             with log.open("a") as fh:
-                fh.write(json.dumps(_log_row(H, len(eps) - 1, ep)) + "\n")
-        rows.append((H, eps))
-    _figures(field, checker, st, all_runs[0], Path(out), seed)
-    return _write_table(robot, rows, st, Path(out), runs, seed, runs_long, tau=mpc.max_distance, horizons=tuple(horizons))
-
-
-def _log_row(H: int, run: int, ep: Episode) -> dict:
-    """One run as the log keeps it (``_episode_from_log`` reads it back; the step time as its mean)."""
-    return {"H": H, "run": run, "steps": ep.steps, "collided": ep.collided_steps, "mci": ep.max_speed,
-            "loop_ms": 1e3 * float(np.mean(ep.loop_s)), "reached_at": ep.reached_at, "fallbacks": ep.fallbacks}
-
-
-def _episode_from_log(r: dict) -> Episode:
-    """``_log_row``'s twin: an Episode with what the table needs (every step at the mean step time, so the
-    step-weighted mean over runs is the same)."""
-    return Episode(steps=int(r["steps"]), collided_steps=int(r["collided"]), max_speed=float(r["mci"]),
-                   loop_s=[1e-3 * float(r["loop_ms"])] * int(r["steps"]), reached_at=r["reached_at"], fallbacks=int(r["fallbacks"]))
-
-
-def _table_from_log(robot: str, out: Path, runs: int, seed: int, runs_long: int | None) -> Path:
-    from ..control.mpc import TRUNCATION_ABOVE
-    from ..errors import FileFormatError
-
-    log = out / f"mpc_{robot}.jsonl"
-    try:
-        rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
-        by_h: dict[int, list[Episode]] = {}
-        for r in rows:
-            by_h.setdefault(int(r["H"]), []).append(_episode_from_log(r))
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise FileFormatError(f"{log}: not a cssdf MPC experiment log ({exc!r})") from exc
-    if not by_h:
-        raise FileFormatError(f"{log}: no runs logged")
-    counts = ", ".join(f"H = {H}: {len(e)}" for H, e in by_h.items())
-    footer = f"Written from the log `{log.name}` (`--table-from-log`), runs per row as logged ({counts})."
-    return _write_table(robot, list(by_h.items()), setting(robot), out, runs, seed, runs_long, tau=GAMMA + TRUNCATION_ABOVE,
-                        horizons=tuple(by_h), footer=footer)
+                fh.write(json.dumps(log_row(H, len(eps) - 1, ep)) + "\n")
+        rows.append(Row(H, eps))
+    _figures(field, checker, st, all_runs[0], out, seed)
+    return write_table(robot, rows, st, DT, out / f"mpc_{robot}.md", command, tau=mpc.max_distance)
 
 
 def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10) -> list[Path]:
@@ -228,34 +197,3 @@ def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizo
     run_figure(field.robot, ep, run.obstacle, DT, fig, st.static_points)
     run_gif(field.robot, ep, run.obstacle, DT, gif, st.static_points)
     return [fig, gif]
-
-
-def _write_table(robot, rows, st: Setting, out: Path, runs: int, seed: int, runs_long: int | None = None, tau: float = float("nan"),
-                 horizons: tuple = HORIZONS, footer: str = "") -> Path:
-    n_static = len(st.static_points)
-    L = [f"# Safe MPC among a moving obstacle: {robot}", "",
-         f"Command: `cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
-         + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
-         + f" --seed {seed}" + (f" --out {out}" if str(out) != "results" else "") + f"`; {platform.machine()}, 2 cores, dt = {DT} s, "
-         f"gamma {GAMMA} rad, cloud refreshed every step ({n_static} static points + the obstacle's"
-         + ("; the two as separate clouds, a barrier each" if st.separate and n_static else "")
-         + (f", voxel-downsampled by the controller to {st.voxel} m" if st.voxel else "")
-         + (f", the camera's returns filled {st.sensor.shadow} m deep behind (layers {st.sensor.layer_step} m apart"
-            + (f", {st.sensor.shadow_spacing} m voxels" if st.sensor.shadow_spacing else "") + ")" if st.sensor.fills_shadow else "")
-         + f"; truncation max_distance {tau:.3f} rad). Runs drawn as experiments/mpc.py says.", "",
-         "| H | runs | CR % (steps) | runs with a collision | MCI rad/s | CF Hz (mean step ms) | goal reached | time to goal s (median) | fallbacks | paper CR % / MCI / CF Hz |",
-         "|---|---|---|---|---|---|---|---|---|---|"]
-    for H, eps in rows:
-        steps = sum(e.steps for e in eps)
-        coll = sum(e.collided_steps for e in eps)
-        loop = float(np.mean(np.concatenate([e.loop_s for e in eps])))
-        reached = [e.reached_at for e in eps if e.reached_at is not None]
-        pc = PAPER[H]
-        L.append(f"| {H} | {len(eps)} | {100 * coll / max(steps, 1):.3f} | {sum(e.any_collision for e in eps)} | {max(e.max_speed for e in eps):.3f} | "
-                 f"{1 / loop:.0f} ({1e3 * loop:.2f}) | {len(reached)} / {len(eps)} ({100 * len(reached) / len(eps):.0f} %) | "
-                 f"{np.median(reached) if reached else float('nan'):.2f} | {sum(e.fallbacks for e in eps)} | {pc[0]} / {pc[1]} / {pc[2]} |")
-    if footer:
-        L += ["", footer]
-    path = out / f"mpc_{robot}.md"
-    atomic_write_text(path, "\n".join(L) + "\n")
-    return path

@@ -1,0 +1,123 @@
+"""The log and table of ``cssdf experiment mpc`` (experiments/mpc.py).
+
+A run log (``mpc_<robot>.jsonl``) starts with a header record naming the command that made it, then one
+record per run as it ends. The table is written from the runs in memory at the end of a job, or from one
+or more logs as they stand (``--table-from-log [LOG ...]``): a job stopped part-way keeps the runs it
+finished, and the shipped table of a robot can put side by side rows that took separate jobs (the Panda's
+long horizons run ~7 min a run on 2 cores), each row naming the log, and the command, it came from.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write_text
+from ..control.mpc import GAMMA, TRUNCATION_ABOVE
+from ..control.simulate import Episode
+from ..errors import FileFormatError
+
+HORIZONS = (1, 10, 50, 100)
+PAPER = {1: (0.62, 3.000, 280.275), 10: (3.44, 2.001, 204.230), 50: (3.21, 2.001, 56.425), 100: (4.83, 2.001, 39.098)}
+
+
+@dataclass(frozen=True)
+class Row:
+    """One horizon's runs, and where they came from (``log`` / ``command``: None for a job's own runs; a
+    log made before logs had a header has no command)."""
+
+    H: int
+    episodes: list
+    log: Path | None = None
+    command: str | None = None
+
+
+def command_line(robot: str, runs: int, seed: int, out: Path, runs_long: int | None = None, horizons: tuple = HORIZONS) -> str:
+    """The ``cssdf experiment mpc`` command that runs these rows."""
+    return (f"cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
+            + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
+            + f" --seed {seed}" + (f" --out {out}" if str(out) != "results" else ""))
+
+
+def log_header(command: str) -> dict:
+    return {"command": command}
+
+
+def log_row(H: int, run: int, ep: Episode) -> dict:
+    """One run as the log keeps it (``episode_from_log`` reads it back; the step time as its mean)."""
+    return {"H": H, "run": run, "steps": ep.steps, "collided": ep.collided_steps, "mci": ep.max_speed,
+            "loop_ms": 1e3 * float(np.mean(ep.loop_s)), "reached_at": ep.reached_at, "fallbacks": ep.fallbacks}
+
+
+def episode_from_log(r: dict) -> Episode:
+    """``log_row``'s twin: an Episode with what the table needs (every step at the mean step time, so the
+    step-weighted mean over runs is the same)."""
+    return Episode(steps=int(r["steps"]), collided_steps=int(r["collided"]), max_speed=float(r["mci"]),
+                   loop_s=[1e-3 * float(r["loop_ms"])] * int(r["steps"]), reached_at=r["reached_at"], fallbacks=int(r["fallbacks"]))
+
+
+def read_logs(logs: list[Path]) -> list[Row]:
+    """``logs``: run logs -> one Row per horizon, in the order met. A horizon in two logs is an error
+    (which runs would the row count?)."""
+    rows: dict[int, Row] = {}
+    for log in logs:
+        try:
+            records = [json.loads(line) for line in Path(log).read_text().splitlines() if line.strip()]
+            command = next((r["command"] for r in records if "command" in r), None)
+            by_h: dict[int, list[Episode]] = {}
+            for r in records:
+                if "command" not in r:
+                    by_h.setdefault(int(r["H"]), []).append(episode_from_log(r))
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise FileFormatError(f"{log}: not a cssdf MPC experiment log ({exc!r})") from exc
+        for H, eps in by_h.items():
+            if H not in PAPER:
+                raise FileFormatError(f"{log}: horizon {H} is not one of the table's {sorted(PAPER)}")
+            if H in rows:
+                raise FileFormatError(f"horizon {H} is logged in both {rows[H].log} and {log}: give each horizon one log")
+            rows[H] = Row(H, eps, Path(log), command)
+    if not rows:
+        raise FileFormatError(f"no runs logged in {', '.join(map(str, logs))}")
+    return list(rows.values())
+
+
+def _cell(row: Row) -> list[str]:
+    eps = row.episodes
+    steps = sum(e.steps for e in eps)
+    coll = sum(e.collided_steps for e in eps)
+    loop = float(np.mean(np.concatenate([e.loop_s for e in eps])))
+    reached = [e.reached_at for e in eps if e.reached_at is not None]
+    pc = PAPER[row.H]
+    return [str(row.H), str(len(eps)), f"{100 * coll / max(steps, 1):.3f}", str(sum(e.any_collision for e in eps)),
+            f"{max(e.max_speed for e in eps):.3f}", f"{1 / loop:.0f} ({1e3 * loop:.2f})",
+            f"{len(reached)} / {len(eps)} ({100 * len(reached) / len(eps):.0f} %)",
+            f"{np.median(reached) if reached else float('nan'):.2f}", str(sum(e.fallbacks for e in eps)), f"{pc[0]} / {pc[1]} / {pc[2]}"]
+
+
+def write_table(robot: str, rows: list[Row], setting, dt: float, path: Path, command: str, tau: float = GAMMA + TRUNCATION_ABOVE) -> Path:
+    """``setting``: experiments/mpc.py ``Setting`` (what the header says of the cloud); ``command``: the
+    command that writes this table. Rows read from logs say which log (and command) each came from."""
+    st = setting
+    n_static = len(st.static_points)
+    L = [f"# Safe MPC among a moving obstacle: {robot}", "",
+         f"Command: `{command}`; {platform.machine()}, 2 cores, dt = {dt} s, "
+         f"gamma {GAMMA} rad, cloud refreshed every step ({n_static} static points + the obstacle's"
+         + ("; the two as separate clouds, a barrier each" if st.separate and n_static else "")
+         + (f", voxel-downsampled by the controller to {st.voxel} m" if st.voxel else "")
+         + (f", the camera's returns filled {st.sensor.shadow} m deep behind (layers {st.sensor.layer_step} m apart"
+            + (f", {st.sensor.shadow_spacing} m voxels" if st.sensor.shadow_spacing else "") + ")" if st.sensor.fills_shadow else "")
+         + f"; truncation max_distance {tau:.3f} rad). Runs drawn as experiments/mpc.py says.", "",
+         "| H | runs | CR % (steps) | runs with a collision | MCI rad/s | CF Hz (mean step ms) | goal reached | time to goal s (median) | fallbacks | paper CR % / MCI / CF Hz |",
+         "|---|---|---|---|---|---|---|---|---|---|"]
+    L += ["| " + " | ".join(_cell(r)) + " |" for r in rows]
+    sourced = [r for r in rows if r.log is not None]
+    if sourced:
+        L += ["", "Rows from the run logs as they stand (a row's CF is that job's, on the machine of its day):"]
+        L += [f"- H = {r.H}: {len(r.episodes)} runs from `{r.log}`" + (f", made by `{r.command}`" if r.command else f", a log without its command (`{r.log.with_suffix('.md').name}` beside it names it)")
+              for r in sourced]
+    atomic_write_text(path, "\n".join(L) + "\n")
+    return path
