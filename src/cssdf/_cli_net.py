@@ -197,5 +197,6 @@ def add_net_commands(sub) -> None:
     mp.add_argument("--seed", type=int, default=0)
     mp.add_argument("--out", default="results")
     mp.add_argument("--table-from-log", nargs="*", metavar="LOG", default=None,
-                    help="run nothing: write OUT/mpc_ROBOT.md from these run logs as they stand (default OUT/mpc_ROBOT.jsonl), one log per horizon's rows")
+                    help="run nothing: write OUT/mpc_ROBOT.md from these run logs as they stand (default OUT/mpc_ROBOT.jsonl); "
+                         "LOG:H[,H...] takes only those horizons of a log; each horizon from one log")
     mp.set_defaults(func=_experiment_mpc)

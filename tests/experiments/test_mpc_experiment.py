@@ -57,6 +57,18 @@ def test_rows_of_separate_logs_in_one_table(tmp_path):
         run_mpc_experiment("panda", out=str(out), table_from_log=True, logs=(a, a))
 
 
+def test_log_selection_takes_the_horizons_named(tmp_path):
+    long = _write(tmp_path / "long.jsonl", [_row(50, 100, 0, 300.0, 2.0), _row(100, 100, 0, 600.0, 2.0)])
+    h50 = _write(tmp_path / "h50.jsonl", [{"command": "c50"}, _row(50, 100, 0, 250.0, 2.0), _row(50, 100, 0, 250.0, 2.0, run=1)])
+    path = run_mpc_experiment("planar2", out=str(tmp_path), table_from_log=True, logs=(str(h50), f"{long}:100"))
+    lines = _table(path.read_text())
+    assert list(lines) == ["50", "100"] and lines["50"][1] == "2" and lines["100"][5] == "2 (600.00)"
+    with pytest.raises(FileFormatError, match="horizon 50 is logged in both"):
+        run_mpc_experiment("planar2", out=str(tmp_path), table_from_log=True, logs=(str(h50), str(long)))
+    with pytest.raises(FileFormatError, match="no runs logged for horizon 10"):
+        run_mpc_experiment("planar2", out=str(tmp_path), table_from_log=True, logs=(f"{long}:100,10",))
+
+
 def test_log_row_round_trip():
     ep = episode_from_log(_row(10, 300, 4, 7.5, 2.25, 3, 1.9))
     assert log_row(10, 0, ep) == _row(10, 300, 4, 7.5, 2.25, 3, 1.9)

@@ -155,7 +155,7 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     it finished, and rows of separate jobs can stand in one table."""
     out = Path(out)
     if table_from_log:
-        paths = [Path(p) for p in logs] or [out / f"mpc_{robot}.jsonl"]
+        paths = list(logs) or [out / f"mpc_{robot}.jsonl"]
         command = f"cssdf experiment mpc --robot {robot}" + (f" --out {out}" if str(out) != "results" else "") + " --table-from-log" + "".join(f" {p}" for p in logs)
         return write_table(robot, read_logs(paths), setting(robot), DT, out / f"mpc_{robot}.md", command)
     import cssdf

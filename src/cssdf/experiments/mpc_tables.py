@@ -4,7 +4,8 @@ A run log (``mpc_<robot>.jsonl``) starts with a header record naming the command
 record per run as it ends. The table is written from the runs in memory at the end of a job, or from one
 or more logs as they stand (``--table-from-log [LOG ...]``): a job stopped part-way keeps the runs it
 finished, and the shipped table of a robot can put side by side rows that took separate jobs (the Panda's
-long horizons run ~7 min a run on 2 cores), each row naming the log, and the command, it came from.
+long horizons run ~7 min a run on 2 cores), each row naming the log, and the command, it came from;
+``LOG:H[,H...]`` takes only those horizons of a log (each horizon comes from one log).
 """
 
 from __future__ import annotations
@@ -60,20 +61,32 @@ def episode_from_log(r: dict) -> Episode:
                    loop_s=[1e-3 * float(r["loop_ms"])] * int(r["steps"]), reached_at=r["reached_at"], fallbacks=int(r["fallbacks"]))
 
 
-def read_logs(logs: list[Path]) -> list[Row]:
-    """``logs``: run logs -> one Row per horizon, in the order met. A horizon in two logs is an error
-    (which runs would the row count?)."""
+def log_selection(spec: str) -> tuple[Path, tuple[int, ...] | None]:
+    """``"LOG"`` -> (LOG, None: every horizon it holds); ``"LOG:H[,H...]"`` -> (LOG, those horizons), for a
+    log that holds a horizon another log gives the table."""
+    path, sep, tail = str(spec).rpartition(":")
+    if sep and path and all(h.strip().isdigit() for h in tail.split(",")):
+        return Path(path), tuple(int(h) for h in tail.split(","))
+    return Path(spec), None
+
+
+def read_logs(logs: list) -> list[Row]:
+    """``logs``: run logs, each ``LOG`` or ``LOG:H[,H...]`` (``log_selection``) -> one Row per horizon, in
+    the order met. A horizon in two logs is an error (which runs would the row count?)."""
     rows: dict[int, Row] = {}
-    for log in logs:
+    for spec in logs:
+        log, only = log_selection(spec)
         try:
             records = [json.loads(line) for line in Path(log).read_text().splitlines() if line.strip()]
             command = next((r["command"] for r in records if "command" in r), None)
             by_h: dict[int, list[Episode]] = {}
             for r in records:
-                if "command" not in r:
+                if "command" not in r and (only is None or int(r["H"]) in only):
                     by_h.setdefault(int(r["H"]), []).append(episode_from_log(r))
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
             raise FileFormatError(f"{log}: not a cssdf MPC experiment log ({exc!r})") from exc
+        if only is not None and set(only) - set(by_h):
+            raise FileFormatError(f"{log}: no runs logged for horizon {sorted(set(only) - set(by_h))[0]}")
         for H, eps in by_h.items():
             if H not in PAPER:
                 raise FileFormatError(f"{log}: horizon {H} is not one of the table's {sorted(PAPER)}")
