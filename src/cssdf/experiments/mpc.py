@@ -40,7 +40,7 @@ from tqdm import tqdm
 from ..control.mpc import SafeMPC
 from ..control.simulate import MovingObstacle, Sensor, run_episode
 from ..scenes.scene import Scene
-from .mpc_tables import HORIZONS, Row, command_line, log_header, log_row, read_logs, write_table
+from .mpc_tables import HORIZONS, Row, command_line, log_header, log_row, read_logs, table_command, write_table
 
 DT = 0.01
 TRAVEL = {2: 1.5, 3: 0.5}  # m the obstacle travels to the crossing point and beyond it before it leaves
@@ -156,8 +156,7 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     out = Path(out)
     if table_from_log:
         paths = list(logs) or [out / f"mpc_{robot}.jsonl"]
-        command = f"cssdf experiment mpc --robot {robot}" + (f" --out {out}" if str(out) != "results" else "") + " --table-from-log" + "".join(f" {p}" for p in logs)
-        return write_table(robot, read_logs(paths), setting(robot), DT, out / f"mpc_{robot}.md", command)
+        return write_table(robot, read_logs(paths), setting(robot), DT, out / f"mpc_{robot}.md", table_command(robot, out, tuple(logs)))
     import cssdf
 
     field = cssdf.load_field(robot)

@@ -37,11 +37,20 @@ class Row:
     command: str | None = None
 
 
+def _out_flag(out: Path) -> str:
+    return f" --out {out}" if str(out) != "results" else ""
+
+
 def command_line(robot: str, runs: int, seed: int, out: Path, runs_long: int | None = None, horizons: tuple = HORIZONS) -> str:
     """The ``cssdf experiment mpc`` command that runs these rows."""
     return (f"cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
             + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
-            + f" --seed {seed}" + (f" --out {out}" if str(out) != "results" else ""))
+            + f" --seed {seed}" + _out_flag(out))
+
+
+def table_command(robot: str, out: Path, logs: tuple = ()) -> str:
+    """The ``cssdf experiment mpc --table-from-log`` command that writes a table from ``logs``."""
+    return f"cssdf experiment mpc --robot {robot}" + _out_flag(out) + " --table-from-log" + "".join(f" {p}" for p in logs)
 
 
 def log_header(command: str) -> dict:
