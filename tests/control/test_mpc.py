@@ -34,6 +34,26 @@ def test_qp_tracks_and_builds_the_paper_rows():
     assert res.x[0] >= 2.0 - 1e-3
 
 
+def test_qp_proximal_term_is_the_cost_it_names():
+    """``proximal`` adds (w / 2) |u - warm|^2: with no row binding, OSQP's answer is the least-squares one
+    of the whole cost, solved densely here."""
+    n, H, dt, w = 2, 4, 0.1, 0.5
+    R = 1e-3 * np.eye(n)
+    qp = SparseQP(n, H, dt, np.eye(n), R, np.full(n, 10.0), np.full(n, -5.0), np.full(n, 5.0), proximal=w)
+    q, goal = np.array([0.1, -0.1]), np.array([0.6, 0.4])
+    warm = np.random.default_rng(0).uniform(-2, 2, H * n)
+    res = qp.solve(q, np.tile(goal, (H, 1)), np.zeros((H, n)), np.full(H, -np.inf), warm)
+    # x_k = q + dt sum_{j<k} u_j (k = 1..H): cost sum |x_k - goal|^2 / 2 + u^T R u / 2 + w |u - warm|^2 / 2
+    S = dt * np.kron(np.tril(np.ones((H, H))), np.eye(n))
+    r = np.tile(goal - q, H)
+    A = S.T @ S + np.kron(np.eye(H), R) + w * np.eye(H * n)
+    u = np.linalg.solve(A, S.T @ r + w * warm)
+    assert np.allclose(res.x[: H * n], u, atol=1e-3)
+    plain = SparseQP(n, H, dt, np.eye(n), R, np.full(n, 10.0), np.full(n, -5.0), np.full(n, 5.0))
+    far = plain.solve(q, np.tile(goal, (H, 1)), np.zeros((H, n)), np.full(H, -np.inf), warm).x[: H * n]
+    assert np.linalg.norm(far - warm) > np.linalg.norm(res.x[: H * n] - warm) + 0.1  # it pulls the answer towards warm
+
+
 def test_barrier_row_holds_at_every_step(field):
     """The k = 0 row, the one evaluated at the measured state, holds for the applied input."""
     sc = scene_2d([Circle(np.array([4.6, 2.2]), 0.4)])
@@ -76,6 +96,9 @@ def test_bad_input(field):
         SafeMPC(field, dt=-1.0)
     with pytest.raises(ShapeError):
         SafeMPC(field, Q=np.eye(3))
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(InvalidInputError, match="proximal"):
+            SafeMPC(field, horizon=3, proximal=bad)
     mpc = SafeMPC(field, horizon=3)
     with pytest.raises(NonFiniteInputError):
         mpc.step(np.array([np.nan, 0.0]), np.zeros(2), None)

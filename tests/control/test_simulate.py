@@ -7,7 +7,7 @@ import pytest
 import cssdf
 from cssdf.control import SafeMPC
 from cssdf.control.mpc import MPCInfo
-from cssdf.control.simulate import MovingObstacle, Sensor, _collides, run_episode
+from cssdf.control.simulate import MovingObstacle, Sensor, _collides, run_episode, skip_episode
 from cssdf.experiments.mpc import DT, make_runs, setting
 from cssdf.scenes.primitives import Box, Pose
 from cssdf.scenes.scene import Scene
@@ -87,3 +87,23 @@ def test_depth_camera_with_its_hidden_space_filled_reaches_the_far_face():
     np.testing.assert_array_equal(filled[: len(seen)], seen)
     assert len(seen) < len(filled) < 5 * len(seen)
     assert filled[:, 0].min() < 0.9 + 0.03  # a layer near the face the camera cannot see
+
+
+def test_skip_episode_draws_what_a_run_draws(planar_setup):
+    """A job's runs share one generator; ``skip_episode`` leaves it where the run would have, so a later
+    run replays alone with the noise it had in the job (experiments/mpc.py ``only``)."""
+    field, checker, st, runs = planar_setup
+    sensor = Sensor(0.05, noise=0.003, dropout=0.3)
+    r = runs[0]
+    a, b = np.random.default_rng(3), np.random.default_rng(3)
+    run_episode(Tracker(np.full(2, 2.0)), checker, r.start, r.goal, r.obstacle, sensor, st.static, st.static_points, 0.5, DT, a)
+    skip_episode(r.obstacle, sensor, 0.5, DT, b)
+    assert a.bit_generator.state == b.bit_generator.state
+    assert a.random() == b.random()
+    # the shadow fill draws nothing: a 3-D camera's frame with and without it leaves the generator alike
+    box = Box(np.array([0.1, 0.1, 0.3]), Pose(position=np.array([0.6, 0.0, 0.5])))
+    cam = np.array([-0.6, 0.0, 1.3])
+    c, d = np.random.default_rng(4), np.random.default_rng(4)
+    Sensor(0.02, cam, 0.003, 0.3, 0.1, 0.05, 0.02).points(box, c)
+    Sensor(0.02, cam, 0.003, 0.3).points(box, d)
+    assert c.bit_generator.state == d.bit_generator.state

@@ -86,3 +86,20 @@ def test_table_from_log_bad_log(tmp_path):
     (tmp_path / "mpc_planar2.jsonl").write_text('{"command": "x"}\n')
     with pytest.raises(FileFormatError, match="no runs logged"):
         run_mpc_experiment("planar2", out=str(tmp_path), table_from_log=True)
+
+
+def test_only_replays_a_run_as_it_ran_in_the_job(tmp_path):
+    """``--only I``: run I alone, logged under its own index, with the command that replays it; its
+    record is the whole job's (the sensor's draws for the runs before it are made and dropped)."""
+    whole, alone = tmp_path / "whole", tmp_path / "alone"
+    run_mpc_experiment("planar2", runs=2, horizons=(1,), out=str(whole), seed=3, only=(0, 1))  # both runs (no figures)
+    assert main(["experiment", "mpc", "--robot", "planar2", "--runs", "2", "--horizons", "1", "--seed", "3", "--only", "1",
+                 "--out", str(alone)]) == 0
+    log = [json.loads(line) for line in (alone / "mpc_planar2.jsonl").read_text().splitlines()]
+    assert log[0]["command"].endswith(f"--horizons 1 --seed 3 --only 1 --out {alone}")
+    assert len(log) == 2 and log[1]["run"] == 1
+    ran = [json.loads(line) for line in (whole / "mpc_planar2.jsonl").read_text().splitlines()][2]
+    assert ran["run"] == 1
+    assert {k: v for k, v in log[1].items() if k != "loop_ms"} == {k: v for k, v in ran.items() if k != "loop_ms"}
+    with pytest.raises(Exception, match="--only takes runs 0 .. 1"):
+        run_mpc_experiment("planar2", runs=2, horizons=(1,), out=str(alone), only=(2,))

@@ -88,6 +88,7 @@ ANTICIPATION = 0.1  # s: the margin grows by rho * ANTICIPATION (rad) while obst
 OTHER_ABOVE = 0.02  # rad: a non-leading term is asked this far beyond where its row could bind (_tau_other)
 MINIMA = 3  # further minima per cloud with rows of their own (control/barrier.py nearby_minima)
 MINIMA_AHEAD = 0.2  # s: the further minima get rows at the predicted states this far ahead only (module doc)
+PROXIMAL = 0.0  # (rad/s)^-2: weight keeping the plan near the last one (module doc); 0: none
 
 
 @dataclass
@@ -127,7 +128,7 @@ def _check_matrix(M, n: int, name: str) -> np.ndarray:
 class SafeMPC:
     def __init__(self, field, horizon: int = 10, dt: float = 0.01, gamma: float = GAMMA, Q=None, R=None, u_max=None,
                  max_distance: float | None = None, voxel: float | None = None, minima: int = MINIMA,
-                 separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD) -> None:
+                 separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD, proximal: float = PROXIMAL) -> None:
         from ..field.distance_field import DistanceField
 
         if not isinstance(field, DistanceField):
@@ -156,6 +157,8 @@ class SafeMPC:
         if minima_ahead is not None:
             check_number("minima_ahead", minima_ahead, True, "s")
         self.minima_ahead = minima_ahead
+        check_number("proximal", proximal, False, "(rad/s)^-2")
+        self.proximal = float(proximal)
         # the states x_0 .. x_{K-1} within minima_ahead of now (x_0 always)
         self._minima_states = horizon if minima_ahead is None else max(1, min(horizon, math.ceil(minima_ahead / self.dt - 1e-9)))
         self._lower, self._upper = lim.lower, lim.upper
@@ -289,7 +292,10 @@ class SafeMPC:
         H = self.H if horizon is None else horizon
         qp = self._qps.get((H, terms))
         if qp is None:
-            qp = self._qps[(H, terms)] = SparseQP(self.n, H, self.dt, self.Q, self.R, self.u_max, self._lower, self._upper, terms)
+            # the proximal term keeps the horizon's plan near the last one; H = 1 has no plan beyond the step
+            # taken, and the one-step QP that answers when the plan failed has none to stay near
+            prox = self.proximal if H == self.H > 1 else 0.0
+            qp = self._qps[(H, terms)] = SparseQP(self.n, H, self.dt, self.Q, self.R, self.u_max, self._lower, self._upper, terms, prox)
         return qp
 
     def _fallback(self, phi: float, g: np.ndarray, rho: float) -> np.ndarray:

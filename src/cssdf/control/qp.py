@@ -13,7 +13,8 @@ constant q, so row k = 0 is ``g_t0^T u_0 >= b_t0``), whose sparsity is fixed and
 ``hard`` at a call (the controller names the term nearest now), so a prediction, or a second term, that
 cannot be met does not make the step infeasible. (Holding a slack at 0 by its bounds instead left OSQP
 at its iteration limit where a soft row could not be met: the fixed slack is an equality its setup did
-not know.)
+not know.) ``proximal`` (default 0) adds ``(proximal / 2) |u - warm|^2`` to the cost: the controller's
+last plan, shifted, where its rows were linearised (control/mpc.py).
 """
 
 from __future__ import annotations
@@ -27,15 +28,17 @@ SCALING = 10  # OSQP's equilibration passes for the first solve (OSQP's default)
 
 class SparseQP:
     def __init__(self, n: int, H: int, dt: float, Q: np.ndarray, R: np.ndarray, u_max: np.ndarray, lower: np.ndarray,
-                 upper: np.ndarray, terms: int = 1) -> None:
-        self.n, self.H, self.dt, self.T = n, H, dt, terms
+                 upper: np.ndarray, terms: int = 1, proximal: float = 0.0) -> None:
+        self.n, self.H, self.dt, self.T, self.proximal = n, H, dt, terms, float(proximal)
         N = n * H
         M = terms * H  # safety rows and their slacks, term-major: row t * H + k; then the hard row
         self.N, self.M = N, M
         iu, ix, isl = 0, N, 2 * N  # offsets of u, x, s in z
         self.nz = 2 * N + M
         I = sp.identity
-        self.P = sp.triu(sp.block_diag([sp.kron(I(H), R), sp.kron(I(H), Q), SLACK_WEIGHT * I(M)], format="csc"), format="csc")
+        # the proximal term (proximal / 2) |u - warm|^2 adds to the inputs' block (its linear part: solve)
+        self.P = sp.triu(sp.block_diag([sp.kron(I(H), R) + self.proximal * I(N), sp.kron(I(H), Q), SLACK_WEIGHT * I(M)], format="csc"),
+                         format="csc")
         self.Qb = sp.kron(I(H), Q, format="csr")
         # dynamics: x_{k+1} - x_k - dt u_k = 0 (k >= 1), x_1 - dt u_0 = q
         Dx = sp.identity(N) - sp.kron(sp.eye(H, k=-1), I(n))
@@ -86,11 +89,15 @@ class SparseQP:
         """``q (n,)`` the state now, ``ref (H, n)`` the reference of x_1..x_H, safety rows ``g (T, H, n)``
         (or ``(H, n)`` for one term) with lower bounds ``rhs (T, H)`` (in terms of ``g_tk^T u_k + c_tk
         g_tk^T x_k``, ``c = x_scale (T, H)``, default 1; -inf: inactive); ``hard``: the term whose k = 0 row
-        is also imposed without slack (None: none). Returns OSQP's result; ``x[:H * n]`` are the inputs."""
+        is also imposed without slack (None: none); ``warm (H * n,)`` the inputs OSQP starts from and, where
+        the QP has a ``proximal`` weight, the inputs the cost keeps the answer near (None: zeros). Returns
+        OSQP's result; ``x[:H * n]`` are the inputs."""
         N, n, H, M = self.N, self.n, self.H, self.M
         g = np.asarray(g, np.float64).reshape(self.T, H, n)
         lin = np.zeros(self.nz)
         lin[N : 2 * N] = -(self.Qb @ ref.ravel())
+        if self.proximal and warm is not None:
+            lin[:N] = -self.proximal * np.asarray(warm, np.float64)
         flat = g.reshape(M, n)
         vals = flat[self._rows, self._g_index]
         vals[self._is_slack] = 1.0

@@ -132,6 +132,17 @@ def run_episode(controller, checker, start: np.ndarray, goal: np.ndarray, obstac
     return ep
 
 
+def skip_episode(obstacle: MovingObstacle, sensor: Sensor, duration: float, dt: float, rng: np.random.Generator) -> None:
+    """Draw from ``rng`` what ``run_episode`` draws for this obstacle, and nothing else: the sensor's noise
+    and dropout depend on the obstacle's seen surface alone (not on the robot), so a job's later runs get
+    the noise they get in the whole job (experiments/mpc.py ``only``). The shadow fill draws nothing."""
+    plain = replace(sensor, shadow=0.0)
+    for k in range(int(round(duration / dt))):
+        prim = obstacle.at(k * dt)
+        if prim is not None:
+            plain.points(prim, rng)
+
+
 def _collides(checker, q0, q1, obstacle, static, t, dt) -> bool:
     states, _ = densify(np.stack([q0, q1]), 0.01)
     states = states[1:]

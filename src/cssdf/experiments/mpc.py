@@ -38,7 +38,8 @@ import torch
 from tqdm import tqdm
 
 from ..control.mpc import SafeMPC
-from ..control.simulate import MovingObstacle, Sensor, run_episode
+from ..control.simulate import MovingObstacle, Sensor, run_episode, skip_episode
+from ..errors import InvalidInputError
 from ..scenes.scene import Scene
 from .mpc_tables import HORIZONS, Row, command_line, log_header, log_row, read_logs, table_command, write_table
 
@@ -148,11 +149,15 @@ def _near_inner_links(robot, nominal: np.ndarray, obs: MovingObstacle, present: 
 
 
 def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZONS, seed: int = 0, out: str = "results",
-                       runs_long: int | None = None, table_from_log: bool = False, logs: tuple = ()) -> Path:
+                       runs_long: int | None = None, table_from_log: bool = False, logs: tuple = (), proximal: float = 0.0,
+                       only: tuple = ()) -> Path:
     """Runs the table's rows (module doc) and writes ``out/mpc_<robot>.md``, logging every run to
     ``out/mpc_<robot>.jsonl`` as it ends (experiments/mpc_tables.py). ``table_from_log``: run nothing;
     write the table from ``logs`` (default: that log) as they stand: a job stopped part-way keeps every run
-    it finished, and rows of separate jobs can stand in one table."""
+    it finished, and rows of separate jobs can stand in one table. ``proximal``: SafeMPC's (the rows'
+    controller; the runs are drawn with the default one). ``only``: run just those runs of the draw, each
+    with the sensor noise it gets in the whole job (the frames of the runs before it drawn and dropped:
+    ``skip_episode``), so a run of a table replays alone as it ran there."""
     out = Path(out)
     if table_from_log:
         paths = list(logs) or [out / f"mpc_{robot}.jsonl"]
@@ -163,33 +168,40 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     field.warmup()
     checker = cssdf.ExactChecker(field.robot)
     st = setting(robot)
+    only = tuple(sorted(set(only)))
+    if only and not 0 <= only[0] <= only[-1] < runs:
+        raise InvalidInputError(f"--only takes runs 0 .. {runs - 1} of the draw, got {list(only)}")
     all_runs = make_runs(field, checker, st, runs, seed)
     rows = []
-    command = command_line(robot, runs, seed, out, runs_long, tuple(horizons))
+    command = command_line(robot, runs, seed, out, runs_long, tuple(horizons), proximal, only)
     log = out / f"mpc_{robot}.jsonl"
     log.parent.mkdir(parents=True, exist_ok=True)
     log.write_text(json.dumps(log_header(command)) + "\n")
     for H in horizons:
-        mpc = SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel)
+        mpc = SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel, proximal=proximal)
         use = all_runs if runs_long is None or H <= 10 else all_runs[:runs_long]
-        rng = np.random.default_rng(seed + H)
+        rng = np.random.default_rng(seed + H)  # one generator through the runs: run i's noise depends on the runs before it
         eps = []
-        for r in tqdm(use, desc=f"mpc {robot} H={H}", unit="run"):
+        for i, r in enumerate(tqdm(use, desc=f"mpc {robot} H={H}", unit="run")):
+            if only and i not in only:
+                skip_episode(r.obstacle, st.sensor, st.duration, DT, rng)
+                continue
             ep = run_episode(mpc, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng,
                              separate=st.separate)
             eps.append(ep)
             with log.open("a") as fh:
-                fh.write(json.dumps(log_row(H, len(eps) - 1, ep)) + "\n")
+                fh.write(json.dumps(log_row(H, i, ep)) + "\n")
         rows.append(Row(H, eps))
-    _figures(field, checker, st, all_runs[0], out, seed)
+    if not only:
+        _figures(field, checker, st, all_runs[0], out, seed, proximal=proximal)
     return write_table(robot, rows, st, DT, out / f"mpc_{robot}.md", command, tau=mpc.max_distance)
 
 
-def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10) -> list[Path]:
+def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10, proximal: float = 0.0) -> list[Path]:
     """The three-panel figure and the GIF of the first run at H = 10."""
     from ..control.figures import run_figure, run_gif
 
-    mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel)
+    mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel, proximal=proximal)
     ep = run_episode(mpc, checker, run.start, run.goal, run.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
                      np.random.default_rng(seed), keep_trajectory=True, separate=st.separate)
     fig, gif = out / f"mpc_{st.robot}.png", out / f"mpc_{st.robot}.gif"

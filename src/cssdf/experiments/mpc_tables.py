@@ -41,11 +41,13 @@ def _out_flag(out: Path) -> str:
     return f" --out {out}" if str(out) != "results" else ""
 
 
-def command_line(robot: str, runs: int, seed: int, out: Path, runs_long: int | None = None, horizons: tuple = HORIZONS) -> str:
+def command_line(robot: str, runs: int, seed: int, out: Path, runs_long: int | None = None, horizons: tuple = HORIZONS,
+                 proximal: float = 0.0, only: tuple = ()) -> str:
     """The ``cssdf experiment mpc`` command that runs these rows."""
     return (f"cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
             + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
-            + f" --seed {seed}" + _out_flag(out))
+            + f" --seed {seed}" + (f" --proximal {proximal:g}" if proximal else "")
+            + (" --only " + " ".join(map(str, only)) if only else "") + _out_flag(out))
 
 
 def table_command(robot: str, out: Path, logs: tuple = ()) -> str:
