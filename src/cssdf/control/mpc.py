@@ -47,6 +47,13 @@ barrier of the paper, ``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))
   row (gain 1) instead (docs/control.md).
 - **Gradient direction.** The rows use the network gradient's direction (unit length), which it gets
   right more often than its length (control/barrier.py).
+- **Proximal term** (``proximal``, default 0: off). The rows are linearised about the last plan, shifted;
+  a horizon QP free to answer far from it can flip between two plans step after step, each valid only
+  about the other (the Panda's run 29 at H = 50: ``u`` at one step about ``-u`` at the next, at the speed
+  limit, while a static table's term eroded into contact). ``proximal > 0`` adds
+  ``(proximal / 2) |u - u_prev|^2`` over the horizon (a trust region, as sequential QP uses), for H > 1
+  only (at H = 1 it would damp the one step taken instead). Measured values and why it is not yet the
+  default: docs/control.md.
 
 The field's truncation (``max_distance``, default ``gamma + 0.3`` rad) answers far states at the
 truncation with zero gradient: their rows are inactive (``0 >= gamma - tau`` holds). ``phi`` is
