@@ -8,11 +8,11 @@ from pathlib import Path
 
 import torch
 
-from . import checker, data, fk, latency, near_obstacles, pointwise, ray_generate, spheres
+from . import checker, data, fk, latency, mpc_rate, near_obstacles, pointwise, ray_generate, spheres
 from .timing import machine_line
 
 BENCHMARKS = {"fk": fk.run, "spheres": spheres.run, "checker": checker.run, "data": data.run, "latency": latency.run, "near_obstacles": near_obstacles.run,
-              "pointwise": pointwise.run, "ray": ray_generate.run}
+              "pointwise": pointwise.run, "ray": ray_generate.run, "mpc": mpc_rate.run}
 
 
 def main(argv: list[str] | None = None) -> int:
