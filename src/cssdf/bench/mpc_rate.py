@@ -61,14 +61,14 @@ def measure(robot: str, horizon: int, runs: int) -> dict:
 
     from ..control.mpc import SafeMPC
     from ..control.simulate import run_episode
-    from ..experiments.mpc import DT, make_runs, setting
+    from ..experiments.mpc import DT, make_runs, sensor_generator, setting
 
     field = cssdf.load_field(robot)
     field.warmup()
     checker = cssdf.ExactChecker(field.robot)
     st = setting(robot)
     timed = _Timed(SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel))
-    rng = np.random.default_rng(horizon)  # the experiment's generator for this horizon
+    rng = sensor_generator(st, [], 0, horizon)  # the experiment's, from its first run
     step_s = []
     for r in make_runs(field, checker, st, runs, 0):
         ep = run_episode(timed, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng,

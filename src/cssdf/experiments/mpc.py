@@ -148,6 +148,16 @@ def _near_inner_links(robot, nominal: np.ndarray, obs: MovingObstacle, present: 
     return best
 
 
+def sensor_generator(st: Setting, before: list, seed: int, horizon: int) -> np.random.Generator:
+    """The job's sensor generator for ``horizon`` as it stands when the run after ``before`` (the runs
+    that came first, ``Run`` each) begins: one generator through the runs, so a run's noise depends on
+    the runs before it (``skip_episode`` draws their frames)."""
+    rng = np.random.default_rng(seed + horizon)
+    for r in before:
+        skip_episode(r.obstacle, st.sensor, st.duration, DT, rng)
+    return rng
+
+
 def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZONS, seed: int = 0, out: str = "results",
                        runs_long: int | None = None, table_from_log: bool = False, logs: tuple = (), proximal: float = 0.0,
                        only: tuple = ()) -> Path:
@@ -180,7 +190,7 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     for H in horizons:
         mpc = SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel, proximal=proximal)
         use = all_runs if runs_long is None or H <= 10 else all_runs[:runs_long]
-        rng = np.random.default_rng(seed + H)  # one generator through the runs: run i's noise depends on the runs before it
+        rng = sensor_generator(st, [], seed, H)
         eps = []
         for i, r in enumerate(tqdm(use, desc=f"mpc {robot} H={H}", unit="run")):
             if only and i not in only:

@@ -42,8 +42,8 @@ def perturbed_replays(robot: str, run: int, horizon: int, count: int = 10, eps: 
     import cssdf
 
     from ..control.mpc import SafeMPC
-    from ..control.simulate import run_episode, skip_episode
-    from .mpc import DT, make_runs, setting
+    from ..control.simulate import run_episode
+    from .mpc import DT, make_runs, sensor_generator, setting
 
     if run < 0 or count < 1 or horizon < 1:
         raise InvalidInputError(f"perturbed_replays takes run >= 0, horizon >= 1 and count >= 1, got {run}, {horizon}, {count}")
@@ -54,9 +54,7 @@ def perturbed_replays(robot: str, run: int, horizon: int, count: int = 10, eps: 
     checker = cssdf.ExactChecker(field.robot)
     st = setting(robot)
     runs = make_runs(field, checker, st, run + 1, seed)
-    rng = np.random.default_rng(seed + horizon)  # the job's generator for this horizon (experiments/mpc.py)
-    for r in runs[:run]:
-        skip_episode(r.obstacle, st.sensor, st.duration, DT, rng)
+    rng = sensor_generator(st, runs[:run], seed, horizon)
     d = np.random.default_rng(directions).normal(size=(count, field.robot.dof))
     offsets = eps * d / np.linalg.norm(d, axis=1, keepdims=True)
     mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel, proximal=proximal)
