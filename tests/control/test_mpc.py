@@ -99,6 +99,8 @@ def test_bad_input(field):
     for bad in (-0.1, float("nan"), float("inf")):
         with pytest.raises(InvalidInputError, match="proximal"):
             SafeMPC(field, horizon=3, proximal=bad)
+        with pytest.raises(InvalidInputError, match="anticipation"):
+            SafeMPC(field, horizon=3, anticipation=bad)
     mpc = SafeMPC(field, horizon=3)
     with pytest.raises(NonFiniteInputError):
         mpc.step(np.array([np.nan, 0.0]), np.zeros(2), None)

@@ -91,7 +91,7 @@ from .qp import SparseQP
 GAMMA = 0.05  # rad: the default margin of the barrier
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
 TRUNCATION_ABOVE = 0.3  # rad above gamma (module doc)
-ANTICIPATION = 0.1  # s: the margin grows by rho * ANTICIPATION (rad) while obstacles close in
+ANTICIPATION = 0.1  # s: the margin grows by rho * anticipation (rad) while obstacles close in (docs/control.md)
 OTHER_ABOVE = 0.02  # rad: a non-leading term is asked this far beyond where its row could bind (_tau_other)
 MINIMA = 3  # further minima per cloud with rows of their own (control/barrier.py nearby_minima)
 MINIMA_AHEAD = 0.2  # s: the further minima get rows at the predicted states this far ahead only (module doc)
@@ -135,7 +135,8 @@ def _check_matrix(M, n: int, name: str) -> np.ndarray:
 class SafeMPC:
     def __init__(self, field, horizon: int = 10, dt: float = 0.01, gamma: float = GAMMA, Q=None, R=None, u_max=None,
                  max_distance: float | None = None, voxel: float | None = None, minima: int = MINIMA,
-                 separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD, proximal: float = PROXIMAL) -> None:
+                 separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD, proximal: float = PROXIMAL,
+                 anticipation: float = ANTICIPATION) -> None:
         from ..field.distance_field import DistanceField
 
         if not isinstance(field, DistanceField):
@@ -166,6 +167,8 @@ class SafeMPC:
         self.minima_ahead = minima_ahead
         check_number("proximal", proximal, False, "(rad/s)^-2")
         self.proximal = float(proximal)
+        check_number("anticipation", anticipation, False, "s")
+        self.anticipation = float(anticipation)
         # the states x_0 .. x_{K-1} within minima_ahead of now (x_0 always)
         self._minima_states = horizon if minima_ahead is None else max(1, min(horizon, math.ceil(minima_ahead / self.dt - 1e-9)))
         self._lower, self._upper = lim.lower, lim.upper
@@ -239,7 +242,7 @@ class SafeMPC:
         g = unit_directions(np.concatenate([terms.grad, extra.grad]))
         owner = np.concatenate([np.arange(T), extra.term])
         rho_t = rho[owner][:, None]
-        margin = self.gamma + rho_t * ANTICIPATION - phi  # (rows, H)
+        margin = self.gamma + rho_t * self.anticipation - phi  # (rows, H)
         # the term deciding phi at x_k: the paper's barrier, g^T u_k >= margin + rho (phi may approach gamma at
         # 1/s); every other term: only x_{k+1} kept out of its margin, g^T u_k >= margin / dt + rho, but never
         # stricter than the paper's row: inside its margin (margin > 0) that one-step row asks to leave it
@@ -291,7 +294,7 @@ class SafeMPC:
         (ANTICIPATION + dt) rho + OTHER_ABOVE`` its k = 0 row, ``g^T u >= (gamma + rho A - phi) / dt + rho``
         with ``|g| = 1``, cannot bind at any velocity within the limits; never above ``max_distance``."""
         reach = self.gamma + self.dt * float(np.linalg.norm(self.u_max)) + OTHER_ABOVE
-        return np.minimum(reach + (ANTICIPATION + self.dt) * rho, self.max_distance)
+        return np.minimum(reach + (self.anticipation + self.dt) * rho, self.max_distance)
 
     def _qp_for(self, terms: int, horizon: int | None = None) -> SparseQP:
         """The QP for this many barrier terms and ``horizon`` (default the controller's), built once (its
@@ -306,7 +309,7 @@ class SafeMPC:
         return qp
 
     def _fallback(self, phi: float, g: np.ndarray, rho: float) -> np.ndarray:
-        need = self.gamma + rho * (1 + ANTICIPATION) - phi  # g^T u >= need (g of unit length)
+        need = self.gamma + rho * (1 + self.anticipation) - phi  # g^T u >= need (g of unit length)
         if need <= 0:
             return np.zeros(self.n)
         n2 = float(g @ g)

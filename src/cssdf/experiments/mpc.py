@@ -159,13 +159,13 @@ def sensor_generator(st: Setting, before: list, seed: int, horizon: int) -> np.r
 
 
 def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZONS, seed: int = 0, out: str = "results",
-                       runs_long: int | None = None, table_from_log: bool = False, logs: tuple = (), proximal: float = 0.0,
-                       only: tuple = ()) -> Path:
+                       runs_long: int | None = None, table_from_log: bool = False, logs: tuple = (),
+                       controller: dict | None = None, only: tuple = ()) -> Path:
     """Runs the table's rows (module doc) and writes ``out/mpc_<robot>.md``, logging every run to
     ``out/mpc_<robot>.jsonl`` as it ends (experiments/mpc_tables.py). ``table_from_log``: run nothing;
     write the table from ``logs`` (default: that log) as they stand: a job stopped part-way keeps every run
-    it finished, and rows of separate jobs can stand in one table. ``proximal``: SafeMPC's (the rows'
-    controller; the runs are drawn with the default one). ``only``: run just those runs of the draw, each
+    it finished, and rows of separate jobs can stand in one table. ``controller``: SafeMPC keywords for the
+    rows' controller (``proximal``, ``anticipation``; the runs are drawn with the default one). ``only``: run just those runs of the draw, each
     with the sensor noise it gets in the whole job (the frames of the runs before it drawn and dropped:
     ``skip_episode``), so a run of a table replays alone as it ran there."""
     out = Path(out)
@@ -183,12 +183,13 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
         raise InvalidInputError(f"--only takes runs 0 .. {runs - 1} of the draw, got {list(only)}")
     all_runs = make_runs(field, checker, st, runs, seed)
     rows = []
-    command = command_line(robot, runs, seed, out, runs_long, tuple(horizons), proximal, only)
+    controller = dict(controller or {})
+    command = command_line(robot, runs, seed, out, runs_long, tuple(horizons), controller, only)
     log = out / f"mpc_{robot}.jsonl"
     log.parent.mkdir(parents=True, exist_ok=True)
     log.write_text(json.dumps(log_header(command)) + "\n")
     for H in horizons:
-        mpc = SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel, proximal=proximal)
+        mpc = SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel, **controller)
         use = all_runs if runs_long is None or H <= 10 else all_runs[:runs_long]
         rng = sensor_generator(st, [], seed, H)
         eps = []
@@ -203,15 +204,15 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
                 fh.write(json.dumps(log_row(H, i, ep)) + "\n")
         rows.append(Row(H, eps))
     if not only:
-        _figures(field, checker, st, all_runs[0], out, seed, proximal=proximal)
+        _figures(field, checker, st, all_runs[0], out, seed, controller=controller)
     return write_table(robot, rows, st, DT, out / f"mpc_{robot}.md", command, tau=mpc.max_distance)
 
 
-def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10, proximal: float = 0.0) -> list[Path]:
+def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10, controller: dict | None = None) -> list[Path]:
     """The three-panel figure and the GIF of the first run at H = 10."""
     from ..control.figures import run_figure, run_gif
 
-    mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel, proximal=proximal)
+    mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel, **(controller or {}))
     ep = run_episode(mpc, checker, run.start, run.goal, run.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
                      np.random.default_rng(seed), keep_trajectory=True, separate=st.separate)
     fig, gif = out / f"mpc_{st.robot}.png", out / f"mpc_{st.robot}.gif"

@@ -42,11 +42,12 @@ def _out_flag(out: Path) -> str:
 
 
 def command_line(robot: str, runs: int, seed: int, out: Path, runs_long: int | None = None, horizons: tuple = HORIZONS,
-                 proximal: float = 0.0, only: tuple = ()) -> str:
-    """The ``cssdf experiment mpc`` command that runs these rows."""
+                 controller: dict | None = None, only: tuple = ()) -> str:
+    """The ``cssdf experiment mpc`` command that runs these rows; ``controller``: the SafeMPC keywords it
+    sets (``--proximal``, ``--anticipation``)."""
     return (f"cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
             + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
-            + f" --seed {seed}" + (f" --proximal {proximal:g}" if proximal else "")
+            + f" --seed {seed}" + "".join(f" --{k} {v:g}" for k, v in sorted((controller or {}).items()))
             + (" --only " + " ".join(map(str, only)) if only else "") + _out_flag(out))
 
 

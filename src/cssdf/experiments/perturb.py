@@ -35,10 +35,10 @@ class Replay:
 
 
 def perturbed_replays(robot: str, run: int, horizon: int, count: int = 10, eps: float = 1e-9, seed: int = 0,
-                      proximal: float = 0.0, directions: int = 0) -> list[Replay]:
+                      controller: dict | None = None, directions: int = 0) -> list[Replay]:
     """Run ``run`` of ``cssdf experiment mpc --robot ROBOT --seed SEED`` at ``horizon``, ``count`` times,
     its start moved by ``eps`` rad along directions drawn from the seed ``directions`` (eps = 0: the run
-    as the job ran it, ``count`` times)."""
+    as the job ran it, ``count`` times); ``controller``: SafeMPC keywords, as ``cssdf experiment mpc`` takes them."""
     import cssdf
 
     from ..control.mpc import SafeMPC
@@ -57,7 +57,7 @@ def perturbed_replays(robot: str, run: int, horizon: int, count: int = 10, eps: 
     rng = sensor_generator(st, runs[:run], seed, horizon)
     d = np.random.default_rng(directions).normal(size=(count, field.robot.dof))
     offsets = eps * d / np.linalg.norm(d, axis=1, keepdims=True)
-    mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel, proximal=proximal)
+    mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel, **(controller or {}))
     r, out = runs[run], []
     for off in offsets:
         ep = run_episode(mpc, checker, r.start + off, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
@@ -75,9 +75,11 @@ def main(argv=None) -> None:
     ap.add_argument("--eps", type=float, default=1e-9, help="rad: how far each replay's start is moved")
     ap.add_argument("--seed", type=int, default=0, help="the experiment's seed: which draw of runs")
     ap.add_argument("--directions", type=int, default=0, help="the seed of the directions the start is moved along")
-    ap.add_argument("--proximal", type=float, default=0.0)
+    ap.add_argument("--proximal", type=float)
+    ap.add_argument("--anticipation", type=float)
     a = ap.parse_args(argv)
-    reps = perturbed_replays(a.robot, a.run, a.horizon, a.count, a.eps, a.seed, a.proximal, a.directions)
+    controller = {k: v for k, v in (("proximal", a.proximal), ("anticipation", a.anticipation)) if v is not None}
+    reps = perturbed_replays(a.robot, a.run, a.horizon, a.count, a.eps, a.seed, controller, a.directions)
     for i, rep in enumerate(reps):
         goal = "missed" if rep.reached_at is None else f"{rep.reached_at:.2f} s"
         print(f"replay {i}: {rep.collided_steps} colliding steps, {rep.fallbacks} fallbacks, goal {goal}")
