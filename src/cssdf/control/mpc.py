@@ -28,7 +28,7 @@ barrier of the paper, ``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))
   state from one step to the next that its own motion does not explain, smoothed; each row asks for
   ``rho`` more, as a time-varying barrier does (``phi_t <= -rho``). Without it, an obstacle moving at
   0.5 m/s pushes ``phi`` below ``gamma`` faster than the barrier lets the robot react. The margin also
-  grows by ``rho * ANTICIPATION`` (0.1 s of closing) while they close in, so a fast obstacle is met
+  grows by ``rho * anticipation`` (default 0.1 s of closing) while they close in, so a fast obstacle is met
   farther out.
 - **Nearby minima.** A cloud's term is itself a minimum over its points, and one row on it walks the arm
   from one point into the next where it faces an obstacle's face or edge (control/barrier.py,
@@ -291,7 +291,7 @@ class SafeMPC:
 
     def _tau_other(self, rho: np.ndarray) -> np.ndarray:
         """Per term, the truncation it is asked with where it does not lead: beyond ``gamma + dt |u_max| +
-        (ANTICIPATION + dt) rho + OTHER_ABOVE`` its k = 0 row, ``g^T u >= (gamma + rho A - phi) / dt + rho``
+        (anticipation + dt) rho + OTHER_ABOVE`` its k = 0 row, ``g^T u >= (gamma + rho A - phi) / dt + rho``
         with ``|g| = 1``, cannot bind at any velocity within the limits; never above ``max_distance``."""
         reach = self.gamma + self.dt * float(np.linalg.norm(self.u_max)) + OTHER_ABOVE
         return np.minimum(reach + (self.anticipation + self.dt) * rho, self.max_distance)
