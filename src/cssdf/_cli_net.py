@@ -100,11 +100,12 @@ def _experiment_planning(args: argparse.Namespace) -> int:
 
 
 def _experiment_mpc(args: argparse.Namespace) -> int:
+    from .experiments.controller_flags import controller_keywords
     from .experiments.mpc import run_mpc_experiment
 
     path = run_mpc_experiment(args.robot, runs=args.runs, horizons=tuple(args.horizons), seed=args.seed, out=args.out, runs_long=args.runs_long,
                               table_from_log=args.table_from_log is not None, logs=tuple(args.table_from_log or ()),
-                              controller={k: v for k, v in (("proximal", args.proximal), ("anticipation", args.anticipation)) if v is not None},
+                              controller=controller_keywords(args),
                               only=tuple(args.only or ()))
     print(f"wrote {path}")
     return 0
@@ -132,6 +133,8 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def add_net_commands(sub) -> None:
+    from .experiments.controller_flags import add_controller_flags  # a light module: no controller imported
+
     tr = sub.add_parser("train", help="train a CSSDF-Net on a generated dataset (resumes after a kill)")
     tr.add_argument("--data", required=True, nargs="+", help="dataset folder(s); several are concatenated")
     tr.add_argument("--out", required=True)
@@ -197,8 +200,7 @@ def add_net_commands(sub) -> None:
     mp.add_argument("--runs-long", type=int, default=None, help="runs for H = 50 and 100 (default: --runs)")
     mp.add_argument("--horizons", type=int, nargs="+", default=[1, 10, 50, 100])
     mp.add_argument("--seed", type=int, default=0)
-    mp.add_argument("--proximal", type=float, help="SafeMPC proximal: the weight keeping a plan near the last one (default 0)")
-    mp.add_argument("--anticipation", type=float, help="SafeMPC anticipation (s): the margin's growth while a term closes in (default 0.1)")
+    add_controller_flags(mp)
     mp.add_argument("--only", type=int, nargs="+", metavar="RUN", default=None,
                     help="run only these runs (0-based) of the draw, each with the sensor noise it has in the whole job")
     mp.add_argument("--out", default="results")

@@ -56,7 +56,9 @@ def step_stats(step_s: np.ndarray, near: np.ndarray) -> dict:
             "near_hz": 1e3 / mean_near if near_ms.size else float("nan"), "mean_ms": float(ms.mean()), "hz": 1e3 / float(ms.mean())}
 
 
-def measure(robot: str, horizon: int, runs: int) -> dict:
+def measure(robot: str, horizons: tuple, runs: int) -> dict:
+    """Per horizon, ``step_stats`` of the first ``runs`` runs closed loop (the field loaded and the runs
+    drawn once for every horizon) and the mean points a step."""
     import cssdf
 
     from ..control.mpc import SafeMPC
@@ -67,21 +69,24 @@ def measure(robot: str, horizon: int, runs: int) -> dict:
     field.warmup()
     checker = cssdf.ExactChecker(field.robot)
     st = setting(robot)
-    timed = _Timed(SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel))
-    rng = sensor_generator(st, [], 0, horizon)  # the experiment's, from its first run
-    step_s = []
-    for r in make_runs(field, checker, st, runs, 0):
-        ep = run_episode(timed, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng,
-                         separate=st.separate)
-        step_s += ep.loop_s
-    return step_stats(np.array(step_s), np.array(timed.near)) | {"points": float(np.mean(timed.points))}
+    drawn = make_runs(field, checker, st, runs, 0)
+    out = {}
+    for H in horizons:
+        timed = _Timed(SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel))
+        rng = sensor_generator(st, [], 0, H)  # the experiment's, from its first run
+        step_s = []
+        for r in drawn:
+            ep = run_episode(timed, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng,
+                             separate=st.separate)
+            step_s += ep.loop_s
+        out[H] = step_stats(np.array(step_s), np.array(timed.near)) | {"points": float(np.mean(timed.points))}
+    return out
 
 
 def run() -> str:
     rows = []
     for robot, runs in RUNS.items():
-        for H in HORIZONS:
-            s = measure(robot, H, runs)
+        for H, s in measure(robot, HORIZONS, runs).items():
             rows.append([robot, H, f"{s['near_steps']} / {s['steps']}", round(s["points"]), s["near_mean_ms"], s["near_p95_ms"],
                          round(s["near_hz"]), s["mean_ms"], round(s["hz"]), PAPER_HZ[H], TARGET_HZ[H]])
     header = ["robot", "H", "steps near / all", "points a step", "near: mean ms", "near: p95 ms", "near: Hz", "all: mean ms", "all: Hz",

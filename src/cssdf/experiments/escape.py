@@ -85,7 +85,7 @@ def main(argv=None) -> None:
 
     from ..control.mpc import SafeMPC
     from ..control.simulate import run_episode
-    from .mpc import DT, make_runs, setting
+    from .mpc import DT, make_runs, sensor_generator, setting
 
     ap = argparse.ArgumentParser(prog="python -m cssdf.experiments.escape", description=__doc__.split("\n\n")[0])
     ap.add_argument("--run", type=int, required=True, help="the run's index in the experiment's draw")
@@ -101,7 +101,7 @@ def main(argv=None) -> None:
     # planar2's sensor draws nothing from the generator, and SafeMPC.reset makes a run independent of the
     # runs before it: this is the experiment's run as its table counted it
     ep = run_episode(mpc, checker, run.start, run.goal, run.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
-                     np.random.default_rng(a.seed + a.horizon), keep_trajectory=True, separate=st.separate)
+                     sensor_generator(st, [], a.seed, a.horizon), keep_trajectory=True, separate=st.separate)
     traj = np.concatenate([run.start[None], np.array(ep.trajectory)])
     last = sets.escapable_until(traj)
     print(f"run {a.run}, H = {a.horizon}: {ep.collided_steps} colliding steps; escapable at step 0: {last >= 0}; "

@@ -67,6 +67,8 @@ def perturbed_replays(robot: str, run: int, horizon: int, count: int = 10, eps: 
 
 
 def main(argv=None) -> None:
+    from .controller_flags import add_controller_flags, controller_keywords
+
     ap = argparse.ArgumentParser(prog="python -m cssdf.experiments.perturb", description=__doc__.split("\n\n")[0])
     ap.add_argument("--robot", default="planar2", choices=("planar2", "panda"))
     ap.add_argument("--run", type=int, required=True, help="the run's index in the experiment's draw")
@@ -75,11 +77,9 @@ def main(argv=None) -> None:
     ap.add_argument("--eps", type=float, default=1e-9, help="rad: how far each replay's start is moved")
     ap.add_argument("--seed", type=int, default=0, help="the experiment's seed: which draw of runs")
     ap.add_argument("--directions", type=int, default=0, help="the seed of the directions the start is moved along")
-    ap.add_argument("--proximal", type=float)
-    ap.add_argument("--anticipation", type=float)
+    add_controller_flags(ap)
     a = ap.parse_args(argv)
-    controller = {k: v for k, v in (("proximal", a.proximal), ("anticipation", a.anticipation)) if v is not None}
-    reps = perturbed_replays(a.robot, a.run, a.horizon, a.count, a.eps, a.seed, controller, a.directions)
+    reps = perturbed_replays(a.robot, a.run, a.horizon, a.count, a.eps, a.seed, controller_keywords(a), a.directions)
     for i, rep in enumerate(reps):
         goal = "missed" if rep.reached_at is None else f"{rep.reached_at:.2f} s"
         print(f"replay {i}: {rep.collided_steps} colliding steps, {rep.fallbacks} fallbacks, goal {goal}")
