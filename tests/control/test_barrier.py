@@ -101,6 +101,23 @@ def test_closing_speed_tells_own_motion_from_an_approaching_obstacle():
     assert cs.update(q, np.array([0.1]), g[:1], np.zeros(1, bool)).shape == (1,)  # another number of terms: started afresh
 
 
+def test_closing_speed_by_unit_directions_holds_the_barrier_where_the_gradient_is_short():
+    # 1-D: phi(q, t) = 0.3 + |g| q - c t with |g| = 0.45 (a network gradient near contact, planar2's run 93),
+    # an obstacle closing at c = 0.1 rad/s; the rows' row along the unit direction, u >= gamma - phi + rho
+    dt, gamma, c, short = 0.01, 0.05, 0.1, 0.45
+
+    def settle(model):
+        cs, q, phi = ClosingSpeed(dt, smoothing=0.5), np.zeros(1), 0.0
+        for k in range(1500):
+            phi = 0.3 + short * q[0] - c * k * dt
+            rho = cs.update(q, np.array([phi]), np.array([[model]]), np.zeros(1, bool))
+            q = q + dt * max(0.0, gamma - phi + rho[0])
+        return phi
+
+    assert settle(1.0) > gamma - 1e-3  # the rows' unit model: the shortfall counts as closing
+    assert settle(short) < gamma - 0.1  # the raw gradient explains the shortfall away: phi sinks below gamma
+
+
 def test_unit_directions():
     g = np.array([[3.0, 4.0], [1e-4, 0.0], [0.0, 0.0]])
     u = unit_directions(g)

@@ -252,13 +252,35 @@ def test_rows_for_nearby_minima_keep_the_next_point_clear(field):
 def test_further_minima_rows_reach_minima_ahead_only(field):
     """The further minima get rows at the states within ``minima_ahead`` seconds (x_0 always): the cloud
     is the one seen now, and rows far ahead on it stalled planar2's horizon QP (docs/control.md)."""
-    assert SafeMPC(field, horizon=50, dt=0.01)._minima_states == 20  # the default, 0.2 s
-    assert SafeMPC(field, horizon=10, dt=0.01)._minima_states == 10  # H <= 20: every state, as before
-    assert SafeMPC(field, horizon=50, dt=0.01, minima_ahead=None)._minima_states == 50
-    assert SafeMPC(field, horizon=50, dt=0.01, minima_ahead=0.001)._minima_states == 1
-    assert SafeMPC(field, horizon=50, dt=0.05, minima_ahead=0.2)._minima_states == 4
+    assert SafeMPC(field, horizon=50, dt=0.01)._ahead_states == 20  # the default, 0.2 s
+    assert SafeMPC(field, horizon=10, dt=0.01)._ahead_states == 10  # H <= 20: every state, as before
+    assert SafeMPC(field, horizon=50, dt=0.01, minima_ahead=None)._ahead_states == 50
+    assert SafeMPC(field, horizon=50, dt=0.01, minima_ahead=0.001)._ahead_states == 1
+    assert SafeMPC(field, horizon=50, dt=0.05, minima_ahead=0.2)._ahead_states == 4
     with pytest.raises(InvalidInputError, match="minima_ahead"):
         SafeMPC(field, minima_ahead=0.0)
+
+
+def test_closing_speed_is_asked_within_minima_ahead_only(field):
+    """Rows at states beyond ``minima_ahead`` ask the barrier of the cloud as seen now, without the
+    closing speed (it extrapolates the closing seen now; docs/control.md): the same rows as a
+    controller that asks it everywhere up to x_19, then less by exactly what rho asks."""
+    square = scene_2d([Circle(np.array([1.4, 1.2]), 0.3)]).point_cloud(0.05).astype(np.float32)
+    q, goal = np.array([0.3, 0.6]), np.array([0.9, -0.4])
+    rows = {}
+    for ahead in (0.2, None):
+        mpc = SafeMPC(field, horizon=30, dt=0.01, minima=0, minima_ahead=ahead)
+        mpc._closing.reset(2)
+        mpc._closing.rho[:] = [0.0, 0.5]  # the cloud closing in at 0.5 rad/s (kept at the first step)
+        solve = mpc._qp_for(2).solve
+        mpc._qp_for(2).solve = lambda *a, **k: rows.setdefault(ahead, (a[3].copy(), a[6].copy())) and solve(*a, **k)
+        mpc.step(q, goal, square)
+    (near, c), (every, _) = rows[0.2], rows[None]
+    live = np.isfinite(every[1])
+    assert live[:20].any() and live[20:].any()  # the cloud's rows are active before and after 0.2 s
+    assert np.array_equal(near[:, :20], every[:, :20])
+    gap = every[1, 20:][live[20:]] - near[1, 20:][live[20:]]
+    assert np.allclose(gap, 0.5 * (c[1, 20:][live[20:]] * mpc.anticipation + 1))
 
 
 def test_reset_forgets_the_last_episode(field):

@@ -142,7 +142,11 @@ class ClosingSpeed:
     """Per term, how fast it closes in on the robot in C-space, ``rho`` (rad/s, >= 0): the drop of ``phi``
     at the measured state from one step to the next that the robot's own motion does not explain,
     smoothed with weight ``smoothing`` for the newest estimate; 0 while the term is beyond its truncation.
-    A static term keeps ``rho ~ 0`` beside a moving one."""
+    A static term keeps ``rho ~ 0`` beside a moving one.
+
+    "Explain" is by the ``grad`` it is given: control/mpc.py gives the rows' unit directions, so that a
+    gradient shorter than the rows assume (``phi`` rising slower than a row asks) counts as closing
+    and the rows ask for it (tests/control/test_barrier.py)."""
 
     def __init__(self, dt: float, smoothing: float) -> None:
         self.dt, self.smoothing = dt, smoothing
@@ -158,8 +162,8 @@ class ClosingSpeed:
         return self.rho if len(self.rho) == terms else np.zeros(terms)
 
     def update(self, q: np.ndarray, phi: np.ndarray, grad: np.ndarray, far: np.ndarray) -> np.ndarray:
-        """``q (n,)`` measured, ``phi (T,)``, raw ``grad (T, n)`` and ``far (T,)`` (beyond the truncation)
-        there -> ``rho (T,)``."""
+        """``q (n,)`` measured, ``phi (T,)``, ``grad (T, n)`` (the model of ``phi``'s change by the robot's
+        motion) and ``far (T,)`` (beyond the truncation) there -> ``rho (T,)``."""
         if len(phi) != len(self.rho):  # the number of clouds changed: the terms are not the same ones
             self.reset(len(phi))
         if self._last is not None:

@@ -27,9 +27,19 @@ barrier of the paper, ``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))
   how fast it closes in on the robot in C-space, ``rho`` (rad/s, >= 0): the drop of ``phi`` at the measured
   state from one step to the next that its own motion does not explain, smoothed; each row asks for
   ``rho`` more, as a time-varying barrier does (``phi_t <= -rho``). Without it, an obstacle moving at
-  0.5 m/s pushes ``phi`` below ``gamma`` faster than the barrier lets the robot react. The margin also
-  grows by ``rho * anticipation`` (default 0.1 s of closing) while they close in, so a fast obstacle is met
-  farther out.
+  0.5 m/s pushes ``phi`` below ``gamma`` faster than the barrier lets the robot react. ``rho`` is
+  measured with the rows' own model of the robot's motion, ``phi`` changing at ``g^T u`` with ``g`` the
+  gradient's direction (unit length): the network's gradient near contact is often shorter (0.4-0.5 on
+  planar2's runs 55 and 93), so ``phi`` rises at ``|grad phi|`` of what a row asks, and a closing speed
+  measured with the raw gradient left that shortfall out -- every QP solved, ``phi`` sank below
+  ``gamma`` at ~0.04 rad/s into contact. Measured this way, the shortfall counts as closing, and where
+  the row binds its steady state asks ``(gamma - phi + closing) / |grad phi|`` along ``g``: the barrier
+  the field's own values obey. The margin also grows by ``rho * anticipation`` (default 0.1 s of
+  closing) while they close in, so a fast obstacle is met farther out. Both are asked at the states
+  within ``minima_ahead`` of now only, like the further minima below: ``rho`` extrapolates the closing
+  seen now, and rows asking states 0.2-0.5 s ahead to flee at it are rows the horizon QP often cannot
+  meet (planar2 at H = 50, runs 0-46: 115 fallbacks with the closing speed at every state, 30 within
+  0.2 s; docs/control.md).
 - **Nearby minima.** A cloud's term is itself a minimum over its points, and one row on it walks the arm
   from one point into the next where it faces an obstacle's face or edge (control/barrier.py,
   ``nearby_minima``). So each cloud also has rows for up to ``minima`` further minima, each the deciding
@@ -169,8 +179,8 @@ class SafeMPC:
         self.proximal = float(proximal)
         check_number("anticipation", anticipation, False, "s")
         self.anticipation = float(anticipation)
-        # the states x_0 .. x_{K-1} within minima_ahead of now (x_0 always)
-        self._minima_states = horizon if minima_ahead is None else max(1, min(horizon, math.ceil(minima_ahead / self.dt - 1e-9)))
+        # the states x_0 .. x_{K-1} within minima_ahead of now (x_0 always): the further minima's rows and the closing speed
+        self._ahead_states = horizon if minima_ahead is None else max(1, min(horizon, math.ceil(minima_ahead / self.dt - 1e-9)))
         self._lower, self._upper = lim.lower, lim.upper
         self._closing = ClosingSpeed(self.dt, RHO_SMOOTHING)
         self.reset()
@@ -233,15 +243,17 @@ class SafeMPC:
         t0 = time.perf_counter()
         tau_other = self._tau_other(self._closing.current(1 + len(clouds)))
         terms = term_rows(self.field, xbar, clouds, self.max_distance, tau_other)
-        extra = nearby_minima(self.field, xbar, clouds, terms, tau_other, self.separation, self.minima, self._minima_states)
+        extra = nearby_minima(self.field, xbar, clouds, terms, tau_other, self.separation, self.minima, self._ahead_states)
         query_s = time.perf_counter() - t0
         T = len(terms.phi)
-        rho = self._closing.update(q, terms.phi[:, 0], terms.grad[:, 0], terms.far[:, 0])
+        # rho measured with the rows' own model, unit gradients (module doc, Moving obstacles)
+        rho = self._closing.update(q, terms.phi[:, 0], unit_directions(terms.grad[:, 0]), terms.far[:, 0])
         # rows: the terms, then each cloud's further minima with their cloud's closing speed
         phi, far = np.concatenate([terms.phi, extra.phi]), np.concatenate([terms.far, extra.far])
         g = unit_directions(np.concatenate([terms.grad, extra.grad]))
         owner = np.concatenate([np.arange(T), extra.term])
-        rho_t = rho[owner][:, None]
+        # the closing speed at x_0 .. x_{K-1} only, as the further minima (module doc, Moving obstacles)
+        rho_t = rho[owner][:, None] * (np.arange(H) < self._ahead_states)[None, :]  # (rows, H)
         margin = self.gamma + rho_t * self.anticipation - phi  # (rows, H)
         # the term deciding phi at x_k: the paper's barrier, g^T u_k >= margin + rho (phi may approach gamma at
         # 1/s); every other term: only x_{k+1} kept out of its margin, g^T u_k >= margin / dt + rho, but never
