@@ -272,8 +272,13 @@ def test_closing_speed_is_asked_within_minima_ahead_only(field):
         mpc = SafeMPC(field, horizon=30, dt=0.01, minima=0, minima_ahead=ahead)
         mpc._closing.reset(2)
         mpc._closing.rho[:] = [0.0, 0.5]  # the cloud closing in at 0.5 rad/s (kept at the first step)
-        solve = mpc._qp_for(2).solve
-        mpc._qp_for(2).solve = lambda *a, **k: rows.setdefault(ahead, (a[3].copy(), a[6].copy())) and solve(*a, **k)
+        qp = mpc._qp_for(2)
+
+        def capture(*a, _solve=qp.solve, _key=ahead, **k):  # solve's rhs (T, H) and row gains c (T, H)
+            rows[_key] = (a[3].copy(), a[6].copy())
+            return _solve(*a, **k)
+
+        qp.solve = capture
         mpc.step(q, goal, square)
     (near, c), (every, _) = rows[0.2], rows[None]
     live = np.isfinite(every[1])

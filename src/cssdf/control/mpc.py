@@ -246,11 +246,11 @@ class SafeMPC:
         extra = nearby_minima(self.field, xbar, clouds, terms, tau_other, self.separation, self.minima, self._ahead_states)
         query_s = time.perf_counter() - t0
         T = len(terms.phi)
-        # rho measured with the rows' own model, unit gradients (module doc, Moving obstacles)
-        rho = self._closing.update(q, terms.phi[:, 0], unit_directions(terms.grad[:, 0]), terms.far[:, 0])
         # rows: the terms, then each cloud's further minima with their cloud's closing speed
         phi, far = np.concatenate([terms.phi, extra.phi]), np.concatenate([terms.far, extra.far])
         g = unit_directions(np.concatenate([terms.grad, extra.grad]))
+        # rho measured with the rows' own model, their unit directions (module doc, Moving obstacles)
+        rho = self._closing.update(q, terms.phi[:, 0], g[:T, 0], terms.far[:, 0])
         owner = np.concatenate([np.arange(T), extra.term])
         # the closing speed at x_0 .. x_{K-1} only, as the further minima (module doc, Moving obstacles)
         rho_t = rho[owner][:, None] * (np.arange(H) < self._ahead_states)[None, :]  # (rows, H)
