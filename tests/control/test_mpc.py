@@ -34,6 +34,33 @@ def test_qp_tracks_and_builds_the_paper_rows():
     assert res.x[0] >= 2.0 - 1e-3
 
 
+def test_qp_linear_slack_price_meets_a_soft_row_exactly_below_its_price():
+    """``slack_price``: the slacks priced linearly (an exact penalty). A soft row that can be met, pulled
+    against by a tracking cost whose multiplier stays below the price, is met exactly (slack 0), where the
+    default quadratic price lets it give way by multiplier / SLACK_WEIGHT (here 3.4e-3 rad/s); beyond the
+    price it gives way."""
+    n, H, dt = 2, 5, 0.1
+    g = np.zeros((H, n))
+    g[0] = [1.0, 0.0]
+    rhs = np.full(H, -np.inf)
+    rhs[0] = 2.0
+    q, ref = np.zeros(n), np.tile([-3.0, 0.0], (H, 1))
+
+    def solve(Q, price):
+        qp = SparseQP(n, H, dt, Q * np.eye(n), 1e-3 * np.eye(n), np.full(n, 10.0), np.full(n, -5.0), np.full(n, 5.0),
+                      slack_price=price)
+        res = qp.solve(q, ref, g, rhs, None, hard=None)
+        assert str(res.info.status) == "solved"
+        return res.x[0], res.x[2 * H * n]  # u_0 along g, the row's slack
+
+    u0, slack = solve(100.0, 1e3)  # the tracking cost's pull on u_0 stays below 1e3
+    assert u0 >= 2.0 - 1e-4 and abs(slack) < 1e-4
+    u0, slack = solve(100.0, None)
+    assert 2.0 - 1e-2 < u0 < 2.0 - 1e-3 and slack > 1e-3
+    u0, slack = solve(1e5, 1e3)
+    assert u0 < 1.9 and slack > 0.1
+
+
 def test_qp_proximal_term_is_the_cost_it_names():
     """``proximal`` adds (w / 2) |u - warm|^2: with no row binding, OSQP's answer is the least-squares one
     of the whole cost, solved densely here."""
@@ -101,6 +128,8 @@ def test_bad_input(field):
             SafeMPC(field, horizon=3, proximal=bad)
         with pytest.raises(InvalidInputError, match="anticipation"):
             SafeMPC(field, horizon=3, anticipation=bad)
+        with pytest.raises(InvalidInputError, match="slack_price"):
+            SafeMPC(field, horizon=3, slack_price=bad)
     mpc = SafeMPC(field, horizon=3)
     with pytest.raises(NonFiniteInputError):
         mpc.step(np.array([np.nan, 0.0]), np.zeros(2), None)

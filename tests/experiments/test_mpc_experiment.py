@@ -103,3 +103,44 @@ def test_only_replays_a_run_as_it_ran_in_the_job(tmp_path):
     assert {k: v for k, v in log[1].items() if k != "loop_ms"} == {k: v for k, v in ran.items() if k != "loop_ms"}
     with pytest.raises(Exception, match="--only takes runs 0 .. 1"):
         run_mpc_experiment("planar2", runs=2, horizons=(1,), out=str(alone), only=(2,))
+
+
+def test_controller_flags_round_trip_through_the_logged_command():
+    """A job's controller keywords are logged as the flags that set them, and those flags parse back to
+    the same keywords (``--slack-price`` for ``slack_price``)."""
+    import argparse
+    import shlex
+
+    from cssdf.experiments.controller_flags import add_controller_flags, controller_keywords
+    from cssdf.experiments.mpc_tables import command_line
+
+    kw = {"slack_price": 1000.0, "proximal": 0.01}
+    cmd = command_line("planar2", 10, 0, "results/x", None, (1,), kw)
+    assert "--slack-price 1000" in cmd and "--proximal 0.01" in cmd
+    ap = argparse.ArgumentParser()
+    add_controller_flags(ap)
+    args, _ = ap.parse_known_args(shlex.split(cmd)[3:])
+    assert controller_keywords(args) == kw
+
+
+def test_a_killed_job_resumes_from_its_log(tmp_path):
+    """Run again, the same command continues a killed job: the runs its log holds are kept (not rerun),
+    a line cut short by the kill is dropped, and the runs after are those of the whole job (same sensor
+    noise). A log of another command is started afresh."""
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    run_mpc_experiment("planar2", runs=3, horizons=(1,), out=str(whole), seed=3, only=(0, 1, 2))
+    ran = (whole / "mpc_planar2.jsonl").read_text().splitlines()
+    first = json.loads(ran[1])
+    first["steps"] = 7  # marks the kept record: a rerun run would log its own 500 steps
+    killed.mkdir()
+    (killed / "mpc_planar2.jsonl").write_text(
+        ran[0].replace(str(whole), str(killed)) + "\n" + json.dumps(first) + "\n" + ran[2][: len(ran[2]) // 2])
+    run_mpc_experiment("planar2", runs=3, horizons=(1,), out=str(killed), seed=3, only=(0, 1, 2))
+    log = [json.loads(line) for line in (killed / "mpc_planar2.jsonl").read_text().splitlines()]
+    assert [r["run"] for r in log[1:]] == [0, 1, 2] and log[1]["steps"] == 7
+    strip = lambda r: {k: v for k, v in r.items() if k != "loop_ms"}  # noqa: E731
+    assert [strip(r) for r in log[2:]] == [strip(json.loads(line)) for line in ran[2:]]
+    assert "| 1 | 3 |" in (killed / "mpc_planar2.md").read_text()  # the table counts the kept run
+    run_mpc_experiment("planar2", runs=3, horizons=(1,), out=str(killed), seed=4, only=(0,))  # another command
+    log = [json.loads(line) for line in (killed / "mpc_planar2.jsonl").read_text().splitlines()]
+    assert len(log) == 2 and "--seed 4" in log[0]["command"]

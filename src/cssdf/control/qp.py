@@ -9,16 +9,14 @@ joint limits; per barrier term ``t`` (the self term, each cloud: control/mpc.py)
 k = 0..H-1, ``g_tk^T u_k + c_tk g_tk^T x_k + s_tk >= b_tk`` (a barrier between x_k and x_{k+1} divided
 by dt, ``phi_t(x_k)`` expanded about the prediction, ``c`` its gain: control/mpc.py; ``x_0`` is the
 constant q, so row k = 0 is ``g_t0^T u_0 >= b_t0``), whose sparsity is fixed and values change. Every such row has a slack ``s_tk
->= 0`` priced linearly, ``SLACK_PRICE s`` (an exact penalty: a row that can be met is met exactly while
-its multiplier stays below the price; a tiny ``SLACK_CURVATURE s^2`` keeps the slacks' block strictly
-convex); one more row, without slack, repeats the k = 0 row of the term named
+>= 0`` priced at ``SLACK_WEIGHT``; one more row, without slack, repeats the k = 0 row of the term named
 ``hard`` at a call (the controller names the term nearest now), so a prediction, or a second term, that
 cannot be met does not make the step infeasible. (Holding a slack at 0 by its bounds instead left OSQP
 at its iteration limit where a soft row could not be met: the fixed slack is an equality its setup did
-not know.) Why linear: the quadratic price ``1e4 s^2`` that came first made a small violation nearly
-free (0.01 rad/s cost 1), so the soft rows gave way a little at every step where two terms met, and
-its 1e4 curvature beside R's 1e-3 left OSQP at its iteration limit on most of planar2's stalled
-horizon steps (docs/control.md, "The slack's price"). ``proximal`` (default 0) adds ``(proximal / 2) |u - warm|^2`` to the cost: the controller's
+not know.) ``slack_price`` (per rad/s; default None: the quadratic price alone) prices the slacks
+linearly instead, an exact penalty (a row that can be met is met exactly while its multiplier stays
+below the price), with a small curvature ``LINEAR_SLACK_CURVATURE``: measured, not the default
+(docs/control.md, "Run 23 at H = 50"). ``proximal`` (default 0) adds ``(proximal / 2) |u - warm|^2`` to the cost: the controller's
 last plan, shifted, where its rows were linearised (control/mpc.py).
 """
 
@@ -27,15 +25,16 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-SLACK_PRICE = 1e3  # per rad/s of violated safety row (linear: module doc)
-SLACK_CURVATURE = 1e-2  # per (rad/s)^2: keeps the slacks' block of the cost strictly convex
+SLACK_WEIGHT = 1e4  # per (rad/s)^2 of violated prediction row: far above the tracking cost
+LINEAR_SLACK_CURVATURE = 1e-2  # with a linear slack_price: keeps the slacks' block strictly convex
 SCALING = 10  # OSQP's equilibration passes for the first solve (OSQP's default); the rescue solve has none
 
 
 class SparseQP:
     def __init__(self, n: int, H: int, dt: float, Q: np.ndarray, R: np.ndarray, u_max: np.ndarray, lower: np.ndarray,
-                 upper: np.ndarray, terms: int = 1, proximal: float = 0.0) -> None:
+                 upper: np.ndarray, terms: int = 1, proximal: float = 0.0, slack_price: float | None = None) -> None:
         self.n, self.H, self.dt, self.T, self.proximal = n, H, dt, terms, float(proximal)
+        self.slack_price = None if slack_price is None else float(slack_price)
         N = n * H
         M = terms * H  # safety rows and their slacks, term-major: row t * H + k; then the hard row
         self.N, self.M = N, M
@@ -43,7 +42,7 @@ class SparseQP:
         self.nz = 2 * N + M
         I = sp.identity
         # the proximal term (proximal / 2) |u - warm|^2 adds to the inputs' block (its linear part: solve)
-        self.P = sp.triu(sp.block_diag([sp.kron(I(H), R) + self.proximal * I(N), sp.kron(I(H), Q), SLACK_CURVATURE * I(M)], format="csc"),
+        self.P = sp.triu(sp.block_diag([sp.kron(I(H), R) + self.proximal * I(N), sp.kron(I(H), Q), self._slack_curvature() * I(M)], format="csc"),
                          format="csc")
         self.Qb = sp.kron(I(H), Q, format="csr")
         # dynamics: x_{k+1} - x_k - dt u_k = 0 (k >= 1), x_1 - dt u_0 = q
@@ -82,6 +81,9 @@ class SparseQP:
         self.solver = self._setup(SCALING)
         self._rescue = None  # set up at the first solve that needs it
 
+    def _slack_curvature(self) -> float:
+        return SLACK_WEIGHT if self.slack_price is None else LINEAR_SLACK_CURVATURE
+
     def _setup(self, scaling: int):
         import osqp
 
@@ -102,7 +104,8 @@ class SparseQP:
         g = np.asarray(g, np.float64).reshape(self.T, H, n)
         lin = np.zeros(self.nz)
         lin[N : 2 * N] = -(self.Qb @ ref.ravel())
-        lin[2 * N :] = SLACK_PRICE
+        if self.slack_price is not None:
+            lin[2 * N :] = self.slack_price
         if self.proximal and warm is not None:
             lin[:N] = -self.proximal * np.asarray(warm, np.float64)
         flat = g.reshape(M, n)
@@ -123,7 +126,7 @@ class SparseQP:
         res = self._run(self.solver, lin, z0)
         if str(res.info.status).lower() == "solved":
             return res
-        # where a soft row cannot be met beside the hard one its multiplier is SLACK_PRICE, and the
+        # where a soft row cannot be met beside the hard one its multiplier is ~SLACK_WEIGHT, and the
         # equilibrated solver can stall at its iteration limit with the hard row unmet (4 000 iterations on
         # tests/control/test_mpc.py's conflict; unscaled: 175); unscaled, long horizons stall more often
         # (planar2 H = 50: 215 fallbacks in 30 runs where the scaled solver had 5). So: scaled first, then

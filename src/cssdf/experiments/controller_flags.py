@@ -5,13 +5,14 @@ from __future__ import annotations
 
 # SafeMPC keywords a command line may set, each a float flag of its own name, and the help each flag gives
 CONTROLLER_FLAGS = {"proximal": "SafeMPC proximal: the weight keeping a plan near the last one (default 0)",
-                    "anticipation": "SafeMPC anticipation (s): the margin's growth while a term closes in (default 0.1)"}
+                    "anticipation": "SafeMPC anticipation (s): the margin's growth while a term closes in (default 0.1)",
+                    "slack_price": "SafeMPC slack_price (per rad/s): the safety rows' slacks priced linearly (default: quadratically)"}
 
 
 def add_controller_flags(parser) -> None:
-    """``--proximal`` / ``--anticipation`` on an argparse parser (``controller_keywords`` reads them back)."""
+    """``--proximal`` / ``--anticipation`` / ``--slack-price`` on an argparse parser (``controller_keywords`` reads them back)."""
     for name, help_text in CONTROLLER_FLAGS.items():
-        parser.add_argument(f"--{name}", type=float, help=help_text)
+        parser.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, help=help_text)
 
 
 def controller_keywords(args) -> dict:

@@ -41,7 +41,7 @@ from ..control.mpc import SafeMPC
 from ..control.simulate import MovingObstacle, Sensor, run_episode, skip_episode
 from ..errors import InvalidInputError
 from ..scenes.scene import Scene
-from .mpc_tables import HORIZONS, Row, command_line, log_header, log_row, read_logs, table_command, write_table
+from .mpc_tables import HORIZONS, Row, command_line, log_header, log_row, logged_runs, read_logs, table_command, write_table
 
 DT = 0.01
 TRAVEL = {2: 1.5, 3: 0.5}  # m the obstacle travels to the crossing point and beyond it before it leaves
@@ -167,7 +167,8 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     it finished, and rows of separate jobs can stand in one table. ``controller``: SafeMPC keywords for the
     rows' controller (``proximal``, ``anticipation``; the runs are drawn with the default one). ``only``: run just those runs of the draw, each
     with the sensor noise it gets in the whole job (the frames of the runs before it drawn and dropped:
-    ``skip_episode``), so a run of a table replays alone as it ran there."""
+    ``skip_episode``), so a run of a table replays alone as it ran there. A job whose log already holds
+    this same command (killed part-way) resumes: its logged runs are kept and skipped, the rest appended."""
     out = Path(out)
     if table_from_log:
         paths = list(logs) or [out / f"mpc_{robot}.jsonl"]
@@ -187,15 +188,19 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     command = command_line(robot, runs, seed, out, runs_long, tuple(horizons), controller, only)
     log = out / f"mpc_{robot}.jsonl"
     log.parent.mkdir(parents=True, exist_ok=True)
-    log.write_text(json.dumps(log_header(command)) + "\n")
+    logged = logged_runs(log, command)  # a killed job's finished runs, where its log is this command's
+    if not logged:
+        log.write_text(json.dumps(log_header(command)) + "\n")
     for H in horizons:
         mpc = SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel, **controller)
         use = all_runs if runs_long is None or H <= 10 else all_runs[:runs_long]
         rng = sensor_generator(st, [], seed, H)
         eps = []
         for i, r in enumerate(tqdm(use, desc=f"mpc {robot} H={H}", unit="run")):
-            if only and i not in only:
-                skip_episode(r.obstacle, st.sensor, st.duration, DT, rng)
+            if (only and i not in only) or (H, i) in logged:
+                skip_episode(r.obstacle, st.sensor, st.duration, DT, rng)  # the noise stays the whole job's
+                if (H, i) in logged:
+                    eps.append(logged[(H, i)])
                 continue
             ep = run_episode(mpc, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng,
                              separate=st.separate)

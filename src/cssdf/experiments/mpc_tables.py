@@ -44,10 +44,10 @@ def _out_flag(out: Path) -> str:
 def command_line(robot: str, runs: int, seed: int, out: Path, runs_long: int | None = None, horizons: tuple = HORIZONS,
                  controller: dict | None = None, only: tuple = ()) -> str:
     """The ``cssdf experiment mpc`` command that runs these rows; ``controller``: the SafeMPC keywords it
-    sets (``--proximal``, ``--anticipation``)."""
+    sets (``--proximal``, ``--anticipation``, ``--slack-price``)."""
     return (f"cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
             + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
-            + f" --seed {seed}" + "".join(f" --{k} {v:g}" for k, v in sorted((controller or {}).items()))
+            + f" --seed {seed}" + "".join(f" --{k.replace('_', '-')} {v:g}" for k, v in sorted((controller or {}).items()))
             + (" --only " + " ".join(map(str, only)) if only else "") + _out_flag(out))
 
 
@@ -71,6 +71,29 @@ def episode_from_log(r: dict) -> Episode:
     step-weighted mean over runs is the same)."""
     return Episode(steps=int(r["steps"]), collided_steps=int(r["collided"]), max_speed=float(r["mci"]),
                    loop_s=[1e-3 * float(r["loop_ms"])] * int(r["steps"]), reached_at=r["reached_at"], fallbacks=int(r["fallbacks"]))
+
+
+def logged_runs(log: Path, command: str) -> dict:
+    """``{(H, run): Episode}`` of the runs ``log`` holds if its header is ``command`` (a killed job of the
+    same command: resume), else ``{}`` (no log, another command's, or one that does not read: the job
+    starts it afresh). A last line cut short by the kill is dropped, and rewritten without it."""
+    try:
+        lines = Path(log).read_text().splitlines()
+        if not lines or json.loads(lines[0]).get("command") != command:
+            return {}
+    except (OSError, ValueError, AttributeError):
+        return {}
+    done, kept = {}, [lines[0]]
+    for line in lines[1:]:
+        try:
+            r = json.loads(line)
+            done[(int(r["H"]), int(r["run"]))] = episode_from_log(r)
+            kept.append(line)
+        except (ValueError, KeyError, TypeError):
+            break  # cut short by the kill: this run runs again
+    if len(kept) < len(lines):
+        atomic_write_text(Path(log), "\n".join(kept) + "\n")
+    return done
 
 
 def log_selection(spec: str) -> tuple[Path, tuple[int, ...] | None]:
