@@ -130,6 +130,10 @@ def test_bad_input(field):
             SafeMPC(field, horizon=3, anticipation=bad)
         with pytest.raises(InvalidInputError, match="slack_price"):
             SafeMPC(field, horizon=3, slack_price=bad)
+    for bad in (0, 2.5, True):
+        with pytest.raises(InvalidInputError, match="max_iter"):
+            SafeMPC(field, horizon=3, max_iter=bad)
+    assert SafeMPC(field, horizon=3, max_iter=7)._qp_for(2 + SafeMPC(field).minima).solver.settings.max_iter == 7
     mpc = SafeMPC(field, horizon=3)
     with pytest.raises(NonFiniteInputError):
         mpc.step(np.array([np.nan, 0.0]), np.zeros(2), None)

@@ -73,6 +73,9 @@ because the closing-speed estimate ``rho`` needs a few steps of answers below th
 up. Measured on the same 20 Panda runs at H = 1: ``gamma + 0.125`` made the step 1.6x cheaper (5.7 vs
 9.1 ms) and turned 5 colliding runs into 7.
 
+``max_iter`` (default 4 000): the OSQP iterations a solve may take; a solve that stops there is a
+fallback (measured: docs/control.md, "Run 23 at H = 50").
+
 ``slack_price`` (per rad/s, default None): the soft rows' slacks priced linearly instead of
 quadratically (control/qp.py); measured, opt-in (docs/control.md, "Run 23 at H = 50").
 
@@ -99,7 +102,7 @@ from ..errors import InvalidInputError, NonFiniteInputError, ShapeError
 from ..planning.limits import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
 from .barrier import ClosingSpeed, nearby_minima, term_rows, unit_directions
-from .qp import SparseQP
+from .qp import MAX_ITER, SparseQP
 
 GAMMA = 0.05  # rad: the default margin of the barrier
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
@@ -149,7 +152,7 @@ class SafeMPC:
     def __init__(self, field, horizon: int = 10, dt: float = 0.01, gamma: float = GAMMA, Q=None, R=None, u_max=None,
                  max_distance: float | None = None, voxel: float | None = None, minima: int = MINIMA,
                  separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD, proximal: float = PROXIMAL,
-                 anticipation: float = ANTICIPATION, slack_price: float | None = None) -> None:
+                 anticipation: float = ANTICIPATION, slack_price: float | None = None, max_iter: int = MAX_ITER) -> None:
         from ..field.distance_field import DistanceField
 
         if not isinstance(field, DistanceField):
@@ -185,6 +188,8 @@ class SafeMPC:
         if slack_price is not None:
             check_number("slack_price", slack_price, True, "per rad/s")
         self.slack_price = slack_price
+        check_count("max_iter", max_iter, 1)
+        self.max_iter = max_iter
         # the states x_0 .. x_{K-1} within minima_ahead of now (x_0 always): the further minima's rows and the closing speed
         self._ahead_states = horizon if minima_ahead is None else max(1, min(horizon, math.ceil(minima_ahead / self.dt - 1e-9)))
         self._lower, self._upper = lim.lower, lim.upper
@@ -324,7 +329,7 @@ class SafeMPC:
             # taken, and the one-step QP that answers when the plan failed has none to stay near
             prox = self.proximal if H == self.H > 1 else 0.0
             qp = self._qps[(H, terms)] = SparseQP(self.n, H, self.dt, self.Q, self.R, self.u_max, self._lower, self._upper, terms, prox,
-                                                 self.slack_price)
+                                                 self.slack_price, self.max_iter)
         return qp
 
     def _fallback(self, phi: float, g: np.ndarray, rho: float) -> np.ndarray:

@@ -27,13 +27,15 @@ import scipy.sparse as sp
 
 SLACK_WEIGHT = 1e4  # per (rad/s)^2 of violated prediction row: far above the tracking cost
 LINEAR_SLACK_CURVATURE = 1e-2  # with a linear slack_price: keeps the slacks' block strictly convex
+MAX_ITER = 4000  # OSQP iterations a solve may take (SafeMPC max_iter; docs/control.md, "Run 23 at H = 50")
 SCALING = 10  # OSQP's equilibration passes for the first solve (OSQP's default); the rescue solve has none
 
 
 class SparseQP:
     def __init__(self, n: int, H: int, dt: float, Q: np.ndarray, R: np.ndarray, u_max: np.ndarray, lower: np.ndarray,
-                 upper: np.ndarray, terms: int = 1, proximal: float = 0.0, slack_price: float | None = None) -> None:
-        self.n, self.H, self.dt, self.T, self.proximal = n, H, dt, terms, float(proximal)
+                 upper: np.ndarray, terms: int = 1, proximal: float = 0.0, slack_price: float | None = None,
+                 max_iter: int = MAX_ITER) -> None:
+        self.n, self.H, self.dt, self.T, self.proximal, self.max_iter = n, H, dt, terms, float(proximal), int(max_iter)
         self.slack_price = None if slack_price is None else float(slack_price)
         N = n * H
         M = terms * H  # safety rows and their slacks, term-major: row t * H + k; then the hard row
@@ -89,7 +91,7 @@ class SparseQP:
 
         solver = osqp.OSQP()
         solver.setup(P=self.P, q=np.zeros(self.nz), A=self.A, l=self.l, u=self.u, warm_starting=True, verbose=False,
-                     polishing=False, eps_abs=1e-5, eps_rel=1e-5, max_iter=4000, scaling=scaling)
+                     polishing=False, eps_abs=1e-5, eps_rel=1e-5, max_iter=self.max_iter, scaling=scaling)
         return solver
 
     def solve(self, q: np.ndarray, ref: np.ndarray, g: np.ndarray, rhs: np.ndarray, warm: np.ndarray | None,

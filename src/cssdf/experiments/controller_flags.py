@@ -3,16 +3,17 @@ as flags, declared once (a light module: the CLI builds its parser without impor
 
 from __future__ import annotations
 
-# SafeMPC keywords a command line may set, each a float flag of its own name, and the help each flag gives
-CONTROLLER_FLAGS = {"proximal": "SafeMPC proximal: the weight keeping a plan near the last one (default 0)",
-                    "anticipation": "SafeMPC anticipation (s): the margin's growth while a term closes in (default 0.1)",
-                    "slack_price": "SafeMPC slack_price (per rad/s): the safety rows' slacks priced linearly (default: quadratically)"}
+# SafeMPC keywords a command line may set, each a flag of its own name (dashes for underscores): its type and help
+CONTROLLER_FLAGS = {"proximal": (float, "SafeMPC proximal: the weight keeping a plan near the last one (default 0)"),
+                    "anticipation": (float, "SafeMPC anticipation (s): the margin's growth while a term closes in (default 0.1)"),
+                    "slack_price": (float, "SafeMPC slack_price (per rad/s): the safety rows' slacks priced linearly (default: quadratically)"),
+                    "max_iter": (int, "SafeMPC max_iter: the OSQP iterations a solve may take (default 4000)")}
 
 
 def add_controller_flags(parser) -> None:
-    """``--proximal`` / ``--anticipation`` / ``--slack-price`` on an argparse parser (``controller_keywords`` reads them back)."""
-    for name, help_text in CONTROLLER_FLAGS.items():
-        parser.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, help=help_text)
+    """``--proximal`` / ``--anticipation`` / ``--slack-price`` / ``--max-iter`` on an argparse parser (``controller_keywords`` reads them back)."""
+    for name, (kind, help_text) in CONTROLLER_FLAGS.items():
+        parser.add_argument(f"--{name.replace('_', '-')}", dest=name, type=kind, help=help_text)
 
 
 def controller_keywords(args) -> dict:
