@@ -192,6 +192,7 @@ class SafeMPC:
         self.max_iter = max_iter
         # the states x_0 .. x_{K-1} within minima_ahead of now (x_0 always): the further minima's rows and the closing speed
         self._ahead_states = horizon if minima_ahead is None else max(1, min(horizon, math.ceil(minima_ahead / self.dt - 1e-9)))
+        self._ahead = np.arange(horizon) < self._ahead_states  # (H,): the states asked the closing speed
         self._lower, self._upper = lim.lower, lim.upper
         self._closing = ClosingSpeed(self.dt, RHO_SMOOTHING)
         self.reset()
@@ -264,7 +265,7 @@ class SafeMPC:
         rho = self._closing.update(q, terms.phi[:, 0], g[:T, 0], terms.far[:, 0])
         owner = np.concatenate([np.arange(T), extra.term])
         # the closing speed at x_0 .. x_{K-1} only, as the further minima (module doc, Moving obstacles)
-        rho_t = rho[owner][:, None] * (np.arange(H) < self._ahead_states)[None, :]  # (rows, H)
+        rho_t = rho[owner][:, None] * self._ahead[None, :]  # (rows, H)
         margin = self.gamma + rho_t * self.anticipation - phi  # (rows, H)
         # the term deciding phi at x_k: the paper's barrier, g^T u_k >= margin + rho (phi may approach gamma at
         # 1/s); every other term: only x_{k+1} kept out of its margin, g^T u_k >= margin / dt + rho, but never

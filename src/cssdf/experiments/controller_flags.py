@@ -10,10 +10,21 @@ CONTROLLER_FLAGS = {"proximal": (float, "SafeMPC proximal: the weight keeping a 
                     "max_iter": (int, "SafeMPC max_iter: the OSQP iterations a solve may take (default 4000)")}
 
 
+def flag_name(keyword: str) -> str:
+    """A SafeMPC keyword's flag: ``slack_price`` -> ``--slack-price``."""
+    return "--" + keyword.replace("_", "-")
+
+
+def flag_text(keyword: str, value) -> str:
+    """`` --flag value`` as a logged command writes it: floats by ``:g``, ints as they are (so they parse
+    back as ints)."""
+    return f" {flag_name(keyword)} " + (f"{value:g}" if isinstance(value, float) else str(value))
+
+
 def add_controller_flags(parser) -> None:
     """``--proximal`` / ``--anticipation`` / ``--slack-price`` / ``--max-iter`` on an argparse parser (``controller_keywords`` reads them back)."""
     for name, (kind, help_text) in CONTROLLER_FLAGS.items():
-        parser.add_argument(f"--{name.replace('_', '-')}", dest=name, type=kind, help=help_text)
+        parser.add_argument(flag_name(name), dest=name, type=kind, help=help_text)
 
 
 def controller_keywords(args) -> dict:

@@ -197,10 +197,11 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
         rng = sensor_generator(st, [], seed, H)
         eps = []
         for i, r in enumerate(tqdm(use, desc=f"mpc {robot} H={H}", unit="run")):
-            if (only and i not in only) or (H, i) in logged:
+            kept = logged.get((H, i))
+            if kept is not None or (only and i not in only):
                 skip_episode(r.obstacle, st.sensor, st.duration, DT, rng)  # the noise stays the whole job's
-                if (H, i) in logged:
-                    eps.append(logged[(H, i)])
+                if kept is not None:
+                    eps.append(kept)
                 continue
             ep = run_episode(mpc, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng,
                              separate=st.separate)

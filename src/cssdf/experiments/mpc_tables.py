@@ -21,6 +21,7 @@ from .._io import atomic_write_text
 from ..control.mpc import GAMMA, TRUNCATION_ABOVE
 from ..control.simulate import Episode
 from ..errors import FileFormatError
+from .controller_flags import flag_text
 
 HORIZONS = (1, 10, 50, 100)
 PAPER = {1: (0.62, 3.000, 280.275), 10: (3.44, 2.001, 204.230), 50: (3.21, 2.001, 56.425), 100: (4.83, 2.001, 39.098)}
@@ -41,19 +42,13 @@ def _out_flag(out: Path) -> str:
     return f" --out {out}" if str(out) != "results" else ""
 
 
-def _flag(keyword: str, value) -> str:
-    """A SafeMPC keyword as the flag that sets it (experiments/controller_flags.py): ints as they are, so
-    they parse back as ints."""
-    return f" --{keyword.replace('_', '-')} " + (f"{value:g}" if isinstance(value, float) else str(value))
-
-
 def command_line(robot: str, runs: int, seed: int, out: Path, runs_long: int | None = None, horizons: tuple = HORIZONS,
                  controller: dict | None = None, only: tuple = ()) -> str:
     """The ``cssdf experiment mpc`` command that runs these rows; ``controller``: the SafeMPC keywords it
     sets (``--proximal``, ``--anticipation``, ``--slack-price``, ``--max-iter``)."""
     return (f"cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
             + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
-            + f" --seed {seed}" + "".join(_flag(k, v) for k, v in sorted((controller or {}).items()))
+            + f" --seed {seed}" + "".join(flag_text(k, v) for k, v in sorted((controller or {}).items()))
             + (" --only " + " ".join(map(str, only)) if only else "") + _out_flag(out))
 
 
