@@ -159,19 +159,28 @@ def test_fallback_when_the_qp_is_infeasible(field):
     assert np.all(np.abs(u) <= 0.01 + 1e-12)
 
 
-def test_one_step_qp_answers_where_the_horizon_qp_stalls(field):
-    """H > 1: where OSQP stops short on the whole horizon (here: one iteration allowed, both solvers),
-    the k = 0 rows alone are solved (status "one-step"), counted as a fallback, and the hard row holds."""
-    sc = scene_2d([Circle(np.array([4.6, 2.2]), 0.4)])
-    pts = sc.point_cloud(0.05)
-    mpc = SafeMPC(field, horizon=10)
-    q, goal = np.array([0.35, 0.1]), np.array([0.5, 0.0])  # inside the sphere model (phi -0.036): the hard row binds
-    mpc.step(q, goal, pts)
-    mpc.reset()  # sets the horizon QP up afresh, for the self term, one cloud and its further minima
+def _stall_case():
+    """A circle whose sphere model holds the arm at q (phi -0.036): the hard row binds. -> (points, q, goal)."""
+    return scene_2d([Circle(np.array([4.6, 2.2]), 0.4)]).point_cloud(0.05), np.array([0.35, 0.1]), np.array([0.5, 0.0])
+
+
+def _stall_osqp(mpc):
+    """Both OSQP solves of ``mpc``'s horizon QP (the self term, one cloud and its further minima, as set up
+    by ``reset``) allowed one iteration: they stop short."""
     qp = mpc._qp_for(2 + mpc.minima)
     qp._rescue = qp._setup(0)
     for solver in (qp.solver, qp._rescue):
         solver.update_settings(max_iter=1)
+
+
+def test_one_step_qp_answers_where_the_horizon_qp_stalls(field):
+    """H > 1: where OSQP stops short on the whole horizon (here: one iteration allowed, both solvers),
+    the k = 0 rows alone are solved (status "one-step"), counted as a fallback, and the hard row holds."""
+    pts, q, goal = _stall_case()
+    mpc = SafeMPC(field, horizon=10)
+    mpc.step(q, goal, pts)
+    mpc.reset()  # sets the horizon QP up afresh
+    _stall_osqp(mpc)
     u = mpc.step(q, goal, pts)
     info = mpc.last_info
     assert info.status.startswith("one-step") and info.fallbacks == 1
@@ -180,6 +189,63 @@ def test_one_step_qp_answers_where_the_horizon_qp_stalls(field):
     if float(d.distance[0]) < mpc.max_distance:  # the leading term's k = 0 row holds for the applied input
         g = d.gradient[0] / np.linalg.norm(d.gradient[0])
         assert g @ u >= mpc.gamma - float(d.distance[0]) - 1e-3
+
+
+def test_interior_point_answers_the_qp_where_osqp_stalls(field):
+    """``stall_solver="clarabel"``: where both OSQP solves stop short (one iteration allowed), the horizon
+    QP itself is solved by the interior-point method -- no fallback, counted in ``interior_point`` -- and
+    its answer is the QP's optimum: the one OSQP reaches when allowed to converge."""
+    pts, q, goal = _stall_case()
+    reference = SafeMPC(field, horizon=10)
+    u_ref = reference.step(q, goal, pts)
+    assert reference.last_info.status == "solved"
+    mpc = SafeMPC(field, horizon=10, stall_solver="clarabel")
+    _stall_osqp(mpc)
+    u = mpc.step(q, goal, pts)
+    info = mpc.last_info
+    assert info.status == "solved" and info.fallbacks == 0 and info.interior_point == 1
+    assert np.allclose(u, u_ref, atol=2e-3)
+    mpc.reset()
+    assert mpc.last_info.interior_point == 0
+    with pytest.raises(InvalidInputError, match="stall_solver must be None or one of clarabel, got 'ecos'"):
+        SafeMPC(field, horizon=3, stall_solver="ecos")
+
+
+def test_interior_point_without_its_extra_is_a_clear_error(field, monkeypatch):
+    import sys
+
+    from cssdf.errors import MissingDependencyError
+
+    monkeypatch.setitem(sys.modules, "clarabel", None)  # as if not installed: import raises ImportError
+    with pytest.raises(MissingDependencyError, match=r"pip install 'cssdf\[ipm\]'"):
+        SafeMPC(field, horizon=3, stall_solver="clarabel")
+
+
+def test_interior_point_solve_meets_osqp_on_a_small_qp():
+    """The two solvers fed the same QP (bounds two-sided, one-sided, equal and infinite) give the same
+    optimum."""
+    import scipy.sparse as sp
+
+    from cssdf.control.qp import interior_point_solve
+
+    rng = np.random.default_rng(0)
+    n = 6
+    M = rng.normal(size=(n, n))
+    P = sp.triu(sp.csc_matrix(M @ M.T + np.eye(n)), format="csc")
+    q = rng.normal(size=n)
+    A = sp.csc_matrix(rng.normal(size=(5, n)))
+    l = np.array([-1.0, -np.inf, 0.2, -0.5, -np.inf])
+    u = np.array([1.0, 0.3, 0.2, np.inf, np.inf])
+    import osqp
+
+    ref = osqp.OSQP()
+    ref.setup(P=P, q=q, A=A, l=l, u=u, verbose=False, eps_abs=1e-9, eps_rel=1e-9, max_iter=200000, polishing=True)
+    x_osqp = ref.solve().x
+    ans = interior_point_solve(P, q, A, l, u)
+    assert ans.info.status == "solved"
+    assert np.allclose(ans.x, x_osqp, atol=1e-5)
+    z = A @ ans.x
+    assert np.all(z >= l - 1e-7) and np.all(z <= u + 1e-7) and abs(z[2] - 0.2) < 1e-7
 
 
 def test_default_truncation_covers_a_step_at_the_speed_limit(field):

@@ -57,6 +57,26 @@ def test_rows_of_separate_logs_in_one_table(tmp_path):
         run_mpc_experiment("panda", out=str(out), table_from_log=True, logs=(a, a))
 
 
+def test_one_job_split_by_only_makes_one_row(tmp_path):
+    """Two logs of one job split by --only (same command but for --only and --out, disjoint runs) give one
+    row over both; a run in both, or another job's log, is refused."""
+    job = "cssdf experiment mpc --robot panda --runs 100 --horizons 50 --seed 0"
+    a = _write(tmp_path / "a.jsonl", [{"command": f"{job} --only 3 4 --out results/a"}, _row(50, 100, 5, 100.0, 2.0, 1, run=3),
+                                      _row(50, 100, 0, 100.0, 2.0, run=4)])
+    b = _write(tmp_path / "b.jsonl", [{"command": f"{job} --only 0 1 --out results/b"}, _row(50, 100, 0, 400.0, 2.0, run=0),
+                                      _row(50, 100, 0, 400.0, None, 2, run=1)])
+    path = run_mpc_experiment("panda", out=str(tmp_path), table_from_log=True, logs=(a, b))
+    text = path.read_text()
+    h50 = _table(text)["50"]
+    assert h50[1] == "4" and h50[3] == "1" and h50[5] == "4 (250.00)" and h50[6].startswith("3 / 4") and h50[8] == "3"
+    assert f"2 runs from `{a}`, made by `{job} --only 3 4 --out results/a`; 2 runs from `{b}`, made by `{job} --only 0 1 --out results/b`" in text
+    overlap = _write(tmp_path / "c.jsonl", [{"command": f"{job} --only 4 --out results/c"}, _row(50, 100, 0, 100.0, 2.0, run=4)])
+    other = _write(tmp_path / "d.jsonl", [{"command": f"{job} --max-iter 20000 --only 7 --out results/d"}, _row(50, 100, 0, 100.0, 2.0, run=7)])
+    for bad in (overlap, other):
+        with pytest.raises(FileFormatError, match="horizon 50 is logged in both .* not as one job split by --only"):
+            run_mpc_experiment("panda", out=str(tmp_path), table_from_log=True, logs=(a, bad))
+
+
 def test_log_selection_takes_the_horizons_named(tmp_path):
     long = _write(tmp_path / "long.jsonl", [_row(50, 100, 0, 300.0, 2.0), _row(100, 100, 0, 600.0, 2.0)])
     h50 = _write(tmp_path / "h50.jsonl", [{"command": "c50"}, _row(50, 100, 0, 250.0, 2.0), _row(50, 100, 0, 250.0, 2.0, run=1)])
@@ -72,6 +92,8 @@ def test_log_selection_takes_the_horizons_named(tmp_path):
 def test_log_row_round_trip():
     ep = episode_from_log(_row(10, 300, 4, 7.5, 2.25, 3, 1.9))
     assert log_row(10, 0, ep) == _row(10, 300, 4, 7.5, 2.25, 3, 1.9)
+    stalled = dict(_row(50, 300, 0, 7.5, 2.6, 0, 1.5), interior_point=12)  # a job with --stall-solver
+    assert episode_from_log(stalled).interior_point == 12 and log_row(50, 0, episode_from_log(stalled)) == stalled
 
 
 def test_table_from_log_bad_log(tmp_path):
@@ -107,16 +129,17 @@ def test_only_replays_a_run_as_it_ran_in_the_job(tmp_path):
 
 def test_controller_flags_round_trip_through_the_logged_command():
     """A job's controller keywords are logged as the flags that set them, and those flags parse back to
-    the same keywords (``--slack-price`` for ``slack_price``)."""
+    the same keywords (``--slack-price`` for ``slack_price``; ints stay ints, names stay names)."""
     import argparse
     import shlex
 
     from cssdf.experiments.controller_flags import add_controller_flags, controller_keywords
     from cssdf.experiments.mpc_tables import command_line
 
-    kw = {"slack_price": 1000.0, "proximal": 0.01, "max_iter": 2000000}
+    kw = {"slack_price": 1000.0, "proximal": 0.01, "max_iter": 2000000, "stall_solver": "clarabel"}
     cmd = command_line("planar2", 10, 0, "results/x", None, (1,), kw)
     assert "--slack-price 1000" in cmd and "--proximal 0.01" in cmd and "--max-iter 2000000" in cmd
+    assert "--stall-solver clarabel" in cmd
     ap = argparse.ArgumentParser()
     add_controller_flags(ap)
     args, _ = ap.parse_known_args(shlex.split(cmd)[3:])

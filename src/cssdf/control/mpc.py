@@ -79,6 +79,11 @@ fallback (measured: docs/control.md, "Run 23 at H = 50").
 ``slack_price`` (per rad/s, default None): the soft rows' slacks priced linearly instead of
 quadratically (control/qp.py); measured, opt-in (docs/control.md, "Run 23 at H = 50").
 
+``stall_solver`` (default None; ``"clarabel"``): where both OSQP solves of a QP stop at the iteration
+limit, the same QP is solved by an interior-point method before any fallback (control/qp.py), counted in
+``last_info.interior_point``; measured, opt-in (docs/control.md, "The stalls answered by an
+interior-point solver").
+
 ``voxel`` (m, default None): the cloud is voxel-downsampled to that size before the query
 (scenes/voxel.py), a measured point per occupied voxel (docs/control.md).
 
@@ -98,11 +103,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._arrays import as_points, check_count, check_number, joint_vector
-from ..errors import InvalidInputError, NonFiniteInputError, ShapeError
+from ..errors import InvalidInputError, MissingDependencyError, NonFiniteInputError, ShapeError
 from ..planning.limits import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
 from .barrier import ClosingSpeed, nearby_minima, term_rows, unit_directions
-from .qp import MAX_ITER, SparseQP
+from .qp import MAX_ITER, STALL_SOLVERS, SparseQP
 
 GAMMA = 0.05  # rad: the default margin of the barrier
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
@@ -119,7 +124,7 @@ class MPCInfo:
     """What the last ``step`` did: ``status`` (OSQP's, or "fallback"), ``solve_s`` (QP), ``query_s``
     (field), ``active`` (the k of safety rows at their bound, any term), ``phi`` (field at the measured state: the smallest
     term), ``index`` and ``cloud`` (its deciding point), ``rho`` (that term's closing speed, rad/s), ``fallbacks``
-    (since ``reset``), ``steps``."""
+    (since ``reset``), ``interior_point`` (QPs the stall solver answered since ``reset``), ``steps``."""
 
     status: str = ""
     solve_s: float = 0.0
@@ -130,6 +135,7 @@ class MPCInfo:
     cloud: int = -1  # the cloud of that point (its place in step's list; -1: the self term decides)
     rho: float = 0.0
     fallbacks: int = 0
+    interior_point: int = 0
     steps: int = 0
 
 
@@ -152,7 +158,8 @@ class SafeMPC:
     def __init__(self, field, horizon: int = 10, dt: float = 0.01, gamma: float = GAMMA, Q=None, R=None, u_max=None,
                  max_distance: float | None = None, voxel: float | None = None, minima: int = MINIMA,
                  separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD, proximal: float = PROXIMAL,
-                 anticipation: float = ANTICIPATION, slack_price: float | None = None, max_iter: int = MAX_ITER) -> None:
+                 anticipation: float = ANTICIPATION, slack_price: float | None = None, max_iter: int = MAX_ITER,
+                 stall_solver: str | None = None) -> None:
         from ..field.distance_field import DistanceField
 
         if not isinstance(field, DistanceField):
@@ -190,6 +197,14 @@ class SafeMPC:
         self.slack_price = slack_price
         check_count("max_iter", max_iter, 1)
         self.max_iter = max_iter
+        if stall_solver is not None and stall_solver not in STALL_SOLVERS:
+            raise InvalidInputError(f"stall_solver must be None or one of {', '.join(STALL_SOLVERS)}, got {stall_solver!r}")
+        if stall_solver == "clarabel":
+            try:
+                import clarabel  # noqa: F401
+            except ImportError as exc:
+                raise MissingDependencyError("stall_solver='clarabel' needs the ipm extra: pip install 'cssdf[ipm]'") from exc
+        self.stall_solver = stall_solver
         # the states x_0 .. x_{K-1} within minima_ahead of now (x_0 always): the further minima's rows and the closing speed
         self._ahead_states = horizon if minima_ahead is None else max(1, min(horizon, math.ceil(minima_ahead / self.dt - 1e-9)))
         self._ahead = np.arange(horizon) < self._ahead_states  # (H,): the states asked the closing speed
@@ -310,6 +325,7 @@ class SafeMPC:
         phi_now = float(phi[near, 0]) if lead0.size else self.max_distance  # every term beyond the truncation
         info.status, info.solve_s, info.query_s, info.phi, info.rho = status, solve_s, query_s, phi_now, float(rho[near])
         info.index, info.cloud = int(terms.index[near, 0]), near - 1
+        info.interior_point = sum(qp.interior_point_solves for qp in self._qps.values())
         info.steps += 1
         return u
 
@@ -330,7 +346,7 @@ class SafeMPC:
             # taken, and the one-step QP that answers when the plan failed has none to stay near
             prox = self.proximal if H == self.H > 1 else 0.0
             qp = self._qps[(H, terms)] = SparseQP(self.n, H, self.dt, self.Q, self.R, self.u_max, self._lower, self._upper, terms, prox,
-                                                 self.slack_price, self.max_iter)
+                                                 self.slack_price, self.max_iter, self.stall_solver)
         return qp
 
     def _fallback(self, phi: float, g: np.ndarray, rho: float) -> np.ndarray:

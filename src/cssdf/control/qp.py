@@ -18,9 +18,18 @@ linearly instead, an exact penalty (a row that can be met is met exactly while i
 below the price), with a small curvature ``LINEAR_SLACK_CURVATURE``: measured, not the default
 (docs/control.md, "Run 23 at H = 50"). ``proximal`` (default 0) adds ``(proximal / 2) |u - warm|^2`` to the cost: the controller's
 last plan, shifted, where its rows were linearised (control/mpc.py).
+
+``stall_solver="clarabel"`` (default None: off): where both OSQP solves stop short, the same QP is handed
+to Clarabel, an interior-point solver (``interior_point_solve``), which does not stall where ADMM does: a
+horizon QP whose soft rows cannot all be met has multipliers of ~``SLACK_WEIGHT`` and ADMM converges
+slowly there, while an interior-point method's iteration count hardly depends on them. Measured, opt-in
+(the ``ipm`` extra): the exact horizon optimum cornered planar2 runs that the stalls' one-step answers
+kept free (docs/control.md, "The stalls answered by an interior-point solver").
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -29,13 +38,31 @@ SLACK_WEIGHT = 1e4  # per (rad/s)^2 of violated prediction row: far above the tr
 LINEAR_SLACK_CURVATURE = 1e-2  # with a linear slack_price: keeps the slacks' block strictly convex
 MAX_ITER = 4000  # OSQP iterations a solve may take (SafeMPC max_iter; docs/control.md, "Run 23 at H = 50")
 SCALING = 10  # OSQP's equilibration passes for the first solve (OSQP's default); the rescue solve has none
+STALL_SOLVERS = ("clarabel",)  # SafeMPC stall_solver: what answers a QP where OSQP stopped short
+
+
+@dataclass(frozen=True)
+class Status:
+    """OSQP's ``info`` as far as the controller reads it."""
+
+    status: str
+
+
+@dataclass(frozen=True)
+class Answer:
+    """A solve's answer in OSQP's shape (``x``, ``info.status``), from the interior-point solver."""
+
+    x: np.ndarray | None
+    info: Status
 
 
 class SparseQP:
     def __init__(self, n: int, H: int, dt: float, Q: np.ndarray, R: np.ndarray, u_max: np.ndarray, lower: np.ndarray,
                  upper: np.ndarray, terms: int = 1, proximal: float = 0.0, slack_price: float | None = None,
-                 max_iter: int = MAX_ITER) -> None:
+                 max_iter: int = MAX_ITER, stall_solver: str | None = None) -> None:
         self.n, self.H, self.dt, self.T, self.proximal, self.max_iter = n, H, dt, terms, float(proximal), int(max_iter)
+        self.stall_solver = stall_solver
+        self.interior_point_solves = 0  # solves the stall solver answered (SafeMPC counts them per episode)
         self.slack_price = None if slack_price is None else float(slack_price)
         N = n * H
         M = terms * H  # safety rows and their slacks, term-major: row t * H + k; then the hard row
@@ -136,10 +163,42 @@ class SparseQP:
         if self._rescue is None:
             self._rescue = self._setup(0)
         rescue = self._run(self._rescue, lin, z0)
-        return rescue if str(rescue.info.status).lower() == "solved" else res
+        if str(rescue.info.status).lower() == "solved" or self.stall_solver is None:
+            return rescue if str(rescue.info.status).lower() == "solved" else res
+        ip = interior_point_solve(self.P, lin, self._current_A(), self.l, self.u)
+        if ip.x is None:
+            return res
+        self.interior_point_solves += 1
+        return ip
+
+    def _current_A(self) -> sp.csc_matrix:
+        """The constraint matrix with this step's values (OSQP holds its own copy)."""
+        return sp.csc_matrix((self.Ax, self.A.indices, self.A.indptr), shape=self.A.shape)
 
     def _run(self, solver, lin: np.ndarray, z0: np.ndarray | None):
         solver.update(q=lin, l=self.l, u=self.u, Ax=self.Ax)
         if z0 is not None:
             solver.warm_start(x=z0)
         return solver.solve(raise_error=False)
+
+
+def interior_point_solve(P: sp.csc_matrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray) -> Answer:
+    """``min z^T P z / 2 + q^T z`` s.t. ``l <= A z <= u`` (OSQP's form; ``P`` upper triangular) by Clarabel:
+    equal bounds become its zero cone, finite one-sided bounds its nonnegative cone (``b - A' z >= 0``),
+    infinite ones are dropped. ``x`` is None unless Clarabel reports the problem solved."""
+    import clarabel
+
+    eq = np.isfinite(l) & np.isfinite(u) & (u - l <= 1e-12)
+    lo, up = np.isfinite(l) & ~eq, np.isfinite(u) & ~eq
+    A = sp.csr_matrix(A)
+    rows = sp.vstack([A[eq], -A[lo], A[up]], format="csc")
+    b = np.concatenate([l[eq], -l[lo], u[up]])
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    cones = [clarabel.ZeroConeT(int(eq.sum())), clarabel.NonnegativeConeT(int(lo.sum() + up.sum()))]
+    sol = clarabel.DefaultSolver(sp.csc_matrix(P), np.asarray(q, np.float64), rows, b, cones, settings).solve()
+    ok = str(sol.status) == "Solved"
+    x = np.asarray(sol.x, np.float64) if ok else None
+    if x is not None and not np.all(np.isfinite(x)):
+        x, ok = None, False
+    return Answer(x, Status("solved" if ok else f"interior point: {sol.status}"))

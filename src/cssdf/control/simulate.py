@@ -91,6 +91,7 @@ class Episode:
     loop_s: list = field(default_factory=list)
     reached_at: float | None = None
     fallbacks: int = 0
+    interior_point: int = 0  # QPs the controller's stall solver answered (SafeMPC stall_solver)
     trajectory: list = field(default_factory=list)
     constrained: list = field(default_factory=list)  # per step: a safety row bound with an obstacle point deciding phi
 
@@ -129,6 +130,7 @@ def run_episode(controller, checker, start: np.ndarray, goal: np.ndarray, obstac
         if ep.reached_at is None and np.linalg.norm(q - goal) < goal_tol and t + dt > obstacle.until:
             ep.reached_at = t + dt
     ep.fallbacks = controller.last_info.fallbacks
+    ep.interior_point = getattr(controller.last_info, "interior_point", 0)
     return ep
 
 

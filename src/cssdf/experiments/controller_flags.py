@@ -7,7 +7,8 @@ from __future__ import annotations
 CONTROLLER_FLAGS = {"proximal": (float, "SafeMPC proximal: the weight keeping a plan near the last one (default 0)"),
                     "anticipation": (float, "SafeMPC anticipation (s): the margin's growth while a term closes in (default 0.1)"),
                     "slack_price": (float, "SafeMPC slack_price (per rad/s): the safety rows' slacks priced linearly (default: quadratically)"),
-                    "max_iter": (int, "SafeMPC max_iter: the OSQP iterations a solve may take (default 4000)")}
+                    "max_iter": (int, "SafeMPC max_iter: the OSQP iterations a solve may take (default 4000)"),
+                    "stall_solver": (str, "SafeMPC stall_solver: 'clarabel' solves a QP where OSQP stopped short (default: none)")}
 
 
 def flag_name(keyword: str) -> str:
@@ -22,7 +23,8 @@ def flag_text(keyword: str, value) -> str:
 
 
 def add_controller_flags(parser) -> None:
-    """``--proximal`` / ``--anticipation`` / ``--slack-price`` / ``--max-iter`` on an argparse parser (``controller_keywords`` reads them back)."""
+    """``--proximal`` / ``--anticipation`` / ``--slack-price`` / ``--max-iter`` / ``--stall-solver`` on an
+    argparse parser (``controller_keywords`` reads them back)."""
     for name, (kind, help_text) in CONTROLLER_FLAGS.items():
         parser.add_argument(flag_name(name), dest=name, type=kind, help=help_text)
 

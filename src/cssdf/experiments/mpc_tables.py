@@ -5,13 +5,16 @@ record per run as it ends. The table is written from the runs in memory at the e
 or more logs as they stand (``--table-from-log [LOG ...]``): a job stopped part-way keeps the runs it
 finished, and the shipped table of a robot can put side by side rows that took separate jobs (the Panda's
 long horizons run ~7 min a run on 2 cores), each row naming the log, and the command, it came from;
-``LOG:H[,H...]`` takes only those horizons of a log (each horizon comes from one log).
+``LOG:H[,H...]`` takes only those horizons of a log. A horizon may come from several logs where they are
+one job split by ``--only``: the same command but for ``--only`` and ``--out``, no run in two of them
+(the Panda's H = 50 row: the 41 runs that were hard before, then the other 59).
 """
 
 from __future__ import annotations
 
 import json
 import platform
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,6 +39,15 @@ class Row:
     episodes: list
     log: Path | None = None
     command: str | None = None
+    more: tuple = ()  # further (log, command, run count) of the same job split by --only (module doc)
+    runs: frozenset = frozenset()  # the run indices the logs hold
+
+
+def job_of(command: str | None) -> str | None:
+    """A logged command without its ``--only`` and ``--out``: the job (draw, horizons, controller) its runs belong to."""
+    if command is None:
+        return None
+    return re.sub(r" --out \S+", "", re.sub(r" --only( \d+)+", "", command))
 
 
 def _out_flag(out: Path) -> str:
@@ -45,7 +57,7 @@ def _out_flag(out: Path) -> str:
 def command_line(robot: str, runs: int, seed: int, out: Path, runs_long: int | None = None, horizons: tuple = HORIZONS,
                  controller: dict | None = None, only: tuple = ()) -> str:
     """The ``cssdf experiment mpc`` command that runs these rows; ``controller``: the SafeMPC keywords it
-    sets (``--proximal``, ``--anticipation``, ``--slack-price``, ``--max-iter``)."""
+    sets (``--proximal``, ``--anticipation``, ``--slack-price``, ``--max-iter``, ``--stall-solver``)."""
     return (f"cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
             + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
             + f" --seed {seed}" + "".join(flag_text(k, v) for k, v in sorted((controller or {}).items()))
@@ -63,15 +75,19 @@ def log_header(command: str) -> dict:
 
 def log_row(H: int, run: int, ep: Episode) -> dict:
     """One run as the log keeps it (``episode_from_log`` reads it back; the step time as its mean)."""
-    return {"H": H, "run": run, "steps": ep.steps, "collided": ep.collided_steps, "mci": ep.max_speed,
-            "loop_ms": 1e3 * float(np.mean(ep.loop_s)), "reached_at": ep.reached_at, "fallbacks": ep.fallbacks}
+    row = {"H": H, "run": run, "steps": ep.steps, "collided": ep.collided_steps, "mci": ep.max_speed,
+           "loop_ms": 1e3 * float(np.mean(ep.loop_s)), "reached_at": ep.reached_at, "fallbacks": ep.fallbacks}
+    if ep.interior_point:  # only with SafeMPC stall_solver: the rows of every other job stay as they were
+        row["interior_point"] = ep.interior_point
+    return row
 
 
 def episode_from_log(r: dict) -> Episode:
     """``log_row``'s twin: an Episode with what the table needs (every step at the mean step time, so the
     step-weighted mean over runs is the same)."""
     return Episode(steps=int(r["steps"]), collided_steps=int(r["collided"]), max_speed=float(r["mci"]),
-                   loop_s=[1e-3 * float(r["loop_ms"])] * int(r["steps"]), reached_at=r["reached_at"], fallbacks=int(r["fallbacks"]))
+                   loop_s=[1e-3 * float(r["loop_ms"])] * int(r["steps"]), reached_at=r["reached_at"], fallbacks=int(r["fallbacks"]),
+                   interior_point=int(r.get("interior_point", 0)))  # logs before stall_solver have none
 
 
 def logged_runs(log: Path, command: str) -> dict:
@@ -116,9 +132,11 @@ def read_logs(logs: list) -> list[Row]:
             records = [json.loads(line) for line in Path(log).read_text().splitlines() if line.strip()]
             command = next((r["command"] for r in records if "command" in r), None)
             by_h: dict[int, list[Episode]] = {}
+            runs_h: dict[int, set] = {}
             for r in records:
                 if "command" not in r and (only is None or int(r["H"]) in only):
                     by_h.setdefault(int(r["H"]), []).append(episode_from_log(r))
+                    runs_h.setdefault(int(r["H"]), set()).add(int(r.get("run", -1)))
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
             raise FileFormatError(f"{log}: not a cssdf MPC experiment log ({exc!r})") from exc
         if only is not None and set(only) - set(by_h):
@@ -126,12 +144,24 @@ def read_logs(logs: list) -> list[Row]:
         for H, eps in by_h.items():
             if H not in PAPER:
                 raise FileFormatError(f"{log}: horizon {H} is not one of the table's {sorted(PAPER)}")
+            runs = frozenset(runs_h[H])
             if H in rows:
-                raise FileFormatError(f"horizon {H} is logged in both {rows[H].log} and {log}: give each horizon one log")
-            rows[H] = Row(H, eps, Path(log), command)
+                rows[H] = _joined(rows[H], Row(H, eps, Path(log), command, runs=runs))
+                continue
+            rows[H] = Row(H, eps, Path(log), command, runs=runs)
     if not rows:
         raise FileFormatError(f"no runs logged in {', '.join(map(str, logs))}")
     return list(rows.values())
+
+
+def _joined(row: Row, other: Row) -> Row:
+    """Two logs' runs at one horizon as one row, where they are one job split by ``--only`` (module doc)."""
+    same_job = row.command is not None and job_of(row.command) == job_of(other.command)
+    if not same_job or (row.runs & other.runs) or -1 in row.runs | other.runs:
+        raise FileFormatError(f"horizon {row.H} is logged in both {row.log} and {other.log}, not as one job split by --only "
+                              "(the same command but for --only and --out, no run in both): give each horizon one job")
+    return Row(row.H, row.episodes + other.episodes, row.log, row.command, row.more + ((other.log, other.command, len(other.episodes)),),
+               row.runs | other.runs)
 
 
 def _cell(row: Row) -> list[str]:
@@ -166,7 +196,9 @@ def write_table(robot: str, rows: list[Row], setting, dt: float, path: Path, com
     sourced = [r for r in rows if r.log is not None]
     if sourced:
         L += ["", "Rows from the run logs as they stand (a row's CF is that job's, on the machine of its day):"]
-        L += [f"- H = {r.H}: {len(r.episodes)} runs from `{r.log}`" + (f", made by `{r.command}`" if r.command else f", a log without its command (`{r.log.with_suffix('.md').name}` beside it names it)")
-              for r in sourced]
+        for r in sourced:
+            first = len(r.episodes) - sum(m[2] for m in r.more)
+            L.append(f"- H = {r.H}: {first} runs from `{r.log}`" + (f", made by `{r.command}`" if r.command else f", a log without its command (`{r.log.with_suffix('.md').name}` beside it names it)")
+                     + "".join(f"; {count} runs from `{log}`, made by `{cmd}`" for log, cmd, count in r.more))
     atomic_write_text(path, "\n".join(L) + "\n")
     return path

@@ -31,6 +31,7 @@ class Replay:
     offset: np.ndarray
     collided_steps: int
     fallbacks: int
+    interior_point: int
     reached_at: float | None
 
 
@@ -62,7 +63,7 @@ def perturbed_replays(robot: str, run: int, horizon: int, count: int = 10, eps: 
     for off in offsets:
         ep = run_episode(mpc, checker, r.start + off, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
                          copy.deepcopy(rng), separate=st.separate)
-        out.append(Replay(off, ep.collided_steps, ep.fallbacks, ep.reached_at))
+        out.append(Replay(off, ep.collided_steps, ep.fallbacks, ep.interior_point, ep.reached_at))
     return out
 
 
@@ -82,7 +83,8 @@ def main(argv=None) -> None:
     reps = perturbed_replays(a.robot, a.run, a.horizon, a.count, a.eps, a.seed, controller_keywords(a), a.directions)
     for i, rep in enumerate(reps):
         goal = "missed" if rep.reached_at is None else f"{rep.reached_at:.2f} s"
-        print(f"replay {i}: {rep.collided_steps} colliding steps, {rep.fallbacks} fallbacks, goal {goal}")
+        ip = f", {rep.interior_point} interior-point solves" if rep.interior_point else ""
+        print(f"replay {i}: {rep.collided_steps} colliding steps, {rep.fallbacks} fallbacks{ip}, goal {goal}")
     hit = sum(rep.collided_steps > 0 for rep in reps)
     print(f"{a.robot} run {a.run}, H = {a.horizon}, start moved by {a.eps:g} rad: {hit} of {len(reps)} replays collide")
 
