@@ -163,8 +163,10 @@ class SparseQP:
         if self._rescue is None:
             self._rescue = self._setup(0)
         rescue = self._run(self._rescue, lin, z0)
-        if str(rescue.info.status).lower() == "solved" or self.stall_solver is None:
-            return rescue if str(rescue.info.status).lower() == "solved" else res
+        if str(rescue.info.status).lower() == "solved":
+            return rescue
+        if self.stall_solver is None:
+            return res
         ip = interior_point_solve(self.P, lin, self._current_A(), self.l, self.u)
         if ip.x is None:
             return res
