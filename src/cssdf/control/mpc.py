@@ -107,7 +107,7 @@ from ..errors import InvalidInputError, MissingDependencyError, NonFiniteInputEr
 from ..planning.limits import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
 from .barrier import ClosingSpeed, nearby_minima, term_rows, unit_directions
-from .qp import MAX_ITER, STALL_SOLVERS, SparseQP
+from .qp import MAX_ITER, STALL_SOLVERS, Answer, SparseQP
 
 GAMMA = 0.05  # rad: the default margin of the barrier
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
@@ -302,6 +302,7 @@ class SafeMPC:
         res = self._qp_for(len(phi)).solve(q, ref, g, rhs, u_prev.ravel(), hard, c)
         status = str(res.info.status)
         info = self.last_info
+        info.interior_point += isinstance(res, Answer)  # the stall solver answered (control/qp.py)
         if _solved(res):
             sol = res.x[: H * n].reshape(H, n)
             u = np.clip(sol[0], -self.u_max, self.u_max)
@@ -314,6 +315,7 @@ class SafeMPC:
             self._u_prev = None
             # H > 1: the k = 0 rows alone, the H = 1 controller's QP (small and well posed); then the minimum-norm velocity
             one = self._qp_for(len(phi), 1).solve(q, ref[:1], g[:, :1], rhs[:, :1], None, hard, c[:, :1]) if H > 1 else None
+            info.interior_point += isinstance(one, Answer)
             if one is not None and _solved(one):
                 u = np.clip(one.x[:n], -self.u_max, self.u_max)
                 status = f"one-step ({status})"
@@ -325,7 +327,6 @@ class SafeMPC:
         phi_now = float(phi[near, 0]) if lead0.size else self.max_distance  # every term beyond the truncation
         info.status, info.solve_s, info.query_s, info.phi, info.rho = status, solve_s, query_s, phi_now, float(rho[near])
         info.index, info.cloud = int(terms.index[near, 0]), near - 1
-        info.interior_point = sum(qp.interior_point_solves for qp in self._qps.values())
         info.steps += 1
         return u
 

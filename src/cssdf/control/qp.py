@@ -50,7 +50,8 @@ class Status:
 
 @dataclass(frozen=True)
 class Answer:
-    """A solve's answer in OSQP's shape (``x``, ``info.status``), from the interior-point solver."""
+    """A solve's answer in OSQP's shape (``x``, ``info.status``), from the interior-point solver: ``solve``
+    returns one only where that solver answered (SafeMPC counts them)."""
 
     x: np.ndarray | None
     info: Status
@@ -62,7 +63,6 @@ class SparseQP:
                  max_iter: int = MAX_ITER, stall_solver: str | None = None) -> None:
         self.n, self.H, self.dt, self.T, self.proximal, self.max_iter = n, H, dt, terms, float(proximal), int(max_iter)
         self.stall_solver = stall_solver
-        self.interior_point_solves = 0  # solves the stall solver answered (SafeMPC counts them per episode)
         self.slack_price = None if slack_price is None else float(slack_price)
         N = n * H
         M = terms * H  # safety rows and their slacks, term-major: row t * H + k; then the hard row
@@ -153,7 +153,7 @@ class SparseQP:
         if warm is not None:
             z0 = np.concatenate([warm, (q + self.dt * np.cumsum(warm.reshape(H, n), axis=0)).ravel(), np.zeros(M)])
         res = self._run(self.solver, lin, z0)
-        if str(res.info.status).lower() == "solved":
+        if _solved(res):
             return res
         # where a soft row cannot be met beside the hard one its multiplier is ~SLACK_WEIGHT, and the
         # equilibrated solver can stall at its iteration limit with the hard row unmet (4 000 iterations on
@@ -163,15 +163,12 @@ class SparseQP:
         if self._rescue is None:
             self._rescue = self._setup(0)
         rescue = self._run(self._rescue, lin, z0)
-        if str(rescue.info.status).lower() == "solved":
+        if _solved(rescue):
             return rescue
         if self.stall_solver is None:
             return res
         ip = interior_point_solve(self.P, lin, self._current_A(), self.l, self.u)
-        if ip.x is None:
-            return res
-        self.interior_point_solves += 1
-        return ip
+        return res if ip.x is None else ip
 
     def _current_A(self) -> sp.csc_matrix:
         """The constraint matrix with this step's values (OSQP holds its own copy)."""
@@ -182,6 +179,10 @@ class SparseQP:
         if z0 is not None:
             solver.warm_start(x=z0)
         return solver.solve(raise_error=False)
+
+
+def _solved(res) -> bool:
+    return str(res.info.status).lower() == "solved"
 
 
 def interior_point_solve(P: sp.csc_matrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray) -> Answer:
