@@ -8,7 +8,7 @@ import cssdf
 from cssdf.control import SafeMPC
 from cssdf.control.mpc import MPCInfo
 from cssdf.control.simulate import MovingObstacle, Sensor, _collides, run_episode, skip_episode
-from cssdf.experiments.mpc import DT, make_runs, setting
+from cssdf.experiments.mpc import DT
 from cssdf.scenes.primitives import Box, Pose
 from cssdf.scenes.scene import Scene
 
@@ -25,14 +25,6 @@ class Tracker:
 
     def step(self, q, goal, points):
         return np.clip((goal - q) / DT, -self.u_max, self.u_max)
-
-
-@pytest.fixture(scope="module")
-def planar_setup():
-    field = cssdf.load_field("planar2")
-    checker = cssdf.ExactChecker(field.robot)
-    st = setting("planar2")
-    return field, checker, st, make_runs(field, checker, st, 3, seed=5)
 
 
 def test_tracking_collides_and_the_safe_mpc_mostly_does_not(planar_setup):

@@ -136,10 +136,10 @@ def test_controller_flags_round_trip_through_the_logged_command():
     from cssdf.experiments.controller_flags import add_controller_flags, controller_keywords
     from cssdf.experiments.mpc_tables import command_line
 
-    kw = {"slack_price": 1000.0, "proximal": 0.01, "max_iter": 2000000, "stall_solver": "clarabel"}
+    kw = {"slack_price": 1000.0, "proximal": 0.01, "max_iter": 2000000, "stall_solver": "clarabel", "lookahead": 2.0}
     cmd = command_line("planar2", 10, 0, "results/x", None, (1,), kw)
     assert "--slack-price 1000" in cmd and "--proximal 0.01" in cmd and "--max-iter 2000000" in cmd
-    assert "--stall-solver clarabel" in cmd
+    assert "--stall-solver clarabel" in cmd and "--lookahead 2" in cmd
     ap = argparse.ArgumentParser()
     add_controller_flags(ap)
     args, _ = ap.parse_known_args(shlex.split(cmd)[3:])

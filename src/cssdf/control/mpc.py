@@ -84,6 +84,12 @@ limit, the same QP is solved by an interior-point method before any fallback (co
 ``last_info.interior_point``; measured, opt-in (docs/control.md, "The stalls answered by an
 interior-point solver").
 
+``lookahead`` (s, default None: off): every 0.1 s, candidate motions over that long are checked
+against the clouds moved as their centroids move, and where the straight line to the goal would meet
+them the QP is asked to follow the safe candidate ending nearest the goal instead (control/lookahead.py:
+a choice between passing and waiting over the obstacle's whole passage, outside the QP; every row stays).
+Measured, opt-in (docs/control.md, "The look-ahead").
+
 ``voxel`` (m, default None): the cloud is voxel-downsampled to that size before the query
 (scenes/voxel.py), a measured point per occupied voxel (docs/control.md).
 
@@ -107,6 +113,7 @@ from ..errors import InvalidInputError, MissingDependencyError, NonFiniteInputEr
 from ..planning.limits import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
 from .barrier import ClosingSpeed, nearby_minima, term_rows, unit_directions
+from .lookahead import Lookahead
 from .qp import MAX_ITER, STALL_SOLVERS, Answer, SparseQP
 
 GAMMA = 0.05  # rad: the default margin of the barrier
@@ -137,6 +144,7 @@ class MPCInfo:
     fallbacks: int = 0
     interior_point: int = 0
     steps: int = 0
+    lookahead_s: float = 0.0
 
 
 def _solved(res) -> bool:
@@ -159,7 +167,7 @@ class SafeMPC:
                  max_distance: float | None = None, voxel: float | None = None, minima: int = MINIMA,
                  separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD, proximal: float = PROXIMAL,
                  anticipation: float = ANTICIPATION, slack_price: float | None = None, max_iter: int = MAX_ITER,
-                 stall_solver: str | None = None) -> None:
+                 stall_solver: str | None = None, lookahead: float | None = None) -> None:
         from ..field.distance_field import DistanceField
 
         if not isinstance(field, DistanceField):
@@ -210,6 +218,10 @@ class SafeMPC:
         self._ahead = np.arange(horizon) < self._ahead_states  # (H,): the states asked the closing speed
         self._lower, self._upper = lim.lower, lim.upper
         self._closing = ClosingSpeed(self.dt, RHO_SMOOTHING)
+        if lookahead is not None:
+            check_number("lookahead", lookahead, True, "s")
+        self.lookahead = None if lookahead is None else Lookahead(field, self.dt, horizon, self._lower, self._upper, self.u_max,
+                                                                   self.gamma, float(lookahead))
         self.reset()
 
     def reset(self) -> None:
@@ -222,6 +234,8 @@ class SafeMPC:
         self._u_prev: np.ndarray | None = None  # (H, n), the last solution
         self._closing.reset(0)
         self._qps: dict[tuple[int, int], SparseQP] = {}
+        if self.lookahead is not None:
+            self.lookahead.reset()
         self._qp_for(2 + self.minima)  # the self term and one cloud (and its minima): the common case, set up now rather than in the first step
         self.last_info = MPCInfo()
 
@@ -264,6 +278,10 @@ class SafeMPC:
         ref = self._reference(reference)
         clouds = self._clouds(points)
         H, n, dt = self.H, self.n, self.dt
+        t_look = time.perf_counter()
+        if self.lookahead is not None:
+            ref = self.lookahead.reference(q, ref, clouds)
+        lookahead_s = time.perf_counter() - t_look
         u_prev = np.zeros((H, n)) if self._u_prev is None else np.concatenate([self._u_prev[1:], self._u_prev[-1:]])
         xbar = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(u_prev[:-1], axis=0)])  # (H, n): x_0..x_{H-1}
         xbar = np.clip(xbar, self._lower, self._upper)
@@ -328,6 +346,7 @@ class SafeMPC:
         info.status, info.solve_s, info.query_s, info.phi, info.rho = status, solve_s, query_s, phi_now, float(rho[near])
         info.index, info.cloud = int(terms.index[near, 0]), near - 1
         info.steps += 1
+        info.lookahead_s = lookahead_s
         return u
 
     def _tau_other(self, rho: np.ndarray) -> np.ndarray:

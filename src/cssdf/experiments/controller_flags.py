@@ -8,6 +8,7 @@ CONTROLLER_FLAGS = {"proximal": (float, "SafeMPC proximal: the weight keeping a 
                     "anticipation": (float, "SafeMPC anticipation (s): the margin's growth while a term closes in (default 0.1)"),
                     "slack_price": (float, "SafeMPC slack_price (per rad/s): the safety rows' slacks priced linearly (default: quadratically)"),
                     "max_iter": (int, "SafeMPC max_iter: the OSQP iterations a solve may take (default 4000)"),
+                    "lookahead": (float, "SafeMPC lookahead (s): candidate motions checked that far ahead against the clouds' estimated motion (default: off)"),
                     "stall_solver": (str, "SafeMPC stall_solver: 'clarabel' solves a QP where OSQP stopped short (default: none)")}
 
 

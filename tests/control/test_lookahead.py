@@ -1,0 +1,94 @@
+"""The MPC's look-ahead (control/lookahead.py): the clouds' motion is estimated from what is seen, the
+reference is left alone where the straight path stays clear, and replaced by a motion that the predicted
+obstacle does not meet where it would not."""
+
+import numpy as np
+import pytest
+
+from cssdf.control import SafeMPC
+from cssdf.control.lookahead import MIN_FRAMES, CloudMotion, Lookahead
+from cssdf.control.simulate import Sensor, run_episode
+from cssdf.errors import InvalidInputError
+from cssdf.experiments.mpc import DT
+from cssdf.planning.limits import motion_limits
+from cssdf.scenes.primitives import Box, Pose
+
+
+def _lookahead(field, horizon=5, seconds=2.0):
+    lim = motion_limits(field.robot)
+    return Lookahead(field, DT, horizon, lim.lower, lim.upper, lim.velocity, 0.05, seconds)
+
+
+def test_cloud_motion_from_a_depth_camera_and_a_static_map():
+    """A box seen as the experiment's camera sees it (near faces, 3 mm noise, up to 30 % of the points
+    missing each frame) moving at 0.4 m/s: its velocity within 0.05 m/s after 0.2 s; a static map's is
+    0; a cloud not seen has none, and its history starts again when it reappears."""
+    v = np.array([0.3, -0.25, 0.0])
+    sensor, rng = Sensor(0.01, np.array([-0.6, 0.0, 1.3]), 0.003, 0.3), np.random.default_rng(0)
+    static = np.random.default_rng(1).uniform(-1, 1, (500, 3)).astype(np.float32)
+    motion = CloudMotion(DT)
+    for k in range(20):
+        box = Box(np.array([0.1, 0.1, 0.3]), Pose(position=np.array([0.5, 0.2, 0.4]) + v * k * DT))
+        est = motion.update([static, sensor.points(box, rng)])
+    assert np.linalg.norm(est[0]) < 1e-9
+    assert np.linalg.norm(est[1] - v) < 0.05
+    assert motion.update([static, None])[1] is None
+    again = motion.update([static, sensor.points(box, rng)])[1]
+    assert np.all(again == 0.0)  # fewer than MIN_FRAMES frames since it reappeared: taken as static
+    assert MIN_FRAMES > 1
+
+
+def test_the_reference_is_kept_where_the_straight_path_stays_clear(planar_setup):
+    field = planar_setup[0]
+    look = _lookahead(field)
+    q, goal = np.array([0.0, 0.5]), np.array([1.0, 0.8])
+    ref = np.tile(goal, (5, 1))
+    far = np.array([[5.0, 5.0], [5.1, 5.0]], np.float32)
+    assert look.reference(q, ref, [None, far]) is ref
+    assert look.last.kept and look.changed == 0
+    assert look.reference(q, ref, [None, None]) is ref  # nothing seen: nothing to look ahead at
+
+
+def test_a_crossing_obstacle_replaces_the_reference_by_a_motion_it_does_not_meet(planar_setup):
+    """One of the experiment's runs (the square placed across the arm's motion): once its velocity is
+    estimated, the straight path to the goal meets the square as predicted, and the reference becomes a
+    motion whose states keep phi >= gamma against the square's predicted positions for 2 s."""
+    field, _, st, runs = planar_setup
+    r = runs[0]
+    look = _lookahead(field)
+    ref = np.tile(r.goal, (5, 1))
+    q = r.start
+    for k in range(11):  # the choice is made at steps 0 and 10; by 10 the square's velocity is known
+        cloud = st.sensor.points(r.obstacle.at(k * DT), np.random.default_rng(k))
+        out = look.reference(q, ref, [None, cloud])
+    assert not look.last.kept and look.last.safe
+    u = (out[0] - q) / DT  # the chosen constant velocity
+    t = look.times
+    v = np.asarray(r.obstacle.velocity, np.float32)
+    chosen = np.clip(q + t[:, None] * u, look.lower, look.upper)
+    reach = np.max(np.abs(r.goal - q) / look.u_max)
+    straight = q + np.minimum(t / reach, 1.0)[:, None] * (r.goal - q)
+    phi = {name: [float(field.query(x[None].astype(np.float32), cloud + tj * v, grad=False).distance[0]) for x, tj in zip(path, t)]
+           for name, path in (("chosen", chosen), ("straight", straight))}
+    assert min(phi["chosen"]) >= 0.05
+    assert min(phi["straight"]) < 0.05  # the replacement was needed
+
+
+def test_safe_mpc_with_a_lookahead_runs_the_drawn_runs_free(planar_setup):
+    """The experiment's three drawn runs (tracking alone collides in each) at H = 5 with a 2 s look-ahead:
+    no collision and the velocity limits kept; the goal reached in runs 0 and 1 (run 2's square passes for
+    4.45 s across a 5.7 rad motion and the look-ahead keeps the arm near its start: the measured cost,
+    docs/control.md "The look-ahead"); and a look-ahead that is not a positive number of seconds is refused."""
+    field, checker, st, runs = planar_setup
+    mpc = SafeMPC(field, horizon=5, dt=DT, lookahead=2.0)
+    reached = []
+    for r in runs:
+        ep = run_episode(mpc, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
+                         np.random.default_rng(0), separate=st.separate)
+        assert ep.collided_steps == 0 and ep.max_speed <= 2.0 + 1e-9
+        reached.append(ep.reached_at is not None)
+    assert reached[:2] == [True, True]
+    assert mpc.lookahead.changed > 0  # the look-ahead did choose
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(InvalidInputError, match="lookahead must be a finite number > 0"):
+            SafeMPC(field, horizon=3, lookahead=bad)
