@@ -14,22 +14,23 @@ What it does, every ``every`` steps (the choice is held in between):
 - each cloud's motion is estimated from its centroid (``CloudMotion``: a straight-line fit over the last
   ``window`` frames; a static map's is ~0), and the cloud predicted at ``t`` as moved by ``v t``;
 - candidate motions over ``horizon_s``, each a detour and then the straight line to the goal (the
-  reference's last state) at the speed limit: no detour (the straight line), standing still throughout, standing still for
-  half the look-ahead, what is left of the detour chosen last, and ``candidates`` detours drawn at random (a
-  constant velocity uniform in the velocity box, held for a time uniform in the look-ahead; seeded by
-  ``reset``), each held to the joint limits;
-- each candidate's states every ``sample_s`` are asked eq. 4 against the clouds as predicted then (one
-  query per sample time, every candidate together; the self term included);
+  reference's last state) at the speed limit: no detour (the straight line), standing still throughout,
+  standing still for half the look-ahead, what is left of the detour chosen last, and ``candidates``
+  detours drawn at random (a constant velocity uniform in the velocity box, held for a time uniform in
+  the look-ahead; seeded by ``reset``), each held to the joint limits;
+- each candidate's states every ``sample_s`` are asked eq. 4 against the clouds as predicted then (the
+  self term and the still clouds in one query of every state, the moving clouds in one more, as one
+  cloud per state);
 - if the straight line to the goal keeps ``phi >= gamma`` throughout, or standing still does (the
-  obstacle is in the way but does not come to the arm), the reference is left as given (the shipped
-  controller, whose barrier follows an obstacle out of the way); otherwise the reference becomes the safe candidate that reaches
-  the goal first, as states along it over the QP's horizon (where none is safe, the one whose smallest
-  ``phi`` is largest), until its detour ends. (Constant velocities ranked by where they end took
-  planar2's arm away from a slow square and missed the goal; a detour followed by the way to the goal
-  ranks the waiting and the passing by when they arrive. Intervening wherever the straight line was
-  blocked missed 13 of the first 54 goals of planar2's table at H = 1: the obstacle is across the way in
-  every run by construction, and the QP's barrier follows it out in time where it does not come at the
-  arm.)
+  obstacle is in the way but does not come at the arm), the reference is left as given (the shipped
+  controller, whose barrier follows an obstacle out of the way); otherwise the reference becomes the
+  safe candidate that reaches the goal first, as states along it over the QP's horizon (where none is
+  safe, the one whose smallest ``phi`` is largest), until its detour ends. (Constant velocities ranked
+  by where they end took planar2's arm away from a slow square and missed the goal; a detour followed
+  by the way to the goal ranks the waiting and the passing by when they arrive. Intervening wherever
+  the straight line was blocked missed 13 of the first 54 goals of planar2's table at H = 1: the
+  obstacle is across the way in every run by construction, and the QP's barrier follows it out in time
+  where it does not come at the arm.)
 It only chooses where the QP is asked to go: every barrier row of the QP stays as it is, so the
 controller's safety is the QP's, never the look-ahead's (a wrong motion estimate costs progress, not a
 row).

@@ -85,9 +85,10 @@ limit, the same QP is solved by an interior-point method before any fallback (co
 interior-point solver").
 
 ``lookahead`` (s, default None: off): every 0.1 s, candidate motions over that long are checked
-against the clouds moved as their centroids move, and where the straight line to the goal would meet
-them the QP is asked to follow the safe candidate ending nearest the goal instead (control/lookahead.py:
-a choice between passing and waiting over the obstacle's whole passage, outside the QP; every row stays).
+against the clouds moved as their centroids move, and where both the straight line to the goal and
+standing still would meet them the QP is asked to follow the safe candidate that reaches the goal first
+instead (control/lookahead.py: a choice between passing and waiting over the obstacle's whole passage,
+outside the QP; every row stays).
 Measured, opt-in (docs/control.md, "The look-ahead").
 
 ``voxel`` (m, default None): the cloud is voxel-downsampled to that size before the query
