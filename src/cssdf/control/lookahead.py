@@ -83,8 +83,9 @@ def _slope(c: np.ndarray, dt: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class LookaheadChoice:
-    """What the last choice was: ``kept`` (the reference left as given), ``safe`` (the chosen motion kept
-    ``phi >= gamma`` over the look-ahead), ``worst`` (its smallest predicted ``phi``, rad)."""
+    """What the last choice was: ``kept`` (the reference left as given), ``safe`` (the motion it stands for
+    -- the straight line where kept, else the chosen detour -- kept ``phi >= gamma`` over the look-ahead),
+    ``worst`` (that motion's smallest predicted ``phi``, rad)."""
 
     kept: bool
     safe: bool
@@ -133,11 +134,15 @@ class Lookahead:
     def _paths(self, q: np.ndarray, goal: np.ndarray, u: np.ndarray, detour: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Per candidate ``u (C, n)`` held for ``detour (C,)`` s (within the joint limits), then the
         straight line to ``goal`` at the speed limit: the states at times ``t (T,)`` -> ``(C, T, n)``."""
-        turn = np.clip(q + detour[:, None] * u, self.lower, self.upper)  # (C, n): where the detour ends
+        turn = self._turns(q, u, detour)
         X = np.clip(q + np.minimum(t[None, :], detour[:, None])[..., None] * u[:, None, :], self.lower, self.upper)
         reach = np.maximum(np.max(np.abs(goal - turn) / self.u_max, axis=1), 1e-9)  # (C,) s from there to the goal
         frac = np.clip((t[None, :] - detour[:, None]) / reach[:, None], 0.0, 1.0)[..., None]
         return np.where((t[None, :] > detour[:, None])[..., None], turn[:, None] + frac * (goal - turn)[:, None], X)
+
+    def _turns(self, q: np.ndarray, u: np.ndarray, detour: np.ndarray) -> np.ndarray:
+        """``(C, n)``: where each detour ends (held to the joint limits)."""
+        return np.clip(q + detour[:, None] * u, self.lower, self.upper)
 
     def _choose(self, q: np.ndarray, goal: np.ndarray, seen: list) -> tuple | None:
         n, C = len(q), self.candidates
@@ -150,10 +155,9 @@ class Lookahead:
         worst = self._worst(X, seen)
         safe = worst >= self.gamma
         if safe[0] or safe[1]:  # the way is clear, or the obstacle does not come to the arm: the QP's own barrier
-            self.last = LookaheadChoice(True, True, float(worst[0]))
+            self.last = LookaheadChoice(True, bool(safe[0]), float(worst[0]))
             return None
-        turn = np.clip(q + detour[:, None] * u, self.lower, self.upper)
-        arrival = detour + np.max(np.abs(goal - turn) / self.u_max, axis=1)  # s to the goal along each
+        arrival = detour + np.max(np.abs(goal - self._turns(q, u, detour)) / self.u_max, axis=1)  # s to the goal along each
         i = int(np.argmin(np.where(safe, arrival, np.inf))) if safe.any() else int(np.argmax(worst))
         self.last = LookaheadChoice(False, bool(safe[i]), float(worst[i]))
         self.changed += 1
