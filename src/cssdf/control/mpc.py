@@ -115,7 +115,7 @@ from ..planning.limits import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
 from .barrier import ClosingSpeed, nearby_minima, term_rows, unit_directions
 from .lookahead import Lookahead
-from .qp import MAX_ITER, STALL_SOLVERS, Answer, SparseQP
+from .qp import MAX_ITER, STALL_SOLVERS, Answer, SparseQP, solved
 
 GAMMA = 0.05  # rad: the default margin of the barrier
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
@@ -149,7 +149,8 @@ class MPCInfo:
 
 
 def _solved(res) -> bool:
-    return res.x is not None and str(res.info.status).lower() == "solved" and bool(np.all(np.isfinite(res.x)))
+    """Solved, with a finite answer the controller can apply."""
+    return solved(res) and res.x is not None and bool(np.all(np.isfinite(res.x)))
 
 
 def _check_matrix(M, n: int, name: str) -> np.ndarray:
@@ -279,10 +280,11 @@ class SafeMPC:
         ref = self._reference(reference)
         clouds = self._clouds(points)
         H, n, dt = self.H, self.n, self.dt
-        t_look = time.perf_counter()
+        lookahead_s = 0.0
         if self.lookahead is not None:
+            t_look = time.perf_counter()
             ref = self.lookahead.reference(q, ref, clouds)
-        lookahead_s = time.perf_counter() - t_look
+            lookahead_s = time.perf_counter() - t_look
         u_prev = np.zeros((H, n)) if self._u_prev is None else np.concatenate([self._u_prev[1:], self._u_prev[-1:]])
         xbar = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(u_prev[:-1], axis=0)])  # (H, n): x_0..x_{H-1}
         xbar = np.clip(xbar, self._lower, self._upper)

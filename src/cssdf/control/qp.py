@@ -153,7 +153,7 @@ class SparseQP:
         if warm is not None:
             z0 = np.concatenate([warm, (q + self.dt * np.cumsum(warm.reshape(H, n), axis=0)).ravel(), np.zeros(M)])
         res = self._run(self.solver, lin, z0)
-        if _solved(res):
+        if solved(res):
             return res
         # where a soft row cannot be met beside the hard one its multiplier is ~SLACK_WEIGHT, and the
         # equilibrated solver can stall at its iteration limit with the hard row unmet (4 000 iterations on
@@ -163,7 +163,7 @@ class SparseQP:
         if self._rescue is None:
             self._rescue = self._setup(0)
         rescue = self._run(self._rescue, lin, z0)
-        if _solved(rescue):
+        if solved(rescue):
             return rescue
         if self.stall_solver is None:
             return res
@@ -181,7 +181,8 @@ class SparseQP:
         return solver.solve(raise_error=False)
 
 
-def _solved(res) -> bool:
+def solved(res) -> bool:
+    """OSQP's (or ``Answer``'s) status says solved."""
     return str(res.info.status).lower() == "solved"
 
 

@@ -24,8 +24,8 @@ def flag_text(keyword: str, value) -> str:
 
 
 def add_controller_flags(parser) -> None:
-    """``--proximal`` / ``--anticipation`` / ``--slack-price`` / ``--max-iter`` / ``--stall-solver`` on an
-    argparse parser (``controller_keywords`` reads them back)."""
+    """Each ``CONTROLLER_FLAGS`` keyword as its flag (``flag_name``) on an argparse parser
+    (``controller_keywords`` reads them back)."""
     for name, (kind, help_text) in CONTROLLER_FLAGS.items():
         parser.add_argument(flag_name(name), dest=name, type=kind, help=help_text)
 

@@ -57,7 +57,7 @@ def _out_flag(out: Path) -> str:
 def command_line(robot: str, runs: int, seed: int, out: Path, runs_long: int | None = None, horizons: tuple = HORIZONS,
                  controller: dict | None = None, only: tuple = ()) -> str:
     """The ``cssdf experiment mpc`` command that runs these rows; ``controller``: the SafeMPC keywords it
-    sets (``--proximal``, ``--anticipation``, ``--slack-price``, ``--max-iter``, ``--stall-solver``)."""
+    sets, each written as its flag (experiments/controller_flags.py)."""
     return (f"cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
             + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
             + f" --seed {seed}" + "".join(flag_text(k, v) for k, v in sorted((controller or {}).items()))
