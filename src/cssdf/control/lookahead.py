@@ -18,14 +18,13 @@ What it does, every ``every`` steps (the choice is held in between):
   standing still for half the look-ahead, what is left of the detour chosen last, and ``candidates``
   detours drawn at random (a constant velocity uniform in the velocity box, held for a time uniform in
   the look-ahead; seeded by ``reset``), each held to the joint limits;
-- each candidate's states every ``sample_s`` are asked eq. 4 against the clouds as predicted then (the
-  self term and the still clouds in one query of every state, the moving clouds in one more, as one
-  cloud per state);
+- each candidate's states every ``sample_s`` are asked eq. 4 against the clouds as predicted then, in
+  time order, one query a sample for the candidates not yet in contact (``_survival``);
 - if the straight line to the goal keeps ``phi >= gamma`` throughout, or standing still does (the
   obstacle is in the way but does not come at the arm), the reference is left as given (the shipped
   controller, whose barrier follows an obstacle out of the way); otherwise the reference becomes the
   safe candidate that reaches the goal first, as states along it over the QP's horizon (where none is
-  safe, the one whose smallest ``phi`` is largest), until its detour ends. (Constant velocities ranked
+  safe, the one that meets the obstacle last), until its detour ends. (Constant velocities ranked
   by where they end took planar2's arm away from a slow square and missed the goal; a detour followed
   by the way to the goal ranks the waiting and the passing by when they arrive. Intervening wherever
   the straight line was blocked missed 13 of the first 54 goals of planar2's table at H = 1: the
@@ -44,6 +43,7 @@ import numpy as np
 
 WINDOW = 20  # frames the centroid fit spans (0.2 s at 100 Hz): a depth camera's dropout moves a centroid by ~1 cm a frame
 MIN_FRAMES = 3  # frames before a cloud's velocity is trusted (until then it is taken as static)
+STILL_SPEED = 1e-3  # m/s: a cloud slower is predicted where it is (a static map's fit is ~1e-31, rounding, not 0; 2 mm over 2 s is below a camera's noise)
 
 
 class CloudMotion:
@@ -85,7 +85,8 @@ def _slope(c: np.ndarray, dt: float) -> np.ndarray:
 class LookaheadChoice:
     """What the last choice was: ``kept`` (the reference left as given), ``safe`` (the motion it stands for
     -- the straight line where kept, else the chosen detour -- kept ``phi >= gamma`` over the look-ahead),
-    ``worst`` (that motion's smallest predicted ``phi``, rad)."""
+    ``worst`` (that motion's smallest predicted ``phi``, rad, over the samples asked: a motion is not asked
+    past its first contact)."""
 
     kept: bool
     safe: bool
@@ -101,7 +102,7 @@ class Lookahead:
         self.lower, self.upper, self.u_max = lower, upper, u_max
         self.every, self.candidates, self.seed, self.horizon_s = every, candidates, seed, horizon_s
         self.times = np.arange(1, int(round(horizon_s / sample_s)) + 1) * sample_s  # (T,) s ahead
-        self.tau = gamma + 0.1  # answers above it only need to be known to be above gamma
+        self.tau = gamma + 0.02  # answers above it only need to be known to be above gamma (0.1: the same choices, 1.4x the time on the Panda)
         self.motion = CloudMotion(dt)
         self.reset()
 
@@ -152,31 +153,45 @@ class Lookahead:
         if self._held is not None:  # the detour chosen last, what is left of it
             u, detour = np.vstack([u, self._held[0]]), np.append(detour, max(self._held[1] - self.dt, 0.0))
         X = self._paths(q, goal, u, detour, self.times)  # (C', T, n)
-        worst = self._worst(X, seen)
-        safe = worst >= self.gamma
+        clear, worst = self._survival(X, seen)
+        safe = clear == len(self.times)
         if safe[0] or safe[1]:  # the way is clear, or the obstacle does not come to the arm: the QP's own barrier
             self.last = LookaheadChoice(True, bool(safe[0]), float(worst[0]))
             return None
         arrival = detour + np.max(np.abs(goal - self._turns(q, u, detour)) / self.u_max, axis=1)  # s to the goal along each
-        i = int(np.argmin(np.where(safe, arrival, np.inf))) if safe.any() else int(np.argmax(worst))
+        # none safe: the one that meets the obstacle last (the QP's barrier has the longest to act, and the
+        # next choice, 0.1 s on, looks again), the larger smallest phi among those
+        i = int(np.argmin(np.where(safe, arrival, np.inf))) if safe.any() else int(np.lexsort((-worst, -clear))[0])
         self.last = LookaheadChoice(False, bool(safe[i]), float(worst[i]))
         self.changed += 1
         return u[i], float(detour[i])
 
-    def _worst(self, X: np.ndarray, seen: list) -> np.ndarray:
-        """``X (C, T, n)`` at ``self.times`` -> per candidate the smallest ``phi`` against the clouds as
-        predicted then (truncated at ``tau``). A cloud that does not move is asked once for every state
-        (the engine culls a shared cloud best); the moving ones as one cloud per state."""
-        C, T, n = X.shape
-        flat = X.reshape(-1, n).astype(np.float32)
-        still = [c for c, v in seen if not np.any(v)]
-        moving = [(c, v) for c, v in seen if np.any(v)]
-        phi = np.asarray(self.field.query(flat, np.concatenate(still) if still else None, grad=False, max_distance=self.tau).distance)
-        if moving:
-            cloud = np.concatenate([c for c, _ in moving])  # (N, dim)
-            vel = np.concatenate([np.broadcast_to(v, c.shape) for c, v in moving]).astype(np.float32)
-            per_time = cloud[None] + self.times[:, None, None].astype(np.float32) * vel[None]  # (T, N, dim)
-            per_state = np.broadcast_to(per_time[None], (C,) + per_time.shape).reshape(C * T, *cloud.shape)
-            r = self.field.query(flat, np.ascontiguousarray(per_state), grad=False, max_distance=self.tau, self_term=False)
-            phi = np.minimum(phi, np.asarray(r.distance))
-        return phi.reshape(C, T).min(1).astype(np.float64)
+    def _survival(self, X: np.ndarray, seen: list) -> tuple[np.ndarray, np.ndarray]:
+        """``X (C, T, n)`` at ``self.times`` -> per candidate ``clear (C,)``, how many leading samples keep
+        ``phi >= gamma`` (``T``: all of them), and ``worst (C,)``, its smallest ``phi`` over the samples
+        asked (truncated at ``tau``). The samples are asked in time order, one query a sample: the
+        candidates still clear at every state (self term on) against one cloud, the still clouds and the
+        moving ones as predicted then; a candidate is not asked again once it meets the obstacle. (Asking
+        every state as one batch, each against its own cloud, cost ~2 s a choice on the Panda: most of it
+        network rows of candidates long past their first contact, and per-state clouds are beyond the
+        reach filter.)"""
+        C, T, _ = X.shape
+        dim = seen[0][0].shape[1]
+        moves = [np.linalg.norm(v) >= STILL_SPEED for _, v in seen]
+        fixed = np.concatenate([np.zeros((0, dim))] + [c for (c, _), m in zip(seen, moves) if not m]).astype(np.float32)
+        cloud = np.concatenate([np.zeros((0, dim))] + [c for (c, _), m in zip(seen, moves) if m]).astype(np.float32)
+        vel = np.concatenate([np.zeros((0, dim))] + [np.broadcast_to(v, c.shape) for (c, v), m in zip(seen, moves) if m]).astype(np.float32)
+        clear = np.full(C, T)
+        worst = np.full(C, np.inf)
+        alive = np.arange(C)
+        for j in range(T):
+            if alive.size == 0:
+                break
+            points = np.concatenate([fixed, cloud + np.float32(self.times[j]) * vel])
+            phi = np.asarray(self.field.query(X[alive, j].astype(np.float32), points if len(points) else None, grad=False,
+                                              max_distance=self.tau).distance, np.float64)
+            worst[alive] = np.minimum(worst[alive], phi)
+            hit = phi < self.gamma
+            clear[alive[hit]] = j
+            alive = alive[~hit]
+        return clear, worst
