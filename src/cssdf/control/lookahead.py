@@ -30,11 +30,11 @@ What it does, every ``every`` steps (the choice is held in between):
   the straight line was blocked missed 13 of the first 54 goals of planar2's table at H = 1: the
   obstacle is across the way in every run by construction, and the QP's barrier follows it out in time
   where it does not come at the arm.)
-On a thread: a choice is made on a worker thread from the state and the clouds of a due step and takes
-effect at the next due step, its detour ending when it would have (0.1 s late, the loop's step unchanged
-where the choice is done in time: on the Panda a choice is ~0.2-0.6 s of work beside a 10 ms step; made in
-the step, every tenth step stalled by that much). The result is taken at that step whatever the
-machine's speed, so a run's answers do not depend on timing; the loop waits where a choice is not done.
+On a thread: the choice begun at a due step runs on a worker thread and takes effect at the next due
+step (0.1 s later), its detour ending when it would have. On the Panda a choice is 0.2-0.6 s of work
+against a 10 ms step; made inside the step, it stalled every tenth step by that much. Its result is taken
+at the next due step whatever the machine's speed, so a run's answers do not depend on timing; where a
+choice is not done by then, the loop waits for it.
 It only chooses where the QP is asked to go: every barrier row of the QP stays as it is, so the
 controller's safety is the QP's, never the look-ahead's (a wrong motion estimate costs progress, not a
 row).
