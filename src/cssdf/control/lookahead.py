@@ -145,9 +145,9 @@ class Lookahead:
                 self.changed += not self.last.kept
                 # chosen from what was seen a choice ago: its detour ends when it would have
                 self._held = None if chosen is None else (chosen[0], chosen[1] - self.every * self.dt)
-            held = None if self._held is None else (self._held[0], max(self._held[1], 0.0))
+            u, detour = self._candidates(len(q))
             mine = [(np.array(c, np.float32), v) for c, v in seen]  # a caller may refill its buffers meanwhile
-            self._pending = self._worker().submit(self._choose, q.copy(), ref[-1].copy(), mine, held)
+            self._pending = self._worker().submit(self._choose, q.copy(), ref[-1].copy(), mine, u, detour)
         if self._held is None or self._held[1] <= 0:
             return ref
         return self._paths(q, ref[-1], self._held[0][None], np.array([self._held[1]]), self.dt * np.arange(1, self.H + 1))[0]
@@ -158,10 +158,20 @@ class Lookahead:
         return self._pool
 
     def _discard(self) -> None:
-        """Forget a choice under way (waited for: its thread draws from ``_rng``)."""
-        if getattr(self, "_pending", None) is not None:
-            self._pending.result()
+        """Forget a choice under way: its answer is dropped, the step does not wait for it (it reads only
+        its arguments, so nothing it does reaches the next choice)."""
         self._pending = None
+
+    def _candidates(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The candidates' velocities ``u (C', n)`` and detour times ``detour (C',)`` s: the straight line,
+        standing still throughout, a wait of half the look-ahead, ``candidates`` random detours, and the
+        detour being followed, what is left of it. Drawn here, on the loop's thread, so the draws follow
+        the steps whatever the worker does."""
+        u = np.concatenate([np.zeros((3, n)), self._rng.uniform(-1, 1, (self.candidates, n)) * self.u_max])
+        detour = np.concatenate([[0.0, self.horizon_s, self.horizon_s / 2], self._rng.uniform(0, self.horizon_s, self.candidates)])
+        if self._held is not None:
+            u, detour = np.vstack([u, self._held[0]]), np.append(detour, max(self._held[1], 0.0))
+        return u, detour
 
     def _paths(self, q: np.ndarray, goal: np.ndarray, u: np.ndarray, detour: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Per candidate ``u (C, n)`` held for ``detour (C,)`` s (within the joint limits), then the
@@ -176,16 +186,10 @@ class Lookahead:
         """``(C, n)``: where each detour ends (held to the joint limits)."""
         return np.clip(q + detour[:, None] * u, self.lower, self.upper)
 
-    def _choose(self, q: np.ndarray, goal: np.ndarray, seen: list, held: tuple | None) -> tuple:
-        """From ``q`` and what is ``seen`` (per cloud and its velocity), with ``held`` the detour being
-        followed (velocity, seconds left) -> the detour to follow (None: the reference kept) and the
-        ``LookaheadChoice``. Runs on the worker thread: it reads only its arguments and the settings."""
-        n, C = len(q), self.candidates
-        # the straight line; standing still throughout; a wait of half the look-ahead; random detours
-        u = np.concatenate([np.zeros((3, n)), self._rng.uniform(-1, 1, (C, n)) * self.u_max])
-        detour = np.concatenate([[0.0, self.horizon_s, self.horizon_s / 2], self._rng.uniform(0, self.horizon_s, C)])
-        if held is not None:  # the detour being followed, what is left of it
-            u, detour = np.vstack([u, held[0]]), np.append(detour, held[1])
+    def _choose(self, q: np.ndarray, goal: np.ndarray, seen: list, u: np.ndarray, detour: np.ndarray) -> tuple:
+        """From ``q``, what is ``seen`` (per cloud and its velocity) and the candidates (``_candidates``)
+        -> the detour to follow (None: the reference kept) and the ``LookaheadChoice``. Runs on the
+        worker thread: it reads only its arguments and the settings."""
         X = self._paths(q, goal, u, detour, self.times)  # (C', T, n)
         clear, worst = self._survival(X, seen)
         safe = clear == len(self.times)
