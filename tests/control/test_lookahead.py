@@ -44,9 +44,8 @@ def test_the_reference_is_kept_where_the_straight_path_stays_clear(planar_setup)
     q, goal = np.array([0.0, 0.5]), np.array([1.0, 0.8])
     ref = np.tile(goal, (5, 1))
     far = np.array([[5.0, 5.0], [5.1, 5.0]], np.float32)
-    for _ in range(look.every + 1):  # the choice made at step 0 is taken at step 10
-        assert look.reference(q, ref, [None, far]) is ref
-    assert look.last.kept and look.last.safe and look.changed == 0
+    assert look.reference(q, ref, [None, far]) is ref
+    assert look.last.kept and look.changed == 0
     assert look.reference(q, ref, [None, None]) is ref  # nothing seen: nothing to look ahead at
 
 
@@ -60,20 +59,18 @@ def test_an_obstacle_coming_at_the_arm_replaces_the_reference_by_a_motion_it_doe
     q, goal = np.zeros(2), np.array([0.6, 0.0])
     ref = np.tile(goal, (5, 1))
     square = MovingObstacle(np.array([0.3, 0.3]), np.array([4.5, 1.5]), np.array([0.0, -0.8]))
-    for k in range(21):  # choices made at steps 0, 10, 20; the one made at 10 (the square's velocity known) acts from 20
+    for k in range(11):  # the choice is made at steps 0 and 10; by 10 the square's velocity is known
         cloud = st.sensor.points(square.at(k * DT), np.random.default_rng(k))
         out = look.reference(q, ref, [None, cloud])
-        if k == 10:
-            seen_then = cloud
     assert not look.last.kept and look.last.safe
     t = look.times
     v = np.asarray(square.velocity, np.float32)
 
     def smallest(path):
-        return min(float(field.query(x[None].astype(np.float32), seen_then + tj * v, grad=False).distance[0]) for x, tj in zip(path, t))
+        return min(float(field.query(x[None].astype(np.float32), cloud + tj * v, grad=False).distance[0]) for x, tj in zip(path, t))
 
     u = (out[0] - q) / DT  # the chosen detour's velocity
-    detour = look._held[1] + look.every * DT  # as chosen at step 10
+    detour = look._held[1]
     chosen = look._paths(q, goal, u[None], np.array([detour]), t)[0]
     reach = np.max(np.abs(goal - q) / look.u_max)
     assert smallest(chosen) >= 0.05
@@ -101,32 +98,3 @@ def test_safe_mpc_with_a_lookahead_on_the_drawn_runs(planar_setup):
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(InvalidInputError, match="lookahead must be a finite number > 0"):
             SafeMPC(field, horizon=3, lookahead=bad)
-
-
-def test_a_choice_takes_effect_a_choice_later_whatever_it_takes(planar_setup, monkeypatch):
-    """The choice runs on a worker thread and is taken at the next due step, so the references do not
-    depend on how long it takes: the coming square of the test above, once as fast as it goes and once
-    with every choice slowed by 0-30 ms, gives the same references step for step."""
-    field, _, st, _ = planar_setup
-    q, goal = np.zeros(2), np.array([0.6, 0.0])
-    ref = np.tile(goal, (5, 1))
-    square = MovingObstacle(np.array([0.3, 0.3]), np.array([4.5, 1.5]), np.array([0.0, -0.8]))
-    clouds = [st.sensor.points(square.at(k * DT), np.random.default_rng(k)) for k in range(41)]
-
-    def references(look):
-        return [look.reference(q, ref, [None, c]) for c in clouds]
-
-    fast = references(_lookahead(field))
-    slow_look = _lookahead(field)
-    choose, delays = slow_look._choose, iter(np.random.default_rng(0).uniform(0, 0.03, 10))
-
-    def slowed(*args):
-        import time
-
-        time.sleep(next(delays))
-        return choose(*args)
-
-    monkeypatch.setattr(slow_look, "_choose", slowed)
-    slow = references(slow_look)
-    assert slow_look.changed > 0  # a detour was taken: the comparison covers replaced references
-    assert all(np.array_equal(a, b) for a, b in zip(fast, slow))

@@ -30,11 +30,6 @@ What it does, every ``every`` steps (the choice is held in between):
   the straight line was blocked missed 13 of the first 54 goals of planar2's table at H = 1: the
   obstacle is across the way in every run by construction, and the QP's barrier follows it out in time
   where it does not come at the arm.)
-On a thread: the choice begun at a due step runs on a worker thread and takes effect at the next due
-step (0.1 s later), its detour ending when it would have. On the Panda a choice is 0.2-0.6 s of work
-against a 10 ms step; made inside the step, it stalled every tenth step by that much. Its result is taken
-at the next due step whatever the machine's speed, so a run's answers do not depend on timing; where a
-choice is not done by then, the loop waits for it.
 It only chooses where the QP is asked to go: every barrier row of the QP stays as it is, so the
 controller's safety is the QP's, never the look-ahead's (a wrong motion estimate costs progress, not a
 row).
@@ -42,7 +37,6 @@ row).
 
 from __future__ import annotations
 
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,12 +104,9 @@ class Lookahead:
         self.times = np.arange(1, int(round(horizon_s / sample_s)) + 1) * sample_s  # (T,) s ahead
         self.tau = gamma + 0.02  # answers above it only need to be known to be above gamma (0.1: the same choices, 1.4x the time on the Panda)
         self.motion = CloudMotion(dt)
-        self._pool: ThreadPoolExecutor | None = None
-        self._pending: Future | None = None
         self.reset()
 
     def reset(self) -> None:
-        self._discard()
         self.motion.reset()
         self._rng = np.random.default_rng(self.seed)
         self._step = 0
@@ -125,53 +116,21 @@ class Lookahead:
 
     def reference(self, q: np.ndarray, ref: np.ndarray, clouds: list) -> np.ndarray:
         """``q (n,)``, ``ref (H, n)`` as the controller was given it, ``clouds`` as it received them ->
-        the ``(H, n)`` reference its QP tracks this step. A choice is made on a worker thread from what
-        is seen at a due step and takes effect at the next one, ``every`` steps on (module doc, "On a
-        thread"); the loop waits for it only where it is not done by then."""
+        the ``(H, n)`` reference its QP tracks this step."""
         velocities = self.motion.update(clouds)
         due = self._step % self.every == 0
         self._step += 1
         seen = [(c, v) for c, v in zip(clouds, velocities) if c is not None]
         if not seen:
-            self._discard()
             self._held = None
             return ref
-        if self._held is not None:
-            self._held = (self._held[0], self._held[1] - self.dt)
         if due:
-            if self._pending is not None:
-                chosen, self.last = self._pending.result()
-                self._pending = None
-                self.changed += not self.last.kept
-                # chosen from what was seen a choice ago: its detour ends when it would have
-                self._held = None if chosen is None else (chosen[0], chosen[1] - self.every * self.dt)
-            u, detour = self._candidates(len(q))
-            mine = [(np.array(c, np.float32), v) for c, v in seen]  # a caller may refill its buffers meanwhile
-            self._pending = self._worker().submit(self._choose, q.copy(), ref[-1].copy(), mine, u, detour)
+            self._held = self._choose(q, ref[-1], seen)
+        elif self._held is not None:
+            self._held = (self._held[0], self._held[1] - self.dt)
         if self._held is None or self._held[1] <= 0:
             return ref
         return self._paths(q, ref[-1], self._held[0][None], np.array([self._held[1]]), self.dt * np.arange(1, self.H + 1))[0]
-
-    def _worker(self) -> ThreadPoolExecutor:
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(1, thread_name_prefix="cssdf-lookahead")
-        return self._pool
-
-    def _discard(self) -> None:
-        """Forget a choice under way: its answer is dropped, the step does not wait for it (it reads only
-        its arguments, so nothing it does reaches the next choice)."""
-        self._pending = None
-
-    def _candidates(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """The candidates' velocities ``u (C', n)`` and detour times ``detour (C',)`` s: the straight line,
-        standing still throughout, a wait of half the look-ahead, ``candidates`` random detours, and the
-        detour being followed, what is left of it. Drawn here, on the loop's thread, so the draws follow
-        the steps whatever the worker does."""
-        u = np.concatenate([np.zeros((3, n)), self._rng.uniform(-1, 1, (self.candidates, n)) * self.u_max])
-        detour = np.concatenate([[0.0, self.horizon_s, self.horizon_s / 2], self._rng.uniform(0, self.horizon_s, self.candidates)])
-        if self._held is not None:
-            u, detour = np.vstack([u, self._held[0]]), np.append(detour, max(self._held[1], 0.0))
-        return u, detour
 
     def _paths(self, q: np.ndarray, goal: np.ndarray, u: np.ndarray, detour: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Per candidate ``u (C, n)`` held for ``detour (C,)`` s (within the joint limits), then the
@@ -186,20 +145,26 @@ class Lookahead:
         """``(C, n)``: where each detour ends (held to the joint limits)."""
         return np.clip(q + detour[:, None] * u, self.lower, self.upper)
 
-    def _choose(self, q: np.ndarray, goal: np.ndarray, seen: list, u: np.ndarray, detour: np.ndarray) -> tuple:
-        """From ``q``, what is ``seen`` (per cloud and its velocity) and the candidates (``_candidates``)
-        -> the detour to follow (None: the reference kept) and the ``LookaheadChoice``. Runs on the
-        worker thread: it reads only its arguments and the settings."""
+    def _choose(self, q: np.ndarray, goal: np.ndarray, seen: list) -> tuple | None:
+        n, C = len(q), self.candidates
+        # the straight line; standing still throughout; a wait of half the look-ahead; random detours
+        u = np.concatenate([np.zeros((3, n)), self._rng.uniform(-1, 1, (C, n)) * self.u_max])
+        detour = np.concatenate([[0.0, self.horizon_s, self.horizon_s / 2], self._rng.uniform(0, self.horizon_s, C)])
+        if self._held is not None:  # the detour chosen last, what is left of it
+            u, detour = np.vstack([u, self._held[0]]), np.append(detour, max(self._held[1] - self.dt, 0.0))
         X = self._paths(q, goal, u, detour, self.times)  # (C', T, n)
         clear, worst = self._survival(X, seen)
         safe = clear == len(self.times)
         if safe[0] or safe[1]:  # the way is clear, or the obstacle does not come to the arm: the QP's own barrier
-            return None, LookaheadChoice(True, bool(safe[0]), float(worst[0]))
+            self.last = LookaheadChoice(True, bool(safe[0]), float(worst[0]))
+            return None
         arrival = detour + np.max(np.abs(goal - self._turns(q, u, detour)) / self.u_max, axis=1)  # s to the goal along each
         # none safe: the one that meets the obstacle last (the QP's barrier has the longest to act, and the
         # next choice, 0.1 s on, looks again), the larger smallest phi among those
         i = int(np.argmin(np.where(safe, arrival, np.inf))) if safe.any() else int(np.lexsort((-worst, -clear))[0])
-        return (u[i], float(detour[i])), LookaheadChoice(False, bool(safe[i]), float(worst[i]))
+        self.last = LookaheadChoice(False, bool(safe[i]), float(worst[i]))
+        self.changed += 1
+        return u[i], float(detour[i])
 
     def _survival(self, X: np.ndarray, seen: list) -> tuple[np.ndarray, np.ndarray]:
         """``X (C, T, n)`` at ``self.times`` -> per candidate ``clear (C,)``, how many leading samples keep

@@ -88,8 +88,7 @@ interior-point solver").
 against the clouds moved as their centroids move, and where both the straight line to the goal and
 standing still would meet them the QP is asked to follow the safe candidate that reaches the goal first
 instead (control/lookahead.py: a choice between passing and waiting over the obstacle's whole passage,
-outside the QP; every row stays). The choice runs on a worker thread and acts from the next 0.1 s on;
-``last_info.lookahead_s`` is what the step spent on it (handing it over, or waiting where it was late).
+outside the QP; every row stays).
 Measured, opt-in (docs/control.md, "The look-ahead").
 
 ``voxel`` (m, default None): the cloud is voxel-downsampled to that size before the query
