@@ -30,6 +30,9 @@ What it does, every ``every`` steps (the choice is held in between):
   the straight line was blocked missed 13 of the first 54 goals of planar2's table at H = 1: the
   obstacle is across the way in every run by construction, and the QP's barrier follows it out in time
   where it does not come at the arm.)
+The choice is made in the step that is due, though it costs ~0.3 s on the Panda: made on a worker
+thread and taken 0.1 s later, the detour chosen from where the arm was is followed from where it is, and
+planar2's table at H = 1 had two runs colliding (docs/control.md, "The cost in time, and on a thread").
 It only chooses where the QP is asked to go: every barrier row of the QP stays as it is, so the
 controller's safety is the QP's, never the look-ahead's (a wrong motion estimate costs progress, not a
 row).
