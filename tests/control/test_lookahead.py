@@ -98,3 +98,30 @@ def test_safe_mpc_with_a_lookahead_on_the_drawn_runs(planar_setup):
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(InvalidInputError, match="lookahead must be a finite number > 0"):
             SafeMPC(field, horizon=3, lookahead=bad)
+
+
+def test_survival_matches_every_state_asked_against_its_own_cloud(planar_setup):
+    """The pruned, time-ordered asking (``_survival``) against a brute force: every candidate state asked
+    alone against the clouds as predicted at its time. The samples each candidate keeps clear, and its
+    smallest phi up to and including its first contact, agree (a still wall beside the moving square: both
+    kinds of cloud in one query)."""
+    field, _, st, _ = planar_setup
+    look = _lookahead(field)
+    q, goal = np.zeros(2), np.array([0.6, 0.0])
+    u = np.concatenate([np.zeros((3, 2)), np.random.default_rng(3).uniform(-1, 1, (12, 2)) * look.u_max])
+    detour = np.concatenate([[0.0, 2.0, 1.0], np.random.default_rng(4).uniform(0, 2, 12)])
+    X = look._paths(q, goal, u, detour, look.times)
+    square = st.sensor.points(MovingObstacle(np.array([0.3, 0.3]), np.array([4.5, 1.5]), np.array([0.0, -0.8])).at(0.0),
+                              np.random.default_rng(0))
+    wall = np.stack([np.full(20, -1.5), np.linspace(-2, 2, 20)], 1).astype(np.float32)
+    seen = [(wall, np.array([1e-31, 0.0])), (square, np.array([0.0, -0.8]))]
+    clear, worst = look._survival(X, seen)
+    T = len(look.times)
+    phi = np.array([[float(field.query(X[c, j][None].astype(np.float32), np.concatenate([wall, square + np.float32(t) * np.float32([0, -0.8])]),
+                                       grad=False, max_distance=look.tau).distance[0]) for j, t in enumerate(look.times)] for c in range(len(u))])
+    hit = phi < look.gamma
+    expected = np.where(hit.any(1), hit.argmax(1), T)
+    assert np.array_equal(clear, expected)
+    assert 0 < (clear < T).sum() < len(u)  # some candidates meet the square, some do not: both paths covered
+    upto = np.array([phi[c, : min(clear[c] + 1, T)].min() for c in range(len(u))])
+    np.testing.assert_allclose(worst, upto, atol=1e-6)
