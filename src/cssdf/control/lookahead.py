@@ -175,15 +175,16 @@ class Lookahead:
         asked (truncated at ``tau``). The samples are asked in time order, one query a sample: the
         candidates still clear at every state (self term on) against one cloud, the still clouds and the
         moving ones as predicted then; a candidate is not asked again once it meets the obstacle. (Asking
-        every state as one batch, each against its own cloud, cost ~2 s a choice on the Panda: most of it
-        network rows of candidates long past their first contact, and per-state clouds are beyond the
-        reach filter.)"""
+        every state as one batch, each against its own copy of the clouds, cost ~2 s a choice on the Panda:
+        per-state clouds are beyond the reach filter, and candidates were asked long past their first
+        contact.)"""
         C, T, _ = X.shape
-        dim = seen[0][0].shape[1]
-        moves = [np.linalg.norm(v) >= STILL_SPEED for _, v in seen]
-        fixed = np.concatenate([np.zeros((0, dim))] + [c for (c, _), m in zip(seen, moves) if not m]).astype(np.float32)
-        cloud = np.concatenate([np.zeros((0, dim))] + [c for (c, _), m in zip(seen, moves) if m]).astype(np.float32)
-        vel = np.concatenate([np.zeros((0, dim))] + [np.broadcast_to(v, c.shape) for (c, v), m in zip(seen, moves) if m]).astype(np.float32)
+        empty = np.zeros((0, seen[0][0].shape[1]), np.float32)
+        still = [c for c, v in seen if np.linalg.norm(v) < STILL_SPEED]
+        moving = [(c, v) for c, v in seen if np.linalg.norm(v) >= STILL_SPEED]
+        fixed = np.concatenate([empty, *still]).astype(np.float32)
+        cloud = np.concatenate([empty, *(c for c, _ in moving)]).astype(np.float32)
+        vel = np.concatenate([empty, *(np.broadcast_to(v, c.shape) for c, v in moving)]).astype(np.float32)
         clear = np.full(C, T)
         worst = np.full(C, np.inf)
         alive = np.arange(C)
