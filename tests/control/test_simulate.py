@@ -75,10 +75,10 @@ def test_depth_camera_with_its_hidden_space_filled_reaches_the_far_face():
     camera = np.array([3.0, 0.0, 0.5])
     rng = np.random.default_rng(0)
     seen = Sensor(0.02, camera=camera).points(box, rng)
-    filled = Sensor(0.02, camera=camera, shadow=0.2, shadow_step=0.05, shadow_spacing=0.04).points(box, rng)
+    filled = Sensor(0.02, camera=camera, shadow=0.25, shadow_step=0.04).points(box, rng)
     np.testing.assert_array_equal(filled[: len(seen)], seen)
     assert len(seen) < len(filled) < 5 * len(seen)
-    assert filled[:, 0].min() < 0.9 + 0.03  # a layer near the face the camera cannot see
+    assert filled[:, 0].min() < 0.9 + 0.02  # a filled point at the face the camera cannot see
 
 
 def test_skip_episode_draws_what_a_run_draws(planar_setup):
@@ -96,6 +96,6 @@ def test_skip_episode_draws_what_a_run_draws(planar_setup):
     box = Box(np.array([0.1, 0.1, 0.3]), Pose(position=np.array([0.6, 0.0, 0.5])))
     cam = np.array([-0.6, 0.0, 1.3])
     c, d = np.random.default_rng(4), np.random.default_rng(4)
-    Sensor(0.02, cam, 0.003, 0.3, 0.1, 0.05, 0.02).points(box, c)
+    Sensor(0.02, cam, 0.003, 0.3, 0.1, 0.02).points(box, c)
     Sensor(0.02, cam, 0.003, 0.3).points(box, d)
     assert c.bit_generator.state == d.bit_generator.state

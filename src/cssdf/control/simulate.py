@@ -46,9 +46,8 @@ class Sensor:
     """What the controller sees of the obstacle: surface points ``spacing`` apart; in 3-D only those facing
     ``camera`` (a depth camera sees the near side), ``noise`` (m, Gaussian) and a random share ``dropout``
     (0 .. 1, drawn per frame) of them missing, so the count changes every frame. ``shadow`` (m, default 0):
-    the space behind the returns treated as occupied to that depth, filled every ``shadow_step`` (m;
-    ``spacing`` when None) along the camera rays, thinned to ``shadow_spacing`` (m; None keeps all)
-    (scenes/shadow.py ``fill_shadow``)."""
+    the space the returns hide treated as occupied within that distance of them, filled on a grid of
+    ``shadow_step`` (m; twice ``spacing`` when None) (scenes/shadow.py ``fill_shadow``)."""
 
     spacing: float
     camera: np.ndarray | None = None
@@ -56,15 +55,14 @@ class Sensor:
     dropout: float = 0.0
     shadow: float = 0.0
     shadow_step: float | None = None
-    shadow_spacing: float | None = None
 
     @property
     def fills_shadow(self) -> bool:
         return self.shadow > 0 and self.camera is not None
 
     @property
-    def layer_step(self) -> float:
-        return self.shadow_step or self.spacing
+    def fill_step(self) -> float:
+        return self.shadow_step or 2 * self.spacing
 
     def points(self, prim, rng: np.random.Generator) -> np.ndarray:
         p = prim.surface_points(self.spacing)
@@ -79,7 +77,7 @@ class Sensor:
         if self.noise > 0:
             p = p + rng.normal(0, self.noise, p.shape)
         if self.fills_shadow:
-            p = fill_shadow(p, self.camera, self.shadow, self.layer_step, self.shadow_spacing)
+            p = fill_shadow(p, self.camera, self.shadow, self.fill_step)
         return p.astype(np.float32)
 
 

@@ -8,8 +8,8 @@ Runs (seeded, ``make_runs``):
   direction across the nominal motion, inside the shared ``table_pick`` scene (its cloud at 3 cm); the
   box is seen as a depth camera behind the robot at (-0.6, 0, 1.3) m would (near faces only, 1 cm spacing,
   3 mm noise, up to 30 % of points missing per frame, so the count changes every frame), refreshed every
-  step (100 Hz); the cloud counts the 10 cm behind every return as occupied (``fill_shadow``: two layers
-  5 cm apart, thinned to 2 cm voxels; the space the seen faces hide). A camera behind the robot sees the
+  step (100 Hz); the cloud counts the space the returns hide as occupied within 10 cm of them (``fill_shadow``, on
+  a 2 cm grid; the space the seen faces hide). A camera behind the robot sees the
   faces the arm meets first; from the front (1.5, 0, 1.2) the arm met the unseen back faces in 26 of 100
   runs at H = 1 with an earlier controller (filling 15 cm behind every seen point at 1 cm did not cure
   it and made the cloud 15 times larger); with the shipped one, the first 20 runs at H = 1 seen from
@@ -48,10 +48,10 @@ TRAVEL = {2: 1.5, 3: 0.5}  # m the obstacle travels to the crossing point and be
 APPEAR_CLEAR = {2: 0.5, 3: 0.2}  # m between the robot and the obstacle when it appears
 INNER_CLEAR = 0.15  # m: the obstacle's path keeps this far from the inner links of the nominal motion
 CAMERA = np.array([-0.6, 0.0, 1.3])
-# m: the space behind the camera's returns counted as occupied (scenes/shadow.py), the box's smaller side,
-# in layers SHADOW_STEP apart thinned to SHADOW_SPACING voxels: without it the arm met a face the camera
-# never saw; unthinned the step cost 1.37x more (docs/control.md, Occlusion)
-SHADOW, SHADOW_STEP, SHADOW_SPACING = 0.10, 0.05, 0.02
+# m: the space the camera's returns hide counted as occupied within SHADOW of them (scenes/shadow.py; the
+# box's smaller side: with a side face in view every hidden point of the box is that close to a return),
+# on a grid of SHADOW_STEP: without it the arm met a face the camera never saw (docs/control.md, Occlusion)
+SHADOW, SHADOW_STEP = 0.10, 0.02
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ def setting(robot: str) -> Setting:
     static = Scene.benchmark("table_pick")
     # the controller takes the camera's 1 cm returns as they are: 2 cm voxels (SafeMPC voxel) made a
     # step 1.15x cheaper and the colliding runs' contact longer (docs/control.md)
-    return Setting(robot, static, static.point_cloud(0.03), Sensor(0.01, CAMERA, 0.003, 0.3, SHADOW, SHADOW_STEP, SHADOW_SPACING), 5.0)
+    return Setting(robot, static, static.point_cloud(0.03), Sensor(0.01, CAMERA, 0.003, 0.3, SHADOW, SHADOW_STEP), 5.0)
 
 
 def _nominal(mpc, start, goal, duration) -> np.ndarray:

@@ -187,8 +187,8 @@ def write_table(robot: str, rows: list[Row], setting, dt: float, path: Path, com
          f"gamma {GAMMA} rad, cloud refreshed every step ({n_static} static points + the obstacle's"
          + ("; the two as separate clouds, a barrier each" if st.separate and n_static else "")
          + (f", voxel-downsampled by the controller to {st.voxel} m" if st.voxel else "")
-         + (f", the camera's returns filled {st.sensor.shadow} m deep behind (layers {st.sensor.layer_step} m apart"
-            + (f", {st.sensor.shadow_spacing} m voxels" if st.sensor.shadow_spacing else "") + ")" if st.sensor.fills_shadow else "")
+         + (f", the space the camera's returns hide filled within {st.sensor.shadow} m of them ({st.sensor.fill_step} m grid)"
+            if st.sensor.fills_shadow else "")
          + f"; truncation max_distance {tau:.3f} rad). Runs drawn as experiments/mpc.py says.", "",
          "| H | runs | CR % (steps) | runs with a collision | MCI rad/s | CF Hz (mean step ms) | goal reached | time to goal s (median) | fallbacks | paper CR % / MCI / CF Hz |",
          "|---|---|---|---|---|---|---|---|---|---|"]
