@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cssdf.control import SafeMPC
-from cssdf.control.lookahead import MIN_FRAMES, CloudMotion, Lookahead
+from cssdf.control.lookahead import MIN_FRAMES, CloudMotion, Lookahead, PredictedClouds
 from cssdf.control.simulate import MovingObstacle, Sensor, run_episode
 from cssdf.errors import InvalidInputError
 from cssdf.experiments.mpc import DT
@@ -100,28 +100,100 @@ def test_safe_mpc_with_a_lookahead_on_the_drawn_runs(planar_setup):
             SafeMPC(field, horizon=3, lookahead=bad)
 
 
+def _square_and_wall(st, side=0.3, speed=0.8):
+    square = st.sensor.points(MovingObstacle(np.array([side, side]), np.array([4.5, 1.5]), np.array([0.0, -speed])).at(0.0),
+                              np.random.default_rng(0))
+    wall = np.stack([np.full(20, -1.5), np.linspace(-2, 2, 20)], 1).astype(np.float32)
+    return [(wall, np.array([1e-31, 0.0])), (square, np.array([0.0, -speed]))]
+
+
+def _brute_phi(field, look, X, seen):
+    """Every state of ``X (C, T, n)`` asked alone against the clouds as predicted at its time."""
+    def at(t):
+        return np.concatenate([c + np.float32(t) * np.asarray(v, np.float32) for c, v in seen])
+    return np.array([[float(field.query(X[c, j][None].astype(np.float32), at(t), grad=False, max_distance=look.tau).distance[0])
+                      for j, t in enumerate(look.times)] for c in range(len(X))])
+
+
 def test_survival_matches_every_state_asked_against_its_own_cloud(planar_setup):
     """The pruned, time-ordered asking (``_survival``) against a brute force: every candidate state asked
-    alone against the clouds as predicted at its time. The samples each candidate keeps clear, and its
-    smallest phi up to and including its first contact, agree (a still wall beside the moving square: both
-    kinds of cloud in one query)."""
+    alone against the clouds as predicted at its time. The samples each candidate keeps clear agree, and
+    its smallest phi up to and including its first contact, where the network was asked; a contact the
+    spheres decided (NaN) is one the brute force puts below 0, and ``_worst_at_contact`` gives its value
+    (a still wall beside the moving square: both kinds of cloud in one query)."""
     field, _, st, _ = planar_setup
     look = _lookahead(field)
     q, goal = np.zeros(2), np.array([0.6, 0.0])
     u = np.concatenate([np.zeros((3, 2)), np.random.default_rng(3).uniform(-1, 1, (12, 2)) * look.u_max])
     detour = np.concatenate([[0.0, 2.0, 1.0], np.random.default_rng(4).uniform(0, 2, 12)])
     X = look._paths(q, goal, u, detour, look.times)
-    square = st.sensor.points(MovingObstacle(np.array([0.3, 0.3]), np.array([4.5, 1.5]), np.array([0.0, -0.8])).at(0.0),
-                              np.random.default_rng(0))
-    wall = np.stack([np.full(20, -1.5), np.linspace(-2, 2, 20)], 1).astype(np.float32)
-    seen = [(wall, np.array([1e-31, 0.0])), (square, np.array([0.0, -0.8]))]
-    clear, worst = look._survival(X, seen)
+    seen = _square_and_wall(st)
+    clouds = PredictedClouds(field.robot, seen)
+    clear, worst = look._survival(X, clouds)
     T = len(look.times)
-    phi = np.array([[float(field.query(X[c, j][None].astype(np.float32), np.concatenate([wall, square + np.float32(t) * np.float32([0, -0.8])]),
-                                       grad=False, max_distance=look.tau).distance[0]) for j, t in enumerate(look.times)] for c in range(len(u))])
+    phi = _brute_phi(field, look, X, seen)
     hit = phi < look.gamma
     expected = np.where(hit.any(1), hit.argmax(1), T)
     assert np.array_equal(clear, expected)
     assert 0 < (clear < T).sum() < len(u)  # some candidates meet the square, some do not: both paths covered
     upto = np.array([phi[c, : min(clear[c] + 1, T)].min() for c in range(len(u))])
-    np.testing.assert_allclose(worst, upto, atol=1e-6)
+    held = np.isnan(worst)
+    assert held.any() and (~held).any()  # contacts decided both ways
+    np.testing.assert_allclose(worst[~held], upto[~held], atol=1e-6)
+    assert np.all(upto[held] < 0.0)
+    filled = look._worst_at_contact(X, clear, worst, np.arange(len(u)), clouds)
+    np.testing.assert_allclose(filled, upto, atol=1e-6)
+
+
+def _choice_over_every_candidate(field, look, q, goal, seen):
+    """The look-ahead's rule (module doc) with every candidate asked at every sample by brute force:
+    ``None`` where the straight line or standing still is safe, else the detour ``(u, seconds)``."""
+    n, C, rng = len(q), look.candidates, look._rng
+    u = np.concatenate([np.zeros((3, n)), rng.uniform(-1, 1, (C, n)) * look.u_max])
+    detour = np.concatenate([[0.0, look.horizon_s, look.horizon_s / 2], rng.uniform(0, look.horizon_s, C)])
+    if look._held is not None:
+        u, detour = np.vstack([u, look._held[0]]), np.append(detour, max(look._held[1] - look.dt, 0.0))
+    X = look._paths(q, goal, u, detour, look.times)
+    phi = _brute_phi(field, look, X, seen)
+    T = len(look.times)
+    hit = phi < look.gamma
+    clear = np.where(hit.any(1), hit.argmax(1), T)
+    worst = np.array([phi[c, : min(clear[c] + 1, T)].min() for c in range(len(u))])
+    safe = clear == T
+    if safe[0] or safe[1]:
+        return None
+    arrival = detour + np.max(np.abs(goal - look._turns(q, u, detour)) / look.u_max, axis=1)
+    i = int(np.argmin(np.where(safe, arrival, np.inf))) if safe.any() else int(np.lexsort((-worst, -clear))[0])
+    return u[i], float(detour[i])
+
+
+@pytest.mark.parametrize("case", ["blocked", "cornered", "clear", "still"])
+def test_the_staged_choice_is_the_choice_over_every_candidate(planar_setup, case):
+    """``_choose`` asks the straight line and standing still first, the detours only where both meet the
+    obstacle, skips the states the spheres decide, and where nothing moves asks the state now once; its
+    answer is the rule's over every candidate asked by brute force: a square coming at the arm (a detour
+    chosen), the square at 6.4 m/s with six random candidates (none safe: the one meeting it last,
+    among five that meet it at the first sample, ranked by their phi there, asked afterwards where the
+    spheres decided the contact), a square far away (kept), and a still wall (kept by standing still)."""
+    field, _, st, _ = planar_setup
+    look = _lookahead(field)
+    q, goal = np.zeros(2), np.array([0.6, 0.0])
+    seen = _square_and_wall(st)
+    if case == "cornered":
+        look.candidates = 6
+        seen = _square_and_wall(st, side=0.3, speed=6.4)
+    elif case == "clear":
+        seen = [(c + np.float32([0.0, 40.0]), v) for c, v in seen]
+    elif case == "still":
+        seen = [(seen[0][0], np.zeros(2))]
+    brute = Lookahead(field, look.dt, look.H, look.lower, look.upper, look.u_max, look.gamma, look.horizon_s, candidates=look.candidates)
+    expected = _choice_over_every_candidate(field, brute, q, goal, seen)
+    got = look._choose(q, goal, seen)
+    if case in ("clear", "still"):
+        assert expected is None and got is None and look.last.kept
+        assert look.last.motion == ("still" if case == "still" else "straight")
+        return
+    assert expected is not None and got is not None and not look.last.kept
+    np.testing.assert_array_equal(got[0], expected[0])
+    assert got[1] == expected[1]
+    assert look.last.safe == (case == "blocked")

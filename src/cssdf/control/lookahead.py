@@ -22,7 +22,9 @@ What it does, every ``every`` steps (the choice is held in between):
   time order, one query a sample for the candidates not yet in contact (``_survival``);
 - if the straight line to the goal keeps ``phi >= gamma`` throughout, or standing still does (the
   obstacle is in the way but does not come at the arm), the reference is left as given (the shipped
-  controller, whose barrier follows an obstacle out of the way); otherwise the reference becomes the
+  controller, whose barrier follows an obstacle out of the way); these two are asked first, and the
+  random detours only where both meet the obstacle (``_choose``: where nothing moves, standing still is
+  one query of the state now); otherwise the reference becomes the
   safe candidate that reaches the goal first, as states along it over the QP's horizon (where none is
   safe, the one that meets the obstacle last), until its detour ends. (Constant velocities ranked
   by where they end took planar2's arm away from a slow square and missed the goal; a detour followed
@@ -43,9 +45,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 WINDOW = 20  # frames the centroid fit spans (0.2 s at 100 Hz): a depth camera's dropout moves a centroid by ~1 cm a frame
 MIN_FRAMES = 3  # frames before a cloud's velocity is trusted (until then it is taken as static)
+HELD_DEPTH = 1e-4  # m: a point this deep in a sphere is held whatever float32 rounding does (the field's own shell is 1e-5)
 STILL_SPEED = 1e-3  # m/s: a cloud slower is predicted where it is (a static map's fit is ~1e-31, rounding, not 0; 2 mm over 2 s is below a camera's noise)
 
 
@@ -86,12 +90,14 @@ def _slope(c: np.ndarray, dt: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class LookaheadChoice:
-    """What the last choice was: ``kept`` (the reference left as given), ``safe`` (the motion it stands for
-    -- the straight line where kept, else the chosen detour -- kept ``phi >= gamma`` over the look-ahead),
-    ``worst`` (that motion's smallest predicted ``phi``, rad, over the samples asked: a motion is not asked
-    past its first contact)."""
+    """What the last choice was: ``kept`` (the reference left as given), ``motion`` (the motion that
+    decided: ``"straight"`` the straight line to the goal, ``"still"`` standing still -- where kept, the
+    first of the two found clear -- or ``"detour"`` the chosen one), ``safe`` (that motion kept ``phi >=
+    gamma`` over the look-ahead), ``worst`` (its smallest predicted ``phi``, rad, over the samples asked,
+    truncated at ``tau``: a motion is not asked past its first contact)."""
 
     kept: bool
+    motion: str
     safe: bool
     worst: float
 
@@ -105,7 +111,11 @@ class Lookahead:
         self.lower, self.upper, self.u_max = lower, upper, u_max
         self.every, self.candidates, self.seed, self.horizon_s = every, candidates, seed, horizon_s
         self.times = np.arange(1, int(round(horizon_s / sample_s)) + 1) * sample_s  # (T,) s ahead
-        self.tau = gamma + 0.02  # answers above it only need to be known to be above gamma (0.1: the same choices, 1.4x the time on the Panda)
+        # the truncation: only phi < gamma decides a sample, and a contact's value (below gamma) is exact
+        # under it, so truncating at gamma leaves every choice as it is (150 captured Panda choices: the
+        # same as at gamma + 0.02, with 0.7x the worst choice's time; docs/control.md)
+        self.tau = gamma
+        self._static_tree: tuple | None = None  # (the static map, its k-d tree): the same map every step
         self.motion = CloudMotion(dt)
         self.reset()
 
@@ -151,51 +161,138 @@ class Lookahead:
     def _choose(self, q: np.ndarray, goal: np.ndarray, seen: list) -> tuple | None:
         n, C = len(q), self.candidates
         # the straight line; standing still throughout; a wait of half the look-ahead; random detours
+        # (all drawn every choice, so the generator's stream does not depend on which were asked)
         u = np.concatenate([np.zeros((3, n)), self._rng.uniform(-1, 1, (C, n)) * self.u_max])
         detour = np.concatenate([[0.0, self.horizon_s, self.horizon_s / 2], self._rng.uniform(0, self.horizon_s, C)])
         if self._held is not None:  # the detour chosen last, what is left of it
             u, detour = np.vstack([u, self._held[0]]), np.append(detour, max(self._held[1] - self.dt, 0.0))
         X = self._paths(q, goal, u, detour, self.times)  # (C', T, n)
-        clear, worst = self._survival(X, seen)
+        # Why in stages: the answer is the same as asking all at once (``_survival`` is per candidate),
+        # and most choices are decided by the first two (the Panda's hard runs at H = 1: 4 in 5 kept,
+        # docs/control.md "The look-ahead's cost"); asking all 67 cost ~70 ms a choice there, up to 0.3 s.
+        if all(np.linalg.norm(v) < STILL_SPEED for _, v in seen):  # nothing moves: standing still is the state now, always
+            phi = self._phi(X[1, :1], np.concatenate([c for c, _ in seen]).astype(np.float32))[0]
+            if phi >= self.gamma:
+                self.last = LookaheadChoice(True, "still", True, float(phi))
+                return None
+        clouds = PredictedClouds(self.field.robot, seen, self._tree_of)
+        clear, worst = self._survival(X[:2], clouds)
         safe = clear == len(self.times)
         if safe[0] or safe[1]:  # the way is clear, or the obstacle does not come to the arm: the QP's own barrier
-            self.last = LookaheadChoice(True, bool(safe[0]), float(worst[0]))
+            k = 0 if safe[0] else 1
+            self.last = LookaheadChoice(True, ("straight", "still")[k], True, float(worst[k]))
             return None
+        rest = self._survival(X[2:], clouds)
+        clear, worst = np.concatenate([clear, rest[0]]), np.concatenate([worst, rest[1]])
+        safe = clear == len(self.times)
         arrival = detour + np.max(np.abs(goal - self._turns(q, u, detour)) / self.u_max, axis=1)  # s to the goal along each
         # none safe: the one that meets the obstacle last (the QP's barrier has the longest to act, and the
         # next choice, 0.1 s on, looks again), the larger smallest phi among those
-        i = int(np.argmin(np.where(safe, arrival, np.inf))) if safe.any() else int(np.lexsort((-worst, -clear))[0])
-        self.last = LookaheadChoice(False, bool(safe[i]), float(worst[i]))
+        if safe.any():
+            i = int(np.argmin(np.where(safe, arrival, np.inf)))
+        else:  # the latest contact, and among those the largest phi at it (asked now where the spheres decided it)
+            worst = self._worst_at_contact(X, clear, worst, np.flatnonzero(clear == clear.max()), clouds)
+            i = int(np.lexsort((-worst, -clear))[0])
+        self.last = LookaheadChoice(False, "detour", bool(safe[i]), float(worst[i]))
         self.changed += 1
         return u[i], float(detour[i])
 
-    def _survival(self, X: np.ndarray, seen: list) -> tuple[np.ndarray, np.ndarray]:
+    def _tree_of(self, cloud: np.ndarray) -> cKDTree:
+        """The k-d tree of ``cloud``, kept while the still cloud stays the same (a cell's map: its tree
+        costs ~3 ms on the Panda's 8 257 points, the comparison ~20 us)."""
+        kept = self._static_tree
+        if kept is None or kept[0].shape != cloud.shape or not np.array_equal(kept[0], cloud):
+            kept = self._static_tree = (cloud.copy(), cKDTree(cloud))
+        return kept[1]
+
+    def _phi(self, states: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """``states (B, n)`` against ``points (N, dim)`` (self term on), truncated at ``tau`` -> ``(B,)``."""
+        return np.asarray(self.field.query(states.astype(np.float32), points if len(points) else None, grad=False,
+                                           max_distance=self.tau).distance, np.float64)
+
+    def _survival(self, X: np.ndarray, clouds: "PredictedClouds") -> tuple[np.ndarray, np.ndarray]:
         """``X (C, T, n)`` at ``self.times`` -> per candidate ``clear (C,)``, how many leading samples keep
         ``phi >= gamma`` (``T``: all of them), and ``worst (C,)``, its smallest ``phi`` over the samples
-        asked (truncated at ``tau``). The samples are asked in time order, one query a sample: the
-        candidates still clear at every state (self term on) against one cloud, the still clouds and the
-        moving ones as predicted then; a candidate is not asked again once it meets the obstacle. (Asking
-        every state as one batch, each against its own copy of the clouds, cost ~2 s a choice on the Panda:
-        per-state clouds are beyond the reach filter, and candidates were asked long past their first
-        contact.)"""
+        asked (truncated at ``tau``; NaN where the contact was certain without the network: below).
+        The samples are asked in time order, one query a sample: the candidates still clear at every
+        state (self term on) against one cloud, the still clouds and the moving ones as predicted then; a
+        candidate is not asked again once it meets the obstacle. (Asking every state as one batch, each
+        against its own copy of the clouds, cost ~2 s a choice on the Panda: per-state clouds are beyond
+        the reach filter, and candidates were asked long past their first contact.)
+
+        A state where a point lies inside a moving sphere (deeper than ``HELD_DEPTH``) is a contact
+        without asking: the field's sign is the sphere model's there (docs/query.md "Certified signs":
+        ``phi <= UB < 0 < gamma``), and such states were most of a choice's network rows (the Panda's
+        costliest sample: 6 410 rows for 64 states, 609 without its 17 held ones). Its value, needed only
+        to rank candidates when none is safe, is left NaN for ``_worst_at_contact``."""
         C, T, _ = X.shape
-        empty = np.zeros((0, seen[0][0].shape[1]), np.float32)
-        still = [c for c, v in seen if np.linalg.norm(v) < STILL_SPEED]
-        moving = [(c, v) for c, v in seen if np.linalg.norm(v) >= STILL_SPEED]
-        fixed = np.concatenate([empty, *still]).astype(np.float32)
-        cloud = np.concatenate([empty, *(c for c, _ in moving)]).astype(np.float32)
-        vel = np.concatenate([empty, *(np.broadcast_to(v, c.shape) for c, v in moving)]).astype(np.float32)
         clear = np.full(C, T)
         worst = np.full(C, np.inf)
         alive = np.arange(C)
+        centres = clouds.centres(X)  # (C, T, S, dim): every state's at once (states past a contact cost ~1 us each)
         for j in range(T):
             if alive.size == 0:
                 break
-            points = np.concatenate([fixed, cloud + np.float32(self.times[j]) * vel])
-            phi = np.asarray(self.field.query(X[alive, j].astype(np.float32), points if len(points) else None, grad=False,
-                                              max_distance=self.tau).distance, np.float64)
-            worst[alive] = np.minimum(worst[alive], phi)
-            hit = phi < self.gamma
+            t = float(self.times[j])
+            phi = np.full(alive.size, np.nan)
+            ask = ~clouds.held(centres[alive, j], t)
+            if ask.any():
+                phi[ask] = self._phi(X[alive[ask], j], clouds.at(t))
+            worst[alive] = np.where(ask, np.minimum(worst[alive], phi), np.nan)
+            hit = ~ask | (phi < self.gamma)
             clear[alive[hit]] = j
             alive = alive[~hit]
         return clear, worst
+
+    def _worst_at_contact(self, X: np.ndarray, clear: np.ndarray, worst: np.ndarray, which: np.ndarray,
+                          clouds: "PredictedClouds") -> np.ndarray:
+        """``worst`` with its NaN entries among ``which`` (indices) asked: the candidate's ``phi`` at its
+        contact sample ``clear[c]`` (every sample before it was ``>= gamma``, so that is its smallest)."""
+        worst = worst.copy()
+        todo = which[np.isnan(worst[which])]
+        for j in np.unique(clear[todo]):
+            c = todo[clear[todo] == j]
+            worst[c] = self._phi(X[c, j], clouds.at(float(self.times[j])))
+        return worst
+
+
+class PredictedClouds:
+    """The clouds a choice is made against, as predicted ``t`` s ahead: the still ones where they are,
+    each moving one moved by its ``v t`` (``seen``: ``(cloud (N, dim), v (dim,))`` pairs). ``held`` answers
+    whether a point lies inside a moving sphere of the robot, from a k-d tree per cloud (``tree_of``: a
+    cloud -> its ``cKDTree``, where the caller keeps the static map's between choices)."""
+
+    def __init__(self, robot, seen: list, tree_of=cKDTree) -> None:
+        dim = seen[0][0].shape[1]
+        still = [c for c, v in seen if np.linalg.norm(v) < STILL_SPEED]
+        self.moving = [(c, np.asarray(v, np.float32)) for c, v in seen if np.linalg.norm(v) >= STILL_SPEED]
+        self._fixed = still[0] if len(still) == 1 else np.concatenate([np.zeros((0, dim), np.float32), *still])
+        self._fixed = self._fixed.astype(np.float32, copy=False)
+        self._robot, self._dim, self._tree_of = robot, dim, tree_of
+        moving = np.flatnonzero(robot.sphere_body.numpy() >= 0)  # the spheres a joint moves (the mount's hold nothing: the field sets such points aside)
+        self._moving_spheres = moving
+        self._depth = robot.sphere_radius.numpy()[moving].astype(np.float64) - HELD_DEPTH
+        self._trees: list | None = None
+
+    def at(self, t: float) -> np.ndarray:
+        """``(N, dim)`` float32: every cloud as predicted ``t`` s ahead."""
+        return np.concatenate([self._fixed, *(c + np.float32(t) * v for c, v in self.moving)]).astype(np.float32)
+
+    def centres(self, X: np.ndarray) -> np.ndarray:
+        """``X (..., n)`` -> ``(..., S, dim)``: the centres of the moving spheres, from one kinematics call."""
+        sph = np.asarray(self._robot.spheres(X.reshape(-1, X.shape[-1]).astype(np.float32)), np.float64)
+        return sph[:, self._moving_spheres, : self._dim].reshape(*X.shape[:-1], len(self._moving_spheres), self._dim)
+
+    def held(self, centres: np.ndarray, t: float) -> np.ndarray:
+        """``centres (B, S, dim)`` (``centres``) -> ``(B,)`` bool: a point of the clouds predicted at ``t``
+        lies inside one of the state's moving spheres by more than ``HELD_DEPTH``."""
+        if self._trees is None:
+            self._trees = [(self._tree_of(self._fixed), np.zeros(self._dim))] if len(self._fixed) else []
+            self._trees += [(cKDTree(c), v.astype(np.float64)) for c, v in self.moving if len(c)]
+        B = len(centres)
+        flat = centres.reshape(-1, self._dim)
+        out = np.zeros(len(flat), bool)
+        for tree, v in self._trees:  # a centre at c meets the cloud moved by v t where c - v t meets the cloud
+            d, _ = tree.query(flat - t * v, distance_upper_bound=float(self._depth.max()))
+            out |= d < np.tile(self._depth, B)
+        return out.reshape(B, -1).any(axis=1)
