@@ -232,7 +232,7 @@ class SafeMPC:
         iterates and adapted step size into the next solve: planar2's run 23 at H = 50 (minima within 0.2
         s) replayed alone and after 23 other runs had 0 and 83 colliding steps, and zeroing the iterates
         and step size in place still left answers 1e-12 apart, which such a run amplifies. After ``reset``
-        the answers depend on the episode's own inputs only (tests/control/test_mpc.py)."""
+        the answers depend on the episode's own inputs only, on one machine (tests/control/test_mpc.py)."""
         self._u_prev: np.ndarray | None = None  # (H, n), the last solution
         self._closing.reset(0)
         self._qps: dict[tuple[int, int], SparseQP] = {}

@@ -167,7 +167,8 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     it finished, and rows of separate jobs can stand in one table. ``controller``: SafeMPC keywords for the
     rows' controller (``proximal``, ``anticipation``; the runs are drawn with the default one). ``only``: run just those runs of the draw, each
     with the sensor noise it gets in the whole job (the frames of the runs before it drawn and dropped:
-    ``skip_episode``), so a run of a table replays alone as it ran there. A job whose log already holds
+    ``skip_episode``), so a run of a table replays alone as it ran there (on the same machine: docs/control.md,
+    "Replays across machines"). A job whose log already holds
     this same command (killed part-way) resumes: its logged runs are kept and skipped, the rest appended."""
     out = Path(out)
     if table_from_log:
