@@ -269,7 +269,8 @@ class PredictedClouds:
         self._fixed = still[0] if len(still) == 1 else np.concatenate([np.zeros((0, dim), np.float32), *still])
         self._fixed = self._fixed.astype(np.float32, copy=False)
         self._robot, self._dim, self._tree_of = robot, dim, tree_of
-        moving = np.flatnonzero(robot.sphere_body.numpy() >= 0)  # the spheres a joint moves (the mount's hold nothing: the field sets such points aside)
+        # the spheres a joint moves (the mount's hold nothing: the field sets such points aside)
+        moving = np.flatnonzero(robot.sphere_body.numpy() >= 0)
         self._moving_spheres = moving
         self._depth = robot.sphere_radius.numpy()[moving].astype(np.float64) - HELD_DEPTH
         self._trees: list | None = None

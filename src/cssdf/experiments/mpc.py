@@ -93,7 +93,8 @@ def _nominal(mpc, start, goal, duration) -> np.ndarray:
 def make_runs(field, checker, st: Setting, n: int, seed: int) -> list[Run]:
     rng = np.random.default_rng(seed)
     robot = field.robot
-    mpc = SafeMPC(field, horizon=1, dt=DT)
+    # the draw's nominal motion, its controller pinned: a change of SafeMPC's defaults leaves the draws as they are
+    mpc = SafeMPC(field, horizon=1, dt=DT, lookahead=None)
     runs: list[Run] = []
     dim = robot.workspace_dim
     while len(runs) < n:
