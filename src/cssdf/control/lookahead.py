@@ -170,12 +170,12 @@ class Lookahead:
         # Why in stages: the answer is the same as asking all at once (``_survival`` is per candidate),
         # and most choices are decided by the first two (the Panda's hard runs at H = 1: 4 in 5 kept,
         # docs/control.md "The look-ahead's cost"); asking all 67 cost ~70 ms a choice there, up to 0.3 s.
-        if all(np.linalg.norm(v) < STILL_SPEED for _, v in seen):  # nothing moves: standing still is the state now, always
-            phi = self._phi(X[1, :1], np.concatenate([c for c, _ in seen]).astype(np.float32))[0]
+        clouds = PredictedClouds(self.field.robot, seen, self._tree_of)
+        if not clouds.moving:  # nothing moves: standing still is the state now, always
+            phi = self._phi(X[1, :1], clouds.at(0.0))[0]
             if phi >= self.gamma:
                 self.last = LookaheadChoice(True, "still", True, float(phi))
                 return None
-        clouds = PredictedClouds(self.field.robot, seen, self._tree_of)
         clear, worst = self._survival(X[:2], clouds)
         safe = clear == len(self.times)
         if safe[0] or safe[1]:  # the way is clear, or the obstacle does not come to the arm: the QP's own barrier
@@ -266,8 +266,7 @@ class PredictedClouds:
         dim = seen[0][0].shape[1]
         still = [c for c, v in seen if np.linalg.norm(v) < STILL_SPEED]
         self.moving = [(c, np.asarray(v, np.float32)) for c, v in seen if np.linalg.norm(v) >= STILL_SPEED]
-        self._fixed = still[0] if len(still) == 1 else np.concatenate([np.zeros((0, dim), np.float32), *still])
-        self._fixed = self._fixed.astype(np.float32, copy=False)
+        self._fixed = np.concatenate([np.zeros((0, dim), np.float32), *still]).astype(np.float32)
         self._robot, self._dim, self._tree_of = robot, dim, tree_of
         # the spheres a joint moves (the mount's hold nothing: the field sets such points aside)
         moving = np.flatnonzero(robot.sphere_body.numpy() >= 0)
@@ -290,10 +289,8 @@ class PredictedClouds:
         if self._trees is None:
             self._trees = [(self._tree_of(self._fixed), np.zeros(self._dim))] if len(self._fixed) else []
             self._trees += [(cKDTree(c), v.astype(np.float64)) for c, v in self.moving if len(c)]
-        B = len(centres)
-        flat = centres.reshape(-1, self._dim)
-        out = np.zeros(len(flat), bool)
+        out = np.zeros(centres.shape[:2], bool)  # (B, S)
         for tree, v in self._trees:  # a centre at c meets the cloud moved by v t where c - v t meets the cloud
-            d, _ = tree.query(flat - t * v, distance_upper_bound=float(self._depth.max()))
-            out |= d < np.tile(self._depth, B)
-        return out.reshape(B, -1).any(axis=1)
+            d, _ = tree.query(centres - t * v, distance_upper_bound=float(self._depth.max()))
+            out |= d < self._depth
+        return out.any(axis=1)
