@@ -10,6 +10,6 @@ def test_step_stats_split_near_steps_from_all():
     assert (s["near_steps"], s["steps"]) == (2, 4)
     assert math.isclose(s["near_mean_ms"], 3.5) and math.isclose(s["near_hz"], 1e3 / 3.5)
     assert math.isclose(s["mean_ms"], 2.5) and math.isclose(s["hz"], 400.0)
-    assert 3.5 < s["near_p95_ms"] <= 4.0
+    assert 3.5 < s["near_p95_ms"] <= 4.0 and 3.9 < s["p99_ms"] <= 4.0
     none = step_stats(np.array([0.001]), np.array([False]))
     assert none["near_steps"] == 0 and math.isnan(none["near_mean_ms"]) and math.isnan(none["near_hz"])

@@ -85,7 +85,8 @@ def test_safe_mpc_with_a_lookahead_on_the_drawn_runs(planar_setup):
     start, misses it: the measured cost, docs/control.md "The look-ahead"); the look-ahead does replace
     the reference; and a look-ahead that is not a positive number of seconds is refused."""
     field, checker, st, runs = planar_setup
-    plain, look = SafeMPC(field, horizon=5, dt=DT), SafeMPC(field, horizon=5, dt=DT, lookahead=2.0)
+    plain, look = SafeMPC(field, horizon=5, dt=DT, lookahead=None), SafeMPC(field, horizon=5, dt=DT)  # the default: 2 s
+    assert plain.lookahead is None and look.lookahead.horizon_s == 2.0
     changed, reached = 0, []
     for r in runs:
         eps = [run_episode(m, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,

@@ -118,7 +118,7 @@ def test_only_replays_a_run_as_it_ran_in_the_job(tmp_path):
     assert main(["experiment", "mpc", "--robot", "planar2", "--runs", "2", "--horizons", "1", "--seed", "3", "--only", "1",
                  "--out", str(alone)]) == 0
     log = [json.loads(line) for line in (alone / "mpc_planar2.jsonl").read_text().splitlines()]
-    assert log[0]["command"].endswith(f"--horizons 1 --seed 3 --only 1 --out {alone}")
+    assert log[0]["command"].endswith(f"--horizons 1 --seed 3 --lookahead 2 --only 1 --out {alone}")  # the default, written out
     assert len(log) == 2 and log[1]["run"] == 1
     ran = [json.loads(line) for line in (whole / "mpc_planar2.jsonl").read_text().splitlines()][2]
     assert ran["run"] == 1
@@ -136,14 +136,19 @@ def test_controller_flags_round_trip_through_the_logged_command():
     from cssdf.experiments.controller_flags import add_controller_flags, controller_keywords
     from cssdf.experiments.mpc_tables import command_line
 
+    ap = argparse.ArgumentParser()
+    add_controller_flags(ap)
     kw = {"slack_price": 1000.0, "proximal": 0.01, "max_iter": 2000000, "stall_solver": "clarabel", "lookahead": 2.0}
     cmd = command_line("planar2", 10, 0, "results/x", None, (1,), kw)
     assert "--slack-price 1000" in cmd and "--proximal 0.01" in cmd and "--max-iter 2000000" in cmd
     assert "--stall-solver clarabel" in cmd and "--lookahead 2" in cmd
-    ap = argparse.ArgumentParser()
-    add_controller_flags(ap)
     args, _ = ap.parse_known_args(shlex.split(cmd)[3:])
     assert controller_keywords(args) == kw
+    off = command_line("planar2", 10, 0, "results/x", None, (1,), {"lookahead": None})  # SafeMPC(lookahead=None)
+    assert "--lookahead off" in off
+    assert controller_keywords(ap.parse_known_args(shlex.split(off)[3:])[0]) == {"lookahead": None}
+    assert controller_keywords(ap.parse_known_args(["--lookahead", "OFF"])[0]) == {"lookahead": None}
+    assert controller_keywords(ap.parse_known_args([])[0]) == {}  # no flag: SafeMPC's default
 
 
 def test_a_killed_job_resumes_from_its_log(tmp_path):
@@ -167,3 +172,10 @@ def test_a_killed_job_resumes_from_its_log(tmp_path):
     run_mpc_experiment("planar2", runs=3, horizons=(1,), out=str(killed), seed=4, only=(0,))  # another command
     log = [json.loads(line) for line in (killed / "mpc_planar2.jsonl").read_text().splitlines()]
     assert len(log) == 2 and "--seed 4" in log[0]["command"]
+    # a log made while the look-ahead was off by default has no flag: not this job's, though the job sets no flag either
+    header = json.loads((killed / "mpc_planar2.jsonl").read_text().splitlines()[0])
+    old = {"command": header["command"].replace(" --lookahead 2", "")}
+    (killed / "mpc_planar2.jsonl").write_text(json.dumps(old) + "\n" + json.dumps(first) + "\n")
+    run_mpc_experiment("planar2", runs=3, horizons=(1,), out=str(killed), seed=4, only=(0,))
+    log = [json.loads(line) for line in (killed / "mpc_planar2.jsonl").read_text().splitlines()]
+    assert log[0] == header and len(log) == 2 and log[1]["steps"] == 500

@@ -4,9 +4,12 @@ whole (field queries, rows, QP), as ``cssdf experiment mpc`` times its CF.
 How the inputs are drawn: the first ``RUNS[robot]`` runs of ``cssdf experiment mpc --robot R --seed 0``
 (experiments/mpc.py: an obstacle drawn to cross the nominal motion so that tracking alone collides; the
 Panda in the ``table_pick`` scene, its 8 257 static points and the box as a depth camera sees it, about
-1e4 points a step), closed loop with the shipped controller. Steps are split by the deciding term's
-distance at the measured state: **near** (below the field's truncation, the barrier rows in play: what a
-controller beside an obstacle, a table or itself pays) and all steps. Beside each: the paper's CF at that
+1e4 points a step), closed loop with the shipped controller (its look-ahead on, 2 s) and, in the same
+process right after, the same controller with the look-ahead off (``lookahead=None``): what the choice
+between passing and waiting costs. Steps are split by the deciding term's distance at the measured
+state: **near** (below the field's truncation, the barrier rows in play: what a controller beside an
+obstacle, a table or itself pays) and all steps; the look-ahead's cost is in the tail (a choice every
+tenth step), so the p99 over all steps stands beside the means. Beside each: the paper's CF at that
 horizon (on a GPU) and the issue's target (1 kHz at H = 1, 500 Hz at H = 10).
 """
 
@@ -20,6 +23,7 @@ RUNS = {"planar2": 5, "panda": 2}
 HORIZONS = (1, 10)
 PAPER_HZ = {1: 280.275, 10: 204.23, 50: 56.425, 100: 39.098}
 TARGET_HZ = {1: 1000, 10: 500}
+CONTROLLERS = {"shipped (look-ahead 2 s)": {}, "look-ahead off": {"lookahead": None}}  # name: SafeMPC keywords
 
 
 class _Timed:
@@ -46,19 +50,21 @@ class _Timed:
 
 def step_stats(step_s: np.ndarray, near: np.ndarray) -> dict:
     """``step_s (K,)`` seconds a step, ``near (K,)`` bool -> mean / p95 ms and Hz over the near steps and
-    mean ms and Hz over all (NaN where there are no near steps)."""
+    mean / p99 ms and Hz over all (NaN where there are no near steps)."""
     step_s, near = np.asarray(step_s, np.float64), np.asarray(near, bool)
     ms = 1e3 * step_s
     near_ms = ms[near]
     mean_near = float(near_ms.mean()) if near_ms.size else float("nan")
     return {"near_steps": int(near.sum()), "steps": len(ms), "near_mean_ms": mean_near,
             "near_p95_ms": float(np.percentile(near_ms, 95)) if near_ms.size else float("nan"),
-            "near_hz": 1e3 / mean_near if near_ms.size else float("nan"), "mean_ms": float(ms.mean()), "hz": 1e3 / float(ms.mean())}
+            "near_hz": 1e3 / mean_near if near_ms.size else float("nan"), "mean_ms": float(ms.mean()), "hz": 1e3 / float(ms.mean()),
+            "p99_ms": float(np.percentile(ms, 99))}
 
 
-def measure(robot: str, horizons: tuple, runs: int) -> dict:
-    """Per horizon, ``step_stats`` of the first ``runs`` runs closed loop (the field loaded and the runs
-    drawn once for every horizon) and the mean points a step."""
+def measure(robot: str, horizons: tuple, runs: int, controllers: dict = CONTROLLERS) -> dict:
+    """Per (controller name, horizon), ``step_stats`` of the first ``runs`` runs closed loop (the field
+    loaded and the runs drawn once for all) and the mean points a step; ``controllers``: name -> SafeMPC
+    keywords."""
     import cssdf
 
     from ..control.mpc import SafeMPC
@@ -72,24 +78,25 @@ def measure(robot: str, horizons: tuple, runs: int) -> dict:
     drawn = make_runs(field, checker, st, runs, 0)
     out = {}
     for H in horizons:
-        timed = _Timed(SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel))
-        rng = sensor_generator(st, [], 0, H)  # the experiment's, from its first run
-        step_s = []
-        for r in drawn:
-            ep = run_episode(timed, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng,
-                             separate=st.separate)
-            step_s += ep.loop_s
-        out[H] = step_stats(np.array(step_s), np.array(timed.near)) | {"points": float(np.mean(timed.points))}
+        for name, keywords in controllers.items():
+            timed = _Timed(SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel, **keywords))
+            rng = sensor_generator(st, [], 0, H)  # the experiment's, from its first run
+            step_s = []
+            for r in drawn:
+                ep = run_episode(timed, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng,
+                                 separate=st.separate)
+                step_s += ep.loop_s
+            out[name, H] = step_stats(np.array(step_s), np.array(timed.near)) | {"points": float(np.mean(timed.points))}
     return out
 
 
 def run() -> str:
     rows = []
     for robot, runs in RUNS.items():
-        for H, s in measure(robot, HORIZONS, runs).items():
-            rows.append([robot, H, f"{s['near_steps']} / {s['steps']}", round(s["points"]), s["near_mean_ms"], s["near_p95_ms"],
-                         round(s["near_hz"]), s["mean_ms"], round(s["hz"]), PAPER_HZ[H], TARGET_HZ[H]])
-    header = ["robot", "H", "steps near / all", "points a step", "near: mean ms", "near: p95 ms", "near: Hz", "all: mean ms", "all: Hz",
-              "paper CF Hz (GPU)", "target Hz"]
+        for (name, H), s in measure(robot, HORIZONS, runs).items():
+            rows.append([robot, H, name, f"{s['near_steps']} / {s['steps']}", round(s["points"]), s["near_mean_ms"], s["near_p95_ms"],
+                         round(s["near_hz"]), s["mean_ms"], s["p99_ms"], round(s["hz"]), PAPER_HZ[H], TARGET_HZ[H]])
+    header = ["robot", "H", "controller", "steps near / all", "points a step", "near: mean ms", "near: p95 ms", "near: Hz", "all: mean ms",
+              "all: p99 ms", "all: Hz", "paper CF Hz (GPU)", "target Hz"]
     return ("# Safe MPC control rate (closed loop, the experiment's runs)\n\n" + __doc__.split("\n\n", 1)[1].strip() + "\n\n"
             + markdown_table(header, rows) + "\n")

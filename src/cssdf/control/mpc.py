@@ -84,12 +84,15 @@ limit, the same QP is solved by an interior-point method before any fallback (co
 ``last_info.interior_point``; measured, opt-in (docs/control.md, "The stalls answered by an
 interior-point solver").
 
-``lookahead`` (s, default None: off): every 0.1 s, candidate motions over that long are checked
+``lookahead`` (s, default 2.0; None: off): every 0.1 s, candidate motions over that long are checked
 against the clouds moved as their centroids move, and where both the straight line to the goal and
 standing still would meet them the QP is asked to follow the safe candidate that reaches the goal first
 instead (control/lookahead.py: a choice between passing and waiting over the obstacle's whole passage,
-outside the QP; every row stays).
-Measured, opt-in (docs/control.md, "The look-ahead").
+outside the QP; every row stays). The default because without it runs of both robots' tables collide
+where yielding to the obstacle leads into a corner, and with it none of the measured runs does, at
+~1.3x the mean step (docs/control.md, "The look-ahead" and "The default"). Its motion
+estimate is per cloud, by the centroid: pass a moving obstacle as a cloud of its own (``points`` as a
+list), or a large static map in the same array hides its motion.
 
 ``voxel`` (m, default None): the cloud is voxel-downsampled to that size before the query
 (scenes/voxel.py), a measured point per occupied voxel (docs/control.md).
@@ -124,6 +127,7 @@ ANTICIPATION = 0.1  # s: the margin grows by rho * anticipation (rad) while obst
 OTHER_ABOVE = 0.02  # rad: a non-leading term is asked this far beyond where its row could bind (_tau_other)
 MINIMA = 3  # further minima per cloud with rows of their own (control/barrier.py nearby_minima)
 MINIMA_AHEAD = 0.2  # s: the further minima get rows at the predicted states this far ahead only (module doc)
+LOOKAHEAD = 2.0  # s: the look-ahead's span by default (module doc); None: off
 PROXIMAL = 0.0  # (rad/s)^-2: weight keeping the plan near the last one (module doc); 0: none
 
 
@@ -169,7 +173,7 @@ class SafeMPC:
                  max_distance: float | None = None, voxel: float | None = None, minima: int = MINIMA,
                  separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD, proximal: float = PROXIMAL,
                  anticipation: float = ANTICIPATION, slack_price: float | None = None, max_iter: int = MAX_ITER,
-                 stall_solver: str | None = None, lookahead: float | None = None) -> None:
+                 stall_solver: str | None = None, lookahead: float | None = LOOKAHEAD) -> None:
         from ..field.distance_field import DistanceField
 
         if not isinstance(field, DistanceField):

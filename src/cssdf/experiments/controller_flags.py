@@ -3,12 +3,22 @@ as flags, declared once (a light module: the CLI builds its parser without impor
 
 from __future__ import annotations
 
+OFF = "off"  # a flag's word for a keyword set to None (``--lookahead off``: SafeMPC(lookahead=None))
+
+
+def seconds_or_off(text: str):
+    """``--lookahead``'s argument: seconds, or ``off`` (kept as ``OFF``; ``controller_keywords`` makes it None)."""
+    if text.strip().lower() == OFF:
+        return OFF
+    return float(text)
+
+
 # SafeMPC keywords a command line may set, each a flag of its own name (dashes for underscores): its type and help
 CONTROLLER_FLAGS = {"proximal": (float, "SafeMPC proximal: the weight keeping a plan near the last one (default 0)"),
                     "anticipation": (float, "SafeMPC anticipation (s): the margin's growth while a term closes in (default 0.1)"),
                     "slack_price": (float, "SafeMPC slack_price (per rad/s): the safety rows' slacks priced linearly (default: quadratically)"),
                     "max_iter": (int, "SafeMPC max_iter: the OSQP iterations a solve may take (default 4000)"),
-                    "lookahead": (float, "SafeMPC lookahead (s): candidate motions checked that far ahead against the clouds' estimated motion (default: off)"),
+                    "lookahead": (seconds_or_off, "SafeMPC lookahead (s): candidate motions checked that far ahead against the clouds' estimated motion (default 2; 'off': none)"),
                     "stall_solver": (str, "SafeMPC stall_solver: 'clarabel' solves a QP where OSQP stopped short (default: none)")}
 
 
@@ -19,8 +29,9 @@ def flag_name(keyword: str) -> str:
 
 def flag_text(keyword: str, value) -> str:
     """`` --flag value`` as a logged command writes it: floats by ``:g``, ints as they are (so they parse
-    back as ints)."""
-    return f" {flag_name(keyword)} " + (f"{value:g}" if isinstance(value, float) else str(value))
+    back as ints), None as ``off``."""
+    text = OFF if value is None else f"{value:g}" if isinstance(value, float) else str(value)
+    return f" {flag_name(keyword)} {text}"
 
 
 def add_controller_flags(parser) -> None:
@@ -31,5 +42,6 @@ def add_controller_flags(parser) -> None:
 
 
 def controller_keywords(args) -> dict:
-    """The SafeMPC keywords a parsed command line set (flags left out are absent: SafeMPC's defaults)."""
-    return {k: getattr(args, k) for k in CONTROLLER_FLAGS if getattr(args, k) is not None}
+    """The SafeMPC keywords a parsed command line set (flags left out are absent: SafeMPC's defaults;
+    ``off`` is None)."""
+    return {k: None if getattr(args, k) == OFF else getattr(args, k) for k in CONTROLLER_FLAGS if getattr(args, k) is not None}

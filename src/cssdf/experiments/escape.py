@@ -10,7 +10,8 @@ does not hold); the field, built on the same spheres, sees no more free space th
 steps is not checked, and the arm's state is rounded to its cell: a diagnostic, not a certificate.
 
 ``python -m cssdf.experiments.escape --run 23 --horizon 1`` replays run 23 of ``cssdf experiment mpc
---robot planar2 --seed 0`` with the shipped controller and prints the last step from which the arm could
+--robot planar2 --seed 0`` with the shipped controller (or the one its SafeMPC flags set: ``--lookahead off``)
+and prints the last step from which the arm could
 still have escaped.
 """
 
@@ -85,9 +86,11 @@ def main(argv=None) -> None:
 
     from ..control.mpc import SafeMPC
     from ..control.simulate import run_episode
+    from .controller_flags import add_controller_flags, controller_keywords
     from .mpc import DT, make_runs, sensor_generator, setting
 
     ap = argparse.ArgumentParser(prog="python -m cssdf.experiments.escape", description=__doc__.split("\n\n")[0])
+    add_controller_flags(ap)
     ap.add_argument("--run", type=int, required=True, help="the run's index in the experiment's draw")
     ap.add_argument("--horizon", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
@@ -97,7 +100,7 @@ def main(argv=None) -> None:
     st = setting("planar2")
     run = make_runs(field, checker, st, a.run + 1, a.seed)[a.run]
     sets = escape_sets(field.robot, run.obstacle, DT)
-    mpc = SafeMPC(field, horizon=a.horizon, dt=DT, voxel=st.voxel)
+    mpc = SafeMPC(field, horizon=a.horizon, dt=DT, voxel=st.voxel, **controller_keywords(a))
     # planar2's sensor draws nothing from the generator, and SafeMPC.reset makes a run independent of the
     # runs before it: this is the experiment's run as its table counted it
     ep = run_episode(mpc, checker, run.start, run.goal, run.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,

@@ -37,7 +37,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from ..control.mpc import SafeMPC
+from ..control.mpc import LOOKAHEAD, SafeMPC
 from ..control.simulate import MovingObstacle, Sensor, run_episode, skip_episode
 from ..errors import InvalidInputError
 from ..scenes.scene import Scene
@@ -166,7 +166,7 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     ``out/mpc_<robot>.jsonl`` as it ends (experiments/mpc_tables.py). ``table_from_log``: run nothing;
     write the table from ``logs`` (default: that log) as they stand: a job stopped part-way keeps every run
     it finished, and rows of separate jobs can stand in one table. ``controller``: SafeMPC keywords for the
-    rows' controller (``proximal``, ``anticipation``; the runs are drawn with the default one). ``only``: run just those runs of the draw, each
+    rows' controller (``proximal``, ``anticipation``, ``lookahead``: None for off; the runs are drawn with a nominal controller pinned apart from these). ``only``: run just those runs of the draw, each
     with the sensor noise it gets in the whole job (the frames of the runs before it drawn and dropped:
     ``skip_episode``), so a run of a table replays alone as it ran there (on the same machine: docs/control.md,
     "Replays across machines"). A job whose log already holds
@@ -186,7 +186,9 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
         raise InvalidInputError(f"--only takes runs 0 .. {runs - 1} of the draw, got {list(only)}")
     all_runs = make_runs(field, checker, st, runs, seed)
     rows = []
-    controller = dict(controller or {})
+    # the look-ahead always written out: logs made while its default was off have no flag, and a
+    # job must neither resume them nor be read as their controller
+    controller = {"lookahead": LOOKAHEAD, **(controller or {})}
     command = command_line(robot, runs, seed, out, runs_long, tuple(horizons), controller, only)
     log = out / f"mpc_{robot}.jsonl"
     log.parent.mkdir(parents=True, exist_ok=True)
