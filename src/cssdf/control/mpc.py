@@ -90,7 +90,8 @@ standing still would meet them the QP is asked to follow the safe candidate that
 instead (control/lookahead.py: a choice between passing and waiting over the obstacle's whole passage,
 outside the QP; every row stays). The default because without it runs of both robots' tables collide
 where yielding to the obstacle leads into a corner, and with it none of the measured runs does, at
-~1.3x the mean step (docs/control.md, "The look-ahead" and "The default"). Its motion
+1.0-1.4x the Panda's mean step and ~3x planar2's at H = 1, most of it in the tail (``make bench``;
+docs/control.md, "The look-ahead" and "The default"). Its motion
 estimate is per cloud, by the centroid: pass a moving obstacle as a cloud of its own (``points`` as a
 list), or a large static map in the same array hides its motion.
 

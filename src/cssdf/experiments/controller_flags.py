@@ -30,7 +30,10 @@ def flag_name(keyword: str) -> str:
 def flag_text(keyword: str, value) -> str:
     """`` --flag value`` as a logged command writes it: floats by ``:g``, ints as they are (so they parse
     back as ints), None as ``off``."""
-    text = OFF if value is None else f"{value:g}" if isinstance(value, float) else str(value)
+    if value is None:
+        text = OFF
+    else:
+        text = f"{value:g}" if isinstance(value, float) else str(value)
     return f" {flag_name(keyword)} {text}"
 
 
@@ -44,4 +47,5 @@ def add_controller_flags(parser) -> None:
 def controller_keywords(args) -> dict:
     """The SafeMPC keywords a parsed command line set (flags left out are absent: SafeMPC's defaults;
     ``off`` is None)."""
-    return {k: None if getattr(args, k) == OFF else getattr(args, k) for k in CONTROLLER_FLAGS if getattr(args, k) is not None}
+    given = {k: getattr(args, k) for k in CONTROLLER_FLAGS if getattr(args, k) is not None}
+    return {k: None if v == OFF else v for k, v in given.items()}
