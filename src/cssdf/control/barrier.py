@@ -5,7 +5,7 @@ each with its own rows, closing speed and deciding point.
 Why per term: eq. 4 is a minimum, and a single row on the minimum follows whichever term is smallest
 now. Where two terms are close (the arm between a table and a box, or a box near a pose where the arm
 nearly folds onto itself), the row walks the robot away from one term towards the other, and the next
-step the other term decides: replayed Panda runs lost ~0.008 rad a step that way with every QP solved.
+step the other term decides, so the robot loses distance with every QP solved (docs/control.md, "Rules").
 A row per term keeps all of them in the problem at once.
 """
 
@@ -100,9 +100,8 @@ def nearby_minima(field, xbar: np.ndarray, clouds: list, terms: TermRows, tau_ot
 
     Why: a cloud's term is itself a minimum over its points. Where the arm faces an obstacle's face or
     edge, points a few cm apart decide in turn with gradients up to 90 degrees apart, and one row on the
-    minimum walks the arm into the next one: a replayed Panda run (results/mpc_terms, H = 10, run 1)
-    lost 0.015-0.03 rad a step at the speed limit with every QP solved, the deciding point's own row met
-    (its first-order prediction right to 10 %) while the next point's value fell at 3 rad/s. A row per
+    minimum walks the arm into the next one: the deciding point's own row is met while the next point's
+    value falls fast, with every QP solved (docs/control.md, "Rules"). A row per
     separated minimum keeps them all in the problem (control/mpc.py gives each a non-leading term's row
     with its cloud's closing speed).
     ``DistanceField.minima`` asks them all in one pass (each network row evaluated once per state).

@@ -4,11 +4,10 @@ waiting for it, made outside the QP, over the obstacle's whole passage.
 Why: the QP's rows are linearised about its last plan, so it chooses between passing in front of an
 obstacle and yielding to it by what is cheapest to first order over its horizon. Where yielding leads
 into a corner (the arm pushed into its own fold or a joint limit while the obstacle keeps coming), no
-horizon up to 1 s sees it in time: planar2's run 23 at H = 50 collided in 3 of 10 perturbed replays with
-the shipped controller, and every repair inside the QP (an exact solver, the obstacle's true motion in
-the rows, two linearisations) left it cornered (docs/control.md, "Run 23 at H = 50"). A sampled choice
-with a 0.5 s look-ahead was no better (greedy: safe for 0.5 s, cornered after); over 2 s, the time the
-obstacle takes to pass, it was free in 10 of 10 (docs/control.md, "The look-ahead").
+horizon up to 1 s sees it in time, and the repairs inside the QP (an exact solver, the obstacle's true
+motion in the rows, two linearisations) left it cornered (docs/control.md, "Options measured and left
+off"). A choice looking only 0.5 s ahead is as greedy as the QP (safe for 0.5 s, cornered after); over
+2 s, the time the obstacle takes to pass, it is not (docs/control.md, "Rules": the look-ahead).
 
 What it does, every ``every`` steps (the choice is held in between):
 - each cloud's motion is estimated from its centroid (``CloudMotion``: a straight-line fit over the last
@@ -29,12 +28,10 @@ What it does, every ``every`` steps (the choice is held in between):
   safe, the one that meets the obstacle last), until its detour ends. (Constant velocities ranked
   by where they end took planar2's arm away from a slow square and missed the goal; a detour followed
   by the way to the goal ranks the waiting and the passing by when they arrive. Intervening wherever
-  the straight line was blocked missed 13 of the first 54 goals of planar2's table at H = 1: the
-  obstacle is across the way in every run by construction, and the QP's barrier follows it out in time
-  where it does not come at the arm.)
-The choice is made in the step that is due, though it costs ~0.3 s on the Panda: made on a worker
-thread and taken 0.1 s later, the detour chosen from where the arm was is followed from where it is, and
-planar2's table at H = 1 had two runs colliding (docs/control.md, "The cost in time, and on a thread").
+  the straight line is blocked misses goals: the obstacle is across the way in every run by
+  construction, and the QP's barrier follows it out in time where it does not come at the arm.)
+The choice is made in the step that is due, not on a worker thread: taken 0.1 s later, the detour
+chosen from where the arm was would be followed from where it is (docs/control.md, the look-ahead).
 It only chooses where the QP is asked to go: every barrier row of the QP stays as it is, so the
 controller's safety is the QP's, never the look-ahead's (a wrong motion estimate costs progress, not a
 row).
@@ -169,7 +166,7 @@ class Lookahead:
         X = self._paths(q, goal, u, detour, self.times)  # (C', T, n)
         # Why in stages: the answer is the same as asking all at once (``_survival`` is per candidate),
         # and most choices are decided by the first two (the Panda's hard runs at H = 1: 4 in 5 kept,
-        # docs/control.md "The look-ahead's cost"); asking all 67 cost ~70 ms a choice there, up to 0.3 s.
+        # docs/control.md, the look-ahead); asking all 67 cost ~70 ms a choice there, up to 0.3 s.
         clouds = PredictedClouds(self.field.robot, seen, self._tree_of)
         if not clouds.moving:  # nothing moves: standing still is the state now, always
             phi = self._phi(X[1, :1], clouds.at(0.0))[0]

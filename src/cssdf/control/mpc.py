@@ -2,107 +2,26 @@
 
 Model ``q_{k+1} = q_k + dt u_k``; cost ``sum_k (x_k - r_k)^T Q (x_k - r_k) + u_k^T R u_k`` over x_1..x_H;
 ``|u| <= u_max`` (URDF velocity limits), joint limits on x_1..x_H; and per k = 0..H-1 the linearised
-barrier of the paper, ``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))``, with these decisions:
+barrier of the paper, ``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))``. The rules, each with
+its reason in docs/control.md ("Rules"):
 
-- **A barrier per term** (control/barrier.py). ``phi`` is eq. 4's minimum over the self term and the
-  points; one row on the minimum follows whichever term is smallest now and can walk the robot into
-  another. So each term has rows of its own: the self term and each cloud ``step`` is given (a user with
-  a static map of the cell and a camera's moving points passes both, ``step(q, goal, [static, seen])``;
-  one cloud gives two terms, self and cloud). The term leading eq. 4 at ``x_k`` gets the paper's row
-  from one query over everything (``phi`` may fall towards ``gamma`` at ``(phi - gamma)`` rad/s: the
-  single-row controller's row); every other term only keeps ``x_{k+1}`` out of its margin,
-  ``g^T u_k >= (gamma - phi(x_k)) / dt``, which binds only within one step at the speed limit of
-  ``gamma``, so it is asked with a truncation just beyond that (``_tau_other``). (The paper's row on
-  every term held planar2's arm at ~0.06 rad/s against its self term, 0.3 rad away, while the obstacle
-  pressed on it: 74 colliding steps on tests/control/test_simulate.py's three runs, where one row on
-  the minimum had 1; asking every term at the full truncation made a Panda step ~3x dearer.)
-- **Linearisation points.** ``phi`` and ``grad phi`` come from the field at the predicted states
-  ``xbar_k`` (the previous solution shifted by one step, rolled forward from the measured state). At
-  k = 0 that is the measured state itself, against the cloud just received: the row that keeps the
-  robot safe now; the k = 0 row of the term nearest now is hard, every other row carries a slack
-  (control/qp.py), so a second term or a prediction that cannot be met does not make the step
-  infeasible. For k >= 1, ``phi(x_k)`` is its first-order expansion about ``xbar_k``, so the row stays
-  linear in u. H = 1 is the k = 0 rows alone.
-- **Moving obstacles.** The field does not know that the cloud moves. The controller estimates, per term,
-  how fast it closes in on the robot in C-space, ``rho`` (rad/s, >= 0): the drop of ``phi`` at the measured
-  state from one step to the next that its own motion does not explain, smoothed; each row asks for
-  ``rho`` more, as a time-varying barrier does (``phi_t <= -rho``). Without it, an obstacle moving at
-  0.5 m/s pushes ``phi`` below ``gamma`` faster than the barrier lets the robot react. ``rho`` is
-  measured with the rows' own model of the robot's motion, ``phi`` changing at ``g^T u`` with ``g`` the
-  gradient's direction (unit length): the network's gradient near contact is often shorter (0.4-0.5 on
-  planar2's runs 55 and 93), so ``phi`` rises at ``|grad phi|`` of what a row asks, and a closing speed
-  measured with the raw gradient left that shortfall out -- every QP solved, ``phi`` sank below
-  ``gamma`` at ~0.04 rad/s into contact. Measured this way, the shortfall counts as closing, and where
-  the row binds its steady state asks ``(gamma - phi + closing) / |grad phi|`` along ``g``: the barrier
-  the field's own values obey. The margin also grows by ``rho * anticipation`` (default 0.1 s of
-  closing) while they close in, so a fast obstacle is met farther out. Both are asked at the states
-  within ``minima_ahead`` of now only, like the further minima below: ``rho`` extrapolates the closing
-  seen now, and rows asking states 0.2-0.5 s ahead to flee at it are rows the horizon QP often cannot
-  meet (planar2 at H = 50, runs 0-46: 115 fallbacks with the closing speed at every state, 30 within
-  0.2 s; docs/control.md).
-- **Nearby minima.** A cloud's term is itself a minimum over its points, and one row on it walks the arm
-  from one point into the next where it faces an obstacle's face or edge (control/barrier.py,
-  ``nearby_minima``). So each cloud also has rows for up to ``minima`` further minima, each the deciding
-  point of the cloud without the points within ``separation`` (m; default the median radius of the
-  robot's moving spheres) of those already taken, asked at the cloud's ``_tau_other`` truncation, with
-  the cloud's closing speed and a non-leading term's row (none of them decides eq. 4). Each such row
-  is one that point's own distance obeys, so they only remove motions that one of those points forbids.
-  They are asked at the states within ``minima_ahead`` (default 0.2 s) of now only: the cloud is the one
-  seen now, and at long horizons rows on its minima far ahead are rows the horizon QP cannot meet, so it
-  stalls and the one-step QP answers step after step (planar2's run 23 at H = 50: 91 such steps and 87
-  colliding ones with rows at all 50 states; none colliding with rows within 0.1, 0.15, 0.2 or 0.3 s; 83-88
-  again within 0.01-0.08 s: docs/control.md). H <= 20 at 100 Hz is unchanged by it.
-- **Never stricter than the paper's row.** Inside its margin a non-leading row would ask to leave the
-  margin within one step, more than the arm has where two terms sit together; there it gets the paper's
-  row (gain 1) instead (docs/control.md).
-- **Gradient direction.** The rows use the network gradient's direction (unit length), which it gets
-  right more often than its length (control/barrier.py).
-- **Proximal term** (``proximal``, default 0: off). The rows are linearised about the last plan, shifted;
-  a horizon QP free to answer far from it can flip between two plans step after step, each valid only
-  about the other (the Panda's run 29 at H = 50: ``u`` at one step about ``-u`` at the next, at the speed
-  limit, while a static table's term eroded into contact). ``proximal > 0`` adds
-  ``(proximal / 2) |u - u_prev|^2`` over the horizon (a trust region, as sequential QP uses), for H > 1
-  only (at H = 1 it would damp the one step taken instead). Measured values and why it is not yet the
-  default: docs/control.md.
+- a barrier per term of eq. 4 -- the self term and each cloud ``step`` is given -- and per cloud up to
+  ``minima`` further separated minima (control/barrier.py). The term leading eq. 4 at ``x_k`` gets the
+  paper's row; every other row only keeps ``x_{k+1}`` out of its margin, is asked with a truncation just
+  beyond where it could bind (``_tau_other``), and is never stricter than the paper's row;
+- the rows are linearised about the predicted states ``xbar_k`` (the last solution shifted, rolled
+  forward from the measured state; k = 0 is the measured state against the cloud just received); the
+  leading term's k = 0 row is hard, every other row has a slack (control/qp.py); H = 1 is the k = 0 rows;
+- per term a closing speed ``rho`` (rad/s), measured with the rows' own unit-direction model of the
+  motion, is added to every row, and the margin grows by ``rho * anticipation``; the closing speed and
+  the further minima are asked at the states within ``minima_ahead`` of now only;
+- the field is asked with the truncation ``max_distance`` (default ``gamma + 0.3`` rad): rows beyond it
+  are inactive;
+- the look-ahead (``lookahead``, control/lookahead.py) may replace the reference, never a row;
+- ``proximal``, ``slack_price``, ``max_iter``, ``stall_solver`` and ``voxel`` are opt-in variants
+  (docs/control.md, "Options measured and left off").
 
-The field's truncation (``max_distance``, default ``gamma + 0.3`` rad) answers far states at the
-truncation with zero gradient: their rows are inactive (``0 >= gamma - tau`` holds). ``phi`` is
-1-Lipschitz, so any truncation above ``gamma + dt |u_max|`` brings a row back before one step at the
-speed limit could cross the margin (0.063 rad for the Panda at 100 Hz); the default keeps 0.3 rad
-because the closing-speed estimate ``rho`` needs a few steps of answers below the truncation to build
-up. Measured on the same 20 Panda runs at H = 1: ``gamma + 0.125`` made the step 1.6x cheaper (5.7 vs
-9.1 ms) and turned 5 colliding runs into 7.
-
-``max_iter`` (default 4 000): the OSQP iterations a solve may take; a solve that stops there is a
-fallback (measured: docs/control.md, "Run 23 at H = 50").
-
-``slack_price`` (per rad/s, default None): the soft rows' slacks priced linearly instead of
-quadratically (control/qp.py); measured, opt-in (docs/control.md, "Run 23 at H = 50").
-
-``stall_solver`` (default None; ``"clarabel"``): where both OSQP solves of a QP stop at the iteration
-limit, the same QP is solved by an interior-point method before any fallback (control/qp.py), counted in
-``last_info.interior_point``; measured, opt-in (docs/control.md, "The stalls answered by an
-interior-point solver").
-
-``lookahead`` (s, default 2.0; None: off): every 0.1 s, candidate motions over that long are checked
-against the clouds moved as their centroids move, and where both the straight line to the goal and
-standing still would meet them the QP is asked to follow the safe candidate that reaches the goal first
-instead (control/lookahead.py: a choice between passing and waiting over the obstacle's whole passage,
-outside the QP; every row stays). The default because without it runs of both robots' tables collide
-where yielding to the obstacle leads into a corner, and with it none of the measured runs does, at
-1.0-1.4x the Panda's mean step and ~3x planar2's at H = 1, most of it in the tail (``make bench``;
-docs/control.md, "The look-ahead" and "The default"). Its motion
-estimate is per cloud, by the centroid: pass a moving obstacle as a cloud of its own (``points`` as a
-list), or a large static map in the same array hides its motion.
-
-``voxel`` (m, default None): the cloud is voxel-downsampled to that size before the query
-(scenes/voxel.py), a measured point per occupied voxel (docs/control.md).
-
-If OSQP does not return a solution (counted in ``last_info.fallbacks``), a controller with H > 1 solves
-the k = 0 rows alone, the H = 1 controller's QP (status ``one-step (...)``): long horizons stall where a
-predicted row cannot be met, and the one-step QP keeps every term's row for the step that is taken. If
-that fails too, or H = 1, the answer is the smallest velocity that satisfies the nearest term's k = 0 row
-within the velocity limits (``u = g s / |g|^2``, scaled into the box), or zero when there is none.
+What ``step`` returns, and what it does when the QP fails: ``SafeMPC``.
 """
 
 from __future__ import annotations
@@ -170,6 +89,32 @@ def _check_matrix(M, n: int, name: str) -> np.ndarray:
 
 
 class SafeMPC:
+    """The safe MPC on a ``DistanceField``: one ``step`` per control period ``dt``; ``reset`` before each episode.
+
+    ``step(q, reference, points)`` returns ``u (n,)`` rad/s (numpy) to apply for the next ``dt``, within
+    ``[-u_max, u_max]`` whatever happens in the solver. It is the first of these that succeeds, and
+    ``last_info.status`` names it:
+
+    1. the horizon QP solved with a finite answer (status OSQP's own): its ``u_0``, clipped into the
+       velocity box. Every predicted state is held to the joint limits; the deciding term's k = 0 barrier
+       row is hard, every other safety row soft (priced slack), so the horizon QP is feasible wherever the
+       one-step QP below is, and fails only by stalling where predicted rows conflict;
+    2. it failed (stalled or infeasible) and H > 1: the k = 0 rows alone, the H = 1 controller's QP, with
+       the same hard row (status ``one-step (...)``);
+    3. that failed too, or H = 1: the smallest velocity meeting the deciding term's k = 0 row,
+       ``g^T u >= gamma + rho (1 + anticipation) - phi``, scaled into the velocity box (so short of the row
+       where the row asks more than ``u_max`` allows), or zero where the row already holds or the term has
+       no gradient (status ``fallback (...)``). Joint limits are not enforced on this answer.
+
+    Answers 2 and 3 add one to ``last_info.fallbacks`` and drop the plan, so the next step starts afresh.
+    ``last_info`` (``MPCInfo``) also gives the QP and field times, the safety rows at their bound, ``phi`` at
+    the measured state with its deciding point and cloud, and that term's closing speed. The solver never
+    raises; bad input does (typed errors of ``cssdf.errors``). What the rows guarantee is the learned
+    field's barrier, linearised, not the exact geometry's. ``reset`` sets the QPs up afresh, so an
+    episode's answers depend on its own inputs only (on one machine). Rules and measurements:
+    docs/control.md.
+    """
+
     def __init__(self, field, horizon: int = 10, dt: float = 0.01, gamma: float = GAMMA, Q=None, R=None, u_max=None,
                  max_distance: float | None = None, voxel: float | None = None, minima: int = MINIMA,
                  separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD, proximal: float = PROXIMAL,
@@ -234,9 +179,9 @@ class SafeMPC:
     def reset(self) -> None:
         """Forget the episode: the last solution, the closing speeds, the counts, and OSQP's own state. The
         QPs are set up afresh (15-45 ms each for the Panda at H = 10-100) because OSQP carries its last
-        iterates and adapted step size into the next solve: planar2's run 23 at H = 50 (minima within 0.2
-        s) replayed alone and after 23 other runs had 0 and 83 colliding steps, and zeroing the iterates
-        and step size in place still left answers 1e-12 apart, which such a run amplifies. After ``reset``
+        iterates and adapted step size into the next solve, which made a run's answer depend on the runs
+        before it; zeroing the iterates and step size in place still left answers 1e-12 apart, which a
+        run at a bifurcation amplifies (docs/control.md, "reset forgets everything"). After ``reset``
         the answers depend on the episode's own inputs only, on one machine (tests/control/test_mpc.py)."""
         self._u_prev: np.ndarray | None = None  # (H, n), the last solution
         self._closing.reset(0)
@@ -302,10 +247,10 @@ class SafeMPC:
         # rows: the terms, then each cloud's further minima with their cloud's closing speed
         phi, far = np.concatenate([terms.phi, extra.phi]), np.concatenate([terms.far, extra.far])
         g = unit_directions(np.concatenate([terms.grad, extra.grad]))
-        # rho measured with the rows' own model, their unit directions (module doc, Moving obstacles)
+        # rho measured with the rows' own model, their unit directions (docs/control.md, the closing speed)
         rho = self._closing.update(q, terms.phi[:, 0], g[:T, 0], terms.far[:, 0])
         owner = np.concatenate([np.arange(T), extra.term])
-        # the closing speed at x_0 .. x_{K-1} only, as the further minima (module doc, Moving obstacles)
+        # the closing speed at x_0 .. x_{K-1} only, as the further minima (docs/control.md, minima_ahead)
         rho_t = rho[owner][:, None] * self._ahead[None, :]  # (rows, H)
         margin = self.gamma + rho_t * self.anticipation - phi  # (rows, H)
         # the term deciding phi at x_k: the paper's barrier, g^T u_k >= margin + rho (phi may approach gamma at

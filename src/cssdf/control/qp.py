@@ -16,7 +16,7 @@ at its iteration limit where a soft row could not be met: the fixed slack is an 
 not know.) ``slack_price`` (per rad/s; default None: the quadratic price alone) prices the slacks
 linearly instead, an exact penalty (a row that can be met is met exactly while its multiplier stays
 below the price), with a small curvature ``LINEAR_SLACK_CURVATURE``: measured, not the default
-(docs/control.md, "Run 23 at H = 50"). ``proximal`` (default 0) adds ``(proximal / 2) |u - warm|^2`` to the cost: the controller's
+(docs/control.md, "Options measured and left off"). ``proximal`` (default 0) adds ``(proximal / 2) |u - warm|^2`` to the cost: the controller's
 last plan, shifted, where its rows were linearised (control/mpc.py).
 
 ``stall_solver="clarabel"`` (default None: off): where both OSQP solves stop short, the same QP is handed
@@ -24,7 +24,7 @@ to Clarabel, an interior-point solver (``interior_point_solve``), which does not
 horizon QP whose soft rows cannot all be met has multipliers of ~``SLACK_WEIGHT`` and ADMM converges
 slowly there, while an interior-point method's iteration count hardly depends on them. Measured, opt-in
 (the ``ipm`` extra): the exact horizon optimum cornered planar2 runs that the stalls' one-step answers
-kept free (docs/control.md, "The stalls answered by an interior-point solver").
+kept free (docs/control.md, "Options measured and left off").
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ import scipy.sparse as sp
 
 SLACK_WEIGHT = 1e4  # per (rad/s)^2 of violated prediction row: far above the tracking cost
 LINEAR_SLACK_CURVATURE = 1e-2  # with a linear slack_price: keeps the slacks' block strictly convex
-MAX_ITER = 4000  # OSQP iterations a solve may take (SafeMPC max_iter; docs/control.md, "Run 23 at H = 50")
+MAX_ITER = 4000  # OSQP iterations a solve may take (SafeMPC max_iter; docs/control.md, "Options measured and left off")
 SCALING = 10  # OSQP's equilibration passes for the first solve (OSQP's default); the rescue solve has none
 STALL_SOLVERS = ("clarabel",)  # SafeMPC stall_solver: what answers a QP where OSQP stopped short
 

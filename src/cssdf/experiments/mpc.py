@@ -10,10 +10,7 @@ Runs (seeded, ``make_runs``):
   3 mm noise, up to 30 % of points missing per frame, so the count changes every frame), refreshed every
   step (100 Hz); the cloud counts the space the returns hide as occupied within 10 cm of them (``fill_shadow``, on
   a 2 cm grid; the space the seen faces hide). A camera behind the robot sees the
-  faces the arm meets first; from the front (1.5, 0, 1.2) the arm met the unseen back faces in 26 of 100
-  runs at H = 1 with an earlier controller (filling 15 cm behind every seen point at 1 cm did not cure
-  it and made the cloud 15 times larger); with the shipped one, the first 20 runs at H = 1 seen from
-  the front had no collision with the fill or without it (docs/control.md, Occlusion). The controller gets the static scene's
+  faces the arm meets first; what the fill covers and what it does not: docs/control.md, Occlusion. The controller gets the static scene's
   cloud (the cell's map) and the camera's points as two clouds (``Setting.separate``), so the table and
   the box each have a barrier (control/barrier.py).
 Timing: the nominal motion (the same MPC with no moving obstacle) is simulated first; the obstacle is

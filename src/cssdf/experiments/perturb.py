@@ -1,5 +1,5 @@
 """Is a run's outcome robust, or a knife edge? A diagnostic for the MPC experiment's tables
-(docs/control.md, "Knife-edge runs"): replay one run with its start moved by ``eps`` rad in ``count``
+(docs/control.md, "Experiments"): replay one run with its start moved by ``eps`` rad in ``count``
 random directions and count the replays that collide.
 
 A run at a bifurcation goes one way or the other on differences of the last bits of the field's

@@ -2,8 +2,7 @@
 
 Why: a depth camera sees the near side of what moves in the cell. Behind every return the space is
 unknown, and a controller that treats it as free meets faces it was never shown (docs/control.md,
-"Occlusion": the Panda's run 8, the arm closing on the box's hidden face while the seen faces read
-0.07 rad). Treating the unknown as occupied near what was seen -- within a distance the user can bound,
+"Occlusion"). Treating the unknown as occupied near what was seen -- within a distance the user can bound,
 how far any hidden part of what may enter the cell lies from its seen part (for a box with a side face
 in view, its smaller side) -- turns that into a case the controller handles like any other cloud.
 
@@ -13,11 +12,10 @@ that radius across its ray, so the returns of a surface sampled finer than ``ste
 what is behind it) and **within ``depth``** (Euclidean) of a return. Seen space is never filled: a
 centre with no return in front of it is free (the camera saw through it), whatever its distance.
 
-Why Euclidean and not along the ray: a fill along each return's ray to ``depth`` (what this did before)
-covers a slab of thickness ``depth`` only where the rays meet it head on; a camera above and behind the
-robot looks down on a box near it at ~80 degrees to its near face, and 10 cm along those rays is ~2 cm
-into a 10 cm box. The Panda's run 20 (H = 100) grazed that box's far face, 7.6 cm from every filled
-point, while its term read 0.05-0.08 rad (docs/control.md, "Occlusion").
+Why Euclidean and not along the ray: a fill along each return's ray to ``depth`` covers a slab of
+thickness ``depth`` only where the rays meet it head on; a camera above and behind the robot looks down
+on a box near it at ~80 degrees to its near face, and 10 cm along those rays is ~2 cm into a 10 cm box,
+leaving its far half empty (docs/control.md, "Occlusion").
 
 Guarantee: every point that is hidden and lies within ``depth - step sqrt(3) / 2`` of a return, and whose
 cube's centre is hidden too, is within ``step sqrt(3) / 2`` of a filled point (its cube's centre).
