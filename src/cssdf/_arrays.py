@@ -2,11 +2,18 @@
 
 Public functions accept numpy or torch and answer in the caller's type: numpy in -> numpy out, torch in
 -> torch out. Floats stay float64 when given as float64; everything else becomes float32.
+
+One rule for values on every entry: an array must hold finite real numbers within float32's range
+(``|x| <= FLOAT32_MAX``), since the field and its kernels compute in float32; NaN, inf and a finite
+float64 value that float32 would turn into inf are a ``NonFiniteInputError`` naming the argument.
+Tensors on the ``meta`` device (no data) and tensors that require grad are read as data only
+(detached), never through autograd.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -14,6 +21,8 @@ import numpy as np
 import torch
 
 from .errors import DofMismatchError, InvalidInputError, NonFiniteInputError, PointDimensionError, ShapeError
+
+FLOAT32_MAX = float(np.finfo(np.float32).max)  # ~3.4e38: beyond it a float32 cast gives inf
 
 
 @dataclass(frozen=True)
@@ -59,6 +68,9 @@ def as_tensor(x: Any, name: str) -> tuple[torch.Tensor, bool]:
     if isinstance(x, torch.Tensor):
         if x.dtype.is_complex or x.dtype == torch.bool:
             raise InvalidInputError(f"{name} must be an array of real numbers, got dtype {x.dtype}")
+        if x.device.type == "meta":
+            raise InvalidInputError(f"{name} is a tensor on the meta device (no data): give it on the field's device (cpu)")
+        x = x.detach()  # read as data: the field's answers carry their own gradient
         t = x if x.dtype in (torch.float32, torch.float64) else x.to(torch.float32)
         return t, False
     try:
@@ -72,10 +84,22 @@ def as_tensor(x: Any, name: str) -> tuple[torch.Tensor, bool]:
 
 
 def check_finite(t: torch.Tensor, name: str) -> None:
+    """NaN, inf, or (float64) a value float32 would turn into inf: ``NonFiniteInputError`` naming ``name``."""
     # numpy on the CPU: a small query's check costs ~2 us there, ~14 us through torch's dispatcher
     ok = np.isfinite(t.detach().numpy()).all() if t.device.type == "cpu" else torch.isfinite(t).all()
     if not bool(ok):
         raise NonFiniteInputError(f"{name} contains NaN or inf")
+    if t.dtype == torch.float64 and t.numel():
+        check_float32_range(t.detach().cpu().numpy(), name)
+
+
+def check_float32_range(a: np.ndarray, name: str) -> None:
+    """Finite ``a`` (float64) whose largest magnitude overflows float32: ``NonFiniteInputError``."""
+    if a.size and a.dtype == np.float64:
+        big = float(np.abs(a).max())
+        if big > FLOAT32_MAX:
+            raise NonFiniteInputError(f"{name} holds {big:.3g}, beyond float32's range (|x| <= {FLOAT32_MAX:.3g}) in which "
+                                      "cssdf computes: it would become inf")
 
 
 def as_configurations(q: Any, dof: int, name: str = "q") -> tuple[torch.Tensor, ArrayKind]:
@@ -110,6 +134,13 @@ def contiguous_f32(t: Any) -> np.ndarray:
 def joint_vector(x: Any, dof: int, name: str) -> np.ndarray:
     """One configuration ``(dof,)`` as float64 numpy (a planner's start, a controller's state), or the
     typed error: not numbers, the wrong shape or number of joints, NaN or inf."""
+    if isinstance(x, torch.Tensor) and x.device.type == "meta":
+        raise InvalidInputError(f"{name} is a tensor on the meta device (no data)")
+    if isinstance(x, (str, bytes)) or (isinstance(x, np.ndarray) and not (np.issubdtype(x.dtype, np.integer) or np.issubdtype(x.dtype, np.floating))):
+        raise InvalidInputError(f"{name} must be an array of {dof} joint values (real numbers), got {type(x).__name__}"
+                                + (f" of dtype {x.dtype}" if isinstance(x, np.ndarray) else ""))
+    if isinstance(x, torch.Tensor) and (x.dtype.is_complex or x.dtype == torch.bool):
+        raise InvalidInputError(f"{name} must be an array of {dof} joint values (real numbers), got dtype {x.dtype}")
     try:
         a = np.asarray(x.detach().cpu().numpy() if isinstance(x, torch.Tensor) else x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -120,16 +151,17 @@ def joint_vector(x: Any, dof: int, name: str) -> np.ndarray:
         raise DofMismatchError(f"{name} has {a.shape[0]} joint values, the robot has {dof}")
     if not np.all(np.isfinite(a)):
         raise NonFiniteInputError(f"{name} holds NaN or inf: {a}")
+    check_float32_range(a, name)
     return a
 
 
 def check_number(name: str, v: Any, strict: bool, unit: str) -> None:
     """``v`` a finite real number, ``> 0`` (``strict``) or ``>= 0``, else InvalidInputError."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (v <= 0 if strict else v < 0):
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) or (v <= 0 if strict else v < 0):
         raise InvalidInputError(f"{name} must be a finite number {'>' if strict else '>='} 0 ({unit}), got {v!r}")
 
 
 def check_count(name: str, v: Any, least: int) -> None:
     """``v`` an int (not a bool) ``>= least``, else InvalidInputError."""
-    if isinstance(v, bool) or not isinstance(v, int) or v < least:
+    if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < least:
         raise InvalidInputError(f"{name} must be an int >= {least}, got {v!r}")

@@ -3,8 +3,26 @@
 from __future__ import annotations
 
 import argparse
+import math
 import shlex
 import sys
+
+from .errors import InvalidInputError
+
+
+def parse_locks(items: list[str]) -> dict[str, float]:
+    """``--lock JOINT=VALUE`` flags as ``{joint: value}``, or the typed error naming the bad one."""
+    out = {}
+    for kv in items:
+        k, eq, v = kv.partition("=")
+        try:
+            value = float(v)
+        except ValueError:
+            value = float("nan")
+        if not eq or not k or not math.isfinite(value):
+            raise InvalidInputError(f"--lock {kv!r}: give JOINT=VALUE with a finite number, e.g. --lock panda_finger_joint1=0.02")
+        out[k] = value
+    return out
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -12,10 +30,7 @@ def _build(args: argparse.Namespace) -> int:
     from .build.pipeline import build
 
     base = BuildConfig.from_yaml(args.config).to_dict() if args.config else {}
-    lock = {}
-    for kv in args.lock:
-        k, _, v = kv.partition("=")
-        lock[k] = float(v)
+    lock = parse_locks(args.lock)
     over = {k: v for k, v in (("srdf", args.srdf), ("spheres", args.spheres), ("name", args.name), ("budget_hours", args.budget_hours),
                               ("workers", args.workers), ("ray", args.ray), ("seed", args.seed), ("device", args.device),
                               ("width", args.width), ("depth", args.depth)) if v is not None}

@@ -13,16 +13,9 @@ def _robot_of(data: str, name: str | None):
 
     if name:
         return load_robot(name)
-    from pathlib import Path
+    from .data.dataset import read_manifest
 
-    from .data.generate import MANIFEST
-
-    path = Path(data) / MANIFEST
-    if not path.exists():
-        from .errors import MissingFileError
-
-        raise MissingFileError(f"no dataset in {data}: {MANIFEST} not found")
-    return load_robot(json.loads(path.read_text())["robot"])
+    return load_robot(read_manifest(data)["robot"])
 
 
 def _train(args: argparse.Namespace) -> int:

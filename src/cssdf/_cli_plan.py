@@ -78,7 +78,10 @@ def _plan(args: argparse.Namespace) -> int:
     from .planning.figures import planar_figure, swept_spheres_figure
     from .planning.plan import plan
 
-    field = load_field(args.model or args.robot)
+    field = load_field(args.model or args.robot or "panda")
+    if args.model and args.robot and field.robot.name != args.robot:
+        raise InvalidInputError(f"--robot {args.robot} and --model {args.model} disagree: the model is for robot '{field.robot.name}' "
+                                "(give one of them)")
     scene, pts, start, goal = _obstacles(args, field)
     start = _vector(args.start, "start") if args.start else start
     goal = _vector(args.goal, "goal") if args.goal else goal
@@ -101,7 +104,7 @@ def add_plan_command(sub) -> None:
     from .planning.plan import methods
 
     p = sub.add_parser("plan", help="plan a verified trajectory on the field (planar2 or panda)")
-    p.add_argument("--robot", default="panda")
+    p.add_argument("--robot", help="planar2 or panda (default panda; with --model, it must be the model's robot)")
     p.add_argument("--model", help="a shipped name or checkpoint path (default: the robot's shipped field)")
     p.add_argument("--scene", help="a MoveIt planning-scene YAML (obstacles in the base frame)")
     p.add_argument("--benchmark", help="a shipped MotionBenchMaker scene, e.g. bookshelf_small")

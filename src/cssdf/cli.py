@@ -7,6 +7,8 @@ import sys
 import time
 from pathlib import Path
 
+from ._cli_build import parse_locks
+from ._io import writable_path
 from .errors import CssdfError
 
 
@@ -28,9 +30,7 @@ def _spherize(args: argparse.Namespace) -> int:
     from .robots.registry import registered_urdf
 
     urdf, locked = registered_urdf(args.urdf)  # a registered name stands for its URDF and locked joints
-    for kv in args.lock:
-        k, _, v = kv.partition("=")
-        locked[k] = float(v)
+    locked.update(parse_locks(args.lock))
     um = load_urdf_model(urdf, locked=locked)
     t0 = time.perf_counter()
     res = fit_link_spheres(um, cfg, progress=args.verbose)
@@ -156,9 +156,16 @@ def _kept(args: argparse.Namespace) -> str:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        for flag in ("out", "png"):  # an output nobody can write is said before any work is done
+            if getattr(args, flag, None):
+                writable_path(args.out if flag == "out" else args.png, f"--{flag}")
         return args.func(args)
     except CssdfError as exc:
         print(f"cssdf: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the file system refused a read or write the checks above could not foresee
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"cssdf: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"\ncssdf {args.command}: interrupted; {_kept(args)}", file=sys.stderr)

@@ -48,6 +48,14 @@ class FileFormatError(CssdfError, ValueError):
     """A file exists but cannot be parsed or lacks a required field."""
 
 
+class UnwritablePathError(CssdfError, OSError):
+    """An output path that cannot be written (its parent is a file, or a folder without permission)."""
+
+
+class BudgetWarning(UserWarning):
+    """A build's time budget is too small for the data it needs (said as soon as it is known)."""
+
+
 class RobotModelError(CssdfError, ValueError):
     """A robot description that cssdf cannot model (unsupported joint, unknown link, ...)."""
 

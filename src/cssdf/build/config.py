@@ -8,11 +8,15 @@ on a separate folder of new points.
 
 from __future__ import annotations
 
+import math
+import numbers
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from .._arrays import check_count
 from .._config import check_keys
+from .._io import read_yaml_mapping
 from ..errors import InvalidInputError
 
 DATA_SHARE = 0.35  # of the budget: labelling the training, validation and test folders
@@ -47,14 +51,25 @@ class BuildConfig:
     estimate_samples: int = 5_000  # validation samples on which the blend / escape are chosen
 
     def __post_init__(self) -> None:
-        if not isinstance(self.budget_hours, (int, float)) or not self.budget_hours > 0:
+        for name in ("robot", "out"):
+            v = getattr(self, name)
+            if not isinstance(v, (str, os.PathLike)) or not str(v):
+                raise InvalidInputError(f"BuildConfig.{name} must be a non-empty path or name, got {v!r}")
+        for name in ("srdf", "spheres", "name", "ray"):
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, (str, os.PathLike)) or not str(v)):
+                raise InvalidInputError(f"BuildConfig.{name} must be None or a non-empty string, got {v!r}")
+        if not isinstance(self.lock, dict) or not all(isinstance(k, str) and isinstance(v, numbers.Real) and not isinstance(v, bool)
+                                                      and math.isfinite(v) for k, v in self.lock.items()):
+            raise InvalidInputError(f"BuildConfig.lock must map joint names to finite numbers, got {self.lock!r}")
+        if isinstance(self.budget_hours, bool) or not isinstance(self.budget_hours, numbers.Real) or not 0 < self.budget_hours < math.inf:
             raise InvalidInputError(f"budget_hours must be a positive number, got {self.budget_hours!r}")
-        if self.workers < 0:
-            raise InvalidInputError(f"workers must be >= 0, got {self.workers}")
-        if self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:"):
-            raise InvalidInputError(f"device must be 'cpu' or 'cuda[:N]', got '{self.device}'")
-        if min(self.width, self.depth, self.batch_size, self.sphere_budget, self.estimate_samples) < 1:
-            raise InvalidInputError("width, depth, batch_size, sphere_budget and estimate_samples must be positive")
+        for name in ("workers", "seed"):
+            check_count(name, getattr(self, name), 0)
+        if not isinstance(self.device, str) or (self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:")):
+            raise InvalidInputError(f"device must be 'cpu' or 'cuda[:N]', got {self.device!r}")
+        for name in ("width", "depth", "batch_size", "sphere_budget", "estimate_samples"):
+            check_count(name, getattr(self, name), 1)
 
     @property
     def robot_name(self) -> str:
@@ -66,14 +81,14 @@ class BuildConfig:
 
     @classmethod
     def from_dict(cls, doc: dict) -> "BuildConfig":
+        if not isinstance(doc, dict):
+            raise InvalidInputError(f"BuildConfig.from_dict takes a dict, got {type(doc).__name__}")
         check_keys(cls, doc)
         return cls(**doc)
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> "BuildConfig":
-        import yaml
-
-        return cls.from_dict(yaml.safe_load(Path(path).read_text()) or {})
+        return cls.from_dict(read_yaml_mapping(path, "build config"))
 
     def to_dict(self) -> dict:
         return asdict(self)

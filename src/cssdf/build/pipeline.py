@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from .._io import file_sha256
+from .._io import file_sha256, writable_path
 from ..errors import InvalidInputError
 from .config import BuildConfig
 from .record import STAGES, BuildRecord
@@ -37,6 +37,14 @@ def build(cfg: BuildConfig, progress: bool = True, command: str = "", redo: str 
     """Runs (or resumes) the build into ``cfg.out``. ``redo``: a stage name; it and every later stage
     run again (their outputs are overwritten; data folders are resumed, not regenerated)."""
     import numba
+    import torch
+
+    if not isinstance(cfg, BuildConfig):
+        raise InvalidInputError(f"build takes a BuildConfig (BuildConfig(robot=..., out=...) or BuildConfig.from_yaml), got {type(cfg).__name__}")
+    if cfg.device.startswith("cuda") and not torch.cuda.is_available():  # said before any stage spends time
+        raise InvalidInputError(f"device '{cfg.device}': torch sees no CUDA device on this machine (torch.cuda.is_available() is False); "
+                                "use device 'cpu'")
+    writable_path(cfg.out, "build folder")
     import torch
 
     from .finish import ship_stage

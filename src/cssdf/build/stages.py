@@ -10,6 +10,7 @@ from __future__ import annotations
 import shlex
 import shutil
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +18,7 @@ import numpy as np
 import torch
 
 from ..data.generate import GenerateConfig, generate
-from ..errors import RobotModelError
+from ..errors import BudgetWarning, RobotModelError
 from .config import (DATA_SHARE, HELD_OUT_MAX, HELD_OUT_SHARE, LIMITS_SHARE, MIN_HELD_OUT, MIN_TRAIN, PHASES, SHIP_SHARE,
                      BuildConfig)
 
@@ -199,6 +200,11 @@ def data_stage(cfg: BuildConfig, robot, out: Path, rec: dict, progress: bool, sa
         rate = doc.get("last_run", {}).get("samples_per_s") or PILOT_SAMPLES / (time.perf_counter() - t0)
         outputs["plan"] = plan_held_out(cfg, robot, rate)
         save()
+        if outputs["plan"]["minimal"]:  # said now, not after the build has run over its budget
+            need = 2 * MIN_HELD_OUT * len(outputs["plan"]["folders"]) + MIN_TRAIN
+            warnings.warn(f"the budget ({cfg.budget_hours:g} h) is too small for the data this robot needs at the measured "
+                          f"{rate:.0f} samples/s: the folders are raised to their minimum sizes, about {need / rate / 60:.1f} min of "
+                          "labelling, and the build will run over its budget", BudgetWarning, stacklevel=2)
     plan, done = outputs["plan"], outputs.setdefault("folders", {})
     if "val" not in done:
         done["val"] = _make_folder(cfg, robot, out, "val", plan["folders"]["val"], rec, progress)

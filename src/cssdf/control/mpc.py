@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._arrays import as_points, check_count, check_number, joint_vector
+from .._arrays import as_points, check_count, check_float32_range, check_number, joint_vector
 from ..errors import InvalidInputError, MissingDependencyError, NonFiniteInputError, ShapeError
 from ..planning.limits import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
@@ -78,14 +78,43 @@ def _solved(res) -> bool:
 
 
 def _check_matrix(M, n: int, name: str) -> np.ndarray:
+    """A cost weight: a finite symmetric positive semi-definite ``(n, n)`` matrix, or its ``(n,)`` diagonal
+    (the QP is convex only then: a negative weight would reward moving away, or break OSQP's factorisation)."""
     if M is None:
         return None
-    a = np.asarray(M, dtype=np.float64)
+    try:
+        a = np.asarray(M.detach().cpu().numpy() if hasattr(M, "detach") else M, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a ({n}, {n}) matrix or ({n},) diagonal of real numbers, got {type(M).__name__}") from exc
     if a.ndim == 1:
         a = np.diag(a)
-    if a.shape != (n, n) or not np.all(np.isfinite(a)):
+    if a.shape != (n, n):
         raise ShapeError(f"{name} must be a finite ({n}, {n}) matrix or ({n},) diagonal, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise NonFiniteInputError(f"{name} holds NaN or inf")
+    if not np.allclose(a, a.T, rtol=1e-9, atol=1e-12):
+        raise InvalidInputError(f"{name} must be symmetric")
+    low = float(np.linalg.eigvalsh(a).min())
+    if low < -1e-9 * max(1.0, float(np.abs(a).max())):
+        raise InvalidInputError(f"{name} must be positive semi-definite (a cost weight), its smallest eigenvalue is {low:.3g}")
     return a
+
+
+def _check_u_max(u_max, default: np.ndarray, n: int) -> np.ndarray:
+    """``u_max``: None (the URDF's velocity limits), one number for every joint, or ``(n,)``; finite, > 0."""
+    if u_max is None:
+        return default
+    if isinstance(u_max, (str, bytes, bool)):
+        raise InvalidInputError(f"u_max must be a number or ({n},) array of joint speeds > 0 (rad/s), got {u_max!r}")
+    try:
+        a = np.asarray(u_max.detach().cpu().numpy() if hasattr(u_max, "detach") else u_max, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"u_max must be a number or ({n},) array of joint speeds > 0 (rad/s), got {u_max!r}") from exc
+    if a.shape not in ((), (n,)):
+        raise ShapeError(f"u_max must be one number or shape ({n},) (the robot's {n} joints), got shape {a.shape}")
+    if not np.all(np.isfinite(a)) or np.any(a <= 0):
+        raise InvalidInputError(f"u_max must be positive and finite (rad/s), got {u_max!r}")
+    return np.broadcast_to(a, (n,)).copy()
 
 
 class SafeMPC:
@@ -126,18 +155,25 @@ class SafeMPC:
             raise InvalidInputError(f"field must be a cssdf DistanceField, got {type(field).__name__}")
         check_count("horizon", horizon, 1)
         check_number("dt", dt, True, "s")
-        check_number("gamma", gamma, False, "rad")
+        check_number("gamma", gamma, True, "rad")  # the paper's gamma > 0: at 0 the barrier lets phi reach the boundary
         robot = field.robot
         n = robot.dof
         lim = motion_limits(robot)
         self.field, self.robot, self.n, self.H, self.dt, self.gamma = field, robot, n, horizon, float(dt), float(gamma)
         self.Q = _check_matrix(Q, n, "Q") if Q is not None else np.eye(n)
         self.R = _check_matrix(R, n, "R") if R is not None else 1e-3 * np.eye(n)
-        um = lim.velocity if u_max is None else np.broadcast_to(np.asarray(u_max, np.float64), (n,)).copy()
-        if not np.all(np.isfinite(um)) or np.any(um <= 0):
-            raise InvalidInputError(f"u_max must be positive and finite, got {u_max!r}")
-        self.u_max = um
-        self.max_distance = float(max_distance) if max_distance is not None else self.gamma + TRUNCATION_ABOVE
+        self.u_max = _check_u_max(u_max, lim.velocity, n)
+        # a row must come back before a step at the speed limit can cross the margin: phi is 1-Lipschitz, so
+        # the truncation must exceed gamma + dt |u_max| (docs/control.md, "Truncation")
+        reach = self.gamma + self.dt * float(np.linalg.norm(self.u_max))
+        if max_distance is None:
+            self.max_distance = self.gamma + max(TRUNCATION_ABOVE, 2 * (reach - self.gamma))
+        else:
+            check_number("max_distance", max_distance, True, "rad")
+            if not max_distance > reach:
+                raise InvalidInputError(f"max_distance must exceed gamma + dt |u_max| = {reach:.4f} rad (a closer truncation lets a step "
+                                        f"at the speed limit cross the margin unseen), got {max_distance!r}")
+            self.max_distance = float(max_distance)
         self.voxel = None if voxel is None else voxel_size(voxel)
         check_count("minima", minima, 0)
         if separation is None:  # points closer than a sphere's radius give nearly the same row
@@ -193,7 +229,13 @@ class SafeMPC:
 
     # ---------------------------------------------------------------- input
     def _reference(self, reference) -> np.ndarray:
-        r = np.asarray(reference.detach().cpu().numpy() if hasattr(reference, "detach") else reference, dtype=np.float64)
+        if isinstance(reference, (str, bytes)) or reference is None:
+            raise InvalidInputError(f"reference must be ({self.H}, {self.n}) joint values or one goal ({self.n},), got {reference!r}")
+        try:
+            r = np.asarray(reference.detach().cpu().numpy() if hasattr(reference, "detach") else reference, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"reference must be ({self.H}, {self.n}) joint values or one goal ({self.n},), "
+                                    f"got {type(reference).__name__}") from exc
         if r.shape == (self.n,):
             r = np.tile(r, (self.H, 1))
         if r.shape != (self.H, self.n):
@@ -211,9 +253,20 @@ class SafeMPC:
     def _points(self, points) -> np.ndarray | None:
         if points is None:
             return None
-        p = np.asarray(points.detach().cpu().numpy() if hasattr(points, "detach") else points, dtype=np.float32)
-        if p.ndim != 2 or p.shape[-1] != self.robot.workspace_dim:
-            as_points(p, self.robot.workspace_dim)  # raises the typed error
+        dim = self.robot.workspace_dim
+        if isinstance(points, (str, bytes, dict)):
+            raise InvalidInputError(f"points must be an (N, {dim}) cloud, a list of such clouds, or None, got {type(points).__name__}")
+        try:
+            p64 = np.asarray(points.detach().cpu().numpy() if hasattr(points, "detach") else points)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"points must be an (N, {dim}) cloud of real numbers, got {type(points).__name__}") from exc
+        if not (np.issubdtype(p64.dtype, np.floating) or np.issubdtype(p64.dtype, np.integer)):
+            raise InvalidInputError(f"points must be an (N, {dim}) cloud of real numbers, got dtype {p64.dtype}")
+        if p64.ndim != 2 or p64.shape[-1] != dim:
+            as_points(p64, dim)  # raises the typed error
+        if p64.dtype == np.float64:  # one rule for finite values (NaN / inf rows are a camera's invalid returns: dropped)
+            check_float32_range(np.where(np.isfinite(p64), p64, 0.0), "points")
+        p = p64.astype(np.float32, copy=False)
         if not np.isfinite(p).all():  # a depth camera's invalid returns: dropped, not an error
             p = p[np.isfinite(p).all(axis=1)]  # (the row-wise test alone costs ~0.4 ms on 8 257 points: only when needed)
         if self.voxel is not None and len(p):

@@ -19,6 +19,25 @@ def dataset_folders(data: str | os.PathLike | Sequence[str | os.PathLike]) -> li
     return [Path(data)] if isinstance(data, (str, os.PathLike)) else [Path(f) for f in data]
 
 
+def read_manifest(folder: str | os.PathLike) -> dict:
+    """A generated folder's manifest, checked to name its robot and list its shards (``{name: {"count",
+    "sha256"}}``): a missing file is a :class:`MissingFileError`, anything else malformed a
+    :class:`FileFormatError` naming the folder and the key."""
+    path = Path(folder) / MANIFEST
+    if not path.is_file():
+        raise MissingFileError(f"no dataset in {folder}: {MANIFEST} not found")
+    doc = read_json(path, "dataset manifest ")
+    if not isinstance(doc, dict):
+        raise FileFormatError(f"dataset manifest {path} must be a JSON object, got {type(doc).__name__}")
+    if not isinstance(doc.get("robot"), str):
+        raise FileFormatError(f"dataset manifest {path} lacks its robot's name ('robot'): not a folder cssdf generate wrote")
+    shards = doc.get("shards")
+    if not isinstance(shards, dict) or not all(isinstance(r, dict) and {"count", "sha256"} <= set(r) for r in shards.values()):
+        raise FileFormatError(f"dataset manifest {path} lacks its shard list ('shards': name -> count, sha256): "
+                              "not a folder cssdf generate wrote")
+    return doc
+
+
 class ShardDataset(torch.utils.data.Dataset):
     """Items ``(x (dof + dim,), d (), label (), grad (dof,))`` as float32 tensors, from one generated
     folder or several (concatenated in the order given; all for the same robot and sphere set).
@@ -30,10 +49,7 @@ class ShardDataset(torch.utils.data.Dataset):
             raise MissingFileError("no dataset folder given")
         self.manifests, shards = [], []
         for f in folders:
-            path = f / MANIFEST
-            if not path.exists():
-                raise MissingFileError(f"no dataset in {f}: {MANIFEST} not found")
-            doc = read_json(path)
+            doc = read_manifest(f)
             first = self.manifests[0] if self.manifests else doc
             if (doc.get("robot"), doc.get("spheres_sha256")) != (first.get("robot"), first.get("spheres_sha256")):
                 raise FileFormatError(f"dataset {f} is for robot '{doc.get('robot')}' (spheres {str(doc.get('spheres_sha256'))[:12]}), "

@@ -12,6 +12,11 @@ Exact rules shared by every query (field/rules/, docs/query.md):
   sphere is near p, <= UB < 0 when one holds it);
 - ``d_s_hat`` itself is clamped into the certified interval of the self term (rules/self_bounds.py).
 The bounds make the sign of every answer the sphere model's own (docs/query.md, "Certified signs").
+- a configuration more than ``cap`` outside its limits (``|q - clip(q)| > cap``, computed in float64) is
+  answered by its self term alone, ``-|q - clip(q)|`` with index ``SELF`` (``pointwise``: that value
+  for every point): no C-space distance below ``-cap`` is modelled, so the points' terms are not asked
+  that far out, and the answer stays finite for every finite q on every engine. With
+  ``self_term=False`` such a row is asked at ``clip(q) + cap (q - clip(q)) / |q - clip(q)|``.
 
 Live settings (read at every query): ``engine``, ``margin``, ``blend``, ``escape``, ``fixed_links``, and
 ``model``: assigning a new model rebuilds the engines; in-place changes to its parameters or buffers
@@ -22,6 +27,7 @@ Live settings (read at every query): ``engine``, ``margin``, ``blend``, ``escape
 
 from __future__ import annotations
 
+import math
 import numbers
 import time
 from typing import Any
@@ -36,7 +42,7 @@ from ..net.model import CSSDFNet
 from .engines.torch_engine import TorchQuery
 from .network import FastNet
 from .minima import separated_minima
-from .result import Candidates, FieldQuery, Minima, QueryStats
+from .result import SELF, Candidates, FieldQuery, Minima, QueryStats
 from .rules.culling import CullingBounds
 from .rules.escape import Escape, EscapeSolver
 from .rules.first_order import Blend
@@ -228,7 +234,12 @@ class DistanceField:
         return self._device
 
     def to(self, device: str | torch.device) -> "DistanceField":
-        device = torch.device(device)
+        try:
+            device = torch.device(device)
+        except (RuntimeError, TypeError) as exc:
+            raise InvalidInputError(f"device must be a torch device or its name ('cpu', 'cuda'), got {device!r}") from exc
+        if device.type == "meta":
+            raise InvalidInputError("the field cannot move to the meta device (it holds no data to answer with)")
         if device.type != "cpu" and self._engine == "compiled":
             raise InvalidInputError(f"the compiled engine runs on the CPU; set field.engine = 'auto' or 'torch' before .to({device})")
         self._model.to(device)
@@ -251,6 +262,35 @@ class DistanceField:
         if qt.device != self._device:
             raise InvalidInputError(f"q is on {qt.device}, the field on {self._device}: move one with .to()")
         return qt, kind
+
+    def _beyond_cap(self, qt: torch.Tensor):
+        """Rows more than ``cap`` outside the limits (module doc): ``(mask (B,) bool, box (B,) float64 |q -
+        clip(q)|, q (B, dof) float32 with those rows moved to ``cap`` outside along q - clip(q))``; mask None
+        when there is none (the common case costs one comparison)."""
+        q64 = qt.detach().cpu().double().numpy()
+        lo, hi = self._robot.lower.double().numpy(), self._robot.upper.double().numpy()
+        out = q64 - np.clip(q64, lo, hi)
+        big = np.abs(out).max(-1) if out.size else np.zeros(len(q64))
+        if not np.any(big > self.cap / math.sqrt(self._robot.dof)):  # fast path: then |q - clip(q)| <= cap in every row
+            return None, None, qt.float()
+        scale = np.where(big > 0, big, 1.0)
+        box = scale * np.sqrt(((out / scale[:, None]) ** 2).sum(-1))  # |out| without overflow (values up to float32's max)
+        mask = box > self.cap
+        if not mask.any():
+            return None, None, qt.float()
+        q_in = q64.copy()
+        q_in[mask] = np.clip(q64[mask], lo, hi) + self.cap * out[mask] / box[mask, None]
+        return mask, box, torch.from_numpy(q_in.astype(np.float32)).to(qt.device)
+
+    def _beyond_cap_answer(self, qt: torch.Tensor, mask: np.ndarray, box: np.ndarray, dist, idx, gradient):
+        """The self term ``-|q - clip(q)|`` (index SELF, its gradient) in the rows of ``mask``."""
+        q64 = qt.detach().cpu().double().numpy()[mask]
+        out = q64 - np.clip(q64, self._robot.lower.double().numpy(), self._robot.upper.double().numpy())
+        rows = torch.from_numpy(np.flatnonzero(mask)).to(dist.device)
+        dist[rows] = torch.from_numpy(-box[mask]).to(dist)
+        idx[rows] = SELF
+        if gradient is not None:
+            gradient[rows] = torch.from_numpy(-out / box[mask, None]).to(gradient)
 
     def _points(self, points: Any, batch: int) -> torch.Tensor | None:
         """``(N, dim)`` or ``(B, N, dim)`` -> ``(1 or B, N, dim)`` float32; None for no points."""
@@ -278,8 +318,10 @@ class DistanceField:
         whatever the input and the time linear in ``B * N``."""
         self._sync_model()
         qt, kind = self._configurations(q)
+        if points is None:
+            raise InvalidInputError("pointwise needs points (N, dim) or (B, N, dim); for the self term alone use query(q)")
         pts = self._points(points, qt.shape[0])
-        q32 = qt.float()
+        mask, box, q32 = self._beyond_cap(qt)
         B, N = q32.shape[0], pts.shape[1]
         out = q32.new_empty(B, N)
         cols = max(1, min(N, POINTWISE_PAIRS))
@@ -288,6 +330,8 @@ class DistanceField:
             for i0 in range(0, N, cols):
                 pb = pts[:, i0 : i0 + cols] if pts.shape[0] == 1 else pts[b0 : b0 + rows, i0 : i0 + cols]
                 out[b0 : b0 + rows, i0 : i0 + cols] = self._torch.pointwise(q32[b0 : b0 + rows], pb)
+        if mask is not None:  # beyond the cap: the self term for every point (module doc)
+            out[torch.from_numpy(np.flatnonzero(mask)).to(out.device)] = torch.from_numpy(-box[mask, None]).to(out)
         return kind.out(out.to(qt.dtype))
 
     def query(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True, max_distance: float | None = None,
@@ -316,11 +360,14 @@ class DistanceField:
     def _query(self, q: Any, points: Any, grad: bool, cull: bool, max_distance: float | None, self_term: bool,
                stats: bool) -> tuple[FieldQuery, QueryStats | None]:
         tau = _truncation(max_distance)
-        _check_type("self_term", self_term, bool)
+        for name, v in (("grad", grad), ("cull", cull), ("self_term", self_term)):
+            if not isinstance(v, (bool, np.bool_)):
+                raise InvalidInputError(f"{name} must be True or False, got {v!r}")
+        grad, cull, self_term = bool(grad), bool(cull), bool(self_term)
         self._sync_model()
         qt, kind = self._configurations(q)
         pts = self._points(points, qt.shape[0])
-        q32 = qt.float()
+        mask, box, q32 = self._beyond_cap(qt)
         if pts is None:
             pts = q32.new_zeros(1, 0, self._robot.workspace_dim)  # no points: the self term only
         reached = self._reached(q32, pts, cull, tau)
@@ -331,6 +378,8 @@ class DistanceField:
             dist, idx, gradient, evaluated = self._torch(q32, rows, grad, cull, tau, self_term)
         if reached is not None:
             idx = torch.from_numpy(reached.cloud_index(idx.numpy()))
+        if mask is not None and self_term:
+            self._beyond_cap_answer(qt, mask, box, dist, idx, gradient)
         res = FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=kind.out(gradient.to(qt.dtype)) if grad else None, index=kind.out(idx))
         if not stats:
             return res, None

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ..errors import MissingFileError, UnknownRobotError
+from ..errors import InvalidInputError, MissingFileError, UnknownRobotError
 from ..net.checkpoint import load_checkpoint, read_meta
 from .distance_field import DistanceField
 
@@ -23,6 +23,9 @@ def load_field(name_or_path: str | os.PathLike, robot=None) -> DistanceField:
     ``robot`` defaults to the registered robot the checkpoint names; a checkpoint trained for another
     robot or sphere set raises :class:`~cssdf.errors.RobotModelError`.
     """
+    if not isinstance(name_or_path, (str, os.PathLike)):
+        raise InvalidInputError(f"load_field takes a shipped field's name ({', '.join(pretrained_names())}) or a checkpoint path, "
+                                f"got {type(name_or_path).__name__}")
     key = str(name_or_path)
     if key in pretrained_names():
         path = PRETRAINED_DIR / key

@@ -32,6 +32,9 @@ class ExactChecker:
     """
 
     def __init__(self, robot: Robot, fixed_links: bool = False) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidInputError(f"ExactChecker takes a cssdf Robot (cssdf.load_robot({robot!r}) if that is its name), "
+                                    f"got {type(robot).__name__}")
         if not isinstance(fixed_links, bool):
             raise InvalidInputError(f"fixed_links must be True or False, got {fixed_links!r}")
         self.robot = robot

@@ -18,9 +18,9 @@ import os
 from dataclasses import dataclass, fields
 
 import numpy as np
-import yaml
 
-from ..errors import FileFormatError, SphereFitError
+from .._io import read_yaml_mapping
+from ..errors import FileFormatError, RobotModelError, SphereFitError
 from .hulls import Hull, robot_hulls
 
 
@@ -37,10 +37,7 @@ class SphereFitConfig:
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> "SphereFitConfig":
-        try:
-            doc = yaml.safe_load(open(path)) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise FileFormatError(f"cannot read sphere-fit config {path}: {exc}") from exc
+        doc = read_yaml_mapping(path, "sphere-fit config")
         known = {f.name for f in fields(cls)}
         unknown = set(doc) - known
         if unknown:
@@ -188,6 +185,8 @@ def fit_link_spheres(urdf_model, config: SphereFitConfig | None = None, progress
     cfg = config or SphereFitConfig()
     rng = np.random.default_rng(cfg.seed)
     hulls = link_hulls(urdf_model)
+    if not hulls:
+        raise RobotModelError("the URDF has no collision geometry: conservative spheres are fitted to its <collision> elements")
     if cfg.budget < len(hulls):
         raise SphereFitError(f"a budget of {cfg.budget} spheres cannot cover {len(hulls)} links")
     samples = {}

@@ -61,8 +61,14 @@ def read_meta(path: str | os.PathLike) -> dict:
     if not jpath.exists():
         raise MissingFileError(f"checkpoint {jpath} not found")
     meta = read_json(jpath, "checkpoint ")
+    if not isinstance(meta, dict):
+        raise FileFormatError(f"checkpoint {jpath} must be a JSON object, got {type(meta).__name__}")
     if meta.get("format") != FORMAT:
         raise FileFormatError(f"checkpoint {jpath} has format {meta.get('format')!r}, expected {FORMAT!r}")
+    missing = [k for k, kind in (("robot", str), ("net", dict)) if not isinstance(meta.get(k), kind)]
+    if missing:
+        raise FileFormatError(f"checkpoint {jpath} lacks {', '.join(repr(k) for k in missing)} (the robot's name, the network's "
+                              "configuration): not a file cssdf train or cssdf build wrote")
     return meta
 
 

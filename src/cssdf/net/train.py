@@ -21,7 +21,7 @@ import torch
 
 from ..errors import FileFormatError, InvalidInputError
 from .._config import check_keys
-from .._io import atomic_write_json, read_json
+from .._io import atomic_write_json, read_json, read_yaml_mapping
 from ..data.dataset import learnable
 from .checkpoint import load_tensors, save_checkpoint, save_tensors
 from .loss import LossWeights, loss_terms, total_loss
@@ -73,9 +73,7 @@ class TrainConfig:
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> "TrainConfig":
-        import yaml
-
-        return cls.from_dict(yaml.safe_load(Path(path).read_text()) or {})
+        return cls.from_dict(read_yaml_mapping(path, "training config"))
 
     def to_dict(self) -> dict:
         return asdict(self)

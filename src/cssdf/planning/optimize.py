@@ -37,6 +37,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 from scipy.optimize import minimize
 
+from .._io import read_yaml_mapping
 from ..errors import InvalidInputError
 from . import spline
 from .objective import SplineObjective, knot_accelerations, penalty  # noqa: F401  (penalty: re-exported, its tests import it here)
@@ -76,12 +77,7 @@ class OptimizerConfig:
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> "OptimizerConfig":
-        from ..scenes.scene import _read_yaml
-
-        doc = _read_yaml(path, "optimizer config")
-        if not isinstance(doc, dict):
-            raise InvalidInputError(f"{path}: expected a mapping of OptimizerConfig fields")
-        return cls.from_dict(doc)
+        return cls.from_dict(read_yaml_mapping(path, "optimizer config"))
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -15,6 +15,7 @@ path; sampling: replanned at twice the margin), and never returned as a success.
 from __future__ import annotations
 
 import math
+import numbers
 import time
 
 import numpy as np
@@ -23,6 +24,7 @@ import torch
 from .._arrays import as_points, joint_vector
 from ..errors import InvalidInputError
 from . import ompl_planners, retime, spline
+from ..scenes.scene import Scene
 from .approach import join
 from .limits import motion_limits
 from .optimize import OptimizerConfig, optimize
@@ -53,13 +55,22 @@ def _checker(robot):
     return _CHECKERS[key]
 
 
-def _check_arguments(field, method: str, margin: float, time_limit: float) -> None:
+SEED_MAX = 2**32 - 2  # OMPL's seed is a 32-bit unsigned int, and it is given seed + 1 (OMPL rejects 0)
+
+
+def _check_arguments(field, method: str, margin: float, time_limit: float, seed, config, scene) -> None:
     from ..field.distance_field import DistanceField
 
     if not isinstance(field, DistanceField):
         raise InvalidInputError(f"field must be a cssdf DistanceField, got {type(field).__name__}")
-    if method not in METHODS and not (method.startswith("ompl:") and method[5:] in ompl_planners.PLANNERS):
-        raise InvalidInputError(f"unknown method '{method}'; valid: {', '.join(methods())}")
+    if not isinstance(method, str) or (method not in METHODS and not (method.startswith("ompl:") and method[5:] in ompl_planners.PLANNERS)):
+        raise InvalidInputError(f"unknown method {method!r}; valid: {', '.join(methods())}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed <= SEED_MAX):
+        raise InvalidInputError(f"seed must be None or an int in 0 .. {SEED_MAX}, got {seed!r}")
+    if scene is not None and not isinstance(scene, Scene):
+        raise InvalidInputError(f"scene must be a cssdf.Scene (Scene.from_yaml, Scene.benchmark) or None, got {type(scene).__name__}")
+    if config is not None and not isinstance(config, OptimizerConfig):
+        raise InvalidInputError(f"config must be a cssdf.OptimizerConfig (e.g. OptimizerConfig(safety=1.0)), got {type(config).__name__}")
     for name, v in (("margin", margin), ("time_limit", time_limit)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or (name == "time_limit" and v == 0):
             raise InvalidInputError(f"{name} must be a finite number {'> 0 (s)' if name == 'time_limit' else '>= 0 (rad)'}, got {v!r}")
@@ -72,13 +83,14 @@ def plan(field, start, goal, points=None, *, scene=None, method: str = "safe-opt
     output is verified against (else the cloud against the robot's meshes). ``margin`` (rad): the field
     clearance our methods keep; ``time_limit`` (s) for the sampling stage; ``seed`` for OMPL's sampler."""
     t0 = time.perf_counter()
-    _check_arguments(field, method, margin, time_limit)
+    _check_arguments(field, method, margin, time_limit, seed, config, scene)
     robot = field.robot
     q_s, q_g = joint_vector(start, robot.dof, "start"), joint_vector(goal, robot.dof, "goal")
     cloud = np.zeros((0, robot.workspace_dim), np.float32) if points is None else as_points(points, robot.workspace_dim)[0].numpy()
     config = config or OptimizerConfig()
     checker = _checker(robot)
-    ctx = _Context(field, checker, cloud, scene, method, float(margin), float(time_limit), seed, config, motion_limits(robot))
+    ctx = _Context(field, checker, cloud, scene, method, float(margin), float(time_limit), None if seed is None else int(seed), config,
+                   motion_limits(robot))
     try:
         waypoints, times, info = ctx.run(q_s, q_g)
     except _Failure as f:

@@ -8,7 +8,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import MissingFileError, RobotModelError, UnknownRobotError
+from ..errors import InvalidInputError, MissingFileError, RobotModelError, UnknownRobotError
 from .planar import planar2
 from .robot import Robot, RobotDescription, sphere_pairs
 from .._io import file_sha256
@@ -87,6 +87,9 @@ def load_robot(
 
     A URDF needs its sphere file (``spheres``): fit it once with ``cssdf spherize`` (geometry/spherize.py).
     """
+    if not isinstance(name_or_urdf, (str, os.PathLike)):
+        raise InvalidInputError(f"load_robot takes a robot's name ({', '.join(sorted(REGISTRY))}) or a URDF / bundle path, "
+                                f"got {type(name_or_urdf).__name__}")
     key = str(name_or_urdf)
     if key in REGISTRY:
         return REGISTRY[key](srdf=srdf, spheres=spheres)

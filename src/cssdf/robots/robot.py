@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from .._arrays import as_configurations
-from ..errors import RobotModelError
+from .._arrays import as_configurations, check_count
+from ..errors import InvalidInputError, RobotModelError
 from .chain import Chain
 from .cspace import CSpace
 from .kinematic_arrays import KinematicArrays
@@ -244,8 +244,11 @@ class Robot:
         return kind.out(((qt >= lo) & (qt <= hi)).all(-1))
 
     def sample_configurations(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
-        """``(n, dof)`` float32 configurations drawn uniformly inside the joint limits."""
-        u = torch.rand(n, self.dof, generator=generator)
+        """``(n, dof)`` float32 configurations drawn uniformly inside the joint limits (``n >= 0``)."""
+        check_count("n", n, 0)
+        if generator is not None and not isinstance(generator, torch.Generator):
+            raise InvalidInputError(f"generator must be a torch.Generator or None, got {type(generator).__name__}")
+        u = torch.rand(int(n), self.dof, generator=generator)
         return self.lower + u * (self.upper - self.lower)
 
     # ----------------------------------------------------------------- workspace

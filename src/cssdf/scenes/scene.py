@@ -2,27 +2,21 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import yaml
-
-from .._arrays import as_points
+from .._arrays import as_points, check_count
+from .._io import read_yaml
 from ..errors import FileFormatError, InvalidInputError, MissingFileError
-from .benchmarks import problem_set_path, scene_problem_path
+from .benchmarks import problem_set_names, problem_set_path, scene_problem_path
 from .primitives import Box, Circle, Cylinder, Pose, Primitive, Rectangle, Sphere
 
 
-def _read_yaml(path: str | os.PathLike, what: str = "scene file") -> object:
-    path = Path(path)
-    if not path.is_file():
-        raise MissingFileError(f"{what} not found: {path}")
-    try:
-        return yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise FileFormatError(f"{path} is not valid YAML: {exc}") from exc
+MAX_CLOUD_POINTS = 2_000_000  # a surface cloud's default ceiling: ~24 MB as float32, seconds to make
 
 
 @dataclass(frozen=True)
@@ -49,12 +43,19 @@ class Scene:
             return np.full(len(x), np.inf)
         return np.min([o.sdf(x) for o in self.obstacles], axis=0)
 
-    def point_cloud(self, spacing: float) -> np.ndarray:
-        """``(N, dim)`` float32 points on the obstacles' surfaces, about ``spacing`` apart."""
-        if not spacing > 0:
-            raise InvalidInputError(f"spacing must be positive, got {spacing}")
+    def point_cloud(self, spacing: float, max_points: int = MAX_CLOUD_POINTS) -> np.ndarray:
+        """``(N, dim)`` float32 points on the obstacles' surfaces, about ``spacing`` (m) apart. A spacing
+        that would give more than ``max_points`` points (estimated from the surfaces' areas before any
+        is made) is an ``InvalidInputError`` stating the size it would have."""
+        if isinstance(spacing, bool) or not isinstance(spacing, numbers.Real) or not math.isfinite(spacing) or not spacing > 0:
+            raise InvalidInputError(f"spacing must be a finite number > 0 (m), got {spacing!r}")
+        check_count("max_points", max_points, 1)
         if not self.obstacles:
             return np.zeros((0, self.dim), dtype=np.float32)
+        estimate = sum(_surface_points_estimate(o, float(spacing)) for o in self.obstacles)
+        if estimate > max_points:
+            raise InvalidInputError(f"spacing {spacing} m would give about {estimate:.3g} points ({estimate * 12 / 2**30:.2f} GiB as "
+                                    f"float32), above max_points = {max_points}: use a larger spacing or raise max_points")
         return np.concatenate([o.surface_points(spacing) for o in self.obstacles]).astype(np.float32)
 
     def transformed(self, T: Pose) -> "Scene":
@@ -71,7 +72,7 @@ class Scene:
         MoveIt dimensions: box ``[x, y, z]``, sphere ``[r]``, cylinder ``[height, radius]``. Give the
         problem's ``base_offset`` (see ``from_problem``) to move the scene into the robot's frame.
         """
-        doc = _read_yaml(path)
+        doc = read_yaml(path, "scene file")
         try:
             objects = doc["world"]["collision_objects"]  # type: ignore[index]
         except (TypeError, KeyError) as exc:
@@ -99,7 +100,7 @@ class Scene:
         z = -0.7 sits 0.3 m above the base, matching the robometrics copy of that problem.
         """
         path = Path(path)
-        doc = _read_yaml(path, "problem file")
+        doc = read_yaml(path, "problem file")
         try:
             uri = doc["scene"]  # type: ignore[index]
             off = doc.get("base_offset", {})  # type: ignore[union-attr]
@@ -141,13 +142,33 @@ class Problem:
     goal_pose: dict = field(default_factory=dict)
 
 
+def _surface_points_estimate(o, spacing: float) -> float:
+    """About how many points ``o.surface_points(spacing)`` makes (its area or perimeter over the spacing)."""
+    if isinstance(o, Box):
+        a, b, c = (float(x) for x in np.asarray(o.size))
+        return 2 * (a * b + b * c + c * a) / spacing**2 + 4 * (a + b + c) / spacing
+    if isinstance(o, Sphere):
+        return max(8.0, 4 * math.pi * o.radius**2 / spacing**2)
+    if isinstance(o, Cylinder):
+        return 2 * math.pi * o.radius * (o.height + o.radius) / spacing**2 + 4 * math.pi * o.radius / spacing
+    if isinstance(o, Circle):
+        return max(8.0, 2 * math.pi * o.radius / spacing)
+    if isinstance(o, Rectangle):
+        a, b = (float(x) for x in np.asarray(o.size))
+        return 2 * (a + b) / spacing + 4
+    return 0.0
+
+
 def load_problems(path: str | os.PathLike) -> list[Problem]:
     """robometrics problem sets: a shipped set by name (``"robometrics-demo"``) or a file in that format
     (cuboids, cylinders and spheres with ``[x, y, z, qw, qx, qy, qz]`` poses). The obstacles are kept as
     given, the robot's stand included: the checkers and the field leave the links that no joint moves
     out of obstacle checks (docs/robots.md, "Mounts")."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise InvalidInputError(f"load_problems takes a shipped set's name ({', '.join(problem_set_names())}) or a YAML path, "
+                                f"got {type(path).__name__}")
     path = problem_set_path(path)
-    doc = _read_yaml(path, "problem file")
+    doc = read_yaml(path, "problem file")
     if not isinstance(doc, dict):
         raise FileFormatError(f"{path}: expected a mapping of problem-set names to lists of problems")
     out = []
