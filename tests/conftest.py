@@ -27,6 +27,16 @@ def panda_checker(panda):
     return ExactChecker(panda)
 
 
+@pytest.fixture(scope="session")
+def demo_problems():
+    """The 5 robometrics-demo Panda problems, each with a stand under the robot's base (the mount tests)."""
+    import cssdf
+
+    out = cssdf.load_problems("robometrics-demo")
+    assert len(out) == 5 and all(any("stand" in o.name for o in p.scene.obstacles) for p in out)
+    return out
+
+
 def shipped_data(path: Path) -> Path:
     assert path.exists(), f"benchmark data missing from the package: {path}"
     return path

@@ -6,8 +6,8 @@ Public functions accept numpy or torch and answer in the caller's type: numpy in
 One rule for values on every entry: an array must hold finite real numbers within float32's range
 (``|x| <= FLOAT32_MAX``), since the field and its kernels compute in float32; NaN, inf and a finite
 float64 value that float32 would turn into inf are a ``NonFiniteInputError`` naming the argument.
-Tensors on the ``meta`` device (no data) and tensors that require grad are read as data only
-(detached), never through autograd.
+Tensors on the ``meta`` device (no data) are refused; a tensor that requires grad keeps it (the robot's
+sphere functions are differentiable), and a caller that needs numpy detaches.
 """
 
 from __future__ import annotations
@@ -70,7 +70,6 @@ def as_tensor(x: Any, name: str) -> tuple[torch.Tensor, bool]:
             raise InvalidInputError(f"{name} must be an array of real numbers, got dtype {x.dtype}")
         if x.device.type == "meta":
             raise InvalidInputError(f"{name} is a tensor on the meta device (no data): give it on the field's device (cpu)")
-        x = x.detach()  # read as data: the field's answers carry their own gradient
         t = x if x.dtype in (torch.float32, torch.float64) else x.to(torch.float32)
         return t, False
     try:

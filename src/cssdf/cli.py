@@ -69,6 +69,13 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _warmup(args: argparse.Namespace) -> int:
+    from ._warmup import warm_up  # lazy: import time of the CLI (the field and the oracle)
+
+    warm_up()
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from .experiments.demo import run_demo
 
@@ -123,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
     from ._cli_build import add_build_command
 
     add_build_command(sub)
+
+    warm = sub.add_parser("warmup", help="compile the CPU kernels once, into the on-disk cache (make does it at install)")
+    warm.set_defaults(func=_warmup)
 
     demo = sub.add_parser("demo", help="the main job on shipped defaults")
     demo.add_argument("--out", default="out/demo")

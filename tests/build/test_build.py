@@ -2,6 +2,7 @@
 
 import json
 import shutil
+import warnings
 import subprocess
 import sys
 from pathlib import Path
@@ -13,7 +14,7 @@ import torch
 import cssdf
 from cssdf.build.config import BuildConfig
 from cssdf.build.pipeline import build
-from cssdf.errors import FileFormatError, InvalidInputError, MissingFileError, RobotModelError
+from cssdf.errors import BudgetWarning, FileFormatError, InvalidInputError, MissingFileError, RobotModelError
 
 URDF = Path(__file__).parent / "two_link.urdf"
 TINY = dict(width=32, depth=1, workers=2, estimate_samples=500)
@@ -23,8 +24,25 @@ TINY = dict(width=32, depth=1, workers=2, estimate_samples=500)
 def built(tmp_path_factory):
     """A whole build inside 18 s of budget: every stage, the spheres fitted."""
     out = tmp_path_factory.mktemp("build") / "two_link"
-    res = build(BuildConfig(robot=str(URDF), out=str(out), budget_hours=0.005, **TINY), progress=False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = build(BuildConfig(robot=str(URDF), out=str(out), budget_hours=0.005, **TINY), progress=False)
+    BUDGET_WARNINGS[:] = [w for w in caught if issubclass(w.category, BudgetWarning)]
     return out, res
+
+
+BUDGET_WARNINGS: list = []  # what the fixture's build warned about its budget
+
+
+def test_a_too_small_budget_is_said_after_the_pilot(built):
+    """18 s cannot buy the minimum folders: said once, as soon as the pilot's rate shows it (not at the end)."""
+    out, res = built
+    plan = json.loads((out / "build.json").read_text())["stages"]["data"]["outputs"]["plan"]
+    assert plan["minimal"] is True and len(BUDGET_WARNINGS) == 1
+    msg = str(BUDGET_WARNINGS[0].message)
+    assert msg.startswith("the budget (0.005 h) is too small for the data this robot needs at the measured ")
+    assert "the build will run over its budget" in msg
+    assert any("too small" in w for w in res.warnings)
 
 
 def test_build_writes_a_field_that_loads_with_its_robot(built):

@@ -10,7 +10,7 @@ from cssdf.control.lookahead import MIN_FRAMES, CloudMotion, Lookahead, Predicte
 from cssdf.control.simulate import MovingObstacle, Sensor, run_episode
 from cssdf.errors import InvalidInputError
 from cssdf.experiments.mpc import DT
-from cssdf.planning.limits import motion_limits
+from cssdf.robots.motion import motion_limits
 from cssdf.scenes.primitives import Box, Pose
 
 

@@ -1,11 +1,11 @@
-"""SafeMPC: the QP is the paper's problem, the barrier holds, bad input is answered clearly."""
+"""SafeMPC: the QP is the paper's problem, the barrier holds, bad input is answered clearly (the QP
+itself: tests/control/test_qp.py)."""
 
 import numpy as np
 import pytest
 
 import cssdf
 from cssdf.control import SafeMPC
-from cssdf.control.qp import SparseQP
 from cssdf.errors import DofMismatchError, InvalidInputError, NonFiniteInputError, ShapeError
 from cssdf.scenes.primitives import Circle
 from cssdf.scenes.scene import scene_2d
@@ -14,71 +14,6 @@ from cssdf.scenes.scene import scene_2d
 @pytest.fixture(scope="module")
 def field():
     return cssdf.load_field("planar2")
-
-
-def test_qp_tracks_and_builds_the_paper_rows():
-    n, H, dt = 2, 5, 0.1
-    qp = SparseQP(n, H, dt, np.eye(n), 1e-6 * np.eye(n), np.full(n, 10.0), np.full(n, -5.0), np.full(n, 5.0))
-    q, goal = np.zeros(n), np.array([0.3, -0.2])
-    res = qp.solve(q, np.tile(goal, (H, 1)), np.zeros((H, n)), np.full(H, -np.inf), None)
-    u = res.x[: H * n].reshape(H, n)
-    assert np.allclose(q + dt * u[0], goal, atol=1e-3)  # one step reaches the goal when nothing binds
-    x = res.x[H * n : 2 * H * n].reshape(H, n)
-    assert np.allclose(x, q + dt * np.cumsum(u, 0), atol=1e-4)  # the dynamics rows
-    # a safety row that binds: g^T u_0 >= 2 with g = e_1 while the goal pulls the other way
-    g = np.zeros((H, n))
-    g[0] = [1.0, 0.0]
-    rhs = np.full(H, -np.inf)
-    rhs[0] = 2.0
-    res = qp.solve(q, np.tile(-goal, (H, 1)), g, rhs, None)
-    assert res.x[0] >= 2.0 - 1e-3
-
-
-def test_qp_linear_slack_price_meets_a_soft_row_exactly_below_its_price():
-    """``slack_price``: the slacks priced linearly (an exact penalty). A soft row that can be met, pulled
-    against by a tracking cost whose multiplier stays below the price, is met exactly (slack 0), where the
-    default quadratic price lets it give way by multiplier / SLACK_WEIGHT (here 3.4e-3 rad/s); beyond the
-    price it gives way."""
-    n, H, dt = 2, 5, 0.1
-    g = np.zeros((H, n))
-    g[0] = [1.0, 0.0]
-    rhs = np.full(H, -np.inf)
-    rhs[0] = 2.0
-    q, ref = np.zeros(n), np.tile([-3.0, 0.0], (H, 1))
-
-    def solve(Q, price):
-        qp = SparseQP(n, H, dt, Q * np.eye(n), 1e-3 * np.eye(n), np.full(n, 10.0), np.full(n, -5.0), np.full(n, 5.0),
-                      slack_price=price)
-        res = qp.solve(q, ref, g, rhs, None, hard=None)
-        assert str(res.info.status) == "solved"
-        return res.x[0], res.x[2 * H * n]  # u_0 along g, the row's slack
-
-    u0, slack = solve(100.0, 1e3)  # the tracking cost's pull on u_0 stays below 1e3
-    assert u0 >= 2.0 - 1e-4 and abs(slack) < 1e-4
-    u0, slack = solve(100.0, None)
-    assert 2.0 - 1e-2 < u0 < 2.0 - 1e-3 and slack > 1e-3
-    u0, slack = solve(1e5, 1e3)
-    assert u0 < 1.9 and slack > 0.1
-
-
-def test_qp_proximal_term_is_the_cost_it_names():
-    """``proximal`` adds (w / 2) |u - warm|^2: with no row binding, OSQP's answer is the least-squares one
-    of the whole cost, solved densely here."""
-    n, H, dt, w = 2, 4, 0.1, 0.5
-    R = 1e-3 * np.eye(n)
-    qp = SparseQP(n, H, dt, np.eye(n), R, np.full(n, 10.0), np.full(n, -5.0), np.full(n, 5.0), proximal=w)
-    q, goal = np.array([0.1, -0.1]), np.array([0.6, 0.4])
-    warm = np.random.default_rng(0).uniform(-2, 2, H * n)
-    res = qp.solve(q, np.tile(goal, (H, 1)), np.zeros((H, n)), np.full(H, -np.inf), warm)
-    # x_k = q + dt sum_{j<k} u_j (k = 1..H): cost sum |x_k - goal|^2 / 2 + u^T R u / 2 + w |u - warm|^2 / 2
-    S = dt * np.kron(np.tril(np.ones((H, H))), np.eye(n))
-    r = np.tile(goal - q, H)
-    A = S.T @ S + np.kron(np.eye(H), R) + w * np.eye(H * n)
-    u = np.linalg.solve(A, S.T @ r + w * warm)
-    assert np.allclose(res.x[: H * n], u, atol=1e-3)
-    plain = SparseQP(n, H, dt, np.eye(n), R, np.full(n, 10.0), np.full(n, -5.0), np.full(n, 5.0))
-    far = plain.solve(q, np.tile(goal, (H, 1)), np.zeros((H, n)), np.full(H, -np.inf), warm).x[: H * n]
-    assert np.linalg.norm(far - warm) > np.linalg.norm(res.x[: H * n] - warm) + 0.1  # it pulls the answer towards warm
 
 
 def test_barrier_row_holds_at_every_step(field):
@@ -92,8 +27,9 @@ def test_barrier_row_holds_at_every_step(field):
         u = mpc.step(q, goal, pts)
         info = mpc.last_info
         d = field.query(q.astype(np.float32), pts)
-        if info.phi < mpc.max_distance and "fallback" not in info.status:
-            assert float(np.asarray(d.gradient) @ u) >= mpc.gamma + info.rho - info.phi - 1e-3
+        # every one of the 150 steps is within the truncation and solved (measured), so the row applies
+        assert info.phi < mpc.max_distance and "fallback" not in info.status, info
+        assert float(np.asarray(d.gradient) @ u) >= mpc.gamma + info.rho - info.phi - 1e-3
         assert np.all(np.abs(u) <= mpc.u_max + 1e-9)
         q = q + 0.01 * u
         assert not ch.scene_collision(q, sc)
@@ -186,9 +122,9 @@ def test_one_step_qp_answers_where_the_horizon_qp_stalls(field):
     assert info.status.startswith("one-step") and info.fallbacks == 1
     assert np.all(np.abs(u) <= mpc.u_max + 1e-9) and np.linalg.norm(u) > 0
     d = field.query(q[None], pts)
-    if float(d.distance[0]) < mpc.max_distance:  # the leading term's k = 0 row holds for the applied input
-        g = d.gradient[0] / np.linalg.norm(d.gradient[0])
-        assert g @ u >= mpc.gamma - float(d.distance[0]) - 1e-3
+    assert float(d.distance[0]) == pytest.approx(-0.0357, abs=1e-4)  # within the truncation: the row applies
+    g = d.gradient[0] / np.linalg.norm(d.gradient[0])  # the leading term's k = 0 row holds for the applied input
+    assert g @ u >= mpc.gamma - float(d.distance[0]) - 1e-3
 
 
 def test_interior_point_answers_the_qp_where_osqp_stalls(field):
@@ -221,33 +157,6 @@ def test_interior_point_without_its_extra_is_a_clear_error(field, monkeypatch):
         SafeMPC(field, horizon=3, stall_solver="clarabel")
 
 
-def test_interior_point_solve_meets_osqp_on_a_small_qp():
-    """The two solvers fed the same QP (bounds two-sided, one-sided, equal and infinite) give the same
-    optimum."""
-    import scipy.sparse as sp
-
-    from cssdf.control.qp import interior_point_solve
-
-    rng = np.random.default_rng(0)
-    n = 6
-    M = rng.normal(size=(n, n))
-    P = sp.triu(sp.csc_matrix(M @ M.T + np.eye(n)), format="csc")
-    q = rng.normal(size=n)
-    A = sp.csc_matrix(rng.normal(size=(5, n)))
-    l = np.array([-1.0, -np.inf, 0.2, -0.5, -np.inf])
-    u = np.array([1.0, 0.3, 0.2, np.inf, np.inf])
-    import osqp
-
-    ref = osqp.OSQP()
-    ref.setup(P=P, q=q, A=A, l=l, u=u, verbose=False, eps_abs=1e-9, eps_rel=1e-9, max_iter=200000, polishing=True)
-    x_osqp = ref.solve().x
-    ans = interior_point_solve(P, q, A, l, u)
-    assert ans.info.status == "solved"
-    assert np.allclose(ans.x, x_osqp, atol=1e-5)
-    z = A @ ans.x
-    assert np.all(z >= l - 1e-7) and np.all(z <= u + 1e-7) and abs(z[2] - 0.2) < 1e-7
-
-
 def test_default_truncation_covers_a_step_at_the_speed_limit(field):
     """phi is 1-Lipschitz: a state beyond the truncation stays above gamma after a step at the speed limit."""
     for H, dt in ((1, 0.01), (10, 0.05)):
@@ -266,34 +175,6 @@ def test_voxel_option_downsamples_the_cloud(field):
     assert np.all(np.isfinite(u)) and coarse.last_info.status == "solved"
     with pytest.raises(InvalidInputError, match="voxel size"):
         SafeMPC(field, voxel=-0.01)
-
-
-def test_qp_keeps_a_row_per_term():
-    """Two terms: the hard row holds exactly, the soft one holds when it can, and a soft row that cannot
-    be met together with the hard one leaves the step solved (its slack), not infeasible."""
-    n, H, dt = 2, 3, 0.1
-    qp = SparseQP(n, H, dt, np.eye(n), 1e-6 * np.eye(n), np.full(n, 10.0), np.full(n, -5.0), np.full(n, 5.0), terms=2)
-    q, ref = np.zeros(n), np.tile([-0.3, -0.3], (H, 1))  # the reference pulls both joints down
-    g = np.zeros((2, H, n))
-    g[0, 0], g[1, 0] = [1.0, 0.0], [0.0, 1.0]
-    rhs = np.full((2, H), -np.inf)
-    rhs[:, 0] = [1.0, 0.5]
-    hard = 0  # term 0's k = 0 row is also imposed without slack
-    u = qp.solve(q, ref, g, rhs, None, hard).x[:n]
-    assert u[0] >= 1.0 - 1e-4 and u[1] >= 0.5 - 1e-3  # both rows
-    g[1, 0] = [-1.0, 0.0]  # now u_x >= 1 (hard) and -u_x >= 0.5 (soft) cannot both hold
-    res = qp.solve(q, ref, g, rhs, None, hard)
-    assert str(res.info.status).lower() == "solved" and res.x[0] >= 1.0 - 1e-4
-    # x_scale: a row on x_1 with gain c: g^T u_1 + c g^T x_1 >= b
-    g[:] = 0.0
-    g[1, 1] = [1.0, 0.0]
-    rhs[:] = -np.inf
-    rhs[1, 1] = 5.0
-    c = np.ones((2, H))
-    c[1, 1] = 1 / dt
-    x = qp.solve(q, ref, g, rhs, None, None, c).x
-    u1, x1 = x[n : 2 * n], x[H * n : H * n + n]
-    assert u1[0] + x1[0] / dt >= 5.0 - 1e-3 and x1[0] < 0.5  # met mostly through x_1 / dt
 
 
 def test_a_barrier_per_cloud(field):

@@ -29,20 +29,24 @@ class Tracker:
 
 def test_tracking_collides_and_the_safe_mpc_mostly_does_not(planar_setup):
     """Every drawn run collides under blind tracking; the safe MPC removes most of it (not all: the
-    measured collision rates are in results/mpc_planar2.md) and stays within the velocity limits."""
+    measured collision rates are in results/mpc_planar2.md) and stays within the velocity limits.
+
+    Input: the three planar2 runs ``planar_setup`` draws (seed 5, the square moving across the arm's
+    motion), 500 steps of DT each; blind tracking at the 2 rad/s limit vs SafeMPC(horizon=5, dt=DT), the
+    sensor's noise seeded 0. Outcome (collided steps per run), measured: blind 9, 12, 20; safe 0, 1, 0."""
     field, checker, st, runs = planar_setup
-    blind_total, safe_total, free_runs = 0, 0, 0
+    blind_steps, safe_steps = [], []
     for r in runs:
         blind = run_episode(Tracker(np.full(2, 2.0)), checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points,
                             st.duration, DT, np.random.default_rng(0))
         safe = run_episode(SafeMPC(field, horizon=5, dt=DT), checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points,
                            st.duration, DT, np.random.default_rng(0))
-        assert blind.collided_steps > 0
+        assert blind.steps == safe.steps == 500
         assert safe.max_speed <= 2.0 + 1e-9
-        blind_total += blind.collided_steps
-        safe_total += safe.collided_steps
-        free_runs += safe.collided_steps == 0
-    assert safe_total <= 0.2 * blind_total and free_runs >= 1
+        blind_steps.append(blind.collided_steps)
+        safe_steps.append(safe.collided_steps)
+    assert blind_steps == [9, 12, 20]
+    assert safe_steps == [0, 1, 0]  # 1 of 41 blind collisions left
 
 
 def test_collisions_between_steps_are_found():

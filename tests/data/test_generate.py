@@ -203,9 +203,7 @@ def test_relabel_recomputes_labels_at_the_stored_inputs(planar, tmp_path):
 
 def test_unknown_labels_are_dropped_and_counted(planar, tmp_path, monkeypatch):
     """A sample whose search verified nothing (NaN) never reaches a shard; the manifest counts it."""
-    import importlib
-
-    gen_mod = importlib.import_module("cssdf.data.generate")  # the module (cssdf.data.generate is also the function)
+    from cssdf.data import shards as gen_mod  # where a shard is labelled (locally and in a Ray task)
 
     real = gen_mod.label_exact
 

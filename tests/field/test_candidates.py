@@ -41,8 +41,8 @@ def test_masking_with_the_sentinel_removes_points(bookshelf_panda):
     a = comp.query(x[b], masked, max_distance=tau, self_term=False)
     ref = comp.query(x[b], pts[keep], max_distance=tau, self_term=False)
     assert float(a.distance) == float(ref.distance)
-    if int(a.index) >= 0:
-        assert cand.index[b, int(a.index)] == np.flatnonzero(keep)[int(ref.index)]
+    assert int(a.index) >= 0  # another point within the truncation decides (here candidate 219, at 0.147)
+    assert cand.index[b, int(a.index)] == np.flatnonzero(keep)[int(ref.index)]
     only = np.broadcast_to(cand.sentinel, (5, 3)).astype(np.float32)  # nothing but the sentinel: nothing to meet
     assert int(comp.query(x[b], only, max_distance=tau, self_term=False).index) == FAR
 

@@ -7,6 +7,7 @@ import torch
 from cssdf.errors import InvalidInputError
 from cssdf.field import SELF, Blend, Escape, FieldQuery, QueryStats, load_field
 from cssdf.net import CSSDFNet, NetConfig
+from tests.field.helpers import near_spheres
 
 
 @pytest.fixture()
@@ -70,8 +71,50 @@ def test_live_settings_change_answers_not_signs(field):
     field.margin = 0.5
     wide, wide_stats = field.query_with_stats(q, pts)
     assert torch.equal(base.distance, wide.distance) and wide_stats.evaluated > base_stats.evaluated
-    field.margin, shipped = 0.0, field.blend
-    field.blend = Blend()
-    off = field.query(q, pts)
-    assert torch.equal(torch.sign(off.distance), torch.sign(base.distance))
-    assert not torch.equal(off.distance, base.distance) or not shipped.on
+    field.margin = 0.0
+    # planar2 ships without the blend (and the cloud above lies inside the arm's reach, decided at -cap):
+    # switch one on, with one point per configuration 2 cm inside to 30 cm outside a moving sphere
+    assert not field.blend.on
+    near = near_spheres(field.robot, q, gen, -0.02, 0.3)[:, None, :]
+    off = field.query(q, near)
+    field.blend = Blend(0.4, 0.8, 0.2, 0.4)
+    on = field.query(q, near)
+    assert torch.equal(torch.sign(on.distance), torch.sign(off.distance))
+    changed = (on.distance != off.distance).nonzero()[:, 0].tolist()
+    assert changed == [0, 2, 4, 5, 6, 8, 9, 16, 22, 24, 26, 29]  # 12 of 30 (by 1e-4 to 0.045), elsewhere bit for bit
+    assert bool((off.distance[changed] > 0).all())  # free answers (0.011 to 0.17) near a sphere
+
+
+def test_demo_starts_are_free_by_the_field_on_both_engines(demo_problems):
+    """``fixed_links`` (default False): the robot's mount, the links no joint moves, is not checked against
+    obstacles (MoveIt's allowed-collision convention); the stand's points are set aside, on both engines."""
+    comp, ref = load_field("panda"), load_field("panda")
+    comp.engine, ref.engine = "compiled", "torch"
+    starts = np.stack([pr.start for pr in demo_problems])
+    for pr in demo_problems:
+        cloud = pr.scene.point_cloud(0.02)
+        res, stats = comp.query_with_stats(pr.start, cloud)
+        assert float(res.distance) > 0.3, (pr.name, float(res.distance))
+        assert stats.set_aside > 0  # the stand's points inside the base link's spheres
+        # the same cloud from every start, torch vs compiled: the mount rule is the same in both
+        (a, sa), (b, sb) = comp.query_with_stats(starts, cloud), ref.query_with_stats(starts, cloud)
+        assert np.abs(a.distance - b.distance).max() <= 1e-5 and np.array_equal(a.index, b.index)
+        assert np.allclose(a.gradient, b.gradient, atol=1e-4) and sa.set_aside == sb.set_aside > 0
+    for f in (comp, ref):
+        f.fixed_links = True  # the strict convention: such points collide in every configuration
+        res, stats = f.query_with_stats(demo_problems[0].start, demo_problems[0].scene.point_cloud(0.02))
+        assert float(res.distance) == pytest.approx(-f.cap) and stats.set_aside == 0
+
+
+def test_fixed_links_leave_other_clouds_unchanged():
+    from cssdf import Scene
+
+    field = load_field("panda")
+    cloud = Scene.benchmark("bookshelf_small").point_cloud(0.03)
+    q = field.robot.sample_configurations(40, torch.Generator().manual_seed(3))
+    a, stats = field.query_with_stats(q, cloud)
+    field.fixed_links = True
+    b = field.query(q, cloud)
+    assert stats.set_aside == 0 and torch.equal(a.distance, b.distance) and torch.equal(a.gradient, b.gradient)
+    with pytest.raises(InvalidInputError):
+        field.fixed_links = "no"

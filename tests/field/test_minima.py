@@ -16,14 +16,14 @@ def _away(field, x, pts, tau):
     return np.where((i >= 0)[:, None], pts[np.maximum(i, 0)], pts[0])
 
 
-@pytest.mark.parametrize("tau", [0.2, 0.5])
-def test_the_kernel_answers_as_the_masked_queries_bit_for_bit(bookshelf_panda, tau):
+@pytest.mark.parametrize("tau, several", [(0.2, 6), (0.5, 32)])
+def test_the_kernel_answers_as_the_masked_queries_bit_for_bit(bookshelf_panda, tau, several):
     comp, _, q, cloud = bookshelf_panda
     pts, x = cloud.numpy(), q[:40].numpy()
     away = _away(comp, x, pts, tau)
     m = comp.minima(x, pts, away, 0.05, 4, tau)
     dist, idx, grad = masked_minima(comp, torch.from_numpy(x), pts[None], away, 0.05**2, 4, tau, True, comp._sentinel())
-    assert (m.index[:, 1] >= 0).sum() >= 5  # configurations with several minima within the truncation
+    assert (m.index[:, 1] >= 0).sum() == several  # of the 40 configurations: several minima within the truncation
     assert np.array_equal(m.distance, dist) and np.array_equal(m.index, idx) and np.array_equal(m.gradient, grad)
 
 
@@ -34,7 +34,8 @@ def test_the_torch_engine_agrees(bookshelf_panda):
     a = comp.minima(x, pts, away, 0.05, 3, 0.3)
     b = ref.minima(x, pts, away, 0.05, 3, 0.3)  # the masked queries on the torch engine
     same = a.index == b.index
-    assert same.mean() >= 0.95 and (a.index >= 0).sum() >= 10
+    # float32 round-off may decide a near-tie differently on the two engines: 5 % allowed (measured: none)
+    assert same.mean() >= 0.95 and (a.index >= 0).sum() == 17  # of 16 x 3 minima
     assert np.allclose(a.distance[same], b.distance[same], atol=1e-5)
     assert np.allclose(a.gradient[same], b.gradient[same], atol=1e-4)
 
@@ -59,7 +60,7 @@ def test_each_minimum_is_the_cloud_without_the_balls_taken(bookshelf_panda):
             assert j == 0 or m.distance[b, j] >= m.distance[b, j - 1]  # a minimum over fewer points
             taken.append(pts[m.index[b, j]])
             checked += 1
-    assert checked >= 8
+    assert checked == 18  # 6 configurations x 3 minima, each within the truncation
 
 
 def test_small_clouds_edge_cases_and_bad_input(bookshelf_panda):

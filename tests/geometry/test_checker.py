@@ -102,3 +102,15 @@ def test_planar_checker_is_analytic(planar):
     disc = scene_2d([Circle(np.array([0.0, 6.5]), 0.2)])
     assert np.allclose(ck.min_distance(q[1], disc), 0.1)
     assert ck.self_collision(np.array([0.0, 3.0])) and not ck.self_collision(np.array([0.0, 1.0]))
+
+
+def test_demo_starts_are_free_by_the_mesh_checker(panda, demo_problems):
+    """The robot's mount (the links no joint moves) is not checked against obstacles unless asked
+    (MoveIt's allowed-collision convention): the demo's stand touches the base link's mesh."""
+    mount_free, strict = ExactChecker(panda), ExactChecker(panda, fixed_links=True)
+    for pr in demo_problems:
+        assert not bool(mount_free.scene_collision(pr.start, pr.scene)), pr.name
+        assert float(mount_free.min_distance(pr.start, pr.scene)) > 0.05
+        assert bool(strict.scene_collision(pr.start, pr.scene))  # the stand touches the base link's mesh
+        cloud = pr.scene.point_cloud(0.03)
+        assert not bool(mount_free.points_collision(pr.start, cloud))

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from cssdf.errors import InvalidInputError
-from cssdf.planning.limits import MotionLimits
+from cssdf.robots.motion import MotionLimits
 import torch
 
 from cssdf.planning import spline

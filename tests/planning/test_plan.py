@@ -6,7 +6,7 @@ import pytest
 import cssdf
 from cssdf.errors import DofMismatchError, InvalidInputError, NonFiniteInputError
 from cssdf.experiments.planning import collision_rate
-from cssdf.planning.limits import motion_limits
+from cssdf.robots.motion import motion_limits
 from cssdf.planning.plan import MAX_STEP
 from cssdf.planning.problems import make_problems, read_problems, write_problems
 from cssdf.scenes.primitives import Circle

@@ -4,7 +4,7 @@ and add only edges the judge allowed."""
 import numpy as np
 
 from cssdf.planning.shortcut import partial_shortcut, shortcut
-from cssdf.planning.verify import densify
+from cssdf.robots.motion import densify
 
 CENTRE, RADIUS = np.array([0.0, 0.0]), 0.5
 

@@ -5,7 +5,7 @@ import pytest
 
 import cssdf
 from cssdf.planning.validity import COARSE, PROBE_FROM, FieldValidity, _probe_order
-from cssdf.planning.verify import densify
+from cssdf.robots.motion import densify
 from cssdf.scenes.primitives import Circle
 from cssdf.scenes.scene import scene_2d
 

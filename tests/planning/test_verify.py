@@ -7,7 +7,7 @@ import torch
 import cssdf
 from cssdf.errors import DofMismatchError, InvalidInputError, NonFiniteInputError, ShapeError
 from cssdf.planning import verify_path
-from cssdf.planning.verify import densify
+from cssdf.robots.motion import densify
 from cssdf.scenes.primitives import Circle
 from cssdf.scenes.scene import scene_2d
 
@@ -64,9 +64,9 @@ def test_limits_and_self_collision(planar, planar_checker):
     assert not res.ok and res.reason == "joint limits" and res.first_bad_segment == 0
     q_self = planar.sample_configurations(2000, torch.Generator().manual_seed(1)).numpy()
     q_self = q_self[np.asarray(planar_checker.self_collision(q_self))][:1]
-    if len(q_self):
-        res = verify_path(planar_checker, np.stack([q_self[0], q_self[0]]))
-        assert not res.ok and res.reason == "self-collision"
+    assert len(q_self) == 1  # 413 of the 2000 draws self-collide
+    res = verify_path(planar_checker, np.stack([q_self[0], q_self[0]]))
+    assert not res.ok and res.reason == "self-collision"
 
 
 def test_panda_path_through_the_shelf():

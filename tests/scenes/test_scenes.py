@@ -81,7 +81,7 @@ def test_point_cloud_spacing_and_2d():
     pc = s.point_cloud(0.05)
     assert pc.shape[1] == 2 and pc.dtype == np.float32
     assert np.abs(s.sdf(pc)).max() < 1e-5
-    with pytest.raises(InvalidInputError, match="spacing must be positive, got 0"):
+    with pytest.raises(InvalidInputError, match=r"^spacing must be a finite number > 0 \(m\), got 0$"):
         s.point_cloud(0)
 
 

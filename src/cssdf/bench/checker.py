@@ -8,7 +8,7 @@ import torch
 
 from ..geometry.checker import ExactChecker
 from ..robots.registry import load_robot
-from .timing import markdown_table
+from .._tables import markdown_table
 
 
 def run(configs: int = 20000, point_configs: int = 200, points: int = 500) -> str:

@@ -10,7 +10,7 @@ import time
 from ..data.generate import GenerateConfig, generate
 from ..groundtruth.spatial_hash import SpatialHash
 from ..robots.registry import load_robot
-from .timing import markdown_table
+from .._tables import markdown_table
 
 PAPER = {"uniform": (0.0, 86.9), "balanced": (0.0117, 50.8505), "complete": (35.5656, 51.7351)}
 

@@ -5,8 +5,11 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from .._tables import markdown_table
+from ..robots._fast_spheres import sphere_kernel
+from ..robots.kinematic_arrays import KinematicArrays
 from ..robots.registry import load_robot
-from .timing import markdown_table, median_time
+from .timing import median_time
 
 
 def run(batch: int = 100_000, pin_batch: int = 5_000) -> str:
@@ -25,9 +28,6 @@ def run(batch: int = 100_000, pin_batch: int = 5_000) -> str:
             robot.spheres(q_grad)
 
     t_no_grad = median_time(no_grad_call, repeats=9, warmup=3)
-    from ..robots._fast_spheres import sphere_kernel
-    from ..robots.kinematic_arrays import KinematicArrays
-
     kin = KinematicArrays.from_robot(robot, np.float32)
     qn, out = q.numpy(), np.empty((batch, robot.num_spheres, 4), np.float32)
     t_kernel = median_time(lambda: sphere_kernel(qn, kin, out), repeats=9, warmup=3)

@@ -16,7 +16,11 @@ import time
 import numpy as np
 import torch
 
-from .timing import machine_line, markdown_table, median_time
+from .._tables import markdown_table
+from ..field.pretrained import load_field
+from ..field.rules.escape import Escape
+from ..scenes.scene import Scene
+from .timing import machine_line, median_time
 
 SIZES = (1, 10, 100, 1_000, 10_000, 100_000)
 PAPER = {"Dis (CPU)": (0.302, 0.367, 0.633, 2.431, 28.721, 286.053), "Dis+Grad (CPU)": (0.704, 0.866, 1.576, 5.846, 58.785, 578.978),
@@ -50,15 +54,11 @@ def _median_ms(fn, configs: torch.Tensor, repeats: int) -> float:
 
 def cloud(spacing: float = 0.005) -> np.ndarray:
     """The small-bookshelf scene's surface points (the MotionBenchMaker scene shipped in the package)."""
-    from ..scenes.scene import Scene
-
     return Scene.benchmark("bookshelf_small").point_cloud(spacing)
 
 
 def _colliding_case(field, torch_field, pts_all: torch.Tensor, rng: torch.Generator) -> list[list]:
     """64 configurations that collide with a 1e3-point cloud, with the escape estimate and without it."""
-    from ..field.rules.escape import Escape
-
     pts = pts_all[torch.randperm(len(pts_all), generator=rng)[:1000]]
     q = field.robot.sample_configurations(4000, generator=rng)
     q = q[field.query(q, pts, grad=False).distance < 0][:64]
@@ -76,8 +76,6 @@ def _colliding_case(field, torch_field, pts_all: torch.Tensor, rng: torch.Genera
 
 
 def run(model: str = "panda") -> str:
-    from ..field.pretrained import load_field
-
     field = load_field(model)
     robot = field.robot
     pts_all = torch.as_tensor(cloud())

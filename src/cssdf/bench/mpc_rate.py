@@ -17,7 +17,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .timing import markdown_table
+from .._tables import markdown_table
+from ..control.mpc import SafeMPC
+from ..control.simulate import run_episode
+from ..experiments.mpc import DT, make_runs, sensor_generator, setting
+from ..field.pretrained import load_field
+from ..geometry.checker import ExactChecker
 
 RUNS = {"planar2": 5, "panda": 2}
 HORIZONS = (1, 10)
@@ -65,15 +70,9 @@ def measure(robot: str, horizons: tuple, runs: int, controllers: dict = CONTROLL
     """Per (controller name, horizon), ``step_stats`` of the first ``runs`` runs closed loop (the field
     loaded and the runs drawn once for all) and the mean points a step; ``controllers``: name -> SafeMPC
     keywords."""
-    import cssdf
-
-    from ..control.mpc import SafeMPC
-    from ..control.simulate import run_episode
-    from ..experiments.mpc import DT, make_runs, sensor_generator, setting
-
-    field = cssdf.load_field(robot)
+    field = load_field(robot)
     field.warmup()
-    checker = cssdf.ExactChecker(field.robot)
+    checker = ExactChecker(field.robot)
     st = setting(robot)
     drawn = make_runs(field, checker, st, runs, 0)
     out = {}

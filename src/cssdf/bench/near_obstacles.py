@@ -1,7 +1,7 @@
 """Query latency where planners and controllers live: free configurations near obstacles.
 
 How the inputs are drawn (every table says so too):
-- **obstacle-decided**: configurations uniform in the joint limits, kept where the shipped field
+- **obstacle-decided** (experiments/obstacle_decided.py): configurations uniform in the joint limits, kept where the shipped field
   (against a 1e4-point subsample of the scene cloud at 5 mm spacing) says free (``d > 0``) and the
   deciding point is an obstacle point (``index >= 0``: neither self-collision nor a joint limit
   decides), binned by that clearance. One configuration per query (Dis+Grad), a different one each
@@ -22,32 +22,16 @@ import time
 
 import torch
 
+from .._tables import markdown_table
+from ..experiments.obstacle_decided import obstacle_decided, subsample
+from ..field.pretrained import load_field
+from ..scenes.scene import Scene
 from .latency import naive_query
-from .timing import machine_line, markdown_table
+from .timing import machine_line
 
-BINS = ((0.0, 0.1), (0.1, 0.3), (0.3, 0.6), (0.6, float("inf")))
 SIZES = (1_000, 10_000, 100_000)
 SCENES = ("bookshelf_small", "table_pick")
-PER_BIN = 6  # configurations per bin (each timed in turn)
 TAU = 0.2  # rad: the truncation column (query(..., max_distance=TAU)), what a controller whose constraint is inactive beyond it pays
-
-
-def _subsample(cloud: torch.Tensor, n: int, seed: int) -> torch.Tensor:
-    return cloud[torch.randperm(len(cloud), generator=torch.Generator().manual_seed(seed))[:n]]
-
-
-def obstacle_decided(field, cloud: torch.Tensor, seed: int = 0, draws: int = 6000) -> dict[tuple, torch.Tensor]:
-    """Per clearance bin, up to ``PER_BIN`` free configurations whose deciding point is an obstacle point."""
-    robot = field.robot
-    q = robot.sample_configurations(draws, generator=torch.Generator().manual_seed(seed))
-    q = q[~torch.as_tensor(robot.self_collision(q))]
-    ref = _subsample(cloud, 10_000, seed)
-    res = field.query(q, ref, grad=False)
-    out = {}
-    for lo, hi in BINS:
-        keep = (res.index >= 0) & (res.distance > lo) & (res.distance <= hi)
-        out[(lo, hi)] = q[keep][:PER_BIN]
-    return out
 
 
 def _per_config_ms(fn, configs: torch.Tensor, repeats: int) -> float:
@@ -108,8 +92,6 @@ def _unfiltered(field, fn):
 
 
 def scene_rows(field, name: str) -> tuple[list[list], list[list]]:
-    from ..scenes.scene import Scene
-
     cloud = torch.as_tensor(Scene.benchmark(name).point_cloud(0.005))
     bins = obstacle_decided(field, cloud)
     rows = []
@@ -118,7 +100,7 @@ def scene_rows(field, name: str) -> tuple[list[list], list[list]]:
             if len(configs) == 0:
                 rows.append([name, f"{lo:g}-{hi:g}", f"{n:g}", 0, "-", "-", "-", "-", "-", "-", "-"])
                 continue
-            pts = _subsample(cloud, n, 1)
+            pts = subsample(cloud, n, 1)
             reps = 3 * len(configs) if n < 100_000 else len(configs)
             ours = _per_config_ms(lambda q: field.query(q, pts), configs, reps)
             cut = _per_config_ms(lambda q: field.query(q, pts, max_distance=TAU), configs, reps)
@@ -129,7 +111,7 @@ def scene_rows(field, name: str) -> tuple[list[list], list[list]]:
     starts = torch.cat([bins[(0.1, 0.3)], bins[(0.3, 0.6)]])
     batch_rows = []
     for label, states, step, n in (("horizon H = 10, 1 cm apart", 10, 0.01, 10_000), ("edge check, 20 states over 0.3 rad", 20, 0.3 / 19, 1_000)):
-        pts = _subsample(cloud, n, 2)
+        pts = subsample(cloud, n, 2)
         motions = _motions(field, cloud, starts, states, step)
         if not motions:
             batch_rows.append([name, label, f"{n:g}", 0, "-", "-", "-", "-", "-", "-", "-"])
@@ -145,8 +127,6 @@ def scene_rows(field, name: str) -> tuple[list[list], list[list]]:
 
 
 def run(model: str = "panda") -> str:
-    from ..field.pretrained import load_field
-
     field = load_field(model)
     field.warmup(quiet=True)
     rows, batch_rows = [], []

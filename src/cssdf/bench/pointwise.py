@@ -10,7 +10,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from .timing import markdown_table
+from .._tables import markdown_table
 
 CASE = r"""
 import resource, sys, time, torch, cssdf

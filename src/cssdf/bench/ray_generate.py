@@ -15,7 +15,7 @@ import numpy as np
 
 from ..data.generate import MANIFEST, GenerateConfig, generate, load_shard
 from ..robots.registry import load_robot
-from .timing import markdown_table
+from .._tables import markdown_table
 
 
 def _timed(robot, cfg: GenerateConfig, **kw) -> tuple[float, Path]:

@@ -6,7 +6,7 @@ from ..geometry.spherize import evaluate_spheres
 from ..robots.registry import load_robot
 from ..robots.sphere_file import read_spheres
 from ..scenes.benchmarks import FRANKA_SPHERES
-from .timing import markdown_table
+from .._tables import markdown_table
 
 REFERENCE = FRANKA_SPHERES  # cuRobo's Panda spheres (robometrics, MIT), shipped in the package
 

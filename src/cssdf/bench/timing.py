@@ -1,4 +1,5 @@
-"""Timing helpers shared by the benchmarks: medians of repeated runs, Markdown tables."""
+"""Timing helpers shared by the benchmarks: medians of repeated runs, the machine's line (their Markdown
+tables: ``cssdf._tables``)."""
 
 from __future__ import annotations
 
@@ -20,15 +21,6 @@ def median_time(fn: Callable[[], object], repeats: int = 7, warmup: int = 2) -> 
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
-
-
-def markdown_table(header: list[str], rows: list[list[object]]) -> str:
-    def fmt(v: object) -> str:
-        return f"{v:.4g}" if isinstance(v, float) else str(v)
-
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
-    return "\n".join(lines)
 
 
 def machine_line() -> str:

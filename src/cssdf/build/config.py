@@ -84,6 +84,9 @@ class BuildConfig:
         if not isinstance(doc, dict):
             raise InvalidInputError(f"BuildConfig.from_dict takes a dict, got {type(doc).__name__}")
         check_keys(cls, doc)
+        missing = [k for k in ("robot", "out") if k not in doc]
+        if missing:
+            raise InvalidInputError(f"BuildConfig needs {' and '.join(missing)} (the robot's URDF or name, the model folder)")
         return cls(**doc)
 
     @classmethod

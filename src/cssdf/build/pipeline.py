@@ -11,10 +11,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._io import file_sha256, writable_path
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, MissingFileError
 from .config import BuildConfig
+from .finish import ship_stage
 from .record import STAGES, BuildRecord
 from .report import write_report, verdict
+from .stages import check_joints, data_stage, robot_source, spheres_stage, train_stage
 
 
 @dataclass(frozen=True)
@@ -47,17 +49,10 @@ def build(cfg: BuildConfig, progress: bool = True, command: str = "", redo: str 
     writable_path(cfg.out, "build folder")
     import torch
 
-    from .finish import ship_stage
-    from .stages import data_stage, spheres_stage, train_stage
-
     if redo is not None and redo not in STAGES:
         raise InvalidInputError(f"unknown stage '{redo}': valid are {', '.join(STAGES)}")
     if cfg.spheres and not Path(cfg.spheres).is_file():
-        from ..errors import MissingFileError
-
         raise MissingFileError(f"sphere file {cfg.spheres} not found")
-    from .stages import check_joints, robot_source
-
     source = robot_source(cfg)
     notes = check_joints(source.urdf, source.locked)  # a robot cssdf cannot build is refused before anything is written
     out = Path(cfg.out)

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .._io import atomic_write_json, atomic_write_text
+from .._tables import table_lines
 from .config import BuildConfig
 
 TARGETS = {"mae": 0.02, "grad_similarity": 0.95}  # the UR5 targets, shown beside every build's numbers
@@ -13,7 +14,7 @@ USEFUL_MAE = 0.1  # rad: above this on the within-limits test set the field is l
 
 
 def _table(rows: list[list], head: list[str]) -> list[str]:
-    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return table_lines(head, rows, str)
 
 
 def verdict(doc: dict) -> list[str]:

@@ -23,10 +23,14 @@ from ..field.distance_field import DistanceField
 from ..field.rules.escape import Escape
 from ..field.rules.first_order import Blend
 from ..field.pretrained import PRETRAINED_DIR
-from ..net.checkpoint import check_robot, load_checkpoint, read_meta, save_checkpoint
+from ..net.checkpoint import load_checkpoint, read_meta, save_checkpoint
 from ..net.metrics import evaluate, metrics_from_predictions
 from ..data.dataset import learnable
+from ..geometry.checker import ExactChecker
 from ..robots.registry import load_robot
+from ..robots.robot import check_robot
+from ..scenes.benchmarks import scene_names
+from ..scenes.scene import Scene
 
 
 def held_out_samples(robot, folder: str) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -118,10 +122,6 @@ def _spheres_hit(robot, q: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
 def scene_safety(field: DistanceField, configs: int = 400, spacing: float = 0.02) -> list[str]:
     """Field vs the exact mesh checker on every shipped MotionBenchMaker scene: the rate of
     missed collisions (field says free, convex-hull meshes collide) is the error that hurts people."""
-    from ..geometry.checker import ExactChecker
-    from ..scenes.benchmarks import scene_names
-    from ..scenes.scene import Scene
-
     if field.robot.workspace_dim != 3:
         return []
     checker = ExactChecker(field.robot)

@@ -17,8 +17,18 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .._io import read_json
 from ..data.generate import GenerateConfig, generate
-from ..errors import BudgetWarning, RobotModelError
+from ..data.relabel import relabel
+from ..errors import BudgetWarning, RobotModelError, UnknownRobotError
+from ..geometry.checker import ExactChecker
+from ..geometry.spherize import SphereFitConfig, fit_link_spheres
+from ..net.model import NetConfig
+from ..net.train import TrainConfig, train
+from ..robots.bundle import SPHERES, write_bundle
+from ..robots.registry import REGISTRY, load_robot, registered_urdf
+from ..robots.sphere_file import write_spheres
+from ..robots.urdf import load_urdf_model, robot_from_urdf
 from .config import (DATA_SHARE, HELD_OUT_MAX, HELD_OUT_SHARE, LIMITS_SHARE, MIN_HELD_OUT, MIN_TRAIN, PHASES, SHIP_SHARE,
                      BuildConfig)
 
@@ -42,15 +52,11 @@ class RobotSource:
 
 def robot_source(cfg: BuildConfig) -> RobotSource:
     """The URDF, SRDF and locked joints of the robot to build, resolved once per build."""
-    from ..robots.registry import REGISTRY, load_robot, registered_urdf
-
     urdf, locked = registered_urdf(cfg.robot)
     srdf = cfg.srdf
     if cfg.robot in REGISTRY and srdf is None:
         srdf = load_robot(cfg.robot).description.srdf
     if not urdf.endswith(".urdf"):
-        from ..errors import UnknownRobotError
-
         raise UnknownRobotError(f"cannot build '{cfg.robot}': give a .urdf path or a registered name with a URDF (panda)")
     return RobotSource(urdf=urdf, srdf=srdf, locked={**locked, **cfg.lock})
 
@@ -59,8 +65,6 @@ def check_joints(urdf: str, locked: dict[str, float]) -> list[str]:
     """Refuses prismatic joints (the field's distance is in joint units: metres and radians would mix
     in one norm); returns notes for continuous joints (modelled revolute in [-pi, pi], robots/urdf.py,
     so the field has a seam at +-pi)."""
-    from ..robots.urdf import load_urdf_model
-
     um = load_urdf_model(urdf, locked=locked)
     prismatic = [j.name for j in um.chain.joints if j.kind == "prismatic"]
     if prismatic:
@@ -78,9 +82,6 @@ def check_joints(urdf: str, locked: dict[str, float]) -> list[str]:
 def spheres_stage(cfg: BuildConfig, source: RobotSource, notes: list[str], out: Path, rec: dict, progress: bool):
     """Fits (or copies) the sphere file to ``out/spheres.yaml``, writes the robot bundle, and measures
     the sphere model against the exact mesh checker; returns the robot. ``notes``: ``check_joints``'."""
-    from ..robots.bundle import SPHERES, write_bundle
-    from ..robots.registry import robot_from_urdf
-
     urdf, srdf, locked = source.urdf, source.srdf, source.locked
     dest = out / SPHERES
     if not dest.exists():
@@ -104,10 +105,6 @@ def spheres_stage(cfg: BuildConfig, source: RobotSource, notes: list[str], out: 
 
 
 def _fit(urdf: str, locked: dict, cfg: BuildConfig, dest: Path, progress: bool) -> dict:
-    from ..geometry.spherize import SphereFitConfig, fit_link_spheres
-    from ..robots.sphere_file import write_spheres
-    from ..robots.urdf import load_urdf_model
-
     t0 = time.perf_counter()
     res = fit_link_spheres(load_urdf_model(urdf, locked=locked), SphereFitConfig(budget=cfg.sphere_budget, seed=cfg.seed), progress=progress)
     write_spheres(dest, res.spheres, robot=cfg.robot_name, comment=f"Fitted by cssdf build (budget {cfg.sphere_budget}); "
@@ -120,8 +117,6 @@ def _fit(urdf: str, locked: dict, cfg: BuildConfig, dest: Path, progress: bool) 
 def sphere_check(robot, configs: int = SPHERE_CHECK_CONFIGS) -> dict:
     """Self-collision by the spheres vs the exact mesh checker on uniform configurations inside the
     limits: misses must be 0 (conservative spheres); false alarms are what the sphere model costs."""
-    from ..geometry.checker import ExactChecker
-
     q = robot.sample_configurations(configs, torch.Generator().manual_seed(0))
     mesh = np.asarray(ExactChecker(robot).self_collision(q), bool)
     sph = np.asarray(robot.self_collision(q), bool)
@@ -172,8 +167,6 @@ def size_training(cfg: BuildConfig, robot, plan: dict, rate: float, data_left_s:
 
 
 def _make_folder(cfg: BuildConfig, robot, out: Path, name: str, spec: dict, rec: dict, progress: bool) -> dict:
-    from ..data.relabel import relabel
-
     path = out / "data" / name
     t0 = time.perf_counter()
     gcfg = GenerateConfig(**spec)
@@ -226,9 +219,6 @@ def train_stage(cfg: BuildConfig, robot, out: Path, folders: dict[str, Path], re
                 save=lambda: None) -> Path:
     """Warm-restarted phases (``PHASES``) inside the training time left; returns the folder of the
     phase whose best validation MAE is lowest."""
-    from ..net.model import NetConfig
-    from ..net.train import TrainConfig, train
-
     plan = rec["outputs"].setdefault("phases", {})
     if "budget_s" not in rec["outputs"]:
         rec["outputs"]["budget_s"] = max(0.0, budget_left_s - SHIP_SHARE * cfg.budget_s)
@@ -268,15 +258,11 @@ def train_stage(cfg: BuildConfig, robot, out: Path, folders: dict[str, Path], re
 def _seconds(state: Path) -> float:
     if not state.exists():
         return 0.0
-    from .._io import read_json
-
     return float(read_json(state).get("seconds", 0.0))
 
 
 def curve(out: Path) -> list[dict]:
     """Every phase's epochs in one history (epochs numbered across phases)."""
-    from .._io import read_json
-
     history, offset = [], 0
     for path in sorted((out / "train").glob("phase_*/state.json")):
         h = read_json(path).get("history", [])

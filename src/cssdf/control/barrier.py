@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..field.rules.composite import FAR, SELF
+
 SELF_TERM = -1  # MPCInfo.cloud when the self term decides
 
 
@@ -44,8 +46,6 @@ def term_rows(field, xbar: np.ndarray, clouds: list, tau: float, tau_other: np.n
     minimum is below that truncation (every term is at least the minimum). Asking every cloud
     at ``tau`` made a Panda step ~3x dearer near the table (the table's 8 257 points have loose bounds
     out to 0.35 rad); a non-leading term's row is inactive beyond ``tau_other`` (control/mpc.py)."""
-    from ..field.rules.composite import FAR, SELF
-
     H, n = xbar.shape
     T = 1 + len(clouds)
     phi, grad = np.zeros((T, H)), np.zeros((T, H, n))

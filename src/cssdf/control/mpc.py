@@ -34,7 +34,8 @@ import numpy as np
 
 from .._arrays import as_points, check_count, check_float32_range, check_number, joint_vector
 from ..errors import InvalidInputError, MissingDependencyError, NonFiniteInputError, ShapeError
-from ..planning.limits import motion_limits
+from ..field.distance_field import DistanceField
+from ..robots.motion import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
 from .barrier import ClosingSpeed, nearby_minima, term_rows, unit_directions
 from .lookahead import Lookahead
@@ -149,8 +150,6 @@ class SafeMPC:
                  separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD, proximal: float = PROXIMAL,
                  anticipation: float = ANTICIPATION, slack_price: float | None = None, max_iter: int = MAX_ITER,
                  stall_solver: str | None = None, lookahead: float | None = LOOKAHEAD) -> None:
-        from ..field.distance_field import DistanceField
-
         if not isinstance(field, DistanceField):
             raise InvalidInputError(f"field must be a cssdf DistanceField, got {type(field).__name__}")
         check_count("horizon", horizon, 1)

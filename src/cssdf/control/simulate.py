@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..planning.verify import densify
+from ..robots.motion import densify
 from ..scenes.primitives import Box, Pose, Rectangle
 from ..scenes.scene import Scene
 from ..scenes.shadow import fill_shadow

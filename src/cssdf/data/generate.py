@@ -19,13 +19,13 @@ import numpy as np
 from .._version import __version__
 from .._io import atomic_write_json, file_sha256, read_json
 from ..errors import FileFormatError, InvalidInputError
-from ..groundtruth.oracle import Oracle, OracleConfig
-from ..groundtruth.spatial_hash import SpatialHash
 from ..robots.robot import Robot
-from .labels import LABELS, label_exact, label_paper
-from .sampling import STRATEGIES, SamplingConfig, balance, base_samples, colliding, mine_boundary
+from .labels import LABELS
+from .ray_shards import ray_shard_results
+from .sampling import BOXES, KNN, STRATEGIES
+# _shard_samples: also read from here by experiments/label_audit.py, which runs against older checkouts too
+from .shards import _shard_samples, _stats, generate_shard, shard_tools  # noqa: F401
 
-BOUNDARY_BAND = 0.05  # rad: the paper's boundary band for BSR and the FPR/FNR metrics
 MANIFEST = "manifest.json"
 
 
@@ -49,57 +49,14 @@ class GenerateConfig:
             raise InvalidInputError(f"unknown label mode '{self.labels}': valid are {', '.join(LABELS)}")
         if not (isinstance(self.samples, (int, np.integer)) and self.samples > 0):
             raise InvalidInputError(f"samples must be a positive integer, got {self.samples}")
-        from .sampling import KNN
-
         if self.knn not in KNN:
             raise InvalidInputError(f"unknown knn '{self.knn}': valid are {', '.join(KNN)}")
-        from .sampling import BOXES
-
         if self.box not in BOXES:
             raise InvalidInputError(f"unknown box '{self.box}': valid are {', '.join(BOXES)}")
         if self.group_size < 1:
             raise InvalidInputError(f"group_size must be >= 1, got {self.group_size}")
         if self.shard_size <= 0:
             raise InvalidInputError(f"shard_size must be positive, got {self.shard_size}")
-
-
-def _shard_samples(robot: Robot, n: int, cfg: GenerateConfig, rng: np.random.Generator, scfg: SamplingConfig):
-    q, p, group = base_samples(robot, n, rng, scfg, biased=cfg.strategy != "uniform")
-    label = colliding(robot, q, p)
-    if cfg.strategy in ("balanced", "complete"):
-        q, p, group, label = balance(robot, q, p, group, label, rng, scfg)
-    if cfg.strategy == "complete":
-        q, p, group, label, _ = mine_boundary(robot, q, p, group, label, scfg)
-    keep = rng.permutation(len(q))[:n]  # exactly n per shard, mixed
-    return q[keep], p[keep], group[keep], label[keep]
-
-
-def generate_shard(robot: Robot, oracle: Oracle, n: int, cfg: GenerateConfig, index: int, spatial_hash) -> dict[str, np.ndarray]:
-    rng = np.random.default_rng([cfg.seed, index])
-    scfg = SamplingConfig(knn=cfg.knn, box=cfg.box, group_size=cfg.group_size)
-    q, p, group, label = _shard_samples(robot, n, cfg, rng, scfg)
-    if cfg.labels == "exact":
-        d, grad = label_exact(oracle, q, p)
-    else:
-        d, grad = label_paper(robot, q, p, group, label, scfg, oracle.cap, spatial_hash)
-    return without_unknown({
-        "x": np.concatenate([q, p], 1).astype(np.float32),
-        "d": d.astype(np.float32),
-        "label": (d < 0).astype(np.uint8),
-        "grad": grad.astype(np.float32),
-    })
-
-
-def without_unknown(shard: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The shard less its NaN labels (the oracle verified no answer: groundtruth/oracle.py); the manifest
-    counts them per shard (``failed_searches``)."""
-    ok = np.isfinite(shard["d"])
-    return shard if ok.all() else {k: v[ok] for k, v in shard.items()}
-
-
-def _stats(shards: list[dict[str, np.ndarray]]) -> dict[str, float]:
-    d = np.concatenate([s["d"] for s in shards])
-    return {"bsr": float((np.abs(d) < BOUNDARY_BAND).mean()), "class_ratio": float((d < 0).mean()), "count": int(len(d))}
 
 
 def _check_manifest(out: Path, robot: Robot, cfg: GenerateConfig) -> dict | None:
@@ -161,8 +118,6 @@ def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress
         if ray is None:
             shards = _local_shards(robot, cfg, todo, doc)
         else:
-            from .ray_shards import ray_shard_results
-
             shards = ray_shard_results(robot, cfg, todo, ray, workers)
         for i, n, shard in shards:
             _write_shard(out, doc, f"shard_{i:05d}.npz", n, shard)
@@ -178,13 +133,6 @@ def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress
         doc["last_run"] = {"samples": made, "seconds": dt, "samples_per_s": made / dt, "executor": "local" if ray is None else f"ray {ray}"}
     atomic_write_json(out / MANIFEST, doc)
     return doc
-
-
-def shard_tools(robot: Robot, cfg: GenerateConfig) -> tuple[Oracle, SpatialHash]:
-    """The oracle and spatial hash every shard of ``cfg`` is labelled with (the hash is seeded by
-    ``cfg.seed``, so every process that builds it gets the same one)."""
-    spatial_hash = SpatialHash.build(robot, cfg.hash_configs, cfg.hash_resolution, seed=cfg.seed)
-    return Oracle(robot, OracleConfig(), spatial_hash=spatial_hash), spatial_hash
 
 
 def _local_shards(robot: Robot, cfg: GenerateConfig, todo: list[tuple[int, int]], doc: dict):

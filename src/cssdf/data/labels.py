@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..groundtruth._drivers import hash_nearest_colliding
 from ..groundtruth.oracle import Oracle
 from ..groundtruth.spatial_hash import SpatialHash
 from ..robots.robot import Robot
@@ -25,8 +26,6 @@ def label_exact(oracle: Oracle, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarra
 
 def _hash_nearest_colliding(h: SpatialHash, robot: Robot, q: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Per sample, the nearest hashed configuration in which some sphere holds p (NaN row if none)."""
-    from ..groundtruth._drivers import hash_nearest_colliding
-
     p3 = np.ascontiguousarray(np.pad(p, ((0, 0), (0, 3 - p.shape[1]))), dtype=np.float64)
     idx = np.empty(len(q), dtype=np.int64)
     hash_nearest_colliding(np.ascontiguousarray(q, dtype=np.float64), p3, robot.sphere_radius.double().numpy(), h.kernel_arrays(), idx)

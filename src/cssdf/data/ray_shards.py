@@ -2,7 +2,8 @@
 
 Labelling outgrows one machine long before training does, and shards are independent by design (each
 draws from its own seed ``(seed, index)``), so each shard is one Ray task. Tasks return the arrays;
-the driver (data/generate.py) writes every shard and the manifest atomically, in the order the tasks
+each task labels its shard as the driver's own process would (data/shards.py); the driver
+(data/generate.py) writes every shard and the manifest atomically, in the order the tasks
 finish, so workers need no shared file system and a killed driver resumes at the missing shards.
 A task that raises or whose worker dies is retried (``RETRIES``); one that still fails stops the run
 with a typed error, the shards already written kept.
@@ -23,6 +24,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CssdfError, InvalidInputError, MissingDependencyError
+from ..robots.bundle import portable_path, resolved_path
+from ..robots.registry import load_robot, robot_names
+from ..robots.robot import check_robot
+from ..robots.urdf import robot_from_urdf
+from .shards import generate_shard, shard_tools
 
 RETRIES = 3
 CONNECT_TIMEOUT_S = 5.0
@@ -60,9 +66,6 @@ def check_address(address: str) -> None:
 
 def robot_spec(robot) -> dict:
     """What a worker needs to rebuild ``robot`` exactly (checked against its sphere file's sha256)."""
-    from ..robots.bundle import portable_path
-    from ..robots.registry import robot_names
-
     desc = robot.description
     spec = {"name": robot.name, "spheres_sha256": desc.spheres_sha256}
     if robot.name in robot_names() or desc.urdf is None:
@@ -75,11 +78,6 @@ _CACHE: dict = {}
 
 
 def _worker_tools(spec: dict, cfg):
-    from ..net.checkpoint import check_robot
-    from ..robots.bundle import resolved_path
-    from ..robots.registry import load_robot, robot_from_urdf
-    from .generate import shard_tools
-
     key = (spec["name"], spec["spheres_sha256"], cfg)
     if key not in _CACHE:
         if spec["registered"]:
@@ -113,8 +111,6 @@ def _fail_once(index: int) -> None:
 
 def _label_shard(spec: dict, cfg, index: int, n: int) -> dict[str, np.ndarray]:
     import numba
-
-    from .generate import generate_shard
 
     _fail_once(index)
     numba.set_num_threads(1)

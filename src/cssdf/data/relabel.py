@@ -26,7 +26,9 @@ from ..errors import InvalidInputError
 from ..groundtruth.oracle import Oracle, OracleConfig
 from ..groundtruth.spatial_hash import SpatialHash
 from ..robots.registry import load_robot
-from .generate import MANIFEST, _stats, load_shard, without_unknown
+from ..robots.robot import check_robot
+from .generate import MANIFEST, load_shard
+from .shards import _stats, without_unknown
 from .labels import label_exact
 
 GRAD_TRUST = 1e-5  # rad: below this |d| the stored gradient is kept (module doc)
@@ -41,8 +43,6 @@ def relabel(folder: str | os.PathLike, progress: bool = True, robot=None) -> dic
     doc = read_json(out / MANIFEST, "dataset manifest")
     if robot is None:
         robot = load_robot(doc["robot"])
-    from ..net.checkpoint import check_robot
-
     check_robot(doc, robot, f"dataset {folder}")
     cfg = doc["config"]
     if cfg.get("labels") != "exact":

@@ -22,6 +22,13 @@ import sys
 import numpy as np
 import torch
 
+from .._io import atomic_write_json
+from ..field.pretrained import load_field
+from ..groundtruth.oracle import Oracle
+from ..robots.registry import load_robot
+from ..scenes.benchmarks import scene_names
+from ..scenes.scene import Scene, load_problems
+
 
 def _configurations(field, gen: torch.Generator) -> dict[str, torch.Tensor]:
     """16 free, 16 self-colliding or point-colliding, 16 outside-limit configurations (float32)."""
@@ -35,12 +42,7 @@ def _configurations(field, gen: torch.Generator) -> dict[str, torch.Tensor]:
 
 
 def _clouds(field, gen: torch.Generator) -> dict[str, torch.Tensor]:
-    from ..scenes.benchmarks import scene_names
-    from ..scenes.scene import Scene
-
     if field.robot.workspace_dim == 3:
-        from ..scenes.scene import load_problems
-
         out = {name: torch.as_tensor(Scene.benchmark(name).point_cloud(0.02)) for name in scene_names()}
         out["robometrics-demo/0 (on a stand)"] = torch.as_tensor(load_problems("robometrics-demo")[0].scene.point_cloud(0.02))
         return out
@@ -53,8 +55,6 @@ def _sha(t: torch.Tensor) -> str:
 
 
 def digest() -> dict:
-    from ..field.pretrained import load_field
-
     torch.set_num_threads(2)
     out = {}
     for name in ("planar2", "panda"):
@@ -76,9 +76,6 @@ def digest() -> dict:
 def oracle_digest() -> dict:
     """The exact oracle's labels on a fixed set, bit for bit (its kernels share the robot's packs)."""
     import warnings
-
-    from ..groundtruth.oracle import Oracle
-    from ..robots.registry import load_robot
 
     out = {}
     for name, n in (("planar2", 60), ("panda", 24)):
@@ -106,8 +103,6 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     doc = {**digest(), **oracle_digest()}
     if args.out:
-        from .._io import atomic_write_json
-
         atomic_write_json(args.out, doc)
         print(f"wrote {args.out}: {len(doc)} cases")
     if args.check:

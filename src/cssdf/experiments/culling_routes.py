@@ -2,7 +2,7 @@
 
     python -m cssdf.experiments.culling_routes --out results/culling_routes.md
 
-Inputs: the obstacle-decided Panda configurations of ``cssdf.bench.near_obstacles`` (shipped field,
+Inputs: the obstacle-decided Panda configurations of ``cssdf.experiments.obstacle_decided`` (shipped field,
 bookshelf cloud at 5 mm, a 1e4-point subsample). A point must be evaluated when its certified lower
 bound is at most the answer ``u``; the table counts such points per configuration for:
 1. the global bound (the field's until it took each sphere's speed at q, docs/query.md): ``min_s gap_s / lip_s`` with the global speed bound ``lip_s`` (groundtruth/bounds.py);
@@ -29,6 +29,11 @@ import math
 
 import numpy as np
 import torch
+
+from ..field.pretrained import load_field
+from ..groundtruth.bounds import kinematic_bounds
+from ..scenes.scene import Scene
+from .obstacle_decided import obstacle_decided, subsample
 
 _SILU_MIN_AT = -1.2784645  # argmin of SiLU
 
@@ -112,16 +117,11 @@ def network_lower_bound(net, q: torch.Tensor, lo_p: torch.Tensor, hi_p: torch.Te
 
 
 def run() -> str:
-    from ..bench.near_obstacles import _subsample, obstacle_decided
-    from ..field.pretrained import load_field
-    from ..groundtruth.bounds import kinematic_bounds
-    from ..scenes.scene import Scene
-
     field = load_field("panda")
     if field.net.act != "silu":
         raise SystemExit("the interval propagation here is written for SiLU")
     cloud = torch.as_tensor(Scene.benchmark("bookshelf_small").point_cloud(0.005))
-    bins, pts = obstacle_decided(field, cloud), _subsample(cloud, 10_000, 1)
+    bins, pts = obstacle_decided(field, cloud), subsample(cloud, 10_000, 1)
     mv = field.bounds.moving
     rho = torch.as_tensor(kinematic_bounds(field.robot).rho[mv.numpy()], dtype=torch.float32)
     both = (rho[:, :, None] > 0) & (rho[:, None, :] > 0)

@@ -16,11 +16,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from ..geometry.hulls import robot_hulls
+from ..groundtruth import cspace_distance
 from ..robots.registry import load_robot
 from ..robots.robot import Robot
 from ..scenes import Circle, Rectangle, Scene, scene_2d
+from .demo_planning import run_planning_demo
 
 SCENE = "bookshelf_small"  # shipped in the package (scenes/benchmarks.py)
 
@@ -105,9 +108,6 @@ def _plot_panda(robot: Robot, path: Path) -> None:
 def planar_cspace(robot: Robot, n: int = 72) -> tuple[np.ndarray, np.ndarray, Check]:
     """The exact composite field (eq. 3-4) of planar2 over its joint box for a few obstacle points and
     the shipped learned one, ``(n, n)`` each, with the comparison the demo prints."""
-    from ..field.pretrained import load_field
-    from ..groundtruth import cspace_distance
-
     points = np.array([[3.5, 2.5], [4.1, 2.5], [-3.0, -3.5]])
     axis = np.linspace(-np.pi, np.pi, n)
     q = np.stack(np.meshgrid(axis, axis, indexing="ij"), -1).reshape(-1, 2)
@@ -163,8 +163,6 @@ def field_check(robot: Robot, configs: int = 300) -> Check:
     """The shipped Panda field on the bookshelf point cloud, against the exact mesh checker."""
     import time
 
-    from ..field.pretrained import load_field
-
     field = load_field("panda")
     field.warmup()  # the timing below is the query's, not the kernels' first compilation
     scene = Scene.benchmark(SCENE)
@@ -194,7 +192,5 @@ def run_demo(out: Path) -> None:
     _plot_panda(panda, out / "panda_spheres.png")
     print(_plot_planar_cspace(planar, out / "planar2_cspace.png"))
     print(f"wrote {out / 'planar2.png'}, {out / 'panda_spheres.png'} and {out / 'planar2_cspace.png'}")
-    from .demo_planning import run_planning_demo
-
     for line in run_planning_demo(out):
         print(line)

@@ -8,12 +8,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.figures import run_figure, run_gif
+from ..control.mpc import SafeMPC
+from ..control.simulate import run_episode
 from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from ..planning.figures import planar_figure, swept_spheres_figure
 from ..planning.plan import plan
 from ..planning.problems import PANDA_SPACING, make_problems
 from ..scenes.scene import load_problems
+from .mpc import DT, make_runs, setting
 
 PANDA_PROBLEM = 2  # robometrics-demo: a goal inside the bookshelf
 
@@ -49,11 +53,6 @@ def run_planning_demo(out: Path) -> list[str]:
 
 def _mpc_demo(out: Path) -> list[str]:
     """The planar dynamic scene: the paper's 0.3 m square crossing the arm's motion, H = 10."""
-    from ..control.figures import run_figure, run_gif
-    from ..control.mpc import SafeMPC
-    from ..control.simulate import run_episode
-    from .mpc import DT, make_runs, setting
-
     field = load_field("planar2")
     checker = ExactChecker(field.robot)
     st = setting("planar2")

@@ -24,8 +24,14 @@ import numpy as np
 import torch
 from scipy.ndimage import binary_dilation
 
+from ..control.mpc import SafeMPC
+from ..control.simulate import run_episode
 from ..errors import InvalidInputError
-from ..planning.limits import motion_limits
+from ..field.pretrained import load_field
+from ..geometry.checker import ExactChecker
+from ..robots.motion import motion_limits
+from .controller_flags import add_controller_flags, controller_keywords
+from .mpc import DT, make_runs, sensor_generator, setting
 
 
 @dataclass(frozen=True)
@@ -82,21 +88,14 @@ def escape_sets(robot, obstacle, dt: float) -> EscapeSets:
 
 
 def main(argv=None) -> None:
-    import cssdf
-
-    from ..control.mpc import SafeMPC
-    from ..control.simulate import run_episode
-    from .controller_flags import add_controller_flags, controller_keywords
-    from .mpc import DT, make_runs, sensor_generator, setting
-
     ap = argparse.ArgumentParser(prog="python -m cssdf.experiments.escape", description=__doc__.split("\n\n")[0])
     add_controller_flags(ap)
     ap.add_argument("--run", type=int, required=True, help="the run's index in the experiment's draw")
     ap.add_argument("--horizon", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
-    field = cssdf.load_field("planar2")
-    checker = cssdf.ExactChecker(field.robot)
+    field = load_field("planar2")
+    checker = ExactChecker(field.robot)
     st = setting("planar2")
     run = make_runs(field, checker, st, a.run + 1, a.seed)[a.run]
     sets = escape_sets(field.robot, run.obstacle, DT)

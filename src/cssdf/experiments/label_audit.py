@@ -17,15 +17,16 @@ import argparse
 
 import numpy as np
 
+# absolute: the file also runs against an older checkout's src (module doc); these names are in both
+from cssdf.data.generate import GenerateConfig, _shard_samples
+from cssdf.data.sampling import SamplingConfig
+from cssdf.groundtruth.oracle import Oracle
+from cssdf.groundtruth.spatial_hash import SpatialHash
+from cssdf.robots.registry import load_robot
+
 
 def audit(robot_name: str, samples: int, seed: int, box: str, group_size: int):
-    import cssdf
-    from cssdf.data.generate import GenerateConfig, _shard_samples
-    from cssdf.data.sampling import SamplingConfig
-    from cssdf.groundtruth.oracle import Oracle
-    from cssdf.groundtruth.spatial_hash import SpatialHash
-
-    robot = cssdf.load_robot(robot_name)
+    robot = load_robot(robot_name)
     cfg = GenerateConfig(samples=samples, seed=seed, box=box, group_size=group_size, shard_size=samples)
     scfg = SamplingConfig(knn=cfg.knn, box=cfg.box, group_size=cfg.group_size)
     q, p, _, _ = _shard_samples(robot, samples, cfg, np.random.default_rng([cfg.seed, 0]), scfg)

@@ -34,9 +34,12 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from ..control.figures import run_figure, run_gif
 from ..control.mpc import LOOKAHEAD, SafeMPC
 from ..control.simulate import MovingObstacle, Sensor, run_episode, skip_episode
 from ..errors import InvalidInputError
+from ..field.pretrained import load_field
+from ..geometry.checker import ExactChecker
 from ..scenes.scene import Scene
 from .mpc_tables import HORIZONS, Row, command_line, log_header, log_row, logged_runs, read_logs, table_command, write_table
 
@@ -172,11 +175,9 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     if table_from_log:
         paths = list(logs) or [out / f"mpc_{robot}.jsonl"]
         return write_table(robot, read_logs(paths), setting(robot), DT, out / f"mpc_{robot}.md", table_command(robot, out, tuple(logs)))
-    import cssdf
-
-    field = cssdf.load_field(robot)
+    field = load_field(robot)
     field.warmup()
-    checker = cssdf.ExactChecker(field.robot)
+    checker = ExactChecker(field.robot)
     st = setting(robot)
     only = tuple(sorted(set(only)))
     if only and not 0 <= only[0] <= only[-1] < runs:
@@ -217,8 +218,6 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
 
 def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10, controller: dict | None = None) -> list[Path]:
     """The three-panel figure and the GIF of the first run at H = 10."""
-    from ..control.figures import run_figure, run_gif
-
     mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel, **(controller or {}))
     ep = run_episode(mpc, checker, run.start, run.goal, run.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
                      np.random.default_rng(seed), keep_trajectory=True, separate=st.separate)

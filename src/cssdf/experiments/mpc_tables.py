@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write_text
+from .._tables import table_lines
 from ..control.mpc import GAMMA, TRUNCATION_ABOVE
 from ..control.simulate import Episode
 from ..errors import FileFormatError
@@ -189,10 +190,9 @@ def write_table(robot: str, rows: list[Row], setting, dt: float, path: Path, com
          + (f", voxel-downsampled by the controller to {st.voxel} m" if st.voxel else "")
          + (f", the space the camera's returns hide filled within {st.sensor.shadow} m of them ({st.sensor.fill_step} m grid)"
             if st.sensor.fills_shadow else "")
-         + f"; truncation max_distance {tau:.3f} rad). Runs drawn as experiments/mpc.py says.", "",
-         "| H | runs | CR % (steps) | runs with a collision | MCI rad/s | CF Hz (mean step ms) | goal reached | time to goal s (median) | fallbacks | paper CR % / MCI / CF Hz |",
-         "|---|---|---|---|---|---|---|---|---|---|"]
-    L += ["| " + " | ".join(_cell(r)) + " |" for r in rows]
+         + f"; truncation max_distance {tau:.3f} rad). Runs drawn as experiments/mpc.py says.", ""]
+    L += table_lines(["H", "runs", "CR % (steps)", "runs with a collision", "MCI rad/s", "CF Hz (mean step ms)", "goal reached",
+                      "time to goal s (median)", "fallbacks", "paper CR % / MCI / CF Hz"], [_cell(r) for r in rows], str)
     sourced = [r for r in rows if r.log is not None]
     if sourced:
         L += ["", "Rows from the run logs as they stand (a row's CF is that job's, on the machine of its day):"]

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from .._io import atomic_write_text
-from ..bench.timing import markdown_table
+from .._tables import markdown_table
 from ..data.generate import GenerateConfig, _shard_samples
 from ..data.sampling import SamplingConfig
 from ..groundtruth.oracle import Oracle, OracleConfig

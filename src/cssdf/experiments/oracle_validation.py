@@ -15,10 +15,11 @@ import torch
 
 from .._io import atomic_write_text
 from ..groundtruth.brute_force import grid_axes, point_grid, self_grid, signed_edt
-from ..groundtruth.oracle import oracle_for
+from ..groundtruth.oracle import Oracle, oracle_for
+from ..groundtruth.spatial_hash import SpatialHash
 from ..groundtruth.validation import adversarial_point_check
 from ..robots.registry import load_robot
-from ..bench.timing import markdown_table
+from .._tables import markdown_table
 
 
 def planar_rows(points: int, queries: int, n: int = 2048, seed: int = 0) -> list[list[object]]:
@@ -67,9 +68,6 @@ def panda_report(pairs: int, samples: int, seed: int = 0, hashed: bool = False):
     t0 = time.perf_counter()
     oracle = oracle_for(robot)
     if hashed:
-        from ..groundtruth.oracle import Oracle
-        from ..groundtruth.spatial_hash import SpatialHash
-
         oracle = Oracle(robot, spatial_hash=SpatialHash.build(robot, 50_000, 0.1, seed=seed))  # as `cssdf generate` labels
     rep = adversarial_point_check(oracle, q, P, samples=samples, seed=seed + 1)
     return rep, time.perf_counter() - t0

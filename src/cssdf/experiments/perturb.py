@@ -21,7 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..control.mpc import SafeMPC
+from ..control.simulate import run_episode
 from ..errors import InvalidInputError
+from ..field.pretrained import load_field
+from ..geometry.checker import ExactChecker
+from .controller_flags import add_controller_flags, controller_keywords
+from .mpc import DT, make_runs, sensor_generator, setting
 
 
 @dataclass(frozen=True)
@@ -40,19 +46,13 @@ def perturbed_replays(robot: str, run: int, horizon: int, count: int = 10, eps: 
     """Run ``run`` of ``cssdf experiment mpc --robot ROBOT --seed SEED`` at ``horizon``, ``count`` times,
     its start moved by ``eps`` rad along directions drawn from the seed ``directions`` (eps = 0: the run
     as the job ran it, ``count`` times); ``controller``: SafeMPC keywords, as ``cssdf experiment mpc`` takes them."""
-    import cssdf
-
-    from ..control.mpc import SafeMPC
-    from ..control.simulate import run_episode
-    from .mpc import DT, make_runs, sensor_generator, setting
-
     if run < 0 or count < 1 or horizon < 1:
         raise InvalidInputError(f"perturbed_replays takes run >= 0, horizon >= 1 and count >= 1, got {run}, {horizon}, {count}")
     if not (math.isfinite(eps) and eps >= 0):
         raise InvalidInputError(f"eps must be a finite number >= 0 (rad), got {eps}")
-    field = cssdf.load_field(robot)
+    field = load_field(robot)
     field.warmup()
-    checker = cssdf.ExactChecker(field.robot)
+    checker = ExactChecker(field.robot)
     st = setting(robot)
     runs = make_runs(field, checker, st, run + 1, seed)
     rng = sensor_generator(st, runs[:run], seed, horizon)
@@ -68,8 +68,6 @@ def perturbed_replays(robot: str, run: int, horizon: int, count: int = 10, eps: 
 
 
 def main(argv=None) -> None:
-    from .controller_flags import add_controller_flags, controller_keywords
-
     ap = argparse.ArgumentParser(prog="python -m cssdf.experiments.perturb", description=__doc__.split("\n\n")[0])
     ap.add_argument("--robot", default="planar2", choices=("planar2", "panda"))
     ap.add_argument("--run", type=int, required=True, help="the run's index in the experiment's draw")

@@ -28,24 +28,18 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from ..field.pretrained import load_field
+from ..geometry.checker import ExactChecker
 from ..planning import ompl_planners
+from ..planning.figures import planar_figure, swept_spheres_figure
 from ..planning.plan import plan
 from ..planning.problems import make_problems, read_problems, write_problems
-from ..planning.verify import densify
+from ..robots.motion import densify
+from .planning_tables import OURS, write_tables
 
-OURS = ("sampling", "sampling+opt", "safe-opt")
 COMPARED = ("RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM", "RRTstar", "InformedRRTstar", "BITstar", "AORRTC")
 ANYTIME_S = 0.5
 SOLVABLE_S = 5.0
-PAPER_PLANAR = {"sampling": (0.0, 8.359, 1.702), "sampling+opt": (6.100, 5.793, 3.216), "safe-opt": (0.0, 5.928, 130.48)}
-PAPER_7DOF = {"sampling": (0.274, 34.279, 8.846), "sampling+opt": (15.066, 17.898, 31.738), "safe-opt": (0.561, 18.054, 171.117)}
-PAPER_COMPARISON = {"RRTConnect": (0.274, 34.279, 8.846), "BiEST": (0.256, 51.036, 7.715), "LazyPRM": (0.258, 8.903, 422.712),
-                    "KPIECE1": (0.558, 89.549, 42.256), "CHOMP": (0.236, 31.492, 641.569), "STOMP": (0.312, 26.792, 796.784),
-                    "TrajOpt": (0.296, 23.594, 191.232), "RRTstar": (0.342, 5.858, 501.234), "EST": (0.997, 29.488, 8.1041),
-                    "PDST": (1.278, 18.677, 40.621), "InformedRRTstar": (0.242, 5.754, 501.454), "RRT": (1.233, 19.510, 7.903),
-                    "ours (safe-opt)": (0.561, 16.758, 161.117)}
-NOT_IN_WHEEL = ("BiEST", "EST", "LazyPRM", "PDST")
-NOT_RUN = ("CHOMP", "STOMP", "TrajOpt")
 
 
 @dataclass(frozen=True)
@@ -80,8 +74,6 @@ def _record(checker, problem, scene, method: str, r) -> dict:
 
 
 def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
-    import cssdf
-
     out = Path(cfg.out)
     prob_path = out / f"planning_problems_{cfg.robot}.json"
     if prob_path.is_file():
@@ -90,9 +82,9 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
         problems = make_problems(cfg.robot, cfg.problems, cfg.seed)
         write_problems(problems, prob_path)
     problems = problems[: cfg.problems]
-    field = cssdf.load_field(cfg.robot)
+    field = load_field(cfg.robot)
     field.warmup()
-    checker = cssdf.ExactChecker(field.robot)
+    checker = ExactChecker(field.robot)
     log = out / f"planning_{cfg.robot}.jsonl"
     done: dict[tuple[str, str], bool] = {}  # what a killed run finished: (problem, method) -> success
     if log.is_file():
@@ -128,16 +120,12 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
                 fh.write(json.dumps(_record(checker, p, scene, m, r)) + "\n")
                 fh.flush()
     _figure(field, problems[0], out, cfg)
-    from .planning_tables import write_tables
-
     return write_tables(cfg.robot, log, out, cfg)
 
 
 def _figure(field, problem, out: Path, cfg: PlanningExperimentConfig) -> Path:
     """The paper's figure on the first problem: planar2, the three methods over the C-space field and in
     the workspace; Panda, the safe-opt trajectory's swept spheres over the scene."""
-    from ..planning.figures import planar_figure, swept_spheres_figure
-
     scene = problem.scene()
     pts = problem.points(scene)
     path = out / f"planning_{cfg.robot}.png"

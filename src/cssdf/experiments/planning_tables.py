@@ -11,6 +11,17 @@ import numpy as np
 from .._io import atomic_write_text
 
 SOLVABLE = "ompl:RRTConnect@solvable"
+OURS = ("sampling", "sampling+opt", "safe-opt")
+# the paper's numbers beside ours: (CR %, TL rad, AT ms) per method
+PAPER_PLANAR = {"sampling": (0.0, 8.359, 1.702), "sampling+opt": (6.100, 5.793, 3.216), "safe-opt": (0.0, 5.928, 130.48)}
+PAPER_7DOF = {"sampling": (0.274, 34.279, 8.846), "sampling+opt": (15.066, 17.898, 31.738), "safe-opt": (0.561, 18.054, 171.117)}
+PAPER_COMPARISON = {"RRTConnect": (0.274, 34.279, 8.846), "BiEST": (0.256, 51.036, 7.715), "LazyPRM": (0.258, 8.903, 422.712),
+                    "KPIECE1": (0.558, 89.549, 42.256), "CHOMP": (0.236, 31.492, 641.569), "STOMP": (0.312, 26.792, 796.784),
+                    "TrajOpt": (0.296, 23.594, 191.232), "RRTstar": (0.342, 5.858, 501.234), "EST": (0.997, 29.488, 8.1041),
+                    "PDST": (1.278, 18.677, 40.621), "InformedRRTstar": (0.242, 5.754, 501.454), "RRT": (1.233, 19.510, 7.903),
+                    "ours (safe-opt)": (0.561, 16.758, 161.117)}
+NOT_IN_WHEEL = ("BiEST", "EST", "LazyPRM", "PDST")
+NOT_RUN = ("CHOMP", "STOMP", "TrajOpt")
 
 
 def _load(log: Path) -> list[dict]:
@@ -45,8 +56,6 @@ def _paired_length(by: dict, a: str, b: str) -> tuple[float | None, int]:
 
 
 def write_tables(robot: str, log: Path, out: Path, cfg) -> Path:
-    from .planning import NOT_IN_WHEEL, NOT_RUN, OURS, PAPER_7DOF, PAPER_COMPARISON, PAPER_PLANAR
-
     rows = _load(log)
     by: dict[str, list[dict]] = {}
     for r in rows:

@@ -39,6 +39,7 @@ from .._arrays import as_configurations, as_tensor, check_finite
 from ..errors import InvalidInputError, PointDimensionError, ShapeError
 from ..groundtruth.everywhere import FixedLinkSpheres
 from ..net.model import CSSDFNet
+from .engines.compiled import CompiledQuery
 from .engines.torch_engine import TorchQuery
 from .network import FastNet
 from .minima import separated_minima
@@ -61,6 +62,8 @@ AUTO_TORCH_MIN_POINTS = 1000
 # pairs per block of pointwise(): its temporaries (bounds per pair and sphere, network activations) stay
 # well under 1 GB (tests/field/test_pointwise.py) and the per-block overhead is < 2 % of the block's time
 POINTWISE_PAIRS = 32_768
+# the first compile of every kernel, as measured (cssdf warmup with an empty cache: 350 s on a loaded 2-core machine)
+FIRST_COMPILE = "about 2-6 min on 2 cores"
 DEFAULT_MARGIN = 0.0  # rad: extra allowance in the culling rules; exactness does not need one (docs/query.md)
 
 
@@ -362,7 +365,7 @@ class DistanceField:
         tau = _truncation(max_distance)
         for name, v in (("grad", grad), ("cull", cull), ("self_term", self_term)):
             if not isinstance(v, (bool, np.bool_)):
-                raise InvalidInputError(f"{name} must be True or False, got {v!r}")
+                raise InvalidInputError(f"{name} must be a bool instance, got {type(v).__name__} {v!r}")
         grad, cull, self_term = bool(grad), bool(cull), bool(self_term)
         self._sync_model()
         qt, kind = self._configurations(q)
@@ -440,12 +443,14 @@ class DistanceField:
 
     def warmup(self, quiet: bool = False) -> float:
         """Compile (or load from numba's on-disk cache) the CPU kernels the queries use, now instead of in
-        the first query: about 40 s once after installing, well under a second afterwards. One line is
-        printed unless ``quiet``; returns the seconds spent. On another device there is nothing to do."""
+        the first query: a few minutes once after installing (``make`` does it at install: ``cssdf warmup``),
+        well under a second afterwards. One line is printed unless ``quiet``; returns the seconds spent. On
+        another device there is nothing to do."""
         if self._device.type != "cpu":
             return 0.0
         if not quiet:
-            print("cssdf: preparing the field's compiled CPU kernels (about 40 s on first use after installing, then cached)", flush=True)
+            print(f"cssdf: preparing the field's compiled CPU kernels ({FIRST_COMPILE} on first use after installing, then cached)",
+                  flush=True)
         t0 = time.perf_counter()
         self._sync_model()
         robot = self._robot
@@ -480,7 +485,5 @@ class DistanceField:
 
     def _compiled_engine(self):
         if self._compiled is None:
-            from .engines.compiled import CompiledQuery
-
             self._compiled = CompiledQuery(self)
         return self._compiled

@@ -7,6 +7,8 @@ from pathlib import Path
 
 from ..errors import InvalidInputError, MissingFileError, UnknownRobotError
 from ..net.checkpoint import load_checkpoint, read_meta
+from ..robots.bundle import is_bundle
+from ..robots.registry import load_robot
 from .distance_field import DistanceField
 
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
@@ -36,9 +38,6 @@ def load_field(name_or_path: str | os.PathLike, robot=None) -> DistanceField:
     else:
         raise UnknownRobotError(f"no pretrained field '{key}': shipped are {', '.join(pretrained_names()) or 'none'}, or give a checkpoint path")
     if robot is None:
-        from ..robots.bundle import is_bundle
-        from ..robots.registry import load_robot
-
         folder = path if path.is_dir() else path.parent
         # a built field carries its robot (cssdf build writes the bundle; it wins over a registered
         # robot of the same name, whose spheres may differ); else the registered robot it names

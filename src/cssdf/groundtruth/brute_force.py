@@ -14,6 +14,7 @@ from scipy.ndimage import distance_transform_edt
 
 from ..robots.robot import Robot
 from ._kernels import centre, fk_of
+from .oracle import oracle_for
 
 
 @njit(parallel=True, cache=True)
@@ -77,8 +78,6 @@ def signed_edt(colliding: np.ndarray, cell: float) -> np.ndarray:
 
 def point_grid(robot: Robot, p: np.ndarray, n: int) -> np.ndarray:
     """``(n, n)`` bool: the configuration grid cell collides with point ``p``."""
-    from .oracle import oracle_for
-
     kr = oracle_for(robot).kr
     h, s = np.empty(n * n), np.empty(n * n, dtype=np.int64)
     p3 = np.zeros(3)
@@ -89,8 +88,6 @@ def point_grid(robot: Robot, p: np.ndarray, n: int) -> np.ndarray:
 
 def self_grid(robot: Robot, n: int) -> np.ndarray:
     """``(n, n)`` bool: the grid cell self-collides (the checked sphere pairs)."""
-    from .oracle import oracle_for
-
     orc = oracle_for(robot)
     out = np.empty(n * n, dtype=np.bool_)
     _self_label(grid_configurations(robot, n), orc.kr, orc.pairs, out)

@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from .._arrays import contiguous_f32
+from ..robots._fast_spheres import count_inside
 
 
 def _home_centres3(robot) -> np.ndarray:
@@ -111,14 +112,12 @@ class FixedLinkSpheres:
         if self.reach < 0 or pts.numel() == 0:
             return 0
         if pts.device.type == "cpu":  # one compiled pass (a hot path: every query counts)
-            from ..robots._fast_spheres import count_inside
-
             flat = np.ascontiguousarray(pts.reshape(-1, pts.shape[-1]).numpy(), dtype=np.float32)
             return int(count_inside(flat, self.centre.numpy(), np.float32(self.reach), self.centres.numpy(), self.radius.numpy()))
         return self._count_torch(pts)
 
     def _count_torch(self, pts: torch.Tensor) -> int:
-        """``count`` on any device (the compiled twin's reference: tests/scenes/test_mount.py)."""
+        """``count`` on any device (the compiled twin's reference: tests/groundtruth/test_everywhere.py)."""
         near = pts[(pts - self.centre).square().sum(-1) < self.reach**2]  # (M, dim)
         if near.numel() == 0:
             return 0

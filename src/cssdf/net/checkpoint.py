@@ -12,7 +12,8 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from .._io import atomic_write_json, file_sha256, read_json
-from ..errors import FileFormatError, MissingFileError, RobotModelError
+from ..errors import FileFormatError, MissingFileError
+from ..robots.robot import check_robot
 from .model import CSSDFNet, NetConfig
 
 FORMAT = "cssdf-net/1"
@@ -70,16 +71,6 @@ def read_meta(path: str | os.PathLike) -> dict:
         raise FileFormatError(f"checkpoint {jpath} lacks {', '.join(repr(k) for k in missing)} (the robot's name, the network's "
                               "configuration): not a file cssdf train or cssdf build wrote")
     return meta
-
-
-def check_robot(meta: dict, robot, where: str) -> None:
-    """A checkpoint is valid for a robot only with the same name and the same sphere file."""
-    name, sha = meta.get("robot"), meta.get("spheres_sha256")
-    if name != robot.name or sha != robot.description.spheres_sha256:
-        raise RobotModelError(
-            f"{where} was trained for robot '{name}' (sphere file {str(sha)[:12]}), "
-            f"not for '{robot.name}' (sphere file {robot.description.spheres_sha256[:12]})"
-        )
 
 
 def load_checkpoint(path: str | os.PathLike, robot=None) -> tuple[CSSDFNet, dict]:

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import torch
 
+from ..errors import InvalidInputError
+
 _EPS = 1e-9
 
 
@@ -26,8 +28,6 @@ class LossWeights:
             "complete": cls(),
         }
         if name not in table:
-            from ..errors import InvalidInputError
-
             raise InvalidInputError(f"unknown loss variant '{name}': valid are {', '.join(table)}")
         return table[name]
 

@@ -14,7 +14,9 @@ from dataclasses import asdict, dataclass
 
 import torch
 
-from ..data.generate import BOUNDARY_BAND
+from ..data.dataset import ShardDataset, learnable
+from ..data.shards import BOUNDARY_BAND
+from ..robots.robot import check_robot
 
 MAE_BINS = (0.0, 0.05, 0.2, 0.5, 1.0, float("inf"))
 
@@ -103,9 +105,6 @@ def evaluate(model, x: torch.Tensor, d: torch.Tensor, g: torch.Tensor) -> Metric
 def evaluate_folder(model, folder, robot) -> Metrics:
     """Metrics on a generated dataset folder (checked to be the model's robot); samples labelled
     ``-cap`` (points inside base-fixed spheres, answered by geometry) are left out as in training."""
-    from ..data.dataset import ShardDataset, learnable
-    from .checkpoint import check_robot
-
     ds = ShardDataset(folder)
     check_robot(ds.manifest, robot, f"dataset {folder}")
     x, d, g, _ = learnable(ds, robot)

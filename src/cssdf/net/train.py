@@ -22,8 +22,9 @@ import torch
 from ..errors import FileFormatError, InvalidInputError
 from .._config import check_keys
 from .._io import atomic_write_json, read_json, read_yaml_mapping
-from ..data.dataset import learnable
-from .checkpoint import load_tensors, save_checkpoint, save_tensors
+from ..data.dataset import ShardDataset, dataset_folders, learnable
+from ..robots.robot import check_robot
+from .checkpoint import load_checkpoint, load_tensors, save_checkpoint, save_tensors
 from .loss import LossWeights, loss_terms, total_loss
 from .metrics import Metrics, evaluate
 from .model import CSSDFNet, NetConfig
@@ -186,8 +187,6 @@ class Trainer:
             t = load_tensors(jpath.with_suffix(".safetensors"), doc["sha256"])
             self.model.load_state_dict({k[6:]: v for k, v in t.items() if k.startswith("model.")})
         else:
-            from .checkpoint import load_checkpoint
-
             model, _ = load_checkpoint(path)
             self.model.load_state_dict(model.state_dict())
 
@@ -290,8 +289,6 @@ class Trainer:
             if progress:
                 tqdm.write(f"epoch {self.epoch}: train {train_loss:.5f}  val {val_loss:.5f}  val MAE {val_mae:.4f} rad  lr {self.opt.param_groups[0]['lr']:.2e}  {dt:.1f} s")
         wall = time.perf_counter() - t_start
-        from .checkpoint import load_checkpoint
-
         best, _ = load_checkpoint(self.out / "model.json")
         val = evaluate(best.to(self.x_va.device), self.x_va, self.d_va, self.g_va)
         best = best.cpu()
@@ -310,8 +307,6 @@ class Trainer:
 
 def dataset_sha256(data: str | os.PathLike | Sequence[str | os.PathLike]) -> str:
     """The manifest's sha256; for several folders, the sha256 of their manifests' (in order)."""
-    from ..data.dataset import dataset_folders
-
     shas = [hashlib.sha256((f / "manifest.json").read_bytes()).hexdigest() for f in dataset_folders(data)]
     return shas[0] if len(shas) == 1 else hashlib.sha256("".join(shas).encode()).hexdigest()
 
@@ -325,9 +320,6 @@ def train(robot, data: str | os.PathLike | Sequence[str | os.PathLike], out: str
     ``val_data``: folder(s) validated on instead of an 8:2 split of ``data``. Needed for a warm start
     on data that includes the earlier run's training points: a split would validate on points the
     starting weights already fit (measured: results/model_panda_run_f.md, which picked its epoch 1 that way)."""
-    from ..data.dataset import ShardDataset, dataset_folders
-    from .checkpoint import check_robot
-
     ds = ShardDataset(data)
     check_robot(ds.manifest, robot, f"dataset {data}")
     x, d, g, dropped = learnable(ds, robot)

@@ -1,8 +1,8 @@
 """Safe motion planning on the field (docs/planning.md). ``verify`` is the last step of every planner: no
 trajectory is returned as a success before the exact checker has seen every part of it."""
 
-from .limits import MotionLimits as MotionLimits
-from .limits import motion_limits as motion_limits
+from ..robots.motion import MotionLimits as MotionLimits
+from ..robots.motion import motion_limits as motion_limits
 from .optimize import OptimizerConfig as OptimizerConfig
 from .plan import methods as methods
 from .plan import plan as plan

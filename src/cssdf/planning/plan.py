@@ -23,10 +23,12 @@ import torch
 
 from .._arrays import as_points, joint_vector
 from ..errors import InvalidInputError
+from ..field.distance_field import DistanceField
+from ..geometry.checker import ExactChecker
+from ..robots.motion import densify, motion_limits
 from . import ompl_planners, retime, spline
 from ..scenes.scene import Scene
 from .approach import join
-from .limits import motion_limits
 from .optimize import OptimizerConfig, optimize
 from .result import PlanResult
 from .shortcut import partial_shortcut, shortcut
@@ -47,8 +49,6 @@ def methods() -> list[str]:
 
 
 def _checker(robot):
-    from ..geometry.checker import ExactChecker
-
     key = id(robot)
     if key not in _CHECKERS:
         _CHECKERS[key] = ExactChecker(robot)
@@ -59,8 +59,6 @@ SEED_MAX = 2**32 - 2  # OMPL's seed is a 32-bit unsigned int, and it is given se
 
 
 def _check_arguments(field, method: str, margin: float, time_limit: float, seed, config, scene) -> None:
-    from ..field.distance_field import DistanceField
-
     if not isinstance(field, DistanceField):
         raise InvalidInputError(f"field must be a cssdf DistanceField, got {type(field).__name__}")
     if not isinstance(method, str) or (method not in METHODS and not (method.startswith("ompl:") and method[5:] in ompl_planners.PLANNERS)):
@@ -86,7 +84,7 @@ def plan(field, start, goal, points=None, *, scene=None, method: str = "safe-opt
     _check_arguments(field, method, margin, time_limit, seed, config, scene)
     robot = field.robot
     q_s, q_g = joint_vector(start, robot.dof, "start"), joint_vector(goal, robot.dof, "goal")
-    cloud = np.zeros((0, robot.workspace_dim), np.float32) if points is None else as_points(points, robot.workspace_dim)[0].numpy()
+    cloud = np.zeros((0, robot.workspace_dim), np.float32) if points is None else as_points(points, robot.workspace_dim)[0].detach().cpu().numpy()
     config = config or OptimizerConfig()
     checker = _checker(robot)
     ctx = _Context(field, checker, cloud, scene, method, float(margin), float(time_limit), None if seed is None else int(seed), config,
@@ -230,8 +228,6 @@ class _Context:
         if not len(self.cloud):
             return self.cloud
         from scipy.spatial import cKDTree
-
-        from .verify import densify
 
         states, _ = densify(path, MAX_STEP)
         sph = self.field.robot.spheres_3d(torch.as_tensor(states, dtype=torch.float64)).reshape(-1, 4).numpy()

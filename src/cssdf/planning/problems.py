@@ -24,8 +24,13 @@ import torch
 
 from .._io import atomic_write_text
 from ..errors import FileFormatError, InvalidInputError
+from ..geometry.checker import ExactChecker
+from ..robots.motion import densify
+from ..robots.registry import load_robot
+from ..scenes.benchmarks import scene_names
 from ..scenes.primitives import Circle
 from ..scenes.scene import Scene, load_problems, scene_2d
+from .validity import ExactValidity
 
 CIRCLE_RADII = (0.4, 1.2)
 BASE_CLEAR = 1.0
@@ -84,8 +89,6 @@ def read_problems(path: str | os.PathLike) -> list[PlanningProblem]:
 
 
 def _line_collides(validity, a: np.ndarray, b: np.ndarray) -> bool:
-    from .verify import densify
-
     states, _ = densify(np.stack([a, b]), LINE_RESOLUTION)
     return not validity.states(states).all()
 
@@ -106,8 +109,6 @@ def _planar_components(robot, validity, cells: int) -> tuple[np.ndarray, np.ndar
 def planar_problems(robot, checker, n: int, seed: int = 0) -> list[PlanningProblem]:
     """Start and goal are drawn in the same free component of a 256 x 256 grid of C-space (so that
     almost every problem is solvable: a 2-D scene of several circles often cuts the free space apart)."""
-    from .validity import ExactValidity
-
     rng = np.random.default_rng(seed)
     out: list[PlanningProblem] = []
     while len(out) < n:
@@ -135,9 +136,6 @@ def planar_problems(robot, checker, n: int, seed: int = 0) -> list[PlanningProbl
 
 
 def panda_problems(robot, checker, per_scene: int, seed: int = 0, scenes: list[str] | None = None) -> list[PlanningProblem]:
-    from ..scenes.benchmarks import scene_names
-    from .validity import ExactValidity
-
     rng = np.random.default_rng(seed)
     out: list[PlanningProblem] = []
     for name in scenes or scene_names():
@@ -168,10 +166,6 @@ def panda_problems(robot, checker, per_scene: int, seed: int = 0, scenes: list[s
 
 
 def make_problems(robot_name: str, n: int, seed: int = 0) -> list[PlanningProblem]:
-    from ..geometry.checker import ExactChecker
-    from ..robots.registry import load_robot
-    from ..scenes.benchmarks import scene_names
-
     robot = load_robot(robot_name)
     checker = ExactChecker(robot)
     if robot_name == "planar2":

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..robots.motion import densify
+
 
 def segment_durations(path: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
     d = np.abs(np.diff(path, axis=0))
@@ -18,9 +20,7 @@ def segment_durations(path: np.ndarray, velocity: np.ndarray, acceleration: np.n
 
 def sample_polyline(path: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, max_step: float) -> tuple[np.ndarray, np.ndarray]:
     """``(states (K, dof), times (K,))``: ``path``'s vertices and states at most ``max_step`` rad apart
-    between them (``verify.densify``), stamped by the per-segment cubic above."""
-    from .verify import densify
-
+    between them (``robots.motion.densify``), stamped by the per-segment cubic above."""
     if len(path) == 1:
         return path.copy(), np.zeros(1)
     T = segment_durations(path, velocity, acceleration)

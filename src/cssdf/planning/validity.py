@@ -21,7 +21,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..field.rules.escape import Escape
-from .verify import DEFAULT_RESOLUTION, certified_segments, densify
+from ..robots.motion import densify
+from .verify import DEFAULT_RESOLUTION, certified_segments
 
 FIELD_RESOLUTION = 0.02  # rad between the states a field motion check samples: twice the default margin
 COARSE = 0.1  # rad: the first, certifying pass of a motion check

@@ -29,6 +29,7 @@ from .._arrays import as_configurations, as_points
 from ..errors import InvalidInputError, ShapeError
 from ..field.rules.culling import CullingBounds
 from ..groundtruth.bounds import kinematic_bounds
+from ..robots.motion import densify
 
 DEFAULT_RESOLUTION = 0.01  # rad between checked states
 CHUNK = 512  # states per checker call
@@ -49,20 +50,6 @@ class PathCheck:
     reason: str
     states_checked: int
     segments_certified: int = 0
-
-
-def densify(waypoints: np.ndarray, resolution: float) -> tuple[np.ndarray, np.ndarray]:
-    """``states (M, dof)`` along the path, consecutive ones at most ``resolution`` apart, waypoints
-    included, and ``segment (M,)``: the segment each state lies on (its end waypoint counts to it)."""
-    K = len(waypoints)
-    if K == 1:
-        return waypoints.copy(), np.zeros(1, dtype=np.int64)
-    steps = np.maximum(1, np.ceil(np.linalg.norm(np.diff(waypoints, axis=0), axis=1) / resolution).astype(np.int64))
-    seg = np.repeat(np.arange(K - 1), steps)
-    start = np.concatenate([[0], np.cumsum(steps)[:-1]])
-    t = (np.arange(len(seg)) - np.repeat(start, steps) + 1) / np.repeat(steps, steps)  # in (0, 1]
-    states = waypoints[seg] + t[:, None] * (waypoints[seg + 1] - waypoints[seg])
-    return np.concatenate([waypoints[:1], states]), np.concatenate([[0], seg])
 
 
 def verify_path(checker, waypoints: Any, scene=None, points: Any = None, resolution: float = DEFAULT_RESOLUTION,

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .._io import atomic_write_json, file_sha256, read_json
 from ..errors import FileFormatError, MissingFileError, RobotModelError
+from .urdf import example_robot_data_dir, robot_from_urdf
 
 BUNDLE = "robot.json"
 SPHERES = "spheres.yaml"
@@ -27,8 +28,6 @@ def portable_path(path: str | os.PathLike | None) -> str | None:
     """``erd:<path>`` inside example-robot-data (survives a reinstall or another node), else absolute."""
     if path is None:
         return None
-    from .urdf import example_robot_data_dir
-
     path = Path(path).resolve()
     try:
         return _ERD + str(path.relative_to(example_robot_data_dir().resolve()))
@@ -40,8 +39,6 @@ def resolved_path(ref: str | None) -> str | None:
     """The file a ``portable_path`` reference names on this machine."""
     if ref is None or not ref.startswith(_ERD):
         return ref
-    from .urdf import example_robot_data_dir
-
     return str(example_robot_data_dir() / ref[len(_ERD):])
 
 
@@ -71,8 +68,6 @@ def write_bundle(folder: str | os.PathLike, robot) -> Path:
 def load_bundle(path: str | os.PathLike):
     """The robot a bundle folder (or its ``robot.json``) describes; its sphere file must be the one
     recorded (a changed file would silently change the collision model under a trained field)."""
-    from .registry import robot_from_urdf
-
     path = Path(path)
     jpath = path if path.name == BUNDLE else path / BUNDLE
     if not jpath.is_file():

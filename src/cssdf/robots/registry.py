@@ -1,4 +1,5 @@
-"""``load_robot``: registered robots by name, or any URDF (+SRDF) by path."""
+"""``load_robot``: registered robots by name, a robot bundle, or any URDF (+SRDF) by path
+(``robot_from_urdf``, robots/urdf.py, re-exported here)."""
 
 from __future__ import annotations
 
@@ -6,15 +7,11 @@ import os
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
-from ..errors import InvalidInputError, MissingFileError, RobotModelError, UnknownRobotError
+from ..errors import InvalidInputError, RobotModelError, UnknownRobotError
+from .bundle import is_bundle, load_bundle
 from .planar import planar2
-from .robot import Robot, RobotDescription, sphere_pairs
-from .._io import file_sha256
-from .sphere_file import read_spheres
-from .srdf import read_srdf
-from .urdf import example_robot_data_dir, load_urdf_model
+from .robot import Robot
+from .urdf import example_robot_data_dir, robot_from_urdf
 
 ASSETS = Path(__file__).parent / "assets"
 
@@ -93,8 +90,6 @@ def load_robot(
     key = str(name_or_urdf)
     if key in REGISTRY:
         return REGISTRY[key](srdf=srdf, spheres=spheres)
-    from .bundle import is_bundle, load_bundle
-
     if is_bundle(key):  # a built field's folder (cssdf build): robot.json + its sphere file
         if srdf is not None or spheres is not None:
             raise RobotModelError(f"{key} is a robot bundle: its SRDF and sphere file are fixed, pass neither")
@@ -102,62 +97,3 @@ def load_robot(
     if Path(key).suffix == ".urdf":
         return robot_from_urdf(key, srdf=srdf, spheres=spheres)
     raise UnknownRobotError(f"unknown robot '{key}': valid names are {', '.join(robot_names())}, or a path to a .urdf file or a robot bundle folder")
-
-
-def robot_from_urdf(
-    urdf: str | os.PathLike,
-    srdf: str | os.PathLike | None = None,
-    spheres: str | os.PathLike | None = None,
-    name: str | None = None,
-    locked: dict[str, float] | None = None,
-) -> Robot:
-    um = load_urdf_model(urdf, locked=locked)
-    sr = read_srdf(srdf)
-    name = name or Path(urdf).stem
-    if spheres is None:
-        # spheres are the robot's collision model, and checkpoints are checked against their file's hash:
-        # they are fitted once, by the geometry stage, and saved, not refitted silently at every load
-        raise MissingFileError(f"robot '{name}' has no sphere file: fit one with `cssdf spherize {urdf} --out {name}_spheres.yaml` "
-                               f"and pass spheres='{name}_spheres.yaml'")
-    per_link = read_spheres(spheres)
-    sha = file_sha256(spheres)
-    link_index = {link.name: i for i, link in enumerate(um.links)}
-    sphere_link, local, radius = [], [], []
-    for link, rows in per_link.items():
-        if link not in link_index:
-            raise RobotModelError(f"sphere file names link '{link}' that robot '{name}' does not have")
-        T = um.T_joint_link[link]
-        sphere_link += [link_index[link]] * len(rows)
-        local.append(rows[:, :3] @ T[:3, :3].T + T[:3, 3])
-        radius.append(rows[:, 3])
-    sphere_link = np.asarray(sphere_link)
-    home = _home(um, sr.states)
-    return Robot(
-        name=name,
-        chain=um.chain,
-        links=um.links,
-        lower=um.lower,
-        upper=um.upper,
-        sphere_link=sphere_link,
-        sphere_local=np.concatenate(local),
-        sphere_radius=np.concatenate(radius),
-        self_collision_pairs=sphere_pairs(sphere_link, um.links, um.chain, sr.disabled),
-        home=home,
-        description=RobotDescription(
-            urdf=str(urdf),
-            srdf=None if srdf is None else str(srdf),
-            spheres=None if spheres is None else str(spheres),
-            spheres_sha256=sha,
-            locked_joints=dict(locked or {}),
-        ),
-        urdf_model=um,  # the exact checker judges against the same pinocchio model
-        srdf=sr,
-    )
-
-
-def _home(um, states: dict[str, dict[str, float]]) -> np.ndarray:
-    """The SRDF ``default`` state (else its first state) for the actuated joints, else 0 clipped to limits."""
-    names = [j.name for j in um.chain.joints]
-    state = states.get("default") or next(iter(states.values()), {})
-    home = np.array([state.get(n, 0.0) for n in names])
-    return np.clip(home, um.lower, um.upper)

@@ -10,6 +10,7 @@ import torch
 
 from .._arrays import as_configurations, check_count
 from ..errors import InvalidInputError, RobotModelError
+from ._fast_spheres import pairs_overlap_kernel, sphere_kernel, sphere_kernel_serial
 from .chain import Chain
 from .cspace import CSpace
 from .kinematic_arrays import KinematicArrays
@@ -32,6 +33,17 @@ class RobotDescription:
     spheres: str | None = None
     spheres_sha256: str = ""
     locked_joints: dict[str, float] = field(default_factory=dict)
+
+
+def check_robot(meta: dict, robot, where: str) -> None:
+    """What a robot's name and sphere-file hash were recorded for (a checkpoint's or a dataset's ``meta``:
+    ``robot``, ``spheres_sha256``) is valid only for a robot with the same name and the same sphere file."""
+    name, sha = meta.get("robot"), meta.get("spheres_sha256")
+    if name != robot.name or sha != robot.description.spheres_sha256:
+        raise RobotModelError(
+            f"{where} was trained for robot '{name}' (sphere file {str(sha)[:12]}), "
+            f"not for '{robot.name}' (sphere file {robot.description.spheres_sha256[:12]})"
+        )
 
 
 class Robot:
@@ -167,8 +179,6 @@ class Robot:
 
     def _spheres_compiled(self, q: torch.Tensor) -> torch.Tensor:
         """``(B, S, 4)`` from the numba kernel (no autograd; same numbers as the torch path)."""
-        from ._fast_spheres import sphere_kernel, sphere_kernel_serial
-
         dt = np.float64 if q.dtype == torch.float64 else np.float32
         key = ("compiled", dt)
         if key not in self._cache:
@@ -228,8 +238,6 @@ class Robot:
         if self.self_collision_pairs.numel() == 0:
             return torch.zeros(s.shape[0], dtype=torch.bool, device=s.device)
         if s.device.type == "cpu" and not s.requires_grad:
-            from ._fast_spheres import pairs_overlap_kernel
-
             out = np.empty(s.shape[0], dtype=np.bool_)
             pairs_overlap_kernel(np.ascontiguousarray(s.numpy()), self.self_collision_pairs.numpy(), out)
             return torch.from_numpy(out)

@@ -1,4 +1,5 @@
-"""Building a kinematic chain and collision geometry from a URDF with pinocchio.
+"""Building a kinematic chain and collision geometry from a URDF with pinocchio, and the robot a URDF and
+its sphere file make (``robot_from_urdf``).
 
 Joints listed in ``locked`` are frozen at the given value (pinocchio's reduced model); every other
 1-DoF joint is actuated. Continuous joints become revolute joints limited to [-pi, pi].
@@ -13,9 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import file_sha256
 from ..errors import FileFormatError, MissingFileError, RobotModelError
 from .chain import Chain, JointSpec
-from .robot import LinkInfo
+from .robot import LinkInfo, Robot, RobotDescription, sphere_pairs
+from .sphere_file import read_spheres
+from .srdf import read_srdf
 
 
 def example_robot_data_dir() -> Path:
@@ -128,3 +132,63 @@ def load_urdf_model(urdf: str | os.PathLike, locked: dict[str, float] | None = N
         upper=np.asarray(upper),
         q_full_locked=np.asarray(q_ref),
     )
+
+
+def robot_from_urdf(
+    urdf: str | os.PathLike,
+    srdf: str | os.PathLike | None = None,
+    spheres: str | os.PathLike | None = None,
+    name: str | None = None,
+    locked: dict[str, float] | None = None,
+) -> Robot:
+    """The robot a URDF (+ SRDF) describes, with the spheres of its sphere file as its collision model."""
+    um = load_urdf_model(urdf, locked=locked)
+    sr = read_srdf(srdf)
+    name = name or Path(urdf).stem
+    if spheres is None:
+        # spheres are the robot's collision model, and checkpoints are checked against their file's hash:
+        # they are fitted once, by the geometry stage, and saved, not refitted silently at every load
+        raise MissingFileError(f"robot '{name}' has no sphere file: fit one with `cssdf spherize {urdf} --out {name}_spheres.yaml` "
+                               f"and pass spheres='{name}_spheres.yaml'")
+    per_link = read_spheres(spheres)
+    sha = file_sha256(spheres)
+    link_index = {link.name: i for i, link in enumerate(um.links)}
+    sphere_link, local, radius = [], [], []
+    for link, rows in per_link.items():
+        if link not in link_index:
+            raise RobotModelError(f"sphere file names link '{link}' that robot '{name}' does not have")
+        T = um.T_joint_link[link]
+        sphere_link += [link_index[link]] * len(rows)
+        local.append(rows[:, :3] @ T[:3, :3].T + T[:3, 3])
+        radius.append(rows[:, 3])
+    sphere_link = np.asarray(sphere_link)
+    home = _home(um, sr.states)
+    return Robot(
+        name=name,
+        chain=um.chain,
+        links=um.links,
+        lower=um.lower,
+        upper=um.upper,
+        sphere_link=sphere_link,
+        sphere_local=np.concatenate(local),
+        sphere_radius=np.concatenate(radius),
+        self_collision_pairs=sphere_pairs(sphere_link, um.links, um.chain, sr.disabled),
+        home=home,
+        description=RobotDescription(
+            urdf=str(urdf),
+            srdf=None if srdf is None else str(srdf),
+            spheres=None if spheres is None else str(spheres),
+            spheres_sha256=sha,
+            locked_joints=dict(locked or {}),
+        ),
+        urdf_model=um,  # the exact checker judges against the same pinocchio model
+        srdf=sr,
+    )
+
+
+def _home(um, states: dict[str, dict[str, float]]) -> np.ndarray:
+    """The SRDF ``default`` state (else its first state) for the actuated joints, else 0 clipped to limits."""
+    names = [j.name for j in um.chain.joints]
+    state = states.get("default") or next(iter(states.values()), {})
+    home = np.array([state.get(n, 0.0) for n in names])
+    return np.clip(home, um.lower, um.upper)

@@ -16,7 +16,7 @@ by autograd) and the numba functions below them (the compiled kernel: the closed
 ``H[k, m] = (J_k . J_m - (n . J_k)(n . J_m)) / |p - c_s| - n . dJ_k/dq_m``, where for two joints that both
 move the sphere ``dJ_k/dq_m = a_u x J_d`` (u the upstream joint of the two, d the other; 0 if u is
 prismatic). Then ``grad e = grad h / |grad h| - h H grad h / |grad h|^3``. Tests feed both the same inputs
-(tests/field/rules/test_first_order_twins.py) and compare with finite differences.
+(tests/field/rules/test_first_order.py) and compare with finite differences.
 """
 
 from __future__ import annotations

@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit
 
 from ...robots._fk_kernels import centre, fk_of
+from ...robots.kinematic_arrays import KinematicArrays
 from .composite import SELF
 from .cloud_grid import CloudGrid, build_grid, cell_range
 from .culling import link_centres_nb, speeds_nb
@@ -225,8 +226,6 @@ class ReachFilter:
     nothing would be dropped."""
 
     def __init__(self, field) -> None:
-        from ...robots.kinematic_arrays import KinematicArrays
-
         robot = field.robot
         self.kin = KinematicArrays.from_robot(robot, np.float32)
         self.culling = field.bounds.arrays()

@@ -1,4 +1,4 @@
-"""The escape estimate (field/escape.py): its free configurations are free, so it bounds the exact d_c
+"""The escape estimate (field/rules/escape.py): its free configurations are free, so it bounds the exact d_c
 from below; it is close to d_c; its direction is the value's derivative where the SQP converged; the
 field answers it where a sphere holds the point, on both engines, keeps the sphere model's sign, and
 bad settings are refused."""

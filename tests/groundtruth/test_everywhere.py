@@ -1,10 +1,13 @@
+"""groundtruth/everywhere.py: the points that collide in every configuration (a sphere of the base or the
+root link at every root angle), for the oracle and the field, and the mount's spheres (the links no joint
+moves) whose points a query sets aside."""
+
 import numpy as np
-import pytest
 import torch
 
 from cssdf.field import load_field
-from cssdf.groundtruth.everywhere import Everywhere
 from cssdf.groundtruth import cspace_distance
+from cssdf.groundtruth.everywhere import Everywhere, FixedLinkSpheres
 
 # 3.7 cm outside every base sphere, inside a root-link sphere for every angle of joint 1 (found as
 # a held-out test sample the shipped field missed: label -cap, field +0.39 before this rule)
@@ -42,6 +45,17 @@ def test_mask_matches_sweeping_the_root_joint(panda):
     c, r = sph[:, keep, :3].float(), sph[0, keep, 3].float()
     inside = ((pts[:, None, None, :] - c[None]).norm(dim=-1) < r).any(-1).all(-1)  # every angle
     got = every.mask(pts[None])[0]
-    assert inside.sum() >= 50  # the region exists in this sample
+    assert int(inside.sum()) == 352  # of these 4000 points near the base, held at every angle
     assert not (got & ~inside).any()
-    assert got.sum() >= 0.8 * inside.sum(), (int(got.sum()), int(inside.sum()))
+    assert int(got.sum()) == 343, (int(got.sum()), int(inside.sum()))  # 9 are held by several spheres in turn
+
+
+def test_set_aside_count_twins_agree(panda):
+    """FixedLinkSpheres.count: the compiled count (CPU) and the torch one (any device) on the same points
+    around the base (the mount's points a query sets aside)."""
+    spheres = FixedLinkSpheres(panda)
+    gen = torch.Generator().manual_seed(4)
+    pts = (torch.rand(3, 4000, 3, generator=gen) - 0.5) * torch.tensor([0.5, 0.5, 0.4])
+    n = spheres.count(pts)
+    assert n == spheres._count_torch(pts) == 794  # of 3 x 4000 points in a 0.5 x 0.5 x 0.4 m box on the base
+    assert spheres.count(pts[:, :0]) == 0

@@ -1,4 +1,6 @@
-"""Joint velocity and acceleration limits a planned trajectory must respect.
+"""Joint-space motion: the velocity and acceleration limits a trajectory must respect, and ``densify``
+(a straight-line joint-space path as states at most a resolution apart), which planners, controllers and
+the checks of both use.
 
 URDF robots: the velocity limits of the URDF (pinocchio's ``velocityLimit``); URDFs carry no acceleration
 limits, so those come from ``ACCELERATION`` by robot name (the Panda's are Franka's datasheet values)
@@ -39,3 +41,17 @@ def motion_limits(robot) -> MotionLimits:
         vel = np.where(vel > 0, vel, PLANAR_VELOCITY)  # a URDF without a velocity limit
         acc = np.asarray(ACCELERATION.get(robot.name, DEFAULT_ACCELERATION_FACTOR * vel), dtype=np.float64)
     return MotionLimits(lower, upper, vel, acc)
+
+
+def densify(waypoints: np.ndarray, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """``states (M, dof)`` along the path, consecutive ones at most ``resolution`` apart, waypoints
+    included, and ``segment (M,)``: the segment each state lies on (its end waypoint counts to it)."""
+    K = len(waypoints)
+    if K == 1:
+        return waypoints.copy(), np.zeros(1, dtype=np.int64)
+    steps = np.maximum(1, np.ceil(np.linalg.norm(np.diff(waypoints, axis=0), axis=1) / resolution).astype(np.int64))
+    seg = np.repeat(np.arange(K - 1), steps)
+    start = np.concatenate([[0], np.cumsum(steps)[:-1]])
+    t = (np.arange(len(seg)) - np.repeat(start, steps) + 1) / np.repeat(steps, steps)  # in (0, 1]
+    states = waypoints[seg] + t[:, None] * (waypoints[seg + 1] - waypoints[seg])
+    return np.concatenate([waypoints[:1], states]), np.concatenate([[0], seg])

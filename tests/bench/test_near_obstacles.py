@@ -4,7 +4,8 @@ point, near the bookshelf, one per query and as a horizon. Culled == unculled, b
 import torch
 
 from cssdf import Scene
-from cssdf.bench.near_obstacles import _motions, _subsample, obstacle_decided
+from cssdf.bench.near_obstacles import _motions
+from cssdf.experiments.obstacle_decided import obstacle_decided, subsample
 from cssdf.field import load_field
 
 
@@ -15,7 +16,7 @@ def test_culled_equals_unculled_near_obstacles():
     bins = obstacle_decided(field, cloud, seed=3, draws=1500)
     configs = torch.cat([v for (lo, _), v in bins.items() if lo < 0.6])  # beyond, every point is within the bound's reach
     assert len(configs) >= 12 and all(len(v) for (lo, _), v in bins.items() if lo < 0.6)
-    pts = _subsample(cloud, 4000, 2)
+    pts = subsample(cloud, 4000, 2)
     for q in configs:
         (a, sa), (b, sb) = field.query_with_stats(q, pts), field.query_with_stats(q, pts, cull=False)
         assert torch.equal(a.distance, b.distance) and torch.equal(a.index, b.index) and torch.equal(a.gradient, b.gradient)
