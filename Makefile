@@ -19,6 +19,8 @@ demo: $(STAMP)
 	$(VENV)/bin/cssdf demo --out out/demo
 
 test: $(STAMP)
+	$(VENV)/bin/ruff check src tests
+	$(VENV)/bin/ruff format --check src tests
 	$(PY) -m pytest -q tests
 
 test-slow: $(STAMP)  # the full sweeps that make test samples (marker "slow")

@@ -124,31 +124,122 @@ def _cases(f, env) -> list[Case]:
         add(Case("field.query", what, lambda p=p: f.query(q0, p), err, name))
         add(Case("field.pointwise", what, lambda p=p: f.pointwise(q0, p), err, name))
     ref = f.query(q0, pts)
-    for what, q in (("q float16", np.zeros(2, np.float16)), ("q bfloat16", torch.zeros(2, dtype=torch.bfloat16)),
-                    ("q int", np.zeros(2, np.int64)), ("q list", [0, 0]), ("points require grad", None)):
+    for what, q in (
+        ("q float16", np.zeros(2, np.float16)),
+        ("q bfloat16", torch.zeros(2, dtype=torch.bfloat16)),
+        ("q int", np.zeros(2, np.int64)),
+        ("q list", [0, 0]),
+        ("points require grad", None),
+    ):
         pp = torch.tensor(pts, requires_grad=True) if q is None else pts
         qq = q0 if q is None else q
-        add(Case("field.query", f"{what}: read as float32 (module _arrays)", lambda qq=qq, pp=pp: f.query(qq, pp),
-                 check=lambda r: np.isclose(float(np.asarray(r.distance, np.float32)), float(ref.distance), atol=1e-6)))
-    add(Case("field.query", "points empty: the self term", lambda: f.query(q0, np.zeros((0, 2))),
-             check=lambda r: int(r.index) == -1 and r.distance == f.query(q0).distance))
-    add(Case("field.query", "q empty batch", lambda: f.query(np.zeros((0, 2)), pts), check=lambda r: r.distance.shape == (0,)))
-    for what, kw, name in (("grad='no'", {"grad": "no"}, "grad"), ("cull=1", {"cull": 1}, "cull"), ("self_term=None", {"self_term": None}, "self_term"),
-                           ("max_distance 0", {"max_distance": 0.0}, "max_distance"), ("max_distance -1", {"max_distance": -1.0}, "max_distance"),
-                           ("max_distance NaN", {"max_distance": float("nan")}, "max_distance"), ("max_distance str", {"max_distance": "far"}, "max_distance"),
-                           ("max_distance True", {"max_distance": True}, "max_distance")):
+        add(
+            Case(
+                "field.query",
+                f"{what}: read as float32 (module _arrays)",
+                lambda qq=qq, pp=pp: f.query(qq, pp),
+                check=lambda r: np.isclose(float(np.asarray(r.distance, np.float32)), float(ref.distance), atol=1e-6),
+            )
+        )
+    add(
+        Case(
+            "field.query",
+            "points empty: the self term",
+            lambda: f.query(q0, np.zeros((0, 2))),
+            check=lambda r: int(r.index) == -1 and r.distance == f.query(q0).distance,
+        )
+    )
+    add(
+        Case(
+            "field.query",
+            "q empty batch",
+            lambda: f.query(np.zeros((0, 2)), pts),
+            check=lambda r: r.distance.shape == (0,),
+        )
+    )
+    for what, kw, name in (
+        ("grad='no'", {"grad": "no"}, "grad"),
+        ("cull=1", {"cull": 1}, "cull"),
+        ("self_term=None", {"self_term": None}, "self_term"),
+        ("max_distance 0", {"max_distance": 0.0}, "max_distance"),
+        ("max_distance -1", {"max_distance": -1.0}, "max_distance"),
+        ("max_distance NaN", {"max_distance": float("nan")}, "max_distance"),
+        ("max_distance str", {"max_distance": "far"}, "max_distance"),
+        ("max_distance True", {"max_distance": True}, "max_distance"),
+    ):
         add(Case("field.query", what, lambda kw=kw: f.query(q0, pts, **kw), E.InvalidInputError, name))
     add(Case("field.pointwise", "points None", lambda: f.pointwise(q0, None), E.InvalidInputError, "points"))
-    add(Case("field.minima", "max_distance None", lambda: f.minima(q0[None], pts, np.zeros((1, 2)), 0.1, 2, None), E.InvalidInputError, "max_distance"))
-    add(Case("field.minima", "two clouds for one configuration", lambda: f.minima(q0[None], np.zeros((2, 2, 2)), np.zeros((1, 2)), 0.1, 2, 0.3),
-             E.ShapeError, "points"))
-    add(Case("field.minima", "count 0: no minima", lambda: f.minima(q0[None], pts, np.zeros((1, 2)), 0.1, 0, 0.3),
-             check=lambda m: m.distance.shape == (1, 0)))
-    add(Case("field.minima", "count -1", lambda: f.minima(q0[None], pts, np.zeros((1, 2)), 0.1, -1, 0.3), E.InvalidInputError, "count"))
-    add(Case("field.minima", "separation -1", lambda: f.minima(q0[None], pts, np.zeros((1, 2)), -1.0, 2, 0.3), E.InvalidInputError, "separation"))
-    add(Case("field.minima", "away NaN", lambda: f.minima(q0[None], pts, np.full((1, 2), np.nan), 0.1, 2, 0.3), E.NonFiniteInputError, "away"))
-    add(Case("field.query", "q list mixing dtypes", lambda: f.query([np.zeros(2, np.float32), np.zeros(2)], pts), E.InvalidInputError, "q"))
-    add(Case("field.candidates", "max_distance None", lambda: f.candidates(q0[None], pts, None), E.InvalidInputError, "max_distance"))
+    add(
+        Case(
+            "field.minima",
+            "max_distance None",
+            lambda: f.minima(q0[None], pts, np.zeros((1, 2)), 0.1, 2, None),
+            E.InvalidInputError,
+            "max_distance",
+        )
+    )
+    add(
+        Case(
+            "field.minima",
+            "two clouds for one configuration",
+            lambda: f.minima(q0[None], np.zeros((2, 2, 2)), np.zeros((1, 2)), 0.1, 2, 0.3),
+            E.ShapeError,
+            "points",
+        )
+    )
+    add(
+        Case(
+            "field.minima",
+            "count 0: no minima",
+            lambda: f.minima(q0[None], pts, np.zeros((1, 2)), 0.1, 0, 0.3),
+            check=lambda m: m.distance.shape == (1, 0),
+        )
+    )
+    add(
+        Case(
+            "field.minima",
+            "count -1",
+            lambda: f.minima(q0[None], pts, np.zeros((1, 2)), 0.1, -1, 0.3),
+            E.InvalidInputError,
+            "count",
+        )
+    )
+    add(
+        Case(
+            "field.minima",
+            "separation -1",
+            lambda: f.minima(q0[None], pts, np.zeros((1, 2)), -1.0, 2, 0.3),
+            E.InvalidInputError,
+            "separation",
+        )
+    )
+    add(
+        Case(
+            "field.minima",
+            "away NaN",
+            lambda: f.minima(q0[None], pts, np.full((1, 2), np.nan), 0.1, 2, 0.3),
+            E.NonFiniteInputError,
+            "away",
+        )
+    )
+    add(
+        Case(
+            "field.query",
+            "q list mixing dtypes",
+            lambda: f.query([np.zeros(2, np.float32), np.zeros(2)], pts),
+            E.InvalidInputError,
+            "q",
+        )
+    )
+    add(
+        Case(
+            "field.candidates",
+            "max_distance None",
+            lambda: f.candidates(q0[None], pts, None),
+            E.InvalidInputError,
+            "max_distance",
+        )
+    )
     add(Case("field.to", "meta device", lambda: f.to("meta"), E.InvalidInputError, "meta"))
     add(Case("field.to", "not a device", lambda: f.to("gpu0"), E.InvalidInputError, "device"))
     add(Case("field.engine", "unknown engine", lambda: setattr(f, "engine", "fast"), E.InvalidInputError, "engine"))
@@ -157,10 +248,31 @@ def _cases(f, env) -> list[Case]:
 
     # ---- robots
     robot = f.robot
-    add(Case("robot.sample_configurations", "n = -1", lambda: robot.sample_configurations(-1), E.InvalidInputError, "n"))
-    add(Case("robot.sample_configurations", "n = 2.5", lambda: robot.sample_configurations(2.5), E.InvalidInputError, "n"))
-    add(Case("robot.sample_configurations", "n = 0: empty", lambda: robot.sample_configurations(0), check=lambda r: tuple(r.shape) == (0, 2)))
-    add(Case("robot.sample_configurations", "generator int", lambda: robot.sample_configurations(3, 7), E.InvalidInputError, "generator"))
+    add(
+        Case("robot.sample_configurations", "n = -1", lambda: robot.sample_configurations(-1), E.InvalidInputError, "n")
+    )
+    add(
+        Case(
+            "robot.sample_configurations", "n = 2.5", lambda: robot.sample_configurations(2.5), E.InvalidInputError, "n"
+        )
+    )
+    add(
+        Case(
+            "robot.sample_configurations",
+            "n = 0: empty",
+            lambda: robot.sample_configurations(0),
+            check=lambda r: tuple(r.shape) == (0, 2),
+        )
+    )
+    add(
+        Case(
+            "robot.sample_configurations",
+            "generator int",
+            lambda: robot.sample_configurations(3, 7),
+            E.InvalidInputError,
+            "generator",
+        )
+    )
     add(Case("robot.spheres", "q NaN", lambda: robot.spheres(np.array([np.nan, 0.0])), E.NonFiniteInputError, "q"))
     add(Case("load_robot", "unknown name", lambda: cssdf.load_robot("pandaa"), E.UnknownRobotError, "pandaa"))
     add(Case("load_robot", "None", lambda: cssdf.load_robot(None), E.InvalidInputError, "robot"))
@@ -170,10 +282,34 @@ def _cases(f, env) -> list[Case]:
 
     # ---- ExactChecker
     add(Case("ExactChecker", "a robot's name", lambda: cssdf.ExactChecker("panda"), E.InvalidInputError, "load_robot"))
-    add(Case("ExactChecker", "fixed_links 1", lambda: cssdf.ExactChecker(robot, fixed_links=1), E.InvalidInputError, "fixed_links"))
+    add(
+        Case(
+            "ExactChecker",
+            "fixed_links 1",
+            lambda: cssdf.ExactChecker(robot, fixed_links=1),
+            E.InvalidInputError,
+            "fixed_links",
+        )
+    )
     chk = cssdf.ExactChecker(robot)
-    add(Case("ExactChecker.points_collision", "points 3-D", lambda: chk.points_collision(q0, np.zeros((2, 3))), E.PointDimensionError, "points"))
-    add(Case("ExactChecker.points_collision", "q overflow", lambda: chk.points_collision(np.full(2, BIG), pts), E.NonFiniteInputError, "q"))
+    add(
+        Case(
+            "ExactChecker.points_collision",
+            "points 3-D",
+            lambda: chk.points_collision(q0, np.zeros((2, 3))),
+            E.PointDimensionError,
+            "points",
+        )
+    )
+    add(
+        Case(
+            "ExactChecker.points_collision",
+            "q overflow",
+            lambda: chk.points_collision(np.full(2, BIG), pts),
+            E.NonFiniteInputError,
+            "q",
+        )
+    )
 
     # ---- plan
     def plan(**kw):
@@ -205,13 +341,49 @@ def _cases(f, env) -> list[Case]:
         ("points meta", {"points": torch.zeros(3, 2, device="meta")}, E.InvalidInputError, "points"),
     ):
         add(Case("plan", what, lambda kw=kw: plan(**kw), err, name))
-    add(Case("plan", "points require grad: read as data", lambda: plan(points=torch.tensor(pts, requires_grad=True)),
-             check=lambda r: r.success))
-    add(Case("plan", "goal outside the limits: a failed result naming it", lambda: plan(goal=np.array([10.0, 0.0])),
-             check=lambda r: not r.success and "goal is outside the joint limits" in r.info["reason"]))
-    add(Case("plan", "OptimizerConfig corrupt YAML", lambda: cssdf.OptimizerConfig.from_yaml(env / "corrupt.yaml"), E.FileFormatError, "optimizer config"))
-    add(Case("plan", "OptimizerConfig a list", lambda: cssdf.OptimizerConfig.from_yaml(env / "list.yaml"), E.FileFormatError, "mapping"))
-    add(Case("plan", "OptimizerConfig missing", lambda: cssdf.OptimizerConfig.from_yaml(env / "none.yaml"), E.MissingFileError, "none.yaml"))
+    add(
+        Case(
+            "plan",
+            "points require grad: read as data",
+            lambda: plan(points=torch.tensor(pts, requires_grad=True)),
+            check=lambda r: r.success,
+        )
+    )
+    add(
+        Case(
+            "plan",
+            "goal outside the limits: a failed result naming it",
+            lambda: plan(goal=np.array([10.0, 0.0])),
+            check=lambda r: not r.success and "goal is outside the joint limits" in r.info["reason"],
+        )
+    )
+    add(
+        Case(
+            "plan",
+            "OptimizerConfig corrupt YAML",
+            lambda: cssdf.OptimizerConfig.from_yaml(env / "corrupt.yaml"),
+            E.FileFormatError,
+            "optimizer config",
+        )
+    )
+    add(
+        Case(
+            "plan",
+            "OptimizerConfig a list",
+            lambda: cssdf.OptimizerConfig.from_yaml(env / "list.yaml"),
+            E.FileFormatError,
+            "mapping",
+        )
+    )
+    add(
+        Case(
+            "plan",
+            "OptimizerConfig missing",
+            lambda: cssdf.OptimizerConfig.from_yaml(env / "none.yaml"),
+            E.MissingFileError,
+            "none.yaml",
+        )
+    )
 
     # ---- SafeMPC
     M = cssdf.SafeMPC
@@ -222,7 +394,12 @@ def _cases(f, env) -> list[Case]:
         ("dt NaN", {"dt": float("nan")}, E.InvalidInputError, "dt"),
         ("gamma 0", {"gamma": 0.0}, E.InvalidInputError, "gamma"),
         ("gamma -1", {"gamma": -1.0}, E.InvalidInputError, "gamma"),
-        ("max_distance below gamma + dt |u_max|", {"horizon": 5, "dt": 0.02, "max_distance": 0.01}, E.InvalidInputError, "max_distance"),
+        (
+            "max_distance below gamma + dt |u_max|",
+            {"horizon": 5, "dt": 0.02, "max_distance": 0.01},
+            E.InvalidInputError,
+            "max_distance",
+        ),
         ("max_distance NaN", {"max_distance": float("nan")}, E.InvalidInputError, "max_distance"),
         ("Q negative", {"Q": -np.eye(2)}, E.InvalidInputError, "Q"),
         ("R negative", {"R": -np.eye(2)}, E.InvalidInputError, "R"),
@@ -241,7 +418,14 @@ def _cases(f, env) -> list[Case]:
     ):
         add(Case("SafeMPC", what, lambda kw=kw: M(f, **kw), err, name))
     add(Case("SafeMPC", "field a name", lambda: M("planar2"), E.InvalidInputError, "field"))
-    add(Case("SafeMPC", "u_max one number for every joint", lambda: M(f, horizon=1, u_max=1.5), check=lambda m: np.allclose(m.u_max, 1.5)))
+    add(
+        Case(
+            "SafeMPC",
+            "u_max one number for every joint",
+            lambda: M(f, horizon=1, u_max=1.5),
+            check=lambda m: np.allclose(m.u_max, 1.5),
+        )
+    )
     mpc = M(f, horizon=1, lookahead=None)
     for what, args, err, name in (
         ("q wrong dof", (np.zeros(3), goal, pts), E.DofMismatchError, "q"),
@@ -257,73 +441,356 @@ def _cases(f, env) -> list[Case]:
         ("points complex", (q0, goal, np.zeros((3, 2), complex)), E.InvalidInputError, "points"),
     ):
         add(Case("SafeMPC.step", what, lambda args=args: mpc.step(*args), err, name))
-    add(Case("SafeMPC.step", "points with NaN rows: dropped (documented)", lambda: mpc.step(q0, goal, np.r_[pts, [[np.nan, 1.0]]]),
-             check=lambda u: u.shape == (2,) and np.all(np.isfinite(u))))
-    add(Case("SafeMPC.step", "points empty: nothing seen", lambda: mpc.step(q0, goal, np.zeros((0, 2))), check=lambda u: u.shape == (2,)))
-    add(Case("SafeMPC.step", "cloud size changes every step", lambda: [mpc.step(q0, goal, wall[: 5 + 7 * k]) for k in range(4)],
-             check=lambda us: all(u.shape == (2,) for u in us)))
+    add(
+        Case(
+            "SafeMPC.step",
+            "points with NaN rows: dropped (documented)",
+            lambda: mpc.step(q0, goal, np.r_[pts, [[np.nan, 1.0]]]),
+            check=lambda u: u.shape == (2,) and np.all(np.isfinite(u)),
+        )
+    )
+    add(
+        Case(
+            "SafeMPC.step",
+            "points empty: nothing seen",
+            lambda: mpc.step(q0, goal, np.zeros((0, 2))),
+            check=lambda u: u.shape == (2,),
+        )
+    )
+    add(
+        Case(
+            "SafeMPC.step",
+            "cloud size changes every step",
+            lambda: [mpc.step(q0, goal, wall[: 5 + 7 * k]) for k in range(4)],
+            check=lambda us: all(u.shape == (2,) for u in us),
+        )
+    )
 
     # ---- scenes and problems
     sc = cssdf.Scene.benchmark("box")
-    for what, sp, name in (("spacing 0", 0.0, "spacing"), ("spacing -1", -1.0, "spacing"), ("spacing NaN", float("nan"), "spacing"),
-                           ("spacing str", "fine", "spacing"), ("spacing 1e-4: too many points", 1e-4, "points")):
+    for what, sp, name in (
+        ("spacing 0", 0.0, "spacing"),
+        ("spacing -1", -1.0, "spacing"),
+        ("spacing NaN", float("nan"), "spacing"),
+        ("spacing str", "fine", "spacing"),
+        ("spacing 1e-4: too many points", 1e-4, "points"),
+    ):
         add(Case("Scene.point_cloud", what, lambda sp=sp: sc.point_cloud(sp), E.InvalidInputError, name))
     add(Case("Scene.benchmark", "unknown", lambda: cssdf.Scene.benchmark("boxx"), E.UnknownBenchmarkError, "boxx"))
-    add(Case("Scene.from_yaml", "missing", lambda: cssdf.Scene.from_yaml(env / "none.yaml"), E.MissingFileError, "none.yaml"))
-    add(Case("Scene.from_yaml", "corrupt", lambda: cssdf.Scene.from_yaml(env / "corrupt.yaml"), E.FileFormatError, "corrupt.yaml"))
+    add(
+        Case(
+            "Scene.from_yaml",
+            "missing",
+            lambda: cssdf.Scene.from_yaml(env / "none.yaml"),
+            E.MissingFileError,
+            "none.yaml",
+        )
+    )
+    add(
+        Case(
+            "Scene.from_yaml",
+            "corrupt",
+            lambda: cssdf.Scene.from_yaml(env / "corrupt.yaml"),
+            E.FileFormatError,
+            "corrupt.yaml",
+        )
+    )
     add(Case("load_problems", "None", lambda: cssdf.load_problems(None), E.InvalidInputError, "load_problems"))
-    add(Case("load_problems", "unknown name", lambda: cssdf.load_problems("robometric"), E.UnknownBenchmarkError, "robometric"))
-    add(Case("load_problems", "corrupt file", lambda: cssdf.load_problems(env / "corrupt.yaml"), E.FileFormatError, "corrupt.yaml"))
+    add(
+        Case(
+            "load_problems",
+            "unknown name",
+            lambda: cssdf.load_problems("robometric"),
+            E.UnknownBenchmarkError,
+            "robometric",
+        )
+    )
+    add(
+        Case(
+            "load_problems",
+            "corrupt file",
+            lambda: cssdf.load_problems(env / "corrupt.yaml"),
+            E.FileFormatError,
+            "corrupt.yaml",
+        )
+    )
 
     # ---- files: fields, datasets, configs
     add(Case("load_field", "unknown name", lambda: load_field("pandaa"), E.UnknownRobotError, "pandaa"))
-    add(Case("load_field", "missing file", lambda: load_field(str(env / "none" / "model.json")), E.MissingFileError, "none"))
-    add(Case("load_field", "model.json without robot / net", lambda: load_field(env / "bad_model"), E.FileFormatError, "robot"))
-    add(Case("load_field", "model.json not JSON", lambda: load_field(env / "not_json"), E.FileFormatError, "model.json"))
-    add(Case("load_field", "another robot's field", lambda: load_field("planar2", robot=cssdf.load_robot("panda")), E.RobotModelError, "planar2"))
-    add(Case("ShardDataset", "manifest without robot", lambda: ShardDataset(env / "no_robot"), E.FileFormatError, "robot"))
-    add(Case("ShardDataset", "manifest without shards", lambda: ShardDataset(env / "no_shards"), E.FileFormatError, "shards"))
+    add(
+        Case(
+            "load_field",
+            "missing file",
+            lambda: load_field(str(env / "none" / "model.json")),
+            E.MissingFileError,
+            "none",
+        )
+    )
+    add(
+        Case(
+            "load_field",
+            "model.json without robot / net",
+            lambda: load_field(env / "bad_model"),
+            E.FileFormatError,
+            "robot",
+        )
+    )
+    add(
+        Case("load_field", "model.json not JSON", lambda: load_field(env / "not_json"), E.FileFormatError, "model.json")
+    )
+    add(
+        Case(
+            "load_field",
+            "another robot's field",
+            lambda: load_field("planar2", robot=cssdf.load_robot("panda")),
+            E.RobotModelError,
+            "planar2",
+        )
+    )
+    add(
+        Case(
+            "ShardDataset", "manifest without robot", lambda: ShardDataset(env / "no_robot"), E.FileFormatError, "robot"
+        )
+    )
+    add(
+        Case(
+            "ShardDataset",
+            "manifest without shards",
+            lambda: ShardDataset(env / "no_shards"),
+            E.FileFormatError,
+            "shards",
+        )
+    )
     add(Case("ShardDataset", "missing folder", lambda: ShardDataset(env / "none"), E.MissingFileError, "manifest.json"))
-    add(Case("BuildConfig", "robot None", lambda: BuildConfig(robot=None, out=str(env / "b")), E.InvalidInputError, "robot"))
+    add(
+        Case(
+            "BuildConfig",
+            "robot None",
+            lambda: BuildConfig(robot=None, out=str(env / "b")),
+            E.InvalidInputError,
+            "robot",
+        )
+    )
     add(Case("BuildConfig", "out 7", lambda: BuildConfig(robot="panda", out=7), E.InvalidInputError, "out"))
-    add(Case("BuildConfig", "budget 0", lambda: BuildConfig(robot="panda", out="o", budget_hours=0), E.InvalidInputError, "budget_hours"))
-    add(Case("BuildConfig", "workers -1", lambda: BuildConfig(robot="panda", out="o", workers=-1), E.InvalidInputError, "workers"))
-    add(Case("BuildConfig", "width 0", lambda: BuildConfig(robot="panda", out="o", width=0), E.InvalidInputError, "width"))
-    add(Case("BuildConfig", "device tpu", lambda: BuildConfig(robot="panda", out="o", device="tpu"), E.InvalidInputError, "device"))
-    add(Case("BuildConfig", "lock a list", lambda: BuildConfig(robot="panda", out="o", lock=["j=1"]), E.InvalidInputError, "lock"))
-    add(Case("BuildConfig", "unknown key", lambda: BuildConfig.from_dict({"robot": "x", "out": "o", "budget": 1}), E.InvalidInputError, "budget"))
+    add(
+        Case(
+            "BuildConfig",
+            "budget 0",
+            lambda: BuildConfig(robot="panda", out="o", budget_hours=0),
+            E.InvalidInputError,
+            "budget_hours",
+        )
+    )
+    add(
+        Case(
+            "BuildConfig",
+            "workers -1",
+            lambda: BuildConfig(robot="panda", out="o", workers=-1),
+            E.InvalidInputError,
+            "workers",
+        )
+    )
+    add(
+        Case(
+            "BuildConfig", "width 0", lambda: BuildConfig(robot="panda", out="o", width=0), E.InvalidInputError, "width"
+        )
+    )
+    add(
+        Case(
+            "BuildConfig",
+            "device tpu",
+            lambda: BuildConfig(robot="panda", out="o", device="tpu"),
+            E.InvalidInputError,
+            "device",
+        )
+    )
+    add(
+        Case(
+            "BuildConfig",
+            "lock a list",
+            lambda: BuildConfig(robot="panda", out="o", lock=["j=1"]),
+            E.InvalidInputError,
+            "lock",
+        )
+    )
+    add(
+        Case(
+            "BuildConfig",
+            "unknown key",
+            lambda: BuildConfig.from_dict({"robot": "x", "out": "o", "budget": 1}),
+            E.InvalidInputError,
+            "budget",
+        )
+    )
     add(Case("BuildConfig", "from_dict a list", lambda: BuildConfig.from_dict(["robot"]), E.InvalidInputError, "dict"))
-    add(Case("BuildConfig", "corrupt YAML", lambda: BuildConfig.from_yaml(env / "corrupt.yaml"), E.FileFormatError, "build config"))
+    add(
+        Case(
+            "BuildConfig",
+            "corrupt YAML",
+            lambda: BuildConfig.from_yaml(env / "corrupt.yaml"),
+            E.FileFormatError,
+            "build config",
+        )
+    )
     add(Case("build", "a dict", lambda: build({"robot": "panda", "out": "o"}), E.InvalidInputError, "BuildConfig"))
-    add(Case("build", "out under a file", lambda: build(BuildConfig(robot="panda", out=str(env / "a_file" / "b"))), E.UnwritablePathError, "a_file"))
+    add(
+        Case(
+            "build",
+            "out under a file",
+            lambda: build(BuildConfig(robot="panda", out=str(env / "a_file" / "b"))),
+            E.UnwritablePathError,
+            "a_file",
+        )
+    )
     if not torch.cuda.is_available():
-        add(Case("build", "device cuda without CUDA: said first", lambda: build(BuildConfig(robot="panda", out=str(env / "c"), device="cuda")),
-                 E.InvalidInputError, "cuda"))
+        add(
+            Case(
+                "build",
+                "device cuda without CUDA: said first",
+                lambda: build(BuildConfig(robot="panda", out=str(env / "c"), device="cuda")),
+                E.InvalidInputError,
+                "cuda",
+            )
+        )
 
     # ---- the CLI: exit code 2 and one line naming the problem, no traceback
     def cli(what, *argv, names):
-        add(Case("cli", what, lambda argv=argv: _cli(*argv), check=lambda r, names=names: r[0] == 2 and r[1].startswith("cssdf: error:")
-                 and names in r[1] and "Traceback" not in r[1]))
+        add(
+            Case(
+                "cli",
+                what,
+                lambda argv=argv: _cli(*argv),
+                check=lambda r, names=names: (
+                    r[0] == 2 and r[1].startswith("cssdf: error:") and names in r[1] and "Traceback" not in r[1]
+                ),
+            )
+        )
 
     f_out = str(env / "a_file" / "x")
-    cli("plan --out under a file", "plan", "--robot", "planar2", "--start", "0,0", "--goal", "1,0", "--out", f_out + ".json", names="a_file")
-    cli("plan --out unwritable", "plan", "--robot", "planar2", "--start", "0,0", "--goal", "1,0", "--out", "/proc/cssdf/x.json", names="/proc/cssdf")
+    cli(
+        "plan --out under a file",
+        "plan",
+        "--robot",
+        "planar2",
+        "--start",
+        "0,0",
+        "--goal",
+        "1,0",
+        "--out",
+        f_out + ".json",
+        names="a_file",
+    )
+    cli(
+        "plan --out unwritable",
+        "plan",
+        "--robot",
+        "planar2",
+        "--start",
+        "0,0",
+        "--goal",
+        "1,0",
+        "--out",
+        "/proc/cssdf/x.json",
+        names="/proc/cssdf",
+    )
     cli("build --out under a file", "build", "panda", "--out", f_out, names="a_file")
-    cli("generate --out under a file", "generate", "--robot", "planar2", "--samples", "10", "--out", f_out, names="a_file")
+    cli(
+        "generate --out under a file",
+        "generate",
+        "--robot",
+        "planar2",
+        "--samples",
+        "10",
+        "--out",
+        f_out,
+        names="a_file",
+    )
     cli("demo --out under a file", "demo", "--out", f_out, names="a_file")
-    cli("export --out under a file", "export", "--model", "planar2", "--format", "torchscript", "--out", f_out + ".pt", names="a_file")
+    cli(
+        "export --out under a file",
+        "export",
+        "--model",
+        "planar2",
+        "--format",
+        "torchscript",
+        "--out",
+        f_out + ".pt",
+        names="a_file",
+    )
     cli("build --lock foo", "build", "panda", "--out", str(env / "b"), "--lock", "foo", names="--lock")
     cli("build --lock j=x", "build", "panda", "--out", str(env / "b"), "--lock", "j=x", names="--lock")
     cli("spherize --lock =1", "spherize", "panda", "--out", str(env / "s.yaml"), "--lock", "=1", names="--lock")
-    cli("build --config corrupt", "build", "panda", "--out", str(env / "b"), "--config", str(env / "corrupt.yaml"), names="corrupt.yaml")
-    cli("plan --scene corrupt", "plan", "--robot", "panda", "--scene", str(env / "corrupt.yaml"), "--start", "0,0,0,0,0,0,0",
-        "--goal", "0,0,0,0,0,0,0", "--out", str(env / "p.json"), names="corrupt.yaml")
-    cli("train manifest without robot", "train", "--data", str(env / "no_robot"), "--out", str(env / "t"), names="robot")
-    cli("plan --robot planar2 --model panda", "plan", "--robot", "planar2", "--model", "panda", "--start", "0,0", "--goal", "1,0",
-        "--out", str(env / "p.json"), names="--model panda")
-    cli("plan --cloud of another dimension", "plan", "--robot", "planar2", "--cloud", str(env / "cloud_3d.npy"), "--start", "0,0", "--goal", "1,0",
-        "--out", str(env / "p.json"), names="points")
-    cli("plan --start not numbers", "plan", "--robot", "planar2", "--start", "a,b", "--goal", "1,0", "--out", str(env / "p.json"), names="--start")
+    cli(
+        "build --config corrupt",
+        "build",
+        "panda",
+        "--out",
+        str(env / "b"),
+        "--config",
+        str(env / "corrupt.yaml"),
+        names="corrupt.yaml",
+    )
+    cli(
+        "plan --scene corrupt",
+        "plan",
+        "--robot",
+        "panda",
+        "--scene",
+        str(env / "corrupt.yaml"),
+        "--start",
+        "0,0,0,0,0,0,0",
+        "--goal",
+        "0,0,0,0,0,0,0",
+        "--out",
+        str(env / "p.json"),
+        names="corrupt.yaml",
+    )
+    cli(
+        "train manifest without robot", "train", "--data", str(env / "no_robot"), "--out", str(env / "t"), names="robot"
+    )
+    cli(
+        "plan --robot planar2 --model panda",
+        "plan",
+        "--robot",
+        "planar2",
+        "--model",
+        "panda",
+        "--start",
+        "0,0",
+        "--goal",
+        "1,0",
+        "--out",
+        str(env / "p.json"),
+        names="--model panda",
+    )
+    cli(
+        "plan --cloud of another dimension",
+        "plan",
+        "--robot",
+        "planar2",
+        "--cloud",
+        str(env / "cloud_3d.npy"),
+        "--start",
+        "0,0",
+        "--goal",
+        "1,0",
+        "--out",
+        str(env / "p.json"),
+        names="points",
+    )
+    cli(
+        "plan --start not numbers",
+        "plan",
+        "--robot",
+        "planar2",
+        "--start",
+        "a,b",
+        "--goal",
+        "1,0",
+        "--out",
+        str(env / "p.json"),
+        names="--start",
+    )
     cli("info unknown robot", "info", "pandaa", names="pandaa")
     return cases
 
@@ -356,8 +823,10 @@ def test_every_entry_point_with_bad_input(planar_field, env, capsys):
     failed = [f"{c.entry} / {c.what}: {d}" for c, v, d in verdicts if v == "FAIL"]
     counts = {v: sum(1 for _, w, _ in verdicts if w == v) for v in ("typed", "documented", "FAIL")}
     with capsys.disabled():
-        print(f"\nbad-input fuzz: {len(cases)} inputs over {len({c.entry for c in cases})} entry points: "
-              f"{counts['typed']} typed errors, {counts['documented']} documented results, {counts['FAIL']} failed")
+        print(
+            f"\nbad-input fuzz: {len(cases)} inputs over {len({c.entry for c in cases})} entry points: "
+            f"{counts['typed']} typed errors, {counts['documented']} documented results, {counts['FAIL']} failed"
+        )
     assert not failed, "\n".join(failed)
     assert len(cases) >= 200
 
@@ -373,7 +842,9 @@ def test_a_failed_setter_keeps_the_old_value(planar_field):
 # ---------------------------------------------------------------- the issue's wrong answers, one test each
 def test_mpc_refuses_a_truncation_a_step_can_cross(planar_field):
     """A truncation below gamma + dt |u_max| let 8 steps collide while every step said solved: refused."""
-    with pytest.raises(errors.InvalidInputError, match=r"^max_distance must exceed gamma \+ dt \|u_max\| = 0\.1066 rad"):
+    with pytest.raises(
+        errors.InvalidInputError, match=r"^max_distance must exceed gamma \+ dt \|u_max\| = 0\.1066 rad"
+    ):
         cssdf.SafeMPC(planar_field, horizon=5, dt=0.02, max_distance=0.01)
     m = cssdf.SafeMPC(planar_field, horizon=5, dt=0.02)  # the default is above the bound at any dt
     assert m.max_distance > m.gamma + m.dt * float(np.linalg.norm(m.u_max))
@@ -382,11 +853,16 @@ def test_mpc_refuses_a_truncation_a_step_can_cross(planar_field):
 
 
 def test_mpc_weights_must_be_positive_semidefinite(planar_field):
-    with pytest.raises(errors.InvalidInputError, match=r"^Q must be positive semi-definite \(a cost weight\), its smallest eigenvalue is -1$"):
+    with pytest.raises(
+        errors.InvalidInputError,
+        match=r"^Q must be positive semi-definite \(a cost weight\), its smallest eigenvalue is -1$",
+    ):
         cssdf.SafeMPC(planar_field, Q=-np.eye(2))
     with pytest.raises(errors.InvalidInputError, match=r"^R must be positive semi-definite"):
         cssdf.SafeMPC(planar_field, R=-np.eye(2))
-    cssdf.SafeMPC(planar_field, horizon=1, Q=np.diag([1.0, 0.0]), R=np.zeros(2), lookahead=None)  # semi-definite is fine
+    cssdf.SafeMPC(
+        planar_field, horizon=1, Q=np.diag([1.0, 0.0]), R=np.zeros(2), lookahead=None
+    )  # semi-definite is fine
 
 
 @pytest.mark.parametrize("engine", ["torch", "compiled"])
@@ -433,6 +909,11 @@ def test_point_cloud_size_is_refused_before_it_is_made():
 def test_cli_unwritable_out_loses_nothing(env, tmp_path):
     """An --out that cannot be written is refused before any work; nothing is left behind."""
     before = sorted(os.listdir(env))
-    code, err = _cli("plan", "--robot", "planar2", "--start", "0,0", "--goal", "1,0", "--out", str(env / "a_file" / "x.json"))
-    assert code == 2 and err == f"cssdf: error: --out {env / 'a_file' / 'x.json'}: {env / 'a_file'} is a file, not a folder\n"
+    code, err = _cli(
+        "plan", "--robot", "planar2", "--start", "0,0", "--goal", "1,0", "--out", str(env / "a_file" / "x.json")
+    )
+    assert (
+        code == 2
+        and err == f"cssdf: error: --out {env / 'a_file' / 'x.json'}: {env / 'a_file'} is a file, not a folder\n"
+    )
     assert sorted(os.listdir(env)) == before

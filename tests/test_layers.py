@@ -9,8 +9,8 @@ of a cssdf module, module-level or inside a function, resolved to the module it 
   faiss, onnx, clarabel) or import time;
 - docs/architecture.md names every module.
 
-The CLI layer (``cli.py``, ``_cli_*.py``, ``cssdf/__init__.py``: the public surface) may import anything;
-its function-local imports are not checked yet.
+The CLI layer (the ``cli/`` package and ``cssdf/__init__.py``, the public surface) may import anything; its
+function-local imports carry their reason like every other (import time: ``cssdf --help`` loads no field).
 """
 
 from __future__ import annotations
@@ -27,11 +27,23 @@ SRC = ROOT / "src" / "cssdf"
 DOC = ROOT / "docs" / "architecture.md"
 
 BASE = ("errors", "_arrays", "_io", "_config", "_version", "_numba_cache", "_tables")
-CLI = ("cli", "__main__", "_warmup")  # and _cli_*.py, and cssdf/__init__.py
+CLI = ("cli",)  # the cli/ package, and cssdf/__init__.py
 # lowest first: a module may import its own layer and the ranks before it; layers of one rank sit side by
 # side and import none of each other (planning, control and build each use a field, none the others)
-RANKS = (("base",), ("robots",), ("scenes",), ("geometry",), ("groundtruth",), ("data",), ("net",), ("field",),
-         ("planning", "control", "build"), ("experiments",), ("bench",), ("cli",))
+RANKS = (
+    ("base",),
+    ("robots",),
+    ("scenes",),
+    ("geometry",),
+    ("groundtruth",),
+    ("data",),
+    ("net",),
+    ("field",),
+    ("planning", "control", "build"),
+    ("experiments",),
+    ("bench",),
+    ("cli",),
+)
 LAYERS = tuple(name for rank in RANKS for name in rank)
 RANK = {name: k for k, rank in enumerate(RANKS) for name in rank}
 ORDER = " < ".join("{" + ", ".join(r) + "}" if len(r) > 1 else r[0] for r in RANKS)
@@ -58,7 +70,7 @@ MODULES = {module_name(p): p for p in sorted(SRC.rglob("*.py"))}
 
 def layer(module: str) -> str:
     parts = module.split(".")
-    if len(parts) == 1 or parts[1] in CLI or parts[1].startswith("_cli_"):
+    if len(parts) == 1 or parts[1] in CLI:
         return "cli"
     if parts[1] in BASE:
         return "base"
@@ -113,13 +125,18 @@ IMPORTS = [imp for m, p in MODULES.items() for imp in _imports_of(m, p)]
 
 
 def _where(imp: Import) -> str:
-    return f"{imp.path.relative_to(ROOT)}:{imp.line}  {imp.module} ({layer(imp.module)}) -> {imp.target} ({layer(imp.target)})"
+    return (
+        f"{imp.path.relative_to(ROOT)}:{imp.line}  {imp.module} ({layer(imp.module)}) "
+        f"-> {imp.target} ({layer(imp.target)})"
+    )
 
 
 def test_every_module_has_a_layer():
     unknown = sorted(m for m in MODULES if layer(m) not in RANK)
     if unknown:
-        pytest.fail("modules in no layer (add them to RANKS and docs/architecture.md):\n" + "\n".join(unknown), pytrace=False)
+        pytest.fail(
+            "modules in no layer (add them to RANKS and docs/architecture.md):\n" + "\n".join(unknown), pytrace=False
+        )
 
 
 def test_architecture_doc_names_every_module():
@@ -132,26 +149,33 @@ def test_architecture_doc_names_every_module():
 def test_local_imports_give_a_reason():
     bad = []
     for i in IMPORTS:
-        if not i.local or layer(i.module) == "cli":
+        if not i.local:
             continue
         if i.reason is None:
             bad.append(_where(i) + "  (no '# lazy:' reason)")
         elif not any(re.search(rf"\b{re.escape(r)}\b", i.reason, re.IGNORECASE) for r in LAZY_REASONS):
             bad.append(_where(i) + f"  (reason {i.reason!r} names none of {', '.join(LAZY_REASONS)})")
     if bad:
-        pytest.fail(f"{len(bad)} function-local imports of cssdf modules without a reason that needs them (hoist them to the "
-                    "file's head, or say '# lazy: <reason>' on the line or the line above):\n" + "\n".join(bad), pytrace=False)
+        pytest.fail(
+            f"{len(bad)} function-local imports of cssdf modules without a reason that needs them (hoist them to the "
+            "file's head, or say '# lazy: <reason>' on the line or the line above):\n" + "\n".join(bad),
+            pytrace=False,
+        )
 
 
 def _allowed(module: str, target: str) -> bool:
     a, b = layer(module), layer(target)
-    return a == b or a not in RANK or b not in RANK or RANK[b] < RANK[a]  # a module in no layer: test_every_module_has_a_layer
+    return (
+        a == b or a not in RANK or b not in RANK or RANK[b] < RANK[a]
+    )  # a module in no layer: test_every_module_has_a_layer
 
 
 def test_no_import_of_a_higher_layer():
     bad = [_where(i) for i in IMPORTS if not _allowed(i.module, i.target)]
     if bad:
-        pytest.fail(f"{len(bad)} imports of a higher layer or a layer beside it ({ORDER}):\n" + "\n".join(bad), pytrace=False)
+        pytest.fail(
+            f"{len(bad)} imports of a higher layer or a layer beside it ({ORDER}):\n" + "\n".join(bad), pytrace=False
+        )
 
 
 def _graph() -> dict[str, set[str]]:
@@ -233,7 +257,9 @@ def test_no_import_cycle():
         if len(comp) > len(cyc) - 1:
             report.append(f"  (one cycle of a tangle of {len(comp)} modules: {', '.join(sorted(comp))})")
         for a, b in zip(cyc, cyc[1:]):
-            imp = lines.get((a, b)) or next((i for (m, t), i in lines.items() if m == a and t.startswith(b + ".")), None)
+            imp = lines.get((a, b)) or next(
+                (i for (m, t), i in lines.items() if m == a and t.startswith(b + ".")), None
+            )
             report.append("    " + (_where(imp) if imp else f"{a} -> {b} (the package's __init__ runs on the way)"))
     if report:
         pytest.fail("import cycles between cssdf modules:\n" + "\n".join(report), pytrace=False)

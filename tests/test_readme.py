@@ -33,7 +33,10 @@ def python_blocks(text: str) -> list[tuple[int, str]]:
 def test_python_blocks_are_found():
     blocks = python_blocks(README.read_text())
     assert len(blocks) == 4 and all(code.strip() for _, code in blocks)
-    assert python_blocks("a\n```python\nx = 1\n```\n```bash\nls\n```\n```python\ny = x\n```\n") == [(3, "x = 1\n"), (9, "y = x\n")]
+    assert python_blocks("a\n```python\nx = 1\n```\n```bash\nls\n```\n```python\ny = x\n```\n") == [
+        (3, "x = 1\n"),
+        (9, "y = x\n"),
+    ]
 
 
 def test_readme_shows_the_set_up_and_the_public_surface_only():

@@ -31,7 +31,7 @@ def _listed() -> set[str]:
     for span in _SPAN.findall(INDEX.read_text(encoding="utf-8")):
         name = span.strip().rstrip(",")
         if name.startswith("results/"):
-            name = name[len("results/"):]
+            name = name[len("results/") :]
         name = name.strip("/")
         if name:
             names.add(name)
@@ -52,7 +52,7 @@ def _citations(text: str):
     """(path, is_pattern) per results/ path cited in ``text``, trailing punctuation stripped."""
     for m in _CITED.finditer(text):
         path = m.group(0).rstrip(_TRAILING)
-        following = text[m.end():m.end() + 1]
+        following = text[m.end() : m.end() + 1]
         pattern = following != "" and following in _TEMPLATE and m.group(0) == path
         yield path.rstrip("/") if not pattern else path, pattern
 
@@ -60,7 +60,7 @@ def _citations(text: str):
 def _exists(path: str, pattern: bool, everything: list[str]) -> bool:
     if not pattern:
         return (ROOT / path).exists()
-    prefix = path[len("results/"):]
+    prefix = path[len("results/") :]
     return any(f.startswith(prefix) for f in everything)
 
 
@@ -82,9 +82,17 @@ def test_every_cited_results_path_exists():
 
 
 def test_the_citation_pattern_is_robust():
-    cites = list(_citations("see results/latency.md, and results/mpc_<robot>.md; (results/mpc_fill_la_panda_h1{,_b}). "
-                            "Also `results/culling_routes.md`."))
-    assert cites == [("results/latency.md", False), ("results/mpc_", True), ("results/mpc_fill_la_panda_h1", True),
-                     ("results/culling_routes.md", False)]
+    cites = list(
+        _citations(
+            "see results/latency.md, and results/mpc_<robot>.md; (results/mpc_fill_la_panda_h1{,_b}). "
+            "Also `results/culling_routes.md`."
+        )
+    )
+    assert cites == [
+        ("results/latency.md", False),
+        ("results/mpc_", True),
+        ("results/mpc_fill_la_panda_h1", True),
+        ("results/culling_routes.md", False),
+    ]
     assert _is_listed("mpc_la_now_planar2/mpc_planar2.jsonl", {"mpc_la_now_planar2"})
     assert not _is_listed("mpc_la_now_planar2_h50/mpc_planar2.jsonl", {"mpc_la_now_planar2"})

@@ -27,7 +27,8 @@ field = cssdf.load_field("panda")
 assert field.robot.dof == 7
 field.engine = "torch"  # the compiled kernel would compile here (a minute): importing it shows it is packaged
 d, g, i = field.query(field.robot.home.numpy(), scene.point_cloud(0.05))
-import cssdf.build.ship, cssdf.build.pipeline, cssdf.data.ray_shards, cssdf.field.rules.culling, cssdf.field.engines.kernel  # noqa: E401,F401
+import cssdf.build.ship, cssdf.build.pipeline, cssdf.data.ray_shards  # noqa: E401,F401
+import cssdf.field.rules.culling, cssdf.field.engines.kernel  # noqa: E401,F401
 ur5 = cssdf.load_field("ur5")  # a field made by cssdf build, shipped; its robot registered by name
 assert ur5.robot.dof == 6 and ur5.robot.name == "ur5"
 planar = cssdf.load_field("planar2")
@@ -52,8 +53,15 @@ def test_wheel_installed_elsewhere(tmp_path):
     subprocess.run(pip + ["wheel", "--no-deps", "-w", str(wheels), str(src)], check=True, cwd=tmp_path)
     (wheel,) = wheels.glob("cssdf-*.whl")
     subprocess.run(pip + ["install", "--no-deps", "--target", str(site), str(wheel)], check=True, cwd=tmp_path)
-    env = {"PYTHONPATH": str(site), "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}
-    out = subprocess.run([sys.executable, "-c", SCRIPT, str(site)], cwd=elsewhere, env=env, capture_output=True, text=True)
+    env = {
+        "PYTHONPATH": str(site),
+        "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
+        "PATH": "/usr/bin:/bin",
+        "HOME": str(tmp_path),
+    }
+    out = subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(site)], cwd=elsewhere, env=env, capture_output=True, text=True
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.strip().endswith("ok")
     assert not list(elsewhere.iterdir())  # nothing written into the working folder

@@ -49,12 +49,19 @@ def _float_dtype(x: Any) -> torch.dtype:
 def _stacked(x: list | tuple, name: str) -> Any:
     """A sequence of arrays / tensors (a horizon's states, per-configuration point sets) stacked, or a
     typed error when its members disagree in kind, dtype or device (numpy would upcast or fail deep inside)."""
-    kinds = {(type(v).__name__, str(v.dtype), str(getattr(v, "device", "cpu"))) for v in x if isinstance(v, (np.ndarray, torch.Tensor))}
+    kinds = {
+        (type(v).__name__, str(v.dtype), str(getattr(v, "device", "cpu")))
+        for v in x
+        if isinstance(v, (np.ndarray, torch.Tensor))
+    }
     if not kinds:
         return x
     if len(kinds) > 1 or any(not isinstance(v, (np.ndarray, torch.Tensor)) for v in x):
         found = ", ".join(sorted(f"{k} {d} on {dev}" for k, d, dev in kinds))
-        raise InvalidInputError(f"{name} mixes arrays of different kinds, dtypes or devices ({found}): give one array, or members of one dtype and device")
+        raise InvalidInputError(
+            f"{name} mixes arrays of different kinds, dtypes or devices ({found}): "
+            "give one array, or members of one dtype and device"
+        )
     try:
         return torch.stack(list(x)) if isinstance(x[0], torch.Tensor) else np.stack(x)
     except (RuntimeError, ValueError) as exc:
@@ -69,7 +76,9 @@ def as_tensor(x: Any, name: str) -> tuple[torch.Tensor, bool]:
         if x.dtype.is_complex or x.dtype == torch.bool:
             raise InvalidInputError(f"{name} must be an array of real numbers, got dtype {x.dtype}")
         if x.device.type == "meta":
-            raise InvalidInputError(f"{name} is a tensor on the meta device (no data): give it on the field's device (cpu)")
+            raise InvalidInputError(
+                f"{name} is a tensor on the meta device (no data): give it on the field's device (cpu)"
+            )
         t = x if x.dtype in (torch.float32, torch.float64) else x.to(torch.float32)
         return t, False
     try:
@@ -97,8 +106,10 @@ def check_float32_range(a: np.ndarray, name: str) -> None:
     if a.size and a.dtype == np.float64:
         big = float(np.abs(a).max())
         if big > FLOAT32_MAX:
-            raise NonFiniteInputError(f"{name} holds {big:.3g}, beyond float32's range (|x| <= {FLOAT32_MAX:.3g}) in which "
-                                      "cssdf computes: it would become inf")
+            raise NonFiniteInputError(
+                f"{name} holds {big:.3g}, beyond float32's range (|x| <= {FLOAT32_MAX:.3g}) in which "
+                "cssdf computes: it would become inf"
+            )
 
 
 def as_configurations(q: Any, dof: int, name: str = "q") -> tuple[torch.Tensor, ArrayKind]:
@@ -135,9 +146,13 @@ def joint_vector(x: Any, dof: int, name: str) -> np.ndarray:
     typed error: not numbers, the wrong shape or number of joints, NaN or inf."""
     if isinstance(x, torch.Tensor) and x.device.type == "meta":
         raise InvalidInputError(f"{name} is a tensor on the meta device (no data)")
-    if isinstance(x, (str, bytes)) or (isinstance(x, np.ndarray) and not (np.issubdtype(x.dtype, np.integer) or np.issubdtype(x.dtype, np.floating))):
-        raise InvalidInputError(f"{name} must be an array of {dof} joint values (real numbers), got {type(x).__name__}"
-                                + (f" of dtype {x.dtype}" if isinstance(x, np.ndarray) else ""))
+    if isinstance(x, (str, bytes)) or (
+        isinstance(x, np.ndarray) and not (np.issubdtype(x.dtype, np.integer) or np.issubdtype(x.dtype, np.floating))
+    ):
+        raise InvalidInputError(
+            f"{name} must be an array of {dof} joint values (real numbers), got {type(x).__name__}"
+            + (f" of dtype {x.dtype}" if isinstance(x, np.ndarray) else "")
+        )
     if isinstance(x, torch.Tensor) and (x.dtype.is_complex or x.dtype == torch.bool):
         raise InvalidInputError(f"{name} must be an array of {dof} joint values (real numbers), got dtype {x.dtype}")
     try:

@@ -12,6 +12,7 @@ import hashlib
 import os
 from pathlib import Path
 
+
 def kernel_sources() -> list[Path]:
     """Every module that compiles kernels (it imports numba), in a fixed order."""
     root = Path(__file__).parent

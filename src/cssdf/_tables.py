@@ -10,7 +10,9 @@ def cell(v: object) -> str:
     return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
-def table_lines(header: Sequence[str], rows: Iterable[Sequence[object]], fmt: Callable[[object], str] = cell) -> list[str]:
+def table_lines(
+    header: Sequence[str], rows: Iterable[Sequence[object]], fmt: Callable[[object], str] = cell
+) -> list[str]:
     """The header, its rule and one line per row, each cell through ``fmt``."""
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     return lines + ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]

@@ -63,7 +63,14 @@ def test_report_card_holds_every_stage(built):
     assert st["spheres"]["outputs"]["fit"]["max_protrusion_mm"] < 1.0
     assert st["spheres"]["outputs"]["check"]["missed"] == 0
     folders = st["data"]["outputs"]["folders"]
-    assert {"train_limits", "train_extended", "val", "test_limits", "test_limits_balanced", "test_extended_balanced"} == set(folders)
+    assert {
+        "train_limits",
+        "train_extended",
+        "val",
+        "test_limits",
+        "test_limits_balanced",
+        "test_extended_balanced",
+    } == set(folders)
     ship = st["ship"]["outputs"]
     assert ship["signs"]["missed"] == 0 and ship["signs"]["decided"] > 1000  # the certified-sign check
     for m in ship["metrics"].values():  # the field's boundary rates are 0 outside the shell on balanced sets
@@ -71,7 +78,14 @@ def test_report_card_holds_every_stage(built):
     assert ship["metrics"]["test_limits_balanced"]["field"]["fnr"] == 0.0
     assert ship["latency"]["median_ms"] > 0
     text = res.report.read_text()
-    for heading in ("## Sphere fit", "## Data", "## Training", "## Held-out metrics", "## Wall time per stage", "## Commands"):
+    for heading in (
+        "## Sphere fit",
+        "## Data",
+        "## Training",
+        "## Held-out metrics",
+        "## Wall time per stage",
+        "## Commands",
+    ):
         assert heading in text
     assert (out / "curve.png").stat().st_size > 1000
     # 18 s cannot buy a useful field: the report says so (which warnings depends on the machine's
@@ -85,7 +99,10 @@ def test_rerun_resumes_without_redoing_work(built):
     before = json.loads((out / "build.json").read_text())["stages"]
     again = build(BuildConfig(robot=str(URDF), out=str(out), budget_hours=0.005, **TINY), progress=False)
     after = json.loads((out / "build.json").read_text())["stages"]
-    assert after["train"]["seconds"] == before["train"]["seconds"] and after["ship"]["seconds"] == before["ship"]["seconds"]
+    assert (
+        after["train"]["seconds"] == before["train"]["seconds"]
+        and after["ship"]["seconds"] == before["ship"]["seconds"]
+    )
     assert after["data"]["seconds"] - before["data"]["seconds"] < 5  # nothing regenerated
     assert again.field_path.exists()
 
@@ -144,7 +161,7 @@ def test_bad_robots_and_budgets(tmp_path):
     text = URDF.read_text()
     while "<collision>" in text:
         a = text.index("<collision>")
-        text = text[:a] + text[text.index("</collision>") + len("</collision>"):]
+        text = text[:a] + text[text.index("</collision>") + len("</collision>") :]
     bare.write_text(text)
     with pytest.raises(RobotModelError, match="no collision geometry"):
         build(BuildConfig(robot=str(bare), out=str(tmp_path / "b"), **TINY), progress=False)
@@ -152,7 +169,10 @@ def test_bad_robots_and_budgets(tmp_path):
         with pytest.raises(InvalidInputError, match="budget_hours must be a positive number"):
             BuildConfig(robot=str(URDF), out=str(tmp_path / "x"), budget_hours=bad)
     with pytest.raises(MissingFileError, match="sphere file"):
-        build(BuildConfig(robot=str(URDF), out=str(tmp_path / "m"), spheres=str(tmp_path / "none.yaml"), **TINY), progress=False)
+        build(
+            BuildConfig(robot=str(URDF), out=str(tmp_path / "m"), spheres=str(tmp_path / "none.yaml"), **TINY),
+            progress=False,
+        )
     with pytest.raises(InvalidInputError, match="unknown BuildConfig keys: budget"):
         BuildConfig.from_dict({"robot": "x.urdf", "out": "o", "budget": 1})
     assert not (tmp_path / "p").exists() and not (tmp_path / "b").exists()  # refused before anything was written
@@ -161,15 +181,34 @@ def test_bad_robots_and_budgets(tmp_path):
 def test_continuous_joint_is_built_as_documented(tmp_path):
     from cssdf.build.stages import check_joints
 
-    cont = _urdf_with(tmp_path, '<joint name="elbow" type="revolute">', '<joint name="elbow" type="continuous">', "cont.urdf")
+    cont = _urdf_with(
+        tmp_path, '<joint name="elbow" type="revolute">', '<joint name="elbow" type="continuous">', "cont.urdf"
+    )
     notes = check_joints(str(cont), {})
     assert notes == ["joint 'elbow' is continuous: modelled as revolute in [-pi, pi] (a seam at +-pi)"]
 
 
 def test_cli_build_unreachable_ray_fails_fast(tmp_path, built):
     out, _ = built
-    cmd = [sys.executable, "-m", "cssdf.cli", "build", str(URDF), "--out", str(tmp_path / "r"), "--spheres", str(out / "spheres.yaml"),
-           "--ray", "127.0.0.1:9", "--budget-hours", "0.005", "--width", "16", "--depth", "1"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "cssdf.cli",
+        "build",
+        str(URDF),
+        "--out",
+        str(tmp_path / "r"),
+        "--spheres",
+        str(out / "spheres.yaml"),
+        "--ray",
+        "127.0.0.1:9",
+        "--budget-hours",
+        "0.005",
+        "--width",
+        "16",
+        "--depth",
+        "1",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert "cssdf: error: Ray cluster at '127.0.0.1:9' cannot be reached" in proc.stderr

@@ -22,32 +22,35 @@ def test_defaults_budget_and_name():
     assert 0 < DATA_SHARE + SHIP_SHARE < 1 and math.isclose(sum(share for _, share in PHASES), 1.0)
 
 
-@pytest.mark.parametrize("kw, message", [
-    ({"robot": ""}, "BuildConfig.robot must be a non-empty path or name, got ''"),
-    ({"out": None}, "BuildConfig.out must be a non-empty path or name, got None"),
-    ({"srdf": ""}, "BuildConfig.srdf must be None or a non-empty string, got ''"),
-    ({"spheres": 3}, "BuildConfig.spheres must be None or a non-empty string, got 3"),
-    ({"ray": ""}, "BuildConfig.ray must be None or a non-empty string, got ''"),
-    ({"lock": {"j1": float("nan")}}, "BuildConfig.lock must map joint names to finite numbers, got {'j1': nan}"),
-    ({"lock": {"j1": True}}, "BuildConfig.lock must map joint names to finite numbers, got {'j1': True}"),
-    ({"lock": {1: 0.0}}, "BuildConfig.lock must map joint names to finite numbers, got {1: 0.0}"),
-    ({"lock": [("j1", 0.0)]}, "BuildConfig.lock must map joint names to finite numbers, got [('j1', 0.0)]"),
-    ({"budget_hours": 0}, "budget_hours must be a positive number, got 0"),
-    ({"budget_hours": -1.0}, "budget_hours must be a positive number, got -1.0"),
-    ({"budget_hours": math.inf}, "budget_hours must be a positive number, got inf"),
-    ({"budget_hours": math.nan}, "budget_hours must be a positive number, got nan"),
-    ({"budget_hours": True}, "budget_hours must be a positive number, got True"),
-    ({"budget_hours": "2"}, "budget_hours must be a positive number, got '2'"),
-    ({"workers": -1}, "workers must be an int >= 0, got -1"),
-    ({"seed": 1.5}, "seed must be an int >= 0, got 1.5"),
-    ({"device": "gpu"}, "device must be 'cpu' or 'cuda[:N]', got 'gpu'"),
-    ({"device": None}, "device must be 'cpu' or 'cuda[:N]', got None"),
-    ({"width": 0}, "width must be an int >= 1, got 0"),
-    ({"depth": True}, "depth must be an int >= 1, got True"),
-    ({"batch_size": 0}, "batch_size must be an int >= 1, got 0"),
-    ({"sphere_budget": 2.0}, "sphere_budget must be an int >= 1, got 2.0"),
-    ({"estimate_samples": -5}, "estimate_samples must be an int >= 1, got -5"),
-])
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        ({"robot": ""}, "BuildConfig.robot must be a non-empty path or name, got ''"),
+        ({"out": None}, "BuildConfig.out must be a non-empty path or name, got None"),
+        ({"srdf": ""}, "BuildConfig.srdf must be None or a non-empty string, got ''"),
+        ({"spheres": 3}, "BuildConfig.spheres must be None or a non-empty string, got 3"),
+        ({"ray": ""}, "BuildConfig.ray must be None or a non-empty string, got ''"),
+        ({"lock": {"j1": float("nan")}}, "BuildConfig.lock must map joint names to finite numbers, got {'j1': nan}"),
+        ({"lock": {"j1": True}}, "BuildConfig.lock must map joint names to finite numbers, got {'j1': True}"),
+        ({"lock": {1: 0.0}}, "BuildConfig.lock must map joint names to finite numbers, got {1: 0.0}"),
+        ({"lock": [("j1", 0.0)]}, "BuildConfig.lock must map joint names to finite numbers, got [('j1', 0.0)]"),
+        ({"budget_hours": 0}, "budget_hours must be a positive number, got 0"),
+        ({"budget_hours": -1.0}, "budget_hours must be a positive number, got -1.0"),
+        ({"budget_hours": math.inf}, "budget_hours must be a positive number, got inf"),
+        ({"budget_hours": math.nan}, "budget_hours must be a positive number, got nan"),
+        ({"budget_hours": True}, "budget_hours must be a positive number, got True"),
+        ({"budget_hours": "2"}, "budget_hours must be a positive number, got '2'"),
+        ({"workers": -1}, "workers must be an int >= 0, got -1"),
+        ({"seed": 1.5}, "seed must be an int >= 0, got 1.5"),
+        ({"device": "gpu"}, "device must be 'cpu' or 'cuda[:N]', got 'gpu'"),
+        ({"device": None}, "device must be 'cpu' or 'cuda[:N]', got None"),
+        ({"width": 0}, "width must be an int >= 1, got 0"),
+        ({"depth": True}, "depth must be an int >= 1, got True"),
+        ({"batch_size": 0}, "batch_size must be an int >= 1, got 0"),
+        ({"sphere_budget": 2.0}, "sphere_budget must be an int >= 1, got 2.0"),
+        ({"estimate_samples": -5}, "estimate_samples must be an int >= 1, got -5"),
+    ],
+)
 def test_bad_fields_are_refused_by_name(kw, message):
     args = {"robot": "arm.urdf", "out": "models/arm", **kw}
     with pytest.raises(InvalidInputError) as err:
@@ -56,8 +59,20 @@ def test_bad_fields_are_refused_by_name(kw, message):
 
 
 def test_dict_and_yaml_round_trip(tmp_path):
-    cfg = BuildConfig(robot="arm.urdf", out="models/arm", srdf="arm.srdf", name="arm2", lock={"wrist": 0.5},
-                      budget_hours=0.25, workers=2, seed=7, width=32, depth=2, batch_size=64, estimate_samples=100)
+    cfg = BuildConfig(
+        robot="arm.urdf",
+        out="models/arm",
+        srdf="arm.srdf",
+        name="arm2",
+        lock={"wrist": 0.5},
+        budget_hours=0.25,
+        workers=2,
+        seed=7,
+        width=32,
+        depth=2,
+        batch_size=64,
+        estimate_samples=100,
+    )
     doc = cfg.to_dict()
     assert doc["lock"] == {"wrist": 0.5} and doc["budget_hours"] == 0.25 and len(doc) == 16
     assert BuildConfig.from_dict(doc) == cfg
@@ -89,5 +104,7 @@ def test_bad_dicts_and_files(tmp_path):
 
 
 def test_missing_required_keys_are_a_typed_error():
-    with pytest.raises(InvalidInputError, match=r"^BuildConfig needs out \(the robot's URDF or name, the model folder\)$"):
+    with pytest.raises(
+        InvalidInputError, match=r"^BuildConfig needs out \(the robot's URDF or name, the model folder\)$"
+    ):
         BuildConfig.from_dict({"robot": "arm.urdf"})

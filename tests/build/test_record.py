@@ -60,8 +60,10 @@ def test_another_robots_folder_is_refused_unchanged(tmp_path):
     other = {**IDENTITY, "robot": "ur5", "urdf_sha256": "bb22"}
     with pytest.raises(FileFormatError) as err:
         BuildRecord(out, other, {})
-    assert str(err.value) == (f"{out} holds the build of robot 'arm' with other robot, urdf_sha256: use another --out "
-                              "folder (nothing was changed)")
+    assert str(err.value) == (
+        f"{out} holds the build of robot 'arm' with other robot, urdf_sha256: use another --out "
+        "folder (nothing was changed)"
+    )
     with pytest.raises(FileFormatError, match=r"with other spheres: use another --out folder"):
         BuildRecord(out, {**IDENTITY, "spheres": "given: arm.spheres.yaml"}, {})
     assert (out / RECORD).read_bytes() == before
@@ -73,7 +75,10 @@ def test_folders_that_are_not_a_build_are_refused(tmp_path):
     (stranger / "notes.txt").write_text("mine")
     with pytest.raises(FileFormatError) as err:
         BuildRecord(stranger, IDENTITY, {})
-    assert str(err.value) == f"{stranger} is not empty and holds no {RECORD}: refusing to build into it (nothing was changed)"
+    assert (
+        str(err.value)
+        == f"{stranger} is not empty and holds no {RECORD}: refusing to build into it (nothing was changed)"
+    )
     assert sorted(p.name for p in stranger.iterdir()) == ["notes.txt"]
     other_format = tmp_path / "old"
     other_format.mkdir()

@@ -6,7 +6,7 @@ import pytest
 
 import cssdf
 from cssdf.control.barrier import ClosingSpeed, nearby_minima, term_rows, unit_directions
-from cssdf.field import FAR, SELF
+from cssdf.field import FAR
 from cssdf.scenes.primitives import Circle
 from cssdf.scenes.scene import scene_2d
 
@@ -38,7 +38,9 @@ def test_a_term_per_cloud_and_the_self_term(field):
     ks = [0, 1, 2]
     assert np.array_equal(rows.index[4, ks], np.asarray(alone.index)[ks])
     assert (rows.far[2] & (rows.phi[2] == 0.25)).all() and not rows.grad[2].any()  # nothing seen
-    assert (rows.far[3] & (rows.phi[3] == 0.25)).all()  # beyond its truncation: tau_other itself, not float32(tau_other)
+    assert (
+        rows.far[3] & (rows.phi[3] == 0.25)
+    ).all()  # beyond its truncation: tau_other itself, not float32(tau_other)
     assert not (rows.far & rows.lead).any()
     # a term left unasked (eq. 4's minimum already beyond its truncation) is far by its own query too
     for t, pts in ((0, None), (1, near), (4, other)):
@@ -51,14 +53,20 @@ def test_nearby_minima_are_the_cloud_without_the_points_taken(field):
     """Each further minimum is the deciding point of its cloud without the points within the separation
     of those already taken; where a cloud's term is far, or nothing is left within the truncation, the
     row is far (inactive)."""
-    near = scene_2d([Circle(np.array([3.0, 2.0]), 0.4), Circle(np.array([3.6, -1.4]), 0.4)]).point_cloud(0.05).astype(np.float32)
+    near = (
+        scene_2d([Circle(np.array([3.0, 2.0]), 0.4), Circle(np.array([3.6, -1.4]), 0.4)])
+        .point_cloud(0.05)
+        .astype(np.float32)
+    )
     far = scene_2d([Circle(np.array([-4.0, -4.0]), 0.3)]).point_cloud(0.05).astype(np.float32)
     x = np.array([[0.2, 0.3], [0.25, 0.3], [-0.3, 0.3], [-0.35, 0.3]], np.float32)
     tau, tau_other, sep = 0.35, np.full(3, 0.3), 0.3
     clouds = [near, far]
     terms = term_rows(field, x, clouds, tau, tau_other)
     extra = nearby_minima(field, x, clouds, terms, tau_other, sep, 3)
-    assert extra.phi.shape == (6, 4) and extra.grad.shape == (6, 4, 2) and np.array_equal(extra.term, [1, 1, 1, 2, 2, 2])
+    assert (
+        extra.phi.shape == (6, 4) and extra.grad.shape == (6, 4, 2) and np.array_equal(extra.term, [1, 1, 1, 2, 2, 2])
+    )
     assert extra.far[3:].all() and (extra.phi[3:] == 0.3).all()  # the far cloud has no rows
     ks = np.flatnonzero(~terms.far[1])
     assert ks.size >= 2
@@ -98,7 +106,9 @@ def test_closing_speed_tells_own_motion_from_an_approaching_obstacle():
     assert abs(rho[0]) < 1e-9 and abs(rho[1] - 0.5) < 1e-6
     rho = cs.update(q, np.array([tau, tau]), g, np.ones(2, bool))  # both beyond the truncation: no closing speed
     assert (rho == 0).all()
-    assert cs.update(q, np.array([0.1]), g[:1], np.zeros(1, bool)).shape == (1,)  # another number of terms: started afresh
+    assert cs.update(q, np.array([0.1]), g[:1], np.zeros(1, bool)).shape == (
+        1,
+    )  # another number of terms: started afresh
 
 
 def test_closing_speed_by_unit_directions_holds_the_barrier_where_the_gradient_is_short():

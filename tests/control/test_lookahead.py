@@ -67,7 +67,10 @@ def test_an_obstacle_coming_at_the_arm_replaces_the_reference_by_a_motion_it_doe
     v = np.asarray(square.velocity, np.float32)
 
     def smallest(path):
-        return min(float(field.query(x[None].astype(np.float32), cloud + tj * v, grad=False).distance[0]) for x, tj in zip(path, t))
+        return min(
+            float(field.query(x[None].astype(np.float32), cloud + tj * v, grad=False).distance[0])
+            for x, tj in zip(path, t)
+        )
 
     u = (out[0] - q) / DT  # the chosen detour's velocity
     detour = look._held[1]
@@ -89,8 +92,23 @@ def test_safe_mpc_with_a_lookahead_on_the_drawn_runs(planar_setup):
     assert plain.lookahead is None and look.lookahead.horizon_s == 2.0
     changed, reached = 0, []
     for r in runs:
-        eps = [run_episode(m, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
-                           np.random.default_rng(0), separate=st.separate) for m in (plain, look)]
+        eps = [
+            run_episode(
+                m,
+                checker,
+                r.start,
+                r.goal,
+                r.obstacle,
+                st.sensor,
+                st.static,
+                st.static_points,
+                st.duration,
+                DT,
+                np.random.default_rng(0),
+                separate=st.separate,
+            )
+            for m in (plain, look)
+        ]
         changed += look.lookahead.changed
         assert eps[1].collided_steps <= eps[0].collided_steps
         assert eps[1].max_speed <= 2.0 + 1e-9
@@ -102,18 +120,31 @@ def test_safe_mpc_with_a_lookahead_on_the_drawn_runs(planar_setup):
 
 
 def _square_and_wall(st, side=0.3, speed=0.8):
-    square = st.sensor.points(MovingObstacle(np.array([side, side]), np.array([4.5, 1.5]), np.array([0.0, -speed])).at(0.0),
-                              np.random.default_rng(0))
+    square = st.sensor.points(
+        MovingObstacle(np.array([side, side]), np.array([4.5, 1.5]), np.array([0.0, -speed])).at(0.0),
+        np.random.default_rng(0),
+    )
     wall = np.stack([np.full(20, -1.5), np.linspace(-2, 2, 20)], 1).astype(np.float32)
     return [(wall, np.array([1e-31, 0.0])), (square, np.array([0.0, -speed]))]
 
 
 def _brute_phi(field, look, X, seen):
     """Every state of ``X (C, T, n)`` asked alone against the clouds as predicted at its time."""
+
     def at(t):
         return np.concatenate([c + np.float32(t) * np.asarray(v, np.float32) for c, v in seen])
-    return np.array([[float(field.query(X[c, j][None].astype(np.float32), at(t), grad=False, max_distance=look.tau).distance[0])
-                      for j, t in enumerate(look.times)] for c in range(len(X))])
+
+    return np.array(
+        [
+            [
+                float(
+                    field.query(X[c, j][None].astype(np.float32), at(t), grad=False, max_distance=look.tau).distance[0]
+                )
+                for j, t in enumerate(look.times)
+            ]
+            for c in range(len(X))
+        ]
+    )
 
 
 def test_survival_matches_every_state_asked_against_its_own_cloud(planar_setup):
@@ -187,7 +218,17 @@ def test_the_staged_choice_is_the_choice_over_every_candidate(planar_setup, case
         seen = [(c + np.float32([0.0, 40.0]), v) for c, v in seen]
     elif case == "still":
         seen = [(seen[0][0], np.zeros(2))]
-    brute = Lookahead(field, look.dt, look.H, look.lower, look.upper, look.u_max, look.gamma, look.horizon_s, candidates=look.candidates)
+    brute = Lookahead(
+        field,
+        look.dt,
+        look.H,
+        look.lower,
+        look.upper,
+        look.u_max,
+        look.gamma,
+        look.horizon_s,
+        candidates=look.candidates,
+    )
     expected = _choice_over_every_candidate(field, brute, q, goal, seen)
     got = look._choose(q, goal, seen)
     if case in ("clear", "still"):

@@ -17,7 +17,9 @@ INF = np.inf
 
 
 def _qp(n=2, H=3, dt=0.1, u_max=10.0, lower=-5.0, upper=5.0, terms=1, R=1e-6, **kw):
-    return SparseQP(n, H, dt, np.eye(n), R * np.eye(n), np.full(n, u_max), np.full(n, lower), np.full(n, upper), terms, **kw)
+    return SparseQP(
+        n, H, dt, np.eye(n), R * np.eye(n), np.full(n, u_max), np.full(n, lower), np.full(n, upper), terms, **kw
+    )
 
 
 def _dense_A(qp, g, x_scale=None, hard=0):
@@ -187,7 +189,11 @@ def test_slack_only_where_rows_conflict():
     rhs[:, 0] = [-10.0, -10.0]  # far below what tracking does (u_0 = -2.9997): inactive
     u, _, s = _answer(qp, qp.solve(q, ref, g, rhs, None, 0))
     u_ref, _ = _reference(n, H, dt, q, ref, g, rhs, 0, {("s", 0, 0), ("s", 1, 0)})
-    assert np.abs(s).max() < 1e-6 and np.abs(u - u_ref).max() < TOL and u_ref[0] == pytest.approx([-2.9997, -2.9997], abs=1e-6)
+    assert (
+        np.abs(s).max() < 1e-6
+        and np.abs(u - u_ref).max() < TOL
+        and u_ref[0] == pytest.approx([-2.9997, -2.9997], abs=1e-6)
+    )
     rhs[:, 0] = [1.0, 0.5]  # both bind, compatible
     u, _, s = _answer(qp, qp.solve(q, ref, g, rhs, None, 0))
     u_ref, s_ref = _reference(n, H, dt, q, ref, g, rhs, 0, {("hard",), ("s", 0, 0), ("row", 1, 0)})
@@ -225,8 +231,17 @@ def test_linear_slack_price_meets_a_soft_row_exactly_below_its_price():
     q, ref = np.zeros(n), np.tile([-3.0, 0.0], (H, 1))
 
     def solve(Q, price):
-        qp = SparseQP(n, H, dt, Q * np.eye(n), 1e-3 * np.eye(n), np.full(n, 10.0), np.full(n, -5.0), np.full(n, 5.0),
-                      slack_price=price)
+        qp = SparseQP(
+            n,
+            H,
+            dt,
+            Q * np.eye(n),
+            1e-3 * np.eye(n),
+            np.full(n, 10.0),
+            np.full(n, -5.0),
+            np.full(n, 5.0),
+            slack_price=price,
+        )
         res = qp.solve(q, ref, g, rhs, None, hard=None)
         assert str(res.info.status) == "solved"
         return res.x[0], res.x[2 * H * n]  # u_0 along g, the row's slack

@@ -2,7 +2,6 @@
 MPC removes most of that, and the judge sees collisions between steps."""
 
 import numpy as np
-import pytest
 
 import cssdf
 from cssdf.control import SafeMPC
@@ -37,10 +36,32 @@ def test_tracking_collides_and_the_safe_mpc_mostly_does_not(planar_setup):
     field, checker, st, runs = planar_setup
     blind_steps, safe_steps = [], []
     for r in runs:
-        blind = run_episode(Tracker(np.full(2, 2.0)), checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points,
-                            st.duration, DT, np.random.default_rng(0))
-        safe = run_episode(SafeMPC(field, horizon=5, dt=DT), checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points,
-                           st.duration, DT, np.random.default_rng(0))
+        blind = run_episode(
+            Tracker(np.full(2, 2.0)),
+            checker,
+            r.start,
+            r.goal,
+            r.obstacle,
+            st.sensor,
+            st.static,
+            st.static_points,
+            st.duration,
+            DT,
+            np.random.default_rng(0),
+        )
+        safe = run_episode(
+            SafeMPC(field, horizon=5, dt=DT),
+            checker,
+            r.start,
+            r.goal,
+            r.obstacle,
+            st.sensor,
+            st.static,
+            st.static_points,
+            st.duration,
+            DT,
+            np.random.default_rng(0),
+        )
         assert blind.steps == safe.steps == 500
         assert safe.max_speed <= 2.0 + 1e-9
         blind_steps.append(blind.collided_steps)
@@ -70,7 +91,9 @@ def test_depth_camera_sees_the_near_faces_with_noise():
     seen = Sensor(0.02, camera=np.array([3.0, 0.0, 0.5])).points(box, rng)
     assert 0 < len(seen) < 0.6 * len(full)
     assert np.all(seen[:, 0] >= 0.9 - 1e-9)  # nothing from the far face
-    counts = {len(Sensor(0.02, camera=np.array([3.0, 0.0, 0.5]), noise=0.003, dropout=0.3).points(box, rng)) for _ in range(5)}
+    counts = {
+        len(Sensor(0.02, camera=np.array([3.0, 0.0, 0.5]), noise=0.003, dropout=0.3).points(box, rng)) for _ in range(5)
+    }
     assert len(counts) > 1  # the count changes from frame to frame
 
 
@@ -92,7 +115,9 @@ def test_skip_episode_draws_what_a_run_draws(planar_setup):
     sensor = Sensor(0.05, noise=0.003, dropout=0.3)
     r = runs[0]
     a, b = np.random.default_rng(3), np.random.default_rng(3)
-    run_episode(Tracker(np.full(2, 2.0)), checker, r.start, r.goal, r.obstacle, sensor, st.static, st.static_points, 0.5, DT, a)
+    run_episode(
+        Tracker(np.full(2, 2.0)), checker, r.start, r.goal, r.obstacle, sensor, st.static, st.static_points, 0.5, DT, a
+    )
     skip_episode(r.obstacle, sensor, 0.5, DT, b)
     assert a.bit_generator.state == b.bit_generator.state
     assert a.random() == b.random()

@@ -1,7 +1,6 @@
 """Sharded generation: determinism, resume after a kill, manifests, bad input, the Dataset."""
 
 import json
-import os
 
 import numpy as np
 import pytest
@@ -30,7 +29,9 @@ def test_same_seed_same_data(planar, tmp_path):
 def test_manifest_and_labels(planar, tmp_path):
     m = _gen(planar, tmp_path / "d")
     doc = json.loads((tmp_path / "d" / "manifest.json").read_text())
-    assert doc == m and doc["robot"] == "planar2" and doc["counts"] == {"samples": 600, "shards": 3, "failed_searches": 0}
+    assert (
+        doc == m and doc["robot"] == "planar2" and doc["counts"] == {"samples": 600, "shards": 3, "failed_searches": 0}
+    )
     assert 0 < doc["bsr"] < 1 and 0.3 < doc["class_ratio"] < 0.7  # complete strategy: near balanced
     s = load_shard(tmp_path / "d" / "shard_00000.npz")
     assert s["x"].shape == (200, 4) and s["grad"].shape == (200, 2) and s["x"].dtype == np.float32
@@ -121,7 +122,12 @@ def test_paper_labels(planar, tmp_path):
 def test_cli_generate(tmp_path, capsys):
     from cssdf.cli import main
 
-    assert main(["generate", "--robot", "planar2", "--samples", "300", "--out", str(tmp_path / "g"), "--shard-size", "300"]) == 0
+    assert (
+        main(
+            ["generate", "--robot", "planar2", "--samples", "300", "--out", str(tmp_path / "g"), "--shard-size", "300"]
+        )
+        == 0
+    )
     assert "300 samples in 1 shards" in capsys.readouterr().out
     assert main(["generate", "--robot", "planar2", "--samples", "-3", "--out", str(tmp_path / "h")]) == 2
 
@@ -154,7 +160,12 @@ def test_limits_box(panda, tmp_path):
 
 
 def test_group_size_sets_points_per_sample(planar, tmp_path):
-    generate(planar, tmp_path / "g", GenerateConfig(samples=400, strategy="uniform", group_size=2, shard_size=400), progress=False)
+    generate(
+        planar,
+        tmp_path / "g",
+        GenerateConfig(samples=400, strategy="uniform", group_size=2, shard_size=400),
+        progress=False,
+    )
     p = ShardDataset(tmp_path / "g").x[:, 2:]
     assert len(torch.unique(p, dim=0)) > 120  # 200 groups of 2 (virtual-point groups share one point)
 
@@ -193,7 +204,10 @@ def test_relabel_recomputes_labels_at_the_stored_inputs(planar, tmp_path):
     # the same samples, labelled at their float32 values (a few deep labels move more: the search from a
     # shifted start can end at another exit, docs/data.md)
     assert (np.abs(fixed["d"] - good["d"]) < 1e-5).mean() > 0.95
-    assert ((fixed["label"] == 1) == colliding(planar, fixed["x"][:, :2].astype(np.float64), fixed["x"][:, 2:].astype(np.float64))).all()
+    assert (
+        (fixed["label"] == 1)
+        == colliding(planar, fixed["x"][:, :2].astype(np.float64), fixed["x"][:, 2:].astype(np.float64))
+    ).all()
     tiny = np.abs(fixed["d"]) < 1e-5
     assert np.array_equal(fixed["grad"][tiny], bad["grad"][tiny])  # the stored boundary normal is kept there
     assert np.array_equal(fixed["x"], good["x"])

@@ -12,8 +12,16 @@ from cssdf.experiments.mpc_tables import episode_from_log, log_row
 
 
 def _row(H, steps, collided, loop_ms, reached, fallbacks=0, mci=2.0, run=0):
-    return {"H": H, "run": run, "steps": steps, "collided": collided, "mci": mci, "loop_ms": loop_ms, "reached_at": reached,
-            "fallbacks": fallbacks}
+    return {
+        "H": H,
+        "run": run,
+        "steps": steps,
+        "collided": collided,
+        "mci": mci,
+        "loop_ms": loop_ms,
+        "reached_at": reached,
+        "fallbacks": fallbacks,
+    }
 
 
 def _write(path, records):
@@ -22,8 +30,11 @@ def _write(path, records):
 
 
 def _table(text):
-    return {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[1:-1]] for line in text.splitlines()
-            if line.startswith("| ") and line.split("|")[1].strip().isdigit()}
+    return {
+        line.split("|")[1].strip(): [c.strip() for c in line.split("|")[1:-1]]
+        for line in text.splitlines()
+        if line.startswith("| ") and line.split("|")[1].strip().isdigit()
+    }
 
 
 def test_table_from_log(tmp_path):
@@ -34,7 +45,9 @@ def test_table_from_log(tmp_path):
     lines = _table(text)
     assert set(lines) == {"1", "50"}  # the horizons logged, no row for H = 10
     h1 = lines["1"]
-    assert h1[1] == "2" and h1[2] == "1.000" and h1[3] == "1" and h1[4] == "2.000"  # runs, CR % (10 of 1000 steps), colliding runs, MCI
+    assert (
+        h1[1] == "2" and h1[2] == "1.000" and h1[3] == "1" and h1[4] == "2.000"
+    )  # runs, CR % (10 of 1000 steps), colliding runs, MCI
     assert h1[5] == "333 (3.00)"  # the step-weighted mean: 3 ms
     assert h1[6].startswith("1 / 2") and h1[8] == "2"
     assert lines["50"][1] == "1" and lines["50"][5] == "50 (20.00)"
@@ -42,14 +55,28 @@ def test_table_from_log(tmp_path):
 
 
 def test_rows_of_separate_logs_in_one_table(tmp_path):
-    a = _write(tmp_path / "a.jsonl", [{"command": "cssdf experiment mpc --robot panda --runs 2 --horizons 1"},
-                                      _row(1, 100, 0, 10.0, 2.0), _row(1, 100, 0, 12.0, 2.5, run=1)])
-    b = _write(tmp_path / "b.jsonl", [{"command": "cssdf experiment mpc --robot panda --runs 1 --horizons 50"}, _row(50, 100, 3, 300.0, None)])
+    a = _write(
+        tmp_path / "a.jsonl",
+        [
+            {"command": "cssdf experiment mpc --robot panda --runs 2 --horizons 1"},
+            _row(1, 100, 0, 10.0, 2.0),
+            _row(1, 100, 0, 12.0, 2.5, run=1),
+        ],
+    )
+    b = _write(
+        tmp_path / "b.jsonl",
+        [{"command": "cssdf experiment mpc --robot panda --runs 1 --horizons 50"}, _row(50, 100, 3, 300.0, None)],
+    )
     out = tmp_path / "out"
     assert main(["experiment", "mpc", "--robot", "panda", "--out", str(out), "--table-from-log", str(a), str(b)]) == 0
     text = (out / "mpc_panda.md").read_text()
     lines = _table(text)
-    assert list(lines) == ["1", "50"] and lines["1"][1] == "2" and lines["50"][3] == "1" and lines["50"][6].startswith("0 / 1")
+    assert (
+        list(lines) == ["1", "50"]
+        and lines["1"][1] == "2"
+        and lines["50"][3] == "1"
+        and lines["50"][6].startswith("0 / 1")
+    )
     assert "made by `cssdf experiment mpc --robot panda --runs 2 --horizons 1`" in text
     assert "made by `cssdf experiment mpc --robot panda --runs 1 --horizons 50`" in text
     assert f"--table-from-log {a} {b}`" in text  # the command that wrote the table
@@ -61,17 +88,37 @@ def test_one_job_split_by_only_makes_one_row(tmp_path):
     """Two logs of one job split by --only (same command but for --only and --out, disjoint runs) give one
     row over both; a run in both, or another job's log, is refused."""
     job = "cssdf experiment mpc --robot panda --runs 100 --horizons 50 --seed 0"
-    a = _write(tmp_path / "a.jsonl", [{"command": f"{job} --only 3 4 --out results/a"}, _row(50, 100, 5, 100.0, 2.0, 1, run=3),
-                                      _row(50, 100, 0, 100.0, 2.0, run=4)])
-    b = _write(tmp_path / "b.jsonl", [{"command": f"{job} --only 0 1 --out results/b"}, _row(50, 100, 0, 400.0, 2.0, run=0),
-                                      _row(50, 100, 0, 400.0, None, 2, run=1)])
+    a = _write(
+        tmp_path / "a.jsonl",
+        [
+            {"command": f"{job} --only 3 4 --out results/a"},
+            _row(50, 100, 5, 100.0, 2.0, 1, run=3),
+            _row(50, 100, 0, 100.0, 2.0, run=4),
+        ],
+    )
+    b = _write(
+        tmp_path / "b.jsonl",
+        [
+            {"command": f"{job} --only 0 1 --out results/b"},
+            _row(50, 100, 0, 400.0, 2.0, run=0),
+            _row(50, 100, 0, 400.0, None, 2, run=1),
+        ],
+    )
     path = run_mpc_experiment("panda", out=str(tmp_path), table_from_log=True, logs=(a, b))
     text = path.read_text()
     h50 = _table(text)["50"]
     assert h50[1] == "4" and h50[3] == "1" and h50[5] == "4 (250.00)" and h50[6].startswith("3 / 4") and h50[8] == "3"
-    assert f"2 runs from `{a}`, made by `{job} --only 3 4 --out results/a`; 2 runs from `{b}`, made by `{job} --only 0 1 --out results/b`" in text
-    overlap = _write(tmp_path / "c.jsonl", [{"command": f"{job} --only 4 --out results/c"}, _row(50, 100, 0, 100.0, 2.0, run=4)])
-    other = _write(tmp_path / "d.jsonl", [{"command": f"{job} --max-iter 20000 --only 7 --out results/d"}, _row(50, 100, 0, 100.0, 2.0, run=7)])
+    assert (
+        f"2 runs from `{a}`, made by `{job} --only 3 4 --out results/a`; "
+        f"2 runs from `{b}`, made by `{job} --only 0 1 --out results/b`" in text
+    )
+    overlap = _write(
+        tmp_path / "c.jsonl", [{"command": f"{job} --only 4 --out results/c"}, _row(50, 100, 0, 100.0, 2.0, run=4)]
+    )
+    other = _write(
+        tmp_path / "d.jsonl",
+        [{"command": f"{job} --max-iter 20000 --only 7 --out results/d"}, _row(50, 100, 0, 100.0, 2.0, run=7)],
+    )
     for bad in (overlap, other):
         with pytest.raises(FileFormatError, match="horizon 50 is logged in both .* not as one job split by --only"):
             run_mpc_experiment("panda", out=str(tmp_path), table_from_log=True, logs=(a, bad))
@@ -79,7 +126,9 @@ def test_one_job_split_by_only_makes_one_row(tmp_path):
 
 def test_log_selection_takes_the_horizons_named(tmp_path):
     long = _write(tmp_path / "long.jsonl", [_row(50, 100, 0, 300.0, 2.0), _row(100, 100, 0, 600.0, 2.0)])
-    h50 = _write(tmp_path / "h50.jsonl", [{"command": "c50"}, _row(50, 100, 0, 250.0, 2.0), _row(50, 100, 0, 250.0, 2.0, run=1)])
+    h50 = _write(
+        tmp_path / "h50.jsonl", [{"command": "c50"}, _row(50, 100, 0, 250.0, 2.0), _row(50, 100, 0, 250.0, 2.0, run=1)]
+    )
     path = run_mpc_experiment("planar2", out=str(tmp_path), table_from_log=True, logs=(str(h50), f"{long}:100"))
     lines = _table(path.read_text())
     assert list(lines) == ["50", "100"] and lines["50"][1] == "2" and lines["100"][5] == "2 (600.00)"
@@ -102,7 +151,9 @@ def test_table_from_log_bad_log(tmp_path):
     (tmp_path / "mpc_planar2.jsonl").write_text('{"H": 1, "steps": 5}\n')
     with pytest.raises(FileFormatError, match="not a cssdf MPC experiment log"):
         run_mpc_experiment("planar2", out=str(tmp_path), table_from_log=True)
-    (tmp_path / "mpc_planar2.jsonl").write_text('{"H": 7, "run": 0, "steps": 5, "collided": 0, "mci": 1, "loop_ms": 1, "reached_at": null, "fallbacks": 0}\n')
+    (tmp_path / "mpc_planar2.jsonl").write_text(
+        '{"H": 7, "run": 0, "steps": 5, "collided": 0, "mci": 1, "loop_ms": 1, "reached_at": null, "fallbacks": 0}\n'
+    )
     with pytest.raises(FileFormatError, match="horizon 7 is not one of"):
         run_mpc_experiment("planar2", out=str(tmp_path), table_from_log=True)
     (tmp_path / "mpc_planar2.jsonl").write_text('{"command": "x"}\n')
@@ -115,10 +166,31 @@ def test_only_replays_a_run_as_it_ran_in_the_job(tmp_path):
     record is the whole job's (the sensor's draws for the runs before it are made and dropped)."""
     whole, alone = tmp_path / "whole", tmp_path / "alone"
     run_mpc_experiment("planar2", runs=2, horizons=(1,), out=str(whole), seed=3, only=(0, 1))  # both runs (no figures)
-    assert main(["experiment", "mpc", "--robot", "planar2", "--runs", "2", "--horizons", "1", "--seed", "3", "--only", "1",
-                 "--out", str(alone)]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                "mpc",
+                "--robot",
+                "planar2",
+                "--runs",
+                "2",
+                "--horizons",
+                "1",
+                "--seed",
+                "3",
+                "--only",
+                "1",
+                "--out",
+                str(alone),
+            ]
+        )
+        == 0
+    )
     log = [json.loads(line) for line in (alone / "mpc_planar2.jsonl").read_text().splitlines()]
-    assert log[0]["command"].endswith(f"--horizons 1 --seed 3 --lookahead 2 --only 1 --out {alone}")  # the default, written out
+    assert log[0]["command"].endswith(
+        f"--horizons 1 --seed 3 --lookahead 2 --only 1 --out {alone}"
+    )  # the default, written out
     assert len(log) == 2 and log[1]["run"] == 1
     ran = [json.loads(line) for line in (whole / "mpc_planar2.jsonl").read_text().splitlines()][2]
     assert ran["run"] == 1
@@ -162,7 +234,8 @@ def test_a_killed_job_resumes_from_its_log(tmp_path):
     first["steps"] = 7  # marks the kept record: a rerun run would log its own 500 steps
     killed.mkdir()
     (killed / "mpc_planar2.jsonl").write_text(
-        ran[0].replace(str(whole), str(killed)) + "\n" + json.dumps(first) + "\n" + ran[2][: len(ran[2]) // 2])
+        ran[0].replace(str(whole), str(killed)) + "\n" + json.dumps(first) + "\n" + ran[2][: len(ran[2]) // 2]
+    )
     run_mpc_experiment("planar2", runs=3, horizons=(1,), out=str(killed), seed=3, only=(0, 1, 2))
     log = [json.loads(line) for line in (killed / "mpc_planar2.jsonl").read_text().splitlines()]
     assert [r["run"] for r in log[1:]] == [0, 1, 2] and log[1]["steps"] == 7

@@ -25,7 +25,10 @@ def central_differences(field, q, points, steps):
     B, dof = q.shape
     S = len(steps)
     step = torch.tensor(steps, dtype=q.dtype)[:, None, None, None]  # (S, dof, 2, B, dof) below
-    e = torch.eye(dof, dtype=q.dtype)[None, :, None, None, :] * torch.tensor([1.0, -1.0], dtype=q.dtype)[None, None, :, None, None]
+    e = (
+        torch.eye(dof, dtype=q.dtype)[None, :, None, None, :]
+        * torch.tensor([1.0, -1.0], dtype=q.dtype)[None, None, :, None, None]
+    )
     Q = (q[None, None, None] + step[..., None] * e).reshape(-1, dof)
     P = points
     if points is not None and points.ndim == 3:

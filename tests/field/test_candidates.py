@@ -18,7 +18,9 @@ def test_a_query_over_the_candidates_answers_as_over_the_cloud(bookshelf_panda, 
     assert cand.points.shape[:2] == cand.index.shape and cand.points.shape[0] == len(x)
     assert cand.points.shape[1] < len(pts)  # the filter applies: most of the shelf is out of reach
     pad = cand.index < 0
-    assert pad.any(axis=1).all() and np.array_equal(cand.points[pad], np.broadcast_to(cand.sentinel, (int(pad.sum()), 3)))
+    assert pad.any(axis=1).all() and np.array_equal(
+        cand.points[pad], np.broadcast_to(cand.sentinel, (int(pad.sum()), 3))
+    )
     full = comp.query(x, pts, max_distance=tau, self_term=self_term)
     sub = comp.query(x, cand.points, max_distance=tau, self_term=self_term)
     assert np.array_equal(np.asarray(full.distance), np.asarray(sub.distance))

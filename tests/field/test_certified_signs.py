@@ -206,6 +206,8 @@ def test_self_term_is_exact_outside_the_limits_where_the_box_point_is_free(field
     assert sel.sum() >= 50
     res = field.query(q[sel])
     assert torch.allclose(res.distance, -(q[sel] - clip[sel]).norm(dim=1), atol=1e-6)
-    assert torch.allclose(res.gradient, -(q[sel] - clip[sel]) / (q[sel] - clip[sel]).norm(dim=1, keepdim=True), atol=1e-5)
+    assert torch.allclose(
+        res.gradient, -(q[sel] - clip[sel]) / (q[sel] - clip[sel]).norm(dim=1, keepdim=True), atol=1e-5
+    )
     d, _, _ = Oracle(robot).self_distance(q[sel][:40].double().numpy())
     assert np.allclose(d, res.distance[:40].double().numpy(), atol=1e-5)

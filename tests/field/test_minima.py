@@ -75,9 +75,13 @@ def test_small_clouds_edge_cases_and_bad_input(bookshelf_panda):
     assert none.distance.shape == (5, 0) and none.gradient.shape == (5, 0, 7)
     empty = comp.minima(x, np.zeros((0, 3), np.float32), away, 0.05, 2, 0.3)
     assert (empty.index == FAR).all() and (empty.distance == np.float32(0.3)).all() and not empty.gradient.any()
-    for kw, err, msg in [(dict(count=-1), InvalidInputError, "count"), (dict(separation=0.0), InvalidInputError, "separation"),
-                         (dict(max_distance=None), InvalidInputError, "finite max_distance"),
-                         (dict(away=away[:3]), ShapeError, "away"), (dict(points=np.stack([few] * 5)), ShapeError, "one cloud")]:
+    for kw, err, msg in [
+        (dict(count=-1), InvalidInputError, "count"),
+        (dict(separation=0.0), InvalidInputError, "separation"),
+        (dict(max_distance=None), InvalidInputError, "finite max_distance"),
+        (dict(away=away[:3]), ShapeError, "away"),
+        (dict(points=np.stack([few] * 5)), ShapeError, "one cloud"),
+    ]:
         args = dict(q=x, points=few, away=away, separation=0.05, count=2, max_distance=0.3) | kw
         with pytest.raises(err, match=msg):
             comp.minima(**args)

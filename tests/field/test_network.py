@@ -5,7 +5,9 @@ from cssdf.field.network import FastNet
 from cssdf.net import CSSDFNet, NetConfig
 
 
-@pytest.mark.parametrize("over", [{}, {"activation": "silu", "batch_norm": False, "dropout": 0.0}, {"activation": "softplus"}])
+@pytest.mark.parametrize(
+    "over", [{}, {"activation": "silu", "batch_norm": False, "dropout": 0.0}, {"activation": "softplus"}]
+)
 def test_fast_net_matches_the_module(panda, over):
     torch.manual_seed(0)
     model = CSSDFNet(NetConfig.for_robot(panda, **over))
@@ -22,7 +24,9 @@ def test_fast_net_matches_the_module(panda, over):
     assert torch.allclose(d1, d2.detach(), atol=1e-5) and torch.allclose(g1, g2, atol=1e-5)
 
 
-@pytest.mark.parametrize("over", [{}, {"activation": "silu", "batch_norm": False, "dropout": 0.0}, {"activation": "relu", "residual": False}])
+@pytest.mark.parametrize(
+    "over", [{}, {"activation": "silu", "batch_norm": False, "dropout": 0.0}, {"activation": "relu", "residual": False}]
+)
 def test_compiled_rows_match_fast_net(panda, over):
     """network.py's twins: ``evaluate_rows`` / ``row_gradient`` (numba) vs ``FastNet`` on the same rows."""
     import numpy as np
@@ -38,7 +42,12 @@ def test_compiled_rows_match_fast_net(panda, over):
     q, pts = torch.randn(7), torch.rand(45, 3) - 0.5  # more rows than one chunk
     enc_q, fq = _q_features(q.numpy(), net)
     W, L, n = net.Wq_t.shape[1], net.Ws.shape[0], len(pts) + 1
-    bufs = NetBuffers(*(np.empty(s, np.float32) for s in ((CHUNK, W), (L, CHUNK, W), (CHUNK, W), (L, CHUNK, W), (CHUNK, W), (net.Wp_t.shape[0],))))
+    bufs = NetBuffers(
+        *(
+            np.empty(s, np.float32)
+            for s in ((CHUNK, W), (L, CHUNK, W), (CHUNK, W), (L, CHUNK, W), (CHUNK, W), (net.Wp_t.shape[0],))
+        )
+    )
     rows = np.concatenate([[-1], np.arange(len(pts))]).astype(np.int64)
     raw = np.full(len(pts), np.nan, np.float32)
     d_virtual = evaluate_rows(rows, n, pts.numpy(), fq, net, bufs, True, np.empty(CHUNK, np.float32), raw)

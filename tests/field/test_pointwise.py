@@ -2,7 +2,15 @@ import numpy as np
 import pytest
 import torch
 
-from cssdf.errors import DofMismatchError, MissingFileError, NonFiniteInputError, PointDimensionError, RobotModelError, ShapeError, UnknownRobotError
+from cssdf.errors import (
+    DofMismatchError,
+    MissingFileError,
+    NonFiniteInputError,
+    PointDimensionError,
+    RobotModelError,
+    ShapeError,
+    UnknownRobotError,
+)
 from cssdf.field import DistanceField, load_field
 from cssdf.net import CSSDFNet, NetConfig
 
@@ -42,7 +50,9 @@ def test_point_inside_a_base_sphere_is_the_mount_unless_fixed_links(panda_field,
     q = np.stack([panda.home.numpy(), panda.lower.numpy(), panda.upper.numpy() + 0.5])  # the last: outside the limits
     d_s = panda_field.query(q).distance  # the self term
     assert d_s[2] < 0
-    assert np.all(panda_field.pointwise(q, c[None])[:, 0] > -panda_field.cap + 1e-3)  # default: not colliding everywhere
+    assert np.all(
+        panda_field.pointwise(q, c[None])[:, 0] > -panda_field.cap + 1e-3
+    )  # default: not colliding everywhere
     assert panda_field.query_with_stats(q, c[None])[1].set_aside == 1
     panda_field.fixed_links = True
     try:
@@ -53,14 +63,17 @@ def test_point_inside_a_base_sphere_is_the_mount_unless_fixed_links(panda_field,
         panda_field.fixed_links = False
 
 
-@pytest.mark.parametrize("q, pts, err, msg", [
-    (np.zeros(6), np.zeros((2, 3)), DofMismatchError, "q has 6 joints, the robot has 7"),
-    (np.zeros(7), np.zeros((2, 2)), PointDimensionError, "points are 2-D, the robot's workspace is 3-D"),
-    (np.zeros((2, 7)), np.zeros((3, 4, 3)), ShapeError, "points has 3 point sets for 2 configurations"),
-    (np.zeros(7), np.zeros(3), ShapeError, "points must have shape \\(N, 3\\) or \\(B, N, 3\\), got \\(3,\\)"),
-    (np.full(7, np.nan), np.zeros((2, 3)), NonFiniteInputError, "q contains NaN or inf"),
-    (np.zeros(7), np.array([[0.0, np.inf, 0.0]]), NonFiniteInputError, "points contains NaN or inf"),
-])
+@pytest.mark.parametrize(
+    "q, pts, err, msg",
+    [
+        (np.zeros(6), np.zeros((2, 3)), DofMismatchError, "q has 6 joints, the robot has 7"),
+        (np.zeros(7), np.zeros((2, 2)), PointDimensionError, "points are 2-D, the robot's workspace is 3-D"),
+        (np.zeros((2, 7)), np.zeros((3, 4, 3)), ShapeError, "points has 3 point sets for 2 configurations"),
+        (np.zeros(7), np.zeros(3), ShapeError, "points must have shape \\(N, 3\\) or \\(B, N, 3\\), got \\(3,\\)"),
+        (np.full(7, np.nan), np.zeros((2, 3)), NonFiniteInputError, "q contains NaN or inf"),
+        (np.zeros(7), np.array([[0.0, np.inf, 0.0]]), NonFiniteInputError, "points contains NaN or inf"),
+    ],
+)
 def test_bad_input(panda_field, q, pts, err, msg):
     with pytest.raises(err, match=msg):
         panda_field.pointwise(q, pts)
@@ -88,7 +101,9 @@ import resource, time, numpy as np, torch, cssdf
 torch.set_num_threads(2)
 f = cssdf.load_field("planar2")
 gen = torch.Generator().manual_seed(0)
-pts = f.robot.workspace_bounds[0] + (f.robot.workspace_bounds[1] - f.robot.workspace_bounds[0]) * torch.rand(1000, 2, generator=gen)
+pts = f.robot.workspace_bounds[0] + (f.robot.workspace_bounds[1] - f.robot.workspace_bounds[0]) * torch.rand(
+    1000, 2, generator=gen
+)
 f.pointwise(f.robot.sample_configurations(8, gen), pts)
 rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 times = []
@@ -110,6 +125,8 @@ def test_warmup_prepares_the_kernels_and_says_so(capsys):
     field = load_field("planar2")
     dt = field.warmup()
     out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith("cssdf: preparing the field's compiled CPU kernels") and out[1].startswith("cssdf: kernels ready (")
+    assert out[0].startswith("cssdf: preparing the field's compiled CPU kernels") and out[1].startswith(
+        "cssdf: kernels ready ("
+    )
     assert dt >= 0 and field._compiled is not None  # the engine is built: the next query compiles nothing
     assert field.warmup(quiet=True) < 5.0 and capsys.readouterr().out == ""

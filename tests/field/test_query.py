@@ -11,7 +11,6 @@ from cssdf.scenes.benchmarks import scene_names
 from tests.field.helpers import central_differences
 
 
-
 @pytest.fixture(scope="module")
 def field():
     return load_field("panda")
@@ -25,7 +24,9 @@ SCENES = scene_names()
 FAST_SCENES = ("bookshelf_small", "table_pick")  # in make test; the rest: make test-slow (marker "slow")
 
 
-@pytest.mark.parametrize("scene_name", [n if n in FAST_SCENES else pytest.param(n, marks=pytest.mark.slow) for n in SCENES])
+@pytest.mark.parametrize(
+    "scene_name", [n if n in FAST_SCENES else pytest.param(n, marks=pytest.mark.slow) for n in SCENES]
+)
 @pytest.mark.parametrize("engine, per_scene, spacing", [("torch", 100, 0.04), ("compiled", 150, 0.05)])
 def test_culled_equals_full_on_benchmark_scenes(engine, per_scene, spacing, scene_name):
     field = load_field("panda")
@@ -33,12 +34,23 @@ def test_culled_equals_full_on_benchmark_scenes(engine, per_scene, spacing, scen
     k = SCENES.index(scene_name)
     pts = torch.as_tensor(Scene.benchmark(scene_name).point_cloud(spacing))
     q = field.robot.sample_configurations(per_scene, generator=torch.Generator().manual_seed(k))
-    (full, full_stats), (cul, cul_stats) = field.query_with_stats(q, pts, cull=False), field.query_with_stats(q, pts, cull=True)
+    (full, full_stats), (cul, cul_stats) = (
+        field.query_with_stats(q, pts, cull=False),
+        field.query_with_stats(q, pts, cull=True),
+    )
     if engine == "compiled":  # the kernel's row values do not depend on which rows run: bit for bit
-        assert torch.equal(full.distance, cul.distance) and torch.equal(full.gradient, cul.gradient) and torch.equal(full.index, cul.index)
+        assert (
+            torch.equal(full.distance, cul.distance)
+            and torch.equal(full.gradient, cul.gradient)
+            and torch.equal(full.index, cul.index)
+        )
     else:  # equal up to float32 round-off (batched matmuls' blocking depends on how many pairs run)
         tol = 1e-6
-        ok = ((full.distance - cul.distance).abs() <= tol) & torch.isclose(full.gradient, cul.gradient, atol=10 * tol, rtol=10 * tol).all(1) & (full.index == cul.index)
+        ok = (
+            ((full.distance - cul.distance).abs() <= tol)
+            & torch.isclose(full.gradient, cul.gradient, atol=10 * tol, rtol=10 * tol).all(1)
+            & (full.index == cul.index)
+        )
         assert (full.distance - cul.distance).abs().max() <= field.margin + tol
         assert int(ok.sum()) >= len(q) - 1, int(ok.sum())  # a tie within round-off may pick another point
     assert cul_stats.evaluated <= 0.5 * full_stats.evaluated, (cul_stats, full_stats)  # culling skips most pairs
@@ -95,14 +107,17 @@ def test_types_follow_the_input(field):
     assert field.query(q, grad=False).gradient is None
 
 
-@pytest.mark.parametrize("q, pts, err, msg", [
-    (np.zeros(6), None, DofMismatchError, "q has 6 joints, the robot has 7"),
-    (np.zeros(7), np.zeros((2, 2)), PointDimensionError, "points are 2-D, the robot's workspace is 3-D"),
-    (np.zeros((2, 7)), np.zeros((3, 4, 3)), ShapeError, "points has 3 point sets for 2 configurations"),
-    (np.full(7, np.inf), None, NonFiniteInputError, "q contains NaN or inf"),
-    (np.zeros(7), np.array([[np.nan, 0.0, 0.0]]), NonFiniteInputError, "points contains NaN or inf"),
-    (np.array(["a"] * 7), None, InvalidInputError, "q must be an array of real numbers, got dtype <U1"),
-])
+@pytest.mark.parametrize(
+    "q, pts, err, msg",
+    [
+        (np.zeros(6), None, DofMismatchError, "q has 6 joints, the robot has 7"),
+        (np.zeros(7), np.zeros((2, 2)), PointDimensionError, "points are 2-D, the robot's workspace is 3-D"),
+        (np.zeros((2, 7)), np.zeros((3, 4, 3)), ShapeError, "points has 3 point sets for 2 configurations"),
+        (np.full(7, np.inf), None, NonFiniteInputError, "q contains NaN or inf"),
+        (np.zeros(7), np.array([[np.nan, 0.0, 0.0]]), NonFiniteInputError, "points contains NaN or inf"),
+        (np.array(["a"] * 7), None, InvalidInputError, "q must be an array of real numbers, got dtype <U1"),
+    ],
+)
 def test_bad_input(field, q, pts, err, msg):
     with pytest.raises(err, match=msg):
         field.query(q, pts)

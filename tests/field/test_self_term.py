@@ -43,7 +43,9 @@ def test_truncated_and_filtered(bookshelf_panda, tau):
     below = full.distance < tau
     assert below.any() and (~below).any()
     assert torch.equal(cut.index == FAR, ~below) and (cut.distance[~below] == np.float32(tau)).all()
-    assert torch.equal(cut.distance[below], full.distance[below]) and torch.equal(cut.gradient[below], full.gradient[below])
+    assert torch.equal(cut.distance[below], full.distance[below]) and torch.equal(
+        cut.gradient[below], full.gradient[below]
+    )
     comp.reach_filter = False
     try:
         off = comp.query(q, cloud, self_term=False, max_distance=tau)

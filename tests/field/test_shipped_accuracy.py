@@ -14,10 +14,15 @@ from cssdf.field.distance_field import AUTO_TORCH_BATCH, AUTO_TORCH_BATCH_POINTS
 from cssdf.field.rules.first_order import Blend
 
 
-@pytest.mark.parametrize("name, box, seed, mae, similarity", [("planar2", "extended", 101, 0.010, 0.96), ("panda", "limits", 102, 0.014, 0.95)])
+@pytest.mark.parametrize(
+    "name, box, seed, mae, similarity",
+    [("planar2", "extended", 101, 0.010, 0.96), ("panda", "limits", 102, 0.014, 0.95)],
+)
 def test_shipped_field_accuracy_on_fresh_points(tmp_path, name, box, seed, mae, similarity):
     robot = cssdf.load_robot(name)
-    generate(robot, tmp_path, GenerateConfig(samples=3000, seed=seed, box=box, group_size=1, shard_size=3000), progress=False)
+    generate(
+        robot, tmp_path, GenerateConfig(samples=3000, seed=seed, box=box, group_size=1, shard_size=3000), progress=False
+    )
     x, d, g = held_out_samples(robot, tmp_path)
     assert len(x) >= 2800
     m = field_metrics(cssdf.load_field(name), x, d, g)

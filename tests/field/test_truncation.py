@@ -14,14 +14,19 @@ from cssdf.field import FAR, load_field
 def test_exact_below_and_certified_above(bookshelf_panda, engine, tau):
     comp, ref, q, cloud = bookshelf_panda
     field = comp if engine == "compiled" else ref
-    (full, full_stats), (cut, cut_stats) = field.query_with_stats(q, cloud), field.query_with_stats(q, cloud, max_distance=tau)
+    (full, full_stats), (cut, cut_stats) = (
+        field.query_with_stats(q, cloud),
+        field.query_with_stats(q, cloud, max_distance=tau),
+    )
     below = full.distance < tau
     assert below.any() and (~below).any()
     far = cut.index == FAR
     assert torch.equal(far, ~below)  # certified >= tau exactly where the exact answer is
     assert (cut.distance[far] == np.float32(tau)).all() and (cut.gradient[far] == 0).all()
     if engine == "compiled":  # row values do not depend on which rows run: bit for bit
-        assert torch.equal(cut.distance[below], full.distance[below]) and torch.equal(cut.index[below], full.index[below])
+        assert torch.equal(cut.distance[below], full.distance[below]) and torch.equal(
+            cut.index[below], full.index[below]
+        )
         assert torch.equal(cut.gradient[below], full.gradient[below])
     else:  # equal up to float32 round-off of batched products
         assert (cut.distance[below] - full.distance[below]).abs().max() <= 1e-6

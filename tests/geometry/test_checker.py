@@ -1,7 +1,6 @@
 """The exact checker: hand-made cases and agreement with the (conservative) sphere model."""
 
 import numpy as np
-import pytest
 import torch
 
 from cssdf.geometry.checker import ExactChecker

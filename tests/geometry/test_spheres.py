@@ -1,7 +1,6 @@
 """The shipped Panda spheres are conservative; the fitter is conservative on a second arm; cuRobo file loads."""
 
 import numpy as np
-import pytest
 
 import cssdf
 from cssdf.geometry.spherize import SphereFitConfig, evaluate_spheres, fit_link_spheres, link_hulls

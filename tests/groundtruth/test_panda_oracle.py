@@ -1,7 +1,6 @@
 """The Panda oracle: adversarial search for nearer contacts, gradients, shapes, bounds."""
 
 import numpy as np
-import pytest
 import torch
 
 from cssdf.groundtruth import cspace_distance, self_distance

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-import torch
 
 from cssdf.groundtruth import cspace_distance, self_distance
 from cssdf.groundtruth.brute_force import grid_axes, point_grid, self_grid, signed_edt

@@ -20,7 +20,9 @@ def test_round_trip(saved, planar):
     loaded, meta = load_checkpoint(path.parent, robot=planar)
     q, p = torch.rand(5, 2), torch.rand(5, 2)
     assert torch.equal(model(q, p), loaded(q, p))
-    assert meta["net"]["width"] == 32 and not path.with_suffix(".safetensors").read_bytes().startswith(b"\x80")  # no pickle
+    assert meta["net"]["width"] == 32 and not path.with_suffix(".safetensors").read_bytes().startswith(
+        b"\x80"
+    )  # no pickle
 
 
 def test_other_robot_is_refused(saved, panda):

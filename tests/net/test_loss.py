@@ -19,7 +19,9 @@ def test_hand_made_cases():
 
 
 def test_zero_label_gradient_has_no_direction_term():
-    t = loss_terms(torch.zeros(2), torch.tensor([[1.0, 0.0], [1.0, 0.0]]), torch.zeros(2), torch.tensor([[0.0, 0.0], [-1.0, 0.0]]))
+    t = loss_terms(
+        torch.zeros(2), torch.tensor([[1.0, 0.0], [1.0, 0.0]]), torch.zeros(2), torch.tensor([[0.0, 0.0], [-1.0, 0.0]])
+    )
     assert torch.isclose(t["direction"], torch.tensor(4.0))  # only the second sample, cos = -1
 
 
@@ -27,5 +29,7 @@ def test_ablation_variants():
     assert LossWeights.ablation("distance") == LossWeights(5.0, 0.0, 0.0)
     assert not LossWeights.ablation("distance").needs_gradient
     assert LossWeights.ablation("magnitude").eikonal == 0.1 and LossWeights.ablation("magnitude").direction == 0.0
-    with pytest.raises(InvalidInputError, match="unknown loss variant 'x': valid are distance, magnitude, direction, complete"):
+    with pytest.raises(
+        InvalidInputError, match="unknown loss variant 'x': valid are distance, magnitude, direction, complete"
+    ):
         LossWeights.ablation("x")

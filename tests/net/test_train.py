@@ -18,17 +18,26 @@ def test_small_planar_training_learns(planar_model, planar_data, planar):
     assert res.val.mae < 0.2 and res.val.mae < 0.5 * baseline, (res.val.mae, baseline)
     assert res.val.grad_similarity > 0.5
     meta = json.loads(res.checkpoint.read_text())
-    assert meta["robot"] == "planar2" and meta["dataset"]["samples"] == 4000 and meta["metrics"]["validation"]["mae"] == res.val.mae
+    assert (
+        meta["robot"] == "planar2"
+        and meta["dataset"]["samples"] == 4000
+        and meta["metrics"]["validation"]["mae"] == res.val.mae
+    )
     # the stored model is the reported one
     model, _ = load_checkpoint(res.checkpoint, robot=planar)
-    assert evaluate_folder(model, planar_data, planar).samples == 4000 - json.loads(res.checkpoint.read_text())["dataset"]["dropped_everywhere_colliding"]
+    assert (
+        evaluate_folder(model, planar_data, planar).samples
+        == 4000 - json.loads(res.checkpoint.read_text())["dataset"]["dropped_everywhere_colliding"]
+    )
 
 
 def test_resume_reproduces_uninterrupted_run(planar, planar_data, tmp_path):
     net = NetConfig.for_robot(planar, width=16, depth=1)
     cfg = TrainConfig(epochs=4, batch_size=256)
     full = train(planar, planar_data, tmp_path / "full", cfg, net, progress=False)
-    train(planar, planar_data, tmp_path / "part", TrainConfig(epochs=2, batch_size=256), net, progress=False)  # "killed" after 2
+    train(
+        planar, planar_data, tmp_path / "part", TrainConfig(epochs=2, batch_size=256), net, progress=False
+    )  # "killed" after 2
     resumed = train(planar, planar_data, tmp_path / "part", cfg, net, progress=False)
     assert resumed.epochs == 4
     for a, b in zip(full.model.state_dict().values(), resumed.model.state_dict().values()):
@@ -64,9 +73,11 @@ def test_point_split_keeps_points_apart(planar_data, planar):
 def test_several_folders_train_as_one(planar, planar_data, tmp_path):
     both = ShardDataset([planar_data, planar_data])
     one = ShardDataset(planar_data)
-    assert len(both) == 2 * len(one) and torch.equal(both.x[len(one):], one.x)
+    assert len(both) == 2 * len(one) and torch.equal(both.x[len(one) :], one.x)
     net = NetConfig.for_robot(planar, width=16, depth=1)
-    res = train(planar, [planar_data, planar_data], tmp_path / "m", TrainConfig(epochs=1, batch_size=256), net, progress=False)
+    res = train(
+        planar, [planar_data, planar_data], tmp_path / "m", TrainConfig(epochs=1, batch_size=256), net, progress=False
+    )
     meta = json.loads(res.checkpoint.read_text())
     assert meta["dataset"]["folder"] == [str(planar_data)] * 2 and meta["dataset"]["samples"] == 2 * len(one)
     from cssdf.net.train import dataset_sha256
@@ -93,7 +104,15 @@ def test_separate_validation_folder(planar, planar_data, tmp_path):
     val_dir = tmp_path / "val"
     generate(planar, val_dir, GenerateConfig(samples=500, seed=99, shard_size=500), progress=False)
     net = NetConfig.for_robot(planar, width=16, depth=1)
-    res = train(planar, planar_data, tmp_path / "m", TrainConfig(epochs=1, batch_size=256), net, progress=False, val_data=val_dir)
+    res = train(
+        planar,
+        planar_data,
+        tmp_path / "m",
+        TrainConfig(epochs=1, batch_size=256),
+        net,
+        progress=False,
+        val_data=val_dir,
+    )
     xv = learnable(ShardDataset(val_dir), planar)[0]
     assert res.val.samples == len(xv)
     meta = json.loads(res.checkpoint.read_text())
@@ -102,7 +121,15 @@ def test_separate_validation_folder(planar, planar_data, tmp_path):
     other = tmp_path / "val2"
     generate(planar, other, GenerateConfig(samples=500, seed=98, shard_size=500), progress=False)
     with pytest.raises(FileFormatError, match="other settings or data"):
-        train(planar, planar_data, tmp_path / "m", TrainConfig(epochs=2, batch_size=256), net, progress=False, val_data=other)
+        train(
+            planar,
+            planar_data,
+            tmp_path / "m",
+            TrainConfig(epochs=2, batch_size=256),
+            net,
+            progress=False,
+            val_data=other,
+        )
 
 
 def test_cuda_device_without_a_gpu_is_a_typed_error():

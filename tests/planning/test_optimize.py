@@ -30,7 +30,9 @@ def test_penalty_is_c1_at_the_margin():
     assert np.isclose(v[0], v[1], rtol=1e-4) and np.isclose(s[0], s[1], rtol=1e-3)
     h = 1e-6
     for x0 in (-0.5, -0.02, 0.01, 0.05):
-        fd = (penalty(np.array([x0 + h]), cfg.alpha, cfg.d0)[0] - penalty(np.array([x0 - h]), cfg.alpha, cfg.d0)[0]) / (2 * h)
+        fd = (penalty(np.array([x0 + h]), cfg.alpha, cfg.d0)[0] - penalty(np.array([x0 - h]), cfg.alpha, cfg.d0)[0]) / (
+            2 * h
+        )
         assert np.isclose(fd[0], penalty(np.array([x0]), cfg.alpha, cfg.d0)[1][0], rtol=1e-5)
 
 
@@ -45,9 +47,11 @@ class _Exact(SplineObjective):
 
 def truncated_disc(cap):
     """``disc`` as the field answers it under a truncation: ``cap`` and gradient 0 beyond it."""
+
     def f(q):
         phi, g = disc(q)
         return np.minimum(phi, cap), np.where((phi >= cap)[:, None], 0.0, g)
+
     return f
 
 
@@ -56,7 +60,12 @@ def _setup(vel=(0.0, 0.0)):
     path = np.array([[-1.0, 0.47], [1.0, 0.47]])  # grazing the disc: both branches of the penalty are met
     knots = initial_knots(path, 0.5, 16)
     rng = np.random.default_rng(0)
-    x = np.concatenate([knots[1:-1].ravel() + 0.05 * rng.standard_normal(knots[1:-1].size), np.log(0.4 + 0.3 * rng.random(len(knots) - 1))])
+    x = np.concatenate(
+        [
+            knots[1:-1].ravel() + 0.05 * rng.standard_normal(knots[1:-1].size),
+            np.log(0.4 + 0.3 * rng.random(len(knots) - 1)),
+        ]
+    )
     return cfg, knots, x, np.asarray(vel, float)
 
 

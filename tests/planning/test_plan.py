@@ -83,7 +83,9 @@ def test_failures_carry_a_reason(field):
     r = cssdf.plan(field, np.array([1.5, 0.0]), np.array([4.0, 0.0]), pts, scene=scene)
     assert not r.success and "goal is outside the joint limits" in r.info["reason"]
     # a goal walled in: circles all around the arm's reach at that goal
-    ring = scene_2d([Circle(np.array([6 * np.cos(a), 6 * np.sin(a)]), 0.6) for a in np.linspace(0, 2 * np.pi, 40, endpoint=False)])
+    ring = scene_2d(
+        [Circle(np.array([6 * np.cos(a), 6 * np.sin(a)]), 0.6) for a in np.linspace(0, 2 * np.pi, 40, endpoint=False)]
+    )
     r = cssdf.plan(field, np.array([0.0, 0.0]), np.array([3.0, 0.0]), ring.point_cloud(0.1), scene=ring, time_limit=0.2)
     assert not r.success and r.info["reason"]
     assert r.waypoints.shape == (1, 2)

@@ -50,4 +50,6 @@ def test_partial_shortcut_is_seeded_and_counts_its_checks():
     a = partial_shortcut(path, judge, 10, np.random.default_rng(3))
     assert len(calls) <= 10
     assert np.array_equal(a, partial_shortcut(path, free, 10, np.random.default_rng(3)))
-    assert np.array_equal(partial_shortcut(path[:2], judge, 10, np.random.default_rng(0)), path[:2])  # one edge: nothing to cut
+    assert np.array_equal(
+        partial_shortcut(path[:2], judge, 10, np.random.default_rng(0)), path[:2]
+    )  # one edge: nothing to cut

@@ -53,8 +53,12 @@ def test_peak_speed_and_time_scale(traj):
     q0 = spline.knot_accelerations(q, T, torch.zeros(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64))
     k0 = spline.time_scale(q.numpy(), q0.numpy(), T.numpy(), vel, acc)
     T3 = torch.as_tensor(T.numpy() * k0)
-    m3 = spline.knot_accelerations(q, T3, torch.zeros(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64)).numpy()
-    assert np.all(spline.peak_speed(q.numpy(), m3, T3.numpy()) <= vel * (1 + 1e-6)) and np.all(np.abs(m3) <= acc * (1 + 1e-6))
+    m3 = spline.knot_accelerations(
+        q, T3, torch.zeros(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64)
+    ).numpy()
+    assert np.all(spline.peak_speed(q.numpy(), m3, T3.numpy()) <= vel * (1 + 1e-6)) and np.all(
+        np.abs(m3) <= acc * (1 + 1e-6)
+    )
     assert m2.shape == m.shape
 
 

@@ -13,7 +13,9 @@ from cssdf.scenes.scene import scene_2d
 @pytest.fixture(scope="module")
 def validity():
     field = cssdf.load_field("planar2")
-    cloud = scene_2d([Circle(np.array([3.0, 1.5]), 0.7), Circle(np.array([-2.0, 3.5]), 0.9), Circle(np.array([0.5, -4.0]), 1.0)]).point_cloud(0.1)
+    cloud = scene_2d(
+        [Circle(np.array([3.0, 1.5]), 0.7), Circle(np.array([-2.0, 3.5]), 0.9), Circle(np.array([0.5, -4.0]), 1.0)]
+    ).point_cloud(0.1)
     return FieldValidity(field, cloud, 0.01)
 
 

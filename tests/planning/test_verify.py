@@ -20,7 +20,10 @@ def planar_checker(planar):
 def test_densify_keeps_waypoints_and_resolution():
     w = np.array([[0.0, 0.0], [0.3, 0.4], [0.3, 0.4], [1.0, 0.4]])
     states, seg = densify(w, 0.01)
-    assert np.abs(np.diff(states, axis=0)).max() <= 0.01 + 1e-12 and np.linalg.norm(np.diff(states, axis=0), axis=1).max() <= 0.01 + 1e-12
+    assert (
+        np.abs(np.diff(states, axis=0)).max() <= 0.01 + 1e-12
+        and np.linalg.norm(np.diff(states, axis=0), axis=1).max() <= 0.01 + 1e-12
+    )
     for k, wk in enumerate(w):
         assert np.isclose(states, wk).all(1).any(), k  # every waypoint is a checked state
     assert seg[0] == 0 and seg[-1] == 2 and np.all(np.diff(seg) >= 0)
@@ -50,7 +53,11 @@ def test_free_path_and_later_segments(planar, planar_checker):
     a, b, scene = _obstacle_in_the_middle(planar, planar_checker)
     path = np.stack([a, a + [0, 1.0], b + [0, 1.0], b])  # around the circle: the elbow bent
     states = densify(path, 0.01)[0]
-    free = ~planar_checker.scene_collision(states, scene) & ~planar_checker.self_collision(states) & planar.within_limits(states)
+    free = (
+        ~planar_checker.scene_collision(states, scene)
+        & ~planar_checker.self_collision(states)
+        & planar.within_limits(states)
+    )
     res = verify_path(planar_checker, path, scene=scene, certify=False)
     assert free.all() and res.ok  # every sampled state free by the checker: the path is
     assert res.states_checked == len(states) and res.first_bad_segment == -1 and res.reason == ""
@@ -83,13 +90,21 @@ def test_panda_path_through_the_shelf():
     assert not res.ok and res.first_bad_segment == 0 and res.reason in ("obstacle", "self-collision", "joint limits")
 
 
-@pytest.mark.parametrize("waypoints, kw, err, msg", [
-    (np.zeros(2), {}, ShapeError, r"^waypoints must have shape \(K, 2\)"),
-    (np.zeros((3, 7)), {}, DofMismatchError, r"^waypoints has 7 joints"),
-    (np.array([[0.0, np.nan]]), {}, NonFiniteInputError, r"^waypoints contains NaN"),
-    (np.zeros((2, 2)), {"resolution": 0}, InvalidInputError, r"^resolution must be a number > 0"),
-    (np.zeros((2, 2)), {"points": np.zeros((1, 2)), "scene": scene_2d([])}, InvalidInputError, r"^give the obstacles as a scene or as points"),
-])
+@pytest.mark.parametrize(
+    "waypoints, kw, err, msg",
+    [
+        (np.zeros(2), {}, ShapeError, r"^waypoints must have shape \(K, 2\)"),
+        (np.zeros((3, 7)), {}, DofMismatchError, r"^waypoints has 7 joints"),
+        (np.array([[0.0, np.nan]]), {}, NonFiniteInputError, r"^waypoints contains NaN"),
+        (np.zeros((2, 2)), {"resolution": 0}, InvalidInputError, r"^resolution must be a number > 0"),
+        (
+            np.zeros((2, 2)),
+            {"points": np.zeros((1, 2)), "scene": scene_2d([])},
+            InvalidInputError,
+            r"^give the obstacles as a scene or as points",
+        ),
+    ],
+)
 def test_bad_input(planar_checker, waypoints, kw, err, msg):
     with pytest.raises(err, match=msg):
         verify_path(planar_checker, waypoints, **kw)
@@ -103,7 +118,10 @@ def _random_segments(robot, n, length, seed):
     return a.numpy(), b.numpy()
 
 
-@pytest.mark.parametrize("name, obstacles, n, length, resolution", [("planar2", "circles", 60, 0.3, 0.002), ("panda", "bookshelf_small", 8, 0.15, 0.005)])
+@pytest.mark.parametrize(
+    "name, obstacles, n, length, resolution",
+    [("planar2", "circles", 60, 0.3, 0.002), ("panda", "bookshelf_small", 8, 0.15, 0.005)],
+)
 def test_certified_segments_are_free_when_sampled_finely(name, obstacles, n, length, resolution):
     """Soundness: every segment the sphere-model certificate passes is free when sampled finely by the
     exact checker, and it passes a good share of short free segments (else it would be no use). Panda:
@@ -116,14 +134,24 @@ def test_certified_segments_are_free_when_sampled_finely(name, obstacles, n, len
     scene = scene_2d(circles) if obstacles == "circles" else cssdf.Scene.benchmark(obstacles)
     a, b = _random_segments(robot, n, length, 3)
     ok = np.array([certified_segments(robot, np.stack([x, y]), scene=scene)[0] for x, y in zip(a, b)])
-    dense = np.array([verify_path(checker, np.stack([x, y]), scene=scene, resolution=resolution, certify=False).ok for x, y in zip(a, b)])
+    dense = np.array(
+        [
+            verify_path(checker, np.stack([x, y]), scene=scene, resolution=resolution, certify=False).ok
+            for x, y in zip(a, b)
+        ]
+    )
     assert not (ok & ~dense).any()  # never certifies a colliding segment
     assert ok.sum() >= 0.3 * dense.sum() and ok.any()
     if name == "panda":
         return
     cloud = scene.point_cloud(0.02)
     ok_pts = np.array([certified_segments(robot, np.stack([x, y]), points=cloud)[0] for x, y in zip(a, b)])
-    dense_pts = np.array([verify_path(checker, np.stack([x, y]), points=cloud, resolution=resolution, certify=False).ok for x, y in zip(a, b)])
+    dense_pts = np.array(
+        [
+            verify_path(checker, np.stack([x, y]), points=cloud, resolution=resolution, certify=False).ok
+            for x, y in zip(a, b)
+        ]
+    )
     assert not (ok_pts & ~dense_pts).any()
 
 
@@ -131,7 +159,10 @@ def test_certify_changes_the_work_not_the_verdict(planar, planar_checker):
     a, b, scene = _obstacle_in_the_middle(planar, planar_checker)
     paths = [np.stack([a, a + [0, 1.0], b + [0, 1.0], b]), np.stack([a + [0, 1.0], a, b]), np.stack([a, b])]
     for path in paths:
-        fast, slow = verify_path(planar_checker, path, scene=scene), verify_path(planar_checker, path, scene=scene, certify=False)
+        fast, slow = (
+            verify_path(planar_checker, path, scene=scene),
+            verify_path(planar_checker, path, scene=scene, certify=False),
+        )
         assert (fast.ok, fast.first_bad_segment, fast.reason) == (slow.ok, slow.first_bad_segment, slow.reason)
         assert fast.states_checked <= slow.states_checked
     free = verify_path(planar_checker, paths[0], scene=scene)

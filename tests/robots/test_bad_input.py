@@ -1,7 +1,5 @@
 """Every bad input gets a typed error with an exact message."""
 
-import shutil
-
 import numpy as np
 import pytest
 import torch
@@ -28,7 +26,10 @@ PANDA_DIR = example_robot_data_dir() / "example-robot-data" / "robots" / "panda_
 def test_unknown_robot_lists_valid_names():
     with pytest.raises(UnknownRobotError) as e:
         cssdf.load_robot("pandaa")
-    assert str(e.value) == "unknown robot 'pandaa': valid names are panda, planar2, ur5, or a path to a .urdf file or a robot bundle folder"
+    assert (
+        str(e.value) == "unknown robot 'pandaa': valid names are panda, planar2, ur5, "
+        "or a path to a .urdf file or a robot bundle folder"
+    )
     assert isinstance(e.value, KeyError) and isinstance(e.value, CssdfError)
 
 
@@ -128,5 +129,9 @@ def test_cli_reports_errors(capsys):
 
 
 def test_urdf_without_a_sphere_file_says_how_to_make_one():
-    with pytest.raises(MissingFileError, match=r"robot 'panda' has no sphere file: fit one with `cssdf spherize .*panda\.urdf --out panda_spheres\.yaml`"):
+    with pytest.raises(
+        MissingFileError,
+        match=r"robot 'panda' has no sphere file: fit one with "
+        r"`cssdf spherize .*panda\.urdf --out panda_spheres\.yaml`",
+    ):
         cssdf.load_robot(str(PANDA_DIR / "urdf" / "panda.urdf"))

@@ -102,7 +102,9 @@ def test_panda_description(panda):
 
 def test_planar_description(planar):
     assert planar.dof == 2 and planar.workspace_dim == 2
-    assert torch.allclose(planar.lower, torch.full((2,), -np.pi)) and torch.allclose(planar.upper, torch.full((2,), np.pi))
+    assert torch.allclose(planar.lower, torch.full((2,), -np.pi)) and torch.allclose(
+        planar.upper, torch.full((2,), np.pi)
+    )
     b = planar.workspace_bounds
     assert b.shape == (2, 2) and bool((b[0] <= -6.2).all()) and bool((b[1] >= 6.2).all())
 
@@ -152,12 +154,19 @@ def test_every_compiled_module_keys_the_kernel_cache(tmp_path, monkeypatch):
 
     root = Path(cssdf.__file__).parent
     sources = {str(f.relative_to(root)) for f in _numba_cache.kernel_sources()}
-    assert {"robots/_fk_kernels.py", "field/engines/kernel.py", "field/rules/culling.py", "groundtruth/_drivers.py"} <= sources
+    assert {
+        "robots/_fk_kernels.py",
+        "field/engines/kernel.py",
+        "field/rules/culling.py",
+        "groundtruth/_drivers.py",
+    } <= sources
     edited = tmp_path / "robots" / "_fk_kernels.py"
     edited.parent.mkdir()
     edited.write_text((root / "robots" / "_fk_kernels.py").read_text() + "\n# edited\n")
     real, before = _numba_cache.kernel_sources, _numba_cache.kernel_digest()
-    monkeypatch.setattr(_numba_cache, "kernel_sources", lambda: [edited if p.name == "_fk_kernels.py" else p for p in real()])
+    monkeypatch.setattr(
+        _numba_cache, "kernel_sources", lambda: [edited if p.name == "_fk_kernels.py" else p for p in real()]
+    )
     assert _numba_cache.kernel_digest() != before
 
 

@@ -16,7 +16,9 @@ def ur5(tmp_path_factory):
     from cssdf.robots.sphere_file import write_spheres
     from cssdf.robots.urdf import load_urdf_model
 
-    res = fit_link_spheres(load_urdf_model(UR5), SphereFitConfig(budget=14, max_per_link=3, fit_samples=600, iterations=5))
+    res = fit_link_spheres(
+        load_urdf_model(UR5), SphereFitConfig(budget=14, max_per_link=3, fit_samples=600, iterations=5)
+    )
     path = tmp_path_factory.mktemp("ur5") / "ur5.spheres.yaml"
     write_spheres(path, res.spheres, robot="ur5")
     srdf = UR5.parent.parent / "srdf" / "ur5.srdf"

@@ -15,7 +15,9 @@ def test_panda_pairs_exclude_same_adjacent_and_srdf(panda):
         assert parent[bodies[a]] != bodies[b] and parent[bodies[b]] != bodies[a]
         assert frozenset((links[a], links[b])) not in panda.srdf.disabled
     linkpairs = {frozenset((links[a], links[b])) for a, b in pairs}
-    assert frozenset(("panda_link1", "panda_link5")) in linkpairs or frozenset(("panda_link0", "panda_link5")) in linkpairs
+    assert (
+        frozenset(("panda_link1", "panda_link5")) in linkpairs or frozenset(("panda_link0", "panda_link5")) in linkpairs
+    )
 
 
 def test_panda_home_is_free(panda):

@@ -115,7 +115,15 @@ def test_shipped_benchmarks_by_name_and_bad_names():
     from cssdf.errors import MissingFileError, UnknownBenchmarkError
     from cssdf.scenes.benchmarks import problem_set_names, scene_names
 
-    assert scene_names() == ["bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage", "table_pick", "table_under_pick"]
+    assert scene_names() == [
+        "bookshelf_small",
+        "bookshelf_tall",
+        "bookshelf_thin",
+        "box",
+        "cage",
+        "table_pick",
+        "table_under_pick",
+    ]
     assert problem_set_names() == ["robometrics-demo"]
     with pytest.raises(UnknownBenchmarkError, match=r"^unknown benchmark scene 'kitchen'; shipped: bookshelf_small, "):
         Scene.benchmark("kitchen")  # its problem file names a URDF scene that is not shipped

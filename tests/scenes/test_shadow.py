@@ -33,7 +33,7 @@ def test_fill_is_the_hidden_grid_within_depth_of_a_return():
     assert fill_shadow(seen.astype(np.float32), CAMERA, depth=0.1, step=0.02).dtype == np.float32
     out = fill_shadow(seen, CAMERA, depth=0.1, step=0.02)
     np.testing.assert_array_equal(out[: len(seen)], seen)
-    fill = out[len(seen):]
+    fill = out[len(seen) :]
     # every filled point is a grid centre, within depth of a return, hidden by one
     np.testing.assert_allclose(fill / 0.02 - 0.5, np.round(fill / 0.02 - 0.5), atol=1e-4)
     assert np.min(np.linalg.norm(fill[:, None] - seen[None], axis=2), axis=1).max() <= 0.1 + 1e-6
@@ -45,15 +45,14 @@ def test_fill_is_the_hidden_grid_within_depth_of_a_return():
     near = np.min(np.linalg.norm(grid[:, None] - seen[None], axis=2), axis=1) <= 0.1
     want = grid[near][_hidden_by(grid[near], seen, CAMERA, 0.02)]
     assert len(want) == len(fill)
-    order = lambda a: a[np.lexsort(a.T)]
-    np.testing.assert_allclose(order(want), order(fill), atol=1e-9)
+    np.testing.assert_allclose(want[np.lexsort(want.T)], fill[np.lexsort(fill.T)], atol=1e-9)
 
 
 def test_seen_space_is_never_filled():
     # in front of the near face, and beside the box where the camera sees past it
     box = Box(np.array([0.1, 0.1, 0.3]), Pose(position=np.array([0.4, 0.2, 0.6])))
     seen, _ = _faces(box, CAMERA)
-    fill = fill_shadow(seen, CAMERA, depth=0.1, step=0.02)[len(seen):]
+    fill = fill_shadow(seen, CAMERA, depth=0.1, step=0.02)[len(seen) :]
     toward = np.linalg.norm(fill - CAMERA, axis=1)
     assert toward.min() > np.linalg.norm(seen - CAMERA, axis=1).min()
     local = box.pose.to_local(fill)

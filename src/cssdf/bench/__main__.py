@@ -11,8 +11,17 @@ import torch
 from . import checker, data, fk, latency, mpc_rate, near_obstacles, pointwise, ray_generate, spheres
 from .timing import machine_line
 
-BENCHMARKS = {"fk": fk.run, "spheres": spheres.run, "checker": checker.run, "data": data.run, "latency": latency.run, "near_obstacles": near_obstacles.run,
-              "pointwise": pointwise.run, "ray": ray_generate.run, "mpc": mpc_rate.run}
+BENCHMARKS = {
+    "fk": fk.run,
+    "spheres": spheres.run,
+    "checker": checker.run,
+    "data": data.run,
+    "latency": latency.run,
+    "near_obstacles": near_obstacles.run,
+    "pointwise": pointwise.run,
+    "ray": ray_generate.run,
+    "mpc": mpc_rate.run,
+}
 
 
 def main(argv: list[str] | None = None) -> int:

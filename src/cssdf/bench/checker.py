@@ -39,9 +39,26 @@ def run(configs: int = 20000, point_configs: int = 200, points: int = 500) -> st
         inside_sph += int(s.sum())
     rows = [
         ["self-collision", configs, int(mesh.sum()), int(sph.sum()), missed, 100 * false_alarm],
-        ["points near the arm", point_configs * points, inside_mesh, inside_sph, inside_mesh - inside_both, 100 * (inside_sph - inside_both) / max(1, point_configs * points - inside_mesh)],
+        [
+            "points near the arm",
+            point_configs * points,
+            inside_mesh,
+            inside_sph,
+            inside_mesh - inside_both,
+            100 * (inside_sph - inside_both) / max(1, point_configs * points - inside_mesh),
+        ],
     ]
-    table = markdown_table(["check", "samples", "mesh (hull) hits", "sphere hits", "mesh hit, sphere free (must be 0)", "false alarms (% of mesh-free)"], rows)
+    table = markdown_table(
+        [
+            "check",
+            "samples",
+            "mesh (hull) hits",
+            "sphere hits",
+            "mesh hit, sphere free (must be 0)",
+            "false alarms (% of mesh-free)",
+        ],
+        rows,
+    )
     return (
         f"### Sphere model vs exact mesh checker (Panda, uniform configurations inside the limits)\n\n{table}\n\n"
         f"Timing: exact checker {1e6 * t_mesh / configs:.1f} us/configuration (pinocchio + coal), spheres "

@@ -34,12 +34,25 @@ def run(samples: int = 10_000) -> str:
         doc, wall = _run(robot, samples, labels=labels)
         rate = doc["last_run"]["samples_per_s"]
         rows.append([labels, samples, wall, rate, 1e6 / rate / 60, 100 * doc["bsr"], 100 * doc["class_ratio"]])
-    table = markdown_table(["labels", "samples", "wall (s, incl. hash)", "samples/s", "1e6 samples (min, extrapolated)", "BSR (%)", "colliding (%)"], rows)
+    table = markdown_table(
+        [
+            "labels",
+            "samples",
+            "wall (s, incl. hash)",
+            "samples/s",
+            "1e6 samples (min, extrapolated)",
+            "BSR (%)",
+            "colliding (%)",
+        ],
+        rows,
+    )
     strat = []
     for s in ("uniform", "balanced", "complete"):
         doc, _ = _run(robot, samples, strategy=s)
         strat.append([s, 100 * doc["bsr"], PAPER[s][0], 100 * doc["class_ratio"], PAPER[s][1]])
-    st = markdown_table(["strategy", "BSR ours (%)", "BSR paper (%)", "class ratio ours (% colliding)", "class ratio paper (%)"], strat)
+    st = markdown_table(
+        ["strategy", "BSR ours (%)", "BSR paper (%)", "class ratio ours (% colliding)", "class ratio paper (%)"], strat
+    )
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     exact_rate = rows[0][3]
     verdict = "met" if exact_rate >= 1e6 / 600 else "NOT met"
@@ -47,6 +60,8 @@ def run(samples: int = 10_000) -> str:
         f"### Panda dataset generation (complete strategy, {samples} samples per run, 2 cores)\n\n{table}\n\n"
         f"Target: 1e6 exact-labelled samples in <= 10 min (>= 1667 samples/s): {verdict} ({exact_rate:.0f} samples/s). "
         f"Peak memory of this benchmark process: {peak:.2f} GiB (target < 8 GiB).\n\n"
-        f"{h.summary()}.\n\n### Data strategies (exact labels, {samples} samples), beside the paper's ablation\n\n{st}\n\n"
-        "Class ratio: share of colliding samples (self-collision, outside the joint limits, or the point inside a sphere).\n"
+        f"{h.summary()}.\n\n### Data strategies (exact labels, {samples} samples), "
+        f"beside the paper's ablation\n\n{st}\n\n"
+        "Class ratio: share of colliding samples (self-collision, outside the joint limits, "
+        "or the point inside a sphere).\n"
     )

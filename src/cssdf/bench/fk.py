@@ -54,12 +54,42 @@ def run(batch: int = 100_000, pin_batch: int = 5_000) -> str:
     t_pin_fk = median_time(pin_fk_only, repeats=3, warmup=1) * batch / pin_batch
     rows = [
         ["robot.spheres(q), torch float32 (public call)", batch, t_fast * 1e3, batch / t_fast / 1e6, 1.0],
-        ["robot.spheres(q), numpy float32 (public call)", batch, t_numpy * 1e3, batch / t_numpy / 1e6, t_numpy / t_fast],
-        ["robot.spheres(q) under torch.no_grad(), q.requires_grad", batch, t_no_grad * 1e3, batch / t_no_grad / 1e6, t_no_grad / t_fast],
-        ["compiled kernel alone (output preallocated)", batch, t_kernel * 1e3, batch / t_kernel / 1e6, t_kernel / t_fast],
+        [
+            "robot.spheres(q), numpy float32 (public call)",
+            batch,
+            t_numpy * 1e3,
+            batch / t_numpy / 1e6,
+            t_numpy / t_fast,
+        ],
+        [
+            "robot.spheres(q) under torch.no_grad(), q.requires_grad",
+            batch,
+            t_no_grad * 1e3,
+            batch / t_no_grad / 1e6,
+            t_no_grad / t_fast,
+        ],
+        [
+            "compiled kernel alone (output preallocated)",
+            batch,
+            t_kernel * 1e3,
+            batch / t_kernel / 1e6,
+            t_kernel / t_fast,
+        ],
         ["cssdf torch (differentiable)", batch, t_torch * 1e3, batch / t_torch / 1e6, t_torch / t_fast],
-        [f"pinocchio loop, FK + spheres (x{batch // pin_batch} from {pin_batch})", batch, t_pin * 1e3, batch / t_pin / 1e6, t_pin / t_fast],
-        [f"pinocchio loop, FK only (x{batch // pin_batch} from {pin_batch})", batch, t_pin_fk * 1e3, batch / t_pin_fk / 1e6, t_pin_fk / t_fast],
+        [
+            f"pinocchio loop, FK + spheres (x{batch // pin_batch} from {pin_batch})",
+            batch,
+            t_pin * 1e3,
+            batch / t_pin / 1e6,
+            t_pin / t_fast,
+        ],
+        [
+            f"pinocchio loop, FK only (x{batch // pin_batch} from {pin_batch})",
+            batch,
+            t_pin_fk * 1e3,
+            batch / t_pin_fk / 1e6,
+            t_pin_fk / t_fast,
+        ],
     ]
     table = markdown_table(["method", "B", "time (ms)", "M configs/s", "time / public call"], rows)
     worst = max(t_fast, t_numpy, t_no_grad)
@@ -69,5 +99,6 @@ def run(batch: int = 100_000, pin_batch: int = 5_000) -> str:
         "Configurations uniform in the joint box (sphere positions cost the same everywhere). Median of 9 "
         "calls after warm-up: a first call also pays page faults for its fresh 67 MB output.\n\n"
         f"{table}\n\nTarget >= 2 M configurations/s for the public call without a gradient: {target} "
-        f"(slowest of its three forms {batch / worst / 1e6:.2f} M/s, the kernel alone {batch / t_kernel / 1e6:.2f} M/s).\n"
+        f"(slowest of its three forms {batch / worst / 1e6:.2f} M/s, "
+        f"the kernel alone {batch / t_kernel / 1e6:.2f} M/s).\n"
     )

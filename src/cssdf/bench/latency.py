@@ -23,8 +23,12 @@ from ..scenes.scene import Scene
 from .timing import machine_line, median_time
 
 SIZES = (1, 10, 100, 1_000, 10_000, 100_000)
-PAPER = {"Dis (CPU)": (0.302, 0.367, 0.633, 2.431, 28.721, 286.053), "Dis+Grad (CPU)": (0.704, 0.866, 1.576, 5.846, 58.785, 578.978),
-         "Dis (GPU)": (1.185, 1.102, 1.107, 1.174, 2.118, 22.193), "Dis+Grad (GPU)": (2.676, 2.551, 2.549, 2.739, 4.302, 43.233)}
+PAPER = {
+    "Dis (CPU)": (0.302, 0.367, 0.633, 2.431, 28.721, 286.053),
+    "Dis+Grad (CPU)": (0.704, 0.866, 1.576, 5.846, 58.785, 578.978),
+    "Dis (GPU)": (1.185, 1.102, 1.107, 1.174, 2.118, 22.193),
+    "Dis+Grad (GPU)": (2.676, 2.551, 2.549, 2.739, 4.302, 43.233),
+}
 
 
 def naive_query(model, q: torch.Tensor, points: torch.Tensor, grad: bool):
@@ -32,7 +36,9 @@ def naive_query(model, q: torch.Tensor, points: torch.Tensor, grad: bool):
     B, N = q.shape[0], points.shape[0]
     with torch.enable_grad() if grad else torch.no_grad():
         qq = q.detach().clone().requires_grad_(grad)
-        d = model(qq[:, None].expand(B, N, -1).reshape(B * N, -1), points[None].expand(B, N, -1).reshape(B * N, -1)).reshape(B, N)
+        d = model(
+            qq[:, None].expand(B, N, -1).reshape(B * N, -1), points[None].expand(B, N, -1).reshape(B * N, -1)
+        ).reshape(B, N)
         all_neg = (d < 0).all(1)
         out = torch.where(all_neg, d.max(1).values, d.min(1).values)
         if grad:
@@ -64,13 +70,20 @@ def _colliding_case(field, torch_field, pts_all: torch.Tensor, rng: torch.Genera
     q = q[field.query(q, pts, grad=False).distance < 0][:64]
     rows = []
     shipped = field.escape
-    for label, esc in ((f"{len(q)} colliding configurations x 1e3 points, Dis+Grad", shipped), ("  the same, escape off", Escape())):
+    for label, esc in (
+        (f"{len(q)} colliding configurations x 1e3 points, Dis+Grad", shipped),
+        ("  the same, escape off", Escape()),
+    ):
         field.escape = torch_field.escape = esc
-        rows.append([label,
-                     1e3 * median_time(lambda: field.query(q, pts, grad=True, cull=True)),
-                     1e3 * median_time(lambda: torch_field.query(q, pts, grad=True, cull=True)),
-                     1e3 * median_time(lambda: field.query(q, pts, grad=True, cull=False)),
-                     1e3 * median_time(lambda: naive_query(field.model, q, pts, True))])
+        rows.append(
+            [
+                label,
+                1e3 * median_time(lambda: field.query(q, pts, grad=True, cull=True)),
+                1e3 * median_time(lambda: torch_field.query(q, pts, grad=True, cull=True)),
+                1e3 * median_time(lambda: field.query(q, pts, grad=True, cull=False)),
+                1e3 * median_time(lambda: naive_query(field.model, q, pts, True)),
+            ]
+        )
     field.escape = torch_field.escape = shipped
     return rows
 
@@ -92,29 +105,59 @@ def run(model: str = "panda") -> str:
             ours_c.append(_median_ms(lambda q: field.query(q, pts, grad=grad, cull=True), configs, reps))
             ours_t.append(_median_ms(lambda q: torch_field.query(q, pts, grad=grad, cull=True), configs, reps))
             ours_f.append(_median_ms(lambda q: field.query(q, pts, grad=grad, cull=False), configs, reps))
-            naive.append(_median_ms(lambda q: naive_query(field.model, q, pts, grad), configs, max(3, reps // 3) if n >= 10_000 else reps))
-        rows += [[f"{label} ours (culled)", *ours_c], [f"{label} ours, torch engine (culled)", *ours_t], [f"{label} ours (no culling)", *ours_f],
-                 [f"{label} naive eager torch", *naive], [f"{label} speed-up culled / naive", *[f"{b / a:.1f}x" for a, b in zip(ours_c, naive)]]]
+            naive.append(
+                _median_ms(
+                    lambda q: naive_query(field.model, q, pts, grad),
+                    configs,
+                    max(3, reps // 3) if n >= 10_000 else reps,
+                )
+            )
+        rows += [
+            [f"{label} ours (culled)", *ours_c],
+            [f"{label} ours, torch engine (culled)", *ours_t],
+            [f"{label} ours (no culling)", *ours_f],
+            [f"{label} naive eager torch", *naive],
+            [f"{label} speed-up culled / naive", *[f"{b / a:.1f}x" for a, b in zip(ours_c, naive)]],
+        ]
     for k, v in PAPER.items():
         rows.append([f"paper {k}", *v])
     traj_pts = pts_all[torch.randperm(len(pts_all), generator=rng)[:1000]]
-    traj = [[label,
-             1e3 * median_time(lambda: field.query(configs, traj_pts, grad=True, cull=True)),
-             1e3 * median_time(lambda: torch_field.query(configs, traj_pts, grad=True, cull=True)),
-             1e3 * median_time(lambda: field.query(configs, traj_pts, grad=True, cull=False)),
-             1e3 * median_time(lambda: naive_query(field.model, configs, traj_pts, True))] for label in ("64 configurations x 1e3 points, Dis+Grad",)]
+    traj = [
+        [
+            label,
+            1e3 * median_time(lambda: field.query(configs, traj_pts, grad=True, cull=True)),
+            1e3 * median_time(lambda: torch_field.query(configs, traj_pts, grad=True, cull=True)),
+            1e3 * median_time(lambda: field.query(configs, traj_pts, grad=True, cull=False)),
+            1e3 * median_time(lambda: naive_query(field.model, configs, traj_pts, True)),
+        ]
+        for label in ("64 configurations x 1e3 points, Dis+Grad",)
+    ]
     traj += _colliding_case(field, torch_field, pts_all, rng)
-    text = [f"# Query latency (ms, median), {robot.name}, {machine_line()}", "",
-            "Command: `python -m cssdf.bench latency` (also `cssdf bench latency`, part of `make bench`).", "",
-            markdown_table(["mode", *[f"{n:g}" for n in SIZES]], rows), "",
-            markdown_table(["trajectory case", "ours culled", "ours culled, torch engine", "ours no culling", "naive eager torch"], traj), "",
-            "The colliding rows use configurations in which some sphere holds a cloud point: there the escape estimate "
-            "(docs/query.md) runs for every held pair; 'escape off' is the same field without it, measured in the same run.", "",
-            "Engines: `ours` is `field.engine = \"auto\"`: the compiled CPU kernel (`field/engines/kernel.py`), except for an unculled "
-            "query of more than 4096 pairs or a batch of 48 or more configurations against at most 2e4 points, which run on torch, whose batched products are "
-            "faster there (the trajectory case); the torch engine is the reference path "
-            "(`field/engines/torch_engine.py`), which also serves GPUs. First query of a process: numba loads its cached kernel (~1 s; ~20 s to compile "
-            "on a fresh install).", "",
-            "Targets (2 cores): Dis+Grad <= 1 ms at 1e3 points, <= 20 ms at 1e5, >= 2x faster than naive at every size."]
+    text = [
+        f"# Query latency (ms, median), {robot.name}, {machine_line()}",
+        "",
+        "Command: `python -m cssdf.bench latency` (also `cssdf bench latency`, part of `make bench`).",
+        "",
+        markdown_table(["mode", *[f"{n:g}" for n in SIZES]], rows),
+        "",
+        markdown_table(
+            ["trajectory case", "ours culled", "ours culled, torch engine", "ours no culling", "naive eager torch"],
+            traj,
+        ),
+        "",
+        "The colliding rows use configurations in which some sphere holds a cloud point: there the escape estimate "
+        "(docs/query.md) runs for every held pair; 'escape off' is the same field without it, "
+        "measured in the same run.",
+        "",
+        'Engines: `ours` is `field.engine = "auto"`: the compiled CPU kernel (`field/engines/kernel.py`), '
+        "except for an unculled "
+        "query of more than 4096 pairs or a batch of 48 or more configurations against at most 2e4 points, "
+        "which run on torch, whose batched products are "
+        "faster there (the trajectory case); the torch engine is the reference path "
+        "(`field/engines/torch_engine.py`), which also serves GPUs. First query of a process: "
+        "numba loads its cached kernel (~1 s; ~20 s to compile "
+        "on a fresh install).",
+        "",
+        "Targets (2 cores): Dis+Grad <= 1 ms at 1e3 points, <= 20 ms at 1e5, >= 2x faster than naive at every size.",
+    ]
     return "\n".join(text) + "\n"
-

@@ -60,10 +60,16 @@ def step_stats(step_s: np.ndarray, near: np.ndarray) -> dict:
     ms = 1e3 * step_s
     near_ms = ms[near]
     mean_near = float(near_ms.mean()) if near_ms.size else float("nan")
-    return {"near_steps": int(near.sum()), "steps": len(ms), "near_mean_ms": mean_near,
-            "near_p95_ms": float(np.percentile(near_ms, 95)) if near_ms.size else float("nan"),
-            "near_hz": 1e3 / mean_near if near_ms.size else float("nan"), "mean_ms": float(ms.mean()), "hz": 1e3 / float(ms.mean()),
-            "p99_ms": float(np.percentile(ms, 99))}
+    return {
+        "near_steps": int(near.sum()),
+        "steps": len(ms),
+        "near_mean_ms": mean_near,
+        "near_p95_ms": float(np.percentile(near_ms, 95)) if near_ms.size else float("nan"),
+        "near_hz": 1e3 / mean_near if near_ms.size else float("nan"),
+        "mean_ms": float(ms.mean()),
+        "hz": 1e3 / float(ms.mean()),
+        "p99_ms": float(np.percentile(ms, 99)),
+    }
 
 
 def measure(robot: str, horizons: tuple, runs: int, controllers: dict = CONTROLLERS) -> dict:
@@ -82,8 +88,20 @@ def measure(robot: str, horizons: tuple, runs: int, controllers: dict = CONTROLL
             rng = sensor_generator(st, [], 0, H)  # the experiment's, from its first run
             step_s = []
             for r in drawn:
-                ep = run_episode(timed, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng,
-                                 separate=st.separate)
+                ep = run_episode(
+                    timed,
+                    checker,
+                    r.start,
+                    r.goal,
+                    r.obstacle,
+                    st.sensor,
+                    st.static,
+                    st.static_points,
+                    st.duration,
+                    DT,
+                    rng,
+                    separate=st.separate,
+                )
                 step_s += ep.loop_s
             out[name, H] = step_stats(np.array(step_s), np.array(timed.near)) | {"points": float(np.mean(timed.points))}
     return out
@@ -93,9 +111,42 @@ def run() -> str:
     rows = []
     for robot, runs in RUNS.items():
         for (name, H), s in measure(robot, HORIZONS, runs).items():
-            rows.append([robot, H, name, f"{s['near_steps']} / {s['steps']}", round(s["points"]), s["near_mean_ms"], s["near_p95_ms"],
-                         round(s["near_hz"]), s["mean_ms"], s["p99_ms"], round(s["hz"]), PAPER_HZ[H], TARGET_HZ[H]])
-    header = ["robot", "H", "controller", "steps near / all", "points a step", "near: mean ms", "near: p95 ms", "near: Hz", "all: mean ms",
-              "all: p99 ms", "all: Hz", "paper CF Hz (GPU)", "target Hz"]
-    return ("# Safe MPC control rate (closed loop, the experiment's runs)\n\n" + __doc__.split("\n\n", 1)[1].strip() + "\n\n"
-            + markdown_table(header, rows) + "\n")
+            rows.append(
+                [
+                    robot,
+                    H,
+                    name,
+                    f"{s['near_steps']} / {s['steps']}",
+                    round(s["points"]),
+                    s["near_mean_ms"],
+                    s["near_p95_ms"],
+                    round(s["near_hz"]),
+                    s["mean_ms"],
+                    s["p99_ms"],
+                    round(s["hz"]),
+                    PAPER_HZ[H],
+                    TARGET_HZ[H],
+                ]
+            )
+    header = [
+        "robot",
+        "H",
+        "controller",
+        "steps near / all",
+        "points a step",
+        "near: mean ms",
+        "near: p95 ms",
+        "near: Hz",
+        "all: mean ms",
+        "all: p99 ms",
+        "all: Hz",
+        "paper CF Hz (GPU)",
+        "target Hz",
+    ]
+    return (
+        "# Safe MPC control rate (closed loop, the experiment's runs)\n\n"
+        + __doc__.split("\n\n", 1)[1].strip()
+        + "\n\n"
+        + markdown_table(header, rows)
+        + "\n"
+    )

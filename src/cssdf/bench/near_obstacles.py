@@ -1,11 +1,11 @@
 """Query latency where planners and controllers live: free configurations near obstacles.
 
 How the inputs are drawn (every table says so too):
-- **obstacle-decided** (experiments/obstacle_decided.py): configurations uniform in the joint limits, kept where the shipped field
-  (against a 1e4-point subsample of the scene cloud at 5 mm spacing) says free (``d > 0``) and the
-  deciding point is an obstacle point (``index >= 0``: neither self-collision nor a joint limit
-  decides), binned by that clearance. One configuration per query (Dis+Grad), a different one each
-  repetition, against seeded subsamples of 1e3 / 1e4 / 1e5 points of the same cloud.
+- **obstacle-decided** (experiments/obstacle_decided.py): configurations uniform in the joint limits,
+  kept where the shipped field (against a 1e4-point subsample of the scene cloud at 5 mm spacing)
+  says free (``d > 0``) and the deciding point is an obstacle point (``index >= 0``: neither
+  self-collision nor a joint limit decides), binned by that clearance. One configuration per query
+  (Dis+Grad), a different one each repetition, against seeded subsamples of 1e3 / 1e4 / 1e5 points of the same cloud.
 - **horizon**: ``H = 10`` consecutive states 1 cm of joint travel apart along a straight joint-space
   motion from an obstacle-decided configuration (clearance 0.1-0.6 rad), every state free, against 1e4
   points, in one call (an MPC horizon).
@@ -31,7 +31,9 @@ from .timing import machine_line
 
 SIZES = (1_000, 10_000, 100_000)
 SCENES = ("bookshelf_small", "table_pick")
-TAU = 0.2  # rad: the truncation column (query(..., max_distance=TAU)), what a controller whose constraint is inactive beyond it pays
+# rad: the truncation column (query(..., max_distance=TAU)), what a controller whose constraint is
+# inactive beyond it pays
+TAU = 0.2
 
 
 def _per_config_ms(fn, configs: torch.Tensor, repeats: int) -> float:
@@ -104,13 +106,34 @@ def scene_rows(field, name: str) -> tuple[list[list], list[list]]:
             reps = 3 * len(configs) if n < 100_000 else len(configs)
             ours = _per_config_ms(lambda q: field.query(q, pts), configs, reps)
             cut = _per_config_ms(lambda q: field.query(q, pts, max_distance=TAU), configs, reps)
-            cut_off = _unfiltered(field, lambda: _per_config_ms(lambda q: field.query(q, pts, max_distance=TAU), configs, reps))
+            cut_off = _unfiltered(
+                field, lambda: _per_config_ms(lambda q: field.query(q, pts, max_distance=TAU), configs, reps)
+            )
             full = _per_config_ms(lambda q: field.query(q, pts, cull=False), configs, max(2, reps // 3))
-            naive = _per_config_ms(lambda q: naive_query(field.model, q, pts, True), configs, 2 if n >= 100_000 else max(2, reps // 3))
-            rows.append([name, f"{lo:g}-{hi:g}", f"{n:g}", len(configs), ours, _evaluated(field, configs, pts), full, naive, f"{naive / ours:.1f}x", cut, cut_off])
+            naive = _per_config_ms(
+                lambda q: naive_query(field.model, q, pts, True), configs, 2 if n >= 100_000 else max(2, reps // 3)
+            )
+            rows.append(
+                [
+                    name,
+                    f"{lo:g}-{hi:g}",
+                    f"{n:g}",
+                    len(configs),
+                    ours,
+                    _evaluated(field, configs, pts),
+                    full,
+                    naive,
+                    f"{naive / ours:.1f}x",
+                    cut,
+                    cut_off,
+                ]
+            )
     starts = torch.cat([bins[(0.1, 0.3)], bins[(0.3, 0.6)]])
     batch_rows = []
-    for label, states, step, n in (("horizon H = 10, 1 cm apart", 10, 0.01, 10_000), ("edge check, 20 states over 0.3 rad", 20, 0.3 / 19, 1_000)):
+    for label, states, step, n in (
+        ("horizon H = 10, 1 cm apart", 10, 0.01, 10_000),
+        ("edge check, 20 states over 0.3 rad", 20, 0.3 / 19, 1_000),
+    ):
         pts = subsample(cloud, n, 2)
         motions = _motions(field, cloud, starts, states, step)
         if not motions:
@@ -122,7 +145,9 @@ def scene_rows(field, name: str) -> tuple[list[list], list[list]]:
         full = _batch_ms(lambda qs: field.query(qs, pts, cull=False), motions, 2)
         naive = _batch_ms(lambda qs: naive_query(field.model, qs, pts, True), motions, 2)
         ev = statistics.mean(field.query_with_stats(m, pts)[1].evaluated for m in motions)
-        batch_rows.append([name, label, f"{n:g}", len(motions), ours, ev, full, naive, f"{naive / ours:.1f}x", cut, cut_off])
+        batch_rows.append(
+            [name, label, f"{n:g}", len(motions), ours, ev, full, naive, f"{naive / ours:.1f}x", cut, cut_off]
+        )
     return rows, batch_rows
 
 
@@ -134,19 +159,58 @@ def run(model: str = "panda") -> str:
         r, b = scene_rows(field, name)
         rows += r
         batch_rows += b
-    head = ["scene", "clearance (rad)", "points", "configs", "ours ms", "rows evaluated", "no culling ms", "naive eager ms", "naive / ours",
-            f"ours, max_distance {TAU:g} ms", "same, reach filter off ms"]
-    text = [f"# Query latency near obstacles (ms, median), {field.robot.name}, {machine_line()}", "",
-            "Command: `python -m cssdf.bench near_obstacles` (part of `make bench`).", "",
-            __doc__.split("\n\n", 1)[1].split("Beside each")[0].strip(), "",
-            "## Obstacle-decided configurations, one per query, Dis+Grad", "", markdown_table(head, rows), "",
-            "## Several configurations in one call, Dis+Grad", "",
-            markdown_table(["scene", "case", "points", "motions", "ours ms", "rows evaluated", "no culling ms", "naive eager ms", "naive / ours",
-                            f"ours, max_distance {TAU:g} ms", "same, reach filter off ms"], batch_rows), "",
-            "`rows evaluated`: network rows per query (`QueryStats.evaluated`, the self term's included), mean over the configurations. "
-            f"`max_distance {TAU:g}`: the truncated query (exact below {TAU:g} rad, certified >= {TAU:g} above: docs/query.md, Culling); "
-            "it does not count towards the targets. `reach filter off`: the same truncated query with `field.reach_filter = False` "
-            "(docs/query.md, Reach filter), measured in the same run.", "",
-            "Targets (2 cores): obstacle-decided, clearance 0.1-0.6 rad: <= 1 ms at 1e4 points, <= 10 ms at 1e5; "
-            "horizon H = 10 x 1e4: <= 2 ms; edge check 20 x 1e3: <= 1 ms."]
+    head = [
+        "scene",
+        "clearance (rad)",
+        "points",
+        "configs",
+        "ours ms",
+        "rows evaluated",
+        "no culling ms",
+        "naive eager ms",
+        "naive / ours",
+        f"ours, max_distance {TAU:g} ms",
+        "same, reach filter off ms",
+    ]
+    text = [
+        f"# Query latency near obstacles (ms, median), {field.robot.name}, {machine_line()}",
+        "",
+        "Command: `python -m cssdf.bench near_obstacles` (part of `make bench`).",
+        "",
+        __doc__.split("\n\n", 1)[1].split("Beside each")[0].strip(),
+        "",
+        "## Obstacle-decided configurations, one per query, Dis+Grad",
+        "",
+        markdown_table(head, rows),
+        "",
+        "## Several configurations in one call, Dis+Grad",
+        "",
+        markdown_table(
+            [
+                "scene",
+                "case",
+                "points",
+                "motions",
+                "ours ms",
+                "rows evaluated",
+                "no culling ms",
+                "naive eager ms",
+                "naive / ours",
+                f"ours, max_distance {TAU:g} ms",
+                "same, reach filter off ms",
+            ],
+            batch_rows,
+        ),
+        "",
+        "`rows evaluated`: network rows per query (`QueryStats.evaluated`, the self term's included), "
+        "mean over the configurations. "
+        f"`max_distance {TAU:g}`: the truncated query (exact below {TAU:g} rad, "
+        f"certified >= {TAU:g} above: docs/query.md, Culling); "
+        "it does not count towards the targets. `reach filter off`: the same truncated query "
+        "with `field.reach_filter = False` "
+        "(docs/query.md, Reach filter), measured in the same run.",
+        "",
+        "Targets (2 cores): obstacle-decided, clearance 0.1-0.6 rad: <= 1 ms at 1e4 points, <= 10 ms at 1e5; "
+        "horizon H = 10 x 1e4: <= 2 ms; edge check 20 x 1e3: <= 1 ms.",
+    ]
     return "\n".join(text) + "\n"

@@ -43,12 +43,21 @@ def _case(B: int, N: int, how: str) -> tuple[float, float]:
 
 def run() -> str:
     rows = []
-    for B, N, how in ((1000, 2000, "pointwise"), (200, 1000, "pointwise"), (200, 1000, "compiled query, one point per configuration")):
+    for B, N, how in (
+        (1000, 2000, "pointwise"),
+        (200, 1000, "pointwise"),
+        (200, 1000, "compiled query, one point per configuration"),
+    ):
         t, mib = _case(B, N, "pointwise" if how == "pointwise" else "compiled")
         rows.append([how, B, N, t, 1e6 * t / (B * N), mib])
     table = markdown_table(["method", "B", "N", "time (s)", "us per pair", "peak memory growth (MiB)"], rows)
     return (
-        "### pointwise (eq. 3 per pair), Panda\n\n" + __doc__.split("\n\n")[1].replace("\n", " ") + "\n\n" + table + "\n\n"
-        "pointwise works in blocks of 32 768 pairs (field/distance_field.py: POINTWISE_PAIRS); the target is a memory bound "
+        "### pointwise (eq. 3 per pair), Panda\n\n"
+        + __doc__.split("\n\n")[1].replace("\n", " ")
+        + "\n\n"
+        + table
+        + "\n\n"
+        "pointwise works in blocks of 32 768 pairs (field/distance_field.py: POINTWISE_PAIRS); "
+        "the target is a memory bound "
         "of 1 GB whatever the input, and time linear in B * N.\n"
     )

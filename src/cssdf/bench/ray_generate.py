@@ -38,14 +38,26 @@ def run(samples: int = 100_000, shards: int = 8) -> str:
     robot = load_robot("panda")
     cfg = GenerateConfig(samples=samples, shard_size=samples // shards, box="limits", group_size=1, seed=5)
     numba.set_num_threads(2)
-    generate(robot, tempfile.mkdtemp(prefix="cssdf_bench_warm_"), GenerateConfig(samples=500, shard_size=500), progress=False)  # compile / cache load
+    generate(
+        robot, tempfile.mkdtemp(prefix="cssdf_bench_warm_"), GenerateConfig(samples=500, shard_size=500), progress=False
+    )  # compile / cache load
     t_local, local = _timed(robot, cfg, workers=2)
     t_ray, ray_dir = _timed(robot, cfg, ray="auto", workers=2)
     same = _identical(local, ray_dir)
     for d in (local, ray_dir):
         shutil.rmtree(d, ignore_errors=True)
-    rows = [["single process, --workers 2 (numba threads)", f"{t_local:.1f}", f"{samples / t_local:.0f}", "1.00"],
-            ["local Ray, 2 CPUs (--ray auto --workers 2)", f"{t_ray:.1f}", f"{samples / t_ray:.0f}", f"{t_ray / t_local:.2f}"]]
+    rows = [
+        ["single process, --workers 2 (numba threads)", f"{t_local:.1f}", f"{samples / t_local:.0f}", "1.00"],
+        [
+            "local Ray, 2 CPUs (--ray auto --workers 2)",
+            f"{t_ray:.1f}",
+            f"{samples / t_ray:.0f}",
+            f"{t_ray / t_local:.2f}",
+        ],
+    ]
     table = markdown_table(["path", "wall s", "samples/s", "time ratio to single process"], rows)
-    return (f"### Generation on Ray vs one process (Panda, {samples} samples in {shards} shards)\n\n{__doc__}\n\n{table}\n\n"
-            f"Shards bit-identical between the two paths: {'yes' if same else 'NO'}.\n")
+    return (
+        f"### Generation on Ray vs one process (Panda, {samples} samples in {shards} shards)\n\n"
+        f"{__doc__}\n\n{table}\n\n"
+        f"Shards bit-identical between the two paths: {'yes' if same else 'NO'}.\n"
+    )

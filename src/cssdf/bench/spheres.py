@@ -22,16 +22,25 @@ def run(samples: int = 30000) -> str:
         reps = evaluate_spheres(robot.urdf_model, spheres, n=samples, seed=11)
         per_link[name] = reps
         hull_weighted = sum(r.coverage for r in reps) / len(reps)
-        rows.append([
-            name,
-            sum(r.count for r in reps),
-            max(r.max_protrusion_mm for r in reps),
-            hull_weighted,
-            min(r.coverage for r in reps),
-            sum(r.volume_excess for r in reps) / len(reps),
-        ])
+        rows.append(
+            [
+                name,
+                sum(r.count for r in reps),
+                max(r.max_protrusion_mm for r in reps),
+                hull_weighted,
+                min(r.coverage for r in reps),
+                sum(r.volume_excess for r in reps) / len(reps),
+            ]
+        )
     table = markdown_table(
-        ["sphere set", "spheres", "max protrusion (mm)", "mean link coverage", "worst link coverage", "mean volume excess"],
+        [
+            "sphere set",
+            "spheres",
+            "max protrusion (mm)",
+            "mean link coverage",
+            "worst link coverage",
+            "mean volume excess",
+        ],
         rows,
     )
     link_rows = []
@@ -45,7 +54,8 @@ def run(samples: int = 30000) -> str:
     if "cuRobo reference" in per_link:
         link_header += ["cuRobo", "cuRobo protrusion (mm)", "cuRobo coverage", "cuRobo excess"]
     return (
-        f"### Panda collision spheres vs the convex hulls of the collision meshes ({samples} surface samples per link)\n\n"
+        "### Panda collision spheres vs the convex hulls of the collision meshes "
+        f"({samples} surface samples per link)\n\n"
         f"{table}\n\nCoverage: share of hull-surface samples inside some sphere of the link. Volume excess: "
         "(sphere-union volume - hull volume) / hull volume (negative: the spheres hold less than the hull).\n\n"
         f"{markdown_table(link_header, link_rows)}\n"

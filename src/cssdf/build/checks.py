@@ -3,7 +3,8 @@
 ``sign_check``: the field's sign against the sphere model's own on configurations half inside the
 joint limits and half up to 0.3 rad beyond, each with a point near a random moving sphere's surface
 (within 3 cm either side) — where signs are hard. Only samples decided outside the ``GAP_TOL``
-shell, with the point outside the base-fixed spheres (set aside by the field by design), count (docs/query.md, "Certified signs"); there the field must never call a colliding
+shell, with the point outside the base-fixed spheres (set aside by the field by design), count
+(docs/query.md, "Certified signs"); there the field must never call a colliding
 configuration free (``missed`` must be 0).
 
 ``latency``: what one query of a free configuration near an obstacle costs with 1e3 points (distance
@@ -51,7 +52,9 @@ def sign_check(field, samples: int = 20_000, seed: int = 0, spread: float = 0.3,
     gen = torch.Generator().manual_seed(seed)
     lo, hi = robot.lower.double(), robot.upper.double()
     u = torch.rand(samples, robot.dof, generator=gen, dtype=torch.float64)
-    q = torch.where(torch.arange(samples)[:, None] < samples // 2, lo + (hi - lo) * u, lo - spread + (hi - lo + 2 * spread) * u)
+    q = torch.where(
+        torch.arange(samples)[:, None] < samples // 2, lo + (hi - lo) * u, lo - spread + (hi - lo + 2 * spread) * u
+    )
     q = q.float().double()  # the field is asked at float32 inputs
     p = _near_sphere_points(robot, q, gen, depth).float().double()
     sph = robot.spheres(q)
@@ -68,10 +71,20 @@ def sign_check(field, samples: int = 20_000, seed: int = 0, spread: float = 0.3,
     # a point inside a base-fixed sphere is the robot's own base as a camera sees it: the field sets it
     # aside by design (docs/query.md), so such samples are not sign-checked
     decided = (gap.abs().amin(1) > 2 * GAP_TOL) & (pair_margin > 2 * GAP_TOL) & (limit_margin > 1e-4) & ~on_base
-    d = torch.cat([field.query(q[k:k + 4096].float(), p[k:k + 4096, None].float(), grad=False).distance for k in range(0, samples, 4096)])
+    d = torch.cat(
+        [
+            field.query(q[k : k + 4096].float(), p[k : k + 4096, None].float(), grad=False).distance
+            for k in range(0, samples, 4096)
+        ]
+    )
     free = d >= 0
-    return SignCheck(samples=samples, decided=int(decided.sum()), colliding=int((colliding & decided).sum()),
-                     missed=int((colliding & free & decided).sum()), false_alarms=int((~colliding & ~free & decided).sum()))
+    return SignCheck(
+        samples=samples,
+        decided=int(decided.sum()),
+        colliding=int((colliding & decided).sum()),
+        missed=int((colliding & free & decided).sum()),
+        false_alarms=int((~colliding & ~free & decided).sum()),
+    )
 
 
 @dataclass(frozen=True)
@@ -93,7 +106,9 @@ def plate(robot, points: int = 1000) -> torch.Tensor:
     side = int(np.ceil(np.sqrt(points)))
     g = torch.linspace(-0.3, 0.3, side, dtype=torch.float64)
     xy = torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)[:points]
-    z = torch.full((len(xy), 1), float(robot.spheres(robot.home[None].double())[0, :, 2].mean()) - 0.1, dtype=torch.float64)
+    z = torch.full(
+        (len(xy), 1), float(robot.spheres(robot.home[None].double())[0, :, 2].mean()) - 0.1, dtype=torch.float64
+    )
     return torch.cat([xy + torch.tensor([0.5 * reach, 0.0], dtype=torch.float64), z], 1).float()
 
 
@@ -123,8 +138,13 @@ def latency(field, configurations: int = 30, repeats: int = 5, seed: int = 0) ->
         return out
 
     ours, eager = timed(True), timed(False)
-    return Latency(points=len(cloud), configurations=len(q), median_ms=float(np.median(ours)), p90_ms=float(np.percentile(ours, 90)),
-                   eager_median_ms=float(np.median(eager)))
+    return Latency(
+        points=len(cloud),
+        configurations=len(q),
+        median_ms=float(np.median(ours)),
+        p90_ms=float(np.percentile(ours, 90)),
+        eager_median_ms=float(np.median(eager)),
+    )
 
 
 __all__ = ["SignCheck", "sign_check", "Latency", "latency", "plate"]

@@ -59,14 +59,22 @@ class BuildConfig:
             v = getattr(self, name)
             if v is not None and (not isinstance(v, (str, os.PathLike)) or not str(v)):
                 raise InvalidInputError(f"BuildConfig.{name} must be None or a non-empty string, got {v!r}")
-        if not isinstance(self.lock, dict) or not all(isinstance(k, str) and isinstance(v, numbers.Real) and not isinstance(v, bool)
-                                                      and math.isfinite(v) for k, v in self.lock.items()):
+        if not isinstance(self.lock, dict) or not all(
+            isinstance(k, str) and isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+            for k, v in self.lock.items()
+        ):
             raise InvalidInputError(f"BuildConfig.lock must map joint names to finite numbers, got {self.lock!r}")
-        if isinstance(self.budget_hours, bool) or not isinstance(self.budget_hours, numbers.Real) or not 0 < self.budget_hours < math.inf:
+        if (
+            isinstance(self.budget_hours, bool)
+            or not isinstance(self.budget_hours, numbers.Real)
+            or not 0 < self.budget_hours < math.inf
+        ):
             raise InvalidInputError(f"budget_hours must be a positive number, got {self.budget_hours!r}")
         for name in ("workers", "seed"):
             check_count(name, getattr(self, name), 0)
-        if not isinstance(self.device, str) or (self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:")):
+        if not isinstance(self.device, str) or (
+            self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:")
+        ):
             raise InvalidInputError(f"device must be 'cpu' or 'cuda[:N]', got {self.device!r}")
         for name in ("width", "depth", "batch_size", "sphere_budget", "estimate_samples"):
             check_count(name, getattr(self, name), 1)
@@ -86,7 +94,9 @@ class BuildConfig:
         check_keys(cls, doc)
         missing = [k for k in ("robot", "out") if k not in doc]
         if missing:
-            raise InvalidInputError(f"BuildConfig needs {' and '.join(missing)} (the robot's URDF or name, the model folder)")
+            raise InvalidInputError(
+                f"BuildConfig needs {' and '.join(missing)} (the robot's URDF or name, the model folder)"
+            )
         return cls(**doc)
 
     @classmethod

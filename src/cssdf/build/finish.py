@@ -19,7 +19,9 @@ from .stages import curve
 SIGN_SAMPLES = 20_000
 
 
-def ship_stage(cfg: BuildConfig, robot, out: Path, folders: dict[str, Path], best: Path, rec: dict, progress: bool) -> Path:
+def ship_stage(
+    cfg: BuildConfig, robot, out: Path, folders: dict[str, Path], best: Path, rec: dict, progress: bool
+) -> Path:
     from tqdm import tqdm
 
     model, meta = load_checkpoint(best / "model.json", robot=robot)
@@ -35,8 +37,13 @@ def ship_stage(cfg: BuildConfig, robot, out: Path, folders: dict[str, Path], bes
             x, d, g = held_out_samples(robot, str(folders[name]))
             inside = torch.as_tensor(robot.within_limits(x[:, : robot.dof]))
             d_hat, g_hat = field_predictions(field, x)  # once: the within-limits row is a subset of it
-            metrics[name] = {"network": evaluate(model, x, d, g).to_dict(), "field": metrics_from_predictions(d_hat, g_hat, d, g).to_dict(),
-                             "field_within_limits": metrics_from_predictions(d_hat[inside], g_hat[inside], d[inside], g[inside]).to_dict()}
+            metrics[name] = {
+                "network": evaluate(model, x, d, g).to_dict(),
+                "field": metrics_from_predictions(d_hat, g_hat, d, g).to_dict(),
+                "field_within_limits": metrics_from_predictions(
+                    d_hat[inside], g_hat[inside], d[inside], g[inside]
+                ).to_dict(),
+            }
             bar.update()
         outputs["metrics"] = metrics
         outputs["signs"] = sign_check(field, SIGN_SAMPLES, seed=cfg.seed).to_dict()
@@ -48,8 +55,13 @@ def ship_stage(cfg: BuildConfig, robot, out: Path, folders: dict[str, Path], bes
     if history:
         plot_curve(history, out / "curve.png", f"{robot.name}: learning curve (all phases)")
     keep = {k: v for k, v in meta.items() if k not in ("format", "net", "weights", "weights_sha256", "metrics")}
-    keep.update(metrics={"test": metrics}, first_order=field.blend.to_dict(), escape=field.escape.to_dict(),
-                built={"record": "build.json", "phase": best.name}, history=history)
+    keep.update(
+        metrics={"test": metrics},
+        first_order=field.blend.to_dict(),
+        escape=field.escape.to_dict(),
+        built={"record": "build.json", "phase": best.name},
+        history=history,
+    )
     save_checkpoint(out / "model.json", model, keep)
     rec["commands"].append("the build command with --redo ship")
     return out / "model.json"

@@ -30,9 +30,13 @@ class BuildResult:
 def identity(cfg: BuildConfig, source) -> dict:
     """What makes two builds the same robot (``source``: stages.RobotSource): a folder holding another is refused."""
     urdf, srdf, locked = source.urdf, source.srdf, source.locked
-    return {"robot": cfg.robot_name, "urdf_sha256": file_sha256(urdf) if Path(urdf).is_file() else None,
-            "srdf_sha256": None if srdf is None else file_sha256(srdf), "locked": {k: float(v) for k, v in sorted(locked.items())},
-            "spheres": file_sha256(cfg.spheres) if cfg.spheres else f"fit:{cfg.sphere_budget}:{cfg.seed}"}
+    return {
+        "robot": cfg.robot_name,
+        "urdf_sha256": file_sha256(urdf) if Path(urdf).is_file() else None,
+        "srdf_sha256": None if srdf is None else file_sha256(srdf),
+        "locked": {k: float(v) for k, v in sorted(locked.items())},
+        "spheres": file_sha256(cfg.spheres) if cfg.spheres else f"fit:{cfg.sphere_budget}:{cfg.seed}",
+    }
 
 
 def build(cfg: BuildConfig, progress: bool = True, command: str = "", redo: str | None = None) -> BuildResult:
@@ -42,10 +46,15 @@ def build(cfg: BuildConfig, progress: bool = True, command: str = "", redo: str 
     import torch
 
     if not isinstance(cfg, BuildConfig):
-        raise InvalidInputError(f"build takes a BuildConfig (BuildConfig(robot=..., out=...) or BuildConfig.from_yaml), got {type(cfg).__name__}")
+        raise InvalidInputError(
+            "build takes a BuildConfig (BuildConfig(robot=..., out=...) or BuildConfig.from_yaml), "
+            f"got {type(cfg).__name__}"
+        )
     if cfg.device.startswith("cuda") and not torch.cuda.is_available():  # said before any stage spends time
-        raise InvalidInputError(f"device '{cfg.device}': torch sees no CUDA device on this machine (torch.cuda.is_available() is False); "
-                                "use device 'cpu'")
+        raise InvalidInputError(
+            f"device '{cfg.device}': torch sees no CUDA device on this machine (torch.cuda.is_available() is False); "
+            "use device 'cpu'"
+        )
     writable_path(cfg.out, "build folder")
     import torch
 
@@ -59,7 +68,7 @@ def build(cfg: BuildConfig, progress: bool = True, command: str = "", redo: str 
     rec = BuildRecord(out, identity(cfg, source), cfg.to_dict())
     out.mkdir(parents=True, exist_ok=True)
     if redo is not None:
-        for name in STAGES[STAGES.index(redo):]:
+        for name in STAGES[STAGES.index(redo) :]:
             if name != "spheres":  # the sphere file is the robot's identity: never refitted under data made with it
                 rec.doc["stages"].pop(name, None)
     rec.save()

@@ -33,11 +33,15 @@ class BuildRecord:
             theirs = self.doc.get("identity", {})
             if theirs != identity:
                 diff = sorted(k for k in set(theirs) | set(identity) if theirs.get(k) != identity.get(k))
-                raise FileFormatError(f"{self.out} holds the build of robot '{theirs.get('robot')}' with other "
-                                      f"{', '.join(diff)}: use another --out folder (nothing was changed)")
+                raise FileFormatError(
+                    f"{self.out} holds the build of robot '{theirs.get('robot')}' with other "
+                    f"{', '.join(diff)}: use another --out folder (nothing was changed)"
+                )
         else:
             if self.out.exists() and any(self.out.iterdir()):
-                raise FileFormatError(f"{self.out} is not empty and holds no {RECORD}: refusing to build into it (nothing was changed)")
+                raise FileFormatError(
+                    f"{self.out} is not empty and holds no {RECORD}: refusing to build into it (nothing was changed)"
+                )
             self.doc = {"format": FORMAT, "identity": identity, "stages": {}}
         self.doc["config"] = config  # the latest run's (the budget may be raised to continue)
 

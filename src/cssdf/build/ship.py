@@ -58,7 +58,15 @@ def field_metrics(field: DistanceField, x: torch.Tensor, d: torch.Tensor, g: tor
 
 
 # candidate first-order blends (full, none, inside_full, inside_none), rad; the first is "off"
-BLENDS = ((0, 0, 0, 0), (0.1, 0.2, 0.05, 0.1), (0.2, 0.4, 0.1, 0.2), (0.4, 0.8, 0.1, 0.2), (0.4, 0.8, 0.2, 0.4), (0.4, 0.8, 0.0, 0.4), (0.1, 0.2, 0.1, 0.2))
+BLENDS = (
+    (0, 0, 0, 0),
+    (0.1, 0.2, 0.05, 0.1),
+    (0.2, 0.4, 0.1, 0.2),
+    (0.4, 0.8, 0.1, 0.2),
+    (0.4, 0.8, 0.2, 0.4),
+    (0.4, 0.8, 0.0, 0.4),
+    (0.1, 0.2, 0.1, 0.2),
+)
 EIKONAL_SLACK = 1.1  # a blend may raise the mean | |grad| - 1 | by at most 10 % over the network's
 
 
@@ -78,19 +86,30 @@ def choose_estimates(field: DistanceField, folder: str, limit: int | None = None
             field.blend, field.escape = Blend(*spec), Escape(iterations)
             d_hat, g_hat = field_predictions(field, x)
             m = metrics_from_predictions(d_hat, g_hat, d, g)
-            steep = float((g_hat.norm(dim=-1) > 3).double().mean())  # the tail the mean hides (reported, not a criterion)
+            steep = float(
+                (g_hat.norm(dim=-1) > 3).double().mean()
+            )  # the tail the mean hides (reported, not a criterion)
             base = base if base is not None else m.grad_norm_error
             ok = m.grad_norm_error <= EIKONAL_SLACK * base
             if ok and (best is None or m.grad_similarity > best[2].grad_similarity):
                 best = (field.blend, field.escape, m)
-            rows.append(f"| {iterations} | {spec} | {m.mae:.4f} | {m.grad_similarity:.4f} | {m.grad_norm_error:.4f} | {100 * steep:.2f} % | {'yes' if ok else 'no'} |")
+            rows.append(
+                f"| {iterations} | {spec} | {m.mae:.4f} | {m.grad_similarity:.4f} | {m.grad_norm_error:.4f} "
+                f"| {100 * steep:.2f} % | {'yes' if ok else 'no'} |"
+            )
     field.blend, field.escape = best[0], best[1]
-    lines = [f"## First-order blend and escape estimate, chosen on `{folder}` ({len(x)} samples)", "",
-             f"Highest gradient similarity whose gradient norm error is within {EIKONAL_SLACK}x the field's with both off "
-             f"(docs/query.md, 'First-order blend', 'Escape estimate'). Chosen: blend {best[0].to_dict()}, escape {best[1].to_dict()}.", "",
-             "| escape iterations | blend (full, none, inside_full, inside_none) rad | MAE | similarity | gradient norm error "
-             "| share with gradient norm > 3 | admissible |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"## First-order blend and escape estimate, chosen on `{folder}` ({len(x)} samples)",
+        "",
+        f"Highest gradient similarity whose gradient norm error is within {EIKONAL_SLACK}x the field's with both off "
+        "(docs/query.md, 'First-order blend', 'Escape estimate'). "
+        f"Chosen: blend {best[0].to_dict()}, escape {best[1].to_dict()}.",
+        "",
+        "| escape iterations | blend (full, none, inside_full, inside_none) rad | MAE | similarity "
+        "| gradient norm error "
+        "| share with gradient norm > 3 | admissible |",
+        "|---|---|---|---|---|---|---|",
+    ]
     return best[0], lines + rows + [""]
 
 
@@ -125,14 +144,21 @@ def scene_safety(field: DistanceField, configs: int = 400, spacing: float = 0.02
     if field.robot.workspace_dim != 3:
         return []
     checker = ExactChecker(field.robot)
-    lines = ["## Against the exact mesh checker on the shared scenes", "",
-             f"{configs} random configurations inside the joint limits per scene, cloud spacing {spacing} m; 'colliding' = the "
-             "convex-hull meshes touch the scene (self-collision excluded on both sides: the field's answer for the scene "
-             "points alone is compared, configurations the field calls self-colliding are left out). 'spheres' = the sphere "
-             "model the field is trained on (a cloud point inside a sphere); the field's own misses beyond the spheres' are "
-             "its network's (docs/query.md, 'Certified signs').", "",
-             "| scene | points | mesh colliding | spheres colliding | field colliding | missed by the field (free, mesh colliding) "
-             "| missed by the spheres | false alarms (field) |", "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "## Against the exact mesh checker on the shared scenes",
+        "",
+        f"{configs} random configurations inside the joint limits per scene, cloud spacing {spacing} m; "
+        "'colliding' = the "
+        "convex-hull meshes touch the scene (self-collision excluded on both sides: the field's answer for the scene "
+        "points alone is compared, configurations the field calls self-colliding are left out). 'spheres' = the sphere "
+        "model the field is trained on (a cloud point inside a sphere); the field's own misses beyond the spheres' are "
+        "its network's (docs/query.md, 'Certified signs').",
+        "",
+        "| scene | points | mesh colliding | spheres colliding | field colliding "
+        "| missed by the field (free, mesh colliding) "
+        "| missed by the spheres | false alarms (field) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for k, name in enumerate(scene_names()):
         scene = Scene.benchmark(name)
         cloud = torch.as_tensor(scene.point_cloud(spacing))
@@ -142,8 +168,11 @@ def scene_safety(field: DistanceField, configs: int = 400, spacing: float = 0.02
         pred = field.query(q, cloud, grad=False).distance < 0
         mesh = torch.as_tensor(checker.scene_collision(q, scene))
         sph = _spheres_hit(field.robot, q, cloud)
-        lines.append(f"| {scene.name} | {len(cloud)} | {int(mesh.sum())} | {int(sph.sum())} | {int(pred.sum())} | {int((~pred & mesh).sum())} "
-                     f"| {int((~sph & mesh).sum())} | {int((pred & ~mesh).sum())} |")
+        lines.append(
+            f"| {scene.name} | {len(cloud)} | {int(mesh.sum())} | {int(sph.sum())} | {int(pred.sum())} "
+            f"| {int((~pred & mesh).sum())} "
+            f"| {int((~sph & mesh).sum())} | {int((pred & ~mesh).sum())} |"
+        )
     return lines + [""]
 
 
@@ -158,17 +187,38 @@ def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str,
         print("\n".join(blend_lines))
     metrics = dict(meta.get("metrics", {}))
     metrics["test"] = {}
-    report = [f"# Shipped field `{name}`", "", f"Command: `{command}`", "", f"Training: `{meta.get('command', '')}`", "",
-              f"Architecture: {model.cfg.to_dict() | {'q_lower': '...', 'q_upper': '...', 'p_lower': '...', 'p_upper': '...'}}", "",
-              f"Why this configuration: {reason}", "", f"Training run: {meta.get('training_run')}", ""] + blend_lines
+    report = [
+        f"# Shipped field `{name}`",
+        "",
+        f"Command: `{command}`",
+        "",
+        f"Training: `{meta.get('command', '')}`",
+        "",
+        "Architecture: "
+        f"{model.cfg.to_dict() | {'q_lower': '...', 'q_upper': '...', 'p_lower': '...', 'p_upper': '...'}}",
+        "",
+        f"Why this configuration: {reason}",
+        "",
+        f"Training run: {meta.get('training_run')}",
+        "",
+    ] + blend_lines
     for folder in tests:
         x, d, g = held_out_samples(robot, folder)
         net_m = evaluate(model, x, d, g)
         fld_m = field_metrics(field, x, d, g)
         inside = torch.as_tensor(robot.within_limits(x[:, : robot.dof]))  # where a robot operates (docs/net.md)
         lim_m = evaluate(model, x[inside], d[inside], g[inside])
-        metrics["test"][Path(folder).name] = {"network": net_m.to_dict(), "field": fld_m.to_dict(), "network_within_limits": lim_m.to_dict()}
-        lines = [f"## held-out set `{folder}`", "", "| metric | network | field (query engine) | network, q within the joint limits |", "|---|---|---|---|"]
+        metrics["test"][Path(folder).name] = {
+            "network": net_m.to_dict(),
+            "field": fld_m.to_dict(),
+            "network_within_limits": lim_m.to_dict(),
+        }
+        lines = [
+            f"## held-out set `{folder}`",
+            "",
+            "| metric | network | field (query engine) | network, q within the joint limits |",
+            "|---|---|---|---|",
+        ]
         for a, b, c in zip(net_m.table().splitlines(), fld_m.table().splitlines(), lim_m.table().splitlines()):
             lines.append(f"| {a[:29].strip()} | {a[29:].strip()} | {b[29:].strip()} | {c[29:].strip()} |")
         print("\n".join(lines))
@@ -176,7 +226,9 @@ def ship(model_dir: str, name: str, tests: list[str], reason: str, command: str,
     safety = scene_safety(field)
     print("\n".join(safety))
     report += safety
-    keep = {k: v for k, v in meta.items() if k not in ("format", "net", "weights", "weights_sha256", "metrics", "shipped")}
+    keep = {
+        k: v for k, v in meta.items() if k not in ("format", "net", "weights", "weights_sha256", "metrics", "shipped")
+    }
     keep["metrics"] = metrics
     keep["first_order"] = field.blend.to_dict()
     keep["escape"] = field.escape.to_dict()
@@ -200,9 +252,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--name", required=True)
     p.add_argument("--test", nargs="+", default=[])
     p.add_argument("--reason", default="")
-    p.add_argument("--val", help="validation folder on which the first-order blend and the escape estimate are chosen (else the model's own, or off)")
+    p.add_argument(
+        "--val",
+        help=(
+            "validation folder on which the first-order blend and the escape estimate are chosen "
+            "(else the model's own, or off)"
+        ),
+    )
     args = p.parse_args(argv)
-    command = "python -m cssdf.build.ship " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
+    command = "python -m cssdf.build.ship " + " ".join(
+        shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:])
+    )
     print(f"shipped to {ship(args.model, args.name, args.test, args.reason, command, args.val)}")
     return 0
 

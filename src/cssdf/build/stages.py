@@ -29,8 +29,17 @@ from ..robots.bundle import SPHERES, write_bundle
 from ..robots.registry import REGISTRY, load_robot, registered_urdf
 from ..robots.sphere_file import write_spheres
 from ..robots.urdf import load_urdf_model, robot_from_urdf
-from .config import (DATA_SHARE, HELD_OUT_MAX, HELD_OUT_SHARE, LIMITS_SHARE, MIN_HELD_OUT, MIN_TRAIN, PHASES, SHIP_SHARE,
-                     BuildConfig)
+from .config import (
+    DATA_SHARE,
+    HELD_OUT_MAX,
+    HELD_OUT_SHARE,
+    LIMITS_SHARE,
+    MIN_HELD_OUT,
+    MIN_TRAIN,
+    PHASES,
+    SHIP_SHARE,
+    BuildConfig,
+)
 
 PILOT_SAMPLES = 1000
 SPHERE_CHECK_CONFIGS = 5000
@@ -57,7 +66,9 @@ def robot_source(cfg: BuildConfig) -> RobotSource:
     if cfg.robot in REGISTRY and srdf is None:
         srdf = load_robot(cfg.robot).description.srdf
     if not urdf.endswith(".urdf"):
-        raise UnknownRobotError(f"cannot build '{cfg.robot}': give a .urdf path or a registered name with a URDF (panda)")
+        raise UnknownRobotError(
+            f"cannot build '{cfg.robot}': give a .urdf path or a registered name with a URDF (panda)"
+        )
     return RobotSource(urdf=urdf, srdf=srdf, locked={**locked, **cfg.lock})
 
 
@@ -68,14 +79,20 @@ def check_joints(urdf: str, locked: dict[str, float]) -> list[str]:
     um = load_urdf_model(urdf, locked=locked)
     prismatic = [j.name for j in um.chain.joints if j.kind == "prismatic"]
     if prismatic:
-        raise RobotModelError(f"joint(s) {', '.join(prismatic)} are prismatic: cssdf's field measures joint-space distance in "
-                              "radians, and a metre is not a radian; lock them (--lock NAME=VALUE) to build a field")
+        raise RobotModelError(
+            f"joint(s) {', '.join(prismatic)} are prismatic: cssdf's field measures joint-space distance in "
+            "radians, and a metre is not a radian; lock them (--lock NAME=VALUE) to build a field"
+        )
     notes = []
     for jid in range(1, um.model.njoints):
         if um.model.joints[jid].nq == 2:
-            notes.append(f"joint '{um.model.names[jid]}' is continuous: modelled as revolute in [-pi, pi] (a seam at +-pi)")
+            notes.append(
+                f"joint '{um.model.names[jid]}' is continuous: modelled as revolute in [-pi, pi] (a seam at +-pi)"
+            )
     if len(um.geom.geometryObjects) == 0:
-        raise RobotModelError(f"URDF {urdf} has no collision geometry: the sphere model and the exact checker need <collision> elements")
+        raise RobotModelError(
+            f"URDF {urdf} has no collision geometry: the sphere model and the exact checker need <collision> elements"
+        )
     return notes
 
 
@@ -93,8 +110,10 @@ def spheres_stage(cfg: BuildConfig, source: RobotSource, notes: list[str], out: 
             rec["commands"] = [f"cp {_q(cfg.spheres)} {_q(dest)}"]
         else:
             rec["outputs"]["fit"] = _fit(urdf, locked, cfg, dest, progress)
-            rec["commands"] = [f"cssdf spherize {_q(urdf)} --out {_q(dest)} --budget {cfg.sphere_budget} "
-                               + " ".join(f"--lock {k}={v}" for k, v in locked.items())]
+            rec["commands"] = [
+                f"cssdf spherize {_q(urdf)} --out {_q(dest)} --budget {cfg.sphere_budget} "
+                + " ".join(f"--lock {k}={v}" for k, v in locked.items())
+            ]
     robot = robot_from_urdf(urdf, srdf=srdf, spheres=dest, name=cfg.robot_name, locked=locked or None)
     write_bundle(out, robot)
     if "check" not in rec["outputs"]:
@@ -106,12 +125,33 @@ def spheres_stage(cfg: BuildConfig, source: RobotSource, notes: list[str], out: 
 
 def _fit(urdf: str, locked: dict, cfg: BuildConfig, dest: Path, progress: bool) -> dict:
     t0 = time.perf_counter()
-    res = fit_link_spheres(load_urdf_model(urdf, locked=locked), SphereFitConfig(budget=cfg.sphere_budget, seed=cfg.seed), progress=progress)
-    write_spheres(dest, res.spheres, robot=cfg.robot_name, comment=f"Fitted by cssdf build (budget {cfg.sphere_budget}); "
-                  f"max protrusion {res.max_protrusion_mm:.3f} mm of fresh surface samples (hulls of the collision geometry).")
-    return {"spheres": res.count, "max_protrusion_mm": res.max_protrusion_mm, "seconds": time.perf_counter() - t0,
-            "links": [{"link": r.link, "spheres": r.count, "protrusion_mm": r.max_protrusion_mm, "coverage": r.coverage,
-                       "volume_excess": r.volume_excess} for r in res.reports]}
+    res = fit_link_spheres(
+        load_urdf_model(urdf, locked=locked),
+        SphereFitConfig(budget=cfg.sphere_budget, seed=cfg.seed),
+        progress=progress,
+    )
+    write_spheres(
+        dest,
+        res.spheres,
+        robot=cfg.robot_name,
+        comment=f"Fitted by cssdf build (budget {cfg.sphere_budget}); "
+        f"max protrusion {res.max_protrusion_mm:.3f} mm of fresh surface samples (hulls of the collision geometry).",
+    )
+    return {
+        "spheres": res.count,
+        "max_protrusion_mm": res.max_protrusion_mm,
+        "seconds": time.perf_counter() - t0,
+        "links": [
+            {
+                "link": r.link,
+                "spheres": r.count,
+                "protrusion_mm": r.max_protrusion_mm,
+                "coverage": r.coverage,
+                "volume_excess": r.volume_excess,
+            }
+            for r in res.reports
+        ],
+    }
 
 
 def sphere_check(robot, configs: int = SPHERE_CHECK_CONFIGS) -> dict:
@@ -120,8 +160,13 @@ def sphere_check(robot, configs: int = SPHERE_CHECK_CONFIGS) -> dict:
     q = robot.sample_configurations(configs, torch.Generator().manual_seed(0))
     mesh = np.asarray(ExactChecker(robot).self_collision(q), bool)
     sph = np.asarray(robot.self_collision(q), bool)
-    return {"configurations": configs, "mesh_colliding": int(mesh.sum()), "sphere_colliding": int(sph.sum()),
-            "missed": int((mesh & ~sph).sum()), "false_alarm_rate": float((sph & ~mesh).sum() / max(1, (~mesh).sum()))}
+    return {
+        "configurations": configs,
+        "mesh_colliding": int(mesh.sum()),
+        "sphere_colliding": int(sph.sum()),
+        "missed": int((mesh & ~sph).sum()),
+        "false_alarm_rate": float((sph & ~mesh).sum() / max(1, (~mesh).sum())),
+    }
 
 
 # ------------------------------------------------------------------ data
@@ -138,14 +183,21 @@ def plan_held_out(cfg: BuildConfig, robot, rate: float) -> dict:
     held = int(min(HELD_OUT_MAX, max(MIN_HELD_OUT, HELD_OUT_SHARE * n)))
     extended = _boxes_differ(robot)
     seed = 1000 * cfg.seed
-    folders = {"val": dict(samples=held, box="limits", strategy="complete", seed=seed + 3),
-               "test_limits": dict(samples=held, box="limits", strategy="complete", seed=seed + 4),
-               "test_limits_balanced": dict(samples=held, box="limits", strategy="balanced", seed=seed + 5)}
+    folders = {
+        "val": dict(samples=held, box="limits", strategy="complete", seed=seed + 3),
+        "test_limits": dict(samples=held, box="limits", strategy="complete", seed=seed + 4),
+        "test_limits_balanced": dict(samples=held, box="limits", strategy="balanced", seed=seed + 5),
+    }
     if extended:
         folders["test_extended_balanced"] = dict(samples=held, box="extended", strategy="balanced", seed=seed + 6)
     for doc in folders.values():
         doc.update(group_size=1, shard_size=min(25_000, held))  # one configuration per point (docs/build.md)
-    return {"pilot_rate_samples_per_s": rate, "held_out_samples": held, "minimal": held == MIN_HELD_OUT, "folders": folders}
+    return {
+        "pilot_rate_samples_per_s": rate,
+        "held_out_samples": held,
+        "minimal": held == MIN_HELD_OUT,
+        "folders": folders,
+    }
 
 
 def size_training(cfg: BuildConfig, robot, plan: dict, rate: float, data_left_s: float) -> None:
@@ -159,10 +211,25 @@ def size_training(cfg: BuildConfig, robot, plan: dict, rate: float, data_left_s:
     shard = int(min(25_000, max(500, train // 8)))
     limits = int(train * (LIMITS_SHARE if extended else 1.0))
     seed = 1000 * cfg.seed
-    folders = {"train_limits": dict(samples=limits, box="limits", strategy="complete", seed=seed + 1, group_size=1, shard_size=min(shard, limits))}
+    folders = {
+        "train_limits": dict(
+            samples=limits,
+            box="limits",
+            strategy="complete",
+            seed=seed + 1,
+            group_size=1,
+            shard_size=min(shard, limits),
+        )
+    }
     if extended:
-        folders["train_extended"] = dict(samples=train - limits, box="extended", strategy="complete", seed=seed + 2, group_size=1,
-                                         shard_size=min(shard, train - limits))
+        folders["train_extended"] = dict(
+            samples=train - limits,
+            box="extended",
+            strategy="complete",
+            seed=seed + 2,
+            group_size=1,
+            shard_size=min(shard, train - limits),
+        )
     plan.update(rate_samples_per_s=rate, train_samples=train, folders={**plan["folders"], **folders})
 
 
@@ -172,13 +239,22 @@ def _make_folder(cfg: BuildConfig, robot, out: Path, name: str, spec: dict, rec:
     gcfg = GenerateConfig(**spec)
     doc = generate(robot, path, gcfg, progress=progress, ray=cfg.ray, workers=cfg.workers)
     rate = doc.get("last_run", {}).get("samples_per_s")
-    rec["commands"].append(f"cssdf generate --robot {_q(out)} --samples {gcfg.samples} --out {_q(path)} --box {gcfg.box} --strategy {gcfg.strategy} "
-                           f"--group-size 1 --seed {gcfg.seed} --shard-size {gcfg.shard_size}" + (f" --ray {cfg.ray}" if cfg.ray else ""))
+    rec["commands"].append(
+        f"cssdf generate --robot {_q(out)} --samples {gcfg.samples} --out {_q(path)} --box {gcfg.box} "
+        f"--strategy {gcfg.strategy} "
+        f"--group-size 1 --seed {gcfg.seed} --shard-size {gcfg.shard_size}" + (f" --ray {cfg.ray}" if cfg.ray else "")
+    )
     if not name.startswith("train"):  # held-out labels at the stored float32 inputs (docs/data.md)
         doc = relabel(path, progress=progress, robot=robot)
         rec["commands"].append(f"python -m cssdf.data.relabel {_q(path)}")
-    return {"samples": doc["counts"]["samples"] if "counts" in doc else sum(r["count"] for r in doc["shards"].values()),
-            "bsr": doc["bsr"], "class_ratio": doc["class_ratio"], "seconds": time.perf_counter() - t0, "samples_per_s": rate, **spec}
+    return {
+        "samples": doc["counts"]["samples"] if "counts" in doc else sum(r["count"] for r in doc["shards"].values()),
+        "bsr": doc["bsr"],
+        "class_ratio": doc["class_ratio"],
+        "seconds": time.perf_counter() - t0,
+        "samples_per_s": rate,
+        **spec,
+    }
 
 
 def data_stage(cfg: BuildConfig, robot, out: Path, rec: dict, progress: bool, save=lambda: None) -> dict[str, Path]:
@@ -188,16 +264,27 @@ def data_stage(cfg: BuildConfig, robot, out: Path, rec: dict, progress: bool, sa
     outputs, t_run = rec["outputs"], time.perf_counter()
     if "plan" not in outputs:
         t0 = time.perf_counter()
-        doc = generate(robot, out / "data" / "pilot", GenerateConfig(samples=PILOT_SAMPLES, box="limits", group_size=1, shard_size=PILOT_SAMPLES,
-                                                                   seed=1000 * cfg.seed), progress=False)
+        doc = generate(
+            robot,
+            out / "data" / "pilot",
+            GenerateConfig(
+                samples=PILOT_SAMPLES, box="limits", group_size=1, shard_size=PILOT_SAMPLES, seed=1000 * cfg.seed
+            ),
+            progress=False,
+        )
         rate = doc.get("last_run", {}).get("samples_per_s") or PILOT_SAMPLES / (time.perf_counter() - t0)
         outputs["plan"] = plan_held_out(cfg, robot, rate)
         save()
         if outputs["plan"]["minimal"]:  # said now, not after the build has run over its budget
             need = 2 * MIN_HELD_OUT * len(outputs["plan"]["folders"]) + MIN_TRAIN
-            warnings.warn(f"the budget ({cfg.budget_hours:g} h) is too small for the data this robot needs at the measured "
-                          f"{rate:.0f} samples/s: the folders are raised to their minimum sizes, about {need / rate / 60:.1f} min of "
-                          "labelling, and the build will run over its budget", BudgetWarning, stacklevel=2)
+            warnings.warn(
+                f"the budget ({cfg.budget_hours:g} h) is too small for the data this robot needs at the measured "
+                f"{rate:.0f} samples/s: the folders are raised to their minimum sizes, "
+                f"about {need / rate / 60:.1f} min of "
+                "labelling, and the build will run over its budget",
+                BudgetWarning,
+                stacklevel=2,
+            )
     plan, done = outputs["plan"], outputs.setdefault("folders", {})
     if "val" not in done:
         done["val"] = _make_folder(cfg, robot, out, "val", plan["folders"]["val"], rec, progress)
@@ -215,8 +302,16 @@ def data_stage(cfg: BuildConfig, robot, out: Path, rec: dict, progress: bool, sa
 
 
 # ------------------------------------------------------------------ train
-def train_stage(cfg: BuildConfig, robot, out: Path, folders: dict[str, Path], rec: dict, budget_left_s: float, progress: bool,
-                save=lambda: None) -> Path:
+def train_stage(
+    cfg: BuildConfig,
+    robot,
+    out: Path,
+    folders: dict[str, Path],
+    rec: dict,
+    budget_left_s: float,
+    progress: bool,
+    save=lambda: None,
+) -> Path:
     """Warm-restarted phases (``PHASES``) inside the training time left; returns the folder of the
     phase whose best validation MAE is lowest."""
     plan = rec["outputs"].setdefault("phases", {})
@@ -234,19 +329,48 @@ def train_stage(cfg: BuildConfig, robot, out: Path, folders: dict[str, Path], re
         budget = share * total + carried
         info = plan.setdefault(str(k + 1), {"lr": lr, "budget_s": budget})
         if info.get("status") != "done":
-            tcfg = TrainConfig(epochs=100_000, batch_size=cfg.batch_size, lr=lr, seed=cfg.seed, init_from=None if prev is None else str(prev / "model.json"),
-                               max_minutes=max(0.0, budget - used) / 60, device=cfg.device)
+            tcfg = TrainConfig(
+                epochs=100_000,
+                batch_size=cfg.batch_size,
+                lr=lr,
+                seed=cfg.seed,
+                init_from=None if prev is None else str(prev / "model.json"),
+                max_minutes=max(0.0, budget - used) / 60,
+                device=cfg.device,
+            )
             if progress:  # the phase is time-bound: its end is the stage's ETA
                 end = time.strftime("%H:%M", time.localtime(time.time() + max(0.0, budget - used)))
-                print(f"train phase {k + 1}/{len(PHASES)}: lr {lr:g}, {max(0.0, budget - used) / 60:.1f} min, ends by {end}", flush=True)
-            res = train(robot, data, path, tcfg, net, progress=progress, val_data=str(folders["val"]),
-                        command=f"cssdf build phase {k + 1}")
-            info.update(status="done", stopped=res.stopped, epochs=res.epochs,
-                        val_mae=res.val.mae, seconds=res.wall_s, samples_per_s=res.samples_per_s)
-            rec["commands"].append(f"cssdf train --robot {_q(out)} --data {' '.join(map(_q, data))} --val-data {_q(folders['val'])} --out {_q(path)} "
-                                   f"--epochs 100000 --batch-size {cfg.batch_size} --lr {lr} --width {cfg.width} --depth {cfg.depth} --dropout 0 "
-                                   f"--no-batch-norm --activation silu --seed {cfg.seed} --max-minutes {max(0.0, budget - used) / 60:.2f}"
-                                   + ("" if prev is None else f" --init-from {_q(prev / 'model.json')}"))
+                print(
+                    f"train phase {k + 1}/{len(PHASES)}: lr {lr:g}, {max(0.0, budget - used) / 60:.1f} min, "
+                    f"ends by {end}",
+                    flush=True,
+                )
+            res = train(
+                robot,
+                data,
+                path,
+                tcfg,
+                net,
+                progress=progress,
+                val_data=str(folders["val"]),
+                command=f"cssdf build phase {k + 1}",
+            )
+            info.update(
+                status="done",
+                stopped=res.stopped,
+                epochs=res.epochs,
+                val_mae=res.val.mae,
+                seconds=res.wall_s,
+                samples_per_s=res.samples_per_s,
+            )
+            rec["commands"].append(
+                f"cssdf train --robot {_q(out)} --data {' '.join(map(_q, data))} --val-data {_q(folders['val'])} "
+                f"--out {_q(path)} "
+                f"--epochs 100000 --batch-size {cfg.batch_size} --lr {lr} --width {cfg.width} --depth {cfg.depth} "
+                "--dropout 0 "
+                f"--no-batch-norm --activation silu --seed {cfg.seed} --max-minutes {max(0.0, budget - used) / 60:.2f}"
+                + ("" if prev is None else f" --init-from {_q(prev / 'model.json')}")
+            )
             save()
         carried = max(0.0, budget - info.get("seconds", budget))
         prev = path
@@ -271,4 +395,15 @@ def curve(out: Path) -> list[dict]:
     return history
 
 
-__all__ = ["spheres_stage", "data_stage", "train_stage", "plan_held_out", "size_training", "check_joints", "robot_source", "RobotSource", "sphere_check", "curve"]
+__all__ = [
+    "spheres_stage",
+    "data_stage",
+    "train_stage",
+    "plan_held_out",
+    "size_training",
+    "check_joints",
+    "robot_source",
+    "RobotSource",
+    "sphere_check",
+    "curve",
+]

@@ -63,7 +63,9 @@ def term_rows(field, xbar: np.ndarray, clouds: list, tau: float, tau_other: np.n
     lead[t_lead[k], k] = True
     phi[t_lead[k], k] = np.asarray(r.distance, np.float64)[k]
     grad[t_lead[k], k] = np.asarray(r.gradient, np.float64)[k]
-    index[t_lead[k], k] = np.where(idx[k] == SELF, SELF, idx[k] - start[np.maximum(t_lead[k] - 1, 0)])  # into its own cloud
+    index[t_lead[k], k] = np.where(
+        idx[k] == SELF, SELF, idx[k] - start[np.maximum(t_lead[k] - 1, 0)]
+    )  # into its own cloud
     far[t_lead[k], k] = False
     least = np.asarray(r.distance, np.float64)  # every term is at least eq. 4's minimum (tau where FAR)
     for t, cloud in enumerate([None, *clouds]):
@@ -92,8 +94,16 @@ class MinimaRows:
     term: np.ndarray
 
 
-def nearby_minima(field, xbar: np.ndarray, clouds: list, terms: TermRows, tau_other: np.ndarray, separation: float,
-                  count: int, states: int | None = None) -> MinimaRows:
+def nearby_minima(
+    field,
+    xbar: np.ndarray,
+    clouds: list,
+    terms: TermRows,
+    tau_other: np.ndarray,
+    separation: float,
+    count: int,
+    states: int | None = None,
+) -> MinimaRows:
     """Per cloud and state ``x_k`` where the cloud's term is within ``tau_other``: the minima of the
     cloud's points away from the one deciding it -- ``count`` more, each the deciding point of the cloud
     without every point within ``separation`` (m) of those already taken.

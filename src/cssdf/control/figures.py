@@ -24,7 +24,11 @@ def key_steps(ep, dt: float) -> list[tuple[int, str]]:
     first = int(on[0]) if on.size else 0
     last = int(on[-1]) if on.size else len(c) // 2
     goal = int(round(ep.reached_at / dt)) - 1 if ep.reached_at is not None else len(c) - 1
-    return [(first, "obstacle enters the affected region"), (last, "obstacle leaves it"), (goal, "goal reached" if ep.reached_at else "end of run")]
+    return [
+        (first, "obstacle enters the affected region"),
+        (last, "obstacle leaves it"),
+        (goal, "goal reached" if ep.reached_at else "end of run"),
+    ]
 
 
 def _draw(ax, robot, q, obstacle, t, trail, dim, static_points=None):

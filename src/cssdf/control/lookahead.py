@@ -44,10 +44,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-WINDOW = 20  # frames the centroid fit spans (0.2 s at 100 Hz): a depth camera's dropout moves a centroid by ~1 cm a frame
+WINDOW = (
+    20  # frames the centroid fit spans (0.2 s at 100 Hz): a depth camera's dropout moves a centroid by ~1 cm a frame
+)
 MIN_FRAMES = 3  # frames before a cloud's velocity is trusted (until then it is taken as static)
-HELD_DEPTH = 1e-4  # m: a point this deep in a sphere is held whatever float32 rounding does (the field's own shell is 1e-5)
-STILL_SPEED = 1e-3  # m/s: a cloud slower is predicted where it is (a static map's fit is ~1e-31, rounding, not 0; 2 mm over 2 s is below a camera's noise)
+HELD_DEPTH = (
+    1e-4  # m: a point this deep in a sphere is held whatever float32 rounding does (the field's own shell is 1e-5)
+)
+# m/s: a cloud slower is predicted where it is (a static map's fit is ~1e-31, rounding, not 0;
+# 2 mm over 2 s is below a camera's noise)
+STILL_SPEED = 1e-3
 
 
 class CloudMotion:
@@ -102,8 +108,21 @@ class LookaheadChoice:
 class Lookahead:
     """The look-ahead for one controller (module doc). ``lower, upper, u_max (n,)``; times in s."""
 
-    def __init__(self, field, dt: float, horizon: int, lower: np.ndarray, upper: np.ndarray, u_max: np.ndarray, gamma: float,
-                 horizon_s: float, candidates: int = 64, every: int = 10, sample_s: float = 0.1, seed: int = 0) -> None:
+    def __init__(
+        self,
+        field,
+        dt: float,
+        horizon: int,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        u_max: np.ndarray,
+        gamma: float,
+        horizon_s: float,
+        candidates: int = 64,
+        every: int = 10,
+        sample_s: float = 0.1,
+        seed: int = 0,
+    ) -> None:
         self.field, self.dt, self.H, self.gamma = field, dt, horizon, gamma
         self.lower, self.upper, self.u_max = lower, upper, u_max
         self.every, self.candidates, self.seed, self.horizon_s = every, candidates, seed, horizon_s
@@ -120,7 +139,9 @@ class Lookahead:
         self.motion.reset()
         self._rng = np.random.default_rng(self.seed)
         self._step = 0
-        self._held: tuple | None = None  # the chosen detour: velocity (n,) and the seconds of it left (None: the reference kept)
+        self._held: tuple | None = (
+            None  # the chosen detour: velocity (n,) and the seconds of it left (None: the reference kept)
+        )
         self.last: LookaheadChoice | None = None
         self.changed = 0  # choices that replaced the reference, since reset
 
@@ -140,7 +161,9 @@ class Lookahead:
             self._held = (self._held[0], self._held[1] - self.dt)
         if self._held is None or self._held[1] <= 0:
             return ref
-        return self._paths(q, ref[-1], self._held[0][None], np.array([self._held[1]]), self.dt * np.arange(1, self.H + 1))[0]
+        return self._paths(
+            q, ref[-1], self._held[0][None], np.array([self._held[1]]), self.dt * np.arange(1, self.H + 1)
+        )[0]
 
     def _paths(self, q: np.ndarray, goal: np.ndarray, u: np.ndarray, detour: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Per candidate ``u (C, n)`` held for ``detour (C,)`` s (within the joint limits), then the
@@ -182,7 +205,9 @@ class Lookahead:
         rest = self._survival(X[2:], clouds)
         clear, worst = np.concatenate([clear, rest[0]]), np.concatenate([worst, rest[1]])
         safe = clear == len(self.times)
-        arrival = detour + np.max(np.abs(goal - self._turns(q, u, detour)) / self.u_max, axis=1)  # s to the goal along each
+        arrival = detour + np.max(
+            np.abs(goal - self._turns(q, u, detour)) / self.u_max, axis=1
+        )  # s to the goal along each
         # none safe: the one that meets the obstacle last (the QP's barrier has the longest to act, and the
         # next choice, 0.1 s on, looks again), the larger smallest phi among those
         if safe.any():
@@ -204,8 +229,12 @@ class Lookahead:
 
     def _phi(self, states: np.ndarray, points: np.ndarray) -> np.ndarray:
         """``states (B, n)`` against ``points (N, dim)`` (self term on), truncated at ``tau`` -> ``(B,)``."""
-        return np.asarray(self.field.query(states.astype(np.float32), points if len(points) else None, grad=False,
-                                           max_distance=self.tau).distance, np.float64)
+        return np.asarray(
+            self.field.query(
+                states.astype(np.float32), points if len(points) else None, grad=False, max_distance=self.tau
+            ).distance,
+            np.float64,
+        )
 
     def _survival(self, X: np.ndarray, clouds: "PredictedClouds") -> tuple[np.ndarray, np.ndarray]:
         """``X (C, T, n)`` at ``self.times`` -> per candidate ``clear (C,)``, how many leading samples keep
@@ -241,8 +270,9 @@ class Lookahead:
             alive = alive[~hit]
         return clear, worst
 
-    def _worst_at_contact(self, X: np.ndarray, clear: np.ndarray, worst: np.ndarray, which: np.ndarray,
-                          clouds: "PredictedClouds") -> np.ndarray:
+    def _worst_at_contact(
+        self, X: np.ndarray, clear: np.ndarray, worst: np.ndarray, which: np.ndarray, clouds: "PredictedClouds"
+    ) -> np.ndarray:
         """``worst`` with its NaN entries among ``which`` (indices) asked: the candidate's ``phi`` at its
         contact sample ``clear[c]`` (every sample before it was ``>= gamma``, so that is its smallest)."""
         worst = worst.copy()

@@ -55,16 +55,19 @@ PROXIMAL = 0.0  # (rad/s)^-2: weight keeping the plan near the last one (module 
 @dataclass
 class MPCInfo:
     """What the last ``step`` did: ``status`` (OSQP's, or "fallback"), ``solve_s`` (QP), ``query_s``
-    (field), ``active`` (the k of safety rows at their bound, any term), ``phi`` (field at the measured state: the smallest
-    term), ``index`` and ``cloud`` (its deciding point), ``rho`` (that term's closing speed, rad/s), ``fallbacks``
-    (since ``reset``), ``interior_point`` (QPs the stall solver answered since ``reset``), ``steps``."""
+    (field), ``active`` (the k of safety rows at their bound, any term), ``phi`` (field at the measured
+    state: the smallest term), ``index`` and ``cloud`` (its deciding point), ``rho`` (that term's
+    closing speed, rad/s), ``fallbacks`` (since ``reset``), ``interior_point`` (QPs the stall solver
+    answered since ``reset``), ``steps``."""
 
     status: str = ""
     solve_s: float = 0.0
     query_s: float = 0.0
     active: list = field(default_factory=list)
     phi: float = math.nan
-    index: int = -1  # the point deciding phi at the measured state, in its cloud (-1: the self term, -2: beyond the truncation)
+    index: int = (
+        -1
+    )  # the point deciding phi at the measured state, in its cloud (-1: the self term, -2: beyond the truncation)
     cloud: int = -1  # the cloud of that point (its place in step's list; -1: the self term decides)
     rho: float = 0.0
     fallbacks: int = 0
@@ -86,7 +89,9 @@ def _check_matrix(M, n: int, name: str) -> np.ndarray:
     try:
         a = np.asarray(M.detach().cpu().numpy() if hasattr(M, "detach") else M, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be a ({n}, {n}) matrix or ({n},) diagonal of real numbers, got {type(M).__name__}") from exc
+        raise InvalidInputError(
+            f"{name} must be a ({n}, {n}) matrix or ({n},) diagonal of real numbers, got {type(M).__name__}"
+        ) from exc
     if a.ndim == 1:
         a = np.diag(a)
     if a.shape != (n, n):
@@ -97,7 +102,9 @@ def _check_matrix(M, n: int, name: str) -> np.ndarray:
         raise InvalidInputError(f"{name} must be symmetric")
     low = float(np.linalg.eigvalsh(a).min())
     if low < -1e-9 * max(1.0, float(np.abs(a).max())):
-        raise InvalidInputError(f"{name} must be positive semi-definite (a cost weight), its smallest eigenvalue is {low:.3g}")
+        raise InvalidInputError(
+            f"{name} must be positive semi-definite (a cost weight), its smallest eigenvalue is {low:.3g}"
+        )
     return a
 
 
@@ -110,7 +117,9 @@ def _check_u_max(u_max, default: np.ndarray, n: int) -> np.ndarray:
     try:
         a = np.asarray(u_max.detach().cpu().numpy() if hasattr(u_max, "detach") else u_max, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"u_max must be a number or ({n},) array of joint speeds > 0 (rad/s), got {u_max!r}") from exc
+        raise InvalidInputError(
+            f"u_max must be a number or ({n},) array of joint speeds > 0 (rad/s), got {u_max!r}"
+        ) from exc
     if a.shape not in ((), (n,)):
         raise ShapeError(f"u_max must be one number or shape ({n},) (the robot's {n} joints), got shape {a.shape}")
     if not np.all(np.isfinite(a)) or np.any(a <= 0):
@@ -145,11 +154,27 @@ class SafeMPC:
     docs/control.md.
     """
 
-    def __init__(self, field, horizon: int = 10, dt: float = 0.01, gamma: float = GAMMA, Q=None, R=None, u_max=None,
-                 max_distance: float | None = None, voxel: float | None = None, minima: int = MINIMA,
-                 separation: float | None = None, minima_ahead: float | None = MINIMA_AHEAD, proximal: float = PROXIMAL,
-                 anticipation: float = ANTICIPATION, slack_price: float | None = None, max_iter: int = MAX_ITER,
-                 stall_solver: str | None = None, lookahead: float | None = LOOKAHEAD) -> None:
+    def __init__(
+        self,
+        field,
+        horizon: int = 10,
+        dt: float = 0.01,
+        gamma: float = GAMMA,
+        Q=None,
+        R=None,
+        u_max=None,
+        max_distance: float | None = None,
+        voxel: float | None = None,
+        minima: int = MINIMA,
+        separation: float | None = None,
+        minima_ahead: float | None = MINIMA_AHEAD,
+        proximal: float = PROXIMAL,
+        anticipation: float = ANTICIPATION,
+        slack_price: float | None = None,
+        max_iter: int = MAX_ITER,
+        stall_solver: str | None = None,
+        lookahead: float | None = LOOKAHEAD,
+    ) -> None:
         if not isinstance(field, DistanceField):
             raise InvalidInputError(f"field must be a cssdf DistanceField, got {type(field).__name__}")
         check_count("horizon", horizon, 1)
@@ -170,8 +195,10 @@ class SafeMPC:
         else:
             check_number("max_distance", max_distance, True, "rad")
             if not max_distance > reach:
-                raise InvalidInputError(f"max_distance must exceed gamma + dt |u_max| = {reach:.4f} rad (a closer truncation lets a step "
-                                        f"at the speed limit cross the margin unseen), got {max_distance!r}")
+                raise InvalidInputError(
+                    f"max_distance must exceed gamma + dt |u_max| = {reach:.4f} rad (a closer truncation lets a step "
+                    f"at the speed limit cross the margin unseen), got {max_distance!r}"
+                )
             self.max_distance = float(max_distance)
         self.voxel = None if voxel is None else voxel_size(voxel)
         check_count("minima", minima, 0)
@@ -193,22 +220,32 @@ class SafeMPC:
         check_count("max_iter", max_iter, 1)
         self.max_iter = max_iter
         if stall_solver is not None and stall_solver not in STALL_SOLVERS:
-            raise InvalidInputError(f"stall_solver must be None or one of {', '.join(STALL_SOLVERS)}, got {stall_solver!r}")
+            raise InvalidInputError(
+                f"stall_solver must be None or one of {', '.join(STALL_SOLVERS)}, got {stall_solver!r}"
+            )
         if stall_solver == "clarabel":
             try:
                 import clarabel  # noqa: F401
             except ImportError as exc:
-                raise MissingDependencyError("stall_solver='clarabel' needs the ipm extra: pip install 'cssdf[ipm]'") from exc
+                raise MissingDependencyError(
+                    "stall_solver='clarabel' needs the ipm extra: pip install 'cssdf[ipm]'"
+                ) from exc
         self.stall_solver = stall_solver
-        # the states x_0 .. x_{K-1} within minima_ahead of now (x_0 always): the further minima's rows and the closing speed
-        self._ahead_states = horizon if minima_ahead is None else max(1, min(horizon, math.ceil(minima_ahead / self.dt - 1e-9)))
+        # the states x_0 .. x_{K-1} within minima_ahead of now (x_0 always): the further minima's rows
+        # and the closing speed
+        self._ahead_states = (
+            horizon if minima_ahead is None else max(1, min(horizon, math.ceil(minima_ahead / self.dt - 1e-9)))
+        )
         self._ahead = np.arange(horizon) < self._ahead_states  # (H,): the states asked the closing speed
         self._lower, self._upper = lim.lower, lim.upper
         self._closing = ClosingSpeed(self.dt, RHO_SMOOTHING)
         if lookahead is not None:
             check_number("lookahead", lookahead, True, "s")
-        self.lookahead = None if lookahead is None else Lookahead(field, self.dt, horizon, self._lower, self._upper, self.u_max,
-                                                                   self.gamma, float(lookahead))
+        self.lookahead = (
+            None
+            if lookahead is None
+            else Lookahead(field, self.dt, horizon, self._lower, self._upper, self.u_max, self.gamma, float(lookahead))
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -223,18 +260,26 @@ class SafeMPC:
         self._qps: dict[tuple[int, int], SparseQP] = {}
         if self.lookahead is not None:
             self.lookahead.reset()
-        self._qp_for(2 + self.minima)  # the self term and one cloud (and its minima): the common case, set up now rather than in the first step
+        self._qp_for(
+            2 + self.minima
+        )  # the self term and one cloud (and its minima): the common case, set up now rather than in the first step
         self.last_info = MPCInfo()
 
     # ---------------------------------------------------------------- input
     def _reference(self, reference) -> np.ndarray:
         if isinstance(reference, (str, bytes)) or reference is None:
-            raise InvalidInputError(f"reference must be ({self.H}, {self.n}) joint values or one goal ({self.n},), got {reference!r}")
+            raise InvalidInputError(
+                f"reference must be ({self.H}, {self.n}) joint values or one goal ({self.n},), got {reference!r}"
+            )
         try:
-            r = np.asarray(reference.detach().cpu().numpy() if hasattr(reference, "detach") else reference, dtype=np.float64)
+            r = np.asarray(
+                reference.detach().cpu().numpy() if hasattr(reference, "detach") else reference, dtype=np.float64
+            )
         except (TypeError, ValueError) as exc:
-            raise InvalidInputError(f"reference must be ({self.H}, {self.n}) joint values or one goal ({self.n},), "
-                                    f"got {type(reference).__name__}") from exc
+            raise InvalidInputError(
+                f"reference must be ({self.H}, {self.n}) joint values or one goal ({self.n},), "
+                f"got {type(reference).__name__}"
+            ) from exc
         if r.shape == (self.n,):
             r = np.tile(r, (self.H, 1))
         if r.shape != (self.H, self.n):
@@ -254,20 +299,28 @@ class SafeMPC:
             return None
         dim = self.robot.workspace_dim
         if isinstance(points, (str, bytes, dict)):
-            raise InvalidInputError(f"points must be an (N, {dim}) cloud, a list of such clouds, or None, got {type(points).__name__}")
+            raise InvalidInputError(
+                f"points must be an (N, {dim}) cloud, a list of such clouds, or None, got {type(points).__name__}"
+            )
         try:
             p64 = np.asarray(points.detach().cpu().numpy() if hasattr(points, "detach") else points)
         except (TypeError, ValueError) as exc:
-            raise InvalidInputError(f"points must be an (N, {dim}) cloud of real numbers, got {type(points).__name__}") from exc
+            raise InvalidInputError(
+                f"points must be an (N, {dim}) cloud of real numbers, got {type(points).__name__}"
+            ) from exc
         if not (np.issubdtype(p64.dtype, np.floating) or np.issubdtype(p64.dtype, np.integer)):
             raise InvalidInputError(f"points must be an (N, {dim}) cloud of real numbers, got dtype {p64.dtype}")
         if p64.ndim != 2 or p64.shape[-1] != dim:
             as_points(p64, dim)  # raises the typed error
-        if p64.dtype == np.float64:  # one rule for finite values (NaN / inf rows are a camera's invalid returns: dropped)
+        if (
+            p64.dtype == np.float64
+        ):  # one rule for finite values (NaN / inf rows are a camera's invalid returns: dropped)
             check_float32_range(np.where(np.isfinite(p64), p64, 0.0), "points")
         p = p64.astype(np.float32, copy=False)
         if not np.isfinite(p).all():  # a depth camera's invalid returns: dropped, not an error
-            p = p[np.isfinite(p).all(axis=1)]  # (the row-wise test alone costs ~0.4 ms on 8 257 points: only when needed)
+            p = p[
+                np.isfinite(p).all(axis=1)
+            ]  # (the row-wise test alone costs ~0.4 ms on 8 257 points: only when needed)
         if self.voxel is not None and len(p):
             p = voxel_downsample(p, self.voxel)
         return np.ascontiguousarray(p) if len(p) else None
@@ -293,7 +346,9 @@ class SafeMPC:
         t0 = time.perf_counter()
         tau_other = self._tau_other(self._closing.current(1 + len(clouds)))
         terms = term_rows(self.field, xbar, clouds, self.max_distance, tau_other)
-        extra = nearby_minima(self.field, xbar, clouds, terms, tau_other, self.separation, self.minima, self._ahead_states)
+        extra = nearby_minima(
+            self.field, xbar, clouds, terms, tau_other, self.separation, self.minima, self._ahead_states
+        )
         query_s = time.perf_counter() - t0
         T = len(terms.phi)
         # rows: the terms, then each cloud's further minima with their cloud's closing speed
@@ -314,12 +369,16 @@ class SafeMPC:
         # further minimum never leads: its point is not the one deciding eq. 4 (the paper's row on it at any
         # distance held a planar2 arm back from passing in front of the square until the square cornered it)
         lead = np.concatenate([terms.lead, np.zeros_like(extra.far)])
-        c = np.where(lead | (margin > 0), 1.0, 1.0 / dt)  # the gain on phi(x_k) - gamma; phi(x_k) ~ phi_tk + g^T (x_k - xbar_k)
+        c = np.where(
+            lead | (margin > 0), 1.0, 1.0 / dt
+        )  # the gain on phi(x_k) - gamma; phi(x_k) ~ phi_tk + g^T (x_k - xbar_k)
         rhs = c * margin + rho_t + c * np.einsum("tkn,kn->tk", g, xbar)
         rhs[:, 0] -= c[:, 0] * (g[:, 0] @ q)  # x_0 = q = xbar_0: the x term is a constant
         rhs[far] = -np.inf  # beyond the truncation: inactive rows
         lead0 = np.flatnonzero(terms.lead[:, 0])
-        near = int(lead0[0]) if lead0.size else int(np.argmin(phi[:, 0]))  # the term deciding phi now: its k = 0 row is hard
+        near = (
+            int(lead0[0]) if lead0.size else int(np.argmin(phi[:, 0]))
+        )  # the term deciding phi now: its k = 0 row is hard
         hard = None if far[near, 0] else near
         t1 = time.perf_counter()
         res = self._qp_for(len(phi)).solve(q, ref, g, rhs, u_prev.ravel(), hard, c)
@@ -331,13 +390,20 @@ class SafeMPC:
             u = np.clip(sol[0], -self.u_max, self.u_max)
             self._u_prev = sol
             x = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(sol[:-1], 0)])  # x_0..x_{H-1}
-            lhs = np.einsum("tkn,kn->tk", g, sol) + c * np.einsum("tkn,kn->tk", g, np.concatenate([np.zeros((1, n)), x[1:]]))
+            lhs = np.einsum("tkn,kn->tk", g, sol) + c * np.einsum(
+                "tkn,kn->tk", g, np.concatenate([np.zeros((1, n)), x[1:]])
+            )
             info.active = [int(k) for k in np.flatnonzero((~far & (lhs - rhs < 1e-4)).any(0))]
         else:
             info.fallbacks += 1
             self._u_prev = None
-            # H > 1: the k = 0 rows alone, the H = 1 controller's QP (small and well posed); then the minimum-norm velocity
-            one = self._qp_for(len(phi), 1).solve(q, ref[:1], g[:, :1], rhs[:, :1], None, hard, c[:, :1]) if H > 1 else None
+            # H > 1: the k = 0 rows alone, the H = 1 controller's QP (small and well posed);
+            # then the minimum-norm velocity
+            one = (
+                self._qp_for(len(phi), 1).solve(q, ref[:1], g[:, :1], rhs[:, :1], None, hard, c[:, :1])
+                if H > 1
+                else None
+            )
             info.interior_point += isinstance(one, Answer)
             if one is not None and _solved(one):
                 u = np.clip(one.x[:n], -self.u_max, self.u_max)
@@ -348,7 +414,13 @@ class SafeMPC:
                 status = f"fallback ({status})"
         solve_s = time.perf_counter() - t1
         phi_now = float(phi[near, 0]) if lead0.size else self.max_distance  # every term beyond the truncation
-        info.status, info.solve_s, info.query_s, info.phi, info.rho = status, solve_s, query_s, phi_now, float(rho[near])
+        info.status, info.solve_s, info.query_s, info.phi, info.rho = (
+            status,
+            solve_s,
+            query_s,
+            phi_now,
+            float(rho[near]),
+        )
         info.index, info.cloud = int(terms.index[near, 0]), near - 1
         info.steps += 1
         info.lookahead_s = lookahead_s
@@ -370,8 +442,21 @@ class SafeMPC:
             # the proximal term keeps the horizon's plan near the last one; H = 1 has no plan beyond the step
             # taken, and the one-step QP that answers when the plan failed has none to stay near
             prox = self.proximal if H == self.H > 1 else 0.0
-            qp = self._qps[(H, terms)] = SparseQP(self.n, H, self.dt, self.Q, self.R, self.u_max, self._lower, self._upper, terms, prox,
-                                                 self.slack_price, self.max_iter, self.stall_solver)
+            qp = self._qps[(H, terms)] = SparseQP(
+                self.n,
+                H,
+                self.dt,
+                self.Q,
+                self.R,
+                self.u_max,
+                self._lower,
+                self._upper,
+                terms,
+                prox,
+                self.slack_price,
+                self.max_iter,
+                self.stall_solver,
+            )
         return qp
 
     def _fallback(self, phi: float, g: np.ndarray, rho: float) -> np.ndarray:

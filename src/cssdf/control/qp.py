@@ -8,15 +8,16 @@ its solve took ~70 ms on the Panda). Rows: the dynamics; ``u`` within ``+-u_max`
 joint limits; per barrier term ``t`` (the self term, each cloud: control/mpc.py) one safety row per
 k = 0..H-1, ``g_tk^T u_k + c_tk g_tk^T x_k + s_tk >= b_tk`` (a barrier between x_k and x_{k+1} divided
 by dt, ``phi_t(x_k)`` expanded about the prediction, ``c`` its gain: control/mpc.py; ``x_0`` is the
-constant q, so row k = 0 is ``g_t0^T u_0 >= b_t0``), whose sparsity is fixed and values change. Every such row has a slack ``s_tk
->= 0`` priced at ``SLACK_WEIGHT``; one more row, without slack, repeats the k = 0 row of the term named
-``hard`` at a call (the controller names the term nearest now), so a prediction, or a second term, that
-cannot be met does not make the step infeasible. (Holding a slack at 0 by its bounds instead left OSQP
-at its iteration limit where a soft row could not be met: the fixed slack is an equality its setup did
-not know.) ``slack_price`` (per rad/s; default None: the quadratic price alone) prices the slacks
-linearly instead, an exact penalty (a row that can be met is met exactly while its multiplier stays
-below the price), with a small curvature ``LINEAR_SLACK_CURVATURE``: measured, not the default
-(docs/control.md, "Options measured and left off"). ``proximal`` (default 0) adds ``(proximal / 2) |u - warm|^2`` to the cost: the controller's
+constant q, so row k = 0 is ``g_t0^T u_0 >= b_t0``), whose sparsity is fixed and values change.
+Every such row has a slack ``s_tk >= 0`` priced at ``SLACK_WEIGHT``; one more row, without slack,
+repeats the k = 0 row of the term named ``hard`` at a call (the controller names the term nearest
+now), so a prediction, or a second term, that cannot be met does not make the step infeasible.
+(Holding a slack at 0 by its bounds instead left OSQP at its iteration limit where a soft row could
+not be met: the fixed slack is an equality its setup did not know.) ``slack_price`` (per rad/s; default
+None: the quadratic price alone) prices the slacks linearly instead, an exact penalty (a row that
+can be met is met exactly while its multiplier stays below the price), with a small curvature
+``LINEAR_SLACK_CURVATURE``: measured, not the default (docs/control.md, "Options measured and left
+off"). ``proximal`` (default 0) adds ``(proximal / 2) |u - warm|^2`` to the cost: the controller's
 last plan, shifted, where its rows were linearised (control/mpc.py).
 
 ``stall_solver="clarabel"`` (default None: off): where both OSQP solves stop short, the same QP is handed
@@ -58,9 +59,22 @@ class Answer:
 
 
 class SparseQP:
-    def __init__(self, n: int, H: int, dt: float, Q: np.ndarray, R: np.ndarray, u_max: np.ndarray, lower: np.ndarray,
-                 upper: np.ndarray, terms: int = 1, proximal: float = 0.0, slack_price: float | None = None,
-                 max_iter: int = MAX_ITER, stall_solver: str | None = None) -> None:
+    def __init__(
+        self,
+        n: int,
+        H: int,
+        dt: float,
+        Q: np.ndarray,
+        R: np.ndarray,
+        u_max: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        terms: int = 1,
+        proximal: float = 0.0,
+        slack_price: float | None = None,
+        max_iter: int = MAX_ITER,
+        stall_solver: str | None = None,
+    ) -> None:
         self.n, self.H, self.dt, self.T, self.proximal, self.max_iter = n, H, dt, terms, float(proximal), int(max_iter)
         self.stall_solver = stall_solver
         self.slack_price = None if slack_price is None else float(slack_price)
@@ -71,8 +85,13 @@ class SparseQP:
         self.nz = 2 * N + M
         I = sp.identity
         # the proximal term (proximal / 2) |u - warm|^2 adds to the inputs' block (its linear part: solve)
-        self.P = sp.triu(sp.block_diag([sp.kron(I(H), R) + self.proximal * I(N), sp.kron(I(H), Q), self._slack_curvature() * I(M)], format="csc"),
-                         format="csc")
+        self.P = sp.triu(
+            sp.block_diag(
+                [sp.kron(I(H), R) + self.proximal * I(N), sp.kron(I(H), Q), self._slack_curvature() * I(M)],
+                format="csc",
+            ),
+            format="csc",
+        )
         self.Qb = sp.kron(I(H), Q, format="csr")
         # dynamics: x_{k+1} - x_k - dt u_k = 0 (k >= 1), x_1 - dt u_0 = q
         Dx = sp.identity(N) - sp.kron(sp.eye(H, k=-1), I(n))
@@ -105,7 +124,9 @@ class SparseQP:
         self.Ax = A.data.copy()
         inf = np.inf
         self.l = np.concatenate([np.zeros(N), np.tile(-u_max, H), np.tile(lower, H), np.full(M + 1, -inf), np.zeros(M)])
-        self.u = np.concatenate([np.zeros(N), np.tile(u_max, H), np.tile(upper, H), np.full(M + 1, inf), np.full(M, inf)])
+        self.u = np.concatenate(
+            [np.zeros(N), np.tile(u_max, H), np.tile(upper, H), np.full(M + 1, inf), np.full(M, inf)]
+        )
         self.A = A
         self.solver = self._setup(SCALING)
         self._rescue = None  # set up at the first solve that needs it
@@ -117,12 +138,32 @@ class SparseQP:
         import osqp
 
         solver = osqp.OSQP()
-        solver.setup(P=self.P, q=np.zeros(self.nz), A=self.A, l=self.l, u=self.u, warm_starting=True, verbose=False,
-                     polishing=False, eps_abs=1e-5, eps_rel=1e-5, max_iter=self.max_iter, scaling=scaling)
+        solver.setup(
+            P=self.P,
+            q=np.zeros(self.nz),
+            A=self.A,
+            l=self.l,
+            u=self.u,
+            warm_starting=True,
+            verbose=False,
+            polishing=False,
+            eps_abs=1e-5,
+            eps_rel=1e-5,
+            max_iter=self.max_iter,
+            scaling=scaling,
+        )
         return solver
 
-    def solve(self, q: np.ndarray, ref: np.ndarray, g: np.ndarray, rhs: np.ndarray, warm: np.ndarray | None,
-              hard: int | None = 0, x_scale: np.ndarray | None = None):
+    def solve(
+        self,
+        q: np.ndarray,
+        ref: np.ndarray,
+        g: np.ndarray,
+        rhs: np.ndarray,
+        warm: np.ndarray | None,
+        hard: int | None = 0,
+        x_scale: np.ndarray | None = None,
+    ):
         """``q (n,)`` the state now, ``ref (H, n)`` the reference of x_1..x_H, safety rows ``g (T, H, n)``
         (or ``(H, n)`` for one term) with lower bounds ``rhs (T, H)`` (in terms of ``g_tk^T u_k + c_tk
         g_tk^T x_k``, ``c = x_scale (T, H)``, default 1; -inf: inactive); ``hard``: the term whose k = 0 row

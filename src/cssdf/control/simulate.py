@@ -98,9 +98,22 @@ class Episode:
         return self.collided_steps > 0
 
 
-def run_episode(controller, checker, start: np.ndarray, goal: np.ndarray, obstacle: MovingObstacle, sensor: Sensor,
-                static: Scene, static_points: np.ndarray, duration: float, dt: float, rng: np.random.Generator,
-                goal_tol: float = 0.02, keep_trajectory: bool = False, separate: bool = False) -> Episode:
+def run_episode(
+    controller,
+    checker,
+    start: np.ndarray,
+    goal: np.ndarray,
+    obstacle: MovingObstacle,
+    sensor: Sensor,
+    static: Scene,
+    static_points: np.ndarray,
+    duration: float,
+    dt: float,
+    rng: np.random.Generator,
+    goal_tol: float = 0.02,
+    keep_trajectory: bool = False,
+    separate: bool = False,
+) -> Episode:
     """One run (module doc). ``separate``: the controller gets ``[static_points, seen]``, the cell's
     static map and what the sensor sees of the obstacle as two clouds (SafeMPC keeps a barrier per
     cloud), instead of their union."""
@@ -112,7 +125,11 @@ def run_episode(controller, checker, start: np.ndarray, goal: np.ndarray, obstac
         t = k * dt
         prim = obstacle.at(t)
         seen = sensor.points(prim, rng) if prim is not None else np.zeros((0, dim), np.float32)
-        pts = [static_points.reshape(-1, dim), seen] if separate else np.concatenate([static_points.reshape(-1, dim), seen])
+        pts = (
+            [static_points.reshape(-1, dim), seen]
+            if separate
+            else np.concatenate([static_points.reshape(-1, dim), seen])
+        )
         t0 = time.perf_counter()
         u = controller.step(q, goal, pts)
         ep.loop_s.append(time.perf_counter() - t0)
@@ -132,7 +149,9 @@ def run_episode(controller, checker, start: np.ndarray, goal: np.ndarray, obstac
     return ep
 
 
-def skip_episode(obstacle: MovingObstacle, sensor: Sensor, duration: float, dt: float, rng: np.random.Generator) -> None:
+def skip_episode(
+    obstacle: MovingObstacle, sensor: Sensor, duration: float, dt: float, rng: np.random.Generator
+) -> None:
     """Draw from ``rng`` what ``run_episode`` draws for this obstacle, and nothing else: the sensor's noise
     and dropout depend on the obstacle's seen surface alone (not on the robot), so a job's later runs get
     the noise they get in the whole job (experiments/mpc.py ``only``). The shadow fill draws nothing."""

@@ -30,11 +30,17 @@ def read_manifest(folder: str | os.PathLike) -> dict:
     if not isinstance(doc, dict):
         raise FileFormatError(f"dataset manifest {path} must be a JSON object, got {type(doc).__name__}")
     if not isinstance(doc.get("robot"), str):
-        raise FileFormatError(f"dataset manifest {path} lacks its robot's name ('robot'): not a folder cssdf generate wrote")
+        raise FileFormatError(
+            f"dataset manifest {path} lacks its robot's name ('robot'): not a folder cssdf generate wrote"
+        )
     shards = doc.get("shards")
-    if not isinstance(shards, dict) or not all(isinstance(r, dict) and {"count", "sha256"} <= set(r) for r in shards.values()):
-        raise FileFormatError(f"dataset manifest {path} lacks its shard list ('shards': name -> count, sha256): "
-                              "not a folder cssdf generate wrote")
+    if not isinstance(shards, dict) or not all(
+        isinstance(r, dict) and {"count", "sha256"} <= set(r) for r in shards.values()
+    ):
+        raise FileFormatError(
+            f"dataset manifest {path} lacks its shard list ('shards': name -> count, sha256): "
+            "not a folder cssdf generate wrote"
+        )
     return doc
 
 
@@ -52,8 +58,11 @@ class ShardDataset(torch.utils.data.Dataset):
             doc = read_manifest(f)
             first = self.manifests[0] if self.manifests else doc
             if (doc.get("robot"), doc.get("spheres_sha256")) != (first.get("robot"), first.get("spheres_sha256")):
-                raise FileFormatError(f"dataset {f} is for robot '{doc.get('robot')}' (spheres {str(doc.get('spheres_sha256'))[:12]}), "
-                                      f"{folders[0]} for '{first.get('robot')}' (spheres {str(first.get('spheres_sha256'))[:12]}): they cannot be combined")
+                raise FileFormatError(
+                    f"dataset {f} is for robot '{doc.get('robot')}' (spheres {str(doc.get('spheres_sha256'))[:12]}), "
+                    f"{folders[0]} for '{first.get('robot')}' (spheres {str(first.get('spheres_sha256'))[:12]}): "
+                    "they cannot be combined"
+                )
             self.manifests.append(doc)
             shards += [load_shard(f / name, rec["sha256"]) for name, rec in sorted(doc["shards"].items())]
             if not doc["shards"]:

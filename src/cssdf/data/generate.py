@@ -23,6 +23,7 @@ from ..robots.robot import Robot
 from .labels import LABELS
 from .ray_shards import ray_shard_results
 from .sampling import BOXES, KNN, STRATEGIES
+
 # _shard_samples: also read from here by experiments/label_audit.py, which runs against older checkouts too
 from .shards import _shard_samples, _stats, generate_shard, shard_tools  # noqa: F401
 
@@ -67,7 +68,10 @@ def _check_manifest(out: Path, robot: Robot, cfg: GenerateConfig) -> dict | None
         return None
     doc = read_json(path)
     if doc.get("robot") != robot.name or doc.get("spheres_sha256") != robot.description.spheres_sha256:
-        raise FileFormatError(f"{out} holds a dataset of robot '{doc.get('robot')}' (sphere file {str(doc.get('spheres_sha256'))[:12]}), not '{robot.name}'")
+        raise FileFormatError(
+            f"{out} holds a dataset of robot '{doc.get('robot')}' (sphere file {str(doc.get('spheres_sha256'))[:12]}), "
+            f"not '{robot.name}'"
+        )
     mine = asdict(cfg)
     theirs = {"box": "extended", "group_size": 16, **doc.get("config", {})}  # folders made before these options
     if theirs != mine:
@@ -76,8 +80,15 @@ def _check_manifest(out: Path, robot: Robot, cfg: GenerateConfig) -> dict | None
     return doc
 
 
-def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress: bool = True, repair: bool = False,
-             ray: str | None = None, workers: int = 0) -> dict:
+def generate(
+    robot: Robot,
+    out: str | os.PathLike,
+    cfg: GenerateConfig,
+    progress: bool = True,
+    repair: bool = False,
+    ray: str | None = None,
+    workers: int = 0,
+) -> dict:
     """Generate (or resume) a dataset in ``out``; returns the manifest.
 
     A shard the manifest lists whose bytes no longer match its sha256 stops the run with an error;
@@ -108,13 +119,21 @@ def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress
             if file_sha256(path) == rec["sha256"]:
                 continue  # done before the interruption
             if not repair:
-                raise FileFormatError(f"shard {path} is corrupt (sha256 differs from the manifest): rerun with --repair to set it aside and regenerate it")
+                raise FileFormatError(
+                    f"shard {path} is corrupt (sha256 differs from the manifest): "
+                    "rerun with --repair to set it aside and regenerate it"
+                )
             os.replace(path, path.with_suffix(".npz.corrupt"))
         todo.append((i, n))
     t0 = time.perf_counter()
     made = 0
-    with tqdm(total=cfg.samples, initial=cfg.samples - sum(n for _, n in todo), unit="samples", disable=not progress,
-              desc=f"generate {robot.name}") as bar:  # closed on Ctrl-C too
+    with tqdm(
+        total=cfg.samples,
+        initial=cfg.samples - sum(n for _, n in todo),
+        unit="samples",
+        disable=not progress,
+        desc=f"generate {robot.name}",
+    ) as bar:  # closed on Ctrl-C too
         if ray is None:
             shards = _local_shards(robot, cfg, todo, doc)
         else:
@@ -126,11 +145,20 @@ def generate(robot: Robot, out: str | os.PathLike, cfg: GenerateConfig, progress
     dt = time.perf_counter() - t0
     counts = [r["count"] for r in doc["shards"].values()]
     w = np.array(counts, float)
-    doc["counts"] = {"samples": int(w.sum()), "shards": len(counts), "failed_searches": sum(r.get("failed_searches", 0) for r in doc["shards"].values())}
+    doc["counts"] = {
+        "samples": int(w.sum()),
+        "shards": len(counts),
+        "failed_searches": sum(r.get("failed_searches", 0) for r in doc["shards"].values()),
+    }
     doc["bsr"] = float(np.dot(w, [r["bsr"] for r in doc["shards"].values()]) / w.sum())
     doc["class_ratio"] = float(np.dot(w, [r["class_ratio"] for r in doc["shards"].values()]) / w.sum())
     if made:
-        doc["last_run"] = {"samples": made, "seconds": dt, "samples_per_s": made / dt, "executor": "local" if ray is None else f"ray {ray}"}
+        doc["last_run"] = {
+            "samples": made,
+            "seconds": dt,
+            "samples_per_s": made / dt,
+            "executor": "local" if ray is None else f"ray {ray}",
+        }
     atomic_write_json(out / MANIFEST, doc)
     return doc
 
@@ -139,7 +167,12 @@ def _local_shards(robot: Robot, cfg: GenerateConfig, todo: list[tuple[int, int]]
     if not todo:
         return
     oracle, spatial_hash = shard_tools(robot, cfg)
-    doc["spatial_hash"] = {"configs": cfg.hash_configs, "resolution": cfg.hash_resolution, "mib": spatial_hash.memory_bytes / 2**20, "build_s": spatial_hash.build_seconds}
+    doc["spatial_hash"] = {
+        "configs": cfg.hash_configs,
+        "resolution": cfg.hash_resolution,
+        "mib": spatial_hash.memory_bytes / 2**20,
+        "build_s": spatial_hash.build_seconds,
+    }
     for i, n in todo:
         yield i, n, generate_shard(robot, oracle, n, cfg, i, spatial_hash)
 

@@ -28,7 +28,9 @@ def _hash_nearest_colliding(h: SpatialHash, robot: Robot, q: np.ndarray, p: np.n
     """Per sample, the nearest hashed configuration in which some sphere holds p (NaN row if none)."""
     p3 = np.ascontiguousarray(np.pad(p, ((0, 0), (0, 3 - p.shape[1]))), dtype=np.float64)
     idx = np.empty(len(q), dtype=np.int64)
-    hash_nearest_colliding(np.ascontiguousarray(q, dtype=np.float64), p3, robot.sphere_radius.double().numpy(), h.kernel_arrays(), idx)
+    hash_nearest_colliding(
+        np.ascontiguousarray(q, dtype=np.float64), p3, robot.sphere_radius.double().numpy(), h.kernel_arrays(), idx
+    )
     out = np.full_like(q, np.nan, dtype=np.float64)
     out[idx >= 0] = h.configurations[idx[idx >= 0]]
     return out

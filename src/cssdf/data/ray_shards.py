@@ -60,8 +60,10 @@ def check_address(address: str) -> None:
     try:
         socket.create_connection((host, port_n), timeout=CONNECT_TIMEOUT_S).close()
     except OSError as exc:
-        raise RayClusterError(f"Ray cluster at '{address}' cannot be reached ({exc}): start it with `ray start --head` "
-                              "(docs/data.md, 'Generation on a Ray cluster'), or use --ray auto") from exc
+        raise RayClusterError(
+            f"Ray cluster at '{address}' cannot be reached ({exc}): start it with `ray start --head` "
+            "(docs/data.md, 'Generation on a Ray cluster'), or use --ray auto"
+        ) from exc
 
 
 def robot_spec(robot) -> dict:
@@ -70,8 +72,13 @@ def robot_spec(robot) -> dict:
     spec = {"name": robot.name, "spheres_sha256": desc.spheres_sha256}
     if robot.name in robot_names() or desc.urdf is None:
         return spec | {"registered": True}
-    return spec | {"registered": False, "urdf": portable_path(desc.urdf), "srdf": portable_path(desc.srdf),
-                   "locked": dict(desc.locked_joints), "spheres_yaml": Path(desc.spheres).read_text()}
+    return spec | {
+        "registered": False,
+        "urdf": portable_path(desc.urdf),
+        "srdf": portable_path(desc.srdf),
+        "locked": dict(desc.locked_joints),
+        "spheres_yaml": Path(desc.spheres).read_text(),
+    }
 
 
 _CACHE: dict = {}
@@ -85,8 +92,13 @@ def _worker_tools(spec: dict, cfg):
         else:
             path = Path(tempfile.gettempdir()) / f"cssdf_spheres_{spec['spheres_sha256'][:16]}.yaml"
             path.write_text(spec["spheres_yaml"])
-            robot = robot_from_urdf(resolved_path(spec["urdf"]), srdf=resolved_path(spec["srdf"]), spheres=path, name=spec["name"],
-                                    locked=spec["locked"] or None)
+            robot = robot_from_urdf(
+                resolved_path(spec["urdf"]),
+                srdf=resolved_path(spec["srdf"]),
+                spheres=path,
+                name=spec["name"],
+                locked=spec["locked"] or None,
+            )
         check_robot({"robot": spec["name"], "spheres_sha256": spec["spheres_sha256"]}, robot, "Ray worker's robot")
         _CACHE.clear()  # one dataset at a time per worker
         _CACHE[key] = (robot, *shard_tools(robot, cfg))
@@ -118,7 +130,9 @@ def _label_shard(spec: dict, cfg, index: int, n: int) -> dict[str, np.ndarray]:
     return generate_shard(robot, oracle, n, cfg, index, spatial_hash)
 
 
-def ray_shard_results(robot, cfg, todo: list[tuple[int, int]], address: str, workers: int = 0) -> Iterator[tuple[int, int, dict]]:
+def ray_shard_results(
+    robot, cfg, todo: list[tuple[int, int]], address: str, workers: int = 0
+) -> Iterator[tuple[int, int, dict]]:
     """``(index, requested, shard)`` for every ``(index, requested)`` of ``todo``, as tasks finish.
     ``address``: ``"auto"`` starts a local instance (``workers`` CPUs, default all) and stops it after;
     anything else joins that cluster."""

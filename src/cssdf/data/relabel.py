@@ -21,12 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write_json, file_sha256, read_json
+from .._io import atomic_write_json, file_sha256
 from ..errors import InvalidInputError
 from ..groundtruth.oracle import Oracle, OracleConfig
 from ..groundtruth.spatial_hash import SpatialHash
 from ..robots.registry import load_robot
 from ..robots.robot import check_robot
+from .dataset import read_manifest
 from .generate import MANIFEST, load_shard
 from .shards import _stats, without_unknown
 from .labels import label_exact
@@ -40,17 +41,24 @@ def relabel(folder: str | os.PathLike, progress: bool = True, robot=None) -> dic
     from tqdm import tqdm
 
     out = Path(folder)
-    doc = read_json(out / MANIFEST, "dataset manifest")
+    doc = read_manifest(out)
     if robot is None:
         robot = load_robot(doc["robot"])
     check_robot(doc, robot, f"dataset {folder}")
     cfg = doc["config"]
     if cfg.get("labels") != "exact":
-        raise InvalidInputError(f"{folder} has '{cfg.get('labels')}' labels; only exact-labelled datasets are relabelled")
+        raise InvalidInputError(
+            f"{folder} has '{cfg.get('labels')}' labels; only exact-labelled datasets are relabelled"
+        )
     hashed = SpatialHash.build(robot, cfg["hash_configs"], cfg["hash_resolution"], seed=cfg["seed"])
     oracle = Oracle(robot, OracleConfig(), spatial_hash=hashed)
     names = sorted(doc["shards"])
-    bar = tqdm(total=sum(doc["shards"][n]["count"] for n in names), unit="samples", disable=not progress, desc=f"relabel {out.name}")
+    bar = tqdm(
+        total=sum(doc["shards"][n]["count"] for n in names),
+        unit="samples",
+        disable=not progress,
+        desc=f"relabel {out.name}",
+    )
     for name in names:
         rec = doc["shards"][name]
         if rec.get("relabelled"):
@@ -67,7 +75,13 @@ def relabel(folder: str | os.PathLike, progress: bool = True, robot=None) -> dic
             np.savez(f, **shard)
         os.replace(tmp, out / name)
         failed = rec.get("failed_searches", 0) + rec["count"] - len(shard["d"])
-        doc["shards"][name] = {"count": len(shard["d"]), "failed_searches": failed, "sha256": file_sha256(out / name), **_stats([shard]), "relabelled": True}
+        doc["shards"][name] = {
+            "count": len(shard["d"]),
+            "failed_searches": failed,
+            "sha256": file_sha256(out / name),
+            **_stats([shard]),
+            "relabelled": True,
+        }
         atomic_write_json(out / MANIFEST, doc)
         bar.update(rec["count"])
     bar.close()

@@ -98,7 +98,11 @@ def balance(robot: Robot, q, p, group, label, rng: np.random.Generator, cfg: Sam
         ln = colliding(robot, qn, p[pick])
         keep = ln == label[pick]  # stays in the minority class: a neighbour of the same kind
         keep &= np.cumsum(keep) <= need
-        q, p, group = np.concatenate([q, qn[keep]]), np.concatenate([p, p[pick][keep]]), np.concatenate([group, group[pick][keep]])
+        q, p, group = (
+            np.concatenate([q, qn[keep]]),
+            np.concatenate([p, p[pick][keep]]),
+            np.concatenate([group, group[pick][keep]]),
+        )
         label = np.concatenate([label, ln[keep]])
     return q, p, group, label
 
@@ -140,7 +144,9 @@ def nearest_opposite(q: np.ndarray, group: np.ndarray, label: np.ndarray, knn: s
     return out
 
 
-def bisect(robot: Robot, q_in: np.ndarray, q_out: np.ndarray, p: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
+def bisect(
+    robot: Robot, q_in: np.ndarray, q_out: np.ndarray, p: np.ndarray, steps: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Boundary points on segments from colliding ``q_in`` to free ``q_out``: the last colliding and
     first free configurations after ``steps`` halvings (both within |seg| / 2^steps of the boundary)."""
     a, b = q_in.copy(), q_out.copy()

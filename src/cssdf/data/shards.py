@@ -35,12 +35,14 @@ def generate_shard(robot: Robot, oracle: Oracle, n: int, cfg, index: int, spatia
         d, grad = label_exact(oracle, q, p)
     else:
         d, grad = label_paper(robot, q, p, group, label, scfg, oracle.cap, spatial_hash)
-    return without_unknown({
-        "x": np.concatenate([q, p], 1).astype(np.float32),
-        "d": d.astype(np.float32),
-        "label": (d < 0).astype(np.uint8),
-        "grad": grad.astype(np.float32),
-    })
+    return without_unknown(
+        {
+            "x": np.concatenate([q, p], 1).astype(np.float32),
+            "d": d.astype(np.float32),
+            "label": (d < 0).astype(np.uint8),
+            "grad": grad.astype(np.float32),
+        }
+    )
 
 
 def without_unknown(shard: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -52,7 +54,11 @@ def without_unknown(shard: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def _stats(shards: list[dict[str, np.ndarray]]) -> dict[str, float]:
     d = np.concatenate([s["d"] for s in shards])
-    return {"bsr": float((np.abs(d) < BOUNDARY_BAND).mean()), "class_ratio": float((d < 0).mean()), "count": int(len(d))}
+    return {
+        "bsr": float((np.abs(d) < BOUNDARY_BAND).mean()),
+        "class_ratio": float((d < 0).mean()),
+        "count": int(len(d)),
+    }
 
 
 def shard_tools(robot: Robot, cfg) -> tuple[Oracle, SpatialHash]:

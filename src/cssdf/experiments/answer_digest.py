@@ -44,7 +44,9 @@ def _configurations(field, gen: torch.Generator) -> dict[str, torch.Tensor]:
 def _clouds(field, gen: torch.Generator) -> dict[str, torch.Tensor]:
     if field.robot.workspace_dim == 3:
         out = {name: torch.as_tensor(Scene.benchmark(name).point_cloud(0.02)) for name in scene_names()}
-        out["robometrics-demo/0 (on a stand)"] = torch.as_tensor(load_problems("robometrics-demo")[0].scene.point_cloud(0.02))
+        out["robometrics-demo/0 (on a stand)"] = torch.as_tensor(
+            load_problems("robometrics-demo")[0].scene.point_cloud(0.02)
+        )
         return out
     lo, hi = field.robot.workspace_bounds
     return {"random_2d": lo.float() + (hi - lo).float() * torch.rand(400, 2, generator=gen)}
@@ -67,7 +69,9 @@ def digest() -> dict:
                 for cloud_name, cloud in [("self term", None), *clouds.items()]:
                     res = field.query(q, cloud)
                     out[f"{name}/{engine}/{kind}/{cloud_name}"] = {
-                        "distance": _sha(res.distance), "gradient": _sha(res.gradient), "index": _sha(res.index),
+                        "distance": _sha(res.distance),
+                        "gradient": _sha(res.gradient),
+                        "index": _sha(res.index),
                         "first_distances": [round(float(v), 6) for v in res.distance[:3]],
                     }
     return out
@@ -86,13 +90,17 @@ def oracle_digest() -> dict:
         plo, phi = (t.double().numpy() for t in robot.workspace_bounds)
         p = plo + (phi - plo) * rng.random((n, robot.workspace_dim))
         home = robot.spheres(robot.home[None].double().numpy())[0, :, : robot.workspace_dim]
-        p[: n // 4] = home[rng.integers(0, len(home), n // 4)] + 0.02 * rng.standard_normal((n // 4, robot.workspace_dim))
+        p[: n // 4] = home[rng.integers(0, len(home), n // 4)] + 0.02 * rng.standard_normal(
+            (n // 4, robot.workspace_dim)
+        )
         oracle = Oracle(robot)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # a failed search warns; its NaN is part of the digest
             for term, values in (("composite", oracle.composite(q, p)), ("self", oracle.self_distance(q))):
-                out[f"oracle/{name}/{term}"] = {"arrays": [_sha(torch.as_tensor(np.ascontiguousarray(v))) for v in values],
-                                                "first_distances": [round(float(v), 6) for v in np.asarray(values[0])[:3]]}
+                out[f"oracle/{name}/{term}"] = {
+                    "arrays": [_sha(torch.as_tensor(np.ascontiguousarray(v))) for v in values],
+                    "first_distances": [round(float(v), 6) for v in np.asarray(values[0])[:3]],
+                }
     return out
 
 

@@ -14,12 +14,21 @@ def seconds_or_off(text: str):
 
 
 # SafeMPC keywords a command line may set, each a flag of its own name (dashes for underscores): its type and help
-CONTROLLER_FLAGS = {"proximal": (float, "SafeMPC proximal: the weight keeping a plan near the last one (default 0)"),
-                    "anticipation": (float, "SafeMPC anticipation (s): the margin's growth while a term closes in (default 0.1)"),
-                    "slack_price": (float, "SafeMPC slack_price (per rad/s): the safety rows' slacks priced linearly (default: quadratically)"),
-                    "max_iter": (int, "SafeMPC max_iter: the OSQP iterations a solve may take (default 4000)"),
-                    "lookahead": (seconds_or_off, "SafeMPC lookahead (s): candidate motions checked that far ahead against the clouds' estimated motion (default 2; 'off': none)"),
-                    "stall_solver": (str, "SafeMPC stall_solver: 'clarabel' solves a QP where OSQP stopped short (default: none)")}
+CONTROLLER_FLAGS = {
+    "proximal": (float, "SafeMPC proximal: the weight keeping a plan near the last one (default 0)"),
+    "anticipation": (float, "SafeMPC anticipation (s): the margin's growth while a term closes in (default 0.1)"),
+    "slack_price": (
+        float,
+        "SafeMPC slack_price (per rad/s): the safety rows' slacks priced linearly (default: quadratically)",
+    ),
+    "max_iter": (int, "SafeMPC max_iter: the OSQP iterations a solve may take (default 4000)"),
+    "lookahead": (
+        seconds_or_off,
+        "SafeMPC lookahead (s): candidate motions checked that far ahead against the clouds' estimated motion "
+        "(default 2; 'off': none)",
+    ),
+    "stall_solver": (str, "SafeMPC stall_solver: 'clarabel' solves a QP where OSQP stopped short (default: none)"),
+}
 
 
 def flag_name(keyword: str) -> str:

@@ -5,7 +5,8 @@
 Inputs: the obstacle-decided Panda configurations of ``cssdf.experiments.obstacle_decided`` (shipped field,
 bookshelf cloud at 5 mm, a 1e4-point subsample). A point must be evaluated when its certified lower
 bound is at most the answer ``u``; the table counts such points per configuration for:
-1. the global bound (the field's until it took each sphere's speed at q, docs/query.md): ``min_s gap_s / lip_s`` with the global speed bound ``lip_s`` (groundtruth/bounds.py);
+1. the global bound (the field's until it took each sphere's speed at q, docs/query.md):
+   ``min_s gap_s / lip_s`` with the global speed bound ``lip_s`` (groundtruth/bounds.py);
 2. the speed at q alone, ``gap_s / |J_s(q)|_2``: not certified (the speed grows away from q), the most any
    configuration-dependent speed bound could dismiss;
 3. a certified local bound: along a unit-speed C-space segment the sphere's speed is at most
@@ -54,11 +55,15 @@ def _affine(lo, hi, Wt, b):
 def _silu(lo, hi):
     s = torch.nn.functional.silu
     floor = _SILU_MIN_AT / (1 + math.exp(-_SILU_MIN_AT))
-    low = torch.where((lo <= _SILU_MIN_AT) & (hi >= _SILU_MIN_AT), torch.full_like(lo, floor), torch.minimum(s(lo), s(hi)))
+    low = torch.where(
+        (lo <= _SILU_MIN_AT) & (hi >= _SILU_MIN_AT), torch.full_like(lo, floor), torch.minimum(s(lo), s(hi))
+    )
     return low, torch.maximum(s(lo), s(hi))
 
 
-def max_speed_over_ball(robot, moving: torch.Tensor, q: torch.Tensor, r: float, starts: int = 64, steps: int = 40) -> torch.Tensor:
+def max_speed_over_ball(
+    robot, moving: torch.Tensor, q: torch.Tensor, r: float, starts: int = 64, steps: int = 40
+) -> torch.Tensor:
     """Route 5: per moving sphere, the largest ``|J_s(q')|_2`` found over ``|q' - q| <= r`` by projected
     gradient ascent (steps of 0.05 rad) from ``starts`` points on the sphere of radius r."""
     gen = torch.Generator().manual_seed(0)
@@ -108,7 +113,11 @@ def network_lower_bound(net, q: torch.Tensor, lo_p: torch.Tensor, hi_p: torch.Te
         for w in net.freqs.tolist():
             sl, su = _sin_interval(pl * w + shift, pu * w + shift)
             L.append(sl[..., None]), U.append(su[..., None])
-    hl, hu = _silu(*_affine(torch.cat(L, -1).flatten(-2), torch.cat(U, -1).flatten(-2), net.Wp_t, net.b0 + net.q_features(q[None])[0]))
+    hl, hu = _silu(
+        *_affine(
+            torch.cat(L, -1).flatten(-2), torch.cat(U, -1).flatten(-2), net.Wp_t, net.b0 + net.q_features(q[None])[0]
+        )
+    )
     for Wt, b in net.blocks:
         al, au = _silu(*_affine(hl, hu, Wt, b))
         hl, hu = (hl + al, hu + au) if net.residual else (al, au)
@@ -136,13 +145,23 @@ def run() -> str:
             gap = (torch.cdist(pts, c) - field.bounds.radius).clamp_min(0)
             lb = (gap * field.bounds.inv_lip).amin(1)
             local = torch.maximum(((-speed + torch.sqrt(speed**2 + 2 * K * gap)) / K).amin(1), lb)
-            box = torch.tensor([box_speed_bound(field.robot, q.double().numpy(), u, int(m)) for m in mv], dtype=gap.dtype)
+            box = torch.tensor(
+                [box_speed_bound(field.robot, q.double().numpy(), u, int(m)) for m in mv], dtype=gap.dtype
+            )
             ball_speed = max_speed_over_ball(field.robot, mv, q, u).to(gap.dtype)
-            counts[k] = [(lb <= u).sum(), ((gap / speed).amin(1) <= u).sum(), (local <= u).sum(),
-                         (torch.maximum((gap / box).amin(1), lb) <= u).sum(), ((gap / ball_speed).amin(1) <= u).sum()]
+            counts[k] = [
+                (lb <= u).sum(),
+                ((gap / speed).amin(1) <= u).sum(),
+                (local <= u).sum(),
+                (torch.maximum((gap / box).amin(1), lb) <= u).sum(),
+                ((gap / ball_speed).amin(1) <= u).sum(),
+            ]
         m = counts.mean(0)
-        rows.append(f"| {lo:g}-{hi:g} | {len(configs)} | {m[0]:.0f} | {m[1]:.0f} ({m[0] / max(m[1], 1):.1f}x fewer) | {m[2]:.0f} ({m[0] / max(m[2], 1):.2f}x fewer) "
-                    f"| {m[3]:.0f} ({m[0] / max(m[3], 1):.2f}x fewer) | {m[4]:.0f} ({m[0] / max(m[4], 1):.1f}x fewer) |")
+        rows.append(
+            f"| {lo:g}-{hi:g} | {len(configs)} | {m[0]:.0f} | {m[1]:.0f} ({m[0] / max(m[1], 1):.1f}x fewer) "
+            f"| {m[2]:.0f} ({m[0] / max(m[2], 1):.2f}x fewer) "
+            f"| {m[3]:.0f} ({m[0] / max(m[3], 1):.2f}x fewer) | {m[4]:.0f} ({m[0] / max(m[4], 1):.1f}x fewer) |"
+        )
     q = bins[(0.3, 0.6)][0]
     raw = field.net.distance(field.net.q_features(q[None]), field.net.p_features(pts[:2000])[None])[0]
     ibp = []
@@ -150,27 +169,54 @@ def run() -> str:
         lo_b = torch.floor(pts[:2000] / h) * h
         gap = raw - network_lower_bound(field.net, q, lo_b, lo_b + h)
         ibp.append(f"| {1e3 * h:g} mm | {float(gap.median()):.3g} | {float(gap.quantile(0.9)):.3g} |")
-    return "\n".join([
-        "# Culling routes near obstacles (Panda, bookshelf, 1e4 points)", "",
-        "Command: `python -m cssdf.experiments.culling_routes --out results/culling_routes.md`.", "", __doc__.split("\n\n")[2], "",
-        "A tighter bound of the true distance culls only if the field also clamps the network with it (rule 3 of docs/query.md): it then changes "
-        "answers, though only toward the truth, where the network lies below a certified bound. The network's own bound would change none.", "",
-        "Points per configuration that a bound cannot dismiss (bound <= the answer), mean over the configurations:", "",
-        "| clearance (rad) | configs | global lip bound | speed at q only (not certified) | certified local bound | certified box bound "
-        "| largest speed found over the ball (not certified) |",
-        "|---|---|---|---|---|---|---|",
-        *rows, "",
-        f"`K_s` for the hand's spheres: {float(K[-1]):.2f} m/rad^2 against a global speed bound of {float(1 / field.bounds.inv_lip[-1]):.2f} m/rad: at "
-        "r ~ 0.5 rad the curvature term dominates, which is why the certified local bound gains little beyond 0.3 rad while the speed at q alone "
-        "would gain 25-80x. A tighter growth term (lever arms at q instead of the global `rho`, the Jacobian's ellipsoid instead of its norm) is "
-        "where the gain lies: the last column estimates how far an exact bound of the speed over the ball could go, the two "
-        "certified ones reach 1-2.7x; the loss is in the growth of the lever arms over the ball (the box bound treats every joint as "
-        "moving by u at once, a box sqrt(7) times wider than the ball) and in summing the columns' squares (Frobenius) where the "
-        "spectral norm is the speed.", "",
-        "Interval bound propagation of the network over voxels (one configuration of the 0.3-0.6 bin, 2000 points): network value minus its certified lower bound over the point's voxel, rad:", "",
-        "| voxel | median | 90th percentile |", "|---|---|---|", *ibp, "",
-        "The network's interval bounds are useless at every voxel size (the answers are ~0.5 rad): through five residual SiLU blocks of width 216 "
-        "the intervals grow by orders of magnitude per layer.", ""])
+    return "\n".join(
+        [
+            "# Culling routes near obstacles (Panda, bookshelf, 1e4 points)",
+            "",
+            "Command: `python -m cssdf.experiments.culling_routes --out results/culling_routes.md`.",
+            "",
+            __doc__.split("\n\n")[2],
+            "",
+            "A tighter bound of the true distance culls only if the field also clamps the network with it "
+            "(rule 3 of docs/query.md): it then changes "
+            "answers, though only toward the truth, where the network lies below a certified bound. "
+            "The network's own bound would change none.",
+            "",
+            "Points per configuration that a bound cannot dismiss (bound <= the answer), mean over the configurations:",
+            "",
+            "| clearance (rad) | configs | global lip bound | speed at q only (not certified) "
+            "| certified local bound | certified box bound "
+            "| largest speed found over the ball (not certified) |",
+            "|---|---|---|---|---|---|---|",
+            *rows,
+            "",
+            f"`K_s` for the hand's spheres: {float(K[-1]):.2f} m/rad^2 against a global speed bound of "
+            f"{float(1 / field.bounds.inv_lip[-1]):.2f} m/rad: at "
+            "r ~ 0.5 rad the curvature term dominates, which is why the certified local bound gains little "
+            "beyond 0.3 rad while the speed at q alone "
+            "would gain 25-80x. A tighter growth term (lever arms at q instead of the global `rho`, "
+            "the Jacobian's ellipsoid instead of its norm) is "
+            "where the gain lies: the last column estimates how far an exact bound of the speed over the ball "
+            "could go, the two "
+            "certified ones reach 1-2.7x; the loss is in the growth of the lever arms over the ball "
+            "(the box bound treats every joint as "
+            "moving by u at once, a box sqrt(7) times wider than the ball) and in summing the columns' squares "
+            "(Frobenius) where the "
+            "spectral norm is the speed.",
+            "",
+            "Interval bound propagation of the network over voxels (one configuration of the 0.3-0.6 bin, "
+            "2000 points): network value minus its certified lower bound over the point's voxel, rad:",
+            "",
+            "| voxel | median | 90th percentile |",
+            "|---|---|---|",
+            *ibp,
+            "",
+            "The network's interval bounds are useless at every voxel size (the answers are ~0.5 rad): "
+            "through five residual SiLU blocks of width 216 "
+            "the intervals grow by orders of magnitude per layer.",
+            "",
+        ]
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

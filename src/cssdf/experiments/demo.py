@@ -116,8 +116,10 @@ def planar_cspace(robot: Robot, n: int = 72) -> tuple[np.ndarray, np.ndarray, Ch
     learned = load_field("planar2").query(q, points, grad=False).distance.reshape(n, n)
     mae = float(np.abs(learned - exact).mean())
     agree = float(((learned < 0) == (exact < 0)).mean())
-    text = (f"planar2 field on a {n}x{n} grid: {100 * (exact < 0).mean():.1f} % of the joint box in collision; "
-            f"learned vs exact: MAE {mae:.4f} rad, sign agreement {100 * agree:.2f} %")
+    text = (
+        f"planar2 field on a {n}x{n} grid: {100 * (exact < 0).mean():.1f} % of the joint box in collision; "
+        f"learned vs exact: MAE {mae:.4f} rad, sign agreement {100 * agree:.2f} %"
+    )
     return exact, learned, Check(text, {"mae": mae, "sign_agreement": agree, "unknown": int(np.isnan(exact).sum())})
 
 
@@ -154,8 +156,10 @@ def scene_check(robot: Robot, configs: int = 500) -> Check:
     s = robot.spheres(q).double()
     sph = (torch.as_tensor(scene.sdf(s[..., :3].reshape(-1, 3))).reshape(configs, -1) < s[..., 3]).any(-1)
     mesh_only = int((mesh & ~sph).sum())
-    text = (f"{SCENE}: {len(scene)} obstacles; of {configs} random configurations the mesh checker finds "
-            f"{int(mesh.sum())} in collision, the spheres {int(sph.sum())}; mesh-only collisions: {mesh_only} (must be 0)")
+    text = (
+        f"{SCENE}: {len(scene)} obstacles; of {configs} random configurations the mesh checker finds "
+        f"{int(mesh.sum())} in collision, the spheres {int(sph.sum())}; mesh-only collisions: {mesh_only} (must be 0)"
+    )
     return Check(text, {"mesh": int(mesh.sum()), "spheres": int(sph.sum()), "mesh_only": mesh_only})
 
 
@@ -174,11 +178,15 @@ def field_check(robot: Robot, configs: int = 300) -> Check:
     mesh = torch.as_tensor(ExactChecker(robot).scene_collision(q, scene))
     pred = res.distance < 0
     missed, alarms = int((~pred & mesh).sum()), int((pred & ~mesh).sum())
-    text = (f"panda field, {SCENE} cloud ({len(cloud)} points), {configs} configurations in {1e3 * dt:.0f} ms "
-            f"({100 * stats.evaluated / (len(q) * len(cloud)):.2f} % of pairs evaluated after certified culling): "
-            f"predicted colliding {int(pred.sum())}, mesh checker colliding {int(mesh.sum())}, "
-            f"missed collisions (field safe, mesh colliding) {missed}, false alarms {alarms}")
-    return Check(text, {"predicted": int(pred.sum()), "mesh": int(mesh.sum()), "missed": missed, "false_alarms": alarms})
+    text = (
+        f"panda field, {SCENE} cloud ({len(cloud)} points), {configs} configurations in {1e3 * dt:.0f} ms "
+        f"({100 * stats.evaluated / (len(q) * len(cloud)):.2f} % of pairs evaluated after certified culling): "
+        f"predicted colliding {int(pred.sum())}, mesh checker colliding {int(mesh.sum())}, "
+        f"missed collisions (field safe, mesh colliding) {missed}, false alarms {alarms}"
+    )
+    return Check(
+        text, {"predicted": int(pred.sum()), "mesh": int(mesh.sum()), "missed": missed, "false_alarms": alarms}
+    )
 
 
 def run_demo(out: Path) -> None:

@@ -33,7 +33,10 @@ def run_planning_demo(out: Path) -> list[str]:
     p = make_problems("planar2", 1, seed=0)[0]
     scene = p.scene()
     pts = p.points(scene)
-    results = {m: plan(field, p.start, p.goal, pts, scene=scene, method=m, seed=0) for m in ("sampling", "sampling+opt", "safe-opt")}
+    results = {
+        m: plan(field, p.start, p.goal, pts, scene=scene, method=m, seed=0)
+        for m in ("sampling", "sampling+opt", "safe-opt")
+    }
     planar_figure(field, pts, results, out / "planning_planar2.png", scene=scene)
     lines.append(f"planning, planar2 ({len(scene)} circles, {len(pts)} cloud points):")
     lines += [_line(m, r) for m, r in results.items()]
@@ -44,7 +47,10 @@ def run_planning_demo(out: Path) -> list[str]:
     pts = pr.scene.point_cloud(PANDA_SPACING)
     r = plan(field, pr.start, goal, pts, scene=pr.scene, method="safe-opt", seed=0)
     swept_spheres_figure(field.robot, pts, r, out / "planning_bookshelf.png")
-    lines.append(f"planning, Panda, robometrics-demo problem {PANDA_PROBLEM} ({len(pts)} cloud points, goal {1e3 * d.max():.0f} mm from the shelf):")
+    lines.append(
+        f"planning, Panda, robometrics-demo problem {PANDA_PROBLEM} "
+        f"({len(pts)} cloud points, goal {1e3 * d.max():.0f} mm from the shelf):"
+    )
     lines.append(_line("safe-opt", r))
     lines.append(f"wrote {out / 'planning_planar2.png'} and {out / 'planning_bookshelf.png'}")
     lines += _mpc_demo(out)
@@ -58,11 +64,26 @@ def _mpc_demo(out: Path) -> list[str]:
     st = setting("planar2")
     run = make_runs(field, checker, st, 1, seed=0)[0]
     mpc = SafeMPC(field, horizon=10, dt=DT)
-    ep = run_episode(mpc, checker, run.start, run.goal, run.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
-                     np.random.default_rng(0), keep_trajectory=True)
+    ep = run_episode(
+        mpc,
+        checker,
+        run.start,
+        run.goal,
+        run.obstacle,
+        st.sensor,
+        st.static,
+        st.static_points,
+        st.duration,
+        DT,
+        np.random.default_rng(0),
+        keep_trajectory=True,
+    )
     run_figure(field.robot, ep, run.obstacle, DT, out / "mpc_planar2.png")
     run_gif(field.robot, ep, run.obstacle, DT, out / "mpc_planar2.gif")
     reached = f"goal reached at {ep.reached_at:.2f} s" if ep.reached_at is not None else "goal not reached"
-    return [f"safe MPC, planar2, H = 10, a 0.3 m square at {abs(run.obstacle.velocity[0]):.1f} m/s across the motion: "
-            f"{ep.collided_steps} of {ep.steps} steps in collision (exact checker), {reached}, {1 / np.mean(ep.loop_s):.0f} Hz",
-            f"wrote {out / 'mpc_planar2.png'} and {out / 'mpc_planar2.gif'}"]
+    return [
+        f"safe MPC, planar2, H = 10, a 0.3 m square at {abs(run.obstacle.velocity[0]):.1f} m/s across the motion: "
+        f"{ep.collided_steps} of {ep.steps} steps in collision (exact checker), {reached}, "
+        f"{1 / np.mean(ep.loop_s):.0f} Hz",
+        f"wrote {out / 'mpc_planar2.png'} and {out / 'mpc_planar2.gif'}",
+    ]

@@ -78,7 +78,11 @@ def escape_sets(robot, obstacle, dt: float) -> EscapeSets:
     free = np.empty((K + 1, G, G), bool)
     for k in range(K + 1):
         prim = obstacle.at(k * dt)
-        clear = np.ones(len(Q), bool) if prim is None else (prim.sdf(sph[..., :2].reshape(-1, 2)).reshape(sph.shape[:2]) > sph[..., 2]).all(1)
+        clear = (
+            np.ones(len(Q), bool)
+            if prim is None
+            else (prim.sdf(sph[..., :2].reshape(-1, 2)).reshape(sph.shape[:2]) > sph[..., 2]).all(1)
+        )
         free[k] = (self_free & clear).reshape(G, G)
     escapable = np.empty_like(free)
     escapable[K] = free[K]
@@ -102,12 +106,28 @@ def main(argv=None) -> None:
     mpc = SafeMPC(field, horizon=a.horizon, dt=DT, voxel=st.voxel, **controller_keywords(a))
     # planar2's sensor draws nothing from the generator, and SafeMPC.reset makes a run independent of the
     # runs before it: this is the experiment's run as its table counted it
-    ep = run_episode(mpc, checker, run.start, run.goal, run.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
-                     sensor_generator(st, [], a.seed, a.horizon), keep_trajectory=True, separate=st.separate)
+    ep = run_episode(
+        mpc,
+        checker,
+        run.start,
+        run.goal,
+        run.obstacle,
+        st.sensor,
+        st.static,
+        st.static_points,
+        st.duration,
+        DT,
+        sensor_generator(st, [], a.seed, a.horizon),
+        keep_trajectory=True,
+        separate=st.separate,
+    )
     traj = np.concatenate([run.start[None], np.array(ep.trajectory)])
     last = sets.escapable_until(traj)
-    print(f"run {a.run}, H = {a.horizon}: {ep.collided_steps} colliding steps; escapable at step 0: {last >= 0}; "
-          f"escapable up to step {last} (q {np.round(traj[max(last, 0)], 3)}); the obstacle leaves at step {len(sets.escapable) - 1}")
+    print(
+        f"run {a.run}, H = {a.horizon}: {ep.collided_steps} colliding steps; escapable at step 0: {last >= 0}; "
+        f"escapable up to step {last} (q {np.round(traj[max(last, 0)], 3)}); "
+        f"the obstacle leaves at step {len(sets.escapable) - 1}"
+    )
 
 
 if __name__ == "__main__":

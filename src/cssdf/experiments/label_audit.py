@@ -49,7 +49,10 @@ def main(argv: list[str] | None = None) -> int:
     q, p, d, st, cap = audit(args.robot, args.samples, args.seed, args.box, args.group_size)
     neg_cap = d <= -cap + 1e-9
     codes = {int(c): int((st == c).sum()) for c in np.unique(st)}
-    print(f"{args.robot}: {len(d)} samples; -cap {int(neg_cap.sum())}, NaN {int(np.isnan(d).sum())}; status counts {codes}")
+    print(
+        f"{args.robot}: {len(d)} samples; -cap {int(neg_cap.sum())}, NaN {int(np.isnan(d).sum())}; "
+        f"status counts {codes}"
+    )
     if args.save:
         np.savez(args.save, q=q, p=p, d=d, status=st)
     if args.against:
@@ -60,10 +63,16 @@ def main(argv: list[str] | None = None) -> int:
         was_cap = do <= -cap + 1e-9
         both = ~np.isnan(d) & ~np.isnan(do)
         moved = both & (np.abs(d - do) > 1e-6)
-        print(f"against {args.against}: there -cap {int(was_cap.sum())} ({int((was_cap & (so == 4)).sum())} from failed searches, "
-              f"status 4); of those here -cap {int((was_cap & neg_cap).sum())}, NaN {int((was_cap & np.isnan(d)).sum())}, "
-              f"finite {int((was_cap & ~neg_cap & ~np.isnan(d)).sum())}; NaN here where there was a value above -cap {int((np.isnan(d) & ~was_cap & ~np.isnan(do)).sum())}; "
-              f"labels moved by > 1e-6 rad {int(moved.sum())} (largest {float(np.abs(d - do)[moved].max()) if moved.any() else 0:.4f} rad)")
+        print(
+            f"against {args.against}: there -cap {int(was_cap.sum())} "
+            f"({int((was_cap & (so == 4)).sum())} from failed searches, "
+            f"status 4); of those here -cap {int((was_cap & neg_cap).sum())}, "
+            f"NaN {int((was_cap & np.isnan(d)).sum())}, "
+            f"finite {int((was_cap & ~neg_cap & ~np.isnan(d)).sum())}; "
+            f"NaN here where there was a value above -cap {int((np.isnan(d) & ~was_cap & ~np.isnan(do)).sum())}; "
+            f"labels moved by > 1e-6 rad {int(moved.sum())} "
+            f"(largest {float(np.abs(d - do)[moved].max()) if moved.any() else 0:.4f} rad)"
+        )
     return 0
 
 

@@ -10,9 +10,9 @@ Runs (seeded, ``make_runs``):
   3 mm noise, up to 30 % of points missing per frame, so the count changes every frame), refreshed every
   step (100 Hz); the cloud counts the space the returns hide as occupied within 10 cm of them (``fill_shadow``, on
   a 2 cm grid; the space the seen faces hide). A camera behind the robot sees the
-  faces the arm meets first; what the fill covers and what it does not: docs/control.md, Occlusion. The controller gets the static scene's
-  cloud (the cell's map) and the camera's points as two clouds (``Setting.separate``), so the table and
-  the box each have a barrier (control/barrier.py).
+  faces the arm meets first; what the fill covers and what it does not: docs/control.md, Occlusion.
+  The controller gets the static scene's cloud (the cell's map) and the camera's points as two clouds
+  (``Setting.separate``), so the table and the box each have a barrier (control/barrier.py).
 Timing: the nominal motion (the same MPC with no moving obstacle) is simulated first; the obstacle is
 placed to pass through a sphere of the arm's outer links at a random moment of it, travelling ``TRAVEL``
 before and after that point (it appears and leaves), and a run is kept only if the obstacle appears at
@@ -41,7 +41,17 @@ from ..errors import InvalidInputError
 from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from ..scenes.scene import Scene
-from .mpc_tables import HORIZONS, Row, command_line, log_header, log_row, logged_runs, read_logs, table_command, write_table
+from .mpc_tables import (
+    HORIZONS,
+    Row,
+    command_line,
+    log_header,
+    log_row,
+    logged_runs,
+    read_logs,
+    table_command,
+    write_table,
+)
 
 DT = 0.01
 TRAVEL = {2: 1.5, 3: 0.5}  # m the obstacle travels to the crossing point and beyond it before it leaves
@@ -126,12 +136,18 @@ def make_runs(field, checker, st: Setting, n: int, seed: int) -> list[Run]:
         obs = MovingObstacle(size, p - v * t_cross, v, max(0.0, t_cross - travel), t_cross + travel)
         j0 = int(round(obs.since / DT))  # where the robot is when the obstacle appears: it must come in from afar
         first = Scene((obs.at(obs.since),), dim)
-        if float(np.asarray(checker.min_distance((start if j0 == 0 else nominal[j0 - 1])[None], first))[0]) < APPEAR_CLEAR[dim]:
+        if (
+            float(np.asarray(checker.min_distance((start if j0 == 0 else nominal[j0 - 1])[None], first))[0])
+            < APPEAR_CLEAR[dim]
+        ):
             continue
         present = [j for j in range(len(nominal)) if obs.at((j + 1) * DT) is not None]
         if _near_inner_links(robot, nominal, obs, present) < INNER_CLEAR:
             continue
-        hits = [np.asarray(checker.scene_collision(nominal[j][None], Scene((obs.at((j + 1) * DT),), dim)))[0] for j in present]
+        hits = [
+            np.asarray(checker.scene_collision(nominal[j][None], Scene((obs.at((j + 1) * DT),), dim)))[0]
+            for j in present
+        ]
         if any(hits):
             runs.append(Run(start, goal, obs))
     return runs
@@ -159,14 +175,24 @@ def sensor_generator(st: Setting, before: list, seed: int, horizon: int) -> np.r
     return rng
 
 
-def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZONS, seed: int = 0, out: str = "results",
-                       runs_long: int | None = None, table_from_log: bool = False, logs: tuple = (),
-                       controller: dict | None = None, only: tuple = ()) -> Path:
+def run_mpc_experiment(
+    robot: str = "planar2",
+    runs: int = 100,
+    horizons=HORIZONS,
+    seed: int = 0,
+    out: str = "results",
+    runs_long: int | None = None,
+    table_from_log: bool = False,
+    logs: tuple = (),
+    controller: dict | None = None,
+    only: tuple = (),
+) -> Path:
     """Runs the table's rows (module doc) and writes ``out/mpc_<robot>.md``, logging every run to
     ``out/mpc_<robot>.jsonl`` as it ends (experiments/mpc_tables.py). ``table_from_log``: run nothing;
     write the table from ``logs`` (default: that log) as they stand: a job stopped part-way keeps every run
     it finished, and rows of separate jobs can stand in one table. ``controller``: SafeMPC keywords for the
-    rows' controller (``proximal``, ``anticipation``, ``lookahead``: None for off; the runs are drawn with a nominal controller pinned apart from these). ``only``: run just those runs of the draw, each
+    rows' controller (``proximal``, ``anticipation``, ``lookahead``: None for off; the runs are drawn with a
+    nominal controller pinned apart from these). ``only``: run just those runs of the draw, each
     with the sensor noise it gets in the whole job (the frames of the runs before it drawn and dropped:
     ``skip_episode``), so a run of a table replays alone as it ran there (on the same machine: docs/control.md,
     "Replays across machines"). A job whose log already holds
@@ -174,7 +200,9 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     out = Path(out)
     if table_from_log:
         paths = list(logs) or [out / f"mpc_{robot}.jsonl"]
-        return write_table(robot, read_logs(paths), setting(robot), DT, out / f"mpc_{robot}.md", table_command(robot, out, tuple(logs)))
+        return write_table(
+            robot, read_logs(paths), setting(robot), DT, out / f"mpc_{robot}.md", table_command(robot, out, tuple(logs))
+        )
     field = load_field(robot)
     field.warmup()
     checker = ExactChecker(field.robot)
@@ -205,8 +233,20 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
                 if kept is not None:
                     eps.append(kept)
                 continue
-            ep = run_episode(mpc, checker, r.start, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT, rng,
-                             separate=st.separate)
+            ep = run_episode(
+                mpc,
+                checker,
+                r.start,
+                r.goal,
+                r.obstacle,
+                st.sensor,
+                st.static,
+                st.static_points,
+                st.duration,
+                DT,
+                rng,
+                separate=st.separate,
+            )
             eps.append(ep)
             with log.open("a") as fh:
                 fh.write(json.dumps(log_row(H, i, ep)) + "\n")
@@ -216,11 +256,26 @@ def run_mpc_experiment(robot: str = "planar2", runs: int = 100, horizons=HORIZON
     return write_table(robot, rows, st, DT, out / f"mpc_{robot}.md", command, tau=mpc.max_distance)
 
 
-def _figures(field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10, controller: dict | None = None) -> list[Path]:
+def _figures(
+    field, checker, st: Setting, run: Run, out: Path, seed: int, horizon: int = 10, controller: dict | None = None
+) -> list[Path]:
     """The three-panel figure and the GIF of the first run at H = 10."""
     mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel, **(controller or {}))
-    ep = run_episode(mpc, checker, run.start, run.goal, run.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
-                     np.random.default_rng(seed), keep_trajectory=True, separate=st.separate)
+    ep = run_episode(
+        mpc,
+        checker,
+        run.start,
+        run.goal,
+        run.obstacle,
+        st.sensor,
+        st.static,
+        st.static_points,
+        st.duration,
+        DT,
+        np.random.default_rng(seed),
+        keep_trajectory=True,
+        separate=st.separate,
+    )
     fig, gif = out / f"mpc_{st.robot}.png", out / f"mpc_{st.robot}.gif"
     run_figure(field.robot, ep, run.obstacle, DT, fig, st.static_points)
     run_gif(field.robot, ep, run.obstacle, DT, gif, st.static_points)

@@ -45,7 +45,8 @@ class Row:
 
 
 def job_of(command: str | None) -> str | None:
-    """A logged command without its ``--only`` and ``--out``: the job (draw, horizons, controller) its runs belong to."""
+    """A logged command without its ``--only`` and ``--out``: the job (draw, horizons, controller) its runs
+    belong to."""
     if command is None:
         return None
     return re.sub(r" --out \S+", "", re.sub(r" --only( \d+)+", "", command))
@@ -55,19 +56,34 @@ def _out_flag(out: Path) -> str:
     return f" --out {out}" if str(out) != "results" else ""
 
 
-def command_line(robot: str, runs: int, seed: int, out: Path, runs_long: int | None = None, horizons: tuple = HORIZONS,
-                 controller: dict | None = None, only: tuple = ()) -> str:
+def command_line(
+    robot: str,
+    runs: int,
+    seed: int,
+    out: Path,
+    runs_long: int | None = None,
+    horizons: tuple = HORIZONS,
+    controller: dict | None = None,
+    only: tuple = (),
+) -> str:
     """The ``cssdf experiment mpc`` command that runs these rows; ``controller``: the SafeMPC keywords it
     sets, each written as its flag (experiments/controller_flags.py)."""
-    return (f"cssdf experiment mpc --robot {robot} --runs {runs}" + (f" --runs-long {runs_long}" if runs_long else "")
-            + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
-            + f" --seed {seed}" + "".join(flag_text(k, v) for k, v in sorted((controller or {}).items()))
-            + (" --only " + " ".join(map(str, only)) if only else "") + _out_flag(out))
+    return (
+        f"cssdf experiment mpc --robot {robot} --runs {runs}"
+        + (f" --runs-long {runs_long}" if runs_long else "")
+        + (" --horizons " + " ".join(map(str, horizons)) if tuple(horizons) != HORIZONS else "")
+        + f" --seed {seed}"
+        + "".join(flag_text(k, v) for k, v in sorted((controller or {}).items()))
+        + (" --only " + " ".join(map(str, only)) if only else "")
+        + _out_flag(out)
+    )
 
 
 def table_command(robot: str, out: Path, logs: tuple = ()) -> str:
     """The ``cssdf experiment mpc --table-from-log`` command that writes a table from ``logs``."""
-    return f"cssdf experiment mpc --robot {robot}" + _out_flag(out) + " --table-from-log" + "".join(f" {p}" for p in logs)
+    return (
+        f"cssdf experiment mpc --robot {robot}" + _out_flag(out) + " --table-from-log" + "".join(f" {p}" for p in logs)
+    )
 
 
 def log_header(command: str) -> dict:
@@ -76,8 +92,16 @@ def log_header(command: str) -> dict:
 
 def log_row(H: int, run: int, ep: Episode) -> dict:
     """One run as the log keeps it (``episode_from_log`` reads it back; the step time as its mean)."""
-    row = {"H": H, "run": run, "steps": ep.steps, "collided": ep.collided_steps, "mci": ep.max_speed,
-           "loop_ms": 1e3 * float(np.mean(ep.loop_s)), "reached_at": ep.reached_at, "fallbacks": ep.fallbacks}
+    row = {
+        "H": H,
+        "run": run,
+        "steps": ep.steps,
+        "collided": ep.collided_steps,
+        "mci": ep.max_speed,
+        "loop_ms": 1e3 * float(np.mean(ep.loop_s)),
+        "reached_at": ep.reached_at,
+        "fallbacks": ep.fallbacks,
+    }
     if ep.interior_point:  # only with SafeMPC stall_solver: the rows of every other job stay as they were
         row["interior_point"] = ep.interior_point
     return row
@@ -86,9 +110,15 @@ def log_row(H: int, run: int, ep: Episode) -> dict:
 def episode_from_log(r: dict) -> Episode:
     """``log_row``'s twin: an Episode with what the table needs (every step at the mean step time, so the
     step-weighted mean over runs is the same)."""
-    return Episode(steps=int(r["steps"]), collided_steps=int(r["collided"]), max_speed=float(r["mci"]),
-                   loop_s=[1e-3 * float(r["loop_ms"])] * int(r["steps"]), reached_at=r["reached_at"], fallbacks=int(r["fallbacks"]),
-                   interior_point=int(r.get("interior_point", 0)))  # logs before stall_solver have none
+    return Episode(
+        steps=int(r["steps"]),
+        collided_steps=int(r["collided"]),
+        max_speed=float(r["mci"]),
+        loop_s=[1e-3 * float(r["loop_ms"])] * int(r["steps"]),
+        reached_at=r["reached_at"],
+        fallbacks=int(r["fallbacks"]),
+        interior_point=int(r.get("interior_point", 0)),
+    )  # logs before stall_solver have none
 
 
 def logged_runs(log: Path, command: str) -> dict:
@@ -159,10 +189,18 @@ def _joined(row: Row, other: Row) -> Row:
     """Two logs' runs at one horizon as one row, where they are one job split by ``--only`` (module doc)."""
     same_job = row.command is not None and job_of(row.command) == job_of(other.command)
     if not same_job or (row.runs & other.runs) or -1 in row.runs | other.runs:
-        raise FileFormatError(f"horizon {row.H} is logged in both {row.log} and {other.log}, not as one job split by --only "
-                              "(the same command but for --only and --out, no run in both): give each horizon one job")
-    return Row(row.H, row.episodes + other.episodes, row.log, row.command, row.more + ((other.log, other.command, len(other.episodes)),),
-               row.runs | other.runs)
+        raise FileFormatError(
+            f"horizon {row.H} is logged in both {row.log} and {other.log}, not as one job split by --only "
+            "(the same command but for --only and --out, no run in both): give each horizon one job"
+        )
+    return Row(
+        row.H,
+        row.episodes + other.episodes,
+        row.log,
+        row.command,
+        row.more + ((other.log, other.command, len(other.episodes)),),
+        row.runs | other.runs,
+    )
 
 
 def _cell(row: Row) -> list[str]:
@@ -172,33 +210,72 @@ def _cell(row: Row) -> list[str]:
     loop = float(np.mean(np.concatenate([e.loop_s for e in eps])))
     reached = [e.reached_at for e in eps if e.reached_at is not None]
     pc = PAPER[row.H]
-    return [str(row.H), str(len(eps)), f"{100 * coll / max(steps, 1):.3f}", str(sum(e.any_collision for e in eps)),
-            f"{max(e.max_speed for e in eps):.3f}", f"{1 / loop:.0f} ({1e3 * loop:.2f})",
-            f"{len(reached)} / {len(eps)} ({100 * len(reached) / len(eps):.0f} %)",
-            f"{np.median(reached) if reached else float('nan'):.2f}", str(sum(e.fallbacks for e in eps)), f"{pc[0]} / {pc[1]} / {pc[2]}"]
+    return [
+        str(row.H),
+        str(len(eps)),
+        f"{100 * coll / max(steps, 1):.3f}",
+        str(sum(e.any_collision for e in eps)),
+        f"{max(e.max_speed for e in eps):.3f}",
+        f"{1 / loop:.0f} ({1e3 * loop:.2f})",
+        f"{len(reached)} / {len(eps)} ({100 * len(reached) / len(eps):.0f} %)",
+        f"{np.median(reached) if reached else float('nan'):.2f}",
+        str(sum(e.fallbacks for e in eps)),
+        f"{pc[0]} / {pc[1]} / {pc[2]}",
+    ]
 
 
-def write_table(robot: str, rows: list[Row], setting, dt: float, path: Path, command: str, tau: float = GAMMA + TRUNCATION_ABOVE) -> Path:
+def write_table(
+    robot: str, rows: list[Row], setting, dt: float, path: Path, command: str, tau: float = GAMMA + TRUNCATION_ABOVE
+) -> Path:
     """``setting``: experiments/mpc.py ``Setting`` (what the header says of the cloud); ``command``: the
     command that writes this table. Rows read from logs say which log (and command) each came from."""
     st = setting
     n_static = len(st.static_points)
-    L = [f"# Safe MPC among a moving obstacle: {robot}", "",
-         f"Command: `{command}`; {platform.machine()}, 2 cores, dt = {dt} s, "
-         f"gamma {GAMMA} rad, cloud refreshed every step ({n_static} static points + the obstacle's"
-         + ("; the two as separate clouds, a barrier each" if st.separate and n_static else "")
-         + (f", voxel-downsampled by the controller to {st.voxel} m" if st.voxel else "")
-         + (f", the space the camera's returns hide filled within {st.sensor.shadow} m of them ({st.sensor.fill_step} m grid)"
-            if st.sensor.fills_shadow else "")
-         + f"; truncation max_distance {tau:.3f} rad). Runs drawn as experiments/mpc.py says.", ""]
-    L += table_lines(["H", "runs", "CR % (steps)", "runs with a collision", "MCI rad/s", "CF Hz (mean step ms)", "goal reached",
-                      "time to goal s (median)", "fallbacks", "paper CR % / MCI / CF Hz"], [_cell(r) for r in rows], str)
+    L = [
+        f"# Safe MPC among a moving obstacle: {robot}",
+        "",
+        f"Command: `{command}`; {platform.machine()}, 2 cores, dt = {dt} s, "
+        f"gamma {GAMMA} rad, cloud refreshed every step ({n_static} static points + the obstacle's"
+        + ("; the two as separate clouds, a barrier each" if st.separate and n_static else "")
+        + (f", voxel-downsampled by the controller to {st.voxel} m" if st.voxel else "")
+        + (
+            f", the space the camera's returns hide filled within {st.sensor.shadow} m of them "
+            f"({st.sensor.fill_step} m grid)"
+            if st.sensor.fills_shadow
+            else ""
+        )
+        + f"; truncation max_distance {tau:.3f} rad). Runs drawn as experiments/mpc.py says.",
+        "",
+    ]
+    L += table_lines(
+        [
+            "H",
+            "runs",
+            "CR % (steps)",
+            "runs with a collision",
+            "MCI rad/s",
+            "CF Hz (mean step ms)",
+            "goal reached",
+            "time to goal s (median)",
+            "fallbacks",
+            "paper CR % / MCI / CF Hz",
+        ],
+        [_cell(r) for r in rows],
+        str,
+    )
     sourced = [r for r in rows if r.log is not None]
     if sourced:
         L += ["", "Rows from the run logs as they stand (a row's CF is that job's, on the machine of its day):"]
         for r in sourced:
             first = len(r.episodes) - sum(m[2] for m in r.more)
-            L.append(f"- H = {r.H}: {first} runs from `{r.log}`" + (f", made by `{r.command}`" if r.command else f", a log without its command (`{r.log.with_suffix('.md').name}` beside it names it)")
-                     + "".join(f"; {count} runs from `{log}`, made by `{cmd}`" for log, cmd, count in r.more))
+            L.append(
+                f"- H = {r.H}: {first} runs from `{r.log}`"
+                + (
+                    f", made by `{r.command}`"
+                    if r.command
+                    else f", a log without its command (`{r.log.with_suffix('.md').name}` beside it names it)"
+                )
+                + "".join(f"; {count} runs from `{log}`, made by `{cmd}`" for log, cmd, count in r.more)
+            )
     atomic_write_text(path, "\n".join(L) + "\n")
     return path

@@ -27,7 +27,10 @@ VARIANTS = {
     "no dropout, batch 256": ({"dropout": 0.0}, {"batch_size": 256, "lr": 1e-3}),
     "no dropout, no batch norm, batch 256": ({"dropout": 0.0, "batch_norm": False}, {"batch_size": 256, "lr": 1e-3}),
     "no dropout, no batch norm, batch 1024": ({"dropout": 0.0, "batch_norm": False}, {"batch_size": 1024, "lr": 2e-3}),
-    "no dropout, no batch norm, SiLU, batch 1024 (shipped)": ({"dropout": 0.0, "batch_norm": False, "activation": "silu"}, {"batch_size": 1024, "lr": 2e-3}),
+    "no dropout, no batch norm, SiLU, batch 1024 (shipped)": (
+        {"dropout": 0.0, "batch_norm": False, "activation": "silu"},
+        {"batch_size": 1024, "lr": 2e-3},
+    ),
 }
 
 
@@ -40,17 +43,37 @@ def run(data: str, minutes: float, out: str) -> Path:
     for name, (net_over, train_over) in VARIANTS.items():
         work = Path(tempfile.mkdtemp())
         try:
-            tr = Trainer(x, d, g, NetConfig.for_robot(robot, **net_over), TrainConfig(epochs=10_000, max_minutes=minutes, **train_over), work, {"dataset": {"sha256": "net_choices"}})
+            tr = Trainer(
+                x,
+                d,
+                g,
+                NetConfig.for_robot(robot, **net_over),
+                TrainConfig(epochs=10_000, max_minutes=minutes, **train_over),
+                work,
+                {"dataset": {"sha256": "net_choices"}},
+            )
             res = tr.run(progress=False)
         finally:
             shutil.rmtree(work, ignore_errors=True)
         v = res.val
-        rows.append(f"| {name} | {res.epochs} | {res.samples_per_s:.0f} | {v.mae:.4f} | {v.grad_similarity:.3f} | {100 * v.fpr:.1f} | {100 * v.fnr:.1f} |")
+        rows.append(
+            f"| {name} | {res.epochs} | {res.samples_per_s:.0f} | {v.mae:.4f} | {v.grad_similarity:.3f} "
+            f"| {100 * v.fpr:.1f} | {100 * v.fnr:.1f} |"
+        )
         print(rows[-1], flush=True)
-    text = "\n".join([
-        f"# Network variants at equal wall time ({minutes:g} min, 1 CPU thread), {robot.name}, {len(x)} samples of {data}", "",
-        f"Command: `python -m cssdf.experiments.net_choices --data {data} --minutes {minutes:g}`", "",
-        "| variant | epochs | samples/s | val MAE (rad) | grad sim | FPR % | FNR % |", "|---|---|---|---|---|---|---|", *rows, ""])
+    text = "\n".join(
+        [
+            f"# Network variants at equal wall time ({minutes:g} min, 1 CPU thread), {robot.name}, "
+            f"{len(x)} samples of {data}",
+            "",
+            f"Command: `python -m cssdf.experiments.net_choices --data {data} --minutes {minutes:g}`",
+            "",
+            "| variant | epochs | samples/s | val MAE (rad) | grad sim | FPR % | FNR % |",
+            "|---|---|---|---|---|---|---|",
+            *rows,
+            "",
+        ]
+    )
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)

@@ -22,10 +22,25 @@ from ..groundtruth.oracle import Oracle, OracleConfig
 from ..groundtruth.spatial_hash import SpatialHash
 from ..robots.registry import load_robot
 
-REFERENCE = OracleConfig(iterations=80, perturbations=(0.2, 0.5, 1.0, 0.3, 0.7), hashed_perturbations=(0.2, 0.5, 1.0, 0.3, 0.7), self_perturbations=5, ball_samples=4096,
-                         hashed_ball_samples=4096, self_ball_samples=1024, retry_ball_samples=8192)
-EARLIER = OracleConfig(iterations=40, perturbations=(0.2, 0.5, 1.0), hashed_perturbations=(0.2, 0.5, 1.0), self_perturbations=2, ball_samples=1024,
-                       hashed_ball_samples=1024, self_ball_samples=128)  # the heavier search that the defaults were measured against
+REFERENCE = OracleConfig(
+    iterations=80,
+    perturbations=(0.2, 0.5, 1.0, 0.3, 0.7),
+    hashed_perturbations=(0.2, 0.5, 1.0, 0.3, 0.7),
+    self_perturbations=5,
+    ball_samples=4096,
+    hashed_ball_samples=4096,
+    self_ball_samples=1024,
+    retry_ball_samples=8192,
+)
+EARLIER = OracleConfig(
+    iterations=40,
+    perturbations=(0.2, 0.5, 1.0),
+    hashed_perturbations=(0.2, 0.5, 1.0),
+    self_perturbations=2,
+    ball_samples=1024,
+    hashed_ball_samples=1024,
+    self_ball_samples=128,
+)  # the heavier search that the defaults were measured against
 
 
 def _label(robot, cfg: OracleConfig, spatial_hash, q, p) -> tuple[np.ndarray, float]:
@@ -39,20 +54,37 @@ def _label(robot, cfg: OracleConfig, spatial_hash, q, p) -> tuple[np.ndarray, fl
 def run(samples: int = 4000, seed: int = 5) -> str:
     robot = load_robot("panda")
     h = SpatialHash.build(robot, 50_000, 0.1, seed=0)
-    q, p, _, _ = _shard_samples(robot, samples, GenerateConfig(samples=samples), np.random.default_rng(seed), SamplingConfig())
+    q, p, _, _ = _shard_samples(
+        robot, samples, GenerateConfig(samples=samples), np.random.default_rng(seed), SamplingConfig()
+    )
     ref, t_ref = _label(robot, REFERENCE, h, q, p)
     rows = [["reference", len(q) / t_ref, 0.0, 0.0, 0.0]]
     for name, cfg in (("earlier defaults", EARLIER), ("current defaults", OracleConfig())):
         d, dt = _label(robot, cfg, h, q, p)
         over = np.abs(d) - np.abs(ref)  # > 0: farther than the reference's boundary
-        rows.append([name, len(q) / dt, 100 * float((over > 0.01).mean()), 100 * float((over > 0.001).mean()), float(over.max())])
-    table = markdown_table(["setting", "samples/s", "over > 0.01 rad (%)", "over > 0.001 rad (%)", "max over (rad)"], rows)
-    return (f"<!-- made by: python -m cssdf.experiments.oracle_effort --samples {samples} --seed {seed} -->\n"
-            f"## Oracle search effort ({len(q)} complete-strategy Panda samples, spatial hash, this machine's threads)\n\n{table}\n")
+        rows.append(
+            [
+                name,
+                len(q) / dt,
+                100 * float((over > 0.01).mean()),
+                100 * float((over > 0.001).mean()),
+                float(over.max()),
+            ]
+        )
+    table = markdown_table(
+        ["setting", "samples/s", "over > 0.01 rad (%)", "over > 0.001 rad (%)", "max over (rad)"], rows
+    )
+    return (
+        f"<!-- made by: python -m cssdf.experiments.oracle_effort --samples {samples} --seed {seed} -->\n"
+        f"## Oracle search effort ({len(q)} complete-strategy Panda samples, spatial hash, "
+        f"this machine's threads)\n\n{table}\n"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(
+        prog="python -m cssdf.experiments.oracle_effort",
+    )
     ap.add_argument("--samples", type=int, default=4000)
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--out", default="results/oracle_effort.md")

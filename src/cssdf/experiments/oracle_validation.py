@@ -39,7 +39,12 @@ def planar_rows(points: int, queries: int, n: int = 2048, seed: int = 0) -> list
         else:
             d_grid = signed_edt(self_grid(robot, n), cell)
             name = "self-collision"
-        idx = np.concatenate([rng.integers(0, n, (queries // 2, 2)), np.argwhere(np.abs(d_grid) < 0.1)[rng.integers(0, max(1, (np.abs(d_grid) < 0.1).sum()), queries // 2)]])
+        idx = np.concatenate(
+            [
+                rng.integers(0, n, (queries // 2, 2)),
+                np.argwhere(np.abs(d_grid) < 0.1)[rng.integers(0, max(1, (np.abs(d_grid) < 0.1).sum()), queries // 2)],
+            ]
+        )
         q = axis[idx]
         if k < points:
             d, _, _ = orc.point_distance(q, np.repeat(p[None], len(q), 0))
@@ -68,13 +73,17 @@ def panda_report(pairs: int, samples: int, seed: int = 0, hashed: bool = False):
     t0 = time.perf_counter()
     oracle = oracle_for(robot)
     if hashed:
-        oracle = Oracle(robot, spatial_hash=SpatialHash.build(robot, 50_000, 0.1, seed=seed))  # as `cssdf generate` labels
+        oracle = Oracle(
+            robot, spatial_hash=SpatialHash.build(robot, 50_000, 0.1, seed=seed)
+        )  # as `cssdf generate` labels
     rep = adversarial_point_check(oracle, q, P, samples=samples, seed=seed + 1)
     return rep, time.perf_counter() - t0
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(
+        prog="python -m cssdf.experiments.oracle_validation",
+    )
     ap.add_argument("--planar-points", type=int, default=12)
     ap.add_argument("--queries", type=int, default=400)
     ap.add_argument("--pairs", type=int, default=1000)
@@ -84,23 +93,31 @@ def main(argv: list[str] | None = None) -> int:
     rows = planar_rows(a.planar_points, a.queries)
     cap = oracle_for(load_robot("panda")).cap
     panda = ""
-    for hashed, how in ((False, "oracle without a spatial hash (as `cspace_distance` answers)"), (True, "oracle with the spatial hash (as `cssdf generate` labels)")):
+    for hashed, how in (
+        (False, "oracle without a spatial hash (as `cspace_distance` answers)"),
+        (True, "oracle with the spatial hash (as `cssdf generate` labels)"),
+    ):
         rep, dt = panda_report(a.pairs, a.samples, hashed=hashed)
         o = rep.overestimate
         fin = np.abs(rep.d) < cap
         panda += (
             f"{how}: {rep.summary()}\n\n"
             f"Pairs: {int((rep.d < 0).sum())} inside, {int(((rep.d > 0) & fin).sum())} outside with a contact, "
-            f"{int((~fin).sum())} without a contact found (+cap). Overestimates > 0.01 rad: {int((o > 0.01).sum())} pairs "
+            f"{int((~fin).sum())} without a contact found (+cap). "
+            f"Overestimates > 0.01 rad: {int((o > 0.01).sum())} pairs "
             f"(target < 1 %). Time {dt:.0f} s.\n\n"
         )
     text = (
         "<!-- made by: python -m cssdf.experiments.oracle_validation "
         f"--planar-points {a.planar_points} --queries {a.queries} --pairs {a.pairs} --samples {a.samples} -->\n"
         "## Oracle validation\n\n### planar2 against brute force (2048^2 grid, exact EDT; cell = 0.00307 rad)\n\n"
-        "Queries: half uniform, half within 0.1 rad of the boundary; only where the nearest boundary lies inside the grid.\n\n"
+        "Queries: half uniform, half within 0.1 rad of the boundary; "
+        "only where the nearest boundary lies inside the grid.\n\n"
         + markdown_table(["set", "queries", "inside share", "MAE (rad)", "max error (rad)", "max error (cells)"], rows)
-        + f"\n\nTargets: MAE <= 0.005 rad, max error <= 2 cells.\n\n### panda: adversarial search ({a.pairs} pairs near the arm, {a.samples} ball samples + 64 projections each)\n\n"
+        + (
+            "\n\nTargets: MAE <= 0.005 rad, max error <= 2 cells.\n\n### panda: adversarial search "
+            f"({a.pairs} pairs near the arm, {a.samples} ball samples + 64 projections each)\n\n"
+        )
         + panda
     )
     atomic_write_text(a.out, text)

@@ -41,13 +41,23 @@ class Replay:
     reached_at: float | None
 
 
-def perturbed_replays(robot: str, run: int, horizon: int, count: int = 10, eps: float = 1e-9, seed: int = 0,
-                      controller: dict | None = None, directions: int = 0) -> list[Replay]:
+def perturbed_replays(
+    robot: str,
+    run: int,
+    horizon: int,
+    count: int = 10,
+    eps: float = 1e-9,
+    seed: int = 0,
+    controller: dict | None = None,
+    directions: int = 0,
+) -> list[Replay]:
     """Run ``run`` of ``cssdf experiment mpc --robot ROBOT --seed SEED`` at ``horizon``, ``count`` times,
     its start moved by ``eps`` rad along directions drawn from the seed ``directions`` (eps = 0: the run
     as the job ran it, ``count`` times); ``controller``: SafeMPC keywords, as ``cssdf experiment mpc`` takes them."""
     if run < 0 or count < 1 or horizon < 1:
-        raise InvalidInputError(f"perturbed_replays takes run >= 0, horizon >= 1 and count >= 1, got {run}, {horizon}, {count}")
+        raise InvalidInputError(
+            f"perturbed_replays takes run >= 0, horizon >= 1 and count >= 1, got {run}, {horizon}, {count}"
+        )
     if not (math.isfinite(eps) and eps >= 0):
         raise InvalidInputError(f"eps must be a finite number >= 0 (rad), got {eps}")
     field = load_field(robot)
@@ -61,8 +71,20 @@ def perturbed_replays(robot: str, run: int, horizon: int, count: int = 10, eps: 
     mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel, **(controller or {}))
     r, out = runs[run], []
     for off in offsets:
-        ep = run_episode(mpc, checker, r.start + off, r.goal, r.obstacle, st.sensor, st.static, st.static_points, st.duration, DT,
-                         copy.deepcopy(rng), separate=st.separate)
+        ep = run_episode(
+            mpc,
+            checker,
+            r.start + off,
+            r.goal,
+            r.obstacle,
+            st.sensor,
+            st.static,
+            st.static_points,
+            st.duration,
+            DT,
+            copy.deepcopy(rng),
+            separate=st.separate,
+        )
         out.append(Replay(off, ep.collided_steps, ep.fallbacks, ep.interior_point, ep.reached_at))
     return out
 

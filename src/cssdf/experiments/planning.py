@@ -60,9 +60,17 @@ def collision_rate(checker, waypoints: np.ndarray, scene) -> float:
 
 
 def _record(checker, problem, scene, method: str, r) -> dict:
-    rec = {"problem": problem.name, "group": problem.group, "method": method, "success": bool(r.success),
-           "time_ms": 1e3 * r.planning_time_s, "length": r.length, "reason": r.info.get("reason", ""),
-           "repairs": len(r.info.get("repairs", [])), "approach": sum(r.info.get("approach", {}).values())}
+    rec = {
+        "problem": problem.name,
+        "group": problem.group,
+        "method": method,
+        "success": bool(r.success),
+        "time_ms": 1e3 * r.planning_time_s,
+        "length": r.length,
+        "reason": r.info.get("reason", ""),
+        "repairs": len(r.info.get("repairs", [])),
+        "approach": sum(r.info.get("approach", {}).values()),
+    }
     rec["cr"] = collision_rate(checker, r.waypoints, scene) if r.success else None
     cands = r.info.get("candidates", [])
     rec["cr_raw"] = collision_rate(checker, cands[0], scene) if cands else rec["cr"]
@@ -93,7 +101,16 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
                 d = json.loads(line)
                 done[(d["problem"], d["method"])] = bool(d["success"])
     first = problems[0]  # one untimed plan: the first call of each stage pays one-off set-up costs
-    plan(field, first.start, first.goal, first.points(), scene=first.scene(), method="safe-opt", time_limit=cfg.time_limit, seed=cfg.seed)
+    plan(
+        field,
+        first.start,
+        first.goal,
+        first.points(),
+        scene=first.scene(),
+        method="safe-opt",
+        time_limit=cfg.time_limit,
+        seed=cfg.seed,
+    )
     signal.signal(signal.SIGINT, signal.default_int_handler)
     with log.open("a") as fh:
         for k, p in enumerate(tqdm(problems, desc=f"planning {cfg.robot}", unit="problem")):
@@ -107,11 +124,34 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
                 if (p.name, m) in done:
                     continue
                 if solvable is False:
-                    fh.write(json.dumps({"problem": p.name, "group": p.group, "method": m, "success": False, "skipped": "unsolvable",
-                                         "time_ms": None, "length": None, "cr": None, "cr_raw": None}) + "\n")
+                    fh.write(
+                        json.dumps(
+                            {
+                                "problem": p.name,
+                                "group": p.group,
+                                "method": m,
+                                "success": False,
+                                "skipped": "unsolvable",
+                                "time_ms": None,
+                                "length": None,
+                                "cr": None,
+                                "cr_raw": None,
+                            }
+                        )
+                        + "\n"
+                    )
                     continue
                 if m.endswith("@solvable"):
-                    r = plan(field, p.start, p.goal, pts, scene=scene, method="ompl:RRTConnect", time_limit=SOLVABLE_S, seed=cfg.seed)
+                    r = plan(
+                        field,
+                        p.start,
+                        p.goal,
+                        pts,
+                        scene=scene,
+                        method="ompl:RRTConnect",
+                        time_limit=SOLVABLE_S,
+                        seed=cfg.seed,
+                    )
                 else:
                     tl = ANYTIME_S if m.startswith("ompl:") and m[5:] in ompl_planners.ANYTIME else cfg.time_limit
                     r = plan(field, p.start, p.goal, pts, scene=scene, method=m, time_limit=tl, seed=cfg.seed)
@@ -130,9 +170,23 @@ def _figure(field, problem, out: Path, cfg: PlanningExperimentConfig) -> Path:
     pts = problem.points(scene)
     path = out / f"planning_{cfg.robot}.png"
     if field.robot.workspace_dim == 2:
-        res = {m: plan(field, problem.start, problem.goal, pts, scene=scene, method=m, time_limit=cfg.time_limit, seed=cfg.seed) for m in OURS}
+        res = {
+            m: plan(
+                field, problem.start, problem.goal, pts, scene=scene, method=m, time_limit=cfg.time_limit, seed=cfg.seed
+            )
+            for m in OURS
+        }
         planar_figure(field, pts, res, path, scene=scene)
     else:
-        r = plan(field, problem.start, problem.goal, pts, scene=scene, method="safe-opt", time_limit=cfg.time_limit, seed=cfg.seed)
+        r = plan(
+            field,
+            problem.start,
+            problem.goal,
+            pts,
+            scene=scene,
+            method="safe-opt",
+            time_limit=cfg.time_limit,
+            seed=cfg.seed,
+        )
         swept_spheres_figure(field.robot, pts, r, path)
     return path

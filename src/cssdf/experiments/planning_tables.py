@@ -13,13 +13,31 @@ from .._io import atomic_write_text
 SOLVABLE = "ompl:RRTConnect@solvable"
 OURS = ("sampling", "sampling+opt", "safe-opt")
 # the paper's numbers beside ours: (CR %, TL rad, AT ms) per method
-PAPER_PLANAR = {"sampling": (0.0, 8.359, 1.702), "sampling+opt": (6.100, 5.793, 3.216), "safe-opt": (0.0, 5.928, 130.48)}
-PAPER_7DOF = {"sampling": (0.274, 34.279, 8.846), "sampling+opt": (15.066, 17.898, 31.738), "safe-opt": (0.561, 18.054, 171.117)}
-PAPER_COMPARISON = {"RRTConnect": (0.274, 34.279, 8.846), "BiEST": (0.256, 51.036, 7.715), "LazyPRM": (0.258, 8.903, 422.712),
-                    "KPIECE1": (0.558, 89.549, 42.256), "CHOMP": (0.236, 31.492, 641.569), "STOMP": (0.312, 26.792, 796.784),
-                    "TrajOpt": (0.296, 23.594, 191.232), "RRTstar": (0.342, 5.858, 501.234), "EST": (0.997, 29.488, 8.1041),
-                    "PDST": (1.278, 18.677, 40.621), "InformedRRTstar": (0.242, 5.754, 501.454), "RRT": (1.233, 19.510, 7.903),
-                    "ours (safe-opt)": (0.561, 16.758, 161.117)}
+PAPER_PLANAR = {
+    "sampling": (0.0, 8.359, 1.702),
+    "sampling+opt": (6.100, 5.793, 3.216),
+    "safe-opt": (0.0, 5.928, 130.48),
+}
+PAPER_7DOF = {
+    "sampling": (0.274, 34.279, 8.846),
+    "sampling+opt": (15.066, 17.898, 31.738),
+    "safe-opt": (0.561, 18.054, 171.117),
+}
+PAPER_COMPARISON = {
+    "RRTConnect": (0.274, 34.279, 8.846),
+    "BiEST": (0.256, 51.036, 7.715),
+    "LazyPRM": (0.258, 8.903, 422.712),
+    "KPIECE1": (0.558, 89.549, 42.256),
+    "CHOMP": (0.236, 31.492, 641.569),
+    "STOMP": (0.312, 26.792, 796.784),
+    "TrajOpt": (0.296, 23.594, 191.232),
+    "RRTstar": (0.342, 5.858, 501.234),
+    "EST": (0.997, 29.488, 8.1041),
+    "PDST": (1.278, 18.677, 40.621),
+    "InformedRRTstar": (0.242, 5.754, 501.454),
+    "RRT": (1.233, 19.510, 7.903),
+    "ours (safe-opt)": (0.561, 16.758, 161.117),
+}
 NOT_IN_WHEEL = ("BiEST", "EST", "LazyPRM", "PDST")
 NOT_RUN = ("CHOMP", "STOMP", "TrajOpt")
 
@@ -38,11 +56,18 @@ def _stats(rows: list[dict], problems: set[str]) -> dict:
     crs = [r["cr"] for r in ok if r["cr"] is not None]
     raw = [r["cr_raw"] for r in rows if r.get("cr_raw") is not None]
     t = [r["time_ms"] for r in ok]
-    return {"n": len(rows), "success": len(ok), "cr": 100 * np.mean(crs) if crs else None,
-            "any": sum(c > 0 for c in crs), "cr_raw": 100 * np.mean(raw) if raw else None,
-            "raw_any": sum(c > 0 for c in raw), "tl_med": float(np.median([r["length"] for r in ok])) if ok else None,
-            "tl_mean": float(np.mean([r["length"] for r in ok])) if ok else None,
-            "at_mean": float(np.mean(t)) if t else None, "at_med": float(np.median(t)) if t else None}
+    return {
+        "n": len(rows),
+        "success": len(ok),
+        "cr": 100 * np.mean(crs) if crs else None,
+        "any": sum(c > 0 for c in crs),
+        "cr_raw": 100 * np.mean(raw) if raw else None,
+        "raw_any": sum(c > 0 for c in raw),
+        "tl_med": float(np.median([r["length"] for r in ok])) if ok else None,
+        "tl_mean": float(np.mean([r["length"] for r in ok])) if ok else None,
+        "at_mean": float(np.mean(t)) if t else None,
+        "at_med": float(np.median(t)) if t else None,
+    }
 
 
 def _paired_length(by: dict, a: str, b: str) -> tuple[float | None, int]:
@@ -65,41 +90,70 @@ def write_tables(robot: str, log: Path, out: Path, cfg) -> Path:
     feasible = solvable & {r["problem"] for r in by.get("sampling", []) if r["success"]}
     approach = {r["problem"] for m in OURS for r in by.get(m, []) if r.get("approach")}
     paper = PAPER_PLANAR if robot == "planar2" else PAPER_7DOF
-    L = [f"# Planning: {robot}", "",
-         f"Command: `cssdf experiment planning --robot {robot} --problems {cfg.problems} --time-limit {cfg.time_limit}`"
-         + (f" `--compare-every {cfg.compare_every}`" if cfg.compare_every != 1 else "")
-         + f"; {platform.processor() or platform.machine()}, 2 cores. Problems: `{out.name}/planning_problems_{robot}.json` "
-         "(planning/problems.py says how they were drawn).", "",
-         f"- problems: {len(problems)}; solvable (OMPL RRTConnect + exact checker within 5 s): {len(solvable)}",
-         f"- solvable but not solved by our field-based sampling (sphere model / margin; counted apart): {len(solvable - feasible)}",
-         f"- problems whose start or goal the field called colliding while the mesh checker calls it free "
-         f"(planned to a field-free configuration and joined by an exactly verified motion): {len(approach)}", "",
-         "## Ours (paper Table planar / 7-DoF planning)", "",
-         "CR: share of trajectory states (<= 0.01 rad) in collision by the exact checker, over successes; "
-         "'any': successes with any colliding state; 'CR raw': the optimiser's first output before verification "
-         "(what the paper measures). Success over solvable problems, and over solvable problems the field solved.", "",
-         "| method | CR % | any | CR raw % (any) | TL median (mean) rad | AT mean / median ms | success / solvable | success / field-feasible | paper CR % / TL / AT ms |",
-         "|---|---|---|---|---|---|---|---|---|"]
+    L = [
+        f"# Planning: {robot}",
+        "",
+        f"Command: `cssdf experiment planning --robot {robot} --problems {cfg.problems} --time-limit {cfg.time_limit}`"
+        + (f" `--compare-every {cfg.compare_every}`" if cfg.compare_every != 1 else "")
+        + f"; {platform.processor() or platform.machine()}, 2 cores. "
+        f"Problems: `{out.name}/planning_problems_{robot}.json` "
+        "(planning/problems.py says how they were drawn).",
+        "",
+        f"- problems: {len(problems)}; solvable (OMPL RRTConnect + exact checker within 5 s): {len(solvable)}",
+        "- solvable but not solved by our field-based sampling (sphere model / margin; counted apart): "
+        f"{len(solvable - feasible)}",
+        f"- problems whose start or goal the field called colliding while the mesh checker calls it free "
+        f"(planned to a field-free configuration and joined by an exactly verified motion): {len(approach)}",
+        "",
+        "## Ours (paper Table planar / 7-DoF planning)",
+        "",
+        "CR: share of trajectory states (<= 0.01 rad) in collision by the exact checker, over successes; "
+        "'any': successes with any colliding state; 'CR raw': the optimiser's first output before verification "
+        "(what the paper measures). Success over solvable problems, and over solvable problems the field solved.",
+        "",
+        "| method | CR % | any | CR raw % (any) | TL median (mean) rad | AT mean / median ms "
+        "| success / solvable | success / field-feasible | paper CR % / TL / AT ms |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for m in OURS:
         s = _stats(by.get(m, []), solvable)
         f = _stats(by.get(m, []), feasible)
         pc = paper[m]
-        L.append(f"| {m} | {_fmt(s['cr'])} | {s['any']} | {_fmt(s['cr_raw'])} ({s['raw_any']}) | {_fmt(s['tl_med'], 2)} ({_fmt(s['tl_mean'], 2)}) | "
-                 f"{_fmt(s['at_mean'], 1)} / {_fmt(s['at_med'], 1)} | {s['success']} / {len(solvable)} ({_pct(s['success'], len(solvable))}) | "
-                 f"{f['success']} / {len(feasible)} ({_pct(f['success'], len(feasible))}) | {pc[0]} / {pc[1]} / {pc[2]} |")
+        L.append(
+            f"| {m} | {_fmt(s['cr'])} | {s['any']} | {_fmt(s['cr_raw'])} ({s['raw_any']}) "
+            f"| {_fmt(s['tl_med'], 2)} ({_fmt(s['tl_mean'], 2)}) | "
+            f"{_fmt(s['at_mean'], 1)} / {_fmt(s['at_med'], 1)} "
+            f"| {s['success']} / {len(solvable)} ({_pct(s['success'], len(solvable))}) | "
+            f"{f['success']} / {len(feasible)} ({_pct(f['success'], len(feasible))}) | {pc[0]} / {pc[1]} / {pc[2]} |"
+        )
     if robot == "panda":
-        L += ["", "## Comparison (paper Table 7-DoF comparison)", "",
-              f"OMPL planners under the exact checker (motion checks at 0.01 rad, or the sphere certificate), simplified by OMPL's "
-              f"simplifier; first-solution planners with {cfg.time_limit} s, anytime ones (RRTstar, InformedRRTstar, BITstar, AORRTC, PRM) "
-              f"with 0.5 s. Over solvable problems each planner was run on.", "",
-              "| planner | CR % | TL median rad | AT mean / median ms | success | paper CR % / TL / AT ms |", "|---|---|---|---|---|---|"]
-        names = [("RRTConnect", SOLVABLE)] + [(m[5:], m) for m in sorted(by) if m.startswith("ompl:") and m != SOLVABLE] + [("ours (safe-opt)", "safe-opt")]
+        L += [
+            "",
+            "## Comparison (paper Table 7-DoF comparison)",
+            "",
+            f"OMPL planners under the exact checker (motion checks at 0.01 rad, or the sphere certificate), "
+            f"simplified by OMPL's "
+            f"simplifier; first-solution planners with {cfg.time_limit} s, "
+            f"anytime ones (RRTstar, InformedRRTstar, BITstar, AORRTC, PRM) "
+            f"with 0.5 s. Over solvable problems each planner was run on.",
+            "",
+            "| planner | CR % | TL median rad | AT mean / median ms | success | paper CR % / TL / AT ms |",
+            "|---|---|---|---|---|---|",
+        ]
+        names = (
+            [("RRTConnect", SOLVABLE)]
+            + [(m[5:], m) for m in sorted(by) if m.startswith("ompl:") and m != SOLVABLE]
+            + [("ours (safe-opt)", "safe-opt")]
+        )
         for label, m in names:
             ran = {r["problem"] for r in by.get(m, [])} & solvable
             s = _stats(by.get(m, []), ran)
             pc = PAPER_COMPARISON.get(label)
-            L.append(f"| {label} | {_fmt(s['cr'])} | {_fmt(s['tl_med'], 2)} | {_fmt(s['at_mean'], 1)} / {_fmt(s['at_med'], 1)} | "
-                     f"{s['success']} / {len(ran)} | {'-' if pc is None else f'{pc[0]} / {pc[1]} / {pc[2]}'} |")
+            L.append(
+                f"| {label} | {_fmt(s['cr'])} | {_fmt(s['tl_med'], 2)} "
+                f"| {_fmt(s['at_mean'], 1)} / {_fmt(s['at_med'], 1)} | "
+                f"{s['success']} / {len(ran)} | {'-' if pc is None else f'{pc[0]} / {pc[1]} / {pc[2]}'} |"
+            )
         for label in NOT_IN_WHEEL:
             pc = PAPER_COMPARISON[label]
             L.append(f"| {label} | not in the ompl 2.0.1 wheel | | | | {pc[0]} / {pc[1]} / {pc[2]} |")
@@ -114,8 +168,13 @@ def write_tables(robot: str, log: Path, out: Path, cfg) -> Path:
                 L.append(f"- {m} / {other.replace('@solvable', '')}: {_fmt(ratio, 2)} over {n} problems")
     groups = sorted({r["group"] for r in rows})
     if len(groups) > 1:
-        L += ["", "## Per scene (solvable problems): success, TL median rad, AT median ms", "",
-              "| scene | solvable | " + " | ".join(("RRTConnect",) + OURS) + " |", "|---|---|" + "---|" * (len(OURS) + 1)]
+        L += [
+            "",
+            "## Per scene (solvable problems): success, TL median rad, AT median ms",
+            "",
+            "| scene | solvable | " + " | ".join(("RRTConnect",) + OURS) + " |",
+            "|---|---|" + "---|" * (len(OURS) + 1),
+        ]
         for g in groups:
             gp = {r["problem"] for r in rows if r["group"] == g} & solvable
             cells = []

@@ -17,5 +17,16 @@ from .result import QueryStats as QueryStats
 from .rules.escape import Escape as Escape
 from .rules.first_order import Blend as Blend
 
-__all__ = ["FAR", "SELF", "Blend", "Candidates", "DistanceField", "Escape", "FieldQuery", "Minima", "QueryStats", "load_field",
-           "pretrained_names"]
+__all__ = [
+    "FAR",
+    "SELF",
+    "Blend",
+    "Candidates",
+    "DistanceField",
+    "Escape",
+    "FieldQuery",
+    "Minima",
+    "QueryStats",
+    "load_field",
+    "pretrained_names",
+]

@@ -99,10 +99,14 @@ class _Setting:
 
 
 class DistanceField:
-    blend = _Setting(Blend, "The first-order blend near the robot (``Blend``; off by default, the shipped models set theirs).")
+    blend = _Setting(
+        Blend, "The first-order blend near the robot (``Blend``; off by default, the shipped models set theirs)."
+    )
     escape = _Setting(Escape, "The escape estimate where a sphere holds the point (``Escape``; off by default).")
 
-    def __init__(self, model: CSSDFNet, robot, meta: dict | None = None, margin: float | None = None, engine: str = "auto") -> None:
+    def __init__(
+        self, model: CSSDFNet, robot, meta: dict | None = None, margin: float | None = None, engine: str = "auto"
+    ) -> None:
         self._robot = robot
         self.meta = meta or {}
         self._device = torch.device("cpu")
@@ -146,7 +150,10 @@ class DistanceField:
         _check_type("model", model, CSSDFNet)
         robot = self._robot
         if model.cfg.dof != robot.dof or model.cfg.dim != robot.workspace_dim:
-            raise InvalidInputError(f"model has dof {model.cfg.dof}, dim {model.cfg.dim}; robot '{robot.name}' has dof {robot.dof}, dim {robot.workspace_dim}")
+            raise InvalidInputError(
+                f"model has dof {model.cfg.dof}, dim {model.cfg.dim}; "
+                f"robot '{robot.name}' has dof {robot.dof}, dim {robot.workspace_dim}"
+            )
         self._model = model.eval()
         self._rebuild_net()
 
@@ -240,11 +247,15 @@ class DistanceField:
         try:
             device = torch.device(device)
         except (RuntimeError, TypeError) as exc:
-            raise InvalidInputError(f"device must be a torch device or its name ('cpu', 'cuda'), got {device!r}") from exc
+            raise InvalidInputError(
+                f"device must be a torch device or its name ('cpu', 'cuda'), got {device!r}"
+            ) from exc
         if device.type == "meta":
             raise InvalidInputError("the field cannot move to the meta device (it holds no data to answer with)")
         if device.type != "cpu" and self._engine == "compiled":
-            raise InvalidInputError(f"the compiled engine runs on the CPU; set field.engine = 'auto' or 'torch' before .to({device})")
+            raise InvalidInputError(
+                f"the compiled engine runs on the CPU; set field.engine = 'auto' or 'torch' before .to({device})"
+            )
         self._model.to(device)
         self.net.to(device)  # folded on the CPU, then moved: the same numbers on every device
         self._net_version, self._fv, self._device = self._model_version(), None, device
@@ -277,7 +288,9 @@ class DistanceField:
         if not np.any(big > self.cap / math.sqrt(self._robot.dof)):  # fast path: then |q - clip(q)| <= cap in every row
             return None, None, qt.float()
         scale = np.where(big > 0, big, 1.0)
-        box = scale * np.sqrt(((out / scale[:, None]) ** 2).sum(-1))  # |out| without overflow (values up to float32's max)
+        box = scale * np.sqrt(
+            ((out / scale[:, None]) ** 2).sum(-1)
+        )  # |out| without overflow (values up to float32's max)
         mask = box > self.cap
         if not mask.any():
             return None, None, qt.float()
@@ -322,7 +335,9 @@ class DistanceField:
         self._sync_model()
         qt, kind = self._configurations(q)
         if points is None:
-            raise InvalidInputError("pointwise needs points (N, dim) or (B, N, dim); for the self term alone use query(q)")
+            raise InvalidInputError(
+                "pointwise needs points (N, dim) or (B, N, dim); for the self term alone use query(q)"
+            )
         pts = self._points(points, qt.shape[0])
         mask, box, q32 = self._beyond_cap(qt)
         B, N = q32.shape[0], pts.shape[1]
@@ -337,8 +352,15 @@ class DistanceField:
             out[torch.from_numpy(np.flatnonzero(mask)).to(out.device)] = torch.from_numpy(-box[mask, None]).to(out)
         return kind.out(out.to(qt.dtype))
 
-    def query(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True, max_distance: float | None = None,
-              self_term: bool = True) -> FieldQuery:
+    def query(
+        self,
+        q: Any,
+        points: Any = None,
+        grad: bool = True,
+        cull: bool = True,
+        max_distance: float | None = None,
+        self_term: bool = True,
+    ) -> FieldQuery:
         """Eq. 4 over ``points`` (``None`` or empty: the self term only).
 
         ``q (dof,) | (B, dof)``; ``points (N, dim) | (B, N, dim)``. Returns ``distance (B,)``,
@@ -354,14 +376,22 @@ class DistanceField:
         """
         return self._query(q, points, grad, cull, max_distance, self_term, stats=False)[0]
 
-    def query_with_stats(self, q: Any, points: Any = None, grad: bool = True, cull: bool = True,
-                         max_distance: float | None = None, self_term: bool = True) -> tuple[FieldQuery, QueryStats]:
+    def query_with_stats(
+        self,
+        q: Any,
+        points: Any = None,
+        grad: bool = True,
+        cull: bool = True,
+        max_distance: float | None = None,
+        self_term: bool = True,
+    ) -> tuple[FieldQuery, QueryStats]:
         """``query`` and what it spent (``QueryStats``: network rows evaluated, points set aside)."""
         return self._query(q, points, grad, cull, max_distance, self_term, stats=True)
 
     @torch.no_grad()
-    def _query(self, q: Any, points: Any, grad: bool, cull: bool, max_distance: float | None, self_term: bool,
-               stats: bool) -> tuple[FieldQuery, QueryStats | None]:
+    def _query(
+        self, q: Any, points: Any, grad: bool, cull: bool, max_distance: float | None, self_term: bool, stats: bool
+    ) -> tuple[FieldQuery, QueryStats | None]:
         tau = _truncation(max_distance)
         for name, v in (("grad", grad), ("cull", cull), ("self_term", self_term)):
             if not isinstance(v, (bool, np.bool_)):
@@ -376,17 +406,25 @@ class DistanceField:
         reached = self._reached(q32, pts, cull, tau)
         rows = pts if reached is None else torch.from_numpy(reached.points)
         if self._compiled_for(q32.shape[0], rows.shape[1], cull, tau):
-            dist, idx, gradient, evaluated = self._compiled_engine()(q32, rows, grad, cull, tau, self_term, filtered=reached is not None)
+            dist, idx, gradient, evaluated = self._compiled_engine()(
+                q32, rows, grad, cull, tau, self_term, filtered=reached is not None
+            )
         else:
             dist, idx, gradient, evaluated = self._torch(q32, rows, grad, cull, tau, self_term)
         if reached is not None:
             idx = torch.from_numpy(reached.cloud_index(idx.numpy()))
         if mask is not None and self_term:
             self._beyond_cap_answer(qt, mask, box, dist, idx, gradient)
-        res = FieldQuery(distance=kind.out(dist.to(qt.dtype)), gradient=kind.out(gradient.to(qt.dtype)) if grad else None, index=kind.out(idx))
+        res = FieldQuery(
+            distance=kind.out(dist.to(qt.dtype)),
+            gradient=kind.out(gradient.to(qt.dtype)) if grad else None,
+            index=kind.out(idx),
+        )
         if not stats:
             return res, None
-        return res, QueryStats(evaluated=evaluated, set_aside=0 if self._fixed_links else self.fixed_link_spheres.count(pts))
+        return res, QueryStats(
+            evaluated=evaluated, set_aside=0 if self._fixed_links else self.fixed_link_spheres.count(pts)
+        )
 
     @torch.no_grad()
     def candidates(self, q: Any, points: Any, max_distance: float) -> Candidates:
@@ -401,11 +439,14 @@ class DistanceField:
         reached = self._reached(q32, pts, True, tau)
         if reached is None:
             B, N = q32.shape[0], pts.shape[1]
-            return Candidates(np.broadcast_to(pts.numpy(), (B, N, pts.shape[2])).copy(), np.tile(np.arange(N), (B, 1)), sentinel)
+            return Candidates(
+                np.broadcast_to(pts.numpy(), (B, N, pts.shape[2])).copy(), np.tile(np.arange(N), (B, 1)), sentinel
+            )
         return Candidates(reached.points, reached.index, sentinel)
 
-    def minima(self, q: Any, points: Any, away: Any, separation: float, count: int, max_distance: float,
-               grad: bool = True) -> Minima:
+    def minima(
+        self, q: Any, points: Any, away: Any, separation: float, count: int, max_distance: float, grad: bool = True
+    ) -> Minima:
         """``q (B, dof)``, ``points (N, dim)``, ``away (B, dim)`` -> ``Minima`` (numpy): per configuration
         ``count`` minima of the cloud alone, each the deciding point once the points within ``separation``
         (m) of ``away[b]`` and of the minima before it are left out, truncated at ``max_distance`` (rad,
@@ -423,7 +464,10 @@ class DistanceField:
         qt, _ = self._configurations(q)
         pts = self._points(points, qt.shape[0])
         if pts is None or pts.shape[0] != 1:
-            raise ShapeError(f"{what} takes one cloud (N, {self._robot.workspace_dim}), got {None if pts is None else tuple(pts.shape)}")
+            raise ShapeError(
+                f"{what} takes one cloud (N, {self._robot.workspace_dim}), "
+                f"got {None if pts is None else tuple(pts.shape)}"
+            )
         return qt, pts, tau
 
     def _sentinel(self) -> np.ndarray:
@@ -434,8 +478,14 @@ class DistanceField:
 
     def _reached(self, q32: torch.Tensor, pts: torch.Tensor, cull: bool, tau: float):
         """The reach filter's rows (rules/reach.py) where it applies, else None."""
-        if not (self._reach_filter and cull and tau < float("inf") and self._device.type == "cpu"
-                and pts.shape[0] == 1 and pts.shape[1] >= FILTER_FROM):
+        if not (
+            self._reach_filter
+            and cull
+            and tau < float("inf")
+            and self._device.type == "cpu"
+            and pts.shape[0] == 1
+            and pts.shape[1] >= FILTER_FROM
+        ):
             return None
         if self._reach is None:
             self._reach = ReachFilter(self)
@@ -449,8 +499,11 @@ class DistanceField:
         if self._device.type != "cpu":
             return 0.0
         if not quiet:
-            print(f"cssdf: preparing the field's compiled CPU kernels ({FIRST_COMPILE} on first use after installing, then cached)",
-                  flush=True)
+            print(
+                f"cssdf: preparing the field's compiled CPU kernels ({FIRST_COMPILE} on first use "
+                "after installing, then cached)",
+                flush=True,
+            )
         t0 = time.perf_counter()
         self._sync_model()
         robot = self._robot

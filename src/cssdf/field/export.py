@@ -36,7 +36,9 @@ def export(model: CSSDFNet, out: str | os.PathLike, fmt: str) -> Path:
         import warnings
 
         with torch.no_grad(), warnings.catch_warnings():
-            warnings.simplefilter("ignore", DeprecationWarning)  # torch 2.13 deprecates jit; the format is still read by libtorch
+            warnings.simplefilter(
+                "ignore", DeprecationWarning
+            )  # torch 2.13 deprecates jit; the format is still read by libtorch
             traced = torch.jit.trace(model, (q, p))
             traced.save(str(tmp))
     else:
@@ -45,8 +47,16 @@ def export(model: CSSDFNet, out: str | os.PathLike, fmt: str) -> Path:
         except ImportError as exc:
             raise MissingDependencyError("ONNX export needs the export extra: pip install 'cssdf[export]'") from exc
         m = torch.export.Dim("m")
-        torch.onnx.export(model, (q, p), str(tmp), input_names=["q", "p"], output_names=["d"],
-                          dynamic_shapes={"q": {0: m}, "p": {0: m}}, dynamo=True, external_data=False)
+        torch.onnx.export(
+            model,
+            (q, p),
+            str(tmp),
+            input_names=["q", "p"],
+            output_names=["d"],
+            dynamic_shapes={"q": {0: m}, "p": {0: m}},
+            dynamo=True,
+            external_data=False,
+        )
     os.replace(tmp, out)
     return out
 

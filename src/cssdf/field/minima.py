@@ -33,8 +33,17 @@ def _left_out(rows: np.ndarray, centre: np.ndarray, sep2: float) -> np.ndarray:
     return np.einsum("kmd,kmd->km", d, d) < sep2
 
 
-def masked_minima(field, q32: torch.Tensor, rows: np.ndarray, away: np.ndarray, sep2: float, count: int, tau: float, grad: bool,
-                  sentinel: np.ndarray):
+def masked_minima(
+    field,
+    q32: torch.Tensor,
+    rows: np.ndarray,
+    away: np.ndarray,
+    sep2: float,
+    count: int,
+    tau: float,
+    grad: bool,
+    sentinel: np.ndarray,
+):
     """The twin of the compiled kernel: ``count`` queries of the masked cloud. ``rows (1|B, M, dim)``
     float32 -> ``dist, idx (B, count)``, ``grad (B, count, dof)`` (indices into ``rows``)."""
     B, dof = q32.shape
@@ -64,8 +73,9 @@ def masked_minima(field, q32: torch.Tensor, rows: np.ndarray, away: np.ndarray, 
     return dist, idx, g
 
 
-def separated_minima(field, q: Any, points: Any, away: Any, separation: float, count: int, max_distance: float | None,
-                     grad: bool = True) -> Minima:
+def separated_minima(
+    field, q: Any, points: Any, away: Any, separation: float, count: int, max_distance: float | None, grad: bool = True
+) -> Minima:
     """``q (B, dof)``, ``points (N, dim)`` one cloud, ``away (B, dim)`` -> ``Minima`` (numpy, float32)."""
     check_count("count", count, 0)
     check_number("separation", separation, True, "m")

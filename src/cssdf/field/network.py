@@ -7,9 +7,9 @@
   the stored pre-activations (no general autograd graph).
 Numbers agree with ``CSSDFNet.eval()`` to float32 round-off (tested).
 
-Below ``FastNet``, its compiled twin for the CPU kernel: The network half of the compiled CPU query (numba): CSSDF-Net's trunk on a few rows and one row's
-input gradient, with a fixed summation order (a row's value never depends on the rows evaluated with
-it). Same numbers as FastNet to float32 round-off (tested).
+Below ``FastNet``, its compiled twin for the CPU kernel: The network half of the compiled CPU query
+(numba): CSSDF-Net's trunk on a few rows and one row's input gradient, with a fixed summation order
+(a row's value never depends on the rows evaluated with it). Same numbers as FastNet to float32 round-off (tested).
 ``FastNet.arrays()`` packs the weights for it (``NetArrays``).
 """
 
@@ -124,11 +124,24 @@ class FastNet:
         """The compiled kernel's pack; ``virtual_point (dim,)`` gives ``fv``."""
         dof = self.dof
         fv = contiguous_f32(self.p_features(virtual_point[None].to(self.b0))[0])
-        return NetArrays(contiguous_f32(self.centre[:dof]), contiguous_f32(self.half[:dof]), contiguous_f32(self.Wq_t), fv,
-                         contiguous_f32(self.centre[dof:]), contiguous_f32(self.half[dof:]), contiguous_f32(self.freqs), contiguous_f32(self.Wp_t), contiguous_f32(self.b0),
-                         np.stack([contiguous_f32(W) for W in self.back]), np.stack([contiguous_f32(Wt) for Wt, _ in self.blocks]),
-                         np.stack([contiguous_f32(b) for _, b in self.blocks]), contiguous_f32(self.w_head), np.float32(self.b_head),
-                         ACTIVATION_CODES[self.act], bool(self.residual))
+        return NetArrays(
+            contiguous_f32(self.centre[:dof]),
+            contiguous_f32(self.half[:dof]),
+            contiguous_f32(self.Wq_t),
+            fv,
+            contiguous_f32(self.centre[dof:]),
+            contiguous_f32(self.half[dof:]),
+            contiguous_f32(self.freqs),
+            contiguous_f32(self.Wp_t),
+            contiguous_f32(self.b0),
+            np.stack([contiguous_f32(W) for W in self.back]),
+            np.stack([contiguous_f32(Wt) for Wt, _ in self.blocks]),
+            np.stack([contiguous_f32(b) for _, b in self.blocks]),
+            contiguous_f32(self.w_head),
+            np.float32(self.b_head),
+            ACTIVATION_CODES[self.act],
+            bool(self.residual),
+        )
 
     # ------------------------------------------------------------------ encoding
     def _encode(self, xn: torch.Tensor) -> torch.Tensor:
@@ -145,7 +158,9 @@ class FastNet:
     def p_features(self, p: torch.Tensor) -> torch.Tensor:
         """``(..., W)``: the p part of the first layer plus its bias."""
         pn = (p - self.centre[self.dof :]) / self.half[self.dof :]
-        return torch.addmm(self.b0, self._encode(pn).reshape(-1, self.Wp_t.shape[0]), self.Wp_t).reshape(*p.shape[:-1], -1)
+        return torch.addmm(self.b0, self._encode(pn).reshape(-1, self.Wp_t.shape[0]), self.Wp_t).reshape(
+            *p.shape[:-1], -1
+        )
 
     # ------------------------------------------------------------------- forward
     def trunk(self, z0: torch.Tensor, keep: bool = False) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
@@ -177,7 +192,9 @@ class FastNet:
         qn = (q - self.centre[: self.dof]) / self.half[: self.dof]
         if self.F:
             ang = qn[..., None] * self.freqs
-            de = torch.cat([torch.ones_like(qn[..., None]), torch.cos(ang) * self.freqs, -torch.sin(ang) * self.freqs], -1)
+            de = torch.cat(
+                [torch.ones_like(qn[..., None]), torch.cos(ang) * self.freqs, -torch.sin(ang) * self.freqs], -1
+            )
             g = (g.reshape(*qn.shape, -1) * de).sum(-1)
         return g / self.half[: self.dof]
 
@@ -253,10 +270,30 @@ def affine(H, W, b, Z, m):  # pragma: no cover
                 s31 += h3 * w1
                 s32 += h3 * w2
                 s33 += h3 * w3
-            Z[r0, j0], Z[r0, j0 + 1], Z[r0, j0 + 2], Z[r0, j0 + 3] = s00 + b[j0], s01 + b[j0 + 1], s02 + b[j0 + 2], s03 + b[j0 + 3]
-            Z[r0 + 1, j0], Z[r0 + 1, j0 + 1], Z[r0 + 1, j0 + 2], Z[r0 + 1, j0 + 3] = s10 + b[j0], s11 + b[j0 + 1], s12 + b[j0 + 2], s13 + b[j0 + 3]
-            Z[r0 + 2, j0], Z[r0 + 2, j0 + 1], Z[r0 + 2, j0 + 2], Z[r0 + 2, j0 + 3] = s20 + b[j0], s21 + b[j0 + 1], s22 + b[j0 + 2], s23 + b[j0 + 3]
-            Z[r0 + 3, j0], Z[r0 + 3, j0 + 1], Z[r0 + 3, j0 + 2], Z[r0 + 3, j0 + 3] = s30 + b[j0], s31 + b[j0 + 1], s32 + b[j0 + 2], s33 + b[j0 + 3]
+            Z[r0, j0], Z[r0, j0 + 1], Z[r0, j0 + 2], Z[r0, j0 + 3] = (
+                s00 + b[j0],
+                s01 + b[j0 + 1],
+                s02 + b[j0 + 2],
+                s03 + b[j0 + 3],
+            )
+            Z[r0 + 1, j0], Z[r0 + 1, j0 + 1], Z[r0 + 1, j0 + 2], Z[r0 + 1, j0 + 3] = (
+                s10 + b[j0],
+                s11 + b[j0 + 1],
+                s12 + b[j0 + 2],
+                s13 + b[j0 + 3],
+            )
+            Z[r0 + 2, j0], Z[r0 + 2, j0 + 1], Z[r0 + 2, j0 + 2], Z[r0 + 2, j0 + 3] = (
+                s20 + b[j0],
+                s21 + b[j0 + 1],
+                s22 + b[j0 + 2],
+                s23 + b[j0 + 3],
+            )
+            Z[r0 + 3, j0], Z[r0 + 3, j0 + 1], Z[r0 + 3, j0 + 2], Z[r0 + 3, j0 + 3] = (
+                s30 + b[j0],
+                s31 + b[j0 + 1],
+                s32 + b[j0 + 2],
+                s33 + b[j0 + 3],
+            )
         for r in range(r0, r0 + 4):
             for j in range(O4, O):  # widths that are not a multiple of 4
                 acc = np.float32(0.0)
@@ -341,7 +378,15 @@ def network(Z0, m, Ws, bs, w_head, b_head, code, residual, H, Zk, out):  # pragm
 def row_gradient(Z0, Zk, r, qn, net, g_out):  # pragma: no cover
     """``d d_hat / dq`` of row ``r`` of a ``network`` pass (pre-activations ``Z0`` and ``Zk``; ``qn`` the
     normalised q): an explicit backward pass (``FastNet.backward``)."""
-    freqs, half_q, Wq_t, Wts, w_head, code, residual = net.freqs, net.half_q, net.Wq_t, net.Wts, net.w_head, net.code, net.residual
+    freqs, half_q, Wq_t, Wts, w_head, code, residual = (
+        net.freqs,
+        net.half_q,
+        net.Wq_t,
+        net.Wts,
+        net.w_head,
+        net.code,
+        net.residual,
+    )
     L, W = Wts.shape[0], Z0.shape[1]
     g = w_head.copy()
     gs = np.empty(W, dtype=np.float32)

@@ -15,7 +15,11 @@ PRETRAINED_DIR = Path(__file__).parent / "pretrained"
 
 
 def pretrained_names() -> list[str]:
-    return sorted(p.name for p in PRETRAINED_DIR.iterdir() if (p / "model.json").exists()) if PRETRAINED_DIR.exists() else []
+    return (
+        sorted(p.name for p in PRETRAINED_DIR.iterdir() if (p / "model.json").exists())
+        if PRETRAINED_DIR.exists()
+        else []
+    )
 
 
 def load_field(name_or_path: str | os.PathLike, robot=None) -> DistanceField:
@@ -26,8 +30,10 @@ def load_field(name_or_path: str | os.PathLike, robot=None) -> DistanceField:
     robot or sphere set raises :class:`~cssdf.errors.RobotModelError`.
     """
     if not isinstance(name_or_path, (str, os.PathLike)):
-        raise InvalidInputError(f"load_field takes a shipped field's name ({', '.join(pretrained_names())}) or a checkpoint path, "
-                                f"got {type(name_or_path).__name__}")
+        raise InvalidInputError(
+            f"load_field takes a shipped field's name ({', '.join(pretrained_names())}) or a checkpoint path, "
+            f"got {type(name_or_path).__name__}"
+        )
     key = str(name_or_path)
     if key in pretrained_names():
         path = PRETRAINED_DIR / key
@@ -36,7 +42,10 @@ def load_field(name_or_path: str | os.PathLike, robot=None) -> DistanceField:
     elif os.sep in key or key.endswith(".json"):
         raise MissingFileError(f"checkpoint {key} not found")
     else:
-        raise UnknownRobotError(f"no pretrained field '{key}': shipped are {', '.join(pretrained_names()) or 'none'}, or give a checkpoint path")
+        raise UnknownRobotError(
+            f"no pretrained field '{key}': shipped are {', '.join(pretrained_names()) or 'none'}, "
+            "or give a checkpoint path"
+        )
     if robot is None:
         folder = path if path.is_dir() else path.parent
         # a built field carries its robot (cssdf build writes the bundle; it wins over a registered

@@ -33,8 +33,10 @@ class ExactChecker:
 
     def __init__(self, robot: Robot, fixed_links: bool = False) -> None:
         if not isinstance(robot, Robot):
-            raise InvalidInputError(f"ExactChecker takes a cssdf Robot (cssdf.load_robot({robot!r}) if that is its name), "
-                                    f"got {type(robot).__name__}")
+            raise InvalidInputError(
+                f"ExactChecker takes a cssdf Robot (cssdf.load_robot({robot!r}) if that is its name), "
+                f"got {type(robot).__name__}"
+            )
         if not isinstance(fixed_links, bool):
             raise InvalidInputError(f"fixed_links must be True or False, got {fixed_links!r}")
         self.robot = robot
@@ -63,7 +65,9 @@ class ExactChecker:
         """``(B,)`` bool: the robot intersects an obstacle of ``scene``."""
         qt, kind = as_configurations(q, self.robot.dof)
         self._check_scene(scene)
-        return kind.out(torch.as_tensor(self._impl.min_distance(qt.double().numpy(), scene, stop_at_collision=True) < 0))
+        return kind.out(
+            torch.as_tensor(self._impl.min_distance(qt.double().numpy(), scene, stop_at_collision=True) < 0)
+        )
 
     def min_distance(self, q: Any, scene: Scene) -> Any:
         """``(B,)`` float64 signed distance robot-scene in metres (negative: penetration depth)."""

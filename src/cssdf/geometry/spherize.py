@@ -88,7 +88,9 @@ def _area(h: Hull) -> float:
     return float(0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum())
 
 
-def _enclosing_balls(x: np.ndarray, assign: np.ndarray, centres: np.ndarray, steps: int = 80) -> tuple[np.ndarray, np.ndarray]:
+def _enclosing_balls(
+    x: np.ndarray, assign: np.ndarray, centres: np.ndarray, steps: int = 80
+) -> tuple[np.ndarray, np.ndarray]:
     """Badoiu-Clarkson for all clusters at once; radii are exact maxima, so coverage is exact."""
     K = len(centres)
     onehot = assign[:, None] == np.arange(K)[None]
@@ -163,7 +165,9 @@ def _grow_to_cover(spheres: np.ndarray, x: np.ndarray, padding: float) -> np.nda
     return np.c_[c, r + padding]
 
 
-def evaluate_link(spheres: np.ndarray, hulls: list[Hull], n: int, rng: np.random.Generator, link: str) -> LinkSphereReport:
+def evaluate_link(
+    spheres: np.ndarray, hulls: list[Hull], n: int, rng: np.random.Generator, link: str
+) -> LinkSphereReport:
     """Protrusion and coverage on fresh surface samples; volume excess by Monte Carlo."""
     x = _surface(hulls, n, rng)
     depth = (np.linalg.norm(x[:, None] - spheres[None, :, :3], axis=-1) - spheres[None, :, 3]).min(1)
@@ -186,7 +190,9 @@ def fit_link_spheres(urdf_model, config: SphereFitConfig | None = None, progress
     rng = np.random.default_rng(cfg.seed)
     hulls = link_hulls(urdf_model)
     if not hulls:
-        raise RobotModelError("the URDF has no collision geometry: conservative spheres are fitted to its <collision> elements")
+        raise RobotModelError(
+            "the URDF has no collision geometry: conservative spheres are fitted to its <collision> elements"
+        )
     if cfg.budget < len(hulls):
         raise SphereFitError(f"a budget of {cfg.budget} spheres cannot cover {len(hulls)} links")
     samples = {}
@@ -229,7 +235,9 @@ def fit_link_spheres(urdf_model, config: SphereFitConfig | None = None, progress
     return SphereFitResult(spheres=spheres, reports=reports)
 
 
-def evaluate_spheres(urdf_model, spheres: dict[str, np.ndarray], n: int = 30000, seed: int = 1) -> list[LinkSphereReport]:
+def evaluate_spheres(
+    urdf_model, spheres: dict[str, np.ndarray], n: int = 30000, seed: int = 1
+) -> list[LinkSphereReport]:
     """Reports for any sphere set (e.g. the cuRobo reference) against this robot's hulls."""
     rng = np.random.default_rng(seed)
     hulls = link_hulls(urdf_model)

@@ -25,7 +25,9 @@ BALL_MIN = 64  # fewest ball draws, however small the ball
 OK, LIMIT, UNREACHABLE, EVERYWHERE = 0, 1, 2, 3
 FAILED = 4  # no projection converged (inside a collision: no free configuration verified)
 SELF_DECIDED = 5  # + the self term's status: d_s decided, no contact with p found below it
-POLISH_ITERS = 60  # descent steps of polish(), independent of the projection iterations (polish runs on TOP contacts only: cheap)
+POLISH_ITERS = (
+    60  # descent steps of polish(), independent of the projection iterations (polish runs on TOP contacts only: cheap)
+)
 
 
 INWARD_STEPS = np.array([0.1, 0.3])  # rad: extra starts inside the limits for a q on or outside them
@@ -33,6 +35,7 @@ INWARD_STEPS = np.array([0.1, 0.3])  # rad: extra starts inside the limits for a
 # at a symmetric configuration (planar2 folded flat: every pair gradient vanishes or flips) cannot
 # move; one joint's offset breaks the symmetry. Only failed searches pay for them (2 * dof * 2 starts).
 FALLBACK_STEPS = np.array([0.05, 0.3])
+
 
 @njit(cache=True)
 def _hash_start(q0, p, s, radius, hgrid, offsets, entries, Qh, Ch):  # pragma: no cover
@@ -99,7 +102,9 @@ def _insert(topd, topq, tops, topo, dist, q, s, o):  # pragma: no cover
 
 
 @njit(cache=True)
-def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, iters, out_q, ball_top):  # pragma: no cover
+def nearest_contact(
+    q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, iters, out_q, ball_top
+):  # pragma: no cover
     """``min_k`` distance from q0 to the contact surface of candidate k (sphere ``cs[k]`` vs p when
     ``co[k] < 0``, else vs sphere ``co[k]``), searched in order of the lower bounds ``lb`` and pruned
     once ``lb`` reaches the best contact found. Returns the distance (``threshold`` if nothing nearer);
@@ -178,7 +183,15 @@ def nearest_contact(q0, p, kr, cs, co, lb, lipk, threshold, pert, ball, hash_, i
 def collides_everywhere(p, kr):  # pragma: no cover
     """p held by the root link's spheres at every root-joint angle (the ``sweep_*`` fields of ``kr``:
     ``everywhere.root_sweep_arrays``): each sphere holds p over an open arc of angles; covered circle."""
-    origin, axis, e1, rho, z, radius, phase = kr.sweep_origin, kr.sweep_axis, kr.sweep_e1, kr.sweep_rho, kr.sweep_z, kr.sweep_radius, kr.sweep_phase
+    origin, axis, e1, rho, z, radius, phase = (
+        kr.sweep_origin,
+        kr.sweep_axis,
+        kr.sweep_e1,
+        kr.sweep_rho,
+        kr.sweep_z,
+        kr.sweep_radius,
+        kr.sweep_phase,
+    )
     K = radius.shape[0]
     s = np.empty(2 * K)
     e = np.empty(2 * K)
@@ -248,7 +261,11 @@ def _self_terms(q0, kr, pairs, pair_lip, lo, hi, R, t, a, b):  # pragma: no cove
     for k in range(NP):
         centre(R, t, body, local, pairs[k, 0], a)
         centre(R, t, body, local, pairs[k, 1], b)
-        g = np.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2) - radius[pairs[k, 0]] - radius[pairs[k, 1]]
+        g = (
+            np.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
+            - radius[pairs[k, 0]]
+            - radius[pairs[k, 1]]
+        )
         inside = inside or g < 0
         lb[k] = g / pair_lip[k]
     lim, jlim, at = np.inf, 0, 0.0
@@ -411,7 +428,9 @@ def _point_one(q0, p, kr, lip, reach, root, perts, ball, hash_, iters, cap, thre
         best = _free_best(q0, p, kr, idx, -np.ones(idx.shape[0], dtype=np.int64), False, q0, q0, starts, iters, qb)
         return (-best, OK) if best < np.inf else (-cap, FAILED)
     co = -np.ones(idx.shape[0], dtype=np.int64)
-    best = nearest_contact(q0, p, kr, idx, co, lb, lip[idx], min(threshold, cap), pert, ball, hash_, iters, qb, BALL_TOP)
+    best = nearest_contact(
+        q0, p, kr, idx, co, lb, lip[idx], min(threshold, cap), pert, ball, hash_, iters, qb, BALL_TOP
+    )
     return best, (OK if best < min(threshold, cap) else (FAILED if threshold >= cap else OK))
 
 
@@ -447,7 +466,22 @@ def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap, th
     co = pairs[:, 1].copy()
     tmp = np.empty(J)
     # pairs never read the hash (it serves point candidates only); p is unused for pairs
-    best = nearest_contact(q0, np.zeros(3), kr, pairs[:, 0].copy(), co, lb, pair_lip, threshold, pert, ball, hash_, iters, tmp, SELF_BALL_TOP)
+    best = nearest_contact(
+        q0,
+        np.zeros(3),
+        kr,
+        pairs[:, 0].copy(),
+        co,
+        lb,
+        pair_lip,
+        threshold,
+        pert,
+        ball,
+        hash_,
+        iters,
+        tmp,
+        SELF_BALL_TOP,
+    )
     if best < threshold:
         qb[:] = tmp
         return best, OK
@@ -455,7 +489,9 @@ def _self_one(q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap, th
 
 
 @njit(parallel=True, cache=True)
-def point_distance(Q0, P, threshold, kr, lip, reach, root, pert, ball, hash_, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
+def point_distance(
+    Q0, P, threshold, kr, lip, reach, root, pert, ball, hash_, iters, cap, out_d, out_qb, out_status
+):  # pragma: no cover
     """d_c per sample, searched only below ``threshold[m]`` (``cap``: the exact value; less: only whether
     a contact nearer than that exists, ``out_d[m] = threshold[m]`` if none)."""
     (origin, dx, dims), offsets, entries, Qh, Ch = hash_  # parfor bodies take flat arguments only
@@ -468,7 +504,9 @@ def point_distance(Q0, P, threshold, kr, lip, reach, root, pert, ball, hash_, it
 
 
 @njit(parallel=True, cache=True)
-def self_distance(Q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
+def self_distance(
+    Q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap, out_d, out_qb, out_status
+):  # pragma: no cover
     (origin, dx, dims), offsets, entries, Qh, Ch = hash_
     for m in prange(Q0.shape[0]):
         hh = ((origin, dx, dims), offsets, entries, Qh, Ch)
@@ -479,7 +517,28 @@ def self_distance(Q0, kr, pairs, pair_lip, lo, hi, pert, ball, hash_, iters, cap
 
 
 @njit(parallel=True, cache=True)
-def composite_distance(Q0, P, kr, lip, reach, root, pairs, pair_lip, lo, hi, pert, self_pert, ball, self_ball, hash_, iters, cap, out_d, out_qb, out_status):  # pragma: no cover
+def composite_distance(
+    Q0,
+    P,
+    kr,
+    lip,
+    reach,
+    root,
+    pairs,
+    pair_lip,
+    lo,
+    hi,
+    pert,
+    self_pert,
+    ball,
+    self_ball,
+    hash_,
+    iters,
+    cap,
+    out_d,
+    out_qb,
+    out_status,
+):  # pragma: no cover
     """Eq. 3 per sample, computing only what decides it: when neither term is negative the self term
     is searched only below d_c; a negative term alone decides without the other's exact value."""
     (origin, dx, dims), offsets, entries, Qh, Ch = hash_

@@ -23,7 +23,9 @@ STEP_CLIP = 0.3  # rad: largest step per iteration
 TOL = 1e-4  # m: a surface is reached when |h| < TOL
 ACTIVE = 0.05  # m: constraints closer than this join the free projection's working set (and stay in it)
 FREE_MARGIN = 2e-5  # m: target clearance of the free projection (so the answer verifies as free)
-TANGENTIAL = 0.3  # share of the tangential offset removed per touch() iteration (0.5 measured worse: planar max error 1.9 cells)
+TANGENTIAL = (
+    0.3  # share of the tangential offset removed per touch() iteration (0.5 measured worse: planar max error 1.9 cells)
+)
 STOP_STEP = 1e-8  # rad: touch() stops once a step is this small
 
 

@@ -47,7 +47,9 @@ def kinematic_bounds(robot: Robot) -> KinematicBounds:
         raise RobotModelError(f"robot '{robot.name}' has {len(roots)} root joints: the oracle needs one serial chain")
     lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
     offset = np.array([np.linalg.norm(j.T_parent_joint[:3, 3]) for j in chain.joints])
-    travel = np.array([max(abs(lo[i]), abs(hi[i])) if j.kind == "prismatic" else 0.0 for i, j in enumerate(chain.joints)])
+    travel = np.array(
+        [max(abs(lo[i]), abs(hi[i])) if j.kind == "prismatic" else 0.0 for i, j in enumerate(chain.joints)]
+    )
     # D[k, b]: bound on |origin_b - origin_k| for body b downstream of joint k
     D = np.full((J, J), np.nan)
     for b, jb in enumerate(chain.joints):
@@ -77,8 +79,14 @@ def kinematic_bounds(robot: Robot) -> KinematicBounds:
     for n, (i, j) in enumerate(pairs):
         only = moves[i] ^ moves[j]  # joints moving both leave the distance unchanged
         pair_lip[n] = np.sqrt(((rho[i] + rho[j])[only] ** 2).sum())
-    return KinematicBounds(rho=rho, lip=np.maximum(lip, 1e-9), reach=reach, root=chain.joints[root].T_parent_joint[:3, 3].copy(),
-                           pair_lip=np.maximum(pair_lip, 1e-9), growth=_growth(chain, rho, moves))
+    return KinematicBounds(
+        rho=rho,
+        lip=np.maximum(lip, 1e-9),
+        reach=reach,
+        root=chain.joints[root].T_parent_joint[:3, 3].copy(),
+        pair_lip=np.maximum(pair_lip, 1e-9),
+        growth=_growth(chain, rho, moves),
+    )
 
 
 def _growth(chain, rho: np.ndarray, moves: np.ndarray) -> np.ndarray:

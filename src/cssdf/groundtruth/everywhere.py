@@ -54,11 +54,23 @@ class Everywhere:
         radius = robot.sphere_radius.double().numpy()
         origin, axis, rho, z, r = [], [], [], [], []
         for s in np.flatnonzero(body < 0) if fixed_links else ():
-            origin.append(centres[s]), axis.append(np.array([0.0, 0.0, 1.0])), rho.append(0.0), z.append(0.0), r.append(radius[s])
+            (
+                origin.append(centres[s]),
+                axis.append(np.array([0.0, 0.0, 1.0])),
+                rho.append(0.0),
+                z.append(0.0),
+                r.append(radius[s]),
+            )
         for o, a, members in _root_link_spheres(robot, centres):
             for s, v in members:
                 zs = float(v @ a)
-                origin.append(o), axis.append(a), rho.append(float(np.linalg.norm(v - zs * a))), z.append(zs), r.append(radius[s])
+                (
+                    origin.append(o),
+                    axis.append(a),
+                    rho.append(float(np.linalg.norm(v - zs * a))),
+                    z.append(zs),
+                    r.append(radius[s]),
+                )
         self.dim = robot.workspace_dim
         K = len(r)
         self.origin = torch.tensor(np.array(origin).reshape(K, 3), dtype=torch.float32)
@@ -113,7 +125,11 @@ class FixedLinkSpheres:
             return 0
         if pts.device.type == "cpu":  # one compiled pass (a hot path: every query counts)
             flat = np.ascontiguousarray(pts.reshape(-1, pts.shape[-1]).numpy(), dtype=np.float32)
-            return int(count_inside(flat, self.centre.numpy(), np.float32(self.reach), self.centres.numpy(), self.radius.numpy()))
+            return int(
+                count_inside(
+                    flat, self.centre.numpy(), np.float32(self.reach), self.centres.numpy(), self.radius.numpy()
+                )
+            )
         return self._count_torch(pts)
 
     def _count_torch(self, pts: torch.Tensor) -> int:

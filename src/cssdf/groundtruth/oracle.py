@@ -41,8 +41,13 @@ from .everywhere import root_sweep_arrays
 # What the oracle's kernels read (``kr``): the float64 ``KinematicArrays`` fields, then the root link's
 # spheres about the root joint (``sweep_*``: ``everywhere.root_sweep_arrays``), to find points they hold
 # at every root angle, where no free configuration exists. Flat: parallel loops take no nested tuples.
-OracleArrays = NamedTuple("OracleArrays", [*((name, np.ndarray) for name in KinematicArrays._fields),
-                                           *((f"sweep_{name}", np.ndarray) for name in ("origin", "axis", "e1", "rho", "z", "radius", "phase"))])
+OracleArrays = NamedTuple(
+    "OracleArrays",
+    [
+        *((name, np.ndarray) for name in KinematicArrays._fields),
+        *((f"sweep_{name}", np.ndarray) for name in ("origin", "axis", "e1", "rho", "z", "radius", "phase")),
+    ],
+)
 
 
 def oracle_arrays(robot) -> OracleArrays:
@@ -62,7 +67,11 @@ class OracleConfig:
     self_ball_samples: int = 0  # the same for the self term (measured: draws found nothing nearer, so none by default)
     self_perturbations: int = 0  # how many of ``perturbations`` also start the self term's projections
     retry_ball_samples: int = 4096  # a sample with no contact found for its point is retried with this many
-    free_perturbations: tuple[float, ...] = (0.2, 0.5, 1.0)  # rad: extra starts of the free projection, p inside a sphere
+    free_perturbations: tuple[float, ...] = (
+        0.2,
+        0.5,
+        1.0,
+    )  # rad: extra starts of the free projection, p inside a sphere
     seed: int = 0
 
 
@@ -90,7 +99,11 @@ class Oracle:
         rng = np.random.default_rng(self.config.seed)
         self._plain_pert = self._perturbations(rng, self.config.perturbations)
         # one draw for both ball sizes (a prefix of i.i.d. uniform draws is uniform): set_hash picks
-        self._ball = unit_ball(rng, max(self.config.ball_samples, self.config.hashed_ball_samples, self.config.self_ball_samples), robot.dof)
+        self._ball = unit_ball(
+            rng,
+            max(self.config.ball_samples, self.config.hashed_ball_samples, self.config.self_ball_samples),
+            robot.dof,
+        )
         self.self_ball = self._ball[: self.config.self_ball_samples]
         self.wide_ball = unit_ball(rng, self.config.retry_ball_samples, robot.dof)
         self.self_pert = np.ascontiguousarray(self._plain_pert[: self.config.self_perturbations])
@@ -132,7 +145,23 @@ class Oracle:
         M = len(q)
         d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
         b = self.bounds
-        _drivers.point_distance(q, p3, np.full(M, self.cap), self.kr, b.lip, b.reach, b.root, self.perts, ball, self.hash_, self.config.iterations, self.cap, d, qb, st)
+        _drivers.point_distance(
+            q,
+            p3,
+            np.full(M, self.cap),
+            self.kr,
+            b.lip,
+            b.reach,
+            b.root,
+            self.perts,
+            ball,
+            self.hash_,
+            self.config.iterations,
+            self.cap,
+            d,
+            qb,
+            st,
+        )
         return d, qb, st
 
     def _with_retry(self, fn, q, p3):
@@ -151,7 +180,22 @@ class Oracle:
         M = len(q)
         d, qb, st = np.empty(M), np.empty((M, self.robot.dof)), np.empty(M, np.int64)
         pairs = self.pairs if len(self.pairs) else np.zeros((0, 2), np.int64)
-        _drivers.self_distance(q, self.kr, pairs, self.bounds.pair_lip, self.lo, self.hi, self.self_pert, self.self_ball, self.hash_, self.config.iterations, self.cap, d, qb, st)
+        _drivers.self_distance(
+            q,
+            self.kr,
+            pairs,
+            self.bounds.pair_lip,
+            self.lo,
+            self.hi,
+            self.self_pert,
+            self.self_ball,
+            self.hash_,
+            self.config.iterations,
+            self.cap,
+            d,
+            qb,
+            st,
+        )
         return _unknown_to_nan(d, st), qb, st
 
     def composite(self, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -164,8 +208,23 @@ class Oracle:
             # d_s decided but no contact with p was found: only a contact nearer than d_s can change d
             dc, qc, stc = np.empty(len(below)), np.empty((len(below), self.robot.dof)), np.empty(len(below), np.int64)
             b = self.bounds
-            _drivers.point_distance(np.ascontiguousarray(q[below]), np.ascontiguousarray(p3[below]), np.ascontiguousarray(d[below]),
-                                    self.kr, b.lip, b.reach, b.root, self.perts, self.wide_ball, self.hash_, self.config.iterations, self.cap, dc, qc, stc)
+            _drivers.point_distance(
+                np.ascontiguousarray(q[below]),
+                np.ascontiguousarray(p3[below]),
+                np.ascontiguousarray(d[below]),
+                self.kr,
+                b.lip,
+                b.reach,
+                b.root,
+                self.perts,
+                self.wide_ball,
+                self.hash_,
+                self.config.iterations,
+                self.cap,
+                dc,
+                qc,
+                stc,
+            )
             found = dc < d[below]
             d[below[found]], qb[below[found]] = dc[found], qc[found]
             st[below] = np.where(found, 0, st[below] - 5)
@@ -178,8 +237,26 @@ class Oracle:
         b = self.bounds
         pairs = self.pairs if len(self.pairs) else np.zeros((0, 2), np.int64)
         _drivers.composite_distance(
-            q, p3, self.kr, b.lip, b.reach, b.root, pairs, b.pair_lip, self.lo, self.hi,
-            self.perts, self.self_pert, ball, self.self_ball, self.hash_, self.config.iterations, self.cap, d, qb, st,
+            q,
+            p3,
+            self.kr,
+            b.lip,
+            b.reach,
+            b.root,
+            pairs,
+            b.pair_lip,
+            self.lo,
+            self.hi,
+            self.perts,
+            self.self_pert,
+            ball,
+            self.self_ball,
+            self.hash_,
+            self.config.iterations,
+            self.cap,
+            d,
+            qb,
+            st,
         )
         return d, qb, st
 
@@ -199,8 +276,12 @@ def failed_searches(d) -> int:
 def _warn_failed(d: np.ndarray, what: str) -> None:
     n = failed_searches(d)
     if n:
-        warnings.warn(f"{what}: {n} of {d.size} samples are NaN (colliding, but the search verified no free "
-                      "configuration: the distance is unknown, not -cap)", OracleSearchWarning, stacklevel=3)
+        warnings.warn(
+            f"{what}: {n} of {d.size} samples are NaN (colliding, but the search verified no free "
+            "configuration: the distance is unknown, not -cap)",
+            OracleSearchWarning,
+            stacklevel=3,
+        )
 
 
 def gradient(q: np.ndarray, qb: np.ndarray, d: np.ndarray, cap: float) -> np.ndarray:

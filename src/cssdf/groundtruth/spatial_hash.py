@@ -115,7 +115,13 @@ class SpatialHash:
         return self.entries[self.offsets[key] : self.offsets[key + 1]]
 
     def kernel_arrays(self):
-        return ((self.origin, float(self.resolution), self.dims), self.offsets, self.entries, self.configurations, self.centres)
+        return (
+            (self.origin, float(self.resolution), self.dims),
+            self.offsets,
+            self.entries,
+            self.configurations,
+            self.centres,
+        )
 
     def summary(self) -> str:
         return (

@@ -50,7 +50,9 @@ class AdversarialReport:
         )
 
 
-def adversarial_point_check(oracle: Oracle, q: np.ndarray, p: np.ndarray, samples: int = 10000, seed: int = 0, projections: int = 64) -> AdversarialReport:
+def adversarial_point_check(
+    oracle: Oracle, q: np.ndarray, p: np.ndarray, samples: int = 10000, seed: int = 0, projections: int = 64
+) -> AdversarialReport:
     """``q (M, dof)``, ``p (M, 3)`` paired; checks ``d_c`` (the point term) of each pair."""
     rng = np.random.default_rng(seed)
     p3 = oracle._points3(p)
@@ -73,7 +75,15 @@ def adversarial_point_check(oracle: Oracle, q: np.ndarray, p: np.ndarray, sample
             # local projections from the samples nearest to contact (by h per unit of lever)
             pick = np.argsort(h / oracle.bounds.lip[s])[:projections]
             out = np.empty(len(pick))
-            _project_from(q[m].astype(np.float64), np.ascontiguousarray(Q[pick]), s[pick], oracle.kr, p3[m], oracle.config.iterations, out)
+            _project_from(
+                q[m].astype(np.float64),
+                np.ascontiguousarray(Q[pick]),
+                s[pick],
+                oracle.kr,
+                p3[m],
+                oracle.config.iterations,
+                out,
+            )
             if np.isfinite(out).any():
                 best = out.min()
                 ref = d[m] if d[m] < oracle.cap else np.inf

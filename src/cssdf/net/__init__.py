@@ -11,4 +11,15 @@ from .train import TrainConfig as TrainConfig
 from .train import TrainResult as TrainResult
 from .train import train as train
 
-__all__ = ["CSSDFNet", "LossWeights", "Metrics", "NetConfig", "TrainConfig", "TrainResult", "evaluate", "load_checkpoint", "save_checkpoint", "train"]
+__all__ = [
+    "CSSDFNet",
+    "LossWeights",
+    "Metrics",
+    "NetConfig",
+    "TrainConfig",
+    "TrainResult",
+    "evaluate",
+    "load_checkpoint",
+    "save_checkpoint",
+    "train",
+]

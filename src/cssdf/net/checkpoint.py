@@ -53,7 +53,9 @@ def save_checkpoint(path: str | os.PathLike, model: CSSDFNet, meta: dict) -> Pat
     jpath, wpath = _resolve(path)
     jpath.parent.mkdir(parents=True, exist_ok=True)
     sha = save_tensors(wpath, model.state_dict())
-    atomic_write_json(jpath, {"format": FORMAT, **meta, "net": model.cfg.to_dict(), "weights": wpath.name, "weights_sha256": sha})
+    atomic_write_json(
+        jpath, {"format": FORMAT, **meta, "net": model.cfg.to_dict(), "weights": wpath.name, "weights_sha256": sha}
+    )
     return jpath
 
 
@@ -68,8 +70,10 @@ def read_meta(path: str | os.PathLike) -> dict:
         raise FileFormatError(f"checkpoint {jpath} has format {meta.get('format')!r}, expected {FORMAT!r}")
     missing = [k for k, kind in (("robot", str), ("net", dict)) if not isinstance(meta.get(k), kind)]
     if missing:
-        raise FileFormatError(f"checkpoint {jpath} lacks {', '.join(repr(k) for k in missing)} (the robot's name, the network's "
-                              "configuration): not a file cssdf train or cssdf build wrote")
+        raise FileFormatError(
+            f"checkpoint {jpath} lacks {', '.join(repr(k) for k in missing)} (the robot's name, the network's "
+            "configuration): not a file cssdf train or cssdf build wrote"
+        )
     return meta
 
 

@@ -36,7 +36,9 @@ class LossWeights:
         return self.eikonal > 0 or self.direction > 0
 
 
-def loss_terms(d_hat: torch.Tensor, g_hat: torch.Tensor | None, d: torch.Tensor, g: torch.Tensor) -> dict[str, torch.Tensor]:
+def loss_terms(
+    d_hat: torch.Tensor, g_hat: torch.Tensor | None, d: torch.Tensor, g: torch.Tensor
+) -> dict[str, torch.Tensor]:
     """``d_hat, d (b,)``; ``g_hat, g (b, dof)``. Returns the three batch means (gradient terms are
     zero when ``g_hat`` is None). Label gradients of zero norm carry no direction: they are left out
     of ``L_dir``."""

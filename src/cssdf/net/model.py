@@ -24,7 +24,11 @@ from .._config import check_keys
 from ..errors import InvalidInputError
 
 
-ACTIVATIONS = {"relu": torch.relu, "silu": nn.functional.silu, "softplus": lambda x: nn.functional.softplus(x, beta=10.0)}
+ACTIVATIONS = {
+    "relu": torch.relu,
+    "silu": nn.functional.silu,
+    "softplus": lambda x: nn.functional.softplus(x, beta=10.0),
+}
 
 
 @dataclass(frozen=True)
@@ -58,8 +62,15 @@ class NetConfig:
     def for_robot(cls, robot, **overrides) -> "NetConfig":
         lo, hi = robot.cspace.extended_lower, robot.cspace.extended_upper
         wlo, whi = robot.workspace_bounds
-        return cls(dof=robot.dof, dim=robot.workspace_dim, q_lower=tuple(map(float, lo)), q_upper=tuple(map(float, hi)),
-                   p_lower=tuple(map(float, wlo)), p_upper=tuple(map(float, whi)), **overrides)
+        return cls(
+            dof=robot.dof,
+            dim=robot.workspace_dim,
+            q_lower=tuple(map(float, lo)),
+            q_upper=tuple(map(float, hi)),
+            p_lower=tuple(map(float, wlo)),
+            p_upper=tuple(map(float, whi)),
+            **overrides,
+        )
 
     @classmethod
     def from_dict(cls, doc: dict) -> "NetConfig":
@@ -119,7 +130,9 @@ class CSSDFNet(nn.Module):
             h = h + block(h) if self.cfg.residual else block(h)
         return self.head(h).squeeze(-1)
 
-    def distance_and_gradient(self, q: torch.Tensor, p: torch.Tensor, create_graph: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+    def distance_and_gradient(
+        self, q: torch.Tensor, p: torch.Tensor, create_graph: bool = False
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """``d (B,)`` and ``dd/dq (B, dof)`` in joint units (autograd; the query engine has a faster path)."""
         with torch.enable_grad():
             q = q.detach().requires_grad_(True) if not q.requires_grad else q
@@ -129,4 +142,3 @@ class CSSDFNet(nn.Module):
 
     def parameter_count(self) -> int:
         return sum(p.numel() for p in self.parameters())
-

@@ -1,4 +1,5 @@
-"""Training (paper §III-B): AdamW, ReduceLROnPlateau and early stopping on a validation metric (MAE by default), 8:2 split.
+"""Training (paper §III-B): AdamW, ReduceLROnPlateau and early stopping on a validation metric
+(MAE by default), 8:2 split.
 
 Resumable: after every epoch the full state (weights, optimiser, scheduler, counters) is written
 atomically to ``state.safetensors`` + ``state.json`` in the output folder; the best weights so far go
@@ -47,7 +48,9 @@ class TrainConfig:
     loss: LossWeights = LossWeights()
     max_minutes: float | None = None  # wall-time budget of this run (stops cleanly, resumable)
     monitor: str = "mae"  # validation metric for the best model, the scheduler and early stopping: "mae" | "loss"
-    init_from: str | None = None  # start from these weights (a checkpoint JSON/folder or a state.json) instead of random
+    init_from: str | None = (
+        None  # start from these weights (a checkpoint JSON/folder or a state.json) instead of random
+    )
     split: str = "point"  # "point": validation points p never seen in training; "sample": the paper's per-sample split
     device: str = "cpu"  # where the batches run ("cuda" on a GPU); checkpoints are written from the CPU either way
 
@@ -62,7 +65,10 @@ class TrainConfig:
             if not (self.device == "cuda" or self.device.startswith("cuda:")):
                 raise InvalidInputError(f"TrainConfig.device must be 'cpu' or 'cuda[:N]', got '{self.device}'")
             if not torch.cuda.is_available():
-                raise InvalidInputError(f"TrainConfig.device '{self.device}': no CUDA device is available (torch.cuda.is_available() is False)")
+                raise InvalidInputError(
+                    f"TrainConfig.device '{self.device}': no CUDA device is available "
+                    "(torch.cuda.is_available() is False)"
+                )
 
     @classmethod
     def from_dict(cls, doc: dict) -> "TrainConfig":
@@ -91,7 +97,9 @@ class TrainResult:
     stopped: str  # "early-stop" | "epochs" | "time" | "min-lr"
 
 
-def split(n: int, val_fraction: float, seed: int, groups: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+def split(
+    n: int, val_fraction: float, seed: int, groups: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Train/validation indices. With ``groups (n,)`` whole groups go to one side: samples share their
     point p in groups of 16 (the generator's design), so a per-sample split validates on points the
     network trained on and overstates how it generalises to a new scene (measured: Panda validation
@@ -120,7 +128,10 @@ def point_groups(p: torch.Tensor, virtual: torch.Tensor) -> torch.Tensor:
 def _optimiser_tensors(opt: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict]:
     sd = opt.state_dict()
     tensors = {f"opt.{i}.{k}": v for i, st in sd["state"].items() for k, v in st.items()}
-    return tensors, {"param_groups": sd["param_groups"], "state_keys": {str(i): list(st) for i, st in sd["state"].items()}}
+    return tensors, {
+        "param_groups": sd["param_groups"],
+        "state_keys": {str(i): list(st) for i, st in sd["state"].items()},
+    }
 
 
 def _restore_optimiser(opt: torch.optim.Optimizer, tensors: dict[str, torch.Tensor], doc: dict) -> None:
@@ -139,27 +150,47 @@ def _jsonable(doc: dict) -> dict:
 class Trainer:
     """Holds the data split, model, optimiser and scheduler of one training folder."""
 
-    def __init__(self, x: torch.Tensor, d: torch.Tensor, g: torch.Tensor, net: NetConfig, cfg: TrainConfig, out: str | os.PathLike, meta: dict,
-                 val: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None) -> None:
+    def __init__(
+        self,
+        x: torch.Tensor,
+        d: torch.Tensor,
+        g: torch.Tensor,
+        net: NetConfig,
+        cfg: TrainConfig,
+        out: str | os.PathLike,
+        meta: dict,
+        val: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
+    ) -> None:
         """``val``: a separate validation set ``(x, d, grad)``; all of ``x`` then trains (no split)."""
         if x.ndim != 2 or x.shape[1] != net.dof + net.dim or d.shape != (len(x),) or g.shape != (len(x), net.dof):
-            raise InvalidInputError(f"training data: x (n, {net.dof + net.dim}), d (n,), grad (n, {net.dof}) required, got {tuple(x.shape)}, {tuple(d.shape)}, {tuple(g.shape)}")
+            raise InvalidInputError(
+                f"training data: x (n, {net.dof + net.dim}), d (n,), grad (n, {net.dof}) required, "
+                f"got {tuple(x.shape)}, {tuple(d.shape)}, {tuple(g.shape)}"
+            )
         self.net, self.cfg, self.out, self.meta = net, cfg, Path(out), meta
         self.out.mkdir(parents=True, exist_ok=True)
         if val is None:
-            groups = point_groups(x[:, net.dof :], torch.tensor(net.p_upper, dtype=x.dtype)) if cfg.split == "point" else None
+            groups = (
+                point_groups(x[:, net.dof :], torch.tensor(net.p_upper, dtype=x.dtype))
+                if cfg.split == "point"
+                else None
+            )
             tr, va = split(len(x), cfg.val_fraction, cfg.seed, groups)
             self.x_tr, self.d_tr, self.g_tr = x[tr], d[tr], g[tr]
             self.x_va, self.d_va, self.g_va = x[va], d[va], g[va]
         else:
             if val[0].ndim != 2 or val[0].shape[1] != x.shape[1] or len(val[0]) == 0:
-                raise InvalidInputError(f"validation data: x (n >= 1, {x.shape[1]}) required, got {tuple(val[0].shape)}")
+                raise InvalidInputError(
+                    f"validation data: x (n >= 1, {x.shape[1]}) required, got {tuple(val[0].shape)}"
+                )
             self.x_tr, self.d_tr, self.g_tr = x, d, g
             self.x_va, self.d_va, self.g_va = val
         torch.manual_seed(cfg.seed)
         self.model = CSSDFNet(net)
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-        self.sched = torch.optim.lr_scheduler.ReduceLROnPlateau(self.opt, factor=cfg.plateau_factor, patience=cfg.plateau_patience, min_lr=cfg.min_lr)
+        self.sched = torch.optim.lr_scheduler.ReduceLROnPlateau(
+            self.opt, factor=cfg.plateau_factor, patience=cfg.plateau_patience, min_lr=cfg.min_lr
+        )
         self.epoch, self.best, self.bad_epochs, self.history, self.seconds = 0, float("inf"), 0, [], 0.0
         if cfg.init_from and not (self.out / "state.json").exists():
             self._init_weights(Path(cfg.init_from))
@@ -179,7 +210,9 @@ class Trainer:
 
     def _init_weights(self, path: Path) -> None:
         """Warm start (e.g. from a run stopped by a criterion that was later changed)."""
-        if path.name == "state.json" or (path.is_dir() and (path / "state.json").exists() and not (path / "model.json").exists()):
+        if path.name == "state.json" or (
+            path.is_dir() and (path / "state.json").exists() and not (path / "model.json").exists()
+        ):
             jpath = path if path.name == "state.json" else path / "state.json"
             doc = read_json(jpath)
             if doc.get("net") != _jsonable(self.net.to_dict()):
@@ -196,7 +229,11 @@ class Trainer:
         if not jpath.exists():
             return
         doc = read_json(jpath)
-        if doc.get("net") != _jsonable(self.net.to_dict()) or doc.get("train") != _comparable(self.cfg) or doc.get("data_sha256") != self.meta.get("dataset", {}).get("sha256"):
+        if (
+            doc.get("net") != _jsonable(self.net.to_dict())
+            or doc.get("train") != _comparable(self.cfg)
+            or doc.get("data_sha256") != self.meta.get("dataset", {}).get("sha256")
+        ):
             raise FileFormatError(f"{self.out} holds a training run with other settings or data: use another folder")
         tensors = load_tensors(self.out / "state.safetensors", doc["sha256"])
         self.model.load_state_dict({k[6:]: v for k, v in tensors.items() if k.startswith("model.")})
@@ -209,11 +246,22 @@ class Trainer:
         opt_t, opt_doc = _optimiser_tensors(self.opt)
         tensors = {**{f"model.{k}": v for k, v in self.model.state_dict().items()}, **opt_t}
         sha = save_tensors(self.out / "state.safetensors", tensors)
-        atomic_write_json(self.out / "state.json", {
-            "net": self.net.to_dict(), "train": _comparable(self.cfg), "data_sha256": self.meta.get("dataset", {}).get("sha256"),
-            "sha256": sha, "optimiser": opt_doc, "scheduler": self.sched.state_dict(),
-            "epoch": self.epoch, "best": self.best, "bad_epochs": self.bad_epochs, "history": self.history, "seconds": self.seconds,
-        })
+        atomic_write_json(
+            self.out / "state.json",
+            {
+                "net": self.net.to_dict(),
+                "train": _comparable(self.cfg),
+                "data_sha256": self.meta.get("dataset", {}).get("sha256"),
+                "sha256": sha,
+                "optimiser": opt_doc,
+                "scheduler": self.sched.state_dict(),
+                "epoch": self.epoch,
+                "best": self.best,
+                "bad_epochs": self.bad_epochs,
+                "history": self.history,
+                "seconds": self.seconds,
+            },
+        )
 
     # ---------------------------------------------------------------- one epoch
     def _batch_loss(self, xb, db, gb) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
@@ -241,7 +289,13 @@ class Trainer:
                 total += float(loss.detach()) * len(idx)
                 if bar is not None:
                     bar.update(len(idx))
-                    bar.set_postfix(loss=f"{float(loss.detach()):.4f}", dist=f"{float(terms['dist'].detach()):.4f}", eik=f"{float(terms['eikonal'].detach()):.3f}", dir=f"{float(terms['direction'].detach()):.3f}", refresh=False)
+                    bar.set_postfix(
+                        loss=f"{float(loss.detach()):.4f}",
+                        dist=f"{float(terms['dist'].detach()):.4f}",
+                        eik=f"{float(terms['eikonal'].detach()):.3f}",
+                        dir=f"{float(terms['direction'].detach()):.3f}",
+                        refresh=False,
+                    )
         return total / max(1, (n // bs) * bs)
 
     def _val_loss(self) -> tuple[float, float]:
@@ -261,16 +315,30 @@ class Trainer:
             if self.bad_epochs >= self.cfg.early_stop_patience:
                 stopped = "early-stop"
                 break
-            if self.opt.param_groups[0]["lr"] <= self.cfg.min_lr * 1.0001 and self.bad_epochs >= self.cfg.plateau_patience:
+            if (
+                self.opt.param_groups[0]["lr"] <= self.cfg.min_lr * 1.0001
+                and self.bad_epochs >= self.cfg.plateau_patience
+            ):
                 stopped = "min-lr"
                 break
             mean_epoch = self.seconds / self.epoch if self.epoch else 0.0
-            if self.cfg.max_minutes is not None and self.epoch and time.perf_counter() - t_start + mean_epoch > 60 * self.cfg.max_minutes:
-                stopped = "time"  # the next epoch would end past the budget (the mean epoch as its estimate); a fresh run trains one at least
+            if (
+                self.cfg.max_minutes is not None
+                and self.epoch
+                and time.perf_counter() - t_start + mean_epoch > 60 * self.cfg.max_minutes
+            ):
+                # the next epoch would end past the budget (the mean epoch as its estimate);
+                # a fresh run trains one at least
+                stopped = "time"
                 break
             t0 = time.perf_counter()
-            with tqdm(total=(len(self.x_tr) // self.cfg.batch_size) * self.cfg.batch_size, unit="samples", disable=not progress,
-                      desc=f"epoch {self.epoch + 1}/{self.cfg.epochs}", leave=False) as bar:  # closed on Ctrl-C too
+            with tqdm(
+                total=(len(self.x_tr) // self.cfg.batch_size) * self.cfg.batch_size,
+                unit="samples",
+                disable=not progress,
+                desc=f"epoch {self.epoch + 1}/{self.cfg.epochs}",
+                leave=False,
+            ) as bar:  # closed on Ctrl-C too
                 train_loss = self._train_epoch(bar)
             val_loss, val_mae = self._val_loss()
             score = val_mae if self.cfg.monitor == "mae" else val_loss
@@ -284,17 +352,34 @@ class Trainer:
                 save_checkpoint(self.out / "model.json", self.model, self._model_meta(None))
             else:
                 self.bad_epochs += 1
-            self.history.append({"epoch": self.epoch, "train_loss": train_loss, "val_loss": val_loss, "val_mae": val_mae, "lr": self.opt.param_groups[0]["lr"], "seconds": dt})
+            self.history.append(
+                {
+                    "epoch": self.epoch,
+                    "train_loss": train_loss,
+                    "val_loss": val_loss,
+                    "val_mae": val_mae,
+                    "lr": self.opt.param_groups[0]["lr"],
+                    "seconds": dt,
+                }
+            )
             self._save_state()
             if progress:
-                tqdm.write(f"epoch {self.epoch}: train {train_loss:.5f}  val {val_loss:.5f}  val MAE {val_mae:.4f} rad  lr {self.opt.param_groups[0]['lr']:.2e}  {dt:.1f} s")
+                tqdm.write(
+                    f"epoch {self.epoch}: train {train_loss:.5f}  val {val_loss:.5f}  val MAE {val_mae:.4f} rad  "
+                    f"lr {self.opt.param_groups[0]['lr']:.2e}  {dt:.1f} s"
+                )
         wall = time.perf_counter() - t_start
         best, _ = load_checkpoint(self.out / "model.json")
         val = evaluate(best.to(self.x_va.device), self.x_va, self.d_va, self.g_va)
         best = best.cpu()
         sps = seen / wall if seen else (len(self.x_tr) * self.epoch / self.seconds if self.seconds else 0.0)
         meta = self._model_meta(val)
-        meta["training_run"] = {"epochs": self.epoch, "stopped": stopped, "train_seconds": self.seconds, "samples_per_s": sps}
+        meta["training_run"] = {
+            "epochs": self.epoch,
+            "stopped": stopped,
+            "train_seconds": self.seconds,
+            "samples_per_s": sps,
+        }
         path = save_checkpoint(self.out / "model.json", best, meta)
         return TrainResult(best, path, self.epoch, self.seconds, sps, val, stopped)
 
@@ -311,9 +396,16 @@ def dataset_sha256(data: str | os.PathLike | Sequence[str | os.PathLike]) -> str
     return shas[0] if len(shas) == 1 else hashlib.sha256("".join(shas).encode()).hexdigest()
 
 
-def train(robot, data: str | os.PathLike | Sequence[str | os.PathLike], out: str | os.PathLike, cfg: TrainConfig = TrainConfig(),
-          net: NetConfig | None = None, progress: bool = True, command: str = "",
-          val_data: str | os.PathLike | Sequence[str | os.PathLike] | None = None) -> TrainResult:
+def train(
+    robot,
+    data: str | os.PathLike | Sequence[str | os.PathLike],
+    out: str | os.PathLike,
+    cfg: TrainConfig = TrainConfig(),
+    net: NetConfig | None = None,
+    progress: bool = True,
+    command: str = "",
+    val_data: str | os.PathLike | Sequence[str | os.PathLike] | None = None,
+) -> TrainResult:
     """Train on generated dataset folders (``cssdf generate``; one or several, concatenated) and write
     the checkpoint to ``out``.
 
@@ -328,9 +420,15 @@ def train(robot, data: str | os.PathLike | Sequence[str | os.PathLike], out: str
     meta = {
         "robot": robot.name,
         "spheres_sha256": robot.description.spheres_sha256,
-        "dataset": {"folder": folders[0] if len(folders) == 1 else folders, "sha256": dataset_sha256(data), "samples": len(ds),
-                    "strategy": ds.manifest["config"]["strategy"], "labels": ds.manifest["config"]["labels"],
-                    "bsr": ds.manifest.get("bsr"), "class_ratio": ds.manifest.get("class_ratio")},
+        "dataset": {
+            "folder": folders[0] if len(folders) == 1 else folders,
+            "sha256": dataset_sha256(data),
+            "samples": len(ds),
+            "strategy": ds.manifest["config"]["strategy"],
+            "labels": ds.manifest["config"]["labels"],
+            "bsr": ds.manifest.get("bsr"),
+            "class_ratio": ds.manifest.get("class_ratio"),
+        },
         "command": command,
     }
     meta["dataset"]["dropped_everywhere_colliding"] = dropped
@@ -339,9 +437,15 @@ def train(robot, data: str | os.PathLike | Sequence[str | os.PathLike], out: str
         vds = ShardDataset(val_data)
         check_robot(vds.manifest, robot, f"validation dataset {val_data}")
         val = learnable(vds, robot)[:3]
-        meta["validation_dataset"] = {"folder": [str(f) for f in dataset_folders(val_data)], "sha256": dataset_sha256(val_data), "samples": len(vds)}
+        meta["validation_dataset"] = {
+            "folder": [str(f) for f in dataset_folders(val_data)],
+            "sha256": dataset_sha256(val_data),
+            "samples": len(vds),
+        }
         # the resume check compares one data hash: it covers the validation folders too
-        meta["dataset"]["sha256"] = hashlib.sha256((meta["dataset"]["sha256"] + meta["validation_dataset"]["sha256"]).encode()).hexdigest()
+        meta["dataset"]["sha256"] = hashlib.sha256(
+            (meta["dataset"]["sha256"] + meta["validation_dataset"]["sha256"]).encode()
+        ).hexdigest()
     return Trainer(x, d, g, net, cfg, out, meta, val).run(progress)
 
 

@@ -14,5 +14,17 @@ from .result import PlanResult as PlanResult
 from .verify import PathCheck as PathCheck
 from .verify import verify_path as verify_path
 
-__all__ = ["MotionLimits", "OptimizerConfig", "PathCheck", "PlanResult", "PlanningProblem", "make_problems", "methods",
-           "motion_limits", "plan", "read_problems", "verify_path", "write_problems"]
+__all__ = [
+    "MotionLimits",
+    "OptimizerConfig",
+    "PathCheck",
+    "PlanResult",
+    "PlanningProblem",
+    "make_problems",
+    "methods",
+    "motion_limits",
+    "plan",
+    "read_problems",
+    "verify_path",
+    "write_problems",
+]

@@ -40,7 +40,10 @@ def join(validity, checker, q: np.ndarray, margin: float, scene=None, points=Non
     if q_free is None:
         return None, "no field-free configuration found near it"
     if np.linalg.norm(q_free - q) > MAX_JOIN:
-        return None, f"the nearest field-free configuration found is {np.linalg.norm(q_free - q):.2f} rad away (> {MAX_JOIN})"
+        return (
+            None,
+            f"the nearest field-free configuration found is {np.linalg.norm(q_free - q):.2f} rad away (> {MAX_JOIN})",
+        )
     check = verify_path(checker, np.stack([q, q_free]), scene=scene, points=points, certify=False)
     if not check.ok:
         return None, f"the join to the field-free configuration is not free ({check.reason})"

@@ -17,7 +17,9 @@ def _plt():
     return plt
 
 
-def planar_figure(field, points: np.ndarray, results: dict, path: str | os.PathLike, scene=None, cells: int = 120) -> None:
+def planar_figure(
+    field, points: np.ndarray, results: dict, path: str | os.PathLike, scene=None, cells: int = 120
+) -> None:
     """One column per result (``{label: PlanResult}``): the C-space field with the path (top) and the
     arm along it among the obstacles (bottom)."""
     plt = _plt()
@@ -36,7 +38,10 @@ def planar_figure(field, points: np.ndarray, results: dict, path: str | os.PathL
         top.plot(w[:, 0], w[:, 1], "-", color="gold" if r.success else "gray", lw=2)
         top.plot(*w[0], "go")
         top.plot(*w[-1], "m*", ms=10)
-        top.set_title(f"{label}: {'ok' if r.success else 'failed'}, {r.length:.2f} rad, {1e3 * r.planning_time_s:.0f} ms", fontsize=9)
+        top.set_title(
+            f"{label}: {'ok' if r.success else 'failed'}, {r.length:.2f} rad, {1e3 * r.planning_time_s:.0f} ms",
+            fontsize=9,
+        )
         top.set_xlabel("q1 (rad)")
         top.set_ylabel("q2 (rad)")
         bottom.scatter(points[:, 0], points[:, 1], s=2, c="k") if len(points) else None
@@ -70,6 +75,9 @@ def swept_spheres_figure(robot, points: np.ndarray, result, path: str | os.PathL
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.set_title(f"{result.method}: {'verified' if result.success else 'failed'}, {result.length:.2f} rad, {1e3 * result.planning_time_s:.0f} ms")
+    ax.set_title(
+        f"{result.method}: {'verified' if result.success else 'failed'}, {result.length:.2f} rad, "
+        f"{1e3 * result.planning_time_s:.0f} ms"
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -27,7 +27,9 @@ def penalty(x: np.ndarray, alpha: float, d0: float) -> tuple[np.ndarray, np.ndar
     inside = x < 0
     z = -x[inside] / d0
     e = np.exp(np.minimum(z, CLIP))
-    out[inside] = e * (1 + np.maximum(z - CLIP, 0.0)) - 1 + a  # continued along its tangent past CLIP: no overflow, still C1
+    out[inside] = (
+        e * (1 + np.maximum(z - CLIP, 0.0)) - 1 + a
+    )  # continued along its tangent past CLIP: no overflow, still C1
     slope[inside] = -e / d0
     return out, slope
 
@@ -42,7 +44,9 @@ def _matrix(T: np.ndarray) -> np.ndarray:
     return A
 
 
-def knot_accelerations(q: np.ndarray, T: np.ndarray, v_start: np.ndarray, v_end: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def knot_accelerations(
+    q: np.ndarray, T: np.ndarray, v_start: np.ndarray, v_end: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(m (n + 1, dof), A, dq (n, dof))``: spline.knot_accelerations in numpy, with what the adjoint reuses."""
     dq = (q[1:] - q[:-1]) / T[:, None]
     r = np.empty_like(q)
@@ -68,7 +72,8 @@ class SplineObjective:
         S = config.samples_per_segment
         s = np.arange(1, S + 1, dtype=np.float64) / S
         u = 1 - s
-        # per sample fraction: position weights (alpha, beta multiply T^2 / 6) and velocity weights (gamma, delta multiply T / 6)
+        # per sample fraction: position weights (alpha, beta multiply T^2 / 6) and velocity weights
+        # (gamma, delta multiply T / 6)
         self.s, self.u = s, u
         self.alpha, self.beta = u**3 - u, s**3 - s
         self.gamma, self.delta = 1 - 3 * u**2, 3 * s**2 - 1
@@ -78,17 +83,24 @@ class SplineObjective:
 
     def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         inner = np.asarray(x[: (self.n - 1) * self.dof], np.float64).reshape(self.n - 1, self.dof)
-        return np.concatenate([self.q0[None], inner, self.q1[None]]), np.exp(np.asarray(x[(self.n - 1) * self.dof :], np.float64))
+        return np.concatenate([self.q0[None], inner, self.q1[None]]), np.exp(
+            np.asarray(x[(self.n - 1) * self.dof :], np.float64)
+        )
 
     def samples(self, q: np.ndarray, m: np.ndarray, T: np.ndarray) -> np.ndarray:
         """Positions ``(n, S, dof)`` (spline.sample)."""
         T2 = (T**2 / 6)[:, None, None]
-        return (self.u[None, :, None] * q[:-1, None] + self.s[None, :, None] * q[1:, None]
-                + T2 * (self.alpha[None, :, None] * m[:-1, None] + self.beta[None, :, None] * m[1:, None]))
+        return (
+            self.u[None, :, None] * q[:-1, None]
+            + self.s[None, :, None] * q[1:, None]
+            + T2 * (self.alpha[None, :, None] * m[:-1, None] + self.beta[None, :, None] * m[1:, None])
+        )
 
     def velocities(self, q: np.ndarray, m: np.ndarray, T: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Velocities ``(n, S, dof)`` (spline.velocities)."""
-        return dq[:, None] + (T / 6)[:, None, None] * (self.gamma[None, :, None] * m[:-1, None] + self.delta[None, :, None] * m[1:, None])
+        return dq[:, None] + (T / 6)[:, None, None] * (
+            self.gamma[None, :, None] * m[:-1, None] + self.delta[None, :, None] * m[1:, None]
+        )
 
     def _samples_of(self, x: np.ndarray) -> np.ndarray:
         """``(n * S, dof)``: the samples of the trajectory ``x``."""
@@ -123,7 +135,7 @@ class SplineObjective:
 
     def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         self.evaluations += 1
-        c, n, dof = self.c, self.n, self.dof
+        c, dof = self.c, self.dof
         q, T = self.unpack(x)
         m, A, dq = knot_accelerations(q, T, self.vs, self.ve)
         X = self.samples(q, m, T)
@@ -151,7 +163,9 @@ class SplineObjective:
         gq[:-1] -= c.length * d / ell[:, None]
         below, above = np.maximum(self.lo - X, 0.0), np.maximum(X - self.hi, 0.0)
         ov, om = np.maximum(np.abs(V) / self.vmax - 1, 0.0), np.maximum(np.abs(m) / self.amax - 1, 0.0)
-        terms["limits"] = c.limits * float(100 * (below**2).sum() + 100 * (above**2).sum() + (ov**2).sum() + (om**2).sum())
+        terms["limits"] = c.limits * float(
+            100 * (below**2).sum() + 100 * (above**2).sum() + (ov**2).sum() + (om**2).sum()
+        )
         gX += c.limits * 200 * (above - below)
         gV += c.limits * 2 * ov * np.sign(V) / self.vmax
         gm += c.limits * 2 * om * np.sign(m) / self.amax

@@ -13,16 +13,34 @@ import numpy as np
 
 from ..errors import InvalidInputError, MissingDependencyError
 
-PLANNERS = ("RRTConnect", "RRT", "RRTstar", "InformedRRTstar", "SORRTstar", "BITstar", "AORRTC", "KPIECE1",
-            "BKPIECE1", "LBKPIECE1", "PRM", "PRMstar", "FMT", "BFMT")
-ANYTIME = frozenset({"RRTstar", "InformedRRTstar", "SORRTstar", "BITstar", "AORRTC", "PRM", "PRMstar"})  # use the whole budget
+PLANNERS = (
+    "RRTConnect",
+    "RRT",
+    "RRTstar",
+    "InformedRRTstar",
+    "SORRTstar",
+    "BITstar",
+    "AORRTC",
+    "KPIECE1",
+    "BKPIECE1",
+    "LBKPIECE1",
+    "PRM",
+    "PRMstar",
+    "FMT",
+    "BFMT",
+)
+ANYTIME = frozenset(
+    {"RRTstar", "InformedRRTstar", "SORRTstar", "BITstar", "AORRTC", "PRM", "PRMstar"}
+)  # use the whole budget
 
 
 def _ompl():
     try:
         from ompl import base as ob, geometric as og, util as ou
     except ImportError as exc:  # pragma: no cover - ompl is a dependency
-        raise MissingDependencyError("sampling-based planning needs the ompl package: pip install 'ompl==2.0.1'") from exc
+        raise MissingDependencyError(
+            "sampling-based planning needs the ompl package: pip install 'ompl==2.0.1'"
+        ) from exc
     ou.setLogLevel(ou.LOG_NONE)
     return ob, og, ou
 
@@ -31,13 +49,22 @@ def _vector(state, dof: int) -> np.ndarray:
     return np.array([state[i] for i in range(dof)], dtype=np.float64)
 
 
-def solve(name: str, validity, start: np.ndarray, goal: np.ndarray, time_limit: float, seed: int | None = None,
-          simplify: bool = True) -> tuple[np.ndarray | None, dict]:
+def solve(
+    name: str,
+    validity,
+    start: np.ndarray,
+    goal: np.ndarray,
+    time_limit: float,
+    seed: int | None = None,
+    simplify: bool = True,
+) -> tuple[np.ndarray | None, dict]:
     """Plan from ``start`` to ``goal`` ``(dof,)`` with OMPL planner ``name`` under ``validity``; returns
     ``(waypoints (K, dof) or None, info)`` with ``info``: ``status``, ``solve_s``, ``simplify_s``.
     Anytime planners run until ``time_limit``; the others stop at their first exact solution."""
     if name not in PLANNERS:
-        raise InvalidInputError(f"unknown OMPL planner '{name}'; available in the ompl 2.0.1 wheel: {', '.join(PLANNERS)}")
+        raise InvalidInputError(
+            f"unknown OMPL planner '{name}'; available in the ompl 2.0.1 wheel: {', '.join(PLANNERS)}"
+        )
     ob, og, ou = _ompl()
     if seed is not None:
         ou.RNG.setSeed(int(seed) + 1)  # OMPL rejects seed 0
@@ -74,7 +101,11 @@ def solve(name: str, validity, start: np.ndarray, goal: np.ndarray, time_limit: 
     t0 = time.perf_counter()
     status = ss.solve(float(time_limit))
     solve_s = time.perf_counter() - t0
-    info = {"status": str(status.asString()) if hasattr(status, "asString") else str(status), "solve_s": solve_s, "simplify_s": 0.0}
+    info = {
+        "status": str(status.asString()) if hasattr(status, "asString") else str(status),
+        "solve_s": solve_s,
+        "simplify_s": 0.0,
+    }
     if not ss.haveExactSolutionPath():
         return None, info
     if simplify:

@@ -64,8 +64,18 @@ class OptimizerConfig:
             v = getattr(self, f.name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
                 raise InvalidInputError(f"OptimizerConfig.{f.name} must be a finite number >= 0, got {v!r}")
-        if self.alpha <= 0 or self.d0 <= 0 or self.segment_length <= 0 or self.samples_per_segment < 1 or self.max_segments < 1 or self.linearisations < 1:
-            raise InvalidInputError("OptimizerConfig: alpha, d0, segment_length must be > 0; samples_per_segment, max_segments, linearisations >= 1")
+        if (
+            self.alpha <= 0
+            or self.d0 <= 0
+            or self.segment_length <= 0
+            or self.samples_per_segment < 1
+            or self.max_segments < 1
+            or self.linearisations < 1
+        ):
+            raise InvalidInputError(
+                "OptimizerConfig: alpha, d0, segment_length must be > 0; "
+                "samples_per_segment, max_segments, linearisations >= 1"
+            )
 
     @classmethod
     def from_dict(cls, d: dict) -> "OptimizerConfig":
@@ -105,8 +115,15 @@ def initial_durations(knots: np.ndarray, velocity: np.ndarray) -> np.ndarray:
     return np.maximum(np.max(np.abs(np.diff(knots, axis=0)) / (0.5 * velocity), axis=1), 0.05)
 
 
-def optimize(path: np.ndarray, limits, config: OptimizerConfig, clearance=None, margin: float = 0.0,
-             v_start: np.ndarray | None = None, v_end: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
+def optimize(
+    path: np.ndarray,
+    limits,
+    config: OptimizerConfig,
+    clearance=None,
+    margin: float = 0.0,
+    v_start: np.ndarray | None = None,
+    v_end: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, dict]:
     """Optimise a trajectory initialised on ``path (K, dof)`` (start and goal its ends). ``clearance``:
     ``states (M, dof) -> (phi (M,), grad (M, dof))`` (the field, truncated), or None for the non-safe
     objective (``safety = 0``). Returns control points ``(n + 1, dof)``, durations ``(n,)`` scaled within
@@ -133,11 +150,27 @@ def optimize(path: np.ndarray, limits, config: OptimizerConfig, clearance=None, 
 
     if safe:
         obj.linearise(x0)
-    res = minimize(obj, x0, jac=True, method="L-BFGS-B", bounds=bounds, callback=relinearise, options={"maxiter": int(config.max_iterations)})
+    res = minimize(
+        obj,
+        x0,
+        jac=True,
+        method="L-BFGS-B",
+        bounds=bounds,
+        callback=relinearise,
+        options={"maxiter": int(config.max_iterations)},
+    )
     x, nit, converged = res.x, int(res.nit), bool(res.success)
     q, T = obj.unpack(x)
     m, _, _ = knot_accelerations(q, T, v_start, v_end)
     k = spline.time_scale(q, m, T, limits.velocity, limits.acceleration)
-    info = {"iterations": nit, "evaluations": obj.evaluations, "field_states": obj.asked, "field_calls": obj.linearisations, "converged": converged,
-            "costs": obj.last_terms, "time_scale": k, "control_points": len(q)}
+    info = {
+        "iterations": nit,
+        "evaluations": obj.evaluations,
+        "field_states": obj.asked,
+        "field_calls": obj.linearisations,
+        "converged": converged,
+        "costs": obj.last_terms,
+        "time_scale": k,
+        "control_points": len(q),
+    }
     return q, T * k, info

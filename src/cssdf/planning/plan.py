@@ -61,21 +61,48 @@ SEED_MAX = 2**32 - 2  # OMPL's seed is a 32-bit unsigned int, and it is given se
 def _check_arguments(field, method: str, margin: float, time_limit: float, seed, config, scene) -> None:
     if not isinstance(field, DistanceField):
         raise InvalidInputError(f"field must be a cssdf DistanceField, got {type(field).__name__}")
-    if not isinstance(method, str) or (method not in METHODS and not (method.startswith("ompl:") and method[5:] in ompl_planners.PLANNERS)):
+    if not isinstance(method, str) or (
+        method not in METHODS and not (method.startswith("ompl:") and method[5:] in ompl_planners.PLANNERS)
+    ):
         raise InvalidInputError(f"unknown method {method!r}; valid: {', '.join(methods())}")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed <= SEED_MAX):
+    if seed is not None and (
+        isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed <= SEED_MAX
+    ):
         raise InvalidInputError(f"seed must be None or an int in 0 .. {SEED_MAX}, got {seed!r}")
     if scene is not None and not isinstance(scene, Scene):
-        raise InvalidInputError(f"scene must be a cssdf.Scene (Scene.from_yaml, Scene.benchmark) or None, got {type(scene).__name__}")
+        raise InvalidInputError(
+            f"scene must be a cssdf.Scene (Scene.from_yaml, Scene.benchmark) or None, got {type(scene).__name__}"
+        )
     if config is not None and not isinstance(config, OptimizerConfig):
-        raise InvalidInputError(f"config must be a cssdf.OptimizerConfig (e.g. OptimizerConfig(safety=1.0)), got {type(config).__name__}")
+        raise InvalidInputError(
+            f"config must be a cssdf.OptimizerConfig (e.g. OptimizerConfig(safety=1.0)), got {type(config).__name__}"
+        )
     for name, v in (("margin", margin), ("time_limit", time_limit)):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or (name == "time_limit" and v == 0):
-            raise InvalidInputError(f"{name} must be a finite number {'> 0 (s)' if name == 'time_limit' else '>= 0 (rad)'}, got {v!r}")
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float))
+            or not math.isfinite(v)
+            or v < 0
+            or (name == "time_limit" and v == 0)
+        ):
+            raise InvalidInputError(
+                f"{name} must be a finite number {'> 0 (s)' if name == 'time_limit' else '>= 0 (rad)'}, got {v!r}"
+            )
 
 
-def plan(field, start, goal, points=None, *, scene=None, method: str = "safe-opt", margin: float = DEFAULT_MARGIN,
-         time_limit: float = 5.0, seed: int | None = None, config: OptimizerConfig | None = None) -> PlanResult:
+def plan(
+    field,
+    start,
+    goal,
+    points=None,
+    *,
+    scene=None,
+    method: str = "safe-opt",
+    margin: float = DEFAULT_MARGIN,
+    time_limit: float = 5.0,
+    seed: int | None = None,
+    config: OptimizerConfig | None = None,
+) -> PlanResult:
     """Plan from ``start`` to ``goal`` ``(dof,)`` among ``points (N, dim)`` (the obstacle cloud in the
     robot's base frame; None or empty: no obstacles). ``scene`` (a ``Scene``), when given, is what the
     output is verified against (else the cloud against the robot's meshes). ``margin`` (rad): the field
@@ -84,15 +111,31 @@ def plan(field, start, goal, points=None, *, scene=None, method: str = "safe-opt
     _check_arguments(field, method, margin, time_limit, seed, config, scene)
     robot = field.robot
     q_s, q_g = joint_vector(start, robot.dof, "start"), joint_vector(goal, robot.dof, "goal")
-    cloud = np.zeros((0, robot.workspace_dim), np.float32) if points is None else as_points(points, robot.workspace_dim)[0].detach().cpu().numpy()
+    cloud = (
+        np.zeros((0, robot.workspace_dim), np.float32)
+        if points is None
+        else as_points(points, robot.workspace_dim)[0].detach().cpu().numpy()
+    )
     config = config or OptimizerConfig()
     checker = _checker(robot)
-    ctx = _Context(field, checker, cloud, scene, method, float(margin), float(time_limit), None if seed is None else int(seed), config,
-                   motion_limits(robot))
+    ctx = _Context(
+        field,
+        checker,
+        cloud,
+        scene,
+        method,
+        float(margin),
+        float(time_limit),
+        None if seed is None else int(seed),
+        config,
+        motion_limits(robot),
+    )
     try:
         waypoints, times, info = ctx.run(q_s, q_g)
     except _Failure as f:
-        return PlanResult(False, np.stack([q_s]), np.zeros(1), time.perf_counter() - t0, method, ctx.info | {"reason": str(f)})
+        return PlanResult(
+            False, np.stack([q_s]), np.zeros(1), time.perf_counter() - t0, method, ctx.info | {"reason": str(f)}
+        )
     return PlanResult(True, waypoints, times, time.perf_counter() - t0, method, info)
 
 
@@ -103,16 +146,30 @@ class _Failure(Exception):
 class _Context:
     def __init__(self, field, checker, cloud, scene, method, margin, time_limit, seed, config, limits) -> None:
         self.field, self.checker, self.cloud, self.scene = field, checker, cloud, scene
-        self.method, self.margin, self.time_limit, self.seed, self.config, self.limits = method, margin, time_limit, seed, config, limits
+        self.method, self.margin, self.time_limit, self.seed, self.config, self.limits = (
+            method,
+            margin,
+            time_limit,
+            seed,
+            config,
+            limits,
+        )
         self.info: dict = {"repairs": [], "approach": {"start": False, "goal": False}}
 
     # ---------------------------------------------------------------- checks
     def _verify(self, waypoints: np.ndarray):
-        obstacles = {"scene": self.scene} if self.scene is not None else {"points": self.cloud if len(self.cloud) else None}
+        obstacles = (
+            {"scene": self.scene} if self.scene is not None else {"points": self.cloud if len(self.cloud) else None}
+        )
         t = time.perf_counter()
         check = verify_path(self.checker, waypoints, **obstacles)
-        self.info["verification"] = {"ok": check.ok, "reason": check.reason, "states_checked": check.states_checked,
-                                     "segments_certified": check.segments_certified, "seconds": time.perf_counter() - t}
+        self.info["verification"] = {
+            "ok": check.ok,
+            "reason": check.reason,
+            "states_checked": check.states_checked,
+            "segments_certified": check.segments_certified,
+            "seconds": time.perf_counter() - t,
+        }
         return check
 
     def _endpoint_reason(self, q: np.ndarray, name: str) -> str:
@@ -150,9 +207,18 @@ class _Context:
         for q, name, side in ((q_s, "start", head), (q_g, "goal", tail)):
             if validity.states(q[None])[0]:
                 continue
-            q_free, why = join(validity, self.checker, q, validity.margin, scene=self.scene, points=self.cloud if self.scene is None else None)
+            q_free, why = join(
+                validity,
+                self.checker,
+                q,
+                validity.margin,
+                scene=self.scene,
+                points=self.cloud if self.scene is None else None,
+            )
             if q_free is None:
-                raise _Failure(f"{name} is free by the exact checker but the field (sphere model) calls it colliding, and {why}")
+                raise _Failure(
+                    f"{name} is free by the exact checker but the field (sphere model) calls it colliding, and {why}"
+                )
             self.info["approach"][name] = True
             side.append(q_free)
             if name == "start":
@@ -160,10 +226,14 @@ class _Context:
             else:
                 b = q_free
         t = time.perf_counter()
-        path, ompl_info = ompl_planners.solve("RRTConnect", validity, a, b, self.time_limit, seed=self.seed, simplify=False)
+        path, ompl_info = ompl_planners.solve(
+            "RRTConnect", validity, a, b, self.time_limit, seed=self.seed, simplify=False
+        )
         self.info["sampling"] = ompl_info
         if path is None:
-            raise _Failure(f"RRTConnect found no path under the field at margin {validity.margin:.3f} in {self.time_limit} s")
+            raise _Failure(
+                f"RRTConnect found no path under the field at margin {validity.margin:.3f} in {self.time_limit} s"
+            )
         path = shortcut(path, validity.motion)
         path = partial_shortcut(path, validity.motion, SHORTCUTS, np.random.default_rng(self.seed))
         self.info["sampling"]["seconds"] = time.perf_counter() - t
@@ -178,11 +248,16 @@ class _Context:
         parts, times, t0 = [], [], 0.0
         if not np.array_equal(a, q_s):
             s, t = retime.sample_polyline(np.stack([q_s, a]), lim.velocity, lim.acceleration, MAX_STEP)
-            parts.append(s[:-1]); times.append(t[:-1]); t0 = t[-1]
-        parts.append(middle_states); times.append(middle_times + t0); t0 += middle_times[-1]
+            parts.append(s[:-1])
+            times.append(t[:-1])
+            t0 = t[-1]
+        parts.append(middle_states)
+        times.append(middle_times + t0)
+        t0 += middle_times[-1]
         if not np.array_equal(b, q_g):
             s, t = retime.sample_polyline(np.stack([b, q_g]), lim.velocity, lim.acceleration, MAX_STEP)
-            parts.append(s[1:]); times.append(t[1:] + t0)
+            parts.append(s[1:])
+            times.append(t[1:] + t0)
         return np.concatenate(parts), np.concatenate(times)
 
     def _ours(self, validity: FieldValidity, path: np.ndarray):
@@ -206,12 +281,16 @@ class _Context:
                 self.info.setdefault("optimisation", []).append(opt_info)
                 s, tt = spline.dense_states(q, T, np.zeros(len(q[0])), np.zeros(len(q[0])), MAX_STEP)
                 w, tw = self._assemble(s, tt)
-                self.info.setdefault("candidates", []).append(w)  # every optimised trajectory, verified or not (experiments score them)
+                self.info.setdefault("candidates", []).append(
+                    w
+                )  # every optimised trajectory, verified or not (experiments score them)
                 check = self._verify(w)
                 self.info.setdefault("optimised_verification", []).append(self.info["verification"])
                 if check.ok:
                     return w, tw, self.info
-                self.info["repairs"].append(f"optimised trajectory failed verification ({check.reason}, segment {check.first_bad_segment})")
+                self.info["repairs"].append(
+                    f"optimised trajectory failed verification ({check.reason}, segment {check.first_bad_segment})"
+                )
                 config = _replace(config, safety=4 * config.safety)
                 margin = 2 * margin
             self.info["repairs"].append("fell back to the verified sampling path")
@@ -234,7 +313,11 @@ class _Context:
         dim = self.field.robot.workspace_dim
         tree = cKDTree(self.cloud)
         hits = tree.query_ball_point(sph[:, :dim], sph[:, 3] + NEAR_PATH)
-        idx = np.unique(np.concatenate([np.asarray(h, dtype=np.int64) for h in hits])) if len(hits) else np.zeros(0, np.int64)
+        idx = (
+            np.unique(np.concatenate([np.asarray(h, dtype=np.int64) for h in hits]))
+            if len(hits)
+            else np.zeros(0, np.int64)
+        )
         self.info["optimiser_points"] = int(len(idx))
         return self.cloud[idx]
 

@@ -53,7 +53,9 @@ class PlanningProblem:
     def scene(self) -> Scene:
         s = self.scene_spec
         if "circles" in s:
-            return scene_2d([Circle(np.array(c[:2], float), float(c[2]), f"c{i}") for i, c in enumerate(s["circles"])], self.name)
+            return scene_2d(
+                [Circle(np.array(c[:2], float), float(c[2]), f"c{i}") for i, c in enumerate(s["circles"])], self.name
+            )
         if "benchmark" in s:
             return Scene.benchmark(s["benchmark"])
         if "robometrics" in s:
@@ -69,8 +71,14 @@ class PlanningProblem:
         return s.get("benchmark") or (s.get("robometrics") and "robometrics") or "circles"
 
     def to_json(self) -> dict:
-        return {"name": self.name, "robot": self.robot, "scene": self.scene_spec, "start": self.start.tolist(),
-                "goal": self.goal.tolist(), "spacing": self.spacing}
+        return {
+            "name": self.name,
+            "robot": self.robot,
+            "scene": self.scene_spec,
+            "start": self.start.tolist(),
+            "goal": self.goal.tolist(),
+            "spacing": self.spacing,
+        }
 
 
 def write_problems(problems: list[PlanningProblem], path: str | os.PathLike) -> None:
@@ -80,8 +88,17 @@ def write_problems(problems: list[PlanningProblem], path: str | os.PathLike) -> 
 def read_problems(path: str | os.PathLike) -> list[PlanningProblem]:
     try:
         doc = json.loads(open(path).read())
-        return [PlanningProblem(d["name"], d["robot"], d["scene"], np.asarray(d["start"], float), np.asarray(d["goal"], float), float(d["spacing"]))
-                for d in doc["problems"]]
+        return [
+            PlanningProblem(
+                d["name"],
+                d["robot"],
+                d["scene"],
+                np.asarray(d["start"], float),
+                np.asarray(d["goal"], float),
+                float(d["spacing"]),
+            )
+            for d in doc["problems"]
+        ]
     except FileNotFoundError:
         raise
     except (KeyError, TypeError, ValueError) as exc:
@@ -135,7 +152,9 @@ def planar_problems(robot, checker, n: int, seed: int = 0) -> list[PlanningProbl
     return out
 
 
-def panda_problems(robot, checker, per_scene: int, seed: int = 0, scenes: list[str] | None = None) -> list[PlanningProblem]:
+def panda_problems(
+    robot, checker, per_scene: int, seed: int = 0, scenes: list[str] | None = None
+) -> list[PlanningProblem]:
     rng = np.random.default_rng(seed)
     out: list[PlanningProblem] = []
     for name in scenes or scene_names():
@@ -143,7 +162,11 @@ def panda_problems(robot, checker, per_scene: int, seed: int = 0, scenes: list[s
         v = ExactValidity(checker, scene=scene)
         starts, goals = [], []
         while len(starts) < per_scene or len(goals) < per_scene:
-            q = robot.sample_configurations(512, torch.Generator().manual_seed(int(rng.integers(1 << 31)))).double().numpy()
+            q = (
+                robot.sample_configurations(512, torch.Generator().manual_seed(int(rng.integers(1 << 31))))
+                .double()
+                .numpy()
+            )
             q = q[~np.asarray(checker.self_collision(q))]
             d = np.asarray(checker.min_distance(q, scene))
             starts += list(q[d >= START_CLEARANCE])
@@ -160,8 +183,16 @@ def panda_problems(robot, checker, per_scene: int, seed: int = 0, scenes: list[s
                 break
     for i, p in enumerate(load_problems("robometrics-demo")):
         d = np.asarray(checker.min_distance(p.goal_ik, p.scene))
-        out.append(PlanningProblem(f"robometrics/{i}", "panda", {"robometrics": "robometrics-demo", "index": i},
-                                   p.start, p.goal_ik[int(np.argmax(d))], PANDA_SPACING))
+        out.append(
+            PlanningProblem(
+                f"robometrics/{i}",
+                "panda",
+                {"robometrics": "robometrics-demo", "index": i},
+                p.start,
+                p.goal_ik[int(np.argmax(d))],
+                PANDA_SPACING,
+            )
+        )
     return out
 
 

@@ -18,7 +18,9 @@ def segment_durations(path: np.ndarray, velocity: np.ndarray, acceleration: np.n
     return np.maximum(np.max(np.maximum(1.5 * d / velocity, np.sqrt(6 * d / acceleration)), axis=1), 1e-9)
 
 
-def sample_polyline(path: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, max_step: float) -> tuple[np.ndarray, np.ndarray]:
+def sample_polyline(
+    path: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, max_step: float
+) -> tuple[np.ndarray, np.ndarray]:
     """``(states (K, dof), times (K,))``: ``path``'s vertices and states at most ``max_step`` rad apart
     between them (``robots.motion.densify``), stamped by the per-segment cubic above."""
     if len(path) == 1:

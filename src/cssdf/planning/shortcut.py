@@ -26,7 +26,9 @@ def shortcut(path: np.ndarray, motion_ok) -> np.ndarray:
     return path[keep]
 
 
-def partial_shortcut(path: np.ndarray, motion_ok, attempts: int, rng: np.random.Generator, min_gain: float = 1e-3) -> np.ndarray:
+def partial_shortcut(
+    path: np.ndarray, motion_ok, attempts: int, rng: np.random.Generator, min_gain: float = 1e-3
+) -> np.ndarray:
     """``path (K, dof)``, valid edge by edge -> a path no longer than it, start and goal kept, whose new
     edges each passed ``motion_ok``. ``attempts`` random pairs of positions on different edges; a pair
     is tried only if the straight join saves at least ``min_gain`` rad."""

@@ -54,7 +54,9 @@ def velocities(q: torch.Tensor, m: torch.Tensor, T: torch.Tensor, s: torch.Tenso
     """Velocities ``(n, len(s), dof)`` at fractions ``s`` of every segment."""
     s = s[None, :, None]
     Ti = T[:, None, None]
-    return (q[1:, None] - q[:-1, None]) / Ti + Ti / 6 * ((1 - 3 * (1 - s) ** 2) * m[:-1, None] + (3 * s**2 - 1) * m[1:, None])
+    return (q[1:, None] - q[:-1, None]) / Ti + Ti / 6 * (
+        (1 - 3 * (1 - s) ** 2) * m[:-1, None] + (3 * s**2 - 1) * m[1:, None]
+    )
 
 
 def peak_speed(q: np.ndarray, m: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -81,11 +83,15 @@ def time_scale(q: np.ndarray, m: np.ndarray, T: np.ndarray, velocity: np.ndarray
     return max(1.0, k_v, k_a) * (1 + 1e-9)
 
 
-def dense_states(q: np.ndarray, T: np.ndarray, v_start: np.ndarray, v_end: np.ndarray, max_step: float) -> tuple[np.ndarray, np.ndarray]:
+def dense_states(
+    q: np.ndarray, T: np.ndarray, v_start: np.ndarray, v_end: np.ndarray, max_step: float
+) -> tuple[np.ndarray, np.ndarray]:
     """``(states (K, dof), times (K,))`` along the spline, consecutive states at most ``max_step`` rad apart
     (each segment is sampled finely enough for its length plus the spline's bulge, then checked)."""
     qt, Tt = torch.as_tensor(q, dtype=torch.float64), torch.as_tensor(T, dtype=torch.float64)
-    m = knot_accelerations(qt, Tt, torch.as_tensor(v_start, dtype=torch.float64), torch.as_tensor(v_end, dtype=torch.float64))
+    m = knot_accelerations(
+        qt, Tt, torch.as_tensor(v_start, dtype=torch.float64), torch.as_tensor(v_end, dtype=torch.float64)
+    )
     states, times, t0 = [q[:1]], [np.zeros(1)], 0.0
     for i in range(len(T)):
         k = max(2, int(np.ceil(1.5 * np.linalg.norm(q[i + 1] - q[i]) / max_step)) + 1)

@@ -52,7 +52,9 @@ class FieldValidity:
         if saved.on:
             self.field.escape = Escape(0, saved.step)
         try:
-            return np.asarray(self.field.query(np.asarray(q, np.float32), pts, grad=False, max_distance=cap).distance, np.float64)
+            return np.asarray(
+                self.field.query(np.asarray(q, np.float32), pts, grad=False, max_distance=cap).distance, np.float64
+            )
         finally:
             self.field.escape = saved
 
@@ -69,7 +71,9 @@ class FieldValidity:
         inside = np.all((q >= self._lo) & (q <= self._hi), axis=1)
         ok = inside.copy()
         if inside.any():
-            ok[inside] = self.clearance(q[inside], cap=self.margin + CAP_ABOVE) >= self.margin  # a cap above: the float32 answer is never rounded below margin
+            ok[inside] = (
+                self.clearance(q[inside], cap=self.margin + CAP_ABOVE) >= self.margin
+            )  # a cap above: the float32 answer is never rounded below margin
         return ok
 
     def motion(self, a: np.ndarray, b: np.ndarray) -> bool:
@@ -100,7 +104,9 @@ class FieldValidity:
 
 
 class ExactValidity:
-    def __init__(self, checker, scene=None, points: np.ndarray | None = None, resolution: float = DEFAULT_RESOLUTION) -> None:
+    def __init__(
+        self, checker, scene=None, points: np.ndarray | None = None, resolution: float = DEFAULT_RESOLUTION
+    ) -> None:
         self.checker = checker
         self.robot = checker.robot
         self.scene = scene
@@ -128,7 +134,9 @@ class ExactValidity:
 
     def motion(self, a: np.ndarray, b: np.ndarray) -> bool:
         w = np.stack([a, b]).astype(np.float64)
-        if certified_segments(self.robot, w, scene=self.scene, points=self.points, fixed_links=self.checker.fixed_links)[0]:
+        if certified_segments(
+            self.robot, w, scene=self.scene, points=self.points, fixed_links=self.checker.fixed_links
+        )[0]:
             self.calls["certified"] += 1
             return True
         states, _ = densify(w, self.resolution)

@@ -52,8 +52,14 @@ class PathCheck:
     segments_certified: int = 0
 
 
-def verify_path(checker, waypoints: Any, scene=None, points: Any = None, resolution: float = DEFAULT_RESOLUTION,
-                certify: bool = True) -> PathCheck:
+def verify_path(
+    checker,
+    waypoints: Any,
+    scene=None,
+    points: Any = None,
+    resolution: float = DEFAULT_RESOLUTION,
+    certify: bool = True,
+) -> PathCheck:
     """``checker``: an ``ExactChecker``; ``waypoints (K, dof)``; ``scene`` (a ``Scene``) or ``points (N,
     dim)`` (the obstacle cloud in the robot's base frame), or neither (limits and self-collision only).
     ``certify``: segments the sphere-model certificate shows free are not sampled."""
@@ -75,17 +81,25 @@ def verify_path(checker, waypoints: Any, scene=None, points: Any = None, resolut
         states, segment = states[keep], segment[keep]
     for a in range(0, len(states), CHUNK):
         q, seg = states[a : a + CHUNK], segment[a : a + CHUNK]
-        for reason, bad in (("joint limits", lambda x: ~np.asarray(robot.within_limits(x))),
-                            ("self-collision", lambda x: np.asarray(checker.self_collision(x))),
-                            ("obstacle", lambda x: _obstacle(checker, x, scene, cloud))):
+        for reason, bad in (
+            ("joint limits", lambda x: ~np.asarray(robot.within_limits(x))),
+            ("self-collision", lambda x: np.asarray(checker.self_collision(x))),
+            ("obstacle", lambda x: _obstacle(checker, x, scene, cloud)),
+        ):
             hit = np.flatnonzero(bad(q))
             if hit.size:
                 return PathCheck(False, int(seg[hit[0]]), reason, a + int(hit[0]) + 1, int(certified.sum()))
     return PathCheck(True, -1, "", len(states), int(certified.sum()))
 
 
-def certified_segments(robot, waypoints: np.ndarray, scene=None, points: np.ndarray | None = None, fixed_links: bool = False,
-                       chunk: int = 64) -> np.ndarray:
+def certified_segments(
+    robot,
+    waypoints: np.ndarray,
+    scene=None,
+    points: np.ndarray | None = None,
+    fixed_links: bool = False,
+    chunk: int = 64,
+) -> np.ndarray:
     """``(K - 1,)`` bool: segment k is free of collision along its whole length on the sphere model
     (module doc; docs/planning.md). ``waypoints (K, dof)`` float64; obstacles as a ``scene`` (exact
     signed distances of its primitives) or ``points (N, dim)``; ``fixed_links=False`` leaves the links no
@@ -103,7 +117,12 @@ def certified_segments(robot, waypoints: np.ndarray, scene=None, points: np.ndar
     centres, radius = spheres[..., :dim], spheres[0, :, 3]
     pairs = robot.self_collision_pairs.reshape(-1, 2)
     if len(pairs):
-        g = torch.linalg.vector_norm(centres[:, pairs[:, 0]] - centres[:, pairs[:, 1]], dim=-1) - radius[pairs[:, 0]] - radius[pairs[:, 1]] - 2 * PROTRUSION
+        g = (
+            torch.linalg.vector_norm(centres[:, pairs[:, 0]] - centres[:, pairs[:, 1]], dim=-1)
+            - radius[pairs[:, 0]]
+            - radius[pairs[:, 1]]
+            - 2 * PROTRUSION
+        )
         pair_lip = torch.as_tensor(kb.pair_lip, dtype=torch.float64)
         ok &= ((g[1:] + g[:-1]) > pair_lip * L[:, None]).all(1).numpy()
     checked = (robot.sphere_body >= 0) if not fixed_links else torch.ones(robot.num_spheres, dtype=torch.bool)
@@ -119,11 +138,15 @@ def certified_segments(robot, waypoints: np.ndarray, scene=None, points: np.ndar
         c = centres[a : b + 1, s_idx]  # (m + 1, S', dim)
         A = speed[a : b + 1]
         if scene is not None:
-            gap = torch.as_tensor(scene.sdf(c.reshape(-1, dim).numpy())).reshape(c.shape[:2]) - radius[s_idx] - PROTRUSION
+            gap = (
+                torch.as_tensor(scene.sdf(c.reshape(-1, dim).numpy())).reshape(c.shape[:2]) - radius[s_idx] - PROTRUSION
+            )
             need = CullingBounds.lower(gap, inv_lip, A, growth)  # (m + 1, S'): joint motion to close each gap
             ok[a:b] &= ((need[1:] + need[:-1]) > L[a:b, None]).all(1).numpy()
         else:
-            gap = torch.cdist(c.reshape(-1, dim), cloud).reshape(*c.shape[:2], -1) - (radius[s_idx] + PROTRUSION)[:, None]  # (m + 1, S', N)
+            gap = (
+                torch.cdist(c.reshape(-1, dim), cloud).reshape(*c.shape[:2], -1) - (radius[s_idx] + PROTRUSION)[:, None]
+            )  # (m + 1, S', N)
             need = CullingBounds.lower(gap, inv_lip[:, None], A[..., None], growth[:, None])
             ok[a:b] &= ((need[1:] + need[:-1]) > L[a:b, None, None]).all(2).all(1).numpy()
     return ok

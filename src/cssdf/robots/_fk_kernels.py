@@ -97,7 +97,11 @@ def column_from(aw, t, revolute, j, c, col):  # pragma: no cover
     """``column`` with the base-frame axes ``aw`` already computed (``world_axes``)."""
     if revolute[j]:
         l0, l1, l2 = c[0] - t[j, 0], c[1] - t[j, 1], c[2] - t[j, 2]
-        col[0], col[1], col[2] = aw[j, 1] * l2 - aw[j, 2] * l1, aw[j, 2] * l0 - aw[j, 0] * l2, aw[j, 0] * l1 - aw[j, 1] * l0
+        col[0], col[1], col[2] = (
+            aw[j, 1] * l2 - aw[j, 2] * l1,
+            aw[j, 2] * l0 - aw[j, 0] * l2,
+            aw[j, 0] * l1 - aw[j, 1] * l0,
+        )
     else:
         col[0], col[1], col[2] = aw[j, 0], aw[j, 1], aw[j, 2]
 

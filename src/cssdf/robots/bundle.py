@@ -39,7 +39,7 @@ def resolved_path(ref: str | None) -> str | None:
     """The file a ``portable_path`` reference names on this machine."""
     if ref is None or not ref.startswith(_ERD):
         return ref
-    return str(example_robot_data_dir() / ref[len(_ERD):])
+    return str(example_robot_data_dir() / ref[len(_ERD) :])
 
 
 def is_bundle(path: str | os.PathLike) -> bool:
@@ -51,7 +51,9 @@ def write_bundle(folder: str | os.PathLike, robot) -> Path:
     """Writes ``folder/robot.json`` and copies the robot's sphere file to ``folder/spheres.yaml``."""
     desc = robot.description
     if desc.urdf is None or desc.spheres is None:
-        raise RobotModelError(f"robot '{robot.name}' has no URDF or sphere file to bundle (an analytic robot is registered by name)")
+        raise RobotModelError(
+            f"robot '{robot.name}' has no URDF or sphere file to bundle (an analytic robot is registered by name)"
+        )
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     dest = folder / SPHERES
@@ -59,8 +61,15 @@ def write_bundle(folder: str | os.PathLike, robot) -> Path:
         tmp = dest.with_name(dest.name + ".tmp")
         shutil.copyfile(desc.spheres, tmp)
         os.replace(tmp, dest)
-    doc = {"format": FORMAT, "name": robot.name, "urdf": portable_path(desc.urdf), "srdf": portable_path(desc.srdf),
-           "spheres": SPHERES, "spheres_sha256": file_sha256(dest), "locked_joints": dict(desc.locked_joints)}
+    doc = {
+        "format": FORMAT,
+        "name": robot.name,
+        "urdf": portable_path(desc.urdf),
+        "srdf": portable_path(desc.srdf),
+        "spheres": SPHERES,
+        "spheres_sha256": file_sha256(dest),
+        "locked_joints": dict(desc.locked_joints),
+    }
     atomic_write_json(folder / BUNDLE, doc)
     return folder / BUNDLE
 
@@ -80,8 +89,13 @@ def load_bundle(path: str | os.PathLike):
         raise MissingFileError(f"robot bundle {jpath}: sphere file {spheres} not found")
     if file_sha256(spheres) != doc["spheres_sha256"]:
         raise FileFormatError(f"robot bundle {jpath}: sphere file {spheres} differs from the one recorded (sha256)")
-    return robot_from_urdf(resolved_path(doc["urdf"]), srdf=resolved_path(doc["srdf"]), spheres=spheres, name=doc["name"],
-                           locked=doc.get("locked_joints") or None)
+    return robot_from_urdf(
+        resolved_path(doc["urdf"]),
+        srdf=resolved_path(doc["srdf"]),
+        spheres=spheres,
+        name=doc["name"],
+        locked=doc.get("locked_joints") or None,
+    )
 
 
 __all__ = ["BUNDLE", "is_bundle", "write_bundle", "load_bundle", "portable_path", "resolved_path"]

@@ -63,8 +63,12 @@ def _ur5(srdf: str | os.PathLike | None = None, spheres: str | os.PathLike | Non
     """The UR5 of example-robot-data (``ur5_robot.urdf`` + ``ur5.srdf``) with the spheres its shipped
     field was built with (``cssdf build``: results/model_ur5.md)."""
     base = _ur5_dir()
-    return robot_from_urdf(base / "urdf" / "ur5_robot.urdf", srdf=srdf or base / "srdf" / "ur5.srdf",
-                           spheres=spheres or ASSETS / "ur5.spheres.yaml", name="ur5")
+    return robot_from_urdf(
+        base / "urdf" / "ur5_robot.urdf",
+        srdf=srdf or base / "srdf" / "ur5.srdf",
+        spheres=spheres or ASSETS / "ur5.spheres.yaml",
+        name="ur5",
+    )
 
 
 REGISTRY: dict[str, Callable[..., Robot]] = {"planar2": _planar2, "panda": _panda, "ur5": _ur5}
@@ -85,8 +89,10 @@ def load_robot(
     A URDF needs its sphere file (``spheres``): fit it once with ``cssdf spherize`` (geometry/spherize.py).
     """
     if not isinstance(name_or_urdf, (str, os.PathLike)):
-        raise InvalidInputError(f"load_robot takes a robot's name ({', '.join(sorted(REGISTRY))}) or a URDF / bundle path, "
-                                f"got {type(name_or_urdf).__name__}")
+        raise InvalidInputError(
+            f"load_robot takes a robot's name ({', '.join(sorted(REGISTRY))}) or a URDF / bundle path, "
+            f"got {type(name_or_urdf).__name__}"
+        )
     key = str(name_or_urdf)
     if key in REGISTRY:
         return REGISTRY[key](srdf=srdf, spheres=spheres)
@@ -96,4 +102,7 @@ def load_robot(
         return load_bundle(key)
     if Path(key).suffix == ".urdf":
         return robot_from_urdf(key, srdf=srdf, spheres=spheres)
-    raise UnknownRobotError(f"unknown robot '{key}': valid names are {', '.join(robot_names())}, or a path to a .urdf file or a robot bundle folder")
+    raise UnknownRobotError(
+        f"unknown robot '{key}': valid names are {', '.join(robot_names())}, "
+        "or a path to a .urdf file or a robot bundle folder"
+    )

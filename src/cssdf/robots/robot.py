@@ -103,7 +103,9 @@ class Robot:
         self.sphere_local.setflags(write=False)
         self._cache: dict[tuple[torch.dtype, torch.device], tuple[torch.Tensor, ...]] = {}
         self.workspace_bounds = self._workspace_bounds(workspace_margin)
-        self.cspace = CSpace.of(self.lower.double().numpy(), self.upper.double().numpy(), self.workspace_bounds[1].double().numpy())  # limits, extended box, cap, virtual point
+        self.cspace = CSpace.of(
+            self.lower.double().numpy(), self.upper.double().numpy(), self.workspace_bounds[1].double().numpy()
+        )  # limits, extended box, cap, virtual point
 
     # ----------------------------------------------------------------- geometry
     @property
@@ -150,7 +152,10 @@ class Robot:
 
     @staticmethod
     def _eye34(q: torch.Tensor) -> torch.Tensor:
-        return torch.eye(4, dtype=q.dtype, device=q.device)[:, :4] * torch.tensor([1.0, 1, 1, 0], dtype=q.dtype, device=q.device)[:, None]
+        return (
+            torch.eye(4, dtype=q.dtype, device=q.device)[:, :4]
+            * torch.tensor([1.0, 1, 1, 0], dtype=q.dtype, device=q.device)[:, None]
+        )
 
     def _centres(self, q: torch.Tensor) -> torch.Tensor:
         """``q: (B, dof)`` -> sphere centres ``(B, S, 3)`` in the base frame."""

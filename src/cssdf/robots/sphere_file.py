@@ -35,9 +35,13 @@ def read_spheres(path: str | os.PathLike) -> LinkSpheres:
                 c = [float(v) for v in item["center"]]
                 r = float(item["radius"])
             except (KeyError, TypeError, ValueError) as exc:
-                raise FileFormatError(f"sphere file {path}: link '{link}' sphere {k} needs center [x, y, z] and radius") from exc
+                raise FileFormatError(
+                    f"sphere file {path}: link '{link}' sphere {k} needs center [x, y, z] and radius"
+                ) from exc
             if len(c) != 3 or not np.all(np.isfinite(c + [r])):
-                raise FileFormatError(f"sphere file {path}: link '{link}' sphere {k} needs a finite 3-D center and radius")
+                raise FileFormatError(
+                    f"sphere file {path}: link '{link}' sphere {k} needs a finite 3-D center and radius"
+                )
             if r > 0:
                 rows.append(c + [r])
         if rows:
@@ -52,10 +56,7 @@ def write_spheres(path: str | os.PathLike, spheres: LinkSpheres, robot: str, com
     doc = {
         "robot": robot,
         "collision_spheres": {
-            link: [
-                {"center": [round(float(v), 6) for v in row[:3]], "radius": round(float(row[3]), 6)}
-                for row in rows
-            ]
+            link: [{"center": [round(float(v), 6) for v in row[:3]], "radius": round(float(row[3]), 6)} for row in rows]
             for link, rows in spheres.items()
         },
     }

@@ -26,9 +26,7 @@ def read_srdf(path: str | os.PathLike | None) -> Srdf:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
         raise FileFormatError(f"SRDF file {path} is not valid XML: {exc}") from exc
-    disabled = {
-        frozenset((e.get("link1", ""), e.get("link2", ""))) for e in root.iter("disable_collisions")
-    }
+    disabled = {frozenset((e.get("link1", ""), e.get("link2", ""))) for e in root.iter("disable_collisions")}
     states: dict[str, dict[str, float]] = {}
     for gs in root.iter("group_state"):
         values = states.setdefault(gs.get("name", ""), {})

@@ -58,7 +58,9 @@ def _joint_spec(pin, model, jid: int) -> tuple[JointSpec, float, float]:
     joint = model.joints[jid]
     name = model.names[jid]
     if joint.nv != 1:
-        raise RobotModelError(f"joint '{name}' ({joint.shortname()}) has {joint.nv} DoF: only 1-DoF joints are supported")
+        raise RobotModelError(
+            f"joint '{name}' ({joint.shortname()}) has {joint.nv} DoF: only 1-DoF joints are supported"
+        )
     data = joint.createData()
     q0 = np.array([1.0, 0.0]) if joint.nq == 2 else np.zeros(1)
     joint.calc(data, q0)
@@ -148,8 +150,10 @@ def robot_from_urdf(
     if spheres is None:
         # spheres are the robot's collision model, and checkpoints are checked against their file's hash:
         # they are fitted once, by the geometry stage, and saved, not refitted silently at every load
-        raise MissingFileError(f"robot '{name}' has no sphere file: fit one with `cssdf spherize {urdf} --out {name}_spheres.yaml` "
-                               f"and pass spheres='{name}_spheres.yaml'")
+        raise MissingFileError(
+            f"robot '{name}' has no sphere file: fit one with `cssdf spherize {urdf} --out {name}_spheres.yaml` "
+            f"and pass spheres='{name}_spheres.yaml'"
+        )
     per_link = read_spheres(spheres)
     sha = file_sha256(spheres)
     link_index = {link.name: i for i, link in enumerate(um.links)}

@@ -30,7 +30,9 @@ def scene_names() -> list[str]:
 
 @functools.cache
 def _scene_names() -> tuple[str, ...]:  # the shipped files do not change: read them once
-    return tuple(sorted(p.stem.removesuffix("_panda") for p in MBM_PROBLEMS.glob("*_panda.yaml") if _scene_file(p).is_file()))
+    return tuple(
+        sorted(p.stem.removesuffix("_panda") for p in MBM_PROBLEMS.glob("*_panda.yaml") if _scene_file(p).is_file())
+    )
 
 
 def _scene_file(problem: Path) -> Path:
@@ -59,5 +61,7 @@ def problem_set_path(name: str | os.PathLike) -> Path:
         return ROBOMETRICS[str(name)]
     path = Path(name)
     if path.suffix.lower() not in (".yaml", ".yml") and not path.exists():
-        raise UnknownBenchmarkError(f"unknown problem set '{name}'; shipped: {', '.join(problem_set_names())} (or a path to a YAML file)")
+        raise UnknownBenchmarkError(
+            f"unknown problem set '{name}'; shipped: {', '.join(problem_set_names())} (or a path to a YAML file)"
+        )
     return path

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from .._arrays import as_points, check_count
 from .._io import read_yaml
-from ..errors import FileFormatError, InvalidInputError, MissingFileError
+from ..errors import FileFormatError, InvalidInputError
 from .benchmarks import problem_set_names, problem_set_path, scene_problem_path
 from .primitives import Box, Circle, Cylinder, Pose, Primitive, Rectangle, Sphere
 
@@ -30,7 +30,9 @@ class Scene:
     def __post_init__(self) -> None:
         bad = [o for o in self.obstacles if o.dim != self.dim]
         if bad:
-            raise InvalidInputError(f"scene '{self.name}' is {self.dim}-D but holds a {bad[0].dim}-D {type(bad[0]).__name__}")
+            raise InvalidInputError(
+                f"scene '{self.name}' is {self.dim}-D but holds a {bad[0].dim}-D {type(bad[0]).__name__}"
+            )
 
     def __len__(self) -> int:
         return len(self.obstacles)
@@ -47,15 +49,22 @@ class Scene:
         """``(N, dim)`` float32 points on the obstacles' surfaces, about ``spacing`` (m) apart. A spacing
         that would give more than ``max_points`` points (estimated from the surfaces' areas before any
         is made) is an ``InvalidInputError`` stating the size it would have."""
-        if isinstance(spacing, bool) or not isinstance(spacing, numbers.Real) or not math.isfinite(spacing) or not spacing > 0:
+        if (
+            isinstance(spacing, bool)
+            or not isinstance(spacing, numbers.Real)
+            or not math.isfinite(spacing)
+            or not spacing > 0
+        ):
             raise InvalidInputError(f"spacing must be a finite number > 0 (m), got {spacing!r}")
         check_count("max_points", max_points, 1)
         if not self.obstacles:
             return np.zeros((0, self.dim), dtype=np.float32)
         estimate = sum(_surface_points_estimate(o, float(spacing)) for o in self.obstacles)
         if estimate > max_points:
-            raise InvalidInputError(f"spacing {spacing} m would give about {estimate:.3g} points ({estimate * 12 / 2**30:.2f} GiB as "
-                                    f"float32), above max_points = {max_points}: use a larger spacing or raise max_points")
+            raise InvalidInputError(
+                f"spacing {spacing} m would give about {estimate:.3g} points ({estimate * 12 / 2**30:.2f} GiB as "
+                f"float32), above max_points = {max_points}: use a larger spacing or raise max_points"
+            )
         return np.concatenate([o.surface_points(spacing) for o in self.obstacles]).astype(np.float32)
 
     def transformed(self, T: Pose) -> "Scene":
@@ -109,7 +118,7 @@ class Scene:
         prefix = "package://motion_bench_maker/"
         if not str(uri).startswith(prefix):
             raise FileFormatError(f"{path}: scene '{uri}' is not a motion_bench_maker package URI")
-        scene_path = path.parent.parent.parent / str(uri)[len(prefix):]
+        scene_path = path.parent.parent.parent / str(uri)[len(prefix) :]
         T_base_scene = Pose.from_xyzw(off.get("position", [0, 0, 0]), off.get("orientation", [0, 0, 0, 1]))
         scene = cls.from_yaml(scene_path, base_offset=T_base_scene)
         return replace(scene, name=path.stem)
@@ -165,8 +174,10 @@ def load_problems(path: str | os.PathLike) -> list[Problem]:
     given, the robot's stand included: the checkers and the field leave the links that no joint moves
     out of obstacle checks (docs/robots.md, "Mounts")."""
     if not isinstance(path, (str, os.PathLike)):
-        raise InvalidInputError(f"load_problems takes a shipped set's name ({', '.join(problem_set_names())}) or a YAML path, "
-                                f"got {type(path).__name__}")
+        raise InvalidInputError(
+            f"load_problems takes a shipped set's name ({', '.join(problem_set_names())}) or a YAML path, "
+            f"got {type(path).__name__}"
+        )
     path = problem_set_path(path)
     doc = read_yaml(path, "problem file")
     if not isinstance(doc, dict):
@@ -189,7 +200,9 @@ def load_problems(path: str | os.PathLike) -> list[Problem]:
             except (TypeError, KeyError, ValueError) as exc:
                 raise FileFormatError(f"{path}: problem {name} is malformed ({exc!r})") from exc
             if goals.ndim != 2 or goals.shape[1] != start.shape[0]:
-                raise FileFormatError(f"{path}: problem {name} goal_ik must be a list of {start.shape[0]}-joint solutions")
+                raise FileFormatError(
+                    f"{path}: problem {name} goal_ik must be a list of {start.shape[0]}-joint solutions"
+                )
             out.append(Problem(name, start, goals, Scene(tuple(prims), 3, name), dict(pr.get("goal_pose", {}))))
     return out
 

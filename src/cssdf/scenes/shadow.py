@@ -29,7 +29,9 @@ from scipy.spatial import cKDTree
 from .._arrays import check_number
 from ..errors import InvalidInputError, NonFiniteInputError, ShapeError
 
-NEIGHBOURS = 8  # returns nearest in direction asked first whether they hide a centre; more where all of them lie within the disc and none hides it
+# returns nearest in direction asked first whether they hide a centre; more where all of them lie
+# within the disc and none hides it
+NEIGHBOURS = 8
 _MAX_CELLS = 4_000_000  # the dense grid over the returns' box grown by depth (a 3 m cube at 2 cm)
 
 
@@ -71,8 +73,10 @@ def _near(p: np.ndarray, depth: float, step: float) -> np.ndarray:
     hi = np.floor((p.max(0) + depth) / step).astype(np.int64)
     shape = hi - lo + 1
     if np.prod(shape.astype(np.float64)) > _MAX_CELLS:
-        raise InvalidInputError(f"fill_shadow's grid would hold {int(np.prod(shape.astype(np.float64)))} cubes of {step} m "
-                                f"(at most {_MAX_CELLS}): fill the moving part of the cloud, or use a coarser step")
+        raise InvalidInputError(
+            f"fill_shadow's grid would hold {int(np.prod(shape.astype(np.float64)))} cubes of {step} m "
+            f"(at most {_MAX_CELLS}): fill the moving part of the cloud, or use a coarser step"
+        )
     axes = [step * (np.arange(lo[a], hi[a] + 1) + 0.5) for a in range(3)]
     centres = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
     d, _ = cKDTree(p).query(centres, distance_upper_bound=depth)
@@ -97,7 +101,8 @@ def _hidden(x: np.ndarray, direction: np.ndarray, rng: np.ndarray, camera: np.nd
         chord, j = chord.reshape(len(ask), k), j.reshape(len(ask), k)
         found = j < len(direction)
         jj = np.where(found, j, 0)
-        # a chord c between unit vectors is the angle 2 asin(c / 2); the disc of radius step at range R spans atan(step / R)
+        # a chord c between unit vectors is the angle 2 asin(c / 2); the disc of radius step at range R
+        # spans atan(step / R)
         within = found & (2 * np.arcsin(np.minimum(chord, 2.0) / 2) <= np.arctan(step / rng[jj]))
         hidden[ask] = np.any(within & (rng[jj] < r[ask, None]), axis=1)
         # undecided: every neighbour asked lay within the bound, so a nearer return may lie beyond them

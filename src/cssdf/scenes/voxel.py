@@ -4,8 +4,9 @@ Why a controller wants it: near the arm every point within the truncation costs 
 predicted state (docs/query.md, "Speed"), and a depth camera returns a point every few millimetres. The
 kept point is a measured one (the first of its voxel in the input order), not a centroid: a centroid of
 a curved or noisy patch can sit off the surface. Every point of a densely sampled surface lies within
-``size * sqrt(dim)`` of a kept point (its own voxel's diagonal), so a sphere of radius ``r`` can dip at most ``r - sqrt(r^2 - dim size^2)`` past the
-surface without holding a kept point; the controller's margin has to cover that (docs/control.md).
+``size * sqrt(dim)`` of a kept point (its own voxel's diagonal), so a sphere of radius ``r`` can dip
+at most ``r - sqrt(r^2 - dim size^2)`` past the surface without holding a kept point; the controller's
+margin has to cover that (docs/control.md).
 """
 
 from __future__ import annotations

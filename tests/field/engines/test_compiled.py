@@ -29,7 +29,11 @@ def test_compiled_matches_torch_on_random_clouds(fields, name):
     gen = torch.Generator().manual_seed(0)
     q = robot.sample_configurations(64, generator=gen)
     lo, hi = robot.workspace_bounds
-    pts = lo.float() + (hi - lo).float() * torch.rand(500, robot.workspace_dim, generator=gen) * 1.1 - 0.05 * (hi - lo).float()
+    pts = (
+        lo.float()
+        + (hi - lo).float() * torch.rand(500, robot.workspace_dim, generator=gen) * 1.1
+        - 0.05 * (hi - lo).float()
+    )
     for cull in (True, False):
         _agree(comp.query(q, pts, cull=cull), ref.query(q, pts, cull=cull))
     _agree(comp.query(q[:3], pts), ref.query(q[:3], pts))  # the serial kernel (B < 4)
@@ -73,7 +77,9 @@ def test_self_term_and_special_points(fields):
     comp, ref = fields["panda"]
     q = comp.robot.sample_configurations(8, generator=torch.Generator().manual_seed(3))
     base = comp.point_classes.everywhere.origin[0]
-    special = torch.stack([base, torch.tensor([9.0, 9.0, 9.0]), base + 0.01])  # inside a base sphere, outside the bounds
+    special = torch.stack(
+        [base, torch.tensor([9.0, 9.0, 9.0]), base + 0.01]
+    )  # inside a base sphere, outside the bounds
     for pts in (None, torch.zeros(0, 3), special):
         _agree(comp.query(q, pts), ref.query(q, pts))
     res = comp.query(q, special)
@@ -104,7 +110,9 @@ def test_compiled_matches_torch_for_every_activation(panda, activation, batch_no
     from cssdf.net import CSSDFNet, NetConfig
 
     torch.manual_seed(0)
-    model = CSSDFNet(NetConfig.for_robot(panda, width=18, depth=2, activation=activation, batch_norm=batch_norm, dropout=0.0))
+    model = CSSDFNet(
+        NetConfig.for_robot(panda, width=18, depth=2, activation=activation, batch_norm=batch_norm, dropout=0.0)
+    )
     for m in model.modules():
         if isinstance(m, torch.nn.BatchNorm1d):
             m.running_mean.uniform_(-0.5, 0.5), m.running_var.uniform_(0.5, 2.0), m.weight.data.uniform_(0.5, 1.5)
@@ -133,7 +141,11 @@ def test_cloud_split_between_threads_is_bit_identical(monkeypatch):
     monkeypatch.setattr(compiled, "SPLIT_FROM", 10**9)
     whole = [field.query_with_stats(q[k : k + 1 + k % 3], cloud) for k in range(0, 60, 3)]
     for (a, sa), (b, sb) in zip(split, whole):
-        assert torch.equal(a.distance, b.distance) and torch.equal(a.index, b.index) and torch.equal(a.gradient, b.gradient)
+        assert (
+            torch.equal(a.distance, b.distance)
+            and torch.equal(a.index, b.index)
+            and torch.equal(a.gradient, b.gradient)
+        )
     assert any(bool((a.distance < 0).any()) for a, _ in split) and any(bool((a.distance > 0).all()) for a, _ in split)
 
 
@@ -151,12 +163,18 @@ def test_a_filtered_cloud_splits_too_with_the_same_answers(monkeypatch):
     q = q[~torch.as_tensor(field.robot.self_collision(q))][:40]
     splits = []
     real = compiled.CompiledQuery._split_cloud
-    monkeypatch.setattr(compiled.CompiledQuery, "_split_cloud", lambda self, *a: splits.append(a[2].shape[1]) or real(self, *a))
+    monkeypatch.setattr(
+        compiled.CompiledQuery, "_split_cloud", lambda self, *a: splits.append(a[2].shape[1]) or real(self, *a)
+    )
     for self_term in (True, False):
         split = [field.query(q[k : k + 2], cloud, max_distance=0.4, self_term=self_term) for k in range(0, 40, 2)]
         with monkeypatch.context() as m:
             m.setattr(compiled, "SPLIT_FILTERED_FROM", 10**9)
             whole = [field.query(q[k : k + 2], cloud, max_distance=0.4, self_term=self_term) for k in range(0, 40, 2)]
         for a, b in zip(split, whole):
-            assert torch.equal(a.distance, b.distance) and torch.equal(a.index, b.index) and torch.equal(a.gradient, b.gradient)
+            assert (
+                torch.equal(a.distance, b.distance)
+                and torch.equal(a.index, b.index)
+                and torch.equal(a.gradient, b.gradient)
+            )
     assert len(splits) >= 10 and max(splits) < len(cloud) and min(splits) >= compiled.SPLIT_FILTERED_FROM

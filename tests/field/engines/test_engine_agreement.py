@@ -60,7 +60,9 @@ def test_torch_engine_regression_escape_finds_nothing():
     b = f.query(q, p, grad=True)
     assert np.allclose(a.distance, b.distance, atol=1e-5) and np.allclose(a.gradient, b.gradient, atol=1e-4)
     f.engine = "auto"  # a batch large enough for torch, holding that configuration
-    qq = np.concatenate([q, f.robot.sample_configurations(AUTO_TORCH_BATCH + 1, torch.Generator().manual_seed(0)).numpy()])
+    qq = np.concatenate(
+        [q, f.robot.sample_configurations(AUTO_TORCH_BATCH + 1, torch.Generator().manual_seed(0)).numpy()]
+    )
     assert np.isfinite(f.query(qq, p).distance).all()
 
 

@@ -14,7 +14,9 @@ def _values(n: int, seed: int):
     d_s = pick(-0.4, -0.01, 0.0, 0.2, 1.0)
     raw = (torch.rand(n, generator=gen) - 0.5) * 3
     lb = torch.where(torch.rand(n, generator=gen) < 0.5, torch.rand(n, generator=gen), torch.zeros(n))
-    ub = torch.where((lb == 0) & (torch.rand(n, generator=gen) < 0.5), -torch.rand(n, generator=gen) * 10, torch.zeros(n))
+    ub = torch.where(
+        (lb == 0) & (torch.rand(n, generator=gen) < 0.5), -torch.rand(n, generator=gen) * 10, torch.zeros(n)
+    )
     return d_s, raw, lb, ub
 
 
@@ -22,8 +24,12 @@ def test_rule_twins_agree():
     d_s, raw, lb, ub = _values(4000, 0)
     for margin in (0.0, 0.05):
         ours = rule_values(d_s, raw, lb, ub, margin, CAP)
-        twin = np.array([rule_nb(np.float32(a), np.float32(b), np.float32(c), np.float32(d), margin, np.float32(-CAP))
-                         for a, b, c, d in zip(d_s.numpy(), raw.numpy(), lb.numpy(), ub.numpy())])
+        twin = np.array(
+            [
+                rule_nb(np.float32(a), np.float32(b), np.float32(c), np.float32(d), margin, np.float32(-CAP))
+                for a, b, c, d in zip(d_s.numpy(), raw.numpy(), lb.numpy(), ub.numpy())
+            ]
+        )
         assert np.array_equal(ours.numpy(), twin)
     assert (rule_values(d_s, raw, lb, ub, 0.0, CAP) >= -CAP).all()  # never below -cap (UB can be far beyond it)
 

@@ -4,8 +4,17 @@ import numpy as np
 import torch
 
 from cssdf.field.engines.kernel import _pose
-from cssdf.field.rules.culling import (GAP_TOL, bound_nb, centres64_nb, fine_gradient_nb, fine_nb, group_speeds_nb,
-                                      link_centres_nb, lower_gradient_nb, moving_rows_nb)
+from cssdf.field.rules.culling import (
+    GAP_TOL,
+    bound_nb,
+    centres64_nb,
+    fine_gradient_nb,
+    fine_nb,
+    group_speeds_nb,
+    link_centres_nb,
+    lower_gradient_nb,
+    moving_rows_nb,
+)
 from cssdf.groundtruth.bounds import kinematic_bounds
 
 from ..helpers import near_spheres
@@ -35,10 +44,19 @@ def test_fine_and_coarse_twins_agree(packed):
         pose = _pose(q[m].numpy(), arrays.kin, cull.moving)
         cm = pose.cm
         assert np.allclose(pose.speed, speed[m].numpy(), rtol=1e-5, atol=1e-6), m
-        lb_nb, _, ub_nb, _ = fine_nb(p[m].numpy(), cm[:, :dim], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol)
+        lb_nb, _, ub_nb, _ = fine_nb(
+            p[m].numpy(), cm[:, :dim], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol
+        )
         gc = link_centres_nb(cm, cull.group_of, G)
-        c_nb = bound_nb(p[m].numpy(), gc[:, :dim], cull.group_radius, cull.group_inv_lip, group_speeds_nb(pose.speed, cull.group_of, G),
-                        cull.group_growth, cull.gap_tol)[0]
+        c_nb = bound_nb(
+            p[m].numpy(),
+            gc[:, :dim],
+            cull.group_radius,
+            cull.group_inv_lip,
+            group_speeds_nb(pose.speed, cull.group_of, G),
+            cull.group_growth,
+            cull.gap_tol,
+        )[0]
         assert abs(lb_nb - lb[m]) <= 2e-6 and abs(ub_nb - ub[m]) <= 2e-6 and abs(c_nb - coarse[m]) <= 2e-6, m
         assert (lb_nb > 0) == (lb[m] > 0) and (ub_nb < 0) == (ub[m] < 0), m  # the certificates agree
     assert (lb > 0).any() and (ub < 0).any() and (coarse <= lb + 1e-6).all()  # coarse is the weaker bound
@@ -56,8 +74,15 @@ def test_shell_twins_decide_in_float64(packed):
     for m in np.flatnonzero(shell):
         c64 = np.empty((arrays.kin.body.shape[0], 3))
         centres64_nb(q[m].numpy(), arrays.kin64, c64)
-        lb_nb, _, ub_nb, _ = fine_nb(p[m].numpy(), moving_rows_nb(c64, cull.moving, dim), cull.radius, cull.inv_lip,
-                                     speed[m].numpy(), cull.growth, 0.0)
+        lb_nb, _, ub_nb, _ = fine_nb(
+            p[m].numpy(),
+            moving_rows_nb(c64, cull.moving, dim),
+            cull.radius,
+            cull.inv_lip,
+            speed[m].numpy(),
+            cull.growth,
+            0.0,
+        )
         # lb is stored in float32: a sphere that barely moves gives a large LB from a tiny gap
         assert abs(lb_nb - lb[m]) <= 1e-9 + 2e-7 * abs(lb_nb) and abs(ub_nb - ub[m]) <= 1e-9, m
         assert (lb_nb > 0) == (lb[m] > 0) and (ub_nb < 0) == (ub[m] < 0), m
@@ -76,13 +101,28 @@ def test_fine_gradient_twins_agree(packed):
         g = field.bounds.fine_gradient(robot, q[rows], centres[rows], p[rows], upper)
         for k, m in enumerate(rows.tolist()):
             pose = _pose(q[m].numpy(), arrays.kin, cull.moving)
-            s = fine_nb(p[m].numpy(), pose.cm[:, :dim], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol)[3 if upper else 1]
+            s = fine_nb(
+                p[m].numpy(), pose.cm[:, :dim], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol
+            )[3 if upper else 1]
             g_nb = np.empty(robot.dof, np.float32)
             if upper:
                 fine_gradient_nb(p[m].numpy(), pose.cm, s, cull.inv_lip, cull.moving, arrays.kin, pose.R, pose.t, g_nb)
             else:
-                lower_gradient_nb(p[m].numpy(), pose.cm, s, cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol,
-                                  cull.moving, arrays.kin, pose.R, pose.t, g_nb)
+                lower_gradient_nb(
+                    p[m].numpy(),
+                    pose.cm,
+                    s,
+                    cull.radius,
+                    cull.inv_lip,
+                    pose.speed,
+                    cull.growth,
+                    cull.gap_tol,
+                    cull.moving,
+                    arrays.kin,
+                    pose.R,
+                    pose.t,
+                    g_nb,
+                )
             assert np.allclose(g_nb, g[k].numpy(), atol=2e-4), (m, g_nb, g[k])
             checked += 1
     assert checked > M // 2
@@ -105,7 +145,9 @@ def test_lower_bound_gradient_matches_finite_differences(packed):
 
     g = bounds.fine_gradient(robot, q, centres[: len(q)], p, False)
     h = 1e-6
-    fd = torch.stack([(lb_of(q + h * e) - lb_of(q - h * e)) / (2 * h) for e in torch.eye(robot.dof, dtype=torch.float64)], 1)
+    fd = torch.stack(
+        [(lb_of(q + h * e) - lb_of(q - h * e)) / (2 * h) for e in torch.eye(robot.dof, dtype=torch.float64)], 1
+    )
     lb = lb_of(q)
     local = lb > 1e-4
     assert local.sum() > len(q) // 3
@@ -150,8 +192,12 @@ def test_lower_bound_is_certified(packed):
         u = u / u.norm(dim=1, keepdim=True).clamp_min(1e-12)
         r = steps[None, :] * (4 * lb[:, None] + 0.05)  # (M, T)
         qs = (q[:, None] + r[..., None] * u[:, None]).reshape(-1, robot.dof)
-        c = robot._centres(qs)[:, bounds.moving, : robot.workspace_dim].reshape(len(q), len(steps), -1, robot.workspace_dim)
-        inside = (torch.linalg.vector_norm(p[:, None, None] - c, dim=-1) - bounds.radius.double() <= 0).any(-1)  # (M, T)
+        c = robot._centres(qs)[:, bounds.moving, : robot.workspace_dim].reshape(
+            len(q), len(steps), -1, robot.workspace_dim
+        )
+        inside = (torch.linalg.vector_norm(p[:, None, None] - c, dim=-1) - bounds.radius.double() <= 0).any(
+            -1
+        )  # (M, T)
         hit = inside.any(1) & (lb > 0)
         first = torch.where(inside, r, torch.full_like(r, float("inf"))).amin(1)
         assert (first[hit] >= lb[hit] * (1 - 1e-6)).all(), (first[hit] - lb[hit]).min()

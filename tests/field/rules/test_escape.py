@@ -39,7 +39,9 @@ def test_escape_configurations_are_free_and_bound_the_exact_distance(name):
     d_c, _, _ = Oracle(field.robot).point_distance(q.double().numpy(), p.double().numpy())
     known = ~np.isnan(d_c)  # NaN: the oracle verified no free configuration (deep near the shoulder axis)
     assert known.mean() >= 0.9 and (d_c[known] < 0).all()
-    exists = torch.as_tensor(known & (d_c > -0.999 * field.robot.cspace.cap))  # else no configuration frees p (near the base)
+    exists = torch.as_tensor(
+        known & (d_c > -0.999 * field.robot.cspace.cap)
+    )  # else no configuration frees p (near the base)
     assert exists.sum() >= 100
     est, direction, found = field.solver(q, p, ON)
     assert found[exists].float().mean() >= 0.75  # converged SQP runs only (escape.py)

@@ -34,7 +34,7 @@ def blended():
 def test_weight_twins_agree():
     gen = torch.Generator().manual_seed(5)
     e = (torch.rand(2000, generator=gen) - 0.5) * 2
-    x = (torch.rand(2000, generator=gen) - 0.3)
+    x = torch.rand(2000, generator=gen) - 0.3
     w = BLEND.weight(e, x)
     params = BLEND.params()
     w_nb = np.array([weight_nb(np.float32(a), np.float32(b), params)[0] for a, b in zip(e.numpy(), x.numpy())])
@@ -49,7 +49,12 @@ def test_estimate_twins_agree(packed):
     q = configurations(robot, 100, 6)
     p = near_spheres(robot, q, torch.Generator().manual_seed(6), -0.03, 0.1).float()
     moving = field.bounds.moving
-    e, x = estimate(robot.sphere_jacobian(q)[:, moving], robot.spheres_3d(q)[:, moving, : robot.workspace_dim], field.bounds.radius, p)
+    e, x = estimate(
+        robot.sphere_jacobian(q)[:, moving],
+        robot.spheres_3d(q)[:, moving, : robot.workspace_dim],
+        field.bounds.radius,
+        p,
+    )
     cull, kin = arrays.culling, arrays.kin
     for m in range(len(q)):
         pose = _pose(q[m].numpy(), kin, cull.moving)
@@ -71,7 +76,9 @@ def test_estimate_is_exact_to_first_order_at_the_boundary(blended):
     near = np.abs(d_c) < 0.01
     assert near.sum() >= 50
     err = np.abs(e.numpy()[near] - d_c[near])
-    assert np.median(err) < 1e-4 and (err < 1e-3).mean() >= 0.95  # second-order error (another sphere may hold the contact)
+    assert (
+        np.median(err) < 1e-4 and (err < 1e-3).mean() >= 0.95
+    )  # second-order error (another sphere may hold the contact)
     assert (np.sign(e.numpy()[near]) == np.sign(d_c[near])).mean() >= 0.99
 
 
@@ -113,7 +120,9 @@ def test_culling_stays_exact_with_the_blend(blended):
     assert cul_stats.evaluated <= 0.2 * full_stats.evaluated, (cul_stats, full_stats)  # most pairs culled
 
 
-@pytest.mark.parametrize("spec", [(0.2, 0.1, 0.1, 0.2), (0.1, 0.2, 0.0, 0.0), (-0.1, 0.2, 0.1, 0.2), (0.1, 0.1, 0.1, 0.2)])
+@pytest.mark.parametrize(
+    "spec", [(0.2, 0.1, 0.1, 0.2), (0.1, 0.2, 0.0, 0.0), (-0.1, 0.2, 0.1, 0.2), (0.1, 0.1, 0.1, 0.2)]
+)
 def test_bad_blends_are_refused(spec):
     with pytest.raises(InvalidInputError, match="first-order blend needs"):
         Blend(*spec)

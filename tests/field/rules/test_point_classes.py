@@ -18,7 +18,9 @@ def test_classes_twins_agree(packed, fixed_links):
     lo, hi = (t.float() for t in robot.workspace_bounds)
     pts = lo - 0.1 + (hi - lo + 0.2) * torch.rand(3000, robot.workspace_dim, generator=gen)
     home = robot.spheres(robot.home[None])[0, :, : robot.workspace_dim]
-    pts[:1000] = home[torch.randint(len(home), (1000,), generator=gen)] + 0.05 * torch.randn(1000, robot.workspace_dim, generator=gen)
+    pts[:1000] = home[torch.randint(len(home), (1000,), generator=gen)] + 0.05 * torch.randn(
+        1000, robot.workspace_dim, generator=gen
+    )
     outside, everywhere = (m[0].numpy() for m in pc.masks(pts[None]))
     cls = np.empty(len(pts), np.int8)
     todo = classify_nb(f32(pts), pc.arrays(), cls)

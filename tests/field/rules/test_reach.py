@@ -54,8 +54,12 @@ def test_filter_changes_no_answer(fields, robot, engine, tau):
         cloud = torch.as_tensor(Scene.benchmark("bookshelf_small").point_cloud(0.02)).float()
     else:
         ang = torch.linspace(0, 2 * np.pi, 400)
-        cloud = torch.cat([torch.stack([c[0] + c[2] * ang.cos(), c[1] + c[2] * ang.sin()], 1)
-                           for c in ((2.5, 1.0, 0.6), (-1.5, 3.0, 0.8), (0.0, -3.5, 1.0))]).float()
+        cloud = torch.cat(
+            [
+                torch.stack([c[0] + c[2] * ang.cos(), c[1] + c[2] * ang.sin()], 1)
+                for c in ((2.5, 1.0, 0.6), (-1.5, 3.0, 0.8), (0.0, -3.5, 1.0))
+            ]
+        ).float()
     assert len(cloud) >= FILTER_FROM
     answered = 0
     for q in _edge_batches(field.robot, cloud, seed=3):
@@ -81,7 +85,12 @@ def test_corner_cases_of_eq4(fields):
     far = lo + (hi - lo) * torch.rand(2000, 3, generator=g)
     far = far[torch.cdist(far, spheres[:, :3]).amin(1) > 0.8][:FILTER_FROM]
     outside = hi + torch.tensor([[0.5, 0.0, 0.0]])
-    for cloud in (torch.cat([far, inside]), torch.cat([inside, far, outside]), torch.cat([far, root]), torch.cat([far, outside])):
+    for cloud in (
+        torch.cat([far, inside]),
+        torch.cat([inside, far, outside]),
+        torch.cat([far, root]),
+        torch.cat([far, outside]),
+    ):
         for field, exact in ((comp, True), (ref, False)):
             full, cut = _both(field, q, cloud, 0.2)
             _assert_same(full, cut, exact)
@@ -101,10 +110,15 @@ def test_filter_keeps_what_the_bounds_need(fields):
         reached = rf.select(q32, cloud, 0.1)
         assert reached is not None and reached.runs >= 1
         c = robot.spheres(q.double())[:, comp.bounds.moving]  # (B, S_m, 4)
-        gap = torch.cdist(torch.as_tensor(cloud, dtype=torch.float64)[None].expand(len(q), -1, -1), c[..., :3]) - c[..., 3][:, None, :]
+        gap = (
+            torch.cdist(torch.as_tensor(cloud, dtype=torch.float64)[None].expand(len(q), -1, -1), c[..., :3])
+            - c[..., 3][:, None, :]
+        )
         bounds = comp.bounds
         speed = bounds.speeds(robot.sphere_jacobian(q.double())[:, bounds.moving])  # (B, S_m)
-        lb = bounds.lower(gap, bounds.inv_lip.double(), speed[:, None, :], bounds.growth.double()).amin(-1)  # (B, N): the engines' LB
+        lb = bounds.lower(gap, bounds.inv_lip.double(), speed[:, None, :], bounds.growth.double()).amin(
+            -1
+        )  # (B, N): the engines' LB
         for b in range(len(q)):
             need = set(np.flatnonzero(lb[b].numpy() <= 0.1 - 1e-4).tolist())
             kept = set(reached.index[b][reached.index[b] >= 0].tolist())
@@ -136,14 +150,22 @@ def test_grid_twin_keeps_the_full_pass_points(fields, robot):
         cloud = np.ascontiguousarray(np.concatenate([cloud[::2], root, hi + 0.5, cloud[1::2]]), dtype=np.float32)
     else:
         ang = np.linspace(0, 2 * np.pi, 300)
-        cloud = np.concatenate([np.stack([c[0] + c[2] * np.cos(ang), c[1] + c[2] * np.sin(ang)], 1)
-                                for c in ((2.5, 1.0, 0.6), (-1.5, 3.0, 0.8), (0.0, -3.5, 1.0), (0.05, 0.0, 0.01))]).astype(np.float32)
+        cloud = np.concatenate(
+            [
+                np.stack([c[0] + c[2] * np.cos(ang), c[1] + c[2] * np.sin(ang)], 1)
+                for c in ((2.5, 1.0, 0.6), (-1.5, 3.0, 0.8), (0.0, -3.5, 1.0), (0.05, 0.0, 0.01))
+            ]
+        ).astype(np.float32)
     compared = 0
     for limit in (0.06, 0.5):
         for q in _edge_batches(comp.robot, cloud, seed=7):
             q32 = np.ascontiguousarray(q.float().numpy())
-            a = candidates_nb(q32, cloud, rf.kin, rf.culling, rf.classes, np.float32(limit), np.float32(SPREAD), np.float32(SLACK))
-            b = candidates_grid_nb(q32, cloud, rf.kin, rf.culling, np.float32(limit), np.float32(SPREAD), np.float32(SLACK), rf.grid(cloud))
+            a = candidates_nb(
+                q32, cloud, rf.kin, rf.culling, rf.classes, np.float32(limit), np.float32(SPREAD), np.float32(SLACK)
+            )
+            b = candidates_grid_nb(
+                q32, cloud, rf.kin, rf.culling, np.float32(limit), np.float32(SPREAD), np.float32(SLACK), rf.grid(cloud)
+            )
             for x, y in zip(a, b):
                 np.testing.assert_array_equal(x, y)
             compared += len(a[2])

@@ -13,7 +13,9 @@ from .conftest import configurations
 def _kernel_self_term(field, arrays, q):
     """The compiled engine's self-term step for one configuration: its ``Pose`` and ``SelfTerm``."""
     pose = _pose(q.numpy(), arrays.kin, arrays.culling.moving)
-    st, _ = _self_term(q.numpy(), pose, arrays, np.float32(0.0), field.robot.workspace_dim, field.cap, arrays.culling.gap_tol)
+    st, _ = _self_term(
+        q.numpy(), pose, arrays, np.float32(0.0), field.robot.workspace_dim, field.cap, arrays.culling.gap_tol
+    )
     return pose, st
 
 
@@ -49,7 +51,17 @@ def test_end_gradient_twins_agree(packed):
             if end == 0 and st.lo == st.hi:
                 continue  # clip(q) free: both ends are the box distance (the torch gradient picks hi)
             g_nb = np.empty(robot.dof, np.float32)
-            gradient_nb(q[m].numpy(), pose.R, pose.t, arrays.kin, arrays.self_bounds, robot.workspace_dim, st.ends[end], st.ends[2 + end], g_nb)
+            gradient_nb(
+                q[m].numpy(),
+                pose.R,
+                pose.t,
+                arrays.kin,
+                arrays.self_bounds,
+                robot.workspace_dim,
+                st.ends[end],
+                st.ends[2 + end],
+                g_nb,
+            )
             assert np.allclose(g_nb, g[k].numpy(), atol=2e-4), (m, end, st.ends, g_nb, g[k])
 
 

@@ -30,7 +30,10 @@ def _in_slices(kernel, threads: int, B: int, args: tuple, batched: tuple) -> Non
     the GIL); ``batched[k]``: ``args[k]`` has one row per configuration and is sliced with it."""
     pool = _POOL.setdefault(threads, ThreadPoolExecutor(threads, thread_name_prefix="cssdf-query"))
     cuts = np.linspace(0, B, threads + 1).astype(int)
-    jobs = [pool.submit(kernel, *(v[a:b] if cut else v for v, cut in zip(args, batched))) for a, b in zip(cuts[:-1], cuts[1:])]
+    jobs = [
+        pool.submit(kernel, *(v[a:b] if cut else v for v, cut in zip(args, batched)))
+        for a, b in zip(cuts[:-1], cuts[1:])
+    ]
     for job in jobs:
         job.result()
 
@@ -51,8 +54,16 @@ class CompiledQuery:
         self._params: dict = {}  # per-call packs by the settings they come from (a small query notices their cost)
         self.field = field  # its blend and escape are read at every call (rules/first_order.py, rules/escape.py)
 
-    def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool, max_distance: float = float("inf"),
-                 self_term: bool = True, filtered: bool = False):
+    def __call__(
+        self,
+        q32: torch.Tensor,
+        pts: torch.Tensor,
+        grad: bool,
+        cull: bool,
+        max_distance: float = float("inf"),
+        self_term: bool = True,
+        filtered: bool = False,
+    ):
         """``q32 (B, dof)``, ``pts (1|B, N, dim)`` float32 CPU -> distance ``(B,)``, index ``(B,)``,
         gradient ``(B, dof)`` (zeros without ``grad``) and the network rows spent; the field's margin,
         blend and escape as they are now. ``self_term=False``: eq. 4 over the points alone. ``filtered``:
@@ -65,17 +76,35 @@ class CompiledQuery:
         per_call = self._per_call(bool(cull), bool(grad), float(max_distance), bool(self_term))
         kernel = self._entry(query_kernel, (q, p, *per_call, dist, idx, g, evaluated))
         threads = min(torch.get_num_threads(), B // (PARALLEL_FROM // 2))
-        if threads <= 1 and p.shape[1] >= (SPLIT_FILTERED_FROM if filtered else SPLIT_FROM) and torch.get_num_threads() >= 2:
+        if (
+            threads <= 1
+            and p.shape[1] >= (SPLIT_FILTERED_FROM if filtered else SPLIT_FROM)
+            and torch.get_num_threads() >= 2
+        ):
             self._split_cloud(kernel, q, p, per_call, (dist, idx, g, evaluated))
         elif threads <= 1:
             kernel(q, p, *per_call, dist, idx, g, evaluated)
         else:
             outs = (dist, idx, g, evaluated)
-            _in_slices(kernel, threads, B, (q, p, *per_call, *outs), (True, p.shape[0] > 1, *[False] * len(per_call), *[True] * len(outs)))
+            _in_slices(
+                kernel,
+                threads,
+                B,
+                (q, p, *per_call, *outs),
+                (True, p.shape[0] > 1, *[False] * len(per_call), *[True] * len(outs)),
+            )
         return torch.from_numpy(dist), torch.from_numpy(idx), torch.from_numpy(g), int(evaluated.sum())
 
-    def minima(self, q32: torch.Tensor, pts: torch.Tensor, away: np.ndarray, separation: float, count: int, max_distance: float,
-               grad: bool = True):
+    def minima(
+        self,
+        q32: torch.Tensor,
+        pts: torch.Tensor,
+        away: np.ndarray,
+        separation: float,
+        count: int,
+        max_distance: float,
+        grad: bool = True,
+    ):
         """``q32 (B, dof)``, ``pts (1|B, N, dim)`` float32 CPU, ``away (B, dim)`` -> ``dist, idx (B, count)``,
         ``grad (B, count, dof)`` and the network rows spent: minima_kernel.py, the field's margin, blend
         and escape as they are now."""
@@ -93,7 +122,13 @@ class CompiledQuery:
         if threads <= 1:
             kernel(*args)
         else:
-            _in_slices(kernel, threads, B, args, (True, p.shape[0] > 1, True, False, False, *[False] * len(per_call), *[True] * 4))
+            _in_slices(
+                kernel,
+                threads,
+                B,
+                args,
+                (True, p.shape[0] > 1, True, False, False, *[False] * len(per_call), *[True] * 4),
+            )
         return dist, idx, g, int(evaluated.sum())
 
     def _split_cloud(self, kernel, q, p, per_call, out) -> None:
@@ -106,7 +141,10 @@ class CompiledQuery:
         dist, idx, g, evaluated = out
         B = q.shape[0]
         halves = [np.ascontiguousarray(p[:, k::2]) for k in (0, 1)]
-        parts = [(np.empty(B, np.float32), np.empty(B, np.int64), np.zeros((B, self.dof), np.float32), np.zeros(B, np.int64)) for _ in halves]
+        parts = [
+            (np.empty(B, np.float32), np.empty(B, np.int64), np.zeros((B, self.dof), np.float32), np.zeros(B, np.int64))
+            for _ in halves
+        ]
         pool = _POOL.setdefault(2, ThreadPoolExecutor(2, thread_name_prefix="cssdf-query"))
         for job in [pool.submit(kernel, q, h, *per_call, *part) for h, part in zip(halves, parts)]:
             job.result()
@@ -119,8 +157,21 @@ class CompiledQuery:
         again = np.flatnonzero((d0 < 0) | (d1 < 0))
         if again.size:
             m = again.size
-            d, i, gg, e = np.empty(m, np.float32), np.empty(m, np.int64), np.zeros((m, self.dof), np.float32), np.zeros(m, np.int64)
-            kernel(np.ascontiguousarray(q[again]), p if p.shape[0] == 1 else np.ascontiguousarray(p[again]), *per_call, d, i, gg, e)
+            d, i, gg, e = (
+                np.empty(m, np.float32),
+                np.empty(m, np.int64),
+                np.zeros((m, self.dof), np.float32),
+                np.zeros(m, np.int64),
+            )
+            kernel(
+                np.ascontiguousarray(q[again]),
+                p if p.shape[0] == 1 else np.ascontiguousarray(p[again]),
+                *per_call,
+                d,
+                i,
+                gg,
+                e,
+            )
             dist[again], idx[again], g[again] = d, i, gg
             evaluated[again] += e
 

@@ -34,8 +34,17 @@ from numba import njit
 from ...robots._fk_kernels import centre, fk_of, jacobians
 from ..network import CHUNK, NetBuffers, encode, evaluate_rows, row_gradient
 from ..rules.composite import FAR, SELF, eq4_nb, rule_nb
-from ..rules.culling import (bound_nb, centres64_nb, fine_gradient_nb, fine_nb, group_speeds_nb, link_centres_nb, lower_gradient_nb,
-                             moving_rows_nb, speeds_nb)
+from ..rules.culling import (
+    bound_nb,
+    centres64_nb,
+    fine_gradient_nb,
+    fine_nb,
+    group_speeds_nb,
+    link_centres_nb,
+    lower_gradient_nb,
+    moving_rows_nb,
+    speeds_nb,
+)
 from ..rules.escape import escape_one, escaped, keep_extremes
 from ..rules.first_order import depth_gradient, depth_ratio, estimate_gradient_nb, estimate_nb, mix_nb, weight_nb
 from ..rules.point_classes import EVALUATE, EVERYWHERE, OUTSIDE, classify_nb
@@ -187,7 +196,9 @@ def _first_round(pts, st, todo, pose, cull, rules, rows, key):  # pragma: no cov
         g_speed = group_speeds_nb(pose.speed, cull.group_of, G)
         for i in range(N):
             if st.cls[i] == EVALUATE:
-                key[i] = bound_nb(pts[i], gc[:, :dim], cull.group_radius, cull.group_inv_lip, g_speed, cull.group_growth, cull.gap_tol)[0]
+                key[i] = bound_nb(
+                    pts[i], gc[:, :dim], cull.group_radius, cull.group_inv_lip, g_speed, cull.group_growth, cull.gap_tol
+                )[0]
         n1 = _smallest(key, st.cls, rules.first, rows[1:])
     else:
         n1 = 0
@@ -202,7 +213,9 @@ def _first_round(pts, st, todo, pose, cull, rules, rows, key):  # pragma: no cov
     k = 0
     for r in range(1, n1 + 1):
         i = rows[r]
-        st.lb[i], _, st.ub[i], _ = fine_nb(pts[i], pose.cm[:, :dim], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol)
+        st.lb[i], _, st.ub[i], _ = fine_nb(
+            pts[i], pose.cm[:, :dim], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol
+        )
         if st.lb[i] <= lim:
             k += 1
             rows[k] = i
@@ -237,7 +250,9 @@ def _estimate_rows(q, pts, rows, r0, r1, st, pose, Jm, arrays, blend, esc, ext, 
     for r in range(r0, r1):
         i = rows[r]
         m = mix_nb(pts[i], st.raw[i], pose.cm, Jm, cull.radius, blend)
-        st.mixed[i], st.escaped[i] = escaped(q, pts[i], m, st.ub[i], arrays.kin, cull.moving, cull.radius, esc, direction)
+        st.mixed[i], st.escaped[i] = escaped(
+            q, pts[i], m, st.ub[i], arrays.kin, cull.moving, cull.radius, esc, direction
+        )
         if st.escaped[i]:
             keep_extremes(i, st.mixed[i], direction, ext.v, ext.i, ext.direction)
 
@@ -277,7 +292,9 @@ def _round_two(pts, st, key, pose, cull, d_s, margin, max_distance, rows):  # pr
             continue
         if not (c <= thr or neg):
             continue
-        st.lb[i], _, st.ub[i], _ = fine_nb(pts[i], pose.cm[:, :dim], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol)
+        st.lb[i], _, st.ub[i], _ = fine_nb(
+            pts[i], pose.cm[:, :dim], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol
+        )
         if st.lb[i] > 0 and st.lb[i] > d_s + margin:
             vals[i] = d_s
         elif st.lb[i] <= thr or neg:
@@ -287,7 +304,9 @@ def _round_two(pts, st, key, pose, cull, d_s, margin, max_distance, rows):  # pr
 
 
 @njit(cache=True, inline="always")
-def _evaluate_round_two(q, pts, st, key, pose, Jm, arrays, rules, blend, esc, ext, direction, d_s, neg_cap, rows, fq, bufs, out):  # pragma: no cover
+def _evaluate_round_two(
+    q, pts, st, key, pose, Jm, arrays, rules, blend, esc, ext, direction, d_s, neg_cap, rows, fq, bufs, out
+):  # pragma: no cover
     """``_round_two``, then the network, the blend or escape and the values of the rows it selected
     (marked ``chosen``: a later round two passes over them). Returns their number and the buffers
     (grown if they were too small)."""
@@ -297,8 +316,14 @@ def _evaluate_round_two(q, pts, st, key, pose, Jm, arrays, rules, blend, esc, ex
         m2 = _rows4(n2)
         if m2 > bufs.Z0s.shape[0]:
             W, L = net.Wq_t.shape[1], net.Ws.shape[0]
-            bufs = NetBuffers(bufs.Z0k, bufs.Zkk, np.empty((m2, W), np.float32), np.empty((L, m2, W), np.float32),
-                              np.empty((m2, W), np.float32), bufs.enc_p)
+            bufs = NetBuffers(
+                bufs.Z0k,
+                bufs.Zkk,
+                np.empty((m2, W), np.float32),
+                np.empty((L, m2, W), np.float32),
+                np.empty((m2, W), np.float32),
+                bufs.enc_p,
+            )
         evaluate_rows(rows, n2, pts, fq, net, bufs, False, out, st.raw)
         _estimate_rows(q, pts, rows, 0, n2, st, pose, Jm, arrays, blend, esc, ext, direction)
         for r in range(n2):
@@ -334,12 +359,16 @@ def _bound_sphere(p, refined, c64m, pose, cull, upper):  # pragma: no cover
     if refined:
         _, k_lb, _, k_ub = fine_nb(p, c64m, cull.radius, cull.inv_lip, pose.speed, cull.growth, 0.0)
     else:
-        _, k_lb, _, k_ub = fine_nb(p, pose.cm[:, : p.shape[0]], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol)
+        _, k_lb, _, k_ub = fine_nb(
+            p, pose.cm[:, : p.shape[0]], cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol
+        )
     return k_ub if upper else k_lb
 
 
 @njit(cache=True, inline="always")
-def _network_gradient(q, pts, idx, st, pose, Jm, arrays, blend, kept, rows, fq, enc_q, bufs, out, g_out):  # pragma: no cover
+def _network_gradient(
+    q, pts, idx, st, pose, Jm, arrays, blend, kept, rows, fq, enc_q, bufs, out, g_out
+):  # pragma: no cover
     """The network's gradient at the deciding pair (from the kept pre-activations, else one more pass
     for its row alone), with the first-order blend's exact gradient where the blend moved the value."""
     net, cull, J = arrays.net, arrays.culling, q.shape[0]
@@ -369,7 +398,9 @@ def _network_gradient(q, pts, idx, st, pose, Jm, arrays, blend, kept, rows, fq, 
 
 
 @njit(cache=True, inline="always")
-def _gradient(q, pts, dist, idx, st, sterm, pose, Jm, c64m, arrays, blend, esc, ext, neg_cap, net_state, g_out):  # pragma: no cover
+def _gradient(
+    q, pts, dist, idx, st, sterm, pose, Jm, c64m, arrays, blend, esc, ext, neg_cap, net_state, g_out
+):  # pragma: no cover
     """``g_out`` := the derivative of whatever gave the answer ``(dist, idx)``."""
     cull = arrays.culling
     if idx >= 0 and dist == neg_cap:  # a point colliding everywhere decides: no gradient
@@ -377,7 +408,21 @@ def _gradient(q, pts, dist, idx, st, sterm, pose, Jm, c64m, arrays, blend, esc, 
     elif idx >= 0 and st.lb[idx] > 0 and st.lb[idx] > st.mixed[idx]:  # the lower bound decided
         s = _bound_sphere(pts[idx], st.refined[idx], c64m, pose, cull, False)
         tol = np.float32(0.0) if st.refined[idx] else cull.gap_tol
-        lower_gradient_nb(pts[idx], pose.cm, s, cull.radius, cull.inv_lip, pose.speed, cull.growth, tol, cull.moving, arrays.kin, pose.R, pose.t, g_out)
+        lower_gradient_nb(
+            pts[idx],
+            pose.cm,
+            s,
+            cull.radius,
+            cull.inv_lip,
+            pose.speed,
+            cull.growth,
+            tol,
+            cull.moving,
+            arrays.kin,
+            pose.R,
+            pose.t,
+            g_out,
+        )
     elif idx >= 0 and st.ub[idx] < 0 and st.ub[idx] < st.mixed[idx]:  # the upper bound decided
         s = _bound_sphere(pts[idx], st.refined[idx], c64m, pose, cull, True)
         fine_gradient_nb(pts[idx], pose.cm, s, cull.inv_lip, cull.moving, arrays.kin, pose.R, pose.t, g_out)
@@ -390,7 +435,9 @@ def _gradient(q, pts, dist, idx, st, sterm, pose, Jm, c64m, arrays, blend, esc, 
             g_out[:] = direction
     elif idx == SELF and abs(sterm.value - sterm.network) > CLAMPED:  # an end of the self term's interval decided
         end = 1 if sterm.value == sterm.hi else 0
-        gradient_nb(q, pose.R, pose.t, arrays.kin, arrays.self_bounds, pts.shape[1], sterm.ends[end], sterm.ends[2 + end], g_out)
+        gradient_nb(
+            q, pose.R, pose.t, arrays.kin, arrays.self_bounds, pts.shape[1], sterm.ends[end], sterm.ends[2 + end], g_out
+        )
     else:
         kept, rows, fq, enc_q, bufs, out = net_state
         _network_gradient(q, pts, idx, st, pose, Jm, arrays, blend, kept, rows, fq, enc_q, bufs, out, g_out)
@@ -404,17 +451,31 @@ def _query_one(q, pts, arrays, rules, blend, esc, g_out):  # pragma: no cover
     J, N, W, dim = q.shape[0], pts.shape[0], net.Wq_t.shape[1], pts.shape[1]
     pose = _pose(q, kin, cull.moving)
     enc_q, fq = _q_features(q, net)
-    st = PairState(np.empty(N, dtype=np.int8), np.full(N, np.nan, dtype=np.float32), np.full(N, np.nan, dtype=np.float32),
-                   np.full(N, np.nan, dtype=np.float32), np.full(N, np.nan, dtype=np.float32), np.zeros(N, dtype=np.bool_),
-                   np.zeros(N, dtype=np.bool_), np.zeros(N, dtype=np.bool_), np.full(N, np.inf, dtype=np.float32))
+    st = PairState(
+        np.empty(N, dtype=np.int8),
+        np.full(N, np.nan, dtype=np.float32),
+        np.full(N, np.nan, dtype=np.float32),
+        np.full(N, np.nan, dtype=np.float32),
+        np.full(N, np.nan, dtype=np.float32),
+        np.zeros(N, dtype=np.bool_),
+        np.zeros(N, dtype=np.bool_),
+        np.zeros(N, dtype=np.bool_),
+        np.full(N, np.inf, dtype=np.float32),
+    )
     todo = classify_nb(pts, arrays.classes, st.cls)
     rows = np.empty(max(todo, rules.first) + 1, dtype=np.int64)
     rows[0] = -1  # round 1: the self term's virtual point, then the points of smallest bound
     key = np.empty(N if rules.cull and todo > rules.first else 0, dtype=np.float32)
     n1, staged = _first_round(pts, st, todo, pose, cull, rules, rows, key)
     L, m1 = net.Ws.shape[0], _rows4(n1 + 1)  # buffers no larger than needed: allocation shows in small queries
-    bufs = NetBuffers(np.empty((m1, W), np.float32), np.empty((L, m1, W), np.float32), np.empty((m1, W), np.float32),
-                      np.empty((L, m1, W), np.float32), np.empty((m1, W), np.float32), np.empty(net.Wp_t.shape[0], np.float32))
+    bufs = NetBuffers(
+        np.empty((m1, W), np.float32),
+        np.empty((L, m1, W), np.float32),
+        np.empty((m1, W), np.float32),
+        np.empty((L, m1, W), np.float32),
+        np.empty((m1, W), np.float32),
+        np.empty(net.Wp_t.shape[0], np.float32),
+    )
     out = np.empty(CHUNK, np.float32)
     d_s_net = evaluate_rows(rows, n1 + 1, pts, fq, net, bufs, True, out, st.raw)
     sterm, c64 = _self_term(q, pose, arrays, d_s_net, dim, rules.cap, cull.gap_tol)
@@ -422,23 +483,50 @@ def _query_one(q, pts, arrays, rules, blend, esc, g_out):  # pragma: no cover
     d_s = sterm.value if rules.with_self else np.float32(np.inf)
     kept = rows[: min(CHUNK, n1 + 1)].copy()  # the points whose pre-activations stay in the keep buffers
     evaluated = n1 + 1
-    Jm = np.empty((cull.moving.shape[0] if blend.none > 0 and todo > 0 else 0, J, 3), dtype=np.float32)  # rules/first_order.py
+    Jm = np.empty(
+        (cull.moving.shape[0] if blend.none > 0 and todo > 0 else 0, J, 3), dtype=np.float32
+    )  # rules/first_order.py
     if Jm.shape[0]:
         jacobians(pose.cm, cull.moving, kin.moves, pose.R, pose.t, kin.axis, kin.revolute, Jm)
-    ext = Extremes(np.array([np.inf, -np.inf], dtype=np.float32), np.array([-1, -1], dtype=np.int64), np.empty((2, J), dtype=np.float32))
+    ext = Extremes(
+        np.array([np.inf, -np.inf], dtype=np.float32),
+        np.array([-1, -1], dtype=np.int64),
+        np.empty((2, J), dtype=np.float32),
+    )
     direction = np.empty(J, dtype=np.float32)
     _estimate_rows(q, pts, rows, 1, n1 + 1, st, pose, Jm, arrays, blend, esc, ext, direction)
     _first_values(st, d_s, rules.margin, neg_cap)
     if staged:
-        n2, bufs = _evaluate_round_two(q, pts, st, key, pose, Jm, arrays, rules, blend, esc, ext, direction, d_s, neg_cap, rows, fq, bufs, out)
+        n2, bufs = _evaluate_round_two(
+            q, pts, st, key, pose, Jm, arrays, rules, blend, esc, ext, direction, d_s, neg_cap, rows, fq, bufs, out
+        )
         evaluated += n2
     c64m = _shell(q, pts, st, arrays, c64, pose.speed, d_s, rules.margin, neg_cap)
     dist, idx = eq4_nb(st.vals, d_s)
-    if dist >= rules.max_distance or dist == np.inf:  # certified >= max_distance; inf: no point can be met (rules/composite.py)
+    if (
+        dist >= rules.max_distance or dist == np.inf
+    ):  # certified >= max_distance; inf: no point can be met (rules/composite.py)
         g_out[:] = 0.0
         return np.float32(rules.max_distance if rules.max_distance < np.inf else rules.cap), FAR, evaluated
     if rules.grad:
-        _gradient(q, pts, dist, idx, st, sterm, pose, Jm, c64m, arrays, blend, esc, ext, neg_cap, (kept, rows, fq, enc_q, bufs, out), g_out)
+        _gradient(
+            q,
+            pts,
+            dist,
+            idx,
+            st,
+            sterm,
+            pose,
+            Jm,
+            c64m,
+            arrays,
+            blend,
+            esc,
+            ext,
+            neg_cap,
+            (kept, rows, fq, enc_q, bufs, out),
+            g_out,
+        )
     return dist, idx, evaluated
 
 
@@ -448,4 +536,6 @@ def query_kernel(q, pts, arrays, rules, blend, esc, dist, idx, grad, evaluated):
     caller runs slices of a batch on several threads (no numba threading layer, whose spinning
     OpenMP workers would compete with torch's for the same cores)."""
     for b in range(q.shape[0]):
-        dist[b], idx[b], evaluated[b] = _query_one(q[b], pts[min(b, pts.shape[0] - 1)], arrays, rules, blend, esc, grad[b])
+        dist[b], idx[b], evaluated[b] = _query_one(
+            q[b], pts[min(b, pts.shape[0] - 1)], arrays, rules, blend, esc, grad[b]
+        )

@@ -72,7 +72,9 @@ class Context:
     fq: torch.Tensor  # (B, W) q part of the first layer
     fv: torch.Tensor  # (1, W) p part of the virtual point (the self term)
     centres: torch.Tensor  # (B, S, dim)
-    speed: torch.Tensor | None  # (B, S_moving): the moving spheres' speed bounds at q (rules/culling.py); None without points
+    speed: (
+        torch.Tensor | None
+    )  # (B, S_moving): the moving spheres' speed bounds at q (rules/culling.py); None without points
     points: torch.Tensor  # (1|B, N, dim)
     margin: float
     cap: float
@@ -122,7 +124,9 @@ def mixed(ctx: Context, b, i, raw: torch.Tensor, chunk: int = 4096) -> torch.Ten
     moving = ctx.bounds.moving
     for s in range(0, b.numel(), chunk):
         bb, ii = b[s : s + chunk], i[s : s + chunk]
-        e[s : s + chunk], x[s : s + chunk] = estimate(ctx.jacobians[bb], ctx.centres[bb][:, moving], ctx.bounds.radius, pair_points(ctx.points, bb, ii))
+        e[s : s + chunk], x[s : s + chunk] = estimate(
+            ctx.jacobians[bb], ctx.centres[bb][:, moving], ctx.bounds.radius, pair_points(ctx.points, bb, ii)
+        )
     return ctx.blend.mix(raw, e, x)
 
 
@@ -159,7 +163,12 @@ def first_pass(ctx: Context, b, i, keep: bool) -> tuple[torch.Tensor, Kept]:
             z0 = torch.cat([z0, ctx.fq[b] + ctx.net.p_features(pair_points(ctx.points, b, i))])
         raw, Z = ctx.net.trunk(z0, keep=True)
     else:
-        raw, Z = torch.cat([ctx.net.trunk(ctx.fq + ctx.fv), pair_raw(ctx, b, i)]) if b.numel() else ctx.net.trunk(ctx.fq + ctx.fv), None
+        raw, Z = (
+            torch.cat([ctx.net.trunk(ctx.fq + ctx.fv), pair_raw(ctx, b, i)])
+            if b.numel()
+            else ctx.net.trunk(ctx.fq + ctx.fv),
+            None,
+        )
     d_s = raw[:B]
     if ctx.self_interval is not None:  # certified: the true d_s lies inside (self_bounds.py)
         d_s = torch.minimum(torch.maximum(d_s, ctx.self_interval[0]), ctx.self_interval[1])
@@ -183,7 +192,9 @@ def _evaluate(ctx: Context, vals: torch.Tensor, d_s: torch.Tensor, b, i, lb, ub)
     return int(ev.sum())
 
 
-def point_values(ctx: Context, outside, fixed, cull: bool, keep: bool = False, first: int = FIRST_ROUND) -> tuple[torch.Tensor, torch.Tensor, int, Kept]:
+def point_values(
+    ctx: Context, outside, fixed, cull: bool, keep: bool = False, first: int = FIRST_ROUND
+) -> tuple[torch.Tensor, torch.Tensor, int, Kept]:
     """``(B, N)`` values (inf = skipped: provably neither the minimum nor negative), ``d_s (B,)``, the
     number of network evaluations and the first pass. ``outside/fixed (1|B, N)``. ``keep``: keep the
     first pass's pre-activations for the gradient. ``cull=False`` evaluates every point that is not
@@ -238,18 +249,35 @@ class TorchQuery:
     def __init__(self, field) -> None:
         self.field = field
 
-    def context(self, q32: torch.Tensor, pts: torch.Tensor, max_distance: float = float("inf"),
-                self_term: bool = True) -> tuple[Context, torch.Tensor, torch.Tensor]:
+    def context(
+        self, q32: torch.Tensor, pts: torch.Tensor, max_distance: float = float("inf"), self_term: bool = True
+    ) -> tuple[Context, torch.Tensor, torch.Tensor]:
         """The shared query context and the masks ``outside`` and ``everywhere`` ``(1|B, N)``."""
         f = self.field
         robot = f.robot
         centres = robot.spheres_3d(q32)[..., : robot.workspace_dim]  # float32 in, float32 out
-        J = robot.sphere_jacobian(q32)[:, f.bounds.moving] if pts.shape[1] else None  # the bounds' speeds and the blend's estimate
-        ctx = Context(net=f.net, bounds=f.bounds, fq=f.net.q_features(q32), fv=f.virtual_features(), centres=centres,
-                      speed=f.bounds.speeds(J) if J is not None else None, points=pts,
-                      margin=f.margin, cap=f.cap, max_distance=max_distance, self_interval=f.self_bounds.interval(q32, centres), blend=f.blend,
-                      jacobians=J if f.blend.on else None,
-                      q=q32, escape=f.escape, solver=f.solver, self_term=self_term)
+        J = (
+            robot.sphere_jacobian(q32)[:, f.bounds.moving] if pts.shape[1] else None
+        )  # the bounds' speeds and the blend's estimate
+        ctx = Context(
+            net=f.net,
+            bounds=f.bounds,
+            fq=f.net.q_features(q32),
+            fv=f.virtual_features(),
+            centres=centres,
+            speed=f.bounds.speeds(J) if J is not None else None,
+            points=pts,
+            margin=f.margin,
+            cap=f.cap,
+            max_distance=max_distance,
+            self_interval=f.self_bounds.interval(q32, centres),
+            blend=f.blend,
+            jacobians=J if f.blend.on else None,
+            q=q32,
+            escape=f.escape,
+            solver=f.solver,
+            self_term=self_term,
+        )
         outside, everywhere = f.point_classes.masks(pts)
         return ctx, outside, everywhere
 
@@ -258,8 +286,15 @@ class TorchQuery:
         ctx, outside, everywhere = self.context(q32, pts)
         return point_values(ctx, outside, everywhere, cull=False)[0]
 
-    def __call__(self, q32: torch.Tensor, pts: torch.Tensor, grad: bool, cull: bool, max_distance: float = float("inf"),
-                 self_term: bool = True):
+    def __call__(
+        self,
+        q32: torch.Tensor,
+        pts: torch.Tensor,
+        grad: bool,
+        cull: bool,
+        max_distance: float = float("inf"),
+        self_term: bool = True,
+    ):
         """Same contract as ``CompiledQuery.__call__`` (gradient None without ``grad``)."""
         B = q32.shape[0]
         ctx, outside, everywhere = self.context(q32, pts, max_distance, self_term)
@@ -275,12 +310,16 @@ class TorchQuery:
         g = self._gradient(ctx, q32, dist, idx, kept) if grad else None
         far = (dist >= max_distance) | none  # certified >= max_distance (rules/composite.py)
         if bool(far.any()):
-            dist = torch.where(far, torch.full_like(dist, max_distance if max_distance < float("inf") else ctx.cap), dist)
+            dist = torch.where(
+                far, torch.full_like(dist, max_distance if max_distance < float("inf") else ctx.cap), dist
+            )
             idx = torch.where(far, torch.full_like(idx, FAR), idx)
             g = None if g is None else torch.where(far[:, None], torch.zeros_like(g), g)
         return dist, idx, g, evaluated
 
-    def _gradient(self, ctx: Context, q32: torch.Tensor, dist: torch.Tensor, idx: torch.Tensor, kept: Kept) -> torch.Tensor:
+    def _gradient(
+        self, ctx: Context, q32: torch.Tensor, dist: torch.Tensor, idx: torch.Tensor, kept: Kept
+    ) -> torch.Tensor:
         """``(B, dof)``: the derivative of each returned value — the network's at the deciding pair (from
         the first pass's kept pre-activations, else recomputed), a certified bound's where it moved the
         network (LB / UB of the deciding point, an end of the self term's interval), zero where a
@@ -293,7 +332,11 @@ class TorchQuery:
         else:
             p_sel = f.virtual_point.expand(B, -1)
             if ctx.points.shape[1]:
-                p_sel = torch.where((idx == SELF)[:, None], p_sel, pair_points(ctx.points, torch.arange(B, device=idx.device), idx.clamp_min(0)))
+                p_sel = torch.where(
+                    (idx == SELF)[:, None],
+                    p_sel,
+                    pair_points(ctx.points, torch.arange(B, device=idx.device), idx.clamp_min(0)),
+                )
             raw, g = f.net.distance_and_gradient(q32, p_sel)
         fixed_hit = (idx >= 0) & (dist == -f.cap)  # a point colliding everywhere decides: no gradient
         pair = (idx >= 0) & ~fixed_hit
@@ -306,7 +349,9 @@ class TorchQuery:
             g[own] = f.self_bounds.gradient(f.robot, q32[own], ctx.centres[own], dist[own]).to(g)
         return torch.where(fixed_hit[:, None], torch.zeros_like(g), g)
 
-    def _pair_gradient(self, ctx: Context, q32: torch.Tensor, idx: torch.Tensor, rows: torch.Tensor, g: torch.Tensor, raw: torch.Tensor):
+    def _pair_gradient(
+        self, ctx: Context, q32: torch.Tensor, idx: torch.Tensor, rows: torch.Tensor, g: torch.Tensor, raw: torch.Tensor
+    ):
         """Where a point decides (``rows``): the blend's exact gradient, the escape's direction where it
         gave the value, and a certified bound's where it decided (it moved the pair's first-pass value:
         the compiled kernel's test). Returns ``g`` and the network values as the blend/escape changed them."""
@@ -331,5 +376,7 @@ class TorchQuery:
         lifted = (lb > 0) & (lb > m)
         for sel, upper in ((lifted, False), ((ub < 0) & (ub < m) & ~lifted, True)):
             if sel.any():
-                g[rows[sel]] = f.bounds.fine_gradient(f.robot, q32[rows[sel]], c[sel], p[sel], upper, exact=shell[sel]).to(g)
+                g[rows[sel]] = f.bounds.fine_gradient(
+                    f.robot, q32[rows[sel]], c[sel], p[sel], upper, exact=shell[sel]
+                ).to(g)
         return g, raw

@@ -29,7 +29,9 @@ def eq3(d_s: torch.Tensor, d_c: torch.Tensor) -> torch.Tensor:
     return torch.where(both, torch.maximum(d_s, d_c), torch.minimum(d_s, d_c))
 
 
-def rule_values(d_s: torch.Tensor, raw: torch.Tensor, lb: torch.Tensor, ub: torch.Tensor, margin: float, cap: float) -> torch.Tensor:
+def rule_values(
+    d_s: torch.Tensor, raw: torch.Tensor, lb: torch.Tensor, ub: torch.Tensor, margin: float, cap: float
+) -> torch.Tensor:
     """Per pair (all ``(M,)``): the value of the module doc from the network's (blended) ``raw``."""
     d_c = torch.where(lb > 0, torch.maximum(raw, lb), torch.where(ub < 0, torch.minimum(raw, ub), raw)).clamp_min(-cap)
     v = eq3(d_s, d_c)

@@ -89,9 +89,17 @@ class CullingBounds:
         group_of = np.zeros(len(self.moving), dtype=np.int64)
         for k, members in enumerate(self.groups):
             group_of[members.cpu().numpy()] = k
-        return CullingArrays(self.moving.cpu().numpy().astype(np.int64), contiguous_f32(self.radius), contiguous_f32(self.inv_lip),
-                             contiguous_f32(self.growth), group_of, contiguous_f32(self.group_radius), contiguous_f32(self.group_inv_lip),
-                             contiguous_f32(self.group_growth), np.float32(GAP_TOL))
+        return CullingArrays(
+            self.moving.cpu().numpy().astype(np.int64),
+            contiguous_f32(self.radius),
+            contiguous_f32(self.inv_lip),
+            contiguous_f32(self.growth),
+            group_of,
+            contiguous_f32(self.group_radius),
+            contiguous_f32(self.group_inv_lip),
+            contiguous_f32(self.group_growth),
+            np.float32(GAP_TOL),
+        )
 
     def to(self, device) -> "CullingBounds":
         for k in ("moving", "radius", "inv_lip", "growth", "group_radius", "group_inv_lip", "group_growth", "_member"):
@@ -129,7 +137,9 @@ class CullingBounds:
         lb = self.lower(gap, self.group_inv_lip, self.group_speeds(speed)[:, None], self.group_growth).amin(-1)
         return lb.expand(B, N) if lb.shape[0] != B else lb
 
-    def fine(self, centres: torch.Tensor, points: torch.Tensor, b: torch.Tensor, i: torch.Tensor, speed: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def fine(
+        self, centres: torch.Tensor, points: torch.Tensor, b: torch.Tensor, i: torch.Tensor, speed: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """The per-sphere bounds of the pairs ``(b, i)`` -> ``LB, UB (M,)``: ``d_c >= LB`` (> 0 when no
         sphere comes within GAP_TOL of p) and ``d_c <= UB`` (< 0 when a sphere holds p deeper than
         GAP_TOL: escaping sphere s needs ``depth_s / lip_s`` of joint motion; 0 otherwise, no bound).
@@ -141,8 +151,16 @@ class CullingBounds:
         ub = ((dist - (self.radius - GAP_TOL)).clamp_max_(0.0) * self.inv_lip).amin(-1)
         return lb, ub
 
-    def refine(self, q: torch.Tensor, points: torch.Tensor, b: torch.Tensor, i: torch.Tensor, lb: torch.Tensor, ub: torch.Tensor,
-               speed: torch.Tensor):
+    def refine(
+        self,
+        q: torch.Tensor,
+        points: torch.Tensor,
+        b: torch.Tensor,
+        i: torch.Tensor,
+        lb: torch.Tensor,
+        ub: torch.Tensor,
+        speed: torch.Tensor,
+    ):
         """Inside the float32 shell (``LB = UB = 0``: a sphere within GAP_TOL of p, none holding it deeper)
         the sphere model's answer is decided in float64 at the float32 inputs: ``LB = min_s lower(gap_s)
         > 0`` if every gap is positive, ``UB = min_s min(gap_s, 0) / lip_s < 0`` if one is negative (the
@@ -150,7 +168,9 @@ class CullingBounds:
         shell = ((lb == 0) & (ub == 0)).nonzero(as_tuple=True)[0]
         if shell.numel() == 0:
             return lb, ub
-        gap = self._exact_gaps(q[b[shell]], points[b[shell] if points.shape[0] > 1 else torch.zeros_like(shell), i[shell]])
+        gap = self._exact_gaps(
+            q[b[shell]], points[b[shell] if points.shape[0] > 1 else torch.zeros_like(shell), i[shell]]
+        )
         inv = self.inv_lip.double().to(q.device)
         lb, ub = lb.clone(), ub.clone()
         lb[shell] = self.lower(gap, inv, speed[b[shell]].double(), self.growth.double()).amin(-1).to(lb)
@@ -162,7 +182,9 @@ class CullingBounds:
         c = self._robot.spheres_3d(q.double().cpu()).to(q.device)[:, self.moving.to(q.device), : self.dim]
         return torch.linalg.vector_norm(p.double()[:, None, :] - c, dim=-1) - self.radius.double().to(q.device)
 
-    def fine_gradient(self, robot, q: torch.Tensor, centres: torch.Tensor, p: torch.Tensor, upper: bool = False, exact=None) -> torch.Tensor:
+    def fine_gradient(
+        self, robot, q: torch.Tensor, centres: torch.Tensor, p: torch.Tensor, upper: bool = False, exact=None
+    ) -> torch.Tensor:
         """``dLB/dq`` (or ``dUB/dq`` with ``upper``) ``(M, dof)`` of one pair per configuration (``q (M,
         dof)``, its sphere ``centres (M, S, dim)``, ``p (M, dim)``), where the bound is not 0, at the sphere
         s that gives it (n: unit vector c_s -> p). UB is ``(|p - c_s| - r_s + tol) / lip_s``: ``-n^T J_s /

@@ -71,7 +71,9 @@ class Escape:
 
     @classmethod
     def from_meta(cls, meta: dict) -> "Escape":
-        doc = meta_section(meta, "escape", {"iterations": int, "step": (int, float)}, "iterations (int) and step (number)")
+        doc = meta_section(
+            meta, "escape", {"iterations": int, "step": (int, float)}, "iterations (int) and step (number)"
+        )
         return cls(**doc) if doc else cls()
 
     def to_dict(self) -> dict:
@@ -83,8 +85,14 @@ class Escape:
 
     def params(self, robot) -> EscapeParams:
         cs = robot.cspace
-        return EscapeParams(int(self.iterations), float(self.step), float(TARGET), float(ACCEPT),
-                            cs.extended_lower.astype(np.float32), cs.extended_upper.astype(np.float32))
+        return EscapeParams(
+            int(self.iterations),
+            float(self.step),
+            float(TARGET),
+            float(ACCEPT),
+            cs.extended_lower.astype(np.float32),
+            cs.extended_upper.astype(np.float32),
+        )
 
 
 class EscapeSolver:
@@ -97,7 +105,9 @@ class EscapeSolver:
         self.radius = self.kin.radius[self.moving].copy()
         self.dof = robot.dof
 
-    def __call__(self, q: torch.Tensor, points: torch.Tensor, escape: Escape) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def __call__(
+        self, q: torch.Tensor, points: torch.Tensor, escape: Escape
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``q (M, dof)``, ``points (M, dim)`` (p inside a sphere) -> ``estimate (M,)`` (<= d_c; -inf where
         the search did not converge), ``direction (M, dof)`` (unit, towards the free configuration; 0
         where not found) and ``found (M,)``, on the inputs' device."""
@@ -114,7 +124,9 @@ class EscapeSolver:
 # ------------------------------------------------------------------ the search (numba)
 
 GS_SWEEPS = 30  # at most, per step: the active set is a handful of spheres (adjacent ones nearly parallel)
-CONVERGED = 1e-6  # rad: a smaller step ends the search: a few float32 ulps of q (a looser stop makes the value jump where the count of steps changes)
+# rad: a smaller step ends the search: a few float32 ulps of q (a looser stop makes the value jump
+# where the count of steps changes)
+CONVERGED = 1e-6
 POLISH_FROM = 1e-3  # rad: steps shorter than this solve the active rows exactly (_polish); longer ones do not
 NEAR = 0.1  # m: spheres whose gap is below this enter a step's linearised problem (the rest cannot bind)
 

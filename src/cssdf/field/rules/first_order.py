@@ -8,7 +8,8 @@ escape from the deepest hold, negative). It is exact to first order at the bound
 weakest (measured on held-out Panda points that decide: MAE 0.0005 vs 0.076 rad within 0.02 rad of
 the boundary), and wrong far from it, where the network is good. The field uses
 ``w e + (1 - w) d_hat`` with ``w = 1`` for ``|e| <= full``, 0 for ``|e| >= none`` and a smoothstep in
-between (tighter limits for points inside a sphere); the certified bounds are applied after it, so signs stay the sphere model's.
+between (tighter limits for points inside a sphere); the certified bounds are applied after it, so
+signs stay the sphere model's.
 
 Both engines' forms live here: ``Blend`` / ``estimate`` / ``blended_and_gradient`` (torch: the gradient
 by autograd) and the numba functions below them (the compiled kernel: the closed-form gradient). With
@@ -62,7 +63,9 @@ class Blend:
     def __post_init__(self) -> None:
         for lo, hi in ((self.full, self.none), (self.inside_full, self.inside_none)):
             if not (0.0 <= lo <= hi) or (hi > 0 and lo == hi) or (self.none > 0) != (hi > 0):
-                raise InvalidInputError(f"first-order blend needs 0 <= full < none on both sides (or all 0), got {self}")
+                raise InvalidInputError(
+                    f"first-order blend needs 0 <= full < none on both sides (or all 0), got {self}"
+                )
 
     @classmethod
     def from_meta(cls, meta: dict) -> "Blend":
@@ -101,7 +104,9 @@ def _smooth_off(t: torch.Tensor) -> torch.Tensor:
     return 1.0 - t * t * (3.0 - 2.0 * t)
 
 
-def estimate(J: torch.Tensor, centres: torch.Tensor, radius: torch.Tensor, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def estimate(
+    J: torch.Tensor, centres: torch.Tensor, radius: torch.Tensor, points: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """``e = min_s h_s / |J_s^T n_s|`` per pair and ``x = depth / r`` of its sphere: ``J (M, S, dim, dof)``
     and ``centres (M, S, dim)`` of the moving spheres at each pair's configuration, ``radius (S,)``,
     ``points (M, dim)`` -> ``(M,), (M,)``."""
@@ -114,7 +119,9 @@ def estimate(J: torch.Tensor, centres: torch.Tensor, radius: torch.Tensor, point
     return e, (radius[s] - dist[rows, s]) / radius[s]
 
 
-def blended_and_gradient(robot, q: torch.Tensor, points: torch.Tensor, raw: torch.Tensor, moving: torch.Tensor, blend: Blend):
+def blended_and_gradient(
+    robot, q: torch.Tensor, points: torch.Tensor, raw: torch.Tensor, moving: torch.Tensor, blend: Blend
+):
     """``v = w e + (1 - w) raw`` and ``dv/dq`` minus the ``(1 - w) grad raw`` term (the caller has the
     network's gradient), plus ``w``, for one point per configuration: one backward pass through the
     differentiable kinematics, float64 (the compiled kernel has the closed form)."""
@@ -214,7 +221,9 @@ def smooth_off_nb(t):  # pragma: no cover
         return np.float32(1.0), np.float32(0.0)
     if t >= 1:
         return np.float32(0.0), np.float32(0.0)
-    return np.float32(1.0) - t * t * (np.float32(3.0) - np.float32(2.0) * t), np.float32(-6.0) * t * (np.float32(1.0) - t)
+    return np.float32(1.0) - t * t * (np.float32(3.0) - np.float32(2.0) * t), np.float32(-6.0) * t * (
+        np.float32(1.0) - t
+    )
 
 
 @njit(cache=True, inline="always")

@@ -243,12 +243,13 @@ class ReachFilter:
                 self._grids.append(self._grids.pop(k))
                 return grid
         grid = build_grid(pts, self.classes)
-        self._grids = [*self._grids[-(GRIDS_KEPT - 1):], (pts.copy(), grid)]
+        self._grids = [*self._grids[-(GRIDS_KEPT - 1) :], (pts.copy(), grid)]
         return grid
 
     def select(self, q: np.ndarray, pts: np.ndarray, limit: float) -> "Reached | None":
-        starts, ptr, idx = candidates_grid_nb(q, pts, self.kin, self.culling, np.float32(limit), np.float32(SPREAD), np.float32(SLACK),
-                                              self.grid(pts))
+        starts, ptr, idx = candidates_grid_nb(
+            q, pts, self.kin, self.culling, np.float32(limit), np.float32(SPREAD), np.float32(SLACK), self.grid(pts)
+        )
         counts = np.diff(ptr)
         if counts.max(initial=0) >= pts.shape[0]:
             return None

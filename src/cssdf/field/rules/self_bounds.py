@@ -67,8 +67,14 @@ class SelfBounds:
         self.cap = float(cap)
 
     def arrays(self) -> SelfArrays:
-        return SelfArrays(self.i.cpu().numpy().astype(np.int64), self.j.cpu().numpy().astype(np.int64), contiguous_f32(self.radius_sum),
-                          contiguous_f32(self.inv_pair_lip), contiguous_f32(self.lower), contiguous_f32(self.upper))
+        return SelfArrays(
+            self.i.cpu().numpy().astype(np.int64),
+            self.j.cpu().numpy().astype(np.int64),
+            contiguous_f32(self.radius_sum),
+            contiguous_f32(self.inv_pair_lip),
+            contiguous_f32(self.lower),
+            contiguous_f32(self.upper),
+        )
 
     def to(self, device) -> "SelfBounds":
         for k in ("i", "j", "radius_sum", "inv_pair_lip", "lower", "upper"):
@@ -92,7 +98,9 @@ class SelfBounds:
             if shell.numel():  # a pair within GAP_TOL of touching: decide it in float64, no tolerance
                 minus, k_minus, plus, k_plus = (t.clone() for t in (minus, k_minus, plus, k_plus))
                 c64 = self._robot.spheres_3d(q[shell].double().cpu()).to(q.device)[..., : c.shape[-1]]
-                g64 = torch.linalg.vector_norm(c64[:, self.i] - c64[:, self.j], dim=-1) - self.radius_sum.double().to(q.device)
+                g64 = torch.linalg.vector_norm(c64[:, self.i] - c64[:, self.j], dim=-1) - self.radius_sum.double().to(
+                    q.device
+                )
                 v, k = (g64 * inv.double()).min(-1)
                 minus[shell], k_minus[shell], plus[shell], k_plus[shell] = v.to(minus), k, v.to(plus), k
         else:
@@ -138,14 +146,18 @@ class SelfBounds:
         at_hi = (value.to(hi) - hi).abs() <= (value.to(lo) - lo).abs()
         outside = lim < 0
         kind_hi = torch.where(outside, BOX, torch.where(plus < 0, PAIR, FACE))
-        kind_lo = torch.where(clip_free, BOX, torch.where(~outside & (minus > 0), torch.where(lim <= minus, FACE, PAIR), NONE))
+        kind_lo = torch.where(
+            clip_free, BOX, torch.where(~outside & (minus > 0), torch.where(lim <= minus, FACE, PAIR), NONE)
+        )
         kind = torch.where(at_hi, kind_hi, kind_lo)
         k = torch.where(at_hi, k_plus, k_minus)
         M, dof = q.shape
         g = q.new_zeros(M, dof)
         rows = torch.arange(M, device=q.device)
         f = kind == FACE
-        g[rows[f], (face // 2)[f]] = torch.where(face % 2 == 0, 1.0, -1.0).to(q)[f]  # d(q - lo)/dq = +1, d(hi - q)/dq = -1
+        g[rows[f], (face // 2)[f]] = torch.where(face % 2 == 0, 1.0, -1.0).to(q)[
+            f
+        ]  # d(q - lo)/dq = +1, d(hi - q)/dq = -1
         b = kind == BOX
         if b.any():
             d = q[b] - torch.minimum(torch.maximum(q[b], self.lower.to(q)), self.upper.to(q))
@@ -159,7 +171,9 @@ class SelfBounds:
             m = torch.arange(len(r), device=q.device)
             diff = (centres[r, ia] - centres[r, ib]).double()
             n = diff / torch.linalg.vector_norm(diff, dim=-1, keepdim=True).clamp_min(1e-12)
-            g[pr] = ((n[:, None, :] @ (J[m, ia] - J[m, ib]))[:, 0] * self.inv_pair_lip.to(q.device).double()[kk, None]).to(q)
+            g[pr] = (
+                (n[:, None, :] @ (J[m, ia] - J[m, ib]))[:, 0] * self.inv_pair_lip.to(q.device).double()[kk, None]
+            ).to(q)
         return g
 
 
@@ -168,7 +182,14 @@ class SelfBounds:
 def interval_nb(q, call, selfb, dim, cap, gap_tol, out):  # pragma: no cover
     """``SelfBounds.interval`` -> ``lo, hi``, from every sphere's centre ``call (S, 3)``; ``out`` (int64,
     4) receives how each end is given: ``kind_lo, kind_hi`` and ``arg_lo, arg_hi`` (module doc)."""
-    pi, pj, rsum, inv_pl, q_lo, q_hi = selfb.pi, selfb.pj, selfb.radius_sum, selfb.inv_pair_lip, selfb.lower, selfb.upper
+    pi, pj, rsum, inv_pl, q_lo, q_hi = (
+        selfb.pi,
+        selfb.pj,
+        selfb.radius_sum,
+        selfb.inv_pair_lip,
+        selfb.lower,
+        selfb.upper,
+    )
     J = q.shape[0]
     lim, face, box2 = np.float32(np.inf), 0, np.float32(0.0)
     for j in range(J):

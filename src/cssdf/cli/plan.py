@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import FileFormatError, InvalidInputError, MissingFileError
+from ..errors import FileFormatError, InvalidInputError, MissingFileError
 
 
 def _vector(text: str | None, name: str) -> np.ndarray | None:
@@ -23,7 +23,7 @@ def _vector(text: str | None, name: str) -> np.ndarray | None:
 
 def _obstacles(args, field):
     """``(scene or None, points, start or None, goal or None)`` from the arguments."""
-    from .scenes.scene import Scene, load_problems
+    from ..scenes.scene import Scene, load_problems  # lazy: import time of the CLI
 
     dim = field.robot.workspace_dim
     given = [x for x in (args.scene, args.benchmark, args.cloud, args.problem) if x]
@@ -34,7 +34,7 @@ def _obstacles(args, field):
         if not 0 <= args.index < len(problems):
             raise InvalidInputError(f"--index {args.index}: {args.problem} has problems 0 .. {len(problems) - 1}")
         p = problems[args.index]
-        from .geometry.checker import ExactChecker
+        from ..geometry.checker import ExactChecker  # lazy: import time of the CLI
 
         d = np.asarray(ExactChecker(field.robot).min_distance(p.goal_ik, p.scene))
         return p.scene, p.scene.point_cloud(args.spacing), p.start, p.goal_ik[int(np.argmax(d))]
@@ -59,35 +59,57 @@ def _obstacles(args, field):
 
 
 def _write(path: Path, field, result) -> None:
-    from ._io import atomic_write_text
+    from .._io import atomic_write_text  # lazy: import time of the CLI
 
     names = field.robot.joint_names
     if path.suffix == ".csv":
-        rows = ["t," + ",".join(names)] + [f"{t:.6f}," + ",".join(f"{v:.9f}" for v in q) for t, q in zip(result.times, result.waypoints)]
+        rows = ["t," + ",".join(names)] + [
+            f"{t:.6f}," + ",".join(f"{v:.9f}" for v in q) for t, q in zip(result.times, result.waypoints)
+        ]
         atomic_write_text(path, "\n".join(rows) + "\n")
         return
     info = {k: v for k, v in result.info.items() if k != "candidates"}
-    doc = {"robot": field.robot.name, "joints": names, "method": result.method, "success": result.success,
-           "planning_time_s": result.planning_time_s, "length_rad": result.length, "times": result.times.tolist(),
-           "waypoints": result.waypoints.tolist(), "info": info}
+    doc = {
+        "robot": field.robot.name,
+        "joints": names,
+        "method": result.method,
+        "success": result.success,
+        "planning_time_s": result.planning_time_s,
+        "length_rad": result.length,
+        "times": result.times.tolist(),
+        "waypoints": result.waypoints.tolist(),
+        "info": info,
+    }
     atomic_write_text(path, json.dumps(doc, indent=1, default=float))
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from .field.pretrained import load_field
-    from .planning.figures import planar_figure, swept_spheres_figure
-    from .planning.plan import plan
+    from ..field.pretrained import load_field  # lazy: import time of the CLI
+    from ..planning.figures import planar_figure, swept_spheres_figure  # lazy: import time of the CLI
+    from ..planning.plan import plan  # lazy: import time of the CLI
 
     field = load_field(args.model or args.robot or "panda")
     if args.model and args.robot and field.robot.name != args.robot:
-        raise InvalidInputError(f"--robot {args.robot} and --model {args.model} disagree: the model is for robot '{field.robot.name}' "
-                                "(give one of them)")
+        raise InvalidInputError(
+            f"--robot {args.robot} and --model {args.model} disagree: the model is for robot '{field.robot.name}' "
+            "(give one of them)"
+        )
     scene, pts, start, goal = _obstacles(args, field)
     start = _vector(args.start, "start") if args.start else start
     goal = _vector(args.goal, "goal") if args.goal else goal
     if start is None or goal is None:
         raise InvalidInputError("give --start and --goal (or --problem with --index)")
-    r = plan(field, start, goal, pts, scene=scene, method=args.method, margin=args.margin, time_limit=args.time_limit, seed=args.seed)
+    r = plan(
+        field,
+        start,
+        goal,
+        pts,
+        scene=scene,
+        method=args.method,
+        margin=args.margin,
+        time_limit=args.time_limit,
+        seed=args.seed,
+    )
     out = Path(args.out)
     _write(out, field, r)
     png = Path(args.png) if args.png else out.with_suffix(".png")
@@ -96,12 +118,15 @@ def _plan(args: argparse.Namespace) -> int:
     else:
         swept_spheres_figure(field.robot, np.asarray(pts, np.float32), r, png)
     verdict = "verified collision-free" if r.success else f"failed: {r.info.get('reason')}"
-    print(f"{args.method}: {verdict}; {len(r.waypoints)} waypoints, {r.length:.2f} rad, {1e3 * r.planning_time_s:.0f} ms; wrote {out} and {png}")
+    print(
+        f"{args.method}: {verdict}; {len(r.waypoints)} waypoints, {r.length:.2f} rad, "
+        f"{1e3 * r.planning_time_s:.0f} ms; wrote {out} and {png}"
+    )
     return 0 if r.success else 1
 
 
 def add_plan_command(sub) -> None:
-    from .planning.plan import methods
+    from ..planning.plan import methods  # lazy: import time of the CLI
 
     p = sub.add_parser("plan", help="plan a verified trajectory on the field (planar2 or panda)")
     p.add_argument("--robot", help="planar2 or panda (default panda; with --model, it must be the model's robot)")

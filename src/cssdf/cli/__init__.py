@@ -1,4 +1,7 @@
-"""The ``cssdf`` command line: ``info``, ``spherize``, ``generate``, ``train``, ``eval``, ``experiment``, ``plan``, ``build``, ``demo``."""
+"""The ``cssdf`` command line, one module per command group: this one (``info``, ``spherize``, ``generate``,
+``relabel``, ``warmup``, ``demo``), ``net.py`` (``train``, ``eval``, ``export``), ``plan.py``, ``build.py``,
+``experiment.py`` (``experiment NAME``, ``bench NAME``). Each command imports what it runs when it runs
+(``# lazy: import time``): ``cssdf --help`` loads no field, oracle or planner."""
 
 from __future__ import annotations
 
@@ -7,27 +10,30 @@ import sys
 import time
 from pathlib import Path
 
-from ._cli_build import parse_locks
-from ._io import writable_path
-from .errors import CssdfError
+from .build import add_build_command, parse_locks
+from .experiment import add_experiment_commands, forwarded_main
+from .net import add_net_commands
+from .plan import add_plan_command
+from .._io import writable_path
+from ..errors import CssdfError
 
 
 def _info(args: argparse.Namespace) -> int:
-    from .robots.registry import load_robot
+    from ..robots.registry import load_robot  # lazy: import time of the CLI
 
     print(load_robot(args.robot, srdf=args.srdf, spheres=args.spheres).summary())
     return 0
 
 
 def _spherize(args: argparse.Namespace) -> int:
-    from .geometry.spherize import SphereFitConfig, fit_link_spheres
-    from .robots.sphere_file import write_spheres
-    from .robots.urdf import load_urdf_model
+    from ..geometry.spherize import SphereFitConfig, fit_link_spheres  # lazy: import time of the CLI
+    from ..robots.sphere_file import write_spheres  # lazy: import time of the CLI
+    from ..robots.urdf import load_urdf_model  # lazy: import time of the CLI
 
     cfg = SphereFitConfig.from_yaml(args.config) if args.config else SphereFitConfig()
     if args.budget is not None:
         cfg = SphereFitConfig(**{**cfg.__dict__, "budget": args.budget})
-    from .robots.registry import registered_urdf
+    from ..robots.registry import registered_urdf  # lazy: import time of the CLI
 
     urdf, locked = registered_urdf(args.urdf)  # a registered name stands for its URDF and locked joints
     locked.update(parse_locks(args.lock))
@@ -53,12 +59,21 @@ def _spherize(args: argparse.Namespace) -> int:
 def _generate(args: argparse.Namespace) -> int:
     import numba
 
-    from .data.generate import GenerateConfig, generate
-    from .robots.registry import load_robot
+    from ..data.generate import GenerateConfig, generate  # lazy: import time of the CLI
+    from ..robots.registry import load_robot  # lazy: import time of the CLI
 
     if args.workers:
         numba.set_num_threads(args.workers)
-    cfg = GenerateConfig(samples=args.samples, strategy=args.strategy, labels=args.labels, seed=args.seed, shard_size=args.shard_size, knn=args.knn, box=args.box, group_size=args.group_size)
+    cfg = GenerateConfig(
+        samples=args.samples,
+        strategy=args.strategy,
+        labels=args.labels,
+        seed=args.seed,
+        shard_size=args.shard_size,
+        knn=args.knn,
+        box=args.box,
+        group_size=args.group_size,
+    )
     doc = generate(load_robot(args.robot), args.out, cfg, repair=args.repair, ray=args.ray, workers=args.workers)
     run = doc.get("last_run", {})
     print(
@@ -69,15 +84,21 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _relabel(args: argparse.Namespace) -> int:
+    from ..data.relabel import main as relabel_main  # lazy: import time of the CLI
+
+    return int(relabel_main(args.args) or 0)
+
+
 def _warmup(args: argparse.Namespace) -> int:
-    from ._warmup import warm_up  # lazy: import time of the CLI (the field and the oracle)
+    from .warmup_kernels import warm_up  # lazy: import time of the CLI (the field and the oracle)
 
     warm_up()
     return 0
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from .experiments.demo import run_demo
+    from ..experiments.demo import run_demo  # lazy: import time of the CLI
 
     run_demo(Path(args.out))
     return 0
@@ -116,22 +137,33 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--group-size", type=int, default=16, help="configurations per point p (default 16)")
     gen.add_argument("--box", default="extended", help="q sampling box: extended (paper) | limits")
     gen.add_argument("--repair", action="store_true", help="set corrupt shards aside and regenerate them")
-    gen.add_argument("--ray", help="shards as Ray tasks: auto (a local instance of --workers CPUs) or a cluster address HOST:PORT (extra cssdf[ray])")
+    gen.add_argument(
+        "--ray",
+        help=(
+            "shards as Ray tasks: auto (a local instance of --workers CPUs) "
+            "or a cluster address HOST:PORT (extra cssdf[ray])"
+        ),
+    )
     gen.set_defaults(func=_generate)
 
-    from ._cli_net import add_net_commands
-
     add_net_commands(sub)
-
-    from ._cli_plan import add_plan_command
+    add_experiment_commands(sub)
 
     add_plan_command(sub)
 
-    from ._cli_build import add_build_command
-
     add_build_command(sub)
 
-    warm = sub.add_parser("warmup", help="compile the CPU kernels once, into the on-disk cache (make does it at install)")
+    rl = sub.add_parser(
+        "relabel",
+        help="relabel a held-out folder at its stored float32 inputs (python -m cssdf.data.relabel)",
+        add_help=False,
+    )
+    rl.add_argument("args", nargs=argparse.REMAINDER, help="its own arguments (cssdf relabel --help)")
+    rl.set_defaults(func=_relabel)
+
+    warm = sub.add_parser(
+        "warmup", help="compile the CPU kernels once, into the on-disk cache (make does it at install)"
+    )
     warm.set_defaults(func=_warmup)
 
     demo = sub.add_parser("demo", help="the main job on shipped defaults")
@@ -142,8 +174,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _kept(args: argparse.Namespace) -> str:
     """What an interrupted command left on disk, in one line: long jobs write atomically as they go."""
-    from ._io import read_json
-    from .data.generate import MANIFEST
+    from .._io import read_json  # lazy: import time of the CLI
+    from ..data.generate import MANIFEST  # lazy: import time of the CLI
 
     out = Path(getattr(args, "out", None) or ".")
     try:
@@ -157,13 +189,29 @@ def _kept(args: argparse.Namespace) -> str:
         if args.command == "build":
             doc = read_json(out / "build.json")
             done = [k for k, v in doc["stages"].items() if v["status"] == "done"]
-            return f"stages done ({', '.join(done) or 'none'}) and the partial one's work kept in {out}; rerun the same command to resume"
+            return (
+                f"stages done ({', '.join(done) or 'none'}) and the partial one's work kept in {out}; "
+                "rerun the same command to resume"
+            )
     except (OSError, ValueError, KeyError):
         return f"nothing finished yet in {out}; rerun the same command to start again"
     return "nothing partial is left behind"
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    forwarded = forwarded_main(argv)
+    if argv[:1] == ["relabel"]:
+        from ..data.relabel import main as relabel_main  # lazy: import time of the CLI
+
+        forwarded = relabel_main, argv[1:]
+    if forwarded is not None:
+        run, rest = forwarded
+        try:
+            return int(run(rest) or 0)
+        except CssdfError as exc:
+            print(f"cssdf: error: {exc}", file=sys.stderr)
+            return 2
     args = build_parser().parse_args(argv)
     try:
         for flag in ("out", "png"):  # an output nobody can write is said before any work is done

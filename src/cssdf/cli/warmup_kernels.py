@@ -11,9 +11,9 @@ import time
 
 import numpy as np
 
-from .field.distance_field import FIRST_COMPILE
-from .field.pretrained import load_field
-from .groundtruth.oracle import cspace_distance
+from ..field.distance_field import FIRST_COMPILE
+from ..field.pretrained import load_field
+from ..groundtruth.oracle import cspace_distance
 
 
 def warm_up(quiet: bool = False) -> float:

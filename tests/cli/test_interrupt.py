@@ -12,8 +12,20 @@ import pytest
 @pytest.mark.timeout(300)
 def test_ctrl_c_during_generate_says_what_was_kept(tmp_path):
     out = tmp_path / "data"
-    cmd = [sys.executable, "-m", "cssdf.cli", "generate", "--robot", "planar2", "--samples", "40000",
-           "--shard-size", "500", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "cssdf.cli",
+        "generate",
+        "--robot",
+        "planar2",
+        "--samples",
+        "40000",
+        "--shard-size",
+        "500",
+        "--out",
+        str(out),
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 240
     while time.time() < deadline and proc.poll() is None:
@@ -38,10 +50,25 @@ def test_ctrl_c_during_generate_says_what_was_kept(tmp_path):
 def test_ctrl_c_during_build_then_the_same_command_finishes(tmp_path):
     from pathlib import Path
 
-    urdf = Path(__file__).parent / "build" / "two_link.urdf"
+    urdf = Path(__file__).parents[1] / "build" / "two_link.urdf"
     out = tmp_path / "two_link"
-    cmd = [sys.executable, "-m", "cssdf.cli", "build", str(urdf), "--out", str(out), "--budget-hours", "0.004",
-           "--width", "16", "--depth", "1", "--workers", "2"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "cssdf.cli",
+        "build",
+        str(urdf),
+        "--out",
+        str(out),
+        "--budget-hours",
+        "0.004",
+        "--width",
+        "16",
+        "--depth",
+        "1",
+        "--workers",
+        "2",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None and not list(out.glob("data/val/shard_*.npz")):
@@ -51,7 +78,10 @@ def test_ctrl_c_during_build_then_the_same_command_finishes(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in err, err[-2000:]
     last = [line for line in err.replace("\r", "\n").splitlines() if line.strip()][-1]
-    assert last.startswith("cssdf build: interrupted; stages done (spheres)") and "rerun the same command to resume" in last, last
+    assert (
+        last.startswith("cssdf build: interrupted; stages done (spheres)")
+        and "rerun the same command to resume" in last
+    ), last
     record = json.loads((out / "build.json").read_text())
     assert record["stages"]["data"]["status"] == "partial" and record["stages"]["data"]["seconds"] > 0
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)

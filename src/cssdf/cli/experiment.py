@@ -1,0 +1,169 @@
+"""``cssdf experiment NAME`` and ``cssdf bench NAME``: every experiment and benchmark, one entry each.
+
+``ablation``, ``planning`` and ``mpc`` have their flags here; the others are measurements with their own
+argument parsers (their modules' ``main``), run as ``cssdf experiment NAME [ARGS...]``; the
+``python -m cssdf.experiments.NAME`` forms stay as aliases.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+from ..experiments.controller_flags import add_controller_flags  # a light module: no controller imported
+
+# measurements with their own parser: name -> (module, what it measures)
+FORWARDED = {
+    "answer-digest": (
+        "cssdf.experiments.answer_digest",
+        "hash the shipped fields' answers (a refactor must leave them unchanged)",
+    ),
+    "culling-routes": (
+        "cssdf.experiments.culling_routes",
+        "which culling route decides how many points (results/culling_routes.md)",
+    ),
+    "escape": ("cssdf.experiments.escape", "escape runs of the MPC from a cornered start"),
+    "label-audit": ("cssdf.experiments.label_audit", "the exact labels against brute force (results/label_audit.md)"),
+    "net-choices": (
+        "cssdf.experiments.net_choices",
+        "the network choices of the build recipe (results/net_choices.md)",
+    ),
+    "oracle-effort": ("cssdf.experiments.oracle_effort", "the oracle's effort per sample (results/oracle_effort.md)"),
+    "oracle-validation": (
+        "cssdf.experiments.oracle_validation",
+        "the oracle against a brute-force grid (results/oracle_validation.md)",
+    ),
+    "perturb": ("cssdf.experiments.perturb", "MPC runs replayed with perturbed sensing"),
+}
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    from ..experiments.ablation import AblationConfig, run_ablation  # lazy: import time of the CLI
+
+    cfg = AblationConfig(robot=args.robot, sizes=tuple(args.sizes), epochs=args.epochs, workdir=args.workdir)
+    path = run_ablation(cfg, out=args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+def _experiment_planning(args: argparse.Namespace) -> int:
+    from ..experiments.planning import (
+        COMPARED,
+        PlanningExperimentConfig,
+        run_planning_experiment,
+    )  # lazy: import time of the CLI
+
+    n = args.problems or (100 if args.robot == "planar2" else 205)
+    compare = COMPARED if args.robot == "panda" else ("InformedRRTstar",)  # planar: the length reference only
+    cfg = PlanningExperimentConfig(
+        robot=args.robot,
+        problems=n,
+        seed=args.seed,
+        time_limit=args.time_limit,
+        compare=compare,
+        compare_every=args.compare_every,
+        out=args.out,
+    )
+    path = run_planning_experiment(cfg)
+    print(f"wrote {path}")
+    return 0
+
+
+def _experiment_mpc(args: argparse.Namespace) -> int:
+    from ..experiments.controller_flags import controller_keywords  # lazy: import time of the CLI
+    from ..experiments.mpc import run_mpc_experiment  # lazy: import time of the CLI
+
+    path = run_mpc_experiment(
+        args.robot,
+        runs=args.runs,
+        horizons=tuple(args.horizons),
+        seed=args.seed,
+        out=args.out,
+        runs_long=args.runs_long,
+        table_from_log=args.table_from_log is not None,
+        logs=tuple(args.table_from_log or ()),
+        controller=controller_keywords(args),
+        only=tuple(args.only or ()),
+    )
+    print(f"wrote {path}")
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from ..bench.__main__ import main as bench_main  # lazy: import time of the CLI
+
+    return bench_main([args.name, "--out", args.out])
+
+
+def forwarded_main(argv: list[str]):
+    """``cssdf experiment NAME ARGS...`` of a measurement with its own parser: ``(its main, ARGS)``, else None
+    (argparse cannot hand a subcommand's ``--help`` to another parser, so these are picked before it)."""
+    if len(argv) >= 2 and argv[0] == "experiment" and argv[1] in FORWARDED:
+        return importlib.import_module(FORWARDED[argv[1]][0]).main, argv[2:]
+    return None
+
+
+def _forwarded(args: argparse.Namespace) -> int:  # reached only through forwarded_main's names
+    return int(importlib.import_module(FORWARDED[args.experiment][0]).main(args.args) or 0)
+
+
+def add_experiment_commands(sub) -> None:
+    bn = sub.add_parser("bench", help="run one benchmark (as make bench does), e.g. latency")
+    bn.add_argument("name")
+    bn.add_argument("--out", default="results")
+    bn.set_defaults(func=_bench)
+
+    ex = sub.add_parser(
+        "experiment", help="reproduce a table of the paper, or run one of the measurements the docs cite"
+    )
+    exs = ex.add_subparsers(dest="experiment", required=True)
+    ab = exs.add_parser("ablation", help="data-strategy and loss ablation (paper Table ablation)")
+    ab.add_argument("--robot", default="planar2")
+    ab.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000])
+    ab.add_argument("--epochs", type=int, default=200)
+    ab.add_argument("--workdir", default="data/ablation")
+    ab.add_argument("--out", default=None, help="default: results/ablation_<robot>.md")
+    ab.set_defaults(func=_experiment)
+    pl = exs.add_parser(
+        "planning", help="planning tables: ours vs OMPL on saved problems (paper Tables planar / 7-DoF)"
+    )
+    pl.add_argument("--robot", default="planar2", choices=["planar2", "panda"])
+    pl.add_argument("--problems", type=int, default=None, help="default: 100 (planar2), 205 (panda)")
+    pl.add_argument("--time-limit", type=float, default=5.0, help="s, sampling stage and first-solution planners")
+    pl.add_argument(
+        "--compare-every", type=int, default=1, help="run the OMPL comparison planners on every k-th problem"
+    )
+    pl.add_argument("--seed", type=int, default=0)
+    pl.add_argument("--out", default="results")
+    pl.set_defaults(func=_experiment_planning)
+    mp = exs.add_parser(
+        "mpc", help="safe MPC among a moving obstacle for H = 1, 10, 50, 100 (paper Table MPC online control)"
+    )
+    mp.add_argument("--robot", default="planar2", choices=["planar2", "panda"])
+    mp.add_argument("--runs", type=int, default=100)
+    mp.add_argument("--runs-long", type=int, default=None, help="runs for H = 50 and 100 (default: --runs)")
+    mp.add_argument("--horizons", type=int, nargs="+", default=[1, 10, 50, 100])
+    mp.add_argument("--seed", type=int, default=0)
+    add_controller_flags(mp)
+    mp.add_argument(
+        "--only",
+        type=int,
+        nargs="+",
+        metavar="RUN",
+        default=None,
+        help="run only these runs (0-based) of the draw, each with the sensor noise it has in the whole job",
+    )
+    mp.add_argument("--out", default="results")
+    mp.add_argument(
+        "--table-from-log",
+        nargs="*",
+        metavar="LOG",
+        default=None,
+        help="run nothing: write OUT/mpc_ROBOT.md from these run logs as they stand (default OUT/mpc_ROBOT.jsonl); "
+        "LOG:H[,H...] takes only those horizons of a log; each horizon from one log",
+    )
+    mp.set_defaults(func=_experiment_mpc)
+    for name, (_, what) in FORWARDED.items():
+        fw = exs.add_parser(name, help=what, add_help=False)
+        fw.add_argument("args", nargs=argparse.REMAINDER, help="its own arguments (cssdf experiment NAME --help)")
+        fw.set_defaults(func=_forwarded)
