@@ -11,7 +11,7 @@ from .field.result import FieldQuery as FieldQuery
 from .control.mpc import SafeMPC as SafeMPC
 from .geometry.checker import ExactChecker as ExactChecker
 from .planning.optimize import OptimizerConfig as OptimizerConfig
-from .planning.plan import plan as plan
+from .planning.planner import plan as plan
 from .planning.result import PlanResult as PlanResult
 from .robots.registry import load_robot as load_robot
 from .robots.registry import robot_names as robot_names

@@ -86,7 +86,7 @@ def _write(path: Path, field, result) -> None:
 def _plan(args: argparse.Namespace) -> int:
     from ..field.pretrained import load_field  # lazy: import time of the CLI
     from ..planning.figures import planar_figure, swept_spheres_figure  # lazy: import time of the CLI
-    from ..planning.plan import plan  # lazy: import time of the CLI
+    from ..planning.planner import plan  # lazy: import time of the CLI
 
     field = load_field(args.model or args.robot or "panda")
     if args.model and args.robot and field.robot.name != args.robot:
@@ -126,7 +126,7 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def add_plan_command(sub) -> None:
-    from ..planning.plan import methods  # lazy: import time of the CLI
+    from ..planning.planner import methods  # lazy: import time of the CLI
 
     p = sub.add_parser("plan", help="plan a verified trajectory on the field (planar2 or panda)")
     p.add_argument("--robot", help="planar2 or panda (default panda; with --model, it must be the model's robot)")

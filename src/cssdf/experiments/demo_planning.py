@@ -14,7 +14,7 @@ from ..control.simulate import run_episode
 from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from ..planning.figures import planar_figure, swept_spheres_figure
-from ..planning.plan import plan
+from ..planning.planner import plan
 from ..planning.problems import PANDA_SPACING, make_problems
 from ..scenes.scene import load_problems
 from .mpc import DT, make_runs, setting

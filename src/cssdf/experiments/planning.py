@@ -32,7 +32,7 @@ from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from ..planning import ompl_planners
 from ..planning.figures import planar_figure, swept_spheres_figure
-from ..planning.plan import plan
+from ..planning.planner import plan
 from ..planning.problems import make_problems, read_problems, write_problems
 from ..robots.motion import densify
 from .planning_tables import OURS, write_tables

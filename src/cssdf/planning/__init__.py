@@ -4,8 +4,8 @@ trajectory is returned as a success before the exact checker has seen every part
 from ..robots.motion import MotionLimits as MotionLimits
 from ..robots.motion import motion_limits as motion_limits
 from .optimize import OptimizerConfig as OptimizerConfig
-from .plan import methods as methods
-from .plan import plan as plan
+from .planner import methods as methods
+from .planner import plan as plan
 from .problems import PlanningProblem as PlanningProblem
 from .problems import make_problems as make_problems
 from .problems import read_problems as read_problems

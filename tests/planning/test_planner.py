@@ -7,7 +7,7 @@ import cssdf
 from cssdf.errors import DofMismatchError, InvalidInputError, NonFiniteInputError
 from cssdf.experiments.planning import collision_rate
 from cssdf.robots.motion import motion_limits
-from cssdf.planning.plan import MAX_STEP
+from cssdf.planning.planner import MAX_STEP
 from cssdf.planning.problems import make_problems, read_problems, write_problems
 from cssdf.scenes.primitives import Circle
 from cssdf.scenes.scene import scene_2d
@@ -118,3 +118,11 @@ def test_problem_file_round_trip(tmp_path):
     for p in back:
         sc = p.scene()
         assert not ch.scene_collision(np.stack([p.start, p.goal]), sc).any()
+
+
+def test_cssdf_planning_plan_is_the_function_not_a_module():
+    import types
+
+    import cssdf.planning
+
+    assert isinstance(cssdf.planning.plan, types.FunctionType) and cssdf.planning.plan is cssdf.plan
