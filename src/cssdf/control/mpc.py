@@ -81,17 +81,27 @@ def _solved(res) -> bool:
     return solved(res) and res.x is not None and bool(np.all(np.isfinite(res.x)))
 
 
+def _real_array(x, name: str, what: str, keep_float32: bool = False) -> np.ndarray:
+    """``x`` (numpy, torch or nested numbers) as a float64 array (float32 kept as it is with
+    ``keep_float32``: a cloud is not copied), or an InvalidInputError saying ``name`` must be ``what``:
+    strings, None, booleans and complex numbers are refused, not cast."""
+    if x is None or isinstance(x, (str, bytes, dict, bool)):
+        raise InvalidInputError(f"{name} must be {what}, got {x!r:.60}")
+    try:
+        a = np.asarray(x.detach().cpu().numpy() if hasattr(x, "detach") else x)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be {what}, got {type(x).__name__}") from exc
+    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+        raise InvalidInputError(f"{name} must be {what} (real numbers), got dtype {a.dtype}")
+    return a if keep_float32 and a.dtype == np.float32 else a.astype(np.float64, copy=False)
+
+
 def _check_matrix(M, n: int, name: str) -> np.ndarray:
     """A cost weight: a finite symmetric positive semi-definite ``(n, n)`` matrix, or its ``(n,)`` diagonal
     (the QP is convex only then: a negative weight would reward moving away, or break OSQP's factorisation)."""
     if M is None:
         return None
-    try:
-        a = np.asarray(M.detach().cpu().numpy() if hasattr(M, "detach") else M, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(
-            f"{name} must be a ({n}, {n}) matrix or ({n},) diagonal of real numbers, got {type(M).__name__}"
-        ) from exc
+    a = _real_array(M, name, f"a ({n}, {n}) matrix or ({n},) diagonal")
     if a.ndim == 1:
         a = np.diag(a)
     if a.shape != (n, n):
@@ -112,14 +122,7 @@ def _check_u_max(u_max, default: np.ndarray, n: int) -> np.ndarray:
     """``u_max``: None (the URDF's velocity limits), one number for every joint, or ``(n,)``; finite, > 0."""
     if u_max is None:
         return default
-    if isinstance(u_max, (str, bytes, bool)):
-        raise InvalidInputError(f"u_max must be a number or ({n},) array of joint speeds > 0 (rad/s), got {u_max!r}")
-    try:
-        a = np.asarray(u_max.detach().cpu().numpy() if hasattr(u_max, "detach") else u_max, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(
-            f"u_max must be a number or ({n},) array of joint speeds > 0 (rad/s), got {u_max!r}"
-        ) from exc
+    a = _real_array(u_max, "u_max", f"a number or ({n},) array of joint speeds > 0 (rad/s)")
     if a.shape not in ((), (n,)):
         raise ShapeError(f"u_max must be one number or shape ({n},) (the robot's {n} joints), got shape {a.shape}")
     if not np.all(np.isfinite(a)) or np.any(a <= 0):
@@ -267,19 +270,7 @@ class SafeMPC:
 
     # ---------------------------------------------------------------- input
     def _reference(self, reference) -> np.ndarray:
-        if isinstance(reference, (str, bytes)) or reference is None:
-            raise InvalidInputError(
-                f"reference must be ({self.H}, {self.n}) joint values or one goal ({self.n},), got {reference!r}"
-            )
-        try:
-            r = np.asarray(
-                reference.detach().cpu().numpy() if hasattr(reference, "detach") else reference, dtype=np.float64
-            )
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError(
-                f"reference must be ({self.H}, {self.n}) joint values or one goal ({self.n},), "
-                f"got {type(reference).__name__}"
-            ) from exc
+        r = _real_array(reference, "reference", f"({self.H}, {self.n}) joint values or one goal ({self.n},)")
         if r.shape == (self.n,):
             r = np.tile(r, (self.H, 1))
         if r.shape != (self.H, self.n):
@@ -298,29 +289,16 @@ class SafeMPC:
         if points is None:
             return None
         dim = self.robot.workspace_dim
-        if isinstance(points, (str, bytes, dict)):
-            raise InvalidInputError(
-                f"points must be an (N, {dim}) cloud, a list of such clouds, or None, got {type(points).__name__}"
-            )
-        try:
-            p64 = np.asarray(points.detach().cpu().numpy() if hasattr(points, "detach") else points)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError(
-                f"points must be an (N, {dim}) cloud of real numbers, got {type(points).__name__}"
-            ) from exc
-        if not (np.issubdtype(p64.dtype, np.floating) or np.issubdtype(p64.dtype, np.integer)):
-            raise InvalidInputError(f"points must be an (N, {dim}) cloud of real numbers, got dtype {p64.dtype}")
+        p64 = _real_array(points, "points", f"a cloud (N, {dim}), a list of such clouds, or None", keep_float32=True)
         if p64.ndim != 2 or p64.shape[-1] != dim:
             as_points(p64, dim)  # raises the typed error
-        if (
-            p64.dtype == np.float64
-        ):  # one rule for finite values (NaN / inf rows are a camera's invalid returns: dropped)
+        if p64.dtype == np.float64:  # one value rule (the NaN / inf rows are dropped below, not refused)
             check_float32_range(np.where(np.isfinite(p64), p64, 0.0), "points")
         p = p64.astype(np.float32, copy=False)
-        if not np.isfinite(p).all():  # a depth camera's invalid returns: dropped, not an error
-            p = p[
-                np.isfinite(p).all(axis=1)
-            ]  # (the row-wise test alone costs ~0.4 ms on 8 257 points: only when needed)
+        # a depth camera's invalid returns: dropped, not an error (the row-wise test alone costs ~0.4 ms on
+        # 8 257 points: only when needed)
+        if not np.isfinite(p).all():
+            p = p[np.isfinite(p).all(axis=1)]
         if self.voxel is not None and len(p):
             p = voxel_downsample(p, self.voxel)
         return np.ascontiguousarray(p) if len(p) else None
