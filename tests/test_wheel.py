@@ -27,7 +27,7 @@ field = cssdf.load_field("panda")
 assert field.robot.dof == 7
 field.engine = "torch"  # the compiled kernel would compile here (a minute): importing it shows it is packaged
 d, g, i = field.query(field.robot.home.numpy(), scene.point_cloud(0.05))
-import cssdf.build.ship, cssdf.build.pipeline, cssdf.data.ray_shards  # noqa: E401,F401
+import cssdf.build.evaluate, cssdf.build.pipeline, cssdf.data.ray_shards  # noqa: E401,F401
 import cssdf.field.rules.culling, cssdf.field.engines.kernel  # noqa: E401,F401
 ur5 = cssdf.load_field("ur5")  # a field made by cssdf build, shipped; its robot registered by name
 assert ur5.robot.dof == 6 and ur5.robot.name == "ur5"

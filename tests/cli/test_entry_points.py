@@ -53,3 +53,9 @@ def test_every_benchmark_is_a_subcommand(capsys):
 def test_relabel_is_a_subcommand(tmp_path, capsys):
     assert main(["relabel", str(tmp_path / "none")]) == 2
     assert capsys.readouterr().err.startswith("cssdf: error: no dataset in")
+
+
+def test_package_is_a_subcommand(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["package", "--help"])
+    assert e.value.code == 0 and capsys.readouterr().out.startswith("usage: cssdf package")

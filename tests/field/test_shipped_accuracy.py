@@ -9,7 +9,7 @@ import pytest
 
 import cssdf
 from cssdf.data.generate import GenerateConfig, generate
-from cssdf.build.ship import field_metrics, held_out_samples
+from cssdf.build.evaluate import field_metrics, held_out_samples
 from cssdf.field.distance_field import AUTO_TORCH_BATCH, AUTO_TORCH_BATCH_POINTS, AUTO_TORCH_PAIRS
 from cssdf.field.rules.first_order import Blend
 

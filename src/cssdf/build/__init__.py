@@ -1,5 +1,5 @@
 """``cssdf build``: from a URDF to a loadable, evaluated field (docs/build.md). ``build(BuildConfig)``
-runs spheres -> data -> train -> ship in one budget; ``ship.py`` measures a trained model and chooses
+runs spheres -> data -> train -> ship in one budget; ``evaluate.py`` measures a trained model and chooses
 its query settings (also used for the shipped fields)."""
 
 from .config import BuildConfig

@@ -13,7 +13,7 @@ from pathlib import Path
 from .._io import file_sha256, writable_path
 from ..errors import InvalidInputError, MissingFileError
 from .config import BuildConfig
-from .finish import ship_stage
+from .ship import ship_stage
 from .record import STAGES, BuildRecord
 from .report import write_report, verdict
 from .stages import check_joints, data_stage, robot_source, spheres_stage, train_stage

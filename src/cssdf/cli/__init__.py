@@ -1,7 +1,7 @@
-"""The ``cssdf`` command line, one module per command group: this one (``info``, ``spherize``, ``generate``,
-``relabel``, ``warmup``, ``demo``), ``net.py`` (``train``, ``eval``, ``export``), ``plan.py``, ``build.py``,
-``experiment.py`` (``experiment NAME``, ``bench NAME``). Each command imports what it runs when it runs
-(``# lazy: import time``): ``cssdf --help`` loads no field, oracle or planner."""
+"""The ``cssdf`` command line, one module per command group: this one (``info``, ``spherize``,
+``generate``, ``relabel``, ``package``, ``warmup``, ``demo``), ``net.py`` (``train``, ``eval``, ``export``),
+``plan.py``, ``build.py``, ``experiment.py`` (``experiment NAME``, ``bench NAME``). Each command imports
+what it runs when it runs (``# lazy: import time``): ``cssdf --help`` loads no field, oracle or planner."""
 
 from __future__ import annotations
 
@@ -205,6 +205,10 @@ def main(argv: list[str] | None = None) -> int:
         from ..data.relabel import main as relabel_main  # lazy: import time of the CLI
 
         forwarded = relabel_main, argv[1:]
+    if argv[:1] == ["package"]:
+        from ..build.evaluate import main as package_main  # lazy: import time of the CLI
+
+        forwarded = package_main, argv[1:]
     if forwarded is not None:
         run, rest = forwarded
         try:

@@ -91,7 +91,7 @@ def _eval(args: argparse.Namespace) -> int:
 
     field = load_field(args.model)
     if args.field:  # what the DistanceField answers: the network inside its certified bounds
-        from ..build.ship import field_metrics, held_out_samples  # lazy: import time of the CLI
+        from ..build.evaluate import field_metrics, held_out_samples  # lazy: import time of the CLI
 
         m = field_metrics(field, *held_out_samples(field.robot, args.data))
     else:

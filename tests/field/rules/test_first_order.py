@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from cssdf.build.ship import EIKONAL_SLACK, choose_estimates, field_metrics, held_out_samples
+from cssdf.build.evaluate import EIKONAL_SLACK, choose_estimates, field_metrics, held_out_samples
 from cssdf.errors import FileFormatError, InvalidInputError
 from cssdf.field import load_field
 from cssdf.field.engines.kernel import _pose
