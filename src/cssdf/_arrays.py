@@ -141,24 +141,27 @@ def contiguous_f32(t: Any) -> np.ndarray:
     return np.array(torch.as_tensor(t).detach().cpu().numpy(), dtype=np.float32, order="C")
 
 
+def real_array(x: Any, name: str, what: str, keep_float32: bool = False) -> np.ndarray:
+    """``x`` (numpy, torch or nested numbers) as a float64 numpy array (float32 kept as it is with
+    ``keep_float32``: a cloud is not copied), or an InvalidInputError saying ``name`` must be ``what``:
+    None, strings, booleans, complex numbers and meta tensors are refused, never cast."""
+    if isinstance(x, torch.Tensor) and x.device.type == "meta":
+        raise InvalidInputError(f"{name} is a tensor on the meta device (no data)")
+    if x is None or isinstance(x, (str, bytes, dict, bool)):
+        raise InvalidInputError(f"{name} must be {what}, got {x!r:.60}")
+    try:
+        arr = np.asarray(x.detach().cpu().numpy() if isinstance(x, torch.Tensor) else x)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be {what}, got {type(x).__name__}") from exc
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise InvalidInputError(f"{name} must be {what} (real numbers), got dtype {arr.dtype}")
+    return arr if keep_float32 and arr.dtype == np.float32 else arr.astype(np.float64, copy=False)
+
+
 def joint_vector(x: Any, dof: int, name: str) -> np.ndarray:
     """One configuration ``(dof,)`` as float64 numpy (a planner's start, a controller's state), or the
     typed error: not numbers, the wrong shape or number of joints, NaN or inf."""
-    if isinstance(x, torch.Tensor) and x.device.type == "meta":
-        raise InvalidInputError(f"{name} is a tensor on the meta device (no data)")
-    if isinstance(x, (str, bytes)) or (
-        isinstance(x, np.ndarray) and not (np.issubdtype(x.dtype, np.integer) or np.issubdtype(x.dtype, np.floating))
-    ):
-        raise InvalidInputError(
-            f"{name} must be an array of {dof} joint values (real numbers), got {type(x).__name__}"
-            + (f" of dtype {x.dtype}" if isinstance(x, np.ndarray) else "")
-        )
-    if isinstance(x, torch.Tensor) and (x.dtype.is_complex or x.dtype == torch.bool):
-        raise InvalidInputError(f"{name} must be an array of {dof} joint values (real numbers), got dtype {x.dtype}")
-    try:
-        a = np.asarray(x.detach().cpu().numpy() if isinstance(x, torch.Tensor) else x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be an array of {dof} joint values, got {type(x).__name__}") from exc
+    a = real_array(x, name, f"an array of {dof} joint values")
     if a.ndim != 1:
         raise ShapeError(f"{name} must have shape ({dof},), got {a.shape}")
     if a.shape[0] != dof:

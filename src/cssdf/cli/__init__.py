@@ -84,12 +84,6 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _relabel(args: argparse.Namespace) -> int:
-    from ..data.relabel import main as relabel_main  # lazy: import time of the CLI
-
-    return int(relabel_main(args.args) or 0)
-
-
 def _warmup(args: argparse.Namespace) -> int:
     from .warmup_kernels import warm_up  # lazy: import time of the CLI (the field and the oracle)
 
@@ -159,7 +153,6 @@ def build_parser() -> argparse.ArgumentParser:
         add_help=False,
     )
     rl.add_argument("args", nargs=argparse.REMAINDER, help="its own arguments (cssdf relabel --help)")
-    rl.set_defaults(func=_relabel)
 
     warm = sub.add_parser(
         "warmup", help="compile the CPU kernels once, into the on-disk cache (make does it at install)"
@@ -201,14 +194,6 @@ def _kept(args: argparse.Namespace) -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     forwarded = forwarded_main(argv)
-    if argv[:1] == ["relabel"]:
-        from ..data.relabel import main as relabel_main  # lazy: import time of the CLI
-
-        forwarded = relabel_main, argv[1:]
-    if argv[:1] == ["package"]:
-        from ..build.evaluate import main as package_main  # lazy: import time of the CLI
-
-        forwarded = package_main, argv[1:]
     if forwarded is not None:
         run, rest = forwarded
         try:

@@ -95,16 +95,19 @@ def _bench(args: argparse.Namespace) -> int:
     return bench_main([args.name, "--out", args.out])
 
 
+# top-level commands with their own parser (``cssdf NAME ARGS...``): name -> module
+FORWARDED_COMMANDS = {"relabel": "cssdf.data.relabel", "package": "cssdf.build.evaluate"}
+
+
 def forwarded_main(argv: list[str]):
-    """``cssdf experiment NAME ARGS...`` of a measurement with its own parser: ``(its main, ARGS)``, else None
-    (argparse cannot hand a subcommand's ``--help`` to another parser, so these are picked before it)."""
+    """A command whose module parses its own arguments (``cssdf experiment NAME ARGS...`` of ``FORWARDED``,
+    ``cssdf NAME ARGS...`` of ``FORWARDED_COMMANDS``): ``(its main, ARGS)``, else None. argparse cannot hand
+    a subcommand's ``--help`` to another parser, so these are picked before it."""
     if len(argv) >= 2 and argv[0] == "experiment" and argv[1] in FORWARDED:
         return importlib.import_module(FORWARDED[argv[1]][0]).main, argv[2:]
+    if argv[:1] and argv[0] in FORWARDED_COMMANDS:
+        return importlib.import_module(FORWARDED_COMMANDS[argv[0]]).main, argv[1:]
     return None
-
-
-def _forwarded(args: argparse.Namespace) -> int:  # reached only through forwarded_main's names
-    return int(importlib.import_module(FORWARDED[args.experiment][0]).main(args.args) or 0)
 
 
 def add_experiment_commands(sub) -> None:
@@ -166,4 +169,3 @@ def add_experiment_commands(sub) -> None:
     for name, (_, what) in FORWARDED.items():
         fw = exs.add_parser(name, help=what, add_help=False)
         fw.add_argument("args", nargs=argparse.REMAINDER, help="its own arguments (cssdf experiment NAME --help)")
-        fw.set_defaults(func=_forwarded)

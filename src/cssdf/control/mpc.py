@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._arrays import as_points, check_count, check_float32_range, check_number, joint_vector
+from .._arrays import as_points, check_count, check_float32_range, check_number, joint_vector, real_array
 from ..errors import InvalidInputError, MissingDependencyError, NonFiniteInputError, ShapeError
 from ..field.distance_field import DistanceField
 from ..robots.motion import motion_limits
@@ -81,27 +81,12 @@ def _solved(res) -> bool:
     return solved(res) and res.x is not None and bool(np.all(np.isfinite(res.x)))
 
 
-def _real_array(x, name: str, what: str, keep_float32: bool = False) -> np.ndarray:
-    """``x`` (numpy, torch or nested numbers) as a float64 array (float32 kept as it is with
-    ``keep_float32``: a cloud is not copied), or an InvalidInputError saying ``name`` must be ``what``:
-    strings, None, booleans and complex numbers are refused, not cast."""
-    if x is None or isinstance(x, (str, bytes, dict, bool)):
-        raise InvalidInputError(f"{name} must be {what}, got {x!r:.60}")
-    try:
-        a = np.asarray(x.detach().cpu().numpy() if hasattr(x, "detach") else x)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be {what}, got {type(x).__name__}") from exc
-    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
-        raise InvalidInputError(f"{name} must be {what} (real numbers), got dtype {a.dtype}")
-    return a if keep_float32 and a.dtype == np.float32 else a.astype(np.float64, copy=False)
-
-
 def _check_matrix(M, n: int, name: str) -> np.ndarray:
     """A cost weight: a finite symmetric positive semi-definite ``(n, n)`` matrix, or its ``(n,)`` diagonal
     (the QP is convex only then: a negative weight would reward moving away, or break OSQP's factorisation)."""
     if M is None:
         return None
-    a = _real_array(M, name, f"a ({n}, {n}) matrix or ({n},) diagonal")
+    a = real_array(M, name, f"a ({n}, {n}) matrix or ({n},) diagonal")
     if a.ndim == 1:
         a = np.diag(a)
     if a.shape != (n, n):
@@ -122,7 +107,7 @@ def _check_u_max(u_max, default: np.ndarray, n: int) -> np.ndarray:
     """``u_max``: None (the URDF's velocity limits), one number for every joint, or ``(n,)``; finite, > 0."""
     if u_max is None:
         return default
-    a = _real_array(u_max, "u_max", f"a number or ({n},) array of joint speeds > 0 (rad/s)")
+    a = real_array(u_max, "u_max", f"a number or ({n},) array of joint speeds > 0 (rad/s)")
     if a.shape not in ((), (n,)):
         raise ShapeError(f"u_max must be one number or shape ({n},) (the robot's {n} joints), got shape {a.shape}")
     if not np.all(np.isfinite(a)) or np.any(a <= 0):
@@ -270,7 +255,7 @@ class SafeMPC:
 
     # ---------------------------------------------------------------- input
     def _reference(self, reference) -> np.ndarray:
-        r = _real_array(reference, "reference", f"({self.H}, {self.n}) joint values or one goal ({self.n},)")
+        r = real_array(reference, "reference", f"({self.H}, {self.n}) joint values or one goal ({self.n},)")
         if r.shape == (self.n,):
             r = np.tile(r, (self.H, 1))
         if r.shape != (self.H, self.n):
@@ -289,7 +274,7 @@ class SafeMPC:
         if points is None:
             return None
         dim = self.robot.workspace_dim
-        p64 = _real_array(points, "points", f"a cloud (N, {dim}), a list of such clouds, or None", keep_float32=True)
+        p64 = real_array(points, "points", f"a cloud (N, {dim}), a list of such clouds, or None", keep_float32=True)
         if p64.ndim != 2 or p64.shape[-1] != dim:
             as_points(p64, dim)  # raises the typed error
         if p64.dtype == np.float64:  # one value rule (the NaN / inf rows are dropped below, not refused)

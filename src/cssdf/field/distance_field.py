@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import numbers
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -81,6 +81,15 @@ def _truncation(max_distance: float | None) -> float:
     return float(max_distance)
 
 
+class _BeyondCap(NamedTuple):
+    """The rows of a query more than ``cap`` outside the limits: their indices, ``|q - clip(q)|`` and
+    the unit direction ``(q - clip(q)) / |q - clip(q)|``."""
+
+    rows: np.ndarray
+    box: np.ndarray
+    unit: np.ndarray
+
+
 class _Setting:
     """A live setting of one type, checked when set (a typed error, the old value kept)."""
 
@@ -115,6 +124,7 @@ class DistanceField:
         self.margin = margin if margin is not None else self.meta.get("query_margin", DEFAULT_MARGIN)
         self.bounds = CullingBounds(robot)
         self._virtual_point = torch.tensor(robot.cspace.virtual_point, dtype=torch.float32)
+        self._lower64, self._upper64 = robot.lower.double().numpy(), robot.upper.double().numpy()  # _beyond_cap
         self.fixed_links = False  # builds self.point_classes: points decided without the network
         self.fixed_link_spheres = FixedLinkSpheres(robot)  # to count the points set aside (the mount)
         self.self_bounds = SelfBounds(robot, self.cap)  # the certified interval of the self term
@@ -277,36 +287,33 @@ class DistanceField:
             raise InvalidInputError(f"q is on {qt.device}, the field on {self._device}: move one with .to()")
         return qt, kind
 
-    def _beyond_cap(self, qt: torch.Tensor):
-        """Rows more than ``cap`` outside the limits (module doc): ``(mask (B,) bool, box (B,) float64 |q -
-        clip(q)|, q (B, dof) float32 with those rows moved to ``cap`` outside along q - clip(q))``; mask None
-        when there is none (the common case costs one comparison)."""
+    def _beyond_cap(self, qt: torch.Tensor) -> tuple["_BeyondCap | None", torch.Tensor]:
+        """Rows more than ``cap`` outside the limits (module doc), or None when there is none (the common
+        case costs one comparison), and ``q (B, dof)`` float32 for the engines, those rows moved to ``cap``
+        outside along ``q - clip(q)``."""
         q64 = qt.detach().cpu().double().numpy()
-        lo, hi = self._robot.lower.double().numpy(), self._robot.upper.double().numpy()
-        out = q64 - np.clip(q64, lo, hi)
+        out = q64 - np.clip(q64, self._lower64, self._upper64)
         big = np.abs(out).max(-1) if out.size else np.zeros(len(q64))
-        if not np.any(big > self.cap / math.sqrt(self._robot.dof)):  # fast path: then |q - clip(q)| <= cap in every row
-            return None, None, qt.float()
+        if not np.any(big > self.cap / math.sqrt(self._robot.dof)):  # else |q - clip(q)| <= cap in every row
+            return None, qt.float()
         scale = np.where(big > 0, big, 1.0)
-        box = scale * np.sqrt(
-            ((out / scale[:, None]) ** 2).sum(-1)
-        )  # |out| without overflow (values up to float32's max)
+        box = scale * np.sqrt(((out / scale[:, None]) ** 2).sum(-1))  # |out| without overflow (up to float32's max)
         mask = box > self.cap
         if not mask.any():
-            return None, None, qt.float()
+            return None, qt.float()
+        beyond = _BeyondCap(np.flatnonzero(mask), box[mask], out[mask] / box[mask, None])
         q_in = q64.copy()
-        q_in[mask] = np.clip(q64[mask], lo, hi) + self.cap * out[mask] / box[mask, None]
-        return mask, box, torch.from_numpy(q_in.astype(np.float32)).to(qt.device)
+        q_in[mask] = np.clip(q64[mask], self._lower64, self._upper64) + self.cap * beyond.unit
+        return beyond, torch.from_numpy(q_in.astype(np.float32)).to(qt.device)
 
-    def _beyond_cap_answer(self, qt: torch.Tensor, mask: np.ndarray, box: np.ndarray, dist, idx, gradient):
-        """The self term ``-|q - clip(q)|`` (index SELF, its gradient) in the rows of ``mask``."""
-        q64 = qt.detach().cpu().double().numpy()[mask]
-        out = q64 - np.clip(q64, self._robot.lower.double().numpy(), self._robot.upper.double().numpy())
-        rows = torch.from_numpy(np.flatnonzero(mask)).to(dist.device)
-        dist[rows] = torch.from_numpy(-box[mask]).to(dist)
+    @staticmethod
+    def _beyond_cap_answer(beyond: "_BeyondCap", dist, idx, gradient) -> None:
+        """The self term ``-|q - clip(q)|`` (index SELF, gradient ``-(q - clip) / |q - clip|``) in its rows."""
+        rows = torch.from_numpy(beyond.rows).to(dist.device)
+        dist[rows] = torch.from_numpy(-beyond.box).to(dist)
         idx[rows] = SELF
         if gradient is not None:
-            gradient[rows] = torch.from_numpy(-out / box[mask, None]).to(gradient)
+            gradient[rows] = torch.from_numpy(-beyond.unit).to(gradient)
 
     def _points(self, points: Any, batch: int) -> torch.Tensor | None:
         """``(N, dim)`` or ``(B, N, dim)`` -> ``(1 or B, N, dim)`` float32; None for no points."""
@@ -339,7 +346,7 @@ class DistanceField:
                 "pointwise needs points (N, dim) or (B, N, dim); for the self term alone use query(q)"
             )
         pts = self._points(points, qt.shape[0])
-        mask, box, q32 = self._beyond_cap(qt)
+        beyond, q32 = self._beyond_cap(qt)
         B, N = q32.shape[0], pts.shape[1]
         out = q32.new_empty(B, N)
         cols = max(1, min(N, POINTWISE_PAIRS))
@@ -348,8 +355,8 @@ class DistanceField:
             for i0 in range(0, N, cols):
                 pb = pts[:, i0 : i0 + cols] if pts.shape[0] == 1 else pts[b0 : b0 + rows, i0 : i0 + cols]
                 out[b0 : b0 + rows, i0 : i0 + cols] = self._torch.pointwise(q32[b0 : b0 + rows], pb)
-        if mask is not None:  # beyond the cap: the self term for every point (module doc)
-            out[torch.from_numpy(np.flatnonzero(mask)).to(out.device)] = torch.from_numpy(-box[mask, None]).to(out)
+        if beyond is not None:  # beyond the cap: the self term for every point (module doc)
+            out[torch.from_numpy(beyond.rows).to(out.device)] = torch.from_numpy(-beyond.box[:, None]).to(out)
         return kind.out(out.to(qt.dtype))
 
     def query(
@@ -400,7 +407,7 @@ class DistanceField:
         self._sync_model()
         qt, kind = self._configurations(q)
         pts = self._points(points, qt.shape[0])
-        mask, box, q32 = self._beyond_cap(qt)
+        beyond, q32 = self._beyond_cap(qt)
         if pts is None:
             pts = q32.new_zeros(1, 0, self._robot.workspace_dim)  # no points: the self term only
         reached = self._reached(q32, pts, cull, tau)
@@ -413,8 +420,8 @@ class DistanceField:
             dist, idx, gradient, evaluated = self._torch(q32, rows, grad, cull, tau, self_term)
         if reached is not None:
             idx = torch.from_numpy(reached.cloud_index(idx.numpy()))
-        if mask is not None and self_term:
-            self._beyond_cap_answer(qt, mask, box, dist, idx, gradient)
+        if beyond is not None and self_term:
+            self._beyond_cap_answer(beyond, dist, idx, gradient)
         res = FieldQuery(
             distance=kind.out(dist.to(qt.dtype)),
             gradient=kind.out(gradient.to(qt.dtype)) if grad else None,
