@@ -312,6 +312,10 @@ def _cases(f, env) -> list[Case]:
     )
 
     # ---- plan
+    def _warns_and_returns(f):
+        with pytest.warns(E.InputWarning, match="dropped"):
+            return f()
+
     def plan(**kw):
         args = {"start": q0, "goal": goal, "points": pts, "method": "sampling", "seed": 0} | kw
         return cssdf.plan(f, args.pop("start"), args.pop("goal"), args.pop("points"), **args)
@@ -349,12 +353,14 @@ def _cases(f, env) -> list[Case]:
             check=lambda r: r.success,
         )
     )
+    add(Case("plan", "goal outside the limits", lambda: plan(goal=np.array([10.0, 0.0])), E.EndpointError, "goal"))
+    add(Case("plan", "rrt options a dict", lambda: plan(rrt={"range": 1.0}), E.InvalidInputError, "rrt"))
     add(
         Case(
             "plan",
-            "goal outside the limits: a failed result naming it",
-            lambda: plan(goal=np.array([10.0, 0.0])),
-            check=lambda r: not r.success and "goal is outside the joint limits" in r.info["reason"],
+            "points with NaN rows: dropped with a warning, the rest planned around",
+            lambda: _warns_and_returns(lambda: plan(points=np.concatenate([pts, [[np.nan, 0.0]]]))),
+            check=lambda r: r.success,
         )
     )
     add(

@@ -13,6 +13,7 @@ from .geometry.checker import ExactChecker as ExactChecker
 from .planning.optimize import OptimizerConfig as OptimizerConfig
 from .planning.planner import plan as plan
 from .planning.result import PlanResult as PlanResult
+from .planning.rrt import RRTOptions as RRTOptions
 from .robots.registry import load_robot as load_robot
 from .robots.registry import robot_names as robot_names
 from .robots.robot import Robot as Robot
@@ -31,6 +32,7 @@ __all__ = [
     "PlanResult",
     "Problem",
     "Robot",
+    "RRTOptions",
     "SafeMPC",
     "Scene",
     "errors",

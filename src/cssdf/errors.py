@@ -77,3 +77,19 @@ class UnknownBenchmarkError(CssdfError, KeyError):
 
     def __str__(self) -> str:
         return str(self.args[0]) if self.args else ""
+
+
+class InputWarning(UserWarning):
+    """Input that cssdf repaired rather than refused, said once: e.g. cloud rows with NaN or inf, dropped."""
+
+
+class EndpointError(InvalidInputError):
+    """A planner's start or goal that no plan can begin or end at: outside the joint limits or in collision
+    by the exact checker. ``which`` is "start" or "goal"; ``reason`` says which test it failed."""
+
+    def __init__(self, which: str, reason: str) -> None:
+        super().__init__(f"{which} is {reason}")
+        self.which, self.reason = which, reason
+
+    def __reduce__(self):  # picklable (a Ray task or a process pool hands errors back pickled)
+        return (type(self), (self.which, self.reason))

@@ -44,6 +44,7 @@ def test_every_benchmark_is_a_subcommand(capsys):
         "pointwise",
         "ray",
         "mpc",
+        "proximity",
     }
     with pytest.raises(SystemExit) as e:
         main(["bench", "nope"])

@@ -1,10 +1,12 @@
 """cssdf.plan: every method returns a verified trajectory or a reason; bad input is answered clearly."""
 
+import pickle
+
 import numpy as np
 import pytest
 
 import cssdf
-from cssdf.errors import DofMismatchError, InvalidInputError, NonFiniteInputError
+from cssdf.errors import DofMismatchError, EndpointError, InputWarning, InvalidInputError, NonFiniteInputError
 from cssdf.experiments.planning import collision_rate
 from cssdf.robots.motion import motion_limits
 from cssdf.planning.planner import MAX_STEP
@@ -75,19 +77,25 @@ def test_without_obstacles_and_with_an_empty_cloud(field):
         assert r.success, r.info.get("reason")
 
 
-def test_failures_carry_a_reason(field):
+def test_bad_ends_are_typed_errors_naming_which(field):
     scene = scene_2d([Circle(np.array([3.0, 0.0]), 0.5)])
     pts = scene.point_cloud(0.1)
-    r = cssdf.plan(field, np.array([0.0, 0.0]), np.array([1.5, 0.0]), pts, scene=scene)
-    assert not r.success and "start is in collision" in r.info["reason"]
-    r = cssdf.plan(field, np.array([1.5, 0.0]), np.array([4.0, 0.0]), pts, scene=scene)
-    assert not r.success and "goal is outside the joint limits" in r.info["reason"]
-    # a goal walled in: circles all around the arm's reach at that goal
-    ring = scene_2d(
-        [Circle(np.array([6 * np.cos(a), 6 * np.sin(a)]), 0.6) for a in np.linspace(0, 2 * np.pi, 40, endpoint=False)]
+    with pytest.raises(EndpointError, match="start is in collision by the exact checker") as e:
+        cssdf.plan(field, np.array([0.0, 0.0]), np.array([1.5, 0.0]), pts, scene=scene)
+    assert e.value.which == "start"
+    with pytest.raises(EndpointError, match=r"goal is outside the joint limits \(joint 0\)") as e:
+        cssdf.plan(field, np.array([1.5, 0.0]), np.array([4.0, 0.0]), pts, scene=scene)
+    assert e.value.which == "goal"
+
+
+def test_failures_carry_a_reason(field):
+    # a circle whose near edge the first link touches at q0 = 0.59 rad for every q1: the free C-space is cut
+    # in two, start and goal on either side
+    scene = scene_2d([Circle(np.array([3.0, 2.0]), 0.6)])
+    r = cssdf.plan(
+        field, np.array([-1.0, 0.5]), np.array([1.0, 0.2]), scene.point_cloud(0.1), scene=scene, time_limit=0.2
     )
-    r = cssdf.plan(field, np.array([0.0, 0.0]), np.array([3.0, 0.0]), ring.point_cloud(0.1), scene=ring, time_limit=0.2)
-    assert not r.success and r.info["reason"]
+    assert not r.success and "RRTConnect found no path" in r.info["reason"]
     assert r.waypoints.shape == (1, 2)
 
 
@@ -103,8 +111,32 @@ def test_malformed_input_raises_typed_errors(field):
         cssdf.plan(field, np.zeros(2), np.ones(2), pts, margin=-1.0)
     with pytest.raises(InvalidInputError, match="time_limit"):
         cssdf.plan(field, np.zeros(2), np.ones(2), pts, time_limit=0)
-    with pytest.raises(InvalidInputError):
-        cssdf.plan(field, np.zeros(2), np.ones(2), np.full((3, 2), np.nan))
+    with pytest.raises(NonFiniteInputError, match="float32"):
+        cssdf.plan(field, np.zeros(2), np.ones(2), np.full((3, 2), 1e300))
+    with pytest.raises(InvalidInputError, match="rrt"):
+        cssdf.plan(field, np.zeros(2), np.ones(2), pts, rrt={"clearance": 0.01})
+
+
+def test_cloud_rows_with_nan_are_dropped_with_a_warning(field):
+    scene = scene_2d([Circle(np.array([-3.0, -3.0]), 0.6)])
+    pts = scene.point_cloud(0.1)
+    bad = np.concatenate([pts, np.full((2, 2), np.nan), [[np.inf, 0.0]]])
+    with pytest.warns(InputWarning, match="3 of .* rows hold NaN or inf and were dropped"):
+        r = cssdf.plan(field, np.array([-1.0, 0.5]), np.array([1.0, 0.2]), bad, scene=scene, method="sampling", seed=0)
+    assert r.success
+
+
+def test_a_changed_cloud_is_never_met_by_the_old_structure(field):
+    """The planner keeps the last cloud's proximity structure; a cloud edited in place (one point moved onto
+    the straight line) must be seen: the second plan avoids the new obstacle."""
+    start, goal = np.array([0.3, 0.0]), np.array([-0.3, 0.0])  # rotating joint 0 through 0.6 rad
+    pts = np.array([[-6.0, -6.0], [-6.0, -5.9]])
+    a = cssdf.plan(field, start, goal, pts, method="sampling", seed=0)
+    assert a.success and len(a.info["sampling"]) and a.info["sampling"]["raw_nodes"] == 2  # the straight line
+    pts[0] = [3.9, 0.0]  # on the arm's sweep near q0 = 0
+    b = cssdf.plan(field, start, goal, pts, method="sampling", seed=0)
+    assert b.success and b.info["sampling"]["raw_nodes"] > 2
+    assert collision_rate(cssdf.ExactChecker(field.robot), b.waypoints, scene_2d([Circle(pts[0], 0.01)])) == 0.0
 
 
 def test_problem_file_round_trip(tmp_path):
@@ -126,3 +158,10 @@ def test_cssdf_planning_plan_is_the_function_not_a_module():
     import cssdf.planning
 
     assert isinstance(cssdf.planning.plan, types.FunctionType) and cssdf.planning.plan is cssdf.plan
+
+
+def test_a_scene_of_the_wrong_dimension_and_endpoint_errors_pickle(field):
+    with pytest.raises(InvalidInputError, match="3-D, the robot's workspace 2-D"):
+        cssdf.plan(field, np.zeros(2), np.ones(2), None, scene=cssdf.Scene.benchmark("box"))
+    e = pickle.loads(pickle.dumps(EndpointError("goal", "outside the joint limits (joint 0)")))
+    assert e.which == "goal" and str(e) == "goal is outside the joint limits (joint 0)"

@@ -1,10 +1,10 @@
-"""planning/spline.py and planning/retime.py: the trajectory's algebra against numerical derivatives."""
+"""planning/spline.py: the trajectory's algebra against numerical derivatives."""
 
 import numpy as np
 import pytest
 import torch
 
-from cssdf.planning import retime, spline
+from cssdf.planning import spline
 
 
 @pytest.fixture
@@ -69,14 +69,3 @@ def test_dense_states_step_and_ends(traj):
     assert np.linalg.norm(np.diff(states, axis=0), axis=1).max() <= 0.05 + 1e-12
     assert np.allclose(states[0], q[0]) and np.allclose(states[-1], q[-1])
     assert np.all(np.diff(times) > 0) and np.isclose(times[-1], T.sum().item())
-
-
-def test_polyline_timing_keeps_the_limits():
-    path = np.array([[0.0, 0.0], [1.0, 0.5], [1.0, -0.5]])
-    vel, acc = np.array([1.0, 2.0]), np.array([3.0, 3.0])
-    states, times = retime.sample_polyline(path, vel, acc, 0.01)
-    assert np.linalg.norm(np.diff(states, axis=0), axis=1).max() <= 0.01 + 1e-12
-    v = np.diff(states, axis=0) / np.diff(times)[:, None]
-    assert np.all(np.abs(v) <= vel * 1.001)  # mean speeds over each step
-    u = np.linspace(0, 1, 11)
-    assert np.allclose(retime._cubic_inverse(3 * u**2 - 2 * u**3), u)

@@ -7,6 +7,7 @@ import torch
 import cssdf
 from cssdf.errors import DofMismatchError, InvalidInputError, NonFiniteInputError, ShapeError
 from cssdf.planning import verify_path
+from cssdf.planning.sphere_checks import SphereChecks
 from cssdf.robots.motion import densify
 from cssdf.scenes.primitives import Circle
 from cssdf.scenes.scene import scene_2d
@@ -167,3 +168,10 @@ def test_certify_changes_the_work_not_the_verdict(planar, planar_checker):
         assert fast.states_checked <= slow.states_checked
     free = verify_path(planar_checker, paths[0], scene=scene)
     assert free.ok and free.segments_certified >= 1 and free.states_checked < len(densify(paths[0], 0.01)[0])
+
+
+def test_checks_of_another_robot_are_refused():
+    planar = cssdf.load_robot("planar2")
+    checker = cssdf.ExactChecker(planar)
+    with pytest.raises(InvalidInputError, match="checker's robot"):
+        verify_path(checker, np.zeros((2, 2)), checks=SphereChecks(cssdf.load_robot("panda")))

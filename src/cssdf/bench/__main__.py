@@ -8,7 +8,7 @@ from pathlib import Path
 
 import torch
 
-from . import checker, data, fk, latency, mpc_rate, near_obstacles, pointwise, ray_generate, spheres
+from . import checker, data, fk, latency, mpc_rate, near_obstacles, pointwise, proximity, ray_generate, spheres
 from .timing import machine_line
 
 BENCHMARKS = {
@@ -21,6 +21,7 @@ BENCHMARKS = {
     "pointwise": pointwise.run,
     "ray": ray_generate.run,
     "mpc": mpc_rate.run,
+    "proximity": proximity.run,
 }
 
 

@@ -34,6 +34,10 @@ FORWARDED = {
         "the oracle against a brute-force grid (results/oracle_validation.md)",
     ),
     "perturb": ("cssdf.experiments.perturb", "MPC runs replayed with perturbed sensing"),
+    "planning-peers": (
+        "cssdf.experiments.planning_peers",
+        "ours beside roboplan on the Panda problems (results/planning_peers_panda.md)",
+    ),
 }
 
 

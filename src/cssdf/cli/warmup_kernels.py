@@ -14,6 +14,11 @@ import numpy as np
 from ..field.distance_field import FIRST_COMPILE
 from ..field.pretrained import load_field
 from ..groundtruth.oracle import cspace_distance
+from ..planning.rrt import rrt_connect
+from ..planning.sphere_checks import SphereChecks
+from ..planning.timing import time_polyline, time_states
+from ..scenes.primitives import Circle
+from ..scenes.scene import scene_2d
 
 
 def warm_up(quiet: bool = False) -> float:
@@ -26,6 +31,22 @@ def warm_up(quiet: bool = False) -> float:
     robot = field.robot
     q = robot.sample_configurations(4).double().numpy()
     cspace_distance(robot, q, np.array([[3.0, 0.5], [-2.0, 1.0]]))  # the exact oracle's drivers
+    # the planners' sphere-model checks, proximity structure, RRTConnect and timing
+    # (a circle on the straight line's sweep: the search, its connect and the shortcut all run)
+    scene = scene_2d([Circle(5.5 * np.array([np.cos(0.5), np.sin(0.5)]), 0.3)])
+    checks = SphereChecks(robot, scene.point_cloud(0.2), scene)
+    a, b = np.array([0.0, 0.0]), np.array([1.0, 0.0])
+    checks.states(np.stack([a, b]), 0.005)  # the one-thread path
+    checks.states(np.tile(a, (64, 1)), 0.005)  # the threaded one
+    checks.motion(a, b, 0.005)  # compiled before the search's clock starts
+    path = rrt_connect(checks, a, b, 120.0, seed=0).path
+    if path is None:  # pragma: no cover - a solvable problem: the search itself is broken
+        raise RuntimeError("cssdf warmup: the planner's RRTConnect found no path on its warm-up problem")
+    checks.segments_free(path)
+    checks.distance_bounds(path, 0.1)
+    checks.proximity.near(np.zeros((1, 3)), np.ones(1))
+    time_polyline(path, np.ones(2), np.ones(2), 0.05)
+    time_states(path, np.ones(2), np.ones(2), 0.05)
     dt = time.perf_counter() - t0
     if not quiet:
         print(f"cssdf: kernels ready ({dt:.1f} s)", flush=True)

@@ -32,7 +32,7 @@ from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from ..planning import ompl_planners
 from ..planning.figures import planar_figure, swept_spheres_figure
-from ..planning.planner import plan
+from ..planning.planner import forget_cloud, plan
 from ..planning.problems import make_problems, read_problems, write_problems
 from ..robots.motion import densify
 from .planning_tables import OURS, write_tables
@@ -141,6 +141,7 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
                         + "\n"
                     )
                     continue
+                forget_cloud()  # every plan's AT includes its cloud's structure
                 if m.endswith("@solvable"):
                     r = plan(
                         field,

@@ -100,19 +100,20 @@ def write_tables(robot: str, log: Path, out: Path, cfg) -> Path:
         "(planning/problems.py says how they were drawn).",
         "",
         f"- problems: {len(problems)}; solvable (OMPL RRTConnect + exact checker within 5 s): {len(solvable)}",
-        "- solvable but not solved by our field-based sampling (sphere model / margin; counted apart): "
+        "- solvable but not solved by our sampling stage (the sphere model at its clearance; counted apart): "
         f"{len(solvable - feasible)}",
-        f"- problems whose start or goal the field called colliding while the mesh checker calls it free "
-        f"(planned to a field-free configuration and joined by an exactly verified motion): {len(approach)}",
+        "- problems whose start or goal the search's sphere model refused while the mesh checker calls it free "
+        f"(planned to a nearby state that keeps the clearance, joined by a motion shown free): {len(approach)}",
         "",
         "## Ours (paper Table planar / 7-DoF planning)",
         "",
         "CR: share of trajectory states (<= 0.01 rad) in collision by the exact checker, over successes; "
         "'any': successes with any colliding state; 'CR raw': the optimiser's first output before verification "
-        "(what the paper measures). Success over solvable problems, and over solvable problems the field solved.",
+        "(what the paper measures). Success over solvable problems, and over those our sampling stage solved "
+        "(sphere-feasible).",
         "",
         "| method | CR % | any | CR raw % (any) | TL median (mean) rad | AT mean / median ms "
-        "| success / solvable | success / field-feasible | paper CR % / TL / AT ms |",
+        "| success / solvable | success / sphere-feasible | paper CR % / TL / AT ms |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for m in OURS:

@@ -11,6 +11,7 @@ from .problems import make_problems as make_problems
 from .problems import read_problems as read_problems
 from .problems import write_problems as write_problems
 from .result import PlanResult as PlanResult
+from .rrt import RRTOptions as RRTOptions
 from .verify import PathCheck as PathCheck
 from .verify import verify_path as verify_path
 
@@ -20,6 +21,7 @@ __all__ = [
     "PathCheck",
     "PlanResult",
     "PlanningProblem",
+    "RRTOptions",
     "make_problems",
     "methods",
     "motion_limits",

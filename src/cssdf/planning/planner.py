@@ -1,15 +1,15 @@
 """``cssdf.plan``: a start and a goal in, a verified trajectory out (docs/planning.md).
 
 Methods:
-- ``"sampling"``: OMPL RRTConnect under the field at ``margin`` (planning/validity.py), shortcut by the
-  same check, timed rest-to-rest per edge (planning/retime.py);
+- ``"sampling"``: our compiled RRTConnect + shortcut on the sphere model (planning/rrt.py on
+  planning/sphere_checks.py: no network), timed time-optimally with rest at each vertex (planning/timing.py);
 - ``"sampling+opt"``: that path optimised by the paper's objective without the safety term (``safety =
   0``, the paper's non-safe baseline);
 - ``"safe-opt"`` (ours): optimised with the safety penalty from the field's values and gradients;
 - ``"ompl:NAME"``: an OMPL planner under the exact checker, simplified by OMPL's simplifier, timed per edge.
 Every result is verified by ``verify_path`` before ``success=True``; a failed check is repaired (the
 optimisers: once more with four times the safety weight and twice the margin, then the verified sampling
-path; sampling: replanned at twice the margin), and never returned as a success.
+path; sampling: replanned at twice the clearance), and never returned as a success.
 """
 
 from __future__ import annotations
@@ -21,17 +21,20 @@ import time
 import numpy as np
 import torch
 
-from .._arrays import as_points, joint_vector
-from ..errors import InvalidInputError
+from ..errors import EndpointError, InvalidInputError, PointDimensionError
 from ..field.distance_field import DistanceField
 from ..geometry.checker import ExactChecker
+from ..geometry.proximity import CloudProximity
 from ..robots.motion import densify, motion_limits
-from . import ompl_planners, retime, spline
 from ..scenes.scene import Scene
-from .approach import join
+from .._arrays import joint_vector, real_array
+from . import ompl_planners, spline
+from .approach import geometric_approach
 from .optimize import OptimizerConfig, optimize
 from .result import PlanResult
-from .shortcut import partial_shortcut, shortcut
+from .rrt import RRTOptions, rrt_connect
+from .sphere_checks import SphereChecks
+from .timing import time_polyline, time_states
 from .validity import ExactValidity, FieldValidity
 from .verify import verify_path
 
@@ -40,7 +43,7 @@ MAX_STEP = 0.05  # rad between consecutive output waypoints
 DEFAULT_MARGIN = 0.01  # rad: real goals sit 0.02-0.03 rad from a shelf (robometrics); a larger margin shuts them out
 NEAR_PATH = 0.2  # m: the optimiser's penalty sees the points this close to the sampling path's spheres
 REPAIRS = 2
-SHORTCUTS = 20  # random partial shortcuts after the vertex pass (one motion check, one or two field calls, each)
+EXACT_BOUND = 0.15  # m: how far the optimiser's sphere-model bound is exact (the Panda needs cap * lip = 0.15)
 _CHECKERS: dict[int, object] = {}
 
 
@@ -102,34 +105,41 @@ def plan(
     time_limit: float = 5.0,
     seed: int | None = None,
     config: OptimizerConfig | None = None,
+    rrt: RRTOptions | None = None,
 ) -> PlanResult:
     """Plan from ``start`` to ``goal`` ``(dof,)`` among ``points (N, dim)`` (the obstacle cloud in the
-    robot's base frame; None or empty: no obstacles). ``scene`` (a ``Scene``), when given, is what the
-    output is verified against (else the cloud against the robot's meshes). ``margin`` (rad): the field
-    clearance our methods keep; ``time_limit`` (s) for the sampling stage; ``seed`` for OMPL's sampler."""
+    robot's base frame; None or empty: no obstacles; rows with NaN or inf are dropped with an
+    ``InputWarning``). ``scene`` (a ``Scene``), when given, is what the output is verified against (else
+    the cloud against the robot's meshes). ``margin`` (rad): the field clearance the optimisers keep;
+    ``rrt``: the sampling stage's options (its clearance on the sphere model, m); ``time_limit`` (s) for
+    the sampling stage; ``seed`` for its sampler. A start or goal outside the joint limits or in collision
+    by the exact checker raises ``EndpointError`` (``which``: "start" or "goal")."""
     t0 = time.perf_counter()
     _check_arguments(field, method, margin, time_limit, seed, config, scene)
+    if rrt is not None and not isinstance(rrt, RRTOptions):
+        raise InvalidInputError(f"rrt must be a cssdf RRTOptions or None, got {type(rrt).__name__}")
     robot = field.robot
+    if scene is not None and scene.dim != robot.workspace_dim:
+        raise InvalidInputError(f"scene '{scene.name}' is {scene.dim}-D, the robot's workspace {robot.workspace_dim}-D")
     q_s, q_g = joint_vector(start, robot.dof, "start"), joint_vector(goal, robot.dof, "goal")
-    cloud = (
-        np.zeros((0, robot.workspace_dim), np.float32)
-        if points is None
-        else as_points(points, robot.workspace_dim)[0].detach().cpu().numpy()
-    )
-    config = config or OptimizerConfig()
-    checker = _checker(robot)
+    proximity = _proximity(points, robot.workspace_dim)
     ctx = _Context(
         field,
-        checker,
-        cloud,
+        _checker(robot),
+        proximity,
         scene,
         method,
         float(margin),
         float(time_limit),
         None if seed is None else int(seed),
-        config,
+        config or OptimizerConfig(),
+        rrt or RRTOptions(),
         motion_limits(robot),
     )
+    for q, name in ((q_s, "start"), (q_g, "goal")):
+        reason = ctx.endpoint_reason(q)
+        if reason:
+            raise EndpointError(name, reason)
     try:
         waypoints, times, info = ctx.run(q_s, q_g)
     except _Failure as f:
@@ -139,30 +149,55 @@ def plan(
     return PlanResult(True, waypoints, times, time.perf_counter() - t0, method, info)
 
 
+_LAST: list = []  # the last cloud's proximity structure: a planner asked again on the same cloud reuses it
+
+
+def _proximity(points, dim: int) -> CloudProximity:
+    """The cloud's ``CloudProximity`` (geometry/proximity.py), reused while the same cloud comes back; a
+    changed cloud (any byte) gets a new one."""
+    if points is None:
+        return CloudProximity(np.zeros((0, dim)))
+    arr = real_array(points, "points", f"an (N, {dim}) array of points", keep_float32=True)
+    if arr.ndim != 2 or arr.shape[1] != dim:
+        raise PointDimensionError(f"points must have shape (N, {dim}), got {arr.shape}")
+    if _LAST and _LAST[0].matches(arr):
+        return _LAST[0]
+    prox = CloudProximity(arr)
+    _LAST[:] = [prox]
+    return prox
+
+
+def forget_cloud() -> None:
+    """Drop the kept structure of the last cloud (what a timing that must include its build calls)."""
+    _LAST.clear()
+
+
 class _Failure(Exception):
     pass
 
 
 class _Context:
-    def __init__(self, field, checker, cloud, scene, method, margin, time_limit, seed, config, limits) -> None:
-        self.field, self.checker, self.cloud, self.scene = field, checker, cloud, scene
-        self.method, self.margin, self.time_limit, self.seed, self.config, self.limits = (
-            method,
-            margin,
-            time_limit,
-            seed,
-            config,
-            limits,
+    def __init__(self, field, checker, proximity, scene, method, margin, time_limit, seed, config, rrt, limits) -> None:
+        self.field, self.checker, self.scene = field, checker, scene
+        self.proximity = proximity
+        self.cloud = proximity.points[:, : field.robot.workspace_dim]  # float64: the certificate's own points
+        self.method, self.margin, self.time_limit, self.seed = method, margin, time_limit, seed
+        self.config, self.rrt, self.limits = config, rrt, limits
+        robot = field.robot
+        self.search = SphereChecks(robot, proximity, fixed_links=checker.fixed_links)
+        # what the output is verified against: the scene's primitives when given, else the cloud
+        self.judge = (
+            SphereChecks(robot, None, scene, fixed_links=checker.fixed_links) if scene is not None else self.search
         )
         self.info: dict = {"repairs": [], "approach": {"start": False, "goal": False}}
 
     # ---------------------------------------------------------------- checks
+    def _obstacles(self) -> dict:
+        return {"scene": self.scene} if self.scene is not None else {"points": self.cloud if len(self.cloud) else None}
+
     def _verify(self, waypoints: np.ndarray):
-        obstacles = (
-            {"scene": self.scene} if self.scene is not None else {"points": self.cloud if len(self.cloud) else None}
-        )
         t = time.perf_counter()
-        check = verify_path(self.checker, waypoints, **obstacles)
+        check = verify_path(self.checker, waypoints, **self._obstacles(), checks=self.judge)
         self.info["verification"] = {
             "ok": check.ok,
             "reason": check.reason,
@@ -172,74 +207,65 @@ class _Context:
         }
         return check
 
-    def _endpoint_reason(self, q: np.ndarray, name: str) -> str:
-        exact = ExactValidity(self.checker, self.scene, self.cloud if self.scene is None else None)
+    def endpoint_reason(self, q: np.ndarray) -> str:
         lo, hi = self.limits.lower, self.limits.upper
         if np.any(q < lo) or np.any(q > hi):
-            return f"{name} is outside the joint limits"
+            bad = np.flatnonzero((q < lo) | (q > hi))
+            return f"outside the joint limits (joint {', '.join(str(int(j)) for j in bad)})"
+        if self.judge.states(q[None], 0.0)[0]:  # free on the conservative sphere model: free for the meshes too
+            return ""
+        exact = ExactValidity(self.checker, self.scene, self.cloud if self.scene is None else None)
         if not exact.states(q[None])[0]:
             self_hit = bool(np.asarray(self.checker.self_collision(q[None]))[0])
-            return f"{name} is in collision by the exact checker ({'self-collision' if self_hit else 'obstacle'})"
+            return f"in collision by the exact checker ({'self-collision' if self_hit else 'obstacle'})"
         return ""
 
     # ---------------------------------------------------------------- pipeline
     def run(self, q_s: np.ndarray, q_g: np.ndarray):
-        for q, name in ((q_s, "start"), (q_g, "goal")):
-            reason = self._endpoint_reason(q, name)
-            if reason:
-                raise _Failure(reason)
         if self.method.startswith("ompl:"):
             return self._ompl(q_s, q_g)
-        margin = self.margin
+        rrt = self.rrt
         for attempt in range(REPAIRS + 1):
-            validity = FieldValidity(self.field, self.cloud, margin)
-            path = self._sampling_path(validity, q_s, q_g)
-            result = self._ours(validity, path) if path is not None else None
+            path = self._sampling_path(rrt, q_s, q_g)
+            result = self._ours(path)
             if result is not None:
                 return result
-            margin = 2 * margin if margin > 0 else 0.01
-            self.info["repairs"].append(f"sampling path not verified: replanned at margin {margin:.3f}")
+            if attempt == REPAIRS:
+                break
+            rrt = RRTOptions(**(vars(rrt) | {"clearance": 2 * rrt.clearance if rrt.clearance > 0 else 0.005}))
+            self.info["repairs"].append(f"sampling path not verified: replanned at clearance {rrt.clearance:.3f} m")
         raise _Failure(self.info.get("reason_detail", "no verified path found"))
 
-    def _sampling_path(self, validity: FieldValidity, q_s: np.ndarray, q_g: np.ndarray) -> np.ndarray | None:
-        head, tail = [], []
-        a, b = q_s, q_g
-        for q, name, side in ((q_s, "start", head), (q_g, "goal", tail)):
-            if validity.states(q[None])[0]:
+    def _sampling_path(self, rrt: RRTOptions, q_s: np.ndarray, q_g: np.ndarray) -> np.ndarray:
+        t = time.perf_counter()
+        ends = []
+        for q, name in ((q_s, "start"), (q_g, "goal")):
+            if self.search.states(q[None], rrt.clearance)[0]:
+                ends.append(q)
                 continue
-            q_free, why = join(
-                validity,
-                self.checker,
-                q,
-                validity.margin,
-                scene=self.scene,
-                points=self.cloud if self.scene is None else None,
+            q_free, why = geometric_approach(
+                self.search, self.checker, q, rrt.clearance, self.seed, **self._obstacles()
             )
             if q_free is None:
-                raise _Failure(
-                    f"{name} is free by the exact checker but the field (sphere model) calls it colliding, and {why}"
-                )
+                raise _Failure(f"{name} is free by the exact checker but no nearby state keeps the clearance: {why}")
             self.info["approach"][name] = True
-            side.append(q_free)
-            if name == "start":
-                a = q_free
-            else:
-                b = q_free
-        t = time.perf_counter()
-        path, ompl_info = ompl_planners.solve(
-            "RRTConnect", validity, a, b, self.time_limit, seed=self.seed, simplify=False
-        )
-        self.info["sampling"] = ompl_info
-        if path is None:
+            ends.append(q_free)
+        a, b = ends
+        budget = self.time_limit - (time.perf_counter() - t)
+        res = rrt_connect(self.search, a, b, max(budget, 1e-3), seed=self.seed, options=rrt)
+        self.info["sampling"] = {
+            "iterations": res.iterations,
+            "nodes": res.nodes,
+            "raw_nodes": res.raw_nodes,
+            "seconds": time.perf_counter() - t,
+        }
+        if res.path is None:
             raise _Failure(
-                f"RRTConnect found no path under the field at margin {validity.margin:.3f} in {self.time_limit} s"
+                f"RRTConnect found no path at clearance {rrt.clearance:.3f} m on the sphere model "
+                f"in {self.time_limit} s"
             )
-        path = shortcut(path, validity.motion)
-        path = partial_shortcut(path, validity.motion, SHORTCUTS, np.random.default_rng(self.seed))
-        self.info["sampling"]["seconds"] = time.perf_counter() - t
-        self.info["field_queries"] = validity.calls
         self._ends = (q_s, q_g, a, b)
-        return path
+        return res.path
 
     def _assemble(self, middle_states: np.ndarray, middle_times: np.ndarray):
         """Approach joins (timed rest-to-rest) around the middle trajectory."""
@@ -247,7 +273,7 @@ class _Context:
         lim = self.limits
         parts, times, t0 = [], [], 0.0
         if not np.array_equal(a, q_s):
-            s, t = retime.sample_polyline(np.stack([q_s, a]), lim.velocity, lim.acceleration, MAX_STEP)
+            s, t = time_polyline(np.stack([q_s, a]), lim.velocity, lim.acceleration, MAX_STEP)
             parts.append(s[:-1])
             times.append(t[:-1])
             t0 = t[-1]
@@ -255,35 +281,55 @@ class _Context:
         times.append(middle_times + t0)
         t0 += middle_times[-1]
         if not np.array_equal(b, q_g):
-            s, t = retime.sample_polyline(np.stack([b, q_g]), lim.velocity, lim.acceleration, MAX_STEP)
+            s, t = time_polyline(np.stack([b, q_g]), lim.velocity, lim.acceleration, MAX_STEP)
             parts.append(s[1:])
             times.append(t[1:] + t0)
         return np.concatenate(parts), np.concatenate(times)
 
-    def _ours(self, validity: FieldValidity, path: np.ndarray):
+    def _clearance(self, near: np.ndarray, cap: float):
+        """The optimiser's ``states -> (phi, grad)``: the field truncated at ``cap`` (rad), its network
+        rows asked only for states that the sphere model cannot place ``cap`` from every point (the
+        others get the self term alone)."""
+        v = FieldValidity(self.field, near, 0.0)
+        self_only = FieldValidity(self.field, near[:0], 0.0)
+        # clearances exact to EXACT_BOUND only: above it the distance map's bound (planning/sphere_checks.py);
+        # asking exactness out to cap * lip (0.5 m for planar2: 1.4 s a plan in the bound) made it the dearest step
+        reach_m = min(cap * float(self.search.model.lip.max()), EXACT_BOUND)
+
+        def clearance(x: np.ndarray):
+            lb = self.search.distance_bounds(x, reach_m)
+            close = lb < cap
+            phi = np.empty(len(x))
+            grad = np.zeros(x.shape)
+            self.info["field_rows_states"] = self.info.get("field_rows_states", 0) + int(close.sum())
+            if close.any():
+                phi[close], grad[close] = v.clearance_and_gradient(x[close], cap=cap)
+            if (~close).any():
+                phi[~close], grad[~close] = self_only.clearance_and_gradient(x[~close], cap=cap)
+            return phi, grad
+
+        return clearance
+
+    def _ours(self, path: np.ndarray):
         lim = self.limits
-        states, times = retime.sample_polyline(path, lim.velocity, lim.acceleration, MAX_STEP)
+        states, times = time_polyline(path, lim.velocity, lim.acceleration, MAX_STEP)
         sampling = self._assemble(states, times)
         if self.method != "sampling":
             safe = self.method == "safe-opt"
             config = self.config if safe else _replace(self.config, safety=0.0)
-            margin = validity.margin
+            margin = self.margin
             near = self._near(path) if safe else None  # the penalty's cloud: built once for every attempt
             for attempt in range(2 if safe else 1):
                 cap = margin + config.reach
-                clearance = None
-                if safe:
-                    v = FieldValidity(self.field, near, margin)
-                    clearance = lambda x, cap=cap, v=v: v.clearance_and_gradient(x, cap=cap)  # noqa: E731
+                clearance = self._clearance(near, cap) if safe else None
                 t = time.perf_counter()
                 q, T, opt_info = optimize(path, lim, config, clearance=clearance, margin=margin)
                 opt_info["seconds"] = time.perf_counter() - t
                 self.info.setdefault("optimisation", []).append(opt_info)
-                s, tt = spline.dense_states(q, T, np.zeros(len(q[0])), np.zeros(len(q[0])), MAX_STEP)
+                s, _ = spline.dense_states(q, T, np.zeros(len(q[0])), np.zeros(len(q[0])), MAX_STEP)
+                s, tt = time_states(s, lim.velocity, lim.acceleration, MAX_STEP)
                 w, tw = self._assemble(s, tt)
-                self.info.setdefault("candidates", []).append(
-                    w
-                )  # every optimised trajectory, verified or not (experiments score them)
+                self.info.setdefault("candidates", []).append(w)  # every optimised trajectory, verified or not
                 check = self._verify(w)
                 self.info.setdefault("optimised_verification", []).append(self.info["verification"])
                 if check.ok:
@@ -306,18 +352,9 @@ class _Context:
         only (the optimiser moves the path a little; what it returns is verified against everything)."""
         if not len(self.cloud):
             return self.cloud
-        from scipy.spatial import cKDTree
-
         states, _ = densify(path, MAX_STEP)
         sph = self.field.robot.spheres_3d(torch.as_tensor(states, dtype=torch.float64)).reshape(-1, 4).numpy()
-        dim = self.field.robot.workspace_dim
-        tree = cKDTree(self.cloud)
-        hits = tree.query_ball_point(sph[:, :dim], sph[:, 3] + NEAR_PATH)
-        idx = (
-            np.unique(np.concatenate([np.asarray(h, dtype=np.int64) for h in hits]))
-            if len(hits)
-            else np.zeros(0, np.int64)
-        )
+        idx = self.proximity.near(sph[:, :3], sph[:, 3] + NEAR_PATH)
         self.info["optimiser_points"] = int(len(idx))
         return self.cloud[idx]
 
@@ -328,7 +365,7 @@ class _Context:
         self.info["sampling"] = info | {"exact_states": validity.calls}
         if path is None:
             raise _Failure(f"{name} found no path in {self.time_limit} s ({info['status']})")
-        w, tw = retime.sample_polyline(path, self.limits.velocity, self.limits.acceleration, MAX_STEP)
+        w, tw = time_polyline(path, self.limits.velocity, self.limits.acceleration, MAX_STEP)
         check = self._verify(w)
         if not check.ok:
             raise _Failure(f"{name}'s path failed verification ({check.reason})")

@@ -14,7 +14,7 @@ class PlanResult:
     (<= ``MAX_STEP`` rad apart) are the verified motion; ``times (K,)`` their time stamps (s, from 0);
     ``planning_time_s``: wall time of the whole call, verification included; ``method``; ``info``:
     ``reason`` on failure, and per stage what it cost (``iterations``, ``repairs``, ``costs``,
-    ``field_queries``, ``verification``, ``approach``)."""
+    ``sampling``, ``optimisation``, ``field_rows_states``, ``verification``, ``approach``)."""
 
     success: bool
     waypoints: np.ndarray

@@ -87,23 +87,39 @@ def dense_states(
     q: np.ndarray, T: np.ndarray, v_start: np.ndarray, v_end: np.ndarray, max_step: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(states (K, dof), times (K,))`` along the spline, consecutive states at most ``max_step`` rad apart
-    (each segment is sampled finely enough for its length plus the spline's bulge, then checked)."""
-    qt, Tt = torch.as_tensor(q, dtype=torch.float64), torch.as_tensor(T, dtype=torch.float64)
-    m = knot_accelerations(
-        qt, Tt, torch.as_tensor(v_start, dtype=torch.float64), torch.as_tensor(v_end, dtype=torch.float64)
-    )
+    (each segment is sampled finely enough for its length plus the spline's bulge, then checked). numpy:
+    the torch path's per-operation cost was ~30 ms a plan."""
+    q, T = np.asarray(q, np.float64), np.asarray(T, np.float64)
+    m = _knot_accelerations_np(q, T, np.asarray(v_start, np.float64), np.asarray(v_end, np.float64))
     states, times, t0 = [q[:1]], [np.zeros(1)], 0.0
     for i in range(len(T)):
         k = max(2, int(np.ceil(1.5 * np.linalg.norm(q[i + 1] - q[i]) / max_step)) + 1)
         while True:
-            s = torch.linspace(0.0, 1.0, k, dtype=torch.float64)[1:]
-            x = sample(qt[i : i + 2], m[i : i + 2], Tt[i : i + 1], s)[0].numpy()
+            s = np.linspace(0.0, 1.0, k)[1:, None]
+            u = 1 - s
+            x = u * q[i] + s * q[i + 1] + T[i] ** 2 / 6 * ((u**3 - u) * m[i] + (s**3 - s) * m[i + 1])
             prev = np.concatenate([states[-1][-1:], x[:-1]])
             if np.max(np.linalg.norm(x - prev, axis=1)) <= max_step:
                 break
             k = 2 * k
         x[-1] = q[i + 1]
         states.append(x)
-        times.append(t0 + s.numpy() * T[i])
+        times.append(t0 + s[:, 0] * T[i])
         t0 += T[i]
     return np.concatenate(states), np.concatenate(times)
+
+
+def _knot_accelerations_np(q: np.ndarray, T: np.ndarray, v_start: np.ndarray, v_end: np.ndarray) -> np.ndarray:
+    """``knot_accelerations`` in numpy (the same linear system)."""
+    n = len(T)
+    dq = (q[1:] - q[:-1]) / T[:, None]
+    A = np.zeros((n + 1, n + 1))
+    k = np.arange(n)
+    A[k, k] += T / 3
+    A[k + 1, k + 1] += T / 3
+    A[k, k + 1] = A[k + 1, k] = T / 6
+    r = np.empty_like(q)
+    r[0] = dq[0] - v_start
+    r[1:-1] = dq[1:] - dq[:-1]
+    r[-1] = v_end - dq[-1]
+    return np.linalg.solve(A, r)

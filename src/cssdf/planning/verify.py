@@ -59,10 +59,13 @@ def verify_path(
     points: Any = None,
     resolution: float = DEFAULT_RESOLUTION,
     certify: bool = True,
+    checks=None,
 ) -> PathCheck:
     """``checker``: an ``ExactChecker``; ``waypoints (K, dof)``; ``scene`` (a ``Scene``) or ``points (N,
     dim)`` (the obstacle cloud in the robot's base frame), or neither (limits and self-collision only).
-    ``certify``: segments the sphere-model certificate shows free are not sampled."""
+    ``certify``: segments the sphere-model certificate shows free are not sampled. ``checks``: the compiled
+    sphere-model checks of the same obstacles (planning/sphere_checks.py ``SphereChecks``), whose
+    certificate (conservative advancement along each segment) then replaces ``certified_segments``."""
     robot = checker.robot
     qt, kind = as_configurations(waypoints, robot.dof, "waypoints")
     if kind.squeeze:
@@ -71,12 +74,18 @@ def verify_path(
         raise InvalidInputError(f"resolution must be a number > 0 (rad), got {resolution!r}")
     if scene is not None and points is not None:
         raise InvalidInputError("give the obstacles as a scene or as points, not both")
+    if checks is not None and (checks.robot is not robot or checks.fixed_links != checker.fixed_links):
+        raise InvalidInputError("checks must be built for the checker's robot with its fixed_links")
     cloud = None if points is None else as_points(points, robot.workspace_dim)[0].double().numpy()
     w = qt.double().numpy()
     states, segment = densify(w, float(resolution))
     certified = np.zeros(max(len(w) - 1, 0), dtype=bool)
     if certify and len(w) > 1:
-        certified = certified_segments(robot, w, scene=scene, points=cloud, fixed_links=checker.fixed_links)
+        certified = (
+            checks.segments_free(w)
+            if checks is not None
+            else certified_segments(robot, w, scene=scene, points=cloud, fixed_links=checker.fixed_links)
+        )
         keep = ~certified[segment]  # a certified segment is free end to end: none of its states needs the checker
         states, segment = states[keep], segment[keep]
     for a in range(0, len(states), CHUNK):
