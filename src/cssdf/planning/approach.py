@@ -25,7 +25,7 @@ def geometric_approach(
     joined to it by a straight motion that is free -- on the sphere model (certified, margin 0) when the
     end's spheres are clear, else by the exact checker at 0.01 rad (``verify_path`` without certificate:
     the sphere model would refuse it). ``search``: the planner's ``SphereChecks``."""
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(0 if seed is None else seed)  # as the search: seed None is seed 0
     lo, hi = search.model.lower, search.model.upper
     clear = bool(search.states(q[None], 0.0)[0])
     for r in APPROACH_RADII:

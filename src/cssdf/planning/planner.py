@@ -112,8 +112,8 @@ def plan(
     ``InputWarning``). ``scene`` (a ``Scene``), when given, is what the output is verified against (else
     the cloud against the robot's meshes). ``margin`` (rad): the field clearance the optimisers keep;
     ``rrt``: the sampling stage's options (its clearance on the sphere model, m); ``time_limit`` (s) for
-    the sampling stage; ``seed`` for its sampler. A start or goal outside the joint limits or in collision
-    by the exact checker raises ``EndpointError`` (``which``: "start" or "goal")."""
+    the sampling stage; ``seed`` for its sampler (None: 0, so one call, one path). A start or goal outside
+    the joint limits or in collision by the exact checker raises ``EndpointError`` (``which``: "start" or "goal")."""
     t0 = time.perf_counter()
     _check_arguments(field, method, margin, time_limit, seed, config, scene)
     if rrt is not None and not isinstance(rrt, RRTOptions):
