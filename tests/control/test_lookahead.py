@@ -7,9 +7,9 @@ import pytest
 
 from cssdf.control import SafeMPC
 from cssdf.control.lookahead import MIN_FRAMES, CloudMotion, Lookahead, PredictedClouds
-from cssdf.control.simulate import MovingObstacle, Sensor, run_episode
+from cssdf.control.simulate import MovingObstacle, Sensor
 from cssdf.errors import InvalidInputError
-from cssdf.experiments.mpc import DT
+from cssdf.experiments.mpc import DT, episode
 from cssdf.robots.motion import motion_limits
 from cssdf.scenes.primitives import Box, Pose
 
@@ -92,23 +92,7 @@ def test_safe_mpc_with_a_lookahead_on_the_drawn_runs(planar_setup):
     assert plain.lookahead is None and look.lookahead.horizon_s == 2.0
     changed, reached = 0, []
     for r in runs:
-        eps = [
-            run_episode(
-                m,
-                checker,
-                r.start,
-                r.goal,
-                r.obstacle,
-                st.sensor,
-                st.static,
-                st.static_points,
-                st.duration,
-                DT,
-                np.random.default_rng(0),
-                separate=st.separate,
-            )
-            for m in (plain, look)
-        ]
+        eps = [episode(m, checker, st, r, np.random.default_rng(0)) for m in (plain, look)]
         changed += look.lookahead.changed
         assert eps[1].collided_steps <= eps[0].collided_steps
         assert eps[1].max_speed <= 2.0 + 1e-9

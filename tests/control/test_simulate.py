@@ -7,7 +7,7 @@ import cssdf
 from cssdf.control import SafeMPC
 from cssdf.control.mpc import MPCInfo
 from cssdf.control.simulate import MovingObstacle, Sensor, _collides, run_episode, skip_episode
-from cssdf.experiments.mpc import DT
+from cssdf.experiments.mpc import DT, episode
 from cssdf.scenes.primitives import Box, Pose
 from cssdf.scenes.scene import Scene
 
@@ -36,32 +36,8 @@ def test_tracking_collides_and_the_safe_mpc_mostly_does_not(planar_setup):
     field, checker, st, runs = planar_setup
     blind_steps, safe_steps = [], []
     for r in runs:
-        blind = run_episode(
-            Tracker(np.full(2, 2.0)),
-            checker,
-            r.start,
-            r.goal,
-            r.obstacle,
-            st.sensor,
-            st.static,
-            st.static_points,
-            st.duration,
-            DT,
-            np.random.default_rng(0),
-        )
-        safe = run_episode(
-            SafeMPC(field, horizon=5, dt=DT),
-            checker,
-            r.start,
-            r.goal,
-            r.obstacle,
-            st.sensor,
-            st.static,
-            st.static_points,
-            st.duration,
-            DT,
-            np.random.default_rng(0),
-        )
+        blind = episode(Tracker(np.full(2, 2.0)), checker, st, r, np.random.default_rng(0), separate=False)
+        safe = episode(SafeMPC(field, horizon=5, dt=DT), checker, st, r, np.random.default_rng(0), separate=False)
         assert blind.steps == safe.steps == 500
         assert safe.max_speed <= 2.0 + 1e-9
         blind_steps.append(blind.collided_steps)

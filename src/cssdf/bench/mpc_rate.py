@@ -19,8 +19,7 @@ import numpy as np
 
 from .._tables import markdown_table
 from ..control.mpc import SafeMPC
-from ..control.simulate import run_episode
-from ..experiments.mpc import DT, make_runs, sensor_generator, setting
+from ..experiments.mpc import DT, episode, make_runs, sensor_generator, setting
 from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 
@@ -88,20 +87,7 @@ def measure(robot: str, horizons: tuple, runs: int, controllers: dict = CONTROLL
             rng = sensor_generator(st, [], 0, H)  # the experiment's, from its first run
             step_s = []
             for r in drawn:
-                ep = run_episode(
-                    timed,
-                    checker,
-                    r.start,
-                    r.goal,
-                    r.obstacle,
-                    st.sensor,
-                    st.static,
-                    st.static_points,
-                    st.duration,
-                    DT,
-                    rng,
-                    separate=st.separate,
-                )
+                ep = episode(timed, checker, st, r, rng)
                 step_s += ep.loop_s
             out[name, H] = step_stats(np.array(step_s), np.array(timed.near)) | {"points": float(np.mean(timed.points))}
     return out

@@ -10,14 +10,13 @@ import numpy as np
 
 from ..control.figures import run_figure, run_gif
 from ..control.mpc import SafeMPC
-from ..control.simulate import run_episode
 from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from ..planning.figures import planar_figure, swept_spheres_figure
 from ..planning.planner import plan
 from ..planning.problems import PANDA_SPACING, make_problems
 from ..scenes.scene import load_problems
-from .mpc import DT, make_runs, setting
+from .mpc import DT, episode, make_runs, setting
 
 PANDA_PROBLEM = 2  # robometrics-demo: a goal inside the bookshelf
 
@@ -64,20 +63,7 @@ def _mpc_demo(out: Path) -> list[str]:
     st = setting("planar2")
     run = make_runs(field, checker, st, 1, seed=0)[0]
     mpc = SafeMPC(field, horizon=10, dt=DT)
-    ep = run_episode(
-        mpc,
-        checker,
-        run.start,
-        run.goal,
-        run.obstacle,
-        st.sensor,
-        st.static,
-        st.static_points,
-        st.duration,
-        DT,
-        np.random.default_rng(0),
-        keep_trajectory=True,
-    )
+    ep = episode(mpc, checker, st, run, np.random.default_rng(0), separate=False, keep_trajectory=True)
     run_figure(field.robot, ep, run.obstacle, DT, out / "mpc_planar2.png")
     run_gif(field.robot, ep, run.obstacle, DT, out / "mpc_planar2.gif")
     reached = f"goal reached at {ep.reached_at:.2f} s" if ep.reached_at is not None else "goal not reached"

@@ -25,13 +25,12 @@ import torch
 from scipy.ndimage import binary_dilation
 
 from ..control.mpc import SafeMPC
-from ..control.simulate import run_episode
 from ..errors import InvalidInputError
 from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from ..robots.motion import motion_limits
 from .controller_flags import add_controller_flags, controller_keywords
-from .mpc import DT, make_runs, sensor_generator, setting
+from .mpc import DT, episode, make_runs, sensor_generator, setting
 
 
 @dataclass(frozen=True)
@@ -106,21 +105,7 @@ def main(argv=None) -> None:
     mpc = SafeMPC(field, horizon=a.horizon, dt=DT, voxel=st.voxel, **controller_keywords(a))
     # planar2's sensor draws nothing from the generator, and SafeMPC.reset makes a run independent of the
     # runs before it: this is the experiment's run as its table counted it
-    ep = run_episode(
-        mpc,
-        checker,
-        run.start,
-        run.goal,
-        run.obstacle,
-        st.sensor,
-        st.static,
-        st.static_points,
-        st.duration,
-        DT,
-        sensor_generator(st, [], a.seed, a.horizon),
-        keep_trajectory=True,
-        separate=st.separate,
-    )
+    ep = episode(mpc, checker, st, run, sensor_generator(st, [], a.seed, a.horizon), keep_trajectory=True)
     traj = np.concatenate([run.start[None], np.array(ep.trajectory)])
     last = sets.escapable_until(traj)
     print(

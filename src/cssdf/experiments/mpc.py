@@ -100,6 +100,28 @@ def _nominal(mpc, start, goal, duration) -> np.ndarray:
     return np.array(out)
 
 
+def episode(
+    controller, checker, st: Setting, run: Run, rng, *, start=None, separate: bool | None = None, keep_trajectory=False
+):
+    """``run_episode`` on one drawn run of a setting: the run's start (or ``start``), goal and obstacle, the
+    setting's sensor, static cell, duration and cloud separation (``separate`` overrides it), steps of ``DT``."""
+    return run_episode(
+        controller,
+        checker,
+        run.start if start is None else start,
+        run.goal,
+        run.obstacle,
+        st.sensor,
+        st.static,
+        st.static_points,
+        st.duration,
+        DT,
+        rng,
+        keep_trajectory=keep_trajectory,
+        separate=st.separate if separate is None else separate,
+    )
+
+
 def make_runs(field, checker, st: Setting, n: int, seed: int) -> list[Run]:
     rng = np.random.default_rng(seed)
     robot = field.robot
@@ -233,20 +255,7 @@ def run_mpc_experiment(
                 if kept is not None:
                     eps.append(kept)
                 continue
-            ep = run_episode(
-                mpc,
-                checker,
-                r.start,
-                r.goal,
-                r.obstacle,
-                st.sensor,
-                st.static,
-                st.static_points,
-                st.duration,
-                DT,
-                rng,
-                separate=st.separate,
-            )
+            ep = episode(mpc, checker, st, r, rng)
             eps.append(ep)
             with log.open("a") as fh:
                 fh.write(json.dumps(log_row(H, i, ep)) + "\n")
@@ -261,21 +270,7 @@ def _figures(
 ) -> list[Path]:
     """The three-panel figure and the GIF of the first run at H = 10."""
     mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel, **(controller or {}))
-    ep = run_episode(
-        mpc,
-        checker,
-        run.start,
-        run.goal,
-        run.obstacle,
-        st.sensor,
-        st.static,
-        st.static_points,
-        st.duration,
-        DT,
-        np.random.default_rng(seed),
-        keep_trajectory=True,
-        separate=st.separate,
-    )
+    ep = episode(mpc, checker, st, run, np.random.default_rng(seed), keep_trajectory=True)
     fig, gif = out / f"mpc_{st.robot}.png", out / f"mpc_{st.robot}.gif"
     run_figure(field.robot, ep, run.obstacle, DT, fig, st.static_points)
     run_gif(field.robot, ep, run.obstacle, DT, gif, st.static_points)

@@ -22,12 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.mpc import SafeMPC
-from ..control.simulate import run_episode
 from ..errors import InvalidInputError
 from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from .controller_flags import add_controller_flags, controller_keywords
-from .mpc import DT, make_runs, sensor_generator, setting
+from .mpc import DT, episode, make_runs, sensor_generator, setting
 
 
 @dataclass(frozen=True)
@@ -71,20 +70,7 @@ def perturbed_replays(
     mpc = SafeMPC(field, horizon=horizon, dt=DT, voxel=st.voxel, **(controller or {}))
     r, out = runs[run], []
     for off in offsets:
-        ep = run_episode(
-            mpc,
-            checker,
-            r.start + off,
-            r.goal,
-            r.obstacle,
-            st.sensor,
-            st.static,
-            st.static_points,
-            st.duration,
-            DT,
-            copy.deepcopy(rng),
-            separate=st.separate,
-        )
+        ep = episode(mpc, checker, st, r, copy.deepcopy(rng), start=r.start + off)
         out.append(Replay(off, ep.collided_steps, ep.fallbacks, ep.interior_point, ep.reached_at))
     return out
 

@@ -290,8 +290,8 @@ class _Context:
         """The optimiser's ``states -> (phi, grad)``: the field truncated at ``cap`` (rad), its network
         rows asked only for states that the sphere model cannot place ``cap`` from every point (the
         others get the self term alone)."""
-        v = FieldValidity(self.field, near, 0.0)
-        self_only = FieldValidity(self.field, near[:0], 0.0)
+        v = FieldValidity(self.field, near)
+        self_only = FieldValidity(self.field, near[:0])
         # clearances exact to EXACT_BOUND only: above it the distance map's bound (planning/sphere_checks.py);
         # asking exactness out to cap * lip (0.5 m for planar2: 1.4 s a plan in the bound) made it the dearest step
         reach_m = min(cap * float(self.search.model.lip.max()), EXACT_BOUND)
