@@ -159,11 +159,7 @@ def run(model: str = "panda") -> str:
         r, b = scene_rows(field, name)
         rows += r
         batch_rows += b
-    head = [
-        "scene",
-        "clearance (rad)",
-        "points",
-        "configs",
+    timings = [  # the columns both tables time
         "ours ms",
         "rows evaluated",
         "no culling ms",
@@ -172,6 +168,7 @@ def run(model: str = "panda") -> str:
         f"ours, max_distance {TAU:g} ms",
         "same, reach filter off ms",
     ]
+    head = ["scene", "clearance (rad)", "points", "configs", *timings]
     text = [
         f"# Query latency near obstacles (ms, median), {field.robot.name}, {machine_line()}",
         "",
@@ -186,19 +183,7 @@ def run(model: str = "panda") -> str:
         "## Several configurations in one call, Dis+Grad",
         "",
         markdown_table(
-            [
-                "scene",
-                "case",
-                "points",
-                "motions",
-                "ours ms",
-                "rows evaluated",
-                "no culling ms",
-                "naive eager ms",
-                "naive / ours",
-                f"ours, max_distance {TAU:g} ms",
-                "same, reach filter off ms",
-            ],
+            ["scene", "case", "points", "motions", *timings],
             batch_rows,
         ),
         "",
