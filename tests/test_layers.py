@@ -29,7 +29,8 @@ DOC = ROOT / "docs" / "architecture.md"
 BASE = ("errors", "_arrays", "_io", "_config", "_version", "_numba_cache", "_tables")
 CLI = ("cli",)  # the cli/ package, and cssdf/__init__.py
 # lowest first: a module may import its own layer and the ranks before it; layers of one rank sit side by
-# side and import none of each other (planning, control and build each use a field, none the others)
+# side and import none of each other (control and build each use a field, neither the other; the MPC's
+# screen is planning's sphere-model checks, so control sits above planning)
 RANKS = (
     ("base",),
     ("robots",),
@@ -39,7 +40,8 @@ RANKS = (
     ("data",),
     ("net",),
     ("field",),
-    ("planning", "control", "build"),
+    ("planning", "build"),
+    ("control",),
     ("experiments",),
     ("bench",),
     ("cli",),

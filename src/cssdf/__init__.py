@@ -8,6 +8,7 @@ from . import planning as planning
 from .field.distance_field import DistanceField as DistanceField
 from .field.pretrained import load_field as load_field
 from .field.result import FieldQuery as FieldQuery
+from .control.config import MPCConfig as MPCConfig
 from .control.mpc import SafeMPC as SafeMPC
 from .geometry.checker import ExactChecker as ExactChecker
 from .planning.optimize import OptimizerConfig as OptimizerConfig
@@ -33,6 +34,7 @@ __all__ = [
     "Problem",
     "Robot",
     "RRTOptions",
+    "MPCConfig",
     "SafeMPC",
     "Scene",
     "errors",

@@ -6,6 +6,7 @@ import pytest
 
 import cssdf
 from cssdf.control.barrier import ClosingSpeed, nearby_minima, term_rows, unit_directions
+from cssdf.control.screen import Screen
 from cssdf.field import FAR
 from cssdf.scenes.primitives import Circle
 from cssdf.scenes.scene import scene_2d
@@ -17,36 +18,34 @@ def field():
 
 
 def test_a_term_per_cloud_and_the_self_term(field):
+    """At the measured state: each term alone at its own truncation, the smallest leading (eq. 4's
+    minimum), indices into the term's own cloud, and a term the screen dismisses is far by its own query."""
     near = scene_2d([Circle(np.array([3.0, 2.0]), 0.4)]).point_cloud(0.05).astype(np.float32)
     other = scene_2d([Circle(np.array([3.0, -2.6]), 0.4)]).point_cloud(0.05).astype(np.float32)
     far = scene_2d([Circle(np.array([-4.0, -4.0]), 0.3)]).point_cloud(0.05).astype(np.float32)
-    x = np.array([[0.2, 0.3], [0.25, 0.3], [0.3, 0.3], [-0.35, 0.3]], np.float32)
-    tau, tau_other = 0.35, np.array([0.3, 0.25, 0.25, 0.25, 0.25])
     clouds = [near, None, far, other]
-    rows = term_rows(field, x, clouds, tau, tau_other)
-    assert rows.phi.shape == (5, 4) and rows.grad.shape == (5, 4, 2) and rows.index.shape == (5, 4)
-    union = field.query(x, np.concatenate([near, far, other]), max_distance=tau)  # the single-row controller's query
-    assert (rows.lead.sum(0) == 1).all()
-    lead = rows.lead.argmax(0)
-    assert np.array_equal(rows.phi[lead, range(4)], np.asarray(union.distance, np.float64))
-    assert np.array_equal(lead, [1, 1, 1, 4])  # near leads the first three, other the last
-    assert rows.index[4, 3] == int(union.index[3]) - len(near) - len(far)  # an index into its own cloud
-    # the terms that do not lead: each alone, at its own truncation
-    own = field.query(x, None, max_distance=0.3)
-    assert np.array_equal(rows.phi[0][~rows.far[0]], np.asarray(own.distance, np.float64)[~rows.far[0]])
-    alone = field.query(x, other, max_distance=0.25, self_term=False)
-    ks = [0, 1, 2]
-    assert np.array_equal(rows.index[4, ks], np.asarray(alone.index)[ks])
-    assert (rows.far[2] & (rows.phi[2] == 0.25)).all() and not rows.grad[2].any()  # nothing seen
-    assert (
-        rows.far[3] & (rows.phi[3] == 0.25)
-    ).all()  # beyond its truncation: tau_other itself, not float32(tau_other)
-    assert not (rows.far & rows.lead).any()
-    # a term left unasked (eq. 4's minimum already beyond its truncation) is far by its own query too
-    for t, pts in ((0, None), (1, near), (4, other)):
-        alone = field.query(x, pts, max_distance=float(tau_other[t]), self_term=t == 0)
-        skipped = rows.far[t] & ~rows.lead[t]
-        assert (np.asarray(alone.index)[skipped] == FAR).all()
+    tau = np.array([0.3, 0.25, 0.25, 0.25, 0.25])
+    screen = Screen(field.robot)
+    leads = []
+    for x in (np.array([0.1, 0.6]), np.array([0.2, 0.6]), np.array([-0.5, 0.3])):
+        rows = term_rows(field, x, clouds, tau, screen)
+        assert rows.phi.shape == (5,) and rows.grad.shape == (5, 2) and rows.index.shape == (5,)
+        union = field.query(x, np.concatenate([near, far, other]), max_distance=0.3)
+        assert rows.lead.sum() == 1 and not (rows.far & rows.lead).any()
+        lead = int(rows.lead.argmax())
+        leads.append(lead)
+        assert rows.phi[lead] == pytest.approx(float(union.distance), abs=1e-6)  # the smallest term is eq. 4's
+        for t, pts in ((0, None), (1, near), (3, far), (4, other)):
+            alone = field.query(x, pts, max_distance=float(tau[t]), self_term=t == 0)
+            if rows.far[t]:
+                assert int(alone.index) == FAR and rows.phi[t] == tau[t] and not rows.grad[t].any()
+            else:
+                assert rows.phi[t] == pytest.approx(float(alone.distance), abs=1e-6)
+                assert rows.index[t] == int(alone.index)  # into its own cloud
+                assert np.allclose(rows.grad[t], np.asarray(alone.gradient), atol=1e-5)
+        assert rows.far[2] and rows.phi[2] == 0.25  # nothing seen
+        assert rows.far[3]  # the far circle: dismissed by the screen
+    assert leads[0] == 1 and leads[-1] == 4  # near leads the first state, other the last
 
 
 def test_nearby_minima_are_the_cloud_without_the_points_taken(field):
@@ -59,37 +58,30 @@ def test_nearby_minima_are_the_cloud_without_the_points_taken(field):
         .astype(np.float32)
     )
     far = scene_2d([Circle(np.array([-4.0, -4.0]), 0.3)]).point_cloud(0.05).astype(np.float32)
-    x = np.array([[0.2, 0.3], [0.25, 0.3], [-0.3, 0.3], [-0.35, 0.3]], np.float32)
-    tau, tau_other, sep = 0.35, np.full(3, 0.3), 0.3
+    tau, sep = np.full(3, 0.3), 0.3
     clouds = [near, far]
-    terms = term_rows(field, x, clouds, tau, tau_other)
-    extra = nearby_minima(field, x, clouds, terms, tau_other, sep, 3)
-    assert (
-        extra.phi.shape == (6, 4) and extra.grad.shape == (6, 4, 2) and np.array_equal(extra.term, [1, 1, 1, 2, 2, 2])
-    )
-    assert extra.far[3:].all() and (extra.phi[3:] == 0.3).all()  # the far cloud has no rows
-    ks = np.flatnonzero(~terms.far[1])
-    assert ks.size >= 2
-    for k in range(4):
-        taken = [near[terms.index[1, k]]] if k in ks else []
+    screen = Screen(field.robot)
+    further = 0
+    for x in (np.array([0.1, 0.6]), np.array([0.2, 0.6]), np.array([-0.2, 0.3]), np.array([-0.3, 0.0])):
+        terms = term_rows(field, x, clouds, tau, screen)
+        extra = nearby_minima(field, x, clouds, terms, tau, sep, 3)
+        assert extra.phi.shape == (6,) and extra.grad.shape == (6, 2) and np.array_equal(extra.term, [1, 1, 1, 2, 2, 2])
+        assert extra.far[3:].all() and (extra.phi[3:] == 0.3).all()  # the far cloud has no rows
+        taken = [near[terms.index[1]]] if not terms.far[1] else []
         for j in range(3):
-            if not taken or extra.far[j, k]:
-                assert extra.far[j:, k].all() and not extra.grad[j:, k].any()
+            if not taken or extra.far[j]:
+                assert extra.far[j:3].all() and not extra.grad[j:3].any()
                 break
             keep = np.all([np.linalg.norm(near - p, axis=1) >= sep for p in taken], axis=0)
-            ref = field.query(x[k], near[keep], max_distance=0.3, self_term=False)
-            assert int(ref.index) >= 0 and abs(extra.phi[j, k] - float(ref.distance)) < 1e-6
-            assert np.allclose(extra.grad[j, k], np.asarray(ref.gradient), atol=1e-5)
-            assert extra.phi[j, k] >= terms.phi[1, k]  # a minimum over fewer points
+            ref = field.query(x, near[keep], max_distance=0.3, self_term=False)
+            assert int(ref.index) >= 0 and abs(extra.phi[j] - float(ref.distance)) < 1e-6
+            assert np.allclose(extra.grad[j], np.asarray(ref.gradient), atol=1e-5)
+            assert extra.phi[j] >= terms.phi[1]  # a minimum over fewer points
             taken.append(near[keep][int(ref.index)])
-    assert (~extra.far[:3, ks]).sum() >= len(ks)  # the second circle gives a further minimum
-    none = nearby_minima(field, x, clouds, terms, tau_other, sep, 0)
-    assert none.phi.shape == (0, 4) and none.term.shape == (0,)
-    # rows at the first two states only: the same there, far (inactive) after
-    two = nearby_minima(field, x, clouds, terms, tau_other, sep, 3, states=2)
-    assert np.array_equal(two.phi[:, :2], extra.phi[:, :2]) and np.array_equal(two.grad[:, :2], extra.grad[:, :2])
-    assert two.far[:, 2:].all() and (two.phi[:, 2:] == 0.3).all() and not two.grad[:, 2:].any()
-    assert not extra.far[:3, 2:].all()  # so the states cut off had rows before
+            further += 1
+        none = nearby_minima(field, x, clouds, terms, tau, sep, 0)
+        assert none.phi.shape == (0,) and none.term.shape == (0,)
+    assert further >= 2  # the second circle gives a further minimum
 
 
 def test_closing_speed_tells_own_motion_from_an_approaching_obstacle():

@@ -19,6 +19,15 @@ def _lookahead(field, horizon=5, seconds=2.0):
     return Lookahead(field, DT, horizon, lim.lower, lim.upper, lim.velocity, 0.05, seconds)
 
 
+def _finish(choice):
+    """Run a choice (a generator: it pauses only at a time limit) to its end -> its value."""
+    try:
+        while True:
+            next(choice)
+    except StopIteration as done:
+        return done.value
+
+
 def test_cloud_motion_from_a_depth_camera_and_a_static_map():
     """A box seen as the experiment's camera sees it (near faces, 3 mm noise, up to 30 % of the points
     missing each frame) moving at 0.4 m/s: its velocity within 0.05 m/s after 0.2 s; a static map's is
@@ -88,7 +97,9 @@ def test_safe_mpc_with_a_lookahead_on_the_drawn_runs(planar_setup):
     start, misses it: the measured cost, docs/control.md "The look-ahead"); the look-ahead does replace
     the reference; and a look-ahead that is not a positive number of seconds is refused."""
     field, checker, st, runs = planar_setup
-    plain, look = SafeMPC(field, horizon=5, dt=DT, lookahead=None), SafeMPC(field, horizon=5, dt=DT)  # the default: 2 s
+    # a deadline that never cuts: the look-ahead's choices as made, whatever the machine's load
+    plain = SafeMPC(field, horizon=5, dt=DT, lookahead=None, deadline_s=10.0)
+    look = SafeMPC(field, horizon=5, dt=DT, deadline_s=10.0)  # the look-ahead's default: 2 s
     assert plain.lookahead is None and look.lookahead.horizon_s == 2.0
     changed, reached = 0, []
     for r in runs:
@@ -145,7 +156,7 @@ def test_survival_matches_every_state_asked_against_its_own_cloud(planar_setup):
     X = look._paths(q, goal, u, detour, look.times)
     seen = _square_and_wall(st)
     clouds = PredictedClouds(field.robot, seen)
-    clear, worst = look._survival(X, clouds)
+    clear, worst = _finish(look._survival(X, clouds))
     T = len(look.times)
     phi = _brute_phi(field, look, X, seen)
     hit = phi < look.gamma
@@ -168,7 +179,7 @@ def _choice_over_every_candidate(field, look, q, goal, seen):
     u = np.concatenate([np.zeros((3, n)), rng.uniform(-1, 1, (C, n)) * look.u_max])
     detour = np.concatenate([[0.0, look.horizon_s, look.horizon_s / 2], rng.uniform(0, look.horizon_s, C)])
     if look._held is not None:
-        u, detour = np.vstack([u, look._held[0]]), np.append(detour, max(look._held[1] - look.dt, 0.0))
+        u, detour = np.vstack([u, look._held[0]]), np.append(detour, max(look._held[1], 0.0))
     X = look._paths(q, goal, u, detour, look.times)
     phi = _brute_phi(field, look, X, seen)
     T = len(look.times)
@@ -214,7 +225,7 @@ def test_the_staged_choice_is_the_choice_over_every_candidate(planar_setup, case
         candidates=look.candidates,
     )
     expected = _choice_over_every_candidate(field, brute, q, goal, seen)
-    got = look._choose(q, goal, seen)
+    got = _finish(look._choose(q, goal, seen))
     if case in ("clear", "still"):
         assert expected is None and got is None and look.last.kept
         assert look.last.motion == ("still" if case == "still" else "straight")
@@ -223,3 +234,25 @@ def test_the_staged_choice_is_the_choice_over_every_candidate(planar_setup, case
     np.testing.assert_array_equal(got[0], expected[0])
     assert got[1] == expected[1]
     assert look.last.safe == (case == "blocked")
+
+
+def test_a_choice_past_its_time_goes_on_in_the_next_steps(planar_setup):
+    """A choice whose time is up pauses (the reference as held meanwhile), goes on in the next step, and
+    ends with the same detour as a choice never paused, applied for what is left of it."""
+    field, _, st, _ = planar_setup
+    q, goal = np.zeros(2), np.array([0.6, 0.0])
+    ref = np.tile(goal, (5, 1))
+    square = MovingObstacle(np.array([0.3, 0.3]), np.array([4.5, 1.5]), np.array([0.0, -0.8]))
+    frames = [st.sensor.points(square.at(k * DT), np.random.default_rng(k)) for k in range(14)]
+    free, paused = _lookahead(field), _lookahead(field)
+    for k in range(10):  # the first choice (step 0) with the square's motion unknown, then steps to 9
+        free.reference(q, ref, [None, frames[k]])
+        paused.reference(q, ref, [None, frames[k]])
+    free.reference(q, ref, [None, frames[10]])  # step 10: a detour chosen
+    assert not free.last.kept
+    out = paused.reference(q, ref, [None, frames[10]], until=0.0)  # its time already up: paused
+    assert paused.deferred_now and paused.deferred == 1 and out is ref and paused._pending is not None
+    out = paused.reference(q, ref, [None, frames[11]])  # goes on, and ends
+    assert not paused.deferred_now and paused._pending is None and not paused.last.kept
+    np.testing.assert_array_equal(paused._held[0], free._held[0])
+    assert paused._held[1] == pytest.approx(free._held[1] - DT)  # one step late: a step less of the detour

@@ -20,25 +20,27 @@ def test_barrier_row_holds_at_every_step(field):
     """The k = 0 row, the one evaluated at the measured state, holds for the applied input."""
     sc = scene_2d([Circle(np.array([4.6, 2.2]), 0.4)])
     pts = sc.point_cloud(0.05)
-    mpc = SafeMPC(field, horizon=5, dt=0.01, gamma=0.05)
+    mpc = SafeMPC(field, horizon=5, dt=0.01, gamma=0.05, deadline_s=10.0)
     q, goal = np.array([0.0, 0.3]), np.array([1.5, 0.3])
     ch = cssdf.ExactChecker(field.robot)
+    near = 0
     for _ in range(150):
         u = mpc.step(q, goal, pts)
         info = mpc.last_info
-        d = field.query(q.astype(np.float32), pts)
-        # every one of the 150 steps is within the truncation and solved (measured), so the row applies
-        assert info.phi < mpc.max_distance and "fallback" not in info.status, info
-        assert float(np.asarray(d.gradient) @ u) >= mpc.gamma + info.rho - info.phi - 1e-3
+        assert "fallback" not in info.status, info
+        if info.index != -2:  # a term within its truncation: its row applies (elsewhere none can bind)
+            near += 1
+            d = field.query(q.astype(np.float32), pts)
+            assert float(np.asarray(d.gradient) @ u) >= mpc.gamma + info.rho - info.phi - 1e-3
         assert np.all(np.abs(u) <= mpc.u_max + 1e-9)
         q = q + 0.01 * u
         assert not ch.scene_collision(q, sc)
-    assert info.phi > 0
+    assert near >= 100 and info.phi > 0
 
 
 def test_moves_away_from_an_approaching_obstacle(field):
     """A circle moving towards the still arm: the controller leaves the goal to keep clear."""
-    mpc = SafeMPC(field, horizon=10, dt=0.01, gamma=0.05)
+    mpc = SafeMPC(field, horizon=10, dt=0.01, gamma=0.05, deadline_s=10.0)
     ch = cssdf.ExactChecker(field.robot)
     q = np.array([0.0, 0.0])
     moved = 0.0
@@ -113,7 +115,7 @@ def test_one_step_qp_answers_where_the_horizon_qp_stalls(field):
     """H > 1: where OSQP stops short on the whole horizon (here: one iteration allowed, both solvers),
     the k = 0 rows alone are solved (status "one-step"), counted as a fallback, and the hard row holds."""
     pts, q, goal = _stall_case()
-    mpc = SafeMPC(field, horizon=10)
+    mpc = SafeMPC(field, horizon=10, deadline_s=10.0)
     mpc.step(q, goal, pts)
     mpc.reset()  # sets the horizon QP up afresh
     _stall_osqp(mpc)
@@ -132,10 +134,10 @@ def test_interior_point_answers_the_qp_where_osqp_stalls(field):
     QP itself is solved by the interior-point method -- no fallback, counted in ``interior_point`` -- and
     its answer is the QP's optimum: the one OSQP reaches when allowed to converge."""
     pts, q, goal = _stall_case()
-    reference = SafeMPC(field, horizon=10)
+    reference = SafeMPC(field, horizon=10, deadline_s=10.0)
     u_ref = reference.step(q, goal, pts)
     assert reference.last_info.status == "solved"
-    mpc = SafeMPC(field, horizon=10, stall_solver="clarabel")
+    mpc = SafeMPC(field, horizon=10, stall_solver="clarabel", deadline_s=10.0)
     _stall_osqp(mpc)
     u = mpc.step(q, goal, pts)
     info = mpc.last_info
@@ -157,23 +159,28 @@ def test_interior_point_without_its_extra_is_a_clear_error(field, monkeypatch):
         SafeMPC(field, horizon=3, stall_solver="clarabel")
 
 
-def test_default_truncation_covers_a_step_at_the_speed_limit(field):
-    """phi is 1-Lipschitz: a state beyond the truncation stays above gamma after a step at the speed limit."""
+def test_truncations_cover_a_step_at_the_speed_limit(field):
+    """phi is 1-Lipschitz: a term beyond its truncation stays above its margin after a step at the speed
+    limit, the truncation grows with the term's closing speed, and never beyond max_distance."""
     for H, dt in ((1, 0.01), (10, 0.05)):
         mpc = SafeMPC(field, horizon=H, dt=dt, gamma=0.05)
-        assert mpc.max_distance - dt * float(np.linalg.norm(mpc.u_max)) > mpc.gamma
+        speed = float(np.linalg.norm(mpc.u_max))
+        still, fast = mpc.truncations(np.array([0.0, 1.0, 100.0]))[[0, 1]], mpc.truncations(np.array([100.0]))
+        assert still[0] - dt * speed > mpc.gamma
+        assert still[1] - dt * (speed + 1.0) > mpc.gamma + mpc.anticipation * 1.0
+        assert still[1] > still[0] and fast[0] == mpc.max_distance
 
 
 def test_voxel_option_downsamples_the_cloud(field):
     sc = scene_2d([Circle(np.array([4.6, 2.2]), 0.4)])
     dense = sc.point_cloud(0.005)
     q, goal = np.array([0.0, 0.3]), np.array([1.5, 0.3])
-    coarse = SafeMPC(field, horizon=3, voxel=0.05)
+    coarse = SafeMPC(field, horizon=3, voxel=0.05, deadline_s=10.0)  # no cut: the status is the QP's
     plain = SafeMPC(field, horizon=3)
     assert len(coarse._points(dense)) < len(dense) / 4 and len(plain._points(dense)) == len(dense)
     u = coarse.step(q, goal, dense)
     assert np.all(np.isfinite(u)) and coarse.last_info.status == "solved"
-    with pytest.raises(InvalidInputError, match="voxel size"):
+    with pytest.raises(InvalidInputError, match="voxel must be a finite number > 0"):
         SafeMPC(field, voxel=-0.01)
 
 
@@ -184,7 +191,7 @@ def test_a_barrier_per_cloud(field):
     # two circles just beyond the tip's reach on either side of the way (at +-0.15 rad): the tip must dip
     a, b = (Circle(6.5 * np.array([np.cos(t), np.sin(t)]), 0.4) for t in (0.15, -0.15))
     clouds = [scene_2d([a]).point_cloud(0.05), scene_2d([b]).point_cloud(0.05)]
-    mpc = SafeMPC(field, horizon=5, dt=0.01, gamma=0.05)
+    mpc = SafeMPC(field, horizon=5, dt=0.01, gamma=0.05, deadline_s=10.0)
     ch = cssdf.ExactChecker(field.robot)
     both = scene_2d([a, b])
     q, goal = np.array([-0.6, 0.0]), np.array([0.6, 0.0])
@@ -216,7 +223,7 @@ def test_rows_for_nearby_minima_keep_the_next_point_clear(field):
     assert phi.min() > 0.055 and abs(phi[0] - phi[1]) < 0.002
     after = {}
     for m in (0, 1, 3):
-        mpc = SafeMPC(field, horizon=1, dt=0.01, gamma=0.05, minima=m)
+        mpc = SafeMPC(field, horizon=1, dt=0.01, gamma=0.05, minima=m, deadline_s=10.0)
         u = mpc.step(q, goal, pts)
         assert mpc.last_info.status == "solved"
         after[m] = field.pointwise((q + 0.01 * u)[None].astype(np.float32), pts)[0]
@@ -229,43 +236,96 @@ def test_rows_for_nearby_minima_keep_the_next_point_clear(field):
         SafeMPC(field, separation=0.0)
 
 
-def test_further_minima_rows_reach_minima_ahead_only(field):
-    """The further minima get rows at the states within ``minima_ahead`` seconds (x_0 always): the cloud
-    is the one seen now, and rows far ahead on it stalled planar2's horizon QP (docs/control.md)."""
-    assert SafeMPC(field, horizon=50, dt=0.01)._ahead_states == 20  # the default, 0.2 s
-    assert SafeMPC(field, horizon=10, dt=0.01)._ahead_states == 10  # H <= 20: every state, as before
-    assert SafeMPC(field, horizon=50, dt=0.01, minima_ahead=None)._ahead_states == 50
-    assert SafeMPC(field, horizon=50, dt=0.01, minima_ahead=0.001)._ahead_states == 1
-    assert SafeMPC(field, horizon=50, dt=0.05, minima_ahead=0.2)._ahead_states == 4
-    with pytest.raises(InvalidInputError, match="minima_ahead"):
-        SafeMPC(field, minima_ahead=0.0)
-
-
-def test_closing_speed_is_asked_within_minima_ahead_only(field):
-    """Rows at states beyond ``minima_ahead`` ask the barrier of the cloud as seen now, without the
-    closing speed (it extrapolates the closing seen now; docs/control.md): the same rows as a
-    controller that asks it everywhere up to x_19, then less by exactly what rho asks."""
+def test_closing_speed_is_asked_within_closing_ahead_only(field):
+    """Rows at predicted states beyond ``CLOSING_AHEAD`` (0.2 s) ask the barrier of the cloud as seen now,
+    without the closing speed: the rows of a cloud closing at 0.5 rad/s are those of a still one beyond
+    x_19, and ask exactly ``rho (c A + 1)`` more before."""
     square = scene_2d([Circle(np.array([1.4, 1.2]), 0.3)]).point_cloud(0.05).astype(np.float32)
     q, goal = np.array([0.3, 0.6]), np.array([0.9, -0.4])
     rows = {}
-    for ahead in (0.2, None):
-        mpc = SafeMPC(field, horizon=30, dt=0.01, minima=0, minima_ahead=ahead)
+    for rho in (0.0, 0.5):
+        # one truncation for both (the cap): a closing term is otherwise asked farther out
+        mpc = SafeMPC(field, horizon=30, dt=0.01, minima=0, lookahead=None, deadline_s=10.0, truncation_margin=0.3)
+        assert mpc._ahead.sum() == 20
         mpc._closing.reset(2)
-        mpc._closing.rho[:] = [0.0, 0.5]  # the cloud closing in at 0.5 rad/s (kept at the first step)
+        mpc._closing.rho[:] = [0.0, rho]  # kept at the first step (no earlier answer to compare with)
         qp = mpc._qp_for(2)
 
-        def capture(*a, _solve=qp.solve, _key=ahead, **k):  # solve's rhs (T, H) and row gains c (T, H)
+        def capture(*a, _solve=qp.solve, _key=rho, **k):  # solve's rhs (T, H) and row gains c (T, H)
             rows[_key] = (a[3].copy(), a[6].copy())
             return _solve(*a, **k)
 
         qp.solve = capture
         mpc.step(q, goal, square)
-    (near, c), (every, _) = rows[0.2], rows[None]
-    live = np.isfinite(every[1])
+    (still, _), (closing, c) = rows[0.0], rows[0.5]
+    live = np.isfinite(closing[1])
     assert live[:20].any() and live[20:].any()  # the cloud's rows are active before and after 0.2 s
-    assert np.array_equal(near[:, :20], every[:, :20])
-    gap = every[1, 20:][live[20:]] - near[1, 20:][live[20:]]
-    assert np.allclose(gap, 0.5 * (c[1, 20:][live[20:]] * mpc.anticipation + 1))
+    assert np.array_equal(still[:, 20:], closing[:, 20:])
+    gap = closing[1, :20][live[:20]] - still[1, :20][live[:20]]
+    assert np.allclose(gap, 0.5 * (c[1, :20][live[:20]] * mpc.anticipation + 1))
+
+
+def _near_case():
+    """planar2 beside a circle (its term within the truncation): -> (points, q, goal)."""
+    return scene_2d([Circle(np.array([4.6, 2.2]), 0.4)]).point_cloud(0.05), np.array([0.3, 0.2]), np.array([0.6, 0.0])
+
+
+def test_the_field_is_asked_at_the_measured_state_only(field, monkeypatch):
+    """The field's work a step does not depend on H: the same queries, each of one configuration, at
+    H = 1 and H = 40, and every predicted state's rows are the measured state's tangent planes (one
+    direction per row along the horizon)."""
+    pts, q, goal = _near_case()
+    calls = {}
+    for H in (1, 40):
+        mpc = SafeMPC(field, horizon=H, lookahead=None, deadline_s=10.0)
+        seen = []
+        query, minima = field.query, field.minima
+
+        def counted(x, *a, _f=query, **k):
+            seen.append(np.atleast_2d(x).shape[0])
+            return _f(x, *a, **k)
+
+        def counted_minima(x, *a, _f=minima, **k):
+            seen.append(np.atleast_2d(x).shape[0])
+            return _f(x, *a, **k)
+
+        monkeypatch.setattr(field, "query", counted)
+        monkeypatch.setattr(field, "minima", counted_minima)
+        qp = mpc._qp_for(2 + mpc.minima)
+        got = {}
+
+        def capture(*a, _solve=qp.solve, **k):
+            got["g"] = np.asarray(a[2]).copy()
+            return _solve(*a, **k)
+
+        qp.solve = capture
+        mpc.step(q, goal, pts)
+        monkeypatch.undo()
+        calls[H] = seen
+        assert mpc.last_info.phi < mpc.max_distance  # near: rows in play
+        assert (got["g"] == got["g"][:, :1]).all()  # the same direction at every predicted state
+    assert calls[1] == calls[40] and set(calls[1]) == {1} and len(calls[1]) >= 2
+
+
+def test_the_deadline_cuts_what_the_answer_does_not_rest_on(field):
+    """A deadline already past: the k = 0 rows are still asked (the answer's safety), the further minima
+    are not and the look-ahead's due choice is paused, counted; the QPs still answer (the horizon QP gets
+    its minimum time, the one-step QP is never cut), and the leading row holds."""
+    pts, q, goal = _near_case()
+    mpc = SafeMPC(field, horizon=10, deadline_s=1e-7)
+    moving = [pts, pts + np.float32([0.0, 0.01])]  # a cloud the look-ahead sees: its choice is due at step 0
+    u = mpc.step(q, goal, moving[0])
+    info = mpc.last_info
+    assert "minima" in info.cut and "lookahead" in info.cut and info.deadline_hits == 1
+    assert info.status == "solved" or info.status.startswith("one-step")
+    assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= mpc.u_max + 1e-9)
+    d = field.query(q[None], moving[0])
+    g = d.gradient[0] / np.linalg.norm(d.gradient[0])  # the leading term's k = 0 row holds
+    assert g @ u >= mpc.gamma - float(d.distance[0]) - 1e-3
+    assert mpc.lookahead._pending is not None  # the choice goes on at the next step
+    roomy = SafeMPC(field, horizon=10, deadline_s=1.0)
+    roomy.step(q, goal, moving[0])
+    assert roomy.last_info.cut == "" and roomy.last_info.status == "solved" and roomy.last_info.deadline_hits == 0
 
 
 def test_reset_forgets_the_last_episode(field):
@@ -281,8 +341,9 @@ def test_reset_forgets_the_last_episode(field):
             out.append(q.copy())
         return np.array(out)
 
-    fresh = episode(SafeMPC(field, horizon=10, dt=0.01), [0.1, 0.5], 0.0)
-    used = SafeMPC(field, horizon=10, dt=0.01)
+    # a deadline that never cuts: with one that does, a step's answer depends on how long it took
+    fresh = episode(SafeMPC(field, horizon=10, dt=0.01, deadline_s=10.0), [0.1, 0.5], 0.0)
+    used = SafeMPC(field, horizon=10, dt=0.01, deadline_s=10.0)
     episode(used, [0.6, -0.2], 0.3)
     used.reset()
     assert np.array_equal(episode(used, [0.1, 0.5], 0.0), fresh)

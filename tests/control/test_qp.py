@@ -347,3 +347,21 @@ def test_interior_point_solve_meets_osqp_on_a_small_qp():
     assert np.allclose(ans.x, x_osqp, atol=1e-5)
     z = A @ ans.x
     assert np.all(z >= l - 1e-7) and np.all(z <= u + 1e-7) and abs(z[2] - 0.2) < 1e-7
+
+
+def test_a_time_limit_stops_the_solve():
+    """``until`` in the past: no solve is started (status TIMED_OUT); far ahead: solved as without one; a
+    limit passed to OSQP does not stay on the solver for the next solve without one."""
+    import time
+
+    from cssdf.control.qp import TIMED_OUT
+
+    qp = _qp(H=20)
+    q, ref = np.zeros(2), np.ones((20, 2))
+    g, rhs = np.zeros((20, 2)), np.full((1, 20), -INF)
+    late = qp.solve(q, ref, g, rhs, None, None, until=time.perf_counter() - 1.0)
+    assert str(late.info.status) == TIMED_OUT and late.x is None and not solved(late)
+    roomy = qp.solve(q, ref, g, rhs, None, None, until=time.perf_counter() + 10.0)
+    free = qp.solve(q, ref, g, rhs, None, None)
+    assert solved(roomy) and solved(free) and np.allclose(roomy.x, free.x, atol=TOL)
+    assert qp.solver.settings.time_limit == pytest.approx(1e10)

@@ -37,7 +37,8 @@ def test_tracking_collides_and_the_safe_mpc_mostly_does_not(planar_setup):
     blind_steps, safe_steps = [], []
     for r in runs:
         blind = episode(Tracker(np.full(2, 2.0)), checker, st, r, np.random.default_rng(0), separate=False)
-        safe = episode(SafeMPC(field, horizon=5, dt=DT), checker, st, r, np.random.default_rng(0), separate=False)
+        mpc = SafeMPC(field, horizon=5, dt=DT, deadline_s=10.0)  # no cut: the outcome does not depend on the load
+        safe = episode(mpc, checker, st, r, np.random.default_rng(0), separate=False)
         assert blind.steps == safe.steps == 500
         assert safe.max_speed <= 2.0 + 1e-9
         blind_steps.append(blind.collided_steps)

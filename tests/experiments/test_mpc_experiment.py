@@ -49,7 +49,8 @@ def test_table_from_log(tmp_path):
         h1[1] == "2" and h1[2] == "1.000" and h1[3] == "1" and h1[4] == "2.000"
     )  # runs, CR % (10 of 1000 steps), colliding runs, MCI
     assert h1[5] == "333 (3.00)"  # the step-weighted mean: 3 ms
-    assert h1[6].startswith("1 / 2") and h1[8] == "2"
+    assert h1[6] == "3.00 / 4.00"  # the step p99: the median run's / the worst run's (each at its mean here)
+    assert h1[7].startswith("1 / 2") and h1[9] == "2" and h1[10] == "0"  # goal, fallbacks, deadline hits
     assert lines["50"][1] == "1" and lines["50"][5] == "50 (20.00)"
     assert f"H = 1: 2 runs from `{tmp_path / 'mpc_planar2.jsonl'}`, a log without its command" in text
 
@@ -75,7 +76,7 @@ def test_rows_of_separate_logs_in_one_table(tmp_path):
         list(lines) == ["1", "50"]
         and lines["1"][1] == "2"
         and lines["50"][3] == "1"
-        and lines["50"][6].startswith("0 / 1")
+        and lines["50"][7].startswith("0 / 1")
     )
     assert "made by `cssdf experiment mpc --robot panda --runs 2 --horizons 1`" in text
     assert "made by `cssdf experiment mpc --robot panda --runs 1 --horizons 50`" in text
@@ -107,7 +108,7 @@ def test_one_job_split_by_only_makes_one_row(tmp_path):
     path = run_mpc_experiment("panda", out=str(tmp_path), table_from_log=True, logs=(a, b))
     text = path.read_text()
     h50 = _table(text)["50"]
-    assert h50[1] == "4" and h50[3] == "1" and h50[5] == "4 (250.00)" and h50[6].startswith("3 / 4") and h50[8] == "3"
+    assert h50[1] == "4" and h50[3] == "1" and h50[5] == "4 (250.00)" and h50[7].startswith("3 / 4") and h50[9] == "3"
     assert (
         f"2 runs from `{a}`, made by `{job} --only 3 4 --out results/a`; "
         f"2 runs from `{b}`, made by `{job} --only 0 1 --out results/b`" in text
@@ -139,9 +140,13 @@ def test_log_selection_takes_the_horizons_named(tmp_path):
 
 
 def test_log_row_round_trip():
-    ep = episode_from_log(_row(10, 300, 4, 7.5, 2.25, 3, 1.9))
-    assert log_row(10, 0, ep) == _row(10, 300, 4, 7.5, 2.25, 3, 1.9)
-    stalled = dict(_row(50, 300, 0, 7.5, 2.6, 0, 1.5), interior_point=12)  # a job with --stall-solver
+    # a log of today: the run's p99 step time and deadline hits kept as they were logged
+    row = dict(_row(10, 300, 4, 7.5, 2.25, 3, 1.9), p99_ms=21.5, deadline_hits=17)
+    ep = episode_from_log(row)
+    assert ep.deadline_hits == 17 and ep.p99 == pytest.approx(0.0215) and log_row(10, 0, ep) == row
+    old = _row(10, 300, 4, 7.5, 2.25, 3, 1.9)  # a log before them: p99 at the mean step time, no hits
+    assert log_row(10, 0, episode_from_log(old)) == dict(old, p99_ms=7.5, deadline_hits=0)
+    stalled = dict(_row(50, 300, 0, 7.5, 2.6, 0, 1.5), interior_point=12, p99_ms=8.0, deadline_hits=0)
     assert episode_from_log(stalled).interior_point == 12 and log_row(50, 0, episode_from_log(stalled)) == stalled
 
 
@@ -194,7 +199,8 @@ def test_only_replays_a_run_as_it_ran_in_the_job(tmp_path):
     assert len(log) == 2 and log[1]["run"] == 1
     ran = [json.loads(line) for line in (whole / "mpc_planar2.jsonl").read_text().splitlines()][2]
     assert ran["run"] == 1
-    assert {k: v for k, v in log[1].items() if k != "loop_ms"} == {k: v for k, v in ran.items() if k != "loop_ms"}
+    timing = ("loop_ms", "p99_ms", "deadline_hits")  # the step's time, and what the deadline cut by it
+    assert {k: v for k, v in log[1].items() if k not in timing} == {k: v for k, v in ran.items() if k not in timing}
     with pytest.raises(Exception, match="--only takes runs 0 .. 1"):
         run_mpc_experiment("planar2", runs=2, horizons=(1,), out=str(alone), only=(2,))
 
@@ -239,7 +245,7 @@ def test_a_killed_job_resumes_from_its_log(tmp_path):
     run_mpc_experiment("planar2", runs=3, horizons=(1,), out=str(killed), seed=3, only=(0, 1, 2))
     log = [json.loads(line) for line in (killed / "mpc_planar2.jsonl").read_text().splitlines()]
     assert [r["run"] for r in log[1:]] == [0, 1, 2] and log[1]["steps"] == 7
-    strip = lambda r: {k: v for k, v in r.items() if k != "loop_ms"}  # noqa: E731
+    strip = lambda r: {k: v for k, v in r.items() if k not in ("loop_ms", "p99_ms", "deadline_hits")}  # noqa: E731
     assert [strip(r) for r in log[2:]] == [strip(json.loads(line)) for line in ran[2:]]
     assert "| 1 | 3 |" in (killed / "mpc_planar2.md").read_text()  # the table counts the kept run
     run_mpc_experiment("planar2", runs=3, horizons=(1,), out=str(killed), seed=4, only=(0,))  # another command

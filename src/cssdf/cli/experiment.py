@@ -28,6 +28,8 @@ FORWARDED = {
         "cssdf.experiments.net_choices",
         "the network choices of the build recipe (results/net_choices.md)",
     ),
+    "mpc-sweep": ("cssdf.experiments.mpc_sweep", "the safe MPC's H sweep, every robot and the peer, from run logs"),
+    "oink-peer": ("cssdf.experiments.oink_peer", "roboplan's Oink one-step QP on the MPC experiment's Panda runs"),
     "oracle-effort": ("cssdf.experiments.oracle_effort", "the oracle's effort per sample (results/oracle_effort.md)"),
     "oracle-validation": (
         "cssdf.experiments.oracle_validation",
@@ -146,7 +148,7 @@ def add_experiment_commands(sub) -> None:
     mp = exs.add_parser(
         "mpc", help="safe MPC among a moving obstacle for H = 1, 10, 50, 100 (paper Table MPC online control)"
     )
-    mp.add_argument("--robot", default="planar2", choices=["planar2", "panda"])
+    mp.add_argument("--robot", default="planar2", choices=["planar2", "panda", "ur5"])
     mp.add_argument("--runs", type=int, default=100)
     mp.add_argument("--runs-long", type=int, default=None, help="runs for H = 50 and 100 (default: --runs)")
     mp.add_argument("--horizons", type=int, nargs="+", default=[1, 10, 50, 100])

@@ -44,6 +44,7 @@ def warm_up(quiet: bool = False) -> float:
         raise RuntimeError("cssdf warmup: the planner's RRTConnect found no path on its warm-up problem")
     checks.segments_free(path)
     checks.distance_bounds(path, 0.1)
+    checks.gaps(a, 0.1)  # the MPC's screen (control/screen.py)
     checks.proximity.near(np.zeros((1, 3)), np.ones(1))
     time_polyline(path, np.ones(2), np.ones(2), 0.05)
     time_states(path, np.ones(2), np.ones(2), 0.05)

@@ -22,121 +22,128 @@ SELF_TERM = -1  # MPCInfo.cloud when the self term decides
 
 @dataclass(frozen=True)
 class TermRows:
-    """Along the horizon's states ``x_0 .. x_{H-1}``, per term ``t`` (0: the self term, ``1 + c``: cloud
-    ``c``): ``phi (T, H)``, the field's raw gradient ``grad (T, H, n)``, ``index (T, H)`` of the deciding
-    point in its own cloud (SELF / FAR), ``far (T, H)``: certified beyond the truncation it was asked with
-    (then ``phi`` is that truncation and the gradient 0), and ``lead (T, H)``: the term deciding eq. 4 at
-    that state (none where every term is far)."""
+    """At the measured state, per term ``t`` (0: the self term, ``1 + c``: cloud ``c``): ``phi (T,)``, the
+    field's raw gradient ``grad (T, n)``, ``index (T,)`` of the deciding point in its own cloud (SELF /
+    FAR), ``far (T,)``: certified beyond the term's truncation (then ``phi`` is that truncation and the
+    gradient 0), ``lead (T,)``: the term deciding eq. 4 (none where every term is far), ``asked``: the
+    field queries it took, and ``points``: per cloud the points it was asked over (the screen's subset;
+    None where it was not asked) with ``subset`` their indices in the cloud."""
 
     phi: np.ndarray
     grad: np.ndarray
     index: np.ndarray
     far: np.ndarray
     lead: np.ndarray
+    asked: int
+    points: list
+    subset: list
 
 
-def term_rows(field, xbar: np.ndarray, clouds: list, tau: float, tau_other: np.ndarray) -> TermRows:
-    """``xbar (H, n)``, ``clouds``: per cloud an ``(N, dim)`` float32 array or None (nothing seen) ->
-    ``TermRows`` with ``T = 1 + len(clouds)``.
+def term_rows(
+    field, q: np.ndarray, clouds: list, tau: np.ndarray, screen, self_truncation: float | None = None
+) -> TermRows:
+    """``q (n,)``, ``clouds``: per cloud an ``(N, dim)`` float32 array or None (nothing seen), ``tau (T,)``
+    each term's truncation, ``screen`` (control/screen.py), ``self_truncation``: what the self term is
+    asked with where it is asked (at least ``tau[0]``) -> ``TermRows`` with ``T = 1 + len(clouds)``.
 
-    One query of eq. 4 over the self term and every cloud at the truncation ``tau`` gives, per state, the
-    leading term and its value (exactly the single-row controller's). The other terms are asked only for
-    what their rows need, each at its own ``tau_other (T,)``: the self term alone (one network row a
-    state), and each cloud, without the self term, at the states it does not lead -- and only where eq. 4's
-    minimum is below that truncation (every term is at least the minimum). Asking every cloud
-    at ``tau`` made a Panda step ~3x dearer near the table (the table's 8 257 points have loose bounds
-    out to 0.35 rad); a non-leading term's row is inactive beyond ``tau_other`` (control/mpc.py)."""
-    H, n = xbar.shape
+    The screen's certified bounds dismiss every term beyond its truncation (no query: the common step far
+    from everything). Each other term is asked alone at its own truncation -- the self term as
+    ``query(q)``, a cloud over the points the screen kept as ``query(q, points, self_term=False)`` -- and
+    the term with the smallest value leads (eq. 4 is the minimum over the terms)."""
+    n = q.shape[0]
     T = 1 + len(clouds)
-    phi, grad = np.zeros((T, H)), np.zeros((T, H, n))
-    index, far, lead = np.full((T, H), FAR, dtype=np.int64), np.ones((T, H), bool), np.zeros((T, H), bool)
-    x32 = xbar.astype(np.float32)
-    phi[:] = np.asarray(tau_other, np.float64)[:, None]
-    sizes = np.array([0 if c is None else len(c) for c in clouds], dtype=np.int64)
-    start = np.concatenate([[0], np.cumsum(sizes)])
-    union = np.concatenate([c for c in clouds if c is not None]) if sizes.sum() else None
-    r = field.query(x32, union, grad=True, max_distance=tau)
-    idx = np.asarray(r.index)
-    # the leading term: 0 where the self term decides, 1 + c where a point of cloud c does, none where FAR
-    t_lead = np.where(idx == SELF, 0, 1 + np.searchsorted(start, np.maximum(idx, 0), side="right") - 1)
-    k = np.flatnonzero(idx != FAR)
-    lead[t_lead[k], k] = True
-    phi[t_lead[k], k] = np.asarray(r.distance, np.float64)[k]
-    grad[t_lead[k], k] = np.asarray(r.gradient, np.float64)[k]
-    index[t_lead[k], k] = np.where(
-        idx[k] == SELF, SELF, idx[k] - start[np.maximum(t_lead[k] - 1, 0)]
-    )  # into its own cloud
-    far[t_lead[k], k] = False
-    least = np.asarray(r.distance, np.float64)  # every term is at least eq. 4's minimum (tau where FAR)
-    for t, cloud in enumerate([None, *clouds]):
-        tt = float(tau_other[t])
-        ks = np.flatnonzero(~lead[t] & (least < tt))  # elsewhere the term is certified beyond tt: far, not asked
-        if ks.size == 0 or (t > 0 and cloud is None):
-            continue
-        o = field.query(x32[ks], cloud, grad=True, max_distance=tt, self_term=t == 0)
-        oi = np.asarray(o.index)
-        index[t, ks], far[t, ks] = oi, oi == FAR
-        # a truncated answer comes back as float32(tt), just below tt in float64: it keeps tt itself
-        phi[t, ks] = np.where(oi == FAR, tt, np.asarray(o.distance, np.float64))
-        grad[t, ks] = np.asarray(o.gradient, np.float64)
-    return TermRows(phi, grad, index, far, lead)
+    tau = np.asarray(tau, np.float64)
+    phi, grad = tau.copy(), np.zeros((T, n))
+    index, far, lead = np.full(T, FAR, dtype=np.int64), np.ones(T, bool), np.zeros(T, bool)
+    x32 = q[None].astype(np.float32)
+    screened = screen.bounds(q, clouds, tau)
+    points: list = [None] * len(clouds)
+    asked = 0
+    if screened.face is not None:  # the self term is a joint-limit face's distance, exactly (control/screen.py)
+        phi[0], grad[0] = screened.face
+        far[0], index[0] = False, SELF
+    for t in range(T):
+        tt = float(tau[t])
+        if screened.lower[t] >= tt or (t == 0 and screened.face is not None):
+            continue  # certified beyond tt (or nothing seen): far, not asked
+        if t > 0:
+            keep = screened.subset[t - 1]
+            if keep is None or len(keep) == 0:
+                continue
+            points[t - 1] = np.ascontiguousarray(clouds[t - 1][keep])
+        # the self term is one network row at any truncation: asked at the largest, so that its value (not
+        # the truncation) is what the screen remembers and a far self term stays dismissed for longer
+        ask = max(tt, self_truncation or tt) if t == 0 else tt
+        o = field.query(x32, None if t == 0 else points[t - 1], grad=True, max_distance=ask, self_term=t == 0)
+        asked += 1
+        oi = int(np.asarray(o.index)[0])
+        index[t] = oi if oi < 0 else int(screened.subset[t - 1][oi])  # into its own cloud
+        # a truncated answer comes back as float32(ask), just below it in float64: it keeps ask itself
+        value = ask if oi == FAR else float(np.asarray(o.distance, np.float64)[0])
+        screen.remember(t, q, value)
+        far[t] = value >= tt
+        phi[t] = tt if far[t] else value
+        grad[t] = 0.0 if far[t] else np.asarray(o.gradient, np.float64)[0]
+        index[t] = FAR if far[t] else index[t]
+    if not far.all():
+        lead[int(np.argmin(np.where(far, np.inf, phi)))] = True
+    return TermRows(phi, grad, index, far, lead, asked, points, screened.subset)
 
 
 @dataclass(frozen=True)
 class MinimaRows:
-    """Rows for the further minima of each cloud (``nearby_minima``), ``E = count * len(clouds)`` of them,
-    cloud-major: ``phi (E, H)``, ``grad (E, H, n)``, ``far (E, H)`` (nothing within the truncation: the
-    row is inactive) and ``term (E,)``, the barrier term each belongs to (``1 + c`` for cloud ``c``)."""
+    """Rows for the further minima of each cloud at the measured state (``nearby_minima``), ``E = count *
+    len(clouds)`` of them, cloud-major: ``phi (E,)``, ``grad (E, n)``, ``far (E,)`` (nothing within the
+    truncation: the row is inactive) and ``term (E,)``, the barrier term each belongs to (``1 + c``)."""
 
     phi: np.ndarray
     grad: np.ndarray
     far: np.ndarray
     term: np.ndarray
+    asked: int = 0  # field calls it took
 
 
 def nearby_minima(
     field,
-    xbar: np.ndarray,
+    q: np.ndarray,
     clouds: list,
     terms: TermRows,
-    tau_other: np.ndarray,
+    tau: np.ndarray,
     separation: float,
     count: int,
-    states: int | None = None,
+    skip: bool = False,
 ) -> MinimaRows:
-    """Per cloud and state ``x_k`` where the cloud's term is within ``tau_other``: the minima of the
-    cloud's points away from the one deciding it -- ``count`` more, each the deciding point of the cloud
-    without every point within ``separation`` (m) of those already taken.
+    """Per cloud whose term is within its truncation ``tau[t]`` at ``q (n,)``: the minima of the cloud's
+    points away from the one deciding it -- ``count`` more, each the deciding point of the cloud without
+    every point within ``separation`` (m) of those already taken.
 
     Why: a cloud's term is itself a minimum over its points. Where the arm faces an obstacle's face or
     edge, points a few cm apart decide in turn with gradients up to 90 degrees apart, and one row on the
-    minimum walks the arm into the next one: the deciding point's own row is met while the next point's
-    value falls fast, with every QP solved (docs/control.md, "Rules"). A row per
-    separated minimum keeps them all in the problem (control/mpc.py gives each a non-leading term's row
-    with its cloud's closing speed).
-    ``DistanceField.minima`` asks them all in one pass (each network row evaluated once per state).
-    ``states``: only ``x_0 .. x_{states-1}`` get rows (None: all; control/mpc.py ``minima_ahead``)."""
-    H, n = xbar.shape
+    minimum walks the arm into the next one. A row per separated minimum keeps them all in the problem
+    (control/mpc.py gives each a non-leading term's row with its cloud's closing speed).
+    ``DistanceField.minima`` asks them all in one pass (each network row evaluated once). ``skip``: ask
+    none (every row inactive, the same shapes)."""
+    n = q.shape[0]
     E = count * len(clouds)
-    phi = np.zeros((E, H))
-    grad = np.zeros((E, H, n))
-    far = np.ones((E, H), bool)
+    phi = np.zeros(E)
+    grad = np.zeros((E, n))
+    far = np.ones(E, bool)
     term = np.repeat(np.arange(1, 1 + len(clouds)), count)
+    asked = 0
     for c, cloud in enumerate(clouds):
         t, rows = 1 + c, slice(c * count, (c + 1) * count)
-        tt = float(tau_other[t])
+        tt = float(tau[t])
         phi[rows] = tt
-        ks = np.flatnonzero(~terms.far[t] & (terms.phi[t] < tt) & (terms.index[t] >= 0))
-        if states is not None:
-            ks = ks[ks < states]
-        if count == 0 or cloud is None or ks.size == 0:
+        if skip or count == 0 or cloud is None or terms.far[t] or not terms.phi[t] < tt or terms.index[t] < 0:
             continue
-        m = field.minima(xbar[ks].astype(np.float32), cloud, cloud[terms.index[t, ks]], separation, count, tt)
-        found = (m.index >= 0).T  # (count, K)
-        phi[rows, ks] = np.where(found, m.distance.T.astype(np.float64), tt)
-        grad[rows, ks] = np.where(found[..., None], np.transpose(m.gradient, (1, 0, 2)).astype(np.float64), 0.0)
-        far[rows, ks] = ~found
-    return MinimaRows(phi, grad, far, term)
+        asked += 1
+        kept = terms.points[c]  # the points the term was asked over: the others are beyond tt (the screen)
+        m = field.minima(q[None].astype(np.float32), kept, cloud[terms.index[t]][None], separation, count, tt)
+        found = m.index[0] >= 0  # (count,)
+        phi[rows] = np.where(found, m.distance[0].astype(np.float64), tt)
+        grad[rows] = np.where(found[:, None], m.gradient[0].astype(np.float64), 0.0)
+        far[rows] = ~found
+    return MinimaRows(phi, grad, far, term, asked)
 
 
 def unit_directions(grad: np.ndarray) -> np.ndarray:
@@ -170,9 +177,20 @@ class ClosingSpeed:
         step's: ``update`` then starts afresh)."""
         return self.rho if len(self.rho) == terms else np.zeros(terms)
 
-    def update(self, q: np.ndarray, phi: np.ndarray, grad: np.ndarray, far: np.ndarray) -> np.ndarray:
+    def entering(self, far: np.ndarray) -> np.ndarray:
+        """``far (T,)`` now -> ``(T,)`` bool: the terms within their truncation now that were beyond it at
+        the last ``update`` (none where there was no last update, or the number of terms changed)."""
+        if self._last is None or len(self._last[3]) != len(far):
+            return np.zeros(len(far), bool)
+        return self._last[3] & ~far
+
+    def update(
+        self, q: np.ndarray, phi: np.ndarray, grad: np.ndarray, far: np.ndarray, entry: np.ndarray | None = None
+    ) -> np.ndarray:
         """``q (n,)`` measured, ``phi (T,)``, ``grad (T, n)`` (the model of ``phi``'s change by the robot's
-        motion) and ``far (T,)`` (beyond the truncation) there -> ``rho (T,)``."""
+        motion) and ``far (T,)`` (beyond the truncation) there -> ``rho (T,)``. ``entry (T,)``: for the
+        terms ``entering`` now, their closing speed measured at q (rad/s; NaN: none), their first estimate
+        (a term's answers above its truncation are not known, so its drop since the last step is not)."""
         if len(phi) != len(self.rho):  # the number of clouds changed: the terms are not the same ones
             self.reset(len(phi))
         if self._last is not None:
@@ -183,5 +201,7 @@ class ClosingSpeed:
             self.rho = np.where(~far & ~far0, (1 - a) * self.rho + a * closing, np.where(far, 0.0, self.rho))
         else:
             self.rho = np.where(far, 0.0, self.rho)
+        if entry is not None:
+            self.rho = np.where(~far & np.isfinite(entry), np.maximum(entry, 0.0), self.rho)
         self._last = (q.copy(), phi.copy(), grad.copy(), far.copy())
         return self.rho

@@ -39,6 +39,7 @@ row).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,6 +52,9 @@ MIN_FRAMES = 3  # frames before a cloud's velocity is trusted (until then it is 
 HELD_DEPTH = (
     1e-4  # m: a point this deep in a sphere is held whatever float32 rounding does (the field's own shell is 1e-5)
 )
+# steps a choice may go on past the one it began in; then it is finished in that step whatever the
+# deadline: a choice spread over 10-20 steps on a loaded machine came too late and cornered runs
+LATE_STEPS = 2
 # m/s: a cloud slower is predicted where it is (a static map's fit is ~1e-31, rounding, not 0;
 # 2 mm over 2 s is below a camera's noise)
 STILL_SPEED = 1e-3
@@ -144,26 +148,66 @@ class Lookahead:
         )
         self.last: LookaheadChoice | None = None
         self.changed = 0  # choices that replaced the reference, since reset
+        self.deferred = 0  # steps whose choice was paused at its time limit, since reset
+        self.deferred_now = False  # the last step's was
+        self._pending: tuple | None = None  # a choice under way (its generator) and the step it began in
+        self._until: float | None = None
+        self._seen: list = []
+        self._due = False
 
-    def reference(self, q: np.ndarray, ref: np.ndarray, clouds: list) -> np.ndarray:
+    def reference(self, q: np.ndarray, ref: np.ndarray, clouds: list, until: float | None = None) -> np.ndarray:
         """``q (n,)``, ``ref (H, n)`` as the controller was given it, ``clouds`` as it received them ->
-        the ``(H, n)`` reference its QP tracks this step."""
+        the ``(H, n)`` reference its QP tracks this step: ``observe``, ``think`` and ``apply`` in turn."""
+        self.observe(clouds)
+        self.think(q, ref[-1], until)
+        return self.apply(q, ref)
+
+    def observe(self, clouds: list) -> None:
+        """The step's clouds: their motion estimates, and the held detour one step on."""
         velocities = self.motion.update(clouds)
-        due = self._step % self.every == 0
+        self._due = self._step % self.every == 0
         self._step += 1
-        seen = [(c, v) for c, v in zip(clouds, velocities) if c is not None]
-        if not seen:
-            self._held = None
-            return ref
-        if due:
-            self._held = self._choose(q, ref[-1], seen)
+        self.deferred_now = False
+        self._seen = [(c, v) for c, v in zip(clouds, velocities) if c is not None]
+        if not self._seen:
+            self._held, self._pending = None, None
         elif self._held is not None:
             self._held = (self._held[0], self._held[1] - self.dt)
+
+    def think(self, q: np.ndarray, goal: np.ndarray, until: float | None = None) -> None:
+        """Start the choice that is due (from ``q`` towards ``goal (n,)``), or go on with one under way, until
+        ``until`` (``time.perf_counter()`` seconds; None: no limit). A choice still undecided then is
+        paused and goes on at the next ``think`` (``deferred``), the last choice held meanwhile, for at most
+        ``LATE_STEPS`` steps, then finished whatever the time; it is applied when it ends, for what is left
+        of its detour."""
+        self._until = until
+        if not self._seen:
+            return
+        if self._due and self._pending is None:
+            self._pending = (self._choose(q, goal, self._seen), self._step)
+        if self._pending is not None:
+            choice, since = self._pending
+            if self._step - since >= LATE_STEPS:  # late enough: finished now, whatever the time
+                self._until = None
+            try:
+                next(choice)
+                self.deferred_now = True
+                self.deferred += 1
+            except StopIteration as done:
+                self._pending = None
+                late = (self._step - since) * self.dt  # s since the choice began
+                self._held = None if done.value is None else (done.value[0], done.value[1] - late)
+
+    def apply(self, q: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """``ref (H, n)``, or the held detour from ``q`` as states over the QP's horizon while it lasts."""
         if self._held is None or self._held[1] <= 0:
             return ref
         return self._paths(
             q, ref[-1], self._held[0][None], np.array([self._held[1]]), self.dt * np.arange(1, self.H + 1)
         )[0]
+
+    def _over(self) -> bool:
+        return self._until is not None and time.perf_counter() > self._until
 
     def _paths(self, q: np.ndarray, goal: np.ndarray, u: np.ndarray, detour: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Per candidate ``u (C, n)`` held for ``detour (C,)`` s (within the joint limits), then the
@@ -178,14 +222,18 @@ class Lookahead:
         """``(C, n)``: where each detour ends (held to the joint limits)."""
         return np.clip(q + detour[:, None] * u, self.lower, self.upper)
 
-    def _choose(self, q: np.ndarray, goal: np.ndarray, seen: list) -> tuple | None:
+    def _choose(self, q: np.ndarray, goal: np.ndarray, seen: list):
+        """A generator: it yields where the step's time is up and returns the choice (None: the reference kept;
+        else the detour's velocity and duration)."""
+        while self._over():
+            yield
         n, C = len(q), self.candidates
         # the straight line; standing still throughout; a wait of half the look-ahead; random detours
         # (all drawn every choice, so the generator's stream does not depend on which were asked)
         u = np.concatenate([np.zeros((3, n)), self._rng.uniform(-1, 1, (C, n)) * self.u_max])
         detour = np.concatenate([[0.0, self.horizon_s, self.horizon_s / 2], self._rng.uniform(0, self.horizon_s, C)])
         if self._held is not None:  # the detour chosen last, what is left of it
-            u, detour = np.vstack([u, self._held[0]]), np.append(detour, max(self._held[1] - self.dt, 0.0))
+            u, detour = np.vstack([u, self._held[0]]), np.append(detour, max(self._held[1], 0.0))
         X = self._paths(q, goal, u, detour, self.times)  # (C', T, n)
         # Why in stages: the answer is the same as asking all at once (``_survival`` is per candidate),
         # and most choices are decided by the first two (the Panda's hard runs at H = 1: 4 in 5 kept,
@@ -196,13 +244,13 @@ class Lookahead:
             if phi >= self.gamma:
                 self.last = LookaheadChoice(True, "still", True, float(phi))
                 return None
-        clear, worst = self._survival(X[:2], clouds)
+        clear, worst = yield from self._survival(X[:2], clouds)
         safe = clear == len(self.times)
         if safe[0] or safe[1]:  # the way is clear, or the obstacle does not come to the arm: the QP's own barrier
             k = 0 if safe[0] else 1
             self.last = LookaheadChoice(True, ("straight", "still")[k], True, float(worst[k]))
             return None
-        rest = self._survival(X[2:], clouds)
+        rest = yield from self._survival(X[2:], clouds)
         clear, worst = np.concatenate([clear, rest[0]]), np.concatenate([worst, rest[1]])
         safe = clear == len(self.times)
         arrival = detour + np.max(
@@ -236,7 +284,7 @@ class Lookahead:
             np.float64,
         )
 
-    def _survival(self, X: np.ndarray, clouds: "PredictedClouds") -> tuple[np.ndarray, np.ndarray]:
+    def _survival(self, X: np.ndarray, clouds: "PredictedClouds"):
         """``X (C, T, n)`` at ``self.times`` -> per candidate ``clear (C,)``, how many leading samples keep
         ``phi >= gamma`` (``T``: all of them), and ``worst (C,)``, its smallest ``phi`` over the samples
         asked (truncated at ``tau``; NaN where the contact was certain without the network: below).
@@ -259,6 +307,8 @@ class Lookahead:
         for j in range(T):
             if alive.size == 0:
                 break
+            while self._over():
+                yield  # the step's time is up: go on in the next step
             t = float(self.times[j])
             phi = np.full(alive.size, np.nan)
             ask = ~clouds.held(centres[alive, j], t)

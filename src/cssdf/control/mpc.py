@@ -1,27 +1,23 @@
 """``cssdf.SafeMPC``: the paper's safe MPC (§III-D, eq. mpc_problem) on the field, solved by OSQP.
 
 Model ``q_{k+1} = q_k + dt u_k``; cost ``sum_k (x_k - r_k)^T Q (x_k - r_k) + u_k^T R u_k`` over x_1..x_H;
-``|u| <= u_max`` (URDF velocity limits), joint limits on x_1..x_H; and per k = 0..H-1 the linearised
-barrier of the paper, ``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))``. The rules, each with
-its reason in docs/control.md ("Rules"):
+``|u| <= u_max``, joint limits on x_1..x_H; and per barrier term and k = 0..H-1 the linearised barrier
+``grad phi(x_k)^T (x_{k+1} - x_k) >= dt (gamma - phi(x_k))``. A step runs in named stages, each with its
+rule in docs/control.md ("Rules"):
 
-- a barrier per term of eq. 4 -- the self term and each cloud ``step`` is given -- and per cloud up to
-  ``minima`` further separated minima (control/barrier.py). The term leading eq. 4 at ``x_k`` gets the
-  paper's row; every other row only keeps ``x_{k+1}`` out of its margin, is asked with a truncation just
-  beyond where it could bind (``_tau_other``), and is never stricter than the paper's row;
-- the rows are linearised about the predicted states ``xbar_k`` (the last solution shifted, rolled
-  forward from the measured state; k = 0 is the measured state against the cloud just received); the
-  leading term's k = 0 row is hard, every other row has a slack (control/qp.py); H = 1 is the k = 0 rows;
-- per term a closing speed ``rho`` (rad/s), measured with the rows' own unit-direction model of the
-  motion, is added to every row, and the margin grows by ``rho * anticipation``; the closing speed and
-  the further minima are asked at the states within ``minima_ahead`` of now only;
-- the field is asked with the truncation ``max_distance`` (default ``gamma + 0.3`` rad): rows beyond it
-  are inactive;
-- the look-ahead (``lookahead``, control/lookahead.py) may replace the reference, never a row;
-- ``proximal``, ``slack_price``, ``max_iter``, ``stall_solver`` and ``voxel`` are opt-in variants
-  (docs/control.md, "Options measured and left off").
-
-What ``step`` returns, and what it does when the QP fails: ``SafeMPC``.
+1. ``_inputs``: the typed checks, the clouds (NaN rows dropped, optional voxels); the look-ahead's choice
+   made so far replaces the reference (control/lookahead.py), never a row;
+2. ``_measured_rows``: the field at the measured state only -- a barrier per term (the self term and each
+   cloud, control/barrier.py), each asked with the truncation where its row can first bind
+   (``truncations``), after the geometric screen (control/screen.py) has dismissed the terms certified
+   beyond it and the points no truncated query can need; each cloud's further minima while the deadline
+   allows;
+3. ``_horizon_rows``: every predicted state's rows are the measured state's tangent planes, and a row is
+   dropped where the field's 1-Lipschitz bound puts the predicted state beyond the term's truncation, so
+   the field's cost of a step does not depend on H;
+4. ``_solve``: the horizon QP (control/qp.py) within the deadline, else the one-step QP, else the smallest
+   velocity meeting the deciding row (``SafeMPC``'s contract);
+5. ``_think``: the look-ahead's next choice in what is left of the deadline, after the answer.
 """
 
 from __future__ import annotations
@@ -32,48 +28,71 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._arrays import as_points, check_count, check_float32_range, check_number, joint_vector, real_array
+from .._arrays import as_points, check_float32_range, joint_vector, real_array
 from ..errors import InvalidInputError, MissingDependencyError, NonFiniteInputError, ShapeError
 from ..field.distance_field import DistanceField
 from ..robots.motion import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
-from .barrier import ClosingSpeed, nearby_minima, term_rows, unit_directions
+from .barrier import ClosingSpeed, MinimaRows, TermRows, nearby_minima, term_rows, unit_directions
+from .config import KEYWORDS, LOOKAHEAD, MAX_DISTANCE_ABOVE, MPCConfig
 from .lookahead import Lookahead
-from .qp import MAX_ITER, STALL_SOLVERS, Answer, SparseQP, solved
+from .qp import Answer, SparseQP, solved
+from .screen import Screen
 
-GAMMA = 0.05  # rad: the default margin of the barrier
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
-TRUNCATION_ABOVE = 0.3  # rad above gamma (module doc)
-ANTICIPATION = 0.1  # s: the margin grows by rho * anticipation (rad) while obstacles close in (docs/control.md)
-OTHER_ABOVE = 0.02  # rad: a non-leading term is asked this far beyond where its row could bind (_tau_other)
-MINIMA = 3  # further minima per cloud with rows of their own (control/barrier.py nearby_minima)
-MINIMA_AHEAD = 0.2  # s: the further minima get rows at the predicted states this far ahead only (module doc)
-LOOKAHEAD = 2.0  # s: the look-ahead's span by default (module doc); None: off
-PROXIMAL = 0.0  # (rad/s)^-2: weight keeping the plan near the last one (module doc); 0: none
+CLOSING_AHEAD = 0.2  # s: the closing speed is asked of the rows this far ahead only (docs/control.md)
+CLOSING_LAG = 0.1  # s of closing a term's truncation covers beyond its row's reach (``truncations``)
+MINIMA_SHARE = 0.5  # the further minima are asked only while the step has used less of its deadline
+ONE_STEP_S = 1e-3  # s of the deadline the horizon QP leaves for the one-step QP that answers if it fails
+HORIZON_MIN_S = 2e-3  # s the horizon QP always gets, however late the step (its answer keeps the plan)
+
+__all__ = ["LOOKAHEAD", "MPCConfig", "MPCInfo", "SafeMPC"]
 
 
 @dataclass
 class MPCInfo:
-    """What the last ``step`` did: ``status`` (OSQP's, or "fallback"), ``solve_s`` (QP), ``query_s``
-    (field), ``active`` (the k of safety rows at their bound, any term), ``phi`` (field at the measured
-    state: the smallest term), ``index`` and ``cloud`` (its deciding point), ``rho`` (that term's
-    closing speed, rad/s), ``fallbacks`` (since ``reset``), ``interior_point`` (QPs the stall solver
-    answered since ``reset``), ``steps``."""
+    """What the last ``step`` did: ``status`` (OSQP's, ``one-step (...)`` or ``fallback (...)``), the
+    stages' times ``look_s`` / ``query_s`` (field) / ``solve_s`` (QP) and ``step_s`` (all), ``active`` (the
+    k of safety rows at their bound, any term), ``phi`` (field at the measured state: the smallest term),
+    ``index`` and ``cloud`` (its deciding point), ``rho`` (that term's closing speed, rad/s), ``asked``
+    (field queries this step), ``cut`` (what the deadline cut this step: ``"minima"``, ``"lookahead"``,
+    ``"qp"``, or ""); since ``reset``: ``fallbacks``, ``deadline_hits`` (steps with a cut),
+    ``interior_point`` (QPs the stall solver answered) and ``steps``."""
 
     status: str = ""
     solve_s: float = 0.0
     query_s: float = 0.0
+    look_s: float = 0.0
+    step_s: float = 0.0
     active: list = field(default_factory=list)
     phi: float = math.nan
-    index: int = (
-        -1
-    )  # the point deciding phi at the measured state, in its cloud (-1: the self term, -2: beyond the truncation)
+    index: int = -1  # the deciding point in its cloud (-1: the self term, -2: beyond the truncation)
     cloud: int = -1  # the cloud of that point (its place in step's list; -1: the self term decides)
     rho: float = 0.0
+    asked: int = 0
+    cut: str = ""
     fallbacks: int = 0
+    deadline_hits: int = 0
     interior_point: int = 0
     steps: int = 0
-    lookahead_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class Rows:
+    """The safety rows of one step, term rows first then the further minima: ``g (P, H, n)`` unit
+    directions, ``rhs (P, H)`` (-inf: inactive), ``c (P, H)`` the gain on ``x_k``, and what the answer
+    needs: ``phi0 (P,)``, ``g0 (P, n)`` at the measured state, ``rho (T,)``, ``near`` (the term whose k = 0
+    row is hard, None when every term is far), ``terms`` (``TermRows``)."""
+
+    g: np.ndarray
+    rhs: np.ndarray
+    c: np.ndarray
+    phi0: np.ndarray
+    g0: np.ndarray
+    far: np.ndarray
+    rho: np.ndarray
+    near: int | None
+    terms: TermRows
 
 
 def _solved(res) -> bool:
@@ -86,8 +105,10 @@ def _check_matrix(M, n: int, name: str) -> np.ndarray:
     (the QP is convex only then: a negative weight would reward moving away, or break OSQP's factorisation)."""
     if M is None:
         return None
-    a = real_array(M, name, f"a ({n}, {n}) matrix or ({n},) diagonal")
-    if a.ndim == 1:
+    a = real_array(M, name, f"a number, a ({n},) diagonal or a ({n}, {n}) matrix")
+    if a.ndim == 0:
+        a = float(a) * np.eye(n)
+    elif a.ndim == 1:
         a = np.diag(a)
     if a.shape != (n, n):
         raise ShapeError(f"{name} must be a finite ({n}, {n}) matrix or ({n},) diagonal, got shape {a.shape}")
@@ -116,144 +137,110 @@ def _check_u_max(u_max, default: np.ndarray, n: int) -> np.ndarray:
 
 
 class SafeMPC:
-    """The safe MPC on a ``DistanceField``: one ``step`` per control period ``dt``; ``reset`` before each episode.
+    """The safe MPC on a ``DistanceField``: one ``step`` per control period ``dt``; ``reset`` before each
+    episode. ``SafeMPC(field, config=MPCConfig(...))``, or ``SafeMPC(field, horizon=10, dt=0.01, ...)`` with
+    ``MPCConfig``'s keys as keywords (the same config).
 
-    ``step(q, reference, points)`` returns ``u (n,)`` rad/s (numpy) to apply for the next ``dt``, within
-    ``[-u_max, u_max]`` whatever happens in the solver. It is the first of these that succeeds, and
-    ``last_info.status`` names it:
+    Contract of ``step(q, reference, points)``: it returns ``u (n,)`` rad/s, finite and within ``[-u_max,
+    u_max]``, to apply for the next ``dt``, and it never raises on account of the solver (bad input raises
+    the typed errors of ``cssdf.errors``). ``u`` is the first of these that succeeds (``last_info.status``
+    names it):
 
-    1. the horizon QP solved with a finite answer (status OSQP's own): its ``u_0``, clipped into the
-       velocity box. Every predicted state is held to the joint limits; the deciding term's k = 0 barrier
-       row is hard, every other safety row soft (priced slack), so the horizon QP is feasible wherever the
-       one-step QP below is, and fails only by stalling where predicted rows conflict;
-    2. it failed (stalled or infeasible) and H > 1: the k = 0 rows alone, the H = 1 controller's QP, with
-       the same hard row (status ``one-step (...)``);
-    3. that failed too, or H = 1: the smallest velocity meeting the deciding term's k = 0 row,
-       ``g^T u >= gamma + rho (1 + anticipation) - phi``, scaled into the velocity box (so short of the row
-       where the row asks more than ``u_max`` allows), or zero where the row already holds or the term has
-       no gradient (status ``fallback (...)``). Joint limits are not enforced on this answer.
+    1. the horizon QP solved with a finite answer: its ``u_0``. Every predicted state is held to the joint
+       limits; the deciding term's k = 0 barrier row is hard, every other safety row soft (priced slack),
+       so it is feasible wherever the one-step QP is;
+    2. it failed (stalled, infeasible, or stopped by the deadline) and H > 1: the k = 0 rows alone, the
+       H = 1 controller's QP, with the same hard row (status ``one-step (...)``);
+    3. that failed too: the smallest velocity meeting the deciding term's k = 0 row, ``g^T u >= gamma +
+       rho (1 + anticipation) - phi``, scaled into the velocity box (short of the row where it asks more
+       than ``u_max`` allows), or zero where it already holds (status ``fallback (...)``); joint limits are
+       not enforced on this answer.
 
-    Answers 2 and 3 add one to ``last_info.fallbacks`` and drop the plan, so the next step starts afresh.
-    ``last_info`` (``MPCInfo``) also gives the QP and field times, the safety rows at their bound, ``phi`` at
-    the measured state with its deciding point and cloud, and that term's closing speed. The solver never
-    raises; bad input does (typed errors of ``cssdf.errors``). What the rows guarantee is the learned
-    field's barrier, linearised, not the exact geometry's. ``reset`` sets the QPs up afresh, so an
-    episode's answers depend on its own inputs only (on one machine). Rules and measurements:
-    docs/control.md.
+    Answers 2 and 3 count in ``last_info.fallbacks`` and drop the plan. **Deadline**: a step spends at most
+    about ``config.deadline`` (default 0.8 dt): the field's k = 0 rows of every term are always asked (they
+    are what the answer's safety rests on); the further minima are skipped once half of it is used, the
+    look-ahead's choice gives up at its share, and the QPs stop at the deadline, each counted in
+    ``last_info.cut`` / ``deadline_hits``. What the rows guarantee is the learned field's barrier,
+    linearised, not the exact geometry's. ``reset`` sets the QPs up afresh, so an episode's answers depend
+    on its own inputs only (on one machine). Rules and measurements: docs/control.md.
     """
 
-    def __init__(
-        self,
-        field,
-        horizon: int = 10,
-        dt: float = 0.01,
-        gamma: float = GAMMA,
-        Q=None,
-        R=None,
-        u_max=None,
-        max_distance: float | None = None,
-        voxel: float | None = None,
-        minima: int = MINIMA,
-        separation: float | None = None,
-        minima_ahead: float | None = MINIMA_AHEAD,
-        proximal: float = PROXIMAL,
-        anticipation: float = ANTICIPATION,
-        slack_price: float | None = None,
-        max_iter: int = MAX_ITER,
-        stall_solver: str | None = None,
-        lookahead: float | None = LOOKAHEAD,
-    ) -> None:
+    def __init__(self, field, config: MPCConfig | None = None, **keywords) -> None:
         if not isinstance(field, DistanceField):
             raise InvalidInputError(f"field must be a cssdf DistanceField, got {type(field).__name__}")
-        check_count("horizon", horizon, 1)
-        check_number("dt", dt, True, "s")
-        check_number("gamma", gamma, True, "rad")  # the paper's gamma > 0: at 0 the barrier lets phi reach the boundary
+        unknown = sorted(set(keywords) - set(KEYWORDS))
+        if unknown:
+            raise InvalidInputError(f"unknown SafeMPC keywords: {', '.join(unknown)} (MPCConfig's keys: {KEYWORDS})")
+        if config is None:
+            config = MPCConfig(**keywords)
+        elif not isinstance(config, MPCConfig):
+            raise InvalidInputError(f"config must be an MPCConfig, got {type(config).__name__}")
+        elif keywords:
+            config = config.replace(**keywords)
+        self.config = cfg = config
         robot = field.robot
         n = robot.dof
         lim = motion_limits(robot)
-        self.field, self.robot, self.n, self.H, self.dt, self.gamma = field, robot, n, horizon, float(dt), float(gamma)
-        self.Q = _check_matrix(Q, n, "Q") if Q is not None else np.eye(n)
-        self.R = _check_matrix(R, n, "R") if R is not None else 1e-3 * np.eye(n)
-        self.u_max = _check_u_max(u_max, lim.velocity, n)
-        # a row must come back before a step at the speed limit can cross the margin: phi is 1-Lipschitz, so
-        # the truncation must exceed gamma + dt |u_max| (docs/control.md, "Truncation")
-        reach = self.gamma + self.dt * float(np.linalg.norm(self.u_max))
-        if max_distance is None:
-            self.max_distance = self.gamma + max(TRUNCATION_ABOVE, 2 * (reach - self.gamma))
-        else:
-            check_number("max_distance", max_distance, True, "rad")
-            if not max_distance > reach:
-                raise InvalidInputError(
-                    f"max_distance must exceed gamma + dt |u_max| = {reach:.4f} rad (a closer truncation lets a step "
-                    f"at the speed limit cross the margin unseen), got {max_distance!r}"
-                )
-            self.max_distance = float(max_distance)
-        self.voxel = None if voxel is None else voxel_size(voxel)
-        check_count("minima", minima, 0)
+        self.field, self.robot, self.n, self.H, self.dt, self.gamma = field, robot, n, cfg.horizon, cfg.dt, cfg.gamma
+        self.Q = _check_matrix(cfg.Q, n, "Q") if cfg.Q is not None else np.eye(n)
+        self.R = _check_matrix(cfg.R, n, "R") if cfg.R is not None else 1e-3 * np.eye(n)
+        self.u_max = _check_u_max(cfg.u_max, lim.velocity, n)
+        # one step at the speed limit moves phi by at most dt |u_max| (phi is 1-Lipschitz): a term's k = 0
+        # row cannot bind farther than gamma + dt |u_max| (+ its closing), so every truncation exceeds that
+        self.reach = self.gamma + self.dt * float(np.linalg.norm(self.u_max))
+        above = max(MAX_DISTANCE_ABOVE, 2 * (self.reach - self.gamma))  # a slow controller's step reaches far
+        self.max_distance = self.gamma + above if cfg.max_distance is None else float(cfg.max_distance)
+        if not self.max_distance > self.reach:
+            raise InvalidInputError(
+                f"max_distance must exceed gamma + dt |u_max| = {self.reach:.4f} rad (a closer truncation lets a "
+                f"step at the speed limit cross the margin unseen), got {cfg.max_distance!r}"
+            )
+        self.voxel = None if cfg.voxel is None else voxel_size(cfg.voxel)
+        separation = cfg.separation
         if separation is None:  # points closer than a sphere's radius give nearly the same row
             body = robot.sphere_body.numpy()
             separation = float(np.median(robot.sphere_radius.numpy()[body >= 0]))
-        check_number("separation", separation, True, "m")
-        self.minima, self.separation = minima, float(separation)
-        if minima_ahead is not None:
-            check_number("minima_ahead", minima_ahead, True, "s")
-        self.minima_ahead = minima_ahead
-        check_number("proximal", proximal, False, "(rad/s)^-2")
-        self.proximal = float(proximal)
-        check_number("anticipation", anticipation, False, "s")
-        self.anticipation = float(anticipation)
-        if slack_price is not None:
-            check_number("slack_price", slack_price, True, "per rad/s")
-        self.slack_price = slack_price
-        check_count("max_iter", max_iter, 1)
-        self.max_iter = max_iter
-        if stall_solver is not None and stall_solver not in STALL_SOLVERS:
-            raise InvalidInputError(
-                f"stall_solver must be None or one of {', '.join(STALL_SOLVERS)}, got {stall_solver!r}"
-            )
-        if stall_solver == "clarabel":
+        self.minima, self.separation = cfg.minima, float(separation)
+        self.anticipation, self.deadline_s = cfg.anticipation, cfg.deadline
+        if cfg.stall_solver == "clarabel":
             try:
-                import clarabel  # noqa: F401
+                import clarabel  # noqa: F401  (an optional dependency: checked here, used in control/qp.py)
             except ImportError as exc:
                 raise MissingDependencyError(
                     "stall_solver='clarabel' needs the ipm extra: pip install 'cssdf[ipm]'"
                 ) from exc
-        self.stall_solver = stall_solver
-        # the states x_0 .. x_{K-1} within minima_ahead of now (x_0 always): the further minima's rows
-        # and the closing speed
-        self._ahead_states = (
-            horizon if minima_ahead is None else max(1, min(horizon, math.ceil(minima_ahead / self.dt - 1e-9)))
-        )
-        self._ahead = np.arange(horizon) < self._ahead_states  # (H,): the states asked the closing speed
+        self._ahead = np.arange(self.H) * self.dt < CLOSING_AHEAD - 1e-9  # (H,): rows that ask the closing speed
         self._lower, self._upper = lim.lower, lim.upper
         self._closing = ClosingSpeed(self.dt, RHO_SMOOTHING)
-        if lookahead is not None:
-            check_number("lookahead", lookahead, True, "s")
+        self._screen = Screen(robot, field.fixed_links)
+        self._screen.warm()
         self.lookahead = (
             None
-            if lookahead is None
-            else Lookahead(field, self.dt, horizon, self._lower, self._upper, self.u_max, self.gamma, float(lookahead))
+            if cfg.lookahead is None
+            else Lookahead(field, self.dt, self.H, self._lower, self._upper, self.u_max, self.gamma, cfg.lookahead)
         )
         self.reset()
 
     def reset(self) -> None:
         """Forget the episode: the last solution, the closing speeds, the counts, and OSQP's own state. The
-        QPs are set up afresh (15-45 ms each for the Panda at H = 10-100) because OSQP carries its last
-        iterates and adapted step size into the next solve, which made a run's answer depend on the runs
-        before it; zeroing the iterates and step size in place still left answers 1e-12 apart, which a
-        run at a bifurcation amplifies (docs/control.md, "reset forgets everything"). After ``reset``
-        the answers depend on the episode's own inputs only, on one machine (tests/control/test_mpc.py)."""
+        QPs are set up afresh because OSQP carries its last iterates and adapted step size into the next
+        solve, which made a run's answer depend on the runs before it (docs/control.md, "reset forgets
+        everything"); after ``reset`` the answers depend on the episode's own inputs only, on one machine."""
         self._u_prev: np.ndarray | None = None  # (H, n), the last solution
         self._closing.reset(0)
+        self._screen.reset()
+        self._last_clouds: list | None = None  # the last step's clouds (a term's closing speed where it enters)
+        self._entry: np.ndarray | None = None
         self._qps: dict[tuple[int, int], SparseQP] = {}
         if self.lookahead is not None:
             self.lookahead.reset()
-        self._qp_for(
-            2 + self.minima
-        )  # the self term and one cloud (and its minima): the common case, set up now rather than in the first step
+        self._qp_for(2 + self.minima)  # the self term and one cloud (and its minima): set up now, not in a step
         self.last_info = MPCInfo()
 
-    # ---------------------------------------------------------------- input
+    # ---------------------------------------------------------------- stage 1: input
+    def _inputs(self, q, reference, points) -> tuple:
+        return joint_vector(q, self.n, "q"), self._reference(reference), self._clouds(points)
+
     def _reference(self, reference) -> np.ndarray:
         r = real_array(reference, "reference", f"({self.H}, {self.n}) joint values or one goal ({self.n},)")
         if r.shape == (self.n,):
@@ -280,146 +267,228 @@ class SafeMPC:
         if p64.dtype == np.float64:  # one value rule (the NaN / inf rows are dropped below, not refused)
             check_float32_range(np.where(np.isfinite(p64), p64, 0.0), "points")
         p = p64.astype(np.float32, copy=False)
-        # a depth camera's invalid returns: dropped, not an error (the row-wise test alone costs ~0.4 ms on
-        # 8 257 points: only when needed)
-        if not np.isfinite(p).all():
+        if not np.isfinite(p).all():  # a depth camera's invalid returns: dropped, not an error
             p = p[np.isfinite(p).all(axis=1)]
         if self.voxel is not None and len(p):
             p = voxel_downsample(p, self.voxel)
         return np.ascontiguousarray(p) if len(p) else None
 
-    # ---------------------------------------------------------------- step
+    # ---------------------------------------------------------------- the step
     def step(self, q, reference, points) -> np.ndarray:
         """``q (n,)`` measured, ``reference (H, n)`` (x_1..x_H) or one goal ``(n,)``, ``points`` the cloud now:
         one ``(N, dim)`` array (any N, rows with NaN dropped), or a list / tuple of such clouds (e.g. the
         cell's static map and what the camera sees moving), each with barrier rows of its own ->
-        ``u (n,)`` rad/s for the next ``dt``."""
-        q = joint_vector(q, self.n, "q")
-        ref = self._reference(reference)
-        clouds = self._clouds(points)
-        H, n, dt = self.H, self.n, self.dt
-        lookahead_s = 0.0
-        if self.lookahead is not None:
-            t_look = time.perf_counter()
-            ref = self.lookahead.reference(q, ref, clouds)
-            lookahead_s = time.perf_counter() - t_look
-        u_prev = np.zeros((H, n)) if self._u_prev is None else np.concatenate([self._u_prev[1:], self._u_prev[-1:]])
-        xbar = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(u_prev[:-1], axis=0)])  # (H, n): x_0..x_{H-1}
-        xbar = np.clip(xbar, self._lower, self._upper)
+        ``u (n,)`` rad/s for the next ``dt`` (the class doc's contract)."""
         t0 = time.perf_counter()
-        tau_other = self._tau_other(self._closing.current(1 + len(clouds)))
-        terms = term_rows(self.field, xbar, clouds, self.max_distance, tau_other)
-        extra = nearby_minima(
-            self.field, xbar, clouds, terms, tau_other, self.separation, self.minima, self._ahead_states
-        )
-        query_s = time.perf_counter() - t0
-        T = len(terms.phi)
-        # rows: the terms, then each cloud's further minima with their cloud's closing speed
-        phi, far = np.concatenate([terms.phi, extra.phi]), np.concatenate([terms.far, extra.far])
-        g = unit_directions(np.concatenate([terms.grad, extra.grad]))
-        # rho measured with the rows' own model, their unit directions (docs/control.md, the closing speed)
-        rho = self._closing.update(q, terms.phi[:, 0], g[:T, 0], terms.far[:, 0])
-        owner = np.concatenate([np.arange(T), extra.term])
-        # the closing speed at x_0 .. x_{K-1} only, as the further minima (docs/control.md, minima_ahead)
-        rho_t = rho[owner][:, None] * self._ahead[None, :]  # (rows, H)
-        margin = self.gamma + rho_t * self.anticipation - phi  # (rows, H)
-        # the term deciding phi at x_k: the paper's barrier, g^T u_k >= margin + rho (phi may approach gamma at
-        # 1/s); every other term: only x_{k+1} kept out of its margin, g^T u_k >= margin / dt + rho, but never
-        # stricter than the paper's row: inside its margin (margin > 0) that one-step row asks to leave it
-        # within one step, which no velocity can where two terms sit together (a replayed planar2 run, arm
-        # between its joint limit and the square: 5 rad/s asked of a 2 rad/s arm, slacked, and the slack
-        # traded against the other rows), so there it gets the paper's row too (equal at margin = 0). A
-        # further minimum never leads: its point is not the one deciding eq. 4 (the paper's row on it at any
-        # distance held a planar2 arm back from passing in front of the square until the square cornered it)
-        lead = np.concatenate([terms.lead, np.zeros_like(extra.far)])
-        c = np.where(
-            lead | (margin > 0), 1.0, 1.0 / dt
-        )  # the gain on phi(x_k) - gamma; phi(x_k) ~ phi_tk + g^T (x_k - xbar_k)
-        rhs = c * margin + rho_t + c * np.einsum("tkn,kn->tk", g, xbar)
-        rhs[:, 0] -= c[:, 0] * (g[:, 0] @ q)  # x_0 = q = xbar_0: the x term is a constant
-        rhs[far] = -np.inf  # beyond the truncation: inactive rows
-        lead0 = np.flatnonzero(terms.lead[:, 0])
-        near = (
-            int(lead0[0]) if lead0.size else int(np.argmin(phi[:, 0]))
-        )  # the term deciding phi now: its k = 0 row is hard
-        hard = None if far[near, 0] else near
-        t1 = time.perf_counter()
-        res = self._qp_for(len(phi)).solve(q, ref, g, rhs, u_prev.ravel(), hard, c)
-        status = str(res.info.status)
+        until = t0 + self.deadline_s
+        q, ref, clouds = self._inputs(q, reference, points)
         info = self.last_info
-        info.interior_point += isinstance(res, Answer)  # the stall solver answered (control/qp.py)
-        if _solved(res):
-            sol = res.x[: H * n].reshape(H, n)
-            u = np.clip(sol[0], -self.u_max, self.u_max)
-            self._u_prev = sol
-            x = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(sol[:-1], 0)])  # x_0..x_{H-1}
-            lhs = np.einsum("tkn,kn->tk", g, sol) + c * np.einsum(
-                "tkn,kn->tk", g, np.concatenate([np.zeros((1, n)), x[1:]])
-            )
-            info.active = [int(k) for k in np.flatnonzero((~far & (lhs - rhs < 1e-4)).any(0))]
-        else:
-            info.fallbacks += 1
-            self._u_prev = None
-            # H > 1: the k = 0 rows alone, the H = 1 controller's QP (small and well posed);
-            # then the minimum-norm velocity
-            one = (
-                self._qp_for(len(phi), 1).solve(q, ref[:1], g[:, :1], rhs[:, :1], None, hard, c[:, :1])
-                if H > 1
-                else None
-            )
-            info.interior_point += isinstance(one, Answer)
-            if one is not None and _solved(one):
-                u = np.clip(one.x[:n], -self.u_max, self.u_max)
-                status = f"one-step ({status})"
-                info.active = [0] if np.any(~far[:, 0] & (g[:, 0] @ u - rhs[:, 0] < 1e-4)) else []
-            else:
-                u = self._fallback(phi[near, 0], g[near, 0], rho[near])
-                status = f"fallback ({status})"
-        solve_s = time.perf_counter() - t1
-        phi_now = float(phi[near, 0]) if lead0.size else self.max_distance  # every term beyond the truncation
-        info.status, info.solve_s, info.query_s, info.phi, info.rho = (
-            status,
-            solve_s,
-            query_s,
-            phi_now,
-            float(rho[near]),
+        info.cut = ""
+        given = ref
+        if self.lookahead is not None:  # the choice made so far; the next is thought over after the QP
+            self.lookahead.observe(clouds)
+            ref = self.lookahead.apply(q, ref)
+        t1 = time.perf_counter()
+        measured, extra = self._measured_rows(q, clouds, t0 + MINIMA_SHARE * self.deadline_s)
+        u_prev = (
+            np.zeros((self.H, self.n))
+            if self._u_prev is None
+            else np.concatenate([self._u_prev[1:], self._u_prev[-1:]])
         )
-        info.index, info.cloud = int(terms.index[near, 0]), near - 1
+        rows = self._horizon_rows(q, self._prediction(q, u_prev), measured, extra)
+        t2 = time.perf_counter()
+        u = self._solve(q, ref, rows, u_prev, until)
+        t3 = time.perf_counter()
+        info.look_s = self._think(q, given, until)
+        info.query_s, info.solve_s, info.step_s = t2 - t1, t3 - t2, time.perf_counter() - t0
+        terms = rows.terms
+        near = rows.near
+        info.phi = float(terms.phi[near]) if terms.lead.any() else self.max_distance  # every term far
+        info.rho = 0.0 if near is None else float(rows.rho[near])
+        info.index = -2 if near is None else int(terms.index[near])
+        info.cloud = -1 if near is None else near - 1
+        info.asked = terms.asked + extra.asked
+        info.deadline_hits += bool(info.cut)
         info.steps += 1
-        info.lookahead_s = lookahead_s
         return u
 
-    def _tau_other(self, rho: np.ndarray) -> np.ndarray:
-        """Per term, the truncation it is asked with where it does not lead: beyond ``gamma + dt |u_max| +
-        (anticipation + dt) rho + OTHER_ABOVE`` its k = 0 row, ``g^T u >= (gamma + rho A - phi) / dt + rho``
-        with ``|g| = 1``, cannot bind at any velocity within the limits; never above ``max_distance``."""
-        reach = self.gamma + self.dt * float(np.linalg.norm(self.u_max)) + OTHER_ABOVE
-        return np.minimum(reach + (self.anticipation + self.dt) * rho, self.max_distance)
+    # ---------------------------------------------------------------- stage 5: the look-ahead
+    def _think(self, q: np.ndarray, given: np.ndarray, until: float) -> float:
+        """The look-ahead's choice in what is left of the deadline, after the answer (so it never delays
+        one); it replaces the reference from the next step on. -> its seconds."""
+        if self.lookahead is None:
+            return 0.0
+        t = time.perf_counter()
+        self.lookahead.think(q, given[-1], until)
+        if self.lookahead.deferred_now:
+            self._cut("lookahead")
+        return time.perf_counter() - t
+
+    # ---------------------------------------------------------------- stage 2: the field at the measured state
+    def truncations(self, rho: np.ndarray) -> np.ndarray:
+        """Per term, the truncation it is asked with: ``gamma + dt |u_max| + (anticipation + dt +
+        CLOSING_LAG) rho + truncation_margin``, at most ``max_distance``. Below ``gamma + dt |u_max| +
+        (anticipation + dt) rho`` a term's k = 0 row can bind within one step at any velocity; the lag and
+        the margin let ``rho`` build up from the term's answers before the row binds (docs/control.md,
+        "Truncation")."""
+        lag = self.anticipation + self.dt + CLOSING_LAG
+        return np.minimum(self.reach + lag * np.asarray(rho) + self.config.truncation_margin, self.max_distance)
+
+    def _measured_rows(self, q: np.ndarray, clouds: list, minima_until: float) -> tuple[TermRows, MinimaRows]:
+        tau = self.truncations(self._closing.current(1 + len(clouds)))
+        if self.config.moving_truncation == "cap":
+            # a cloud that moved since the last step can close in at any speed: it is asked out to
+            # max_distance, so its closing speed is known before its row binds (docs/control.md, "Truncation")
+            tau = np.where(self._screen.changed(clouds), self.max_distance, tau)
+        terms = term_rows(self.field, q, clouds, tau, self._screen, self.max_distance)
+        # past the minima's share of the deadline they are asked of no cloud: their rows stay, inactive, so
+        # that the QP keeps its size (and its warm start)
+        late = time.perf_counter() >= minima_until
+        if late and self.minima and (~terms.far[1:]).any():
+            self._cut("minima")
+        extra = nearby_minima(self.field, q, clouds, terms, tau, self.separation, self.minima, skip=late)
+        self._tau = tau
+        self._entry = self._entry_closing(q, clouds, terms, tau)
+        self._last_clouds = clouds
+        return terms, extra
+
+    def _entry_closing(self, q: np.ndarray, clouds: list, terms: TermRows, tau: np.ndarray) -> np.ndarray | None:
+        """Per cloud term entering its truncation this step: its closing speed from the last step's cloud,
+        ``(phi(q, last) - phi(q, now)) / dt`` at the state now (the last cloud's value taken as the
+        truncation where it is beyond it: a lower bound of the drop). Without it a term's closing speed
+        starts from 0 where it enters, and builds up only from its answers below the truncation
+        (docs/control.md, "Truncation"). NaN elsewhere; None where no term enters."""
+        entering = self._closing.entering(terms.far)
+        last = self._last_clouds
+        if not entering[1:].any() or last is None or len(last) != len(clouds):
+            return None
+        entry = np.full(len(terms.phi), np.nan)
+        for t in np.flatnonzero(entering[1:]) + 1:
+            before = last[t - 1]
+            if before is None:
+                continue
+            tt = float(tau[t])
+            o = self.field.query(q[None].astype(np.float32), before, grad=False, max_distance=tt, self_term=False)
+            was = tt if int(np.asarray(o.index)[0]) < -1 else float(np.asarray(o.distance, np.float64)[0])
+            entry[t] = (was - terms.phi[t]) / self.dt
+        return entry
+
+    # ---------------------------------------------------------------- stage 3: the rows over the horizon
+    def _prediction(self, q: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
+        """``(H, n)``: x_0 .. x_{H-1}, the last plan shifted and rolled forward from ``q``, in the limits."""
+        xbar = q + self.dt * np.concatenate([np.zeros((1, self.n)), np.cumsum(u_prev[:-1], axis=0)])
+        return np.clip(xbar, self._lower, self._upper)
+
+    def _horizon_rows(self, q: np.ndarray, xbar: np.ndarray, terms: TermRows, extra: MinimaRows) -> Rows:
+        """Each row of the measured state ``phi_p + g_p^T (x - q)`` (``g`` its unit direction) stands for
+        ``phi`` at every predicted state (its tangent plane). The term leading eq. 4 now gets the paper's
+        row, ``g^T u_k + g^T x_k >= gamma + rho A - phi_k(x)`` in the module's form; every other row only
+        keeps ``x_{k+1}`` out of its margin (gain 1 / dt), never stricter than the paper's row (docs/control.md,
+        "Rules"). A row at ``x_k`` is inactive where ``phi_p - |xbar_k - q| >= tau`` (phi is 1-Lipschitz: the
+        term is beyond its truncation there) or where the term was far now."""
+        T = len(terms.phi)
+        H, dt = self.H, self.dt
+        phi0 = np.concatenate([terms.phi, extra.phi])
+        far0 = np.concatenate([terms.far, extra.far])
+        g0 = unit_directions(np.concatenate([terms.grad, extra.grad]))
+        # rho measured with the rows' own model, their unit directions (docs/control.md, the closing speed)
+        rho = self._closing.update(q, terms.phi, g0[:T], terms.far, self._entry)
+        owner = np.concatenate([np.arange(T), extra.term])
+        lead = np.concatenate([terms.lead, np.zeros(len(extra.phi), bool)])
+        rho_t = rho[owner][:, None] * self._ahead[None, :]  # (P, H)
+        gq = g0 @ q
+        phi_k = phi0[:, None] + g0 @ xbar.T - gq[:, None]  # (P, H): the tangent plane at each predicted state
+        margin = self.gamma + rho_t * self.anticipation - phi_k
+        c = np.where(lead[:, None] | (margin > 0), 1.0, 1.0 / dt)
+        # phi_k(x_k) - gamma - rho A = -(margin) + g^T (x_k - xbar_k): the constant part moves to the right
+        rhs = c * (self.gamma + rho_t * self.anticipation - phi0[:, None] + gq[:, None]) + rho_t
+        rhs[:, 0] = c[:, 0] * (self.gamma + rho_t[:, 0] * self.anticipation - phi0) + rho_t[:, 0]
+        reach = np.linalg.norm(xbar - q, axis=1)  # (H,): how far each predicted state is from now
+        far = far0[:, None] | (phi0[:, None] - reach[None, :] >= self._tau[owner][:, None])
+        rhs[far] = -np.inf
+        lead0 = np.flatnonzero(terms.lead)
+        near = int(lead0[0]) if lead0.size else None  # the term deciding phi now: its k = 0 row is hard
+        g = np.broadcast_to(g0[:, None, :], (len(phi0), H, self.n))
+        return Rows(g, rhs, c, phi0, g0, far, rho, near, terms)
+
+    # ---------------------------------------------------------------- stage 4: the QPs
+    def _solve(self, q: np.ndarray, ref: np.ndarray, rows: Rows, u_prev: np.ndarray, until: float) -> np.ndarray:
+        """The three answers of the class doc. The horizon QP stops at the deadline less ``ONE_STEP_S``, but
+        gets at least ``HORIZON_MIN_S``; the one-step QP that answers where it fails is never cut (~0.3 ms on
+        the Panda): a step never falls back for want of time alone."""
+        H, n, dt = self.H, self.n, self.dt
+        info = self.last_info
+        g, rhs, c, far, near = rows.g, rows.rhs, rows.c, rows.far, rows.near
+        P = len(rows.phi0)
+        status = "not started"
+        # a QP's setup (once per row count and horizon, 15-45 ms for the Panda at H = 10-100) is not charged
+        # to the deadline: it is not what a step costs once the controller runs
+        t = time.perf_counter()
+        horizon_qp, one_qp = self._qp_for(P), self._qp_for(P, 1)
+        until += time.perf_counter() - t
+        if H > 1:
+            limit = max(until - ONE_STEP_S, time.perf_counter() + HORIZON_MIN_S)
+            res = horizon_qp.solve(q, ref, g, rhs, u_prev.ravel(), near, c, limit)
+            status = str(res.info.status)
+            info.interior_point += isinstance(res, Answer) and res.x is not None
+            if _solved(res):
+                sol = res.x[: H * n].reshape(H, n)
+                self._u_prev = sol
+                x = q + dt * np.concatenate([np.zeros((1, n)), np.cumsum(sol[:-1], 0)])  # x_0..x_{H-1}
+                lhs = np.einsum("tkn,kn->tk", g, sol) + c * np.einsum(
+                    "tkn,kn->tk", g, np.concatenate([np.zeros((1, n)), x[1:]])
+                )
+                info.active = [int(k) for k in np.flatnonzero((~far & (lhs - rhs < 1e-4)).any(0))]
+                info.status = status
+                return np.clip(sol[0], -self.u_max, self.u_max)
+        if H > 1:
+            info.fallbacks += 1
+            self._u_prev = None
+            if "time" in status.lower():
+                self._cut("qp")
+                # stopped by the deadline, not failed: its last iterate is the next step's warm start (the
+                # plan refined over steps), else every later step starts from zeros and stops short again
+                if res.x is not None and np.all(np.isfinite(res.x)):
+                    self._u_prev = np.clip(res.x[: H * n].reshape(H, n), -self.u_max, self.u_max)
+        # the k = 0 rows alone: the H = 1 controller's QP (small and well posed); then the minimum-norm velocity
+        warm = None if H > 1 else u_prev.ravel()
+        one = one_qp.solve(q, ref[:1], g[:, :1], rhs[:, :1], warm, near, c[:, :1])  # never cut: the answer
+        info.interior_point += isinstance(one, Answer) and one.x is not None
+        if _solved(one):
+            u = np.clip(one.x[:n], -self.u_max, self.u_max)
+            if H == 1:
+                self._u_prev = one.x[:n].reshape(1, n)
+            info.status = str(one.info.status) if H == 1 else f"one-step ({status})"
+            info.active = [0] if np.any(~far[:, 0] & (g[:, 0] @ u - rhs[:, 0] < 1e-4)) else []
+            return u
+        if H == 1:
+            info.fallbacks += 1
+            self._u_prev = None
+            status = str(one.info.status)
+        info.status = f"fallback ({status})"
+        info.active = []
+        if near is None:
+            return np.zeros(n)
+        return self._fallback(rows.phi0[near], rows.g0[near], rows.rho[near])
+
+    def _cut(self, what: str) -> None:
+        info = self.last_info
+        info.cut = what if not info.cut else f"{info.cut}, {what}"
 
     def _qp_for(self, terms: int, horizon: int | None = None) -> SparseQP:
-        """The QP for this many barrier terms and ``horizon`` (default the controller's), built once (its
+        """The QP for this many rows a state and ``horizon`` (default the controller's), built once (its
         OSQP factorisation kept) per pair."""
         H = self.H if horizon is None else horizon
         qp = self._qps.get((H, terms))
         if qp is None:
+            cfg = self.config
             # the proximal term keeps the horizon's plan near the last one; H = 1 has no plan beyond the step
             # taken, and the one-step QP that answers when the plan failed has none to stay near
-            prox = self.proximal if H == self.H > 1 else 0.0
+            prox = cfg.proximal if H == self.H > 1 else 0.0
             qp = self._qps[(H, terms)] = SparseQP(
-                self.n,
-                H,
-                self.dt,
-                self.Q,
-                self.R,
-                self.u_max,
-                self._lower,
-                self._upper,
-                terms,
-                prox,
-                self.slack_price,
-                self.max_iter,
-                self.stall_solver,
-            )
+                self.n, H, self.dt, self.Q, self.R, self.u_max, self._lower, self._upper, terms, prox,
+                cfg.slack_price, cfg.max_iter, cfg.stall_solver,
+            )  # fmt: skip
         return qp
 
     def _fallback(self, phi: float, g: np.ndarray, rho: float) -> np.ndarray:

@@ -30,6 +30,7 @@ kept free (docs/control.md, "Options measured and left off").
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,6 +41,9 @@ LINEAR_SLACK_CURVATURE = 1e-2  # with a linear slack_price: keeps the slacks' bl
 MAX_ITER = 4000  # OSQP iterations a solve may take (SafeMPC max_iter; docs/control.md, "Options measured and left off")
 SCALING = 10  # OSQP's equilibration passes for the first solve (OSQP's default); the rescue solve has none
 STALL_SOLVERS = ("clarabel",)  # SafeMPC stall_solver: what answers a QP where OSQP stopped short
+TIMED_OUT = "timed out"  # the status of a solve not started: its time limit had passed
+MIN_SOLVE_S = 5e-5  # s: a solve with less time left than this is not started
+NO_LIMIT = 1e10  # s: OSQP's own default time limit (none)
 
 
 @dataclass(frozen=True)
@@ -163,13 +167,16 @@ class SparseQP:
         warm: np.ndarray | None,
         hard: int | None = 0,
         x_scale: np.ndarray | None = None,
+        until: float | None = None,
     ):
         """``q (n,)`` the state now, ``ref (H, n)`` the reference of x_1..x_H, safety rows ``g (T, H, n)``
         (or ``(H, n)`` for one term) with lower bounds ``rhs (T, H)`` (in terms of ``g_tk^T u_k + c_tk
         g_tk^T x_k``, ``c = x_scale (T, H)``, default 1; -inf: inactive); ``hard``: the term whose k = 0 row
         is also imposed without slack (None: none); ``warm (H * n,)`` the inputs OSQP starts from and, where
         the QP has a ``proximal`` weight, the inputs the cost keeps the answer near (None: zeros). Returns
-        OSQP's result; ``x[:H * n]`` are the inputs."""
+        OSQP's result; ``x[:H * n]`` are the inputs. ``until`` (``time.perf_counter()`` seconds; None: no
+        limit): every solve stops by then (OSQP's ``time_limit``; its status then says so and the caller
+        falls back), and a solve that would start later is not started (status ``TIMED_OUT``)."""
         N, n, H, M = self.N, self.n, self.H, self.M
         g = np.asarray(g, np.float64).reshape(self.T, H, n)
         lin = np.zeros(self.nz)
@@ -193,8 +200,8 @@ class SparseQP:
         z0 = None
         if warm is not None:
             z0 = np.concatenate([warm, (q + self.dt * np.cumsum(warm.reshape(H, n), axis=0)).ravel(), np.zeros(M)])
-        res = self._run(self.solver, lin, z0)
-        if solved(res):
+        res = self._run(self.solver, lin, z0, until)
+        if solved(res) or _timed_out(res):
             return res
         # where a soft row cannot be met beside the hard one its multiplier is ~SLACK_WEIGHT, and the
         # equilibrated solver can stall at its iteration limit with the hard row unmet (4 000 iterations on
@@ -203,8 +210,8 @@ class SparseQP:
         # unscaled
         if self._rescue is None:
             self._rescue = self._setup(0)
-        rescue = self._run(self._rescue, lin, z0)
-        if solved(rescue):
+        rescue = self._run(self._rescue, lin, z0, until)
+        if solved(rescue) or _timed_out(rescue):
             return rescue
         if self.stall_solver is None:
             return res
@@ -215,11 +222,23 @@ class SparseQP:
         """The constraint matrix with this step's values (OSQP holds its own copy)."""
         return sp.csc_matrix((self.Ax, self.A.indices, self.A.indptr), shape=self.A.shape)
 
-    def _run(self, solver, lin: np.ndarray, z0: np.ndarray | None):
+    def _run(self, solver, lin: np.ndarray, z0: np.ndarray | None, until: float | None):
+        left = NO_LIMIT
+        if until is not None:
+            left = until - time.perf_counter()
+            if left <= MIN_SOLVE_S:
+                return Answer(None, Status(TIMED_OUT))
+        solver.update_settings(time_limit=left)
         solver.update(q=lin, l=self.l, u=self.u, Ax=self.Ax)
         if z0 is not None:
             solver.warm_start(x=z0)
         return solver.solve(raise_error=False)
+
+
+def _timed_out(res) -> bool:
+    """The solve stopped at (or never started before) its time limit."""
+    status = str(res.info.status).lower()
+    return status == TIMED_OUT or "time limit" in status
 
 
 def solved(res) -> bool:

@@ -90,6 +90,14 @@ class Episode:
     reached_at: float | None = None
     fallbacks: int = 0
     interior_point: int = 0  # QPs the controller's stall solver answered (SafeMPC stall_solver)
+    deadline_hits: int = 0  # steps whose deadline cut a stage (SafeMPC last_info.deadline_hits)
+    p99_s: float | None = None  # the run's 99th-percentile step time where loop_s is not kept (a log's run)
+
+    @property
+    def p99(self) -> float:
+        """The run's 99th-percentile step time (s)."""
+        return float(np.percentile(self.loop_s, 99)) if self.p99_s is None else self.p99_s
+
     trajectory: list = field(default_factory=list)
     constrained: list = field(default_factory=list)  # per step: a safety row bound with an obstacle point deciding phi
 
@@ -146,6 +154,7 @@ def run_episode(
             ep.reached_at = t + dt
     ep.fallbacks = controller.last_info.fallbacks
     ep.interior_point = getattr(controller.last_info, "interior_point", 0)
+    ep.deadline_hits = getattr(controller.last_info, "deadline_hits", 0)
     return ep
 
 

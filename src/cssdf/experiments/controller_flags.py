@@ -27,6 +27,10 @@ CONTROLLER_FLAGS = {
         "SafeMPC lookahead (s): candidate motions checked that far ahead against the clouds' estimated motion "
         "(default 2; 'off': none)",
     ),
+    "moving_truncation": (
+        str,
+        "SafeMPC moving_truncation: 'cap' asks a moving cloud out to max_distance, 'need' as the others (default cap)",
+    ),
     "stall_solver": (str, "SafeMPC stall_solver: 'clarabel' solves a QP where OSQP stopped short (default: none)"),
 }
 

@@ -126,7 +126,7 @@ def make_runs(field, checker, st: Setting, n: int, seed: int) -> list[Run]:
     rng = np.random.default_rng(seed)
     robot = field.robot
     # the draw's nominal motion, its controller pinned: a change of SafeMPC's defaults leaves the draws as they are
-    mpc = SafeMPC(field, horizon=1, dt=DT, lookahead=None)
+    mpc = SafeMPC(field, horizon=1, dt=DT, lookahead=None, deadline_s=10.0)  # no cut: the draw is the same on any load
     runs: list[Run] = []
     dim = robot.workspace_dim
     while len(runs) < n:
@@ -146,7 +146,7 @@ def make_runs(field, checker, st: Setting, n: int, seed: int) -> list[Run]:
             continue
         k = int(rng.integers(moving_until // 4, max(moving_until // 4 + 1, 3 * moving_until // 4)))
         sph = robot.spheres(torch.as_tensor(nominal[k], dtype=torch.float32)).numpy()
-        outer = np.flatnonzero(robot.sphere_body.numpy() >= robot.dof // 2)
+        outer = np.flatnonzero(robot.sphere_body.numpy() >= _outer_from(robot))
         p = sph[rng.choice(outer), :dim]
         if dim == 2:
             size, v = np.array([0.3, 0.3]), np.array([-rng.uniform(0.5, 1.0), 0.0])
@@ -175,10 +175,19 @@ def make_runs(field, checker, st: Setting, n: int, seed: int) -> list[Run]:
     return runs
 
 
+OUTER_FROM = {"ur5": 2}  # the UR5's forearm (body 2) is an outer link: its wrist sits on it, so a box
+# crossing a wrist sphere 0.15 m from the forearm was (almost) never drawn; every other robot: dof // 2
+
+
+def _outer_from(robot) -> int:
+    """The first body the obstacle is placed across (and the inner links' end)."""
+    return OUTER_FROM.get(robot.name, robot.dof // 2)
+
+
 def _near_inner_links(robot, nominal: np.ndarray, obs: MovingObstacle, present: list[int]) -> float:
-    """The obstacle's closest approach (m) to the spheres of the inner links (bodies before dof // 2) of
+    """The obstacle's closest approach (m) to the spheres of the inner links (bodies before ``_outer_from``) of
     the nominal motion: those links' short lever arms cannot move them out of its way."""
-    inner = np.flatnonzero((robot.sphere_body.numpy() >= 0) & (robot.sphere_body.numpy() < max(1, robot.dof // 2)))
+    inner = np.flatnonzero((robot.sphere_body.numpy() >= 0) & (robot.sphere_body.numpy() < max(1, _outer_from(robot))))
     sph = robot.spheres(torch.as_tensor(nominal[present], dtype=torch.float32)).numpy()[:, inner]
     best = np.inf
     for k, j in enumerate(present):

@@ -22,7 +22,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from .._tables import table_lines
-from ..control.mpc import GAMMA, TRUNCATION_ABOVE
+from ..control.config import GAMMA, MAX_DISTANCE_ABOVE
 from ..control.simulate import Episode
 from ..errors import FileFormatError
 from .controller_flags import flag_text
@@ -101,6 +101,8 @@ def log_row(H: int, run: int, ep: Episode) -> dict:
         "loop_ms": 1e3 * float(np.mean(ep.loop_s)),
         "reached_at": ep.reached_at,
         "fallbacks": ep.fallbacks,
+        "p99_ms": 1e3 * ep.p99,
+        "deadline_hits": ep.deadline_hits,
     }
     if ep.interior_point:  # only with SafeMPC stall_solver: the rows of every other job stay as they were
         row["interior_point"] = ep.interior_point
@@ -118,6 +120,8 @@ def episode_from_log(r: dict) -> Episode:
         reached_at=r["reached_at"],
         fallbacks=int(r["fallbacks"]),
         interior_point=int(r.get("interior_point", 0)),
+        deadline_hits=int(r.get("deadline_hits", 0)),
+        p99_s=None if "p99_ms" not in r else 1e-3 * float(r["p99_ms"]),
     )  # logs before stall_solver have none
 
 
@@ -210,6 +214,7 @@ def _cell(row: Row) -> list[str]:
     loop = float(np.mean(np.concatenate([e.loop_s for e in eps])))
     reached = [e.reached_at for e in eps if e.reached_at is not None]
     pc = PAPER[row.H]
+    p99 = [e.p99 for e in eps]
     return [
         str(row.H),
         str(len(eps)),
@@ -217,15 +222,17 @@ def _cell(row: Row) -> list[str]:
         str(sum(e.any_collision for e in eps)),
         f"{max(e.max_speed for e in eps):.3f}",
         f"{1 / loop:.0f} ({1e3 * loop:.2f})",
+        f"{1e3 * np.median(p99):.2f} / {1e3 * max(p99):.2f}",
         f"{len(reached)} / {len(eps)} ({100 * len(reached) / len(eps):.0f} %)",
         f"{np.median(reached) if reached else float('nan'):.2f}",
         str(sum(e.fallbacks for e in eps)),
+        str(sum(e.deadline_hits for e in eps)),
         f"{pc[0]} / {pc[1]} / {pc[2]}",
     ]
 
 
 def write_table(
-    robot: str, rows: list[Row], setting, dt: float, path: Path, command: str, tau: float = GAMMA + TRUNCATION_ABOVE
+    robot: str, rows: list[Row], setting, dt: float, path: Path, command: str, tau: float = GAMMA + MAX_DISTANCE_ABOVE
 ) -> Path:
     """``setting``: experiments/mpc.py ``Setting`` (what the header says of the cloud); ``command``: the
     command that writes this table. Rows read from logs say which log (and command) each came from."""
@@ -244,7 +251,8 @@ def write_table(
             if st.sensor.fills_shadow
             else ""
         )
-        + f"; truncation max_distance {tau:.3f} rad). Runs drawn as experiments/mpc.py says.",
+        + f"; each term asked at its truncation from need, at most {tau:.3f} rad). Runs drawn as experiments/mpc.py"
+        " says.",
         "",
     ]
     L += table_lines(
@@ -255,9 +263,11 @@ def write_table(
             "runs with a collision",
             "MCI rad/s",
             "CF Hz (mean step ms)",
+            "step p99 ms (median run / worst run)",
             "goal reached",
             "time to goal s (median)",
             "fallbacks",
+            "deadline hits",
             "paper CR % / MCI / CF Hz",
         ],
         [_cell(r) for r in rows],

@@ -170,6 +170,16 @@ def _state_gaps(q, kin, model, grid, prims, margin, need, R, t, cen, gap, pgap):
     return True
 
 
+class StateGaps(NamedTuple):
+    """One state's gaps (``SphereChecks.gaps``): ``centres (S, 3)`` of every sphere, ``gap (S,)`` each
+    checked sphere's clearance minus ``PROTRUSION`` (``FAR`` for the unchecked ones), ``pair_gap (P,)`` each
+    checked pair's distance minus both radii and ``2 PROTRUSION`` (m)."""
+
+    centres: np.ndarray
+    gap: np.ndarray
+    pair_gap: np.ndarray
+
+
 class Work(NamedTuple):
     """Scratch arrays of one thread: frames ``R (J, 3, 3)``, ``t (J, 3)``, centres ``cen (S, 3)``, gaps
     ``gap (S,)``, pair gaps ``pgap (P,)``, a configuration ``q (dof,)``; for a motion's direction, the
@@ -422,6 +432,17 @@ class SphereChecks:
         if len(w) > 1:
             _segments_nb(w, self.kin, self.model, self.grid, self.prims, int(max_steps), out)
         return out
+
+    def gaps(self, q, need: float) -> StateGaps | None:
+        """``q (dof,)`` -> ``StateGaps`` at q, exact below ``need`` (m; a lower bound above), or None where q
+        is outside the joint limits (no gap is computed there). One state, on this thread (~15 us on the
+        Panda against a cloud)."""
+        w = self._work
+        q = np.ascontiguousarray(q, np.float64)
+        if not _state_gaps(q, self.kin, self.model, self.grid, self.prims, -1e30, float(need), w.R, w.t, w.cen,
+                           w.gap, w.pgap):  # fmt: skip
+            return None
+        return StateGaps(w.cen.copy(), w.gap.copy(), w.pgap[: len(self.model.pairs)].copy())
 
     def distance_bounds(self, q, cap: float) -> np.ndarray:
         """``q (M, dof)`` -> ``(M,)``: a lower bound (rad) on the joint motion that brings any moving sphere
