@@ -31,6 +31,7 @@ import numpy as np
 from .._arrays import as_points, check_float32_range, joint_vector, real_array
 from ..errors import InvalidInputError, MissingDependencyError, NonFiniteInputError, ShapeError
 from ..field.distance_field import DistanceField
+from ..field.rules.composite import FAR
 from ..robots.motion import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
 from .barrier import ClosingSpeed, MinimaRows, TermRows, nearby_minima, term_rows, unit_directions
@@ -369,7 +370,7 @@ class SafeMPC:
                 continue
             tt = float(tau[t])
             o = self.field.query(q[None].astype(np.float32), before, grad=False, max_distance=tt, self_term=False)
-            was = tt if int(np.asarray(o.index)[0]) < -1 else float(np.asarray(o.distance, np.float64)[0])
+            was = tt if int(np.asarray(o.index)[0]) == FAR else float(np.asarray(o.distance, np.float64)[0])
             entry[t] = (was - terms.phi[t]) / self.dt
         return entry
 

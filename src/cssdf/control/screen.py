@@ -65,10 +65,12 @@ class Screen:
         self._lower_q, self._upper_q = model.lower, model.upper
         self._kept: list = []  # per cloud slot: the SphereChecks of the last cloud seen there
         self._answers: dict = {}  # term -> (q, a lower bound of the term there) of its last answer
+        self._known: dict = {}  # slot -> (cloud, same as the kept one): ``changed``'s answer this step
 
     def reset(self) -> None:
         self._kept = []
         self._answers = {}
+        self._known = {}
 
     def remember(self, t: int, q: np.ndarray, value: float) -> None:
         """Term ``t``'s answer at ``q``: its value, or the truncation where it came back beyond it."""
@@ -91,16 +93,23 @@ class Screen:
         """``(T,)`` bool: per term, whether it may have moved since the last step -- a cloud whose content is
         not the last step's (or that had none); the self term never does."""
         out = np.zeros(1 + len(clouds), bool)
+        self._known = {}
         for c, cloud in enumerate(clouds):
             kept = self._kept[c] if c < len(self._kept) else None
-            out[1 + c] = cloud is not None and (kept is None or not kept.proximity.matches(cloud))
+            same = cloud is not None and kept is not None and kept.proximity.matches(cloud)
+            self._known[c] = (cloud, same)  # ``bounds`` this step reads it: the cloud is hashed once
+            out[1 + c] = cloud is not None and not same
         return out
 
     def _checks_for(self, slot: int, cloud: np.ndarray) -> SphereChecks:
         while len(self._kept) <= slot:
             self._kept.append(None)
         kept = self._kept[slot]
-        if kept is None or not kept.proximity.matches(cloud):
+        known = self._known.pop(slot, None)
+        same = known[1] if known is not None and known[0] is cloud else None
+        if same is None:
+            same = kept is not None and kept.proximity.matches(cloud)
+        if not same:
             kept = self._kept[slot] = SphereChecks(self.robot, CloudProximity(cloud), fixed_links=self.fixed_links)
         return kept
 
