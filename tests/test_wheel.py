@@ -23,9 +23,12 @@ problems = cssdf.load_problems("robometrics-demo")
 assert len(problems) == 5
 data = pathlib.Path(cssdf.__file__).parent / "scenes" / "data"
 assert (data / "motion_bench_maker" / "LICENSE").is_file() and (data / "robometrics" / "LICENSE").is_file()
+import numba
+home = pathlib.Path(sys.argv[2]).resolve()
+assert pathlib.Path(numba.config.CACHE_DIR).is_relative_to(home / ".cache" / "cssdf" / "numba"), numba.config.CACHE_DIR
 field = cssdf.load_field("panda")
 assert field.robot.dof == 7
-field.engine = "torch"  # the compiled kernel would compile here (a minute): importing it shows it is packaged
+field.engine = "torch"
 d, g, i = field.query(field.robot.home.numpy(), scene.point_cloud(0.05))
 import cssdf.build.evaluate, cssdf.build.pipeline, cssdf.data.ray_shards  # noqa: E401,F401
 import cssdf.field.rules.culling, cssdf.field.engines.kernel  # noqa: E401,F401
@@ -53,14 +56,16 @@ def test_wheel_installed_elsewhere(tmp_path):
     subprocess.run(pip + ["wheel", "--no-deps", "-w", str(wheels), str(src)], check=True, cwd=tmp_path)
     (wheel,) = wheels.glob("cssdf-*.whl")
     subprocess.run(pip + ["install", "--no-deps", "--target", str(site), str(wheel)], check=True, cwd=tmp_path)
+    # the kernels run as Python (they would compile here, minutes): importing them shows they are packaged, and
+    # the cache folder they would compile into is the user's (the first lines of SCRIPT)
     env = {
         "PYTHONPATH": str(site),
-        "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
+        "NUMBA_DISABLE_JIT": "1",
         "PATH": "/usr/bin:/bin",
         "HOME": str(tmp_path),
     }
     out = subprocess.run(
-        [sys.executable, "-c", SCRIPT, str(site)], cwd=elsewhere, env=env, capture_output=True, text=True
+        [sys.executable, "-c", SCRIPT, str(site), str(tmp_path)], cwd=elsewhere, env=env, capture_output=True, text=True
     )
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.strip().endswith("ok")

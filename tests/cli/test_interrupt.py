@@ -60,8 +60,10 @@ def test_ctrl_c_during_build_then_the_same_command_finishes(tmp_path):
         str(urdf),
         "--out",
         str(out),
+        "--spheres",  # the fit is tests/build's; here the stages after it are interrupted
+        str(urdf.with_name("two_link.spheres.yaml")),
         "--budget-hours",
-        "0.004",
+        "0.002",
         "--width",
         "16",
         "--depth",

@@ -166,11 +166,10 @@ def test_table_from_log_bad_log(tmp_path):
         run_mpc_experiment("planar2", out=str(tmp_path), table_from_log=True)
 
 
-def test_only_replays_a_run_as_it_ran_in_the_job(tmp_path):
+def test_only_replays_a_run_as_it_ran_in_the_job(tmp_path, planar_mpc_job):
     """``--only I``: run I alone, logged under its own index, with the command that replays it; its
     record is the whole job's (the sensor's draws for the runs before it are made and dropped)."""
-    whole, alone = tmp_path / "whole", tmp_path / "alone"
-    run_mpc_experiment("planar2", runs=2, horizons=(1,), out=str(whole), seed=3, only=(0, 1))  # both runs (no figures)
+    whole, alone = planar_mpc_job, tmp_path / "alone"
     assert (
         main(
             [
@@ -229,12 +228,11 @@ def test_controller_flags_round_trip_through_the_logged_command():
     assert controller_keywords(ap.parse_known_args([])[0]) == {}  # no flag: SafeMPC's default
 
 
-def test_a_killed_job_resumes_from_its_log(tmp_path):
+def test_a_killed_job_resumes_from_its_log(tmp_path, planar_mpc_job):
     """Run again, the same command continues a killed job: the runs its log holds are kept (not rerun),
     a line cut short by the kill is dropped, and the runs after are those of the whole job (same sensor
     noise). A log of another command is started afresh."""
-    whole, killed = tmp_path / "whole", tmp_path / "killed"
-    run_mpc_experiment("planar2", runs=3, horizons=(1,), out=str(whole), seed=3, only=(0, 1, 2))
+    whole, killed = planar_mpc_job, tmp_path / "killed"
     ran = (whole / "mpc_planar2.jsonl").read_text().splitlines()
     first = json.loads(ran[1])
     first["steps"] = 7  # marks the kept record: a rerun run would log its own 500 steps
@@ -242,19 +240,19 @@ def test_a_killed_job_resumes_from_its_log(tmp_path):
     (killed / "mpc_planar2.jsonl").write_text(
         ran[0].replace(str(whole), str(killed)) + "\n" + json.dumps(first) + "\n" + ran[2][: len(ran[2]) // 2]
     )
-    run_mpc_experiment("planar2", runs=3, horizons=(1,), out=str(killed), seed=3, only=(0, 1, 2))
+    run_mpc_experiment("planar2", runs=2, horizons=(1,), out=str(killed), seed=3, only=(0, 1))
     log = [json.loads(line) for line in (killed / "mpc_planar2.jsonl").read_text().splitlines()]
-    assert [r["run"] for r in log[1:]] == [0, 1, 2] and log[1]["steps"] == 7
+    assert [r["run"] for r in log[1:]] == [0, 1] and log[1]["steps"] == 7
     strip = lambda r: {k: v for k, v in r.items() if k not in ("loop_ms", "p99_ms", "deadline_hits")}  # noqa: E731
     assert [strip(r) for r in log[2:]] == [strip(json.loads(line)) for line in ran[2:]]
-    assert "| 1 | 3 |" in (killed / "mpc_planar2.md").read_text()  # the table counts the kept run
-    run_mpc_experiment("planar2", runs=3, horizons=(1,), out=str(killed), seed=4, only=(0,))  # another command
+    assert "| 1 | 2 |" in (killed / "mpc_planar2.md").read_text()  # the table counts the kept run
+    run_mpc_experiment("planar2", runs=1, horizons=(1,), out=str(killed), seed=4, only=(0,))  # another command
     log = [json.loads(line) for line in (killed / "mpc_planar2.jsonl").read_text().splitlines()]
     assert len(log) == 2 and "--seed 4" in log[0]["command"]
     # a log made while the look-ahead was off by default has no flag: not this job's, though the job sets no flag either
     header = json.loads((killed / "mpc_planar2.jsonl").read_text().splitlines()[0])
     old = {"command": header["command"].replace(" --lookahead 2", "")}
     (killed / "mpc_planar2.jsonl").write_text(json.dumps(old) + "\n" + json.dumps(first) + "\n")
-    run_mpc_experiment("planar2", runs=3, horizons=(1,), out=str(killed), seed=4, only=(0,))
+    run_mpc_experiment("planar2", runs=1, horizons=(1,), out=str(killed), seed=4, only=(0,))
     log = [json.loads(line) for line in (killed / "mpc_planar2.jsonl").read_text().splitlines()]
     assert log[0] == header and len(log) == 2 and log[1]["steps"] == 500

@@ -4,15 +4,14 @@ import numpy as np
 import pytest
 
 from cssdf.errors import InvalidInputError
-from cssdf.experiments.mpc import run_mpc_experiment
 from cssdf.experiments.perturb import perturbed_replays
 
 
-def test_unmoved_replays_are_the_jobs_run_and_moved_ones_move_by_eps(tmp_path):
+def test_unmoved_replays_are_the_jobs_run_and_moved_ones_move_by_eps(planar_mpc_job):
     """eps = 0: every replay is the run as the job logged it (same generator state, fresh controller);
     eps > 0: each start is moved by exactly eps."""
-    run_mpc_experiment("planar2", runs=2, horizons=(1,), out=str(tmp_path), seed=3, only=(1,))
-    logged = [json.loads(line) for line in (tmp_path / "mpc_planar2.jsonl").read_text().splitlines()][1]
+    logged = [json.loads(line) for line in (planar_mpc_job / "mpc_planar2.jsonl").read_text().splitlines()][2]
+    assert logged["run"] == 1
     same = perturbed_replays("planar2", run=1, horizon=1, count=2, eps=0.0, seed=3)
     for rep in same:
         assert (rep.collided_steps, rep.fallbacks, rep.reached_at) == (

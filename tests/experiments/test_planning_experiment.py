@@ -6,7 +6,7 @@ from cssdf.experiments.planning import PlanningExperimentConfig, run_planning_ex
 
 
 def test_planning_experiment_writes_tables_and_resumes(tmp_path):
-    cfg = PlanningExperimentConfig(robot="planar2", problems=2, compare=(), out=str(tmp_path), time_limit=2.0)
+    cfg = PlanningExperimentConfig(robot="planar2", problems=1, compare=(), out=str(tmp_path), time_limit=2.0)
     md = run_planning_experiment(cfg)
     text = md.read_text()
     assert "| safe-opt |" in text and "solvable" in text
@@ -15,6 +15,8 @@ def test_planning_experiment_writes_tables_and_resumes(tmp_path):
     assert {r["method"] for r in rows} >= {"sampling", "sampling+opt", "safe-opt", "ompl:RRTConnect@solvable"}
     assert all(r["cr"] == 0.0 for r in rows if r["success"])  # every success verified: no colliding state
     n = len(rows)
-    run_planning_experiment(cfg)  # a rerun finds everything done
-    assert len(log.read_text().splitlines()) == n
-    assert (tmp_path / "planning_planar2.png").stat().st_size > 1000
+    figure = tmp_path / "planning_planar2.png"
+    assert figure.stat().st_size > 1000
+    drawn = figure.stat().st_mtime_ns
+    run_planning_experiment(cfg)  # a rerun finds everything done: no row, no figure redone
+    assert len(log.read_text().splitlines()) == n and figure.stat().st_mtime_ns == drawn

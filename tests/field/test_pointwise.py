@@ -102,22 +102,22 @@ torch.set_num_threads(2)
 f = cssdf.load_field("planar2")
 gen = torch.Generator().manual_seed(0)
 pts = f.robot.workspace_bounds[0] + (f.robot.workspace_bounds[1] - f.robot.workspace_bounds[0]) * torch.rand(
-    1000, 2, generator=gen
+    500, 2, generator=gen
 )
 f.pointwise(f.robot.sample_configurations(8, gen), pts)
 rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 times = []
-for B in (150, 600):
+for B in (100, 400):
     q = f.robot.sample_configurations(B, gen)
     t = time.perf_counter(); d = f.pointwise(q, pts); times.append(time.perf_counter() - t)
-    assert d.shape == (B, 1000) and torch.isfinite(d).all()
+    assert d.shape == (B, 500) and torch.isfinite(d).all()
 rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 print((rss1 - rss0) / 1024, times[1] / times[0])
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     grown_mib, ratio = map(float, out.stdout.split()[-2:])
-    assert grown_mib < 400, grown_mib  # 6e5 pairs unblocked took > 1 GB
+    assert grown_mib < 150, grown_mib  # measured: 64 MiB in blocks, 219 MiB with the 2e5 pairs unblocked
     assert ratio < 4 * 1.5, ratio  # 4x the pairs
 
 

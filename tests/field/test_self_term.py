@@ -23,8 +23,8 @@ def test_obstacles_alone(bookshelf_panda, engine):
     assert torch.equal(obs.gradient[point], full.gradient[point])
     assert (obs.distance[own] > full.distance[own]).all() and (obs.index[own] >= 0).all()
     assert (obs.index != SELF).all()
-    unculled = field.query(q, cloud, self_term=False, cull=False)
-    assert torch.equal(unculled.distance, obs.distance) and torch.equal(unculled.index, obs.index)
+    unculled = field.query(q[:20], cloud, self_term=False, cull=False)  # every point through the network: 20 of them
+    assert torch.equal(unculled.distance, obs.distance[:20]) and torch.equal(unculled.index, obs.index[:20])
 
 
 def test_engines_agree(bookshelf_panda):

@@ -10,7 +10,7 @@ from cssdf.errors import DofMismatchError, EndpointError, InputWarning, InvalidI
 from cssdf.experiments.planning import collision_rate
 from cssdf.robots.motion import motion_limits
 from cssdf.planning.planner import MAX_STEP
-from cssdf.planning.problems import make_problems, read_problems, write_problems
+from cssdf.planning.problems import read_problems, write_problems
 from cssdf.scenes.primitives import Circle
 from cssdf.scenes.scene import scene_2d
 
@@ -21,8 +21,8 @@ def field():
 
 
 @pytest.fixture(scope="module")
-def problem():
-    return make_problems("planar2", 1, seed=3)[0]
+def problem(planar_problems):
+    return planar_problems[0]
 
 
 def _check_output(field, r, start, goal, scene):
@@ -55,12 +55,12 @@ def test_safe_optimisation_is_shorter_than_sampling(field, problem):
     assert b.length <= a.length * 1.001
 
 
-def test_nonsafe_output_that_collides_is_replaced_by_the_verified_path(field):
+def test_nonsafe_output_that_collides_is_replaced_by_the_verified_path(field, planar_problems):
     """The non-safe optimiser cuts corners through obstacles; the check refuses such an output and the
     verified sampling path is returned instead (found on at least one of a few seeded problems)."""
     ch = cssdf.ExactChecker(field.robot)
     replaced = 0
-    for p in make_problems("planar2", 6, seed=11):
+    for p in planar_problems:
         scene = p.scene()
         r = cssdf.plan(field, p.start, p.goal, p.points(scene), scene=scene, method="sampling+opt", seed=0)
         _check_output(field, r, p.start, p.goal, scene)
@@ -139,8 +139,8 @@ def test_a_changed_cloud_is_never_met_by_the_old_structure(field):
     assert collision_rate(cssdf.ExactChecker(field.robot), b.waypoints, scene_2d([Circle(pts[0], 0.01)])) == 0.0
 
 
-def test_problem_file_round_trip(tmp_path):
-    probs = make_problems("planar2", 2, seed=1)
+def test_problem_file_round_trip(tmp_path, planar_problems):
+    probs = planar_problems[:2]
     write_problems(probs, tmp_path / "p.json")
     back = read_problems(tmp_path / "p.json")
     assert [p.name for p in back] == [p.name for p in probs]

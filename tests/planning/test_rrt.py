@@ -6,15 +6,13 @@ import pytest
 
 import cssdf
 from cssdf.errors import InvalidInputError
-from cssdf.planning.problems import make_problems
 from cssdf.planning.rrt import RRTOptions, rrt_connect
 from cssdf.planning.sphere_checks import SphereChecks
 
 
 @pytest.fixture(scope="module")
-def planar():
-    p = make_problems("planar2", 3, seed=5)
-    return cssdf.load_robot("planar2"), p
+def planar(planar_problems):
+    return cssdf.load_robot("planar2"), planar_problems[:3]
 
 
 def test_paths_are_free_and_seeded(planar):

@@ -4,6 +4,7 @@ motion that dense sampling finds colliding, primitives' distances as the Scene's
 import numpy as np
 import pytest
 import torch
+from scipy.spatial import cKDTree
 
 import cssdf
 from cssdf.planning.sphere_checks import SphereChecks, _primitive_distance, primitive_arrays
@@ -29,7 +30,7 @@ def _gaps(robot, q, pts=None, scene=None):
     if scene is not None:
         d = scene.sdf(c.reshape(-1, 3)).reshape(c.shape[:2])
     else:
-        d = np.stack([np.sqrt(((ci[:, None] - pts[None]) ** 2).sum(-1)).min(1) for ci in c])
+        d = cKDTree(pts).query(c.reshape(-1, 3))[0].reshape(c.shape[:2])  # exact nearest points
     obstacle = (d - r - PROTRUSION).min(1)
     pr = robot.self_collision_pairs.numpy()
     pair = np.linalg.norm(sph[:, pr[:, 0], :3] - sph[:, pr[:, 1], :3], axis=-1) - sph[:, pr[:, 0], 3]

@@ -15,7 +15,7 @@ import numpy as np
 from .._arrays import check_count, check_number
 from .._config import check_keys
 from .._io import read_yaml_mapping
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, NonFiniteInputError
 from .qp import MAX_ITER, STALL_SOLVERS
 
 GAMMA = 0.05  # rad: the barrier's margin
@@ -44,10 +44,12 @@ def _weight(name: str, v):
     except ValueError as exc:  # ragged lists
         raise InvalidInputError(f"MPCConfig.{name} must be a number, a diagonal or a matrix, got {v!r}") from exc
     booleans = a.dtype.kind == "b" or any(isinstance(x, (bool, np.bool_)) for x in np.asarray(v, dtype=object).ravel())
-    if booleans or a.dtype.kind not in "iuf" or a.ndim > 2 or a.size == 0 or not np.all(np.isfinite(a)):
+    if booleans or a.dtype.kind not in "iuf" or a.ndim > 2 or a.size == 0:
         raise InvalidInputError(
             f"MPCConfig.{name} must be None, a number, a diagonal or a matrix of finite numbers, got {v!r}"
         )
+    if not np.all(np.isfinite(a)):
+        raise NonFiniteInputError(f"MPCConfig.{name} must hold finite numbers, got {v!r}")
     return float(a) if a.ndim == 0 else tuple(map(float, a)) if a.ndim == 1 else tuple(tuple(map(float, r)) for r in a)
 
 

@@ -121,7 +121,7 @@ def sweep_table(logs: list, peers: list, command: str) -> str:
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(prog="cssdf experiment mpc-sweep", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m cssdf.experiments.mpc_sweep", description=__doc__.split("\n\n")[0])
     ap.add_argument("--log", nargs="+", required=True, metavar="ROBOT=LOG", help="cssdf experiment mpc run logs")
     ap.add_argument("--peer", nargs="*", default=[], metavar="ROBOT=LOG", help="cssdf experiment oink-peer logs")
     ap.add_argument("--out", default="results/mpc_sweep.md")

@@ -112,6 +112,7 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
         seed=cfg.seed,
     )
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    wrote = False
     with log.open("a") as fh:
         for k, p in enumerate(tqdm(problems, desc=f"planning {cfg.robot}", unit="problem")):
             scene = p.scene()
@@ -160,7 +161,9 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
                     solvable = bool(r.success)
                 fh.write(json.dumps(_record(checker, p, scene, m, r)) + "\n")
                 fh.flush()
-    _figure(field, problems[0], out, cfg)
+                wrote = True
+    if wrote or not (out / f"planning_{cfg.robot}.png").is_file():  # a rerun that finds all done redoes nothing
+        _figure(field, problems[0], out, cfg)
     return write_tables(cfg.robot, log, out, cfg)
 
 

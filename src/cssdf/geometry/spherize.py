@@ -91,16 +91,30 @@ def _area(h: Hull) -> float:
 def _enclosing_balls(
     x: np.ndarray, assign: np.ndarray, centres: np.ndarray, steps: int = 80
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Badoiu-Clarkson for all clusters at once; radii are exact maxima, so coverage is exact."""
+    """Badoiu-Clarkson for all clusters at once; radii are exact maxima, so coverage is exact. Each step
+    measures every point to its own cluster's centre only (rows grouped by cluster, original order kept
+    inside a group, so the farthest point is the first of its ties, as an argmax over all rows gives); an
+    empty cluster's centre steps towards ``x[0]`` and its radius is 0."""
     K = len(centres)
-    onehot = assign[:, None] == np.arange(K)[None]
+    order = np.argsort(assign, kind="stable")
+    xs, a = x[order], assign[order]
+    counts = np.bincount(assign, minlength=K)
+    filled = np.flatnonzero(counts)
+    starts = (np.cumsum(counts) - counts)[filled]
     c = centres.copy()
+    far = np.zeros(K, dtype=np.intp)  # rows of x; an empty cluster's stays 0
     for i in range(1, steps + 1):
-        d = np.where(onehot, np.linalg.norm(x[:, None] - c[None], axis=-1), -1.0)
-        far = x[d.argmax(0)]
-        c += (far - c) / (i + 1)
-    d = np.where(onehot, np.linalg.norm(x[:, None] - c[None], axis=-1), 0.0)
-    return c, d.max(0)
+        d = np.linalg.norm(xs - c[a], axis=-1)
+        top = np.full(K, -1.0)
+        top[filled] = np.maximum.reduceat(d, starts)
+        ties = np.flatnonzero(d == top[a])
+        groups, first = np.unique(a[ties], return_index=True)
+        far[groups] = order[ties[first]]
+        c += (x[far] - c) / (i + 1)
+    d = np.linalg.norm(xs - c[a], axis=-1)
+    r = np.zeros(K)
+    r[filled] = np.maximum.reduceat(d, starts)
+    return c, r
 
 
 def _kmeans_init(x: np.ndarray, K: int, rng: np.random.Generator) -> np.ndarray:
@@ -123,12 +137,21 @@ class UnionVolume:
         lo, hi = v.min(0), v.max(0)
         pad = 0.6 * (hi - lo).max()
         self.lo, self.hi = lo - pad, hi + pad
-        self.probes = self.lo + rng.random((n, 3)) * (self.hi - self.lo)
+        probes = self.lo + rng.random((n, 3)) * (self.hi - self.lo)
+        self.probes = probes[np.argsort(probes[:, 0], kind="stable")]
+        self._x = self.probes[:, 0].copy()
         self.cell = float(np.prod(self.hi - self.lo)) / n
 
     def __call__(self, spheres: np.ndarray) -> float:
-        d = np.linalg.norm(self.probes[:, None] - spheres[None, :, :3], axis=-1)
-        return float((d < spheres[None, :, 3]).any(1).sum()) * self.cell
+        # probes sorted along x: a sphere measures only those within its x-extent, widened past rounding
+        # (the same distances as over all probes, so the same count)
+        inside = np.zeros(len(self.probes), dtype=bool)
+        for c, r in zip(spheres[:, :3], spheres[:, 3]):
+            reach = r * (1 + 1e-9) + 1e-12
+            a, b = np.searchsorted(self._x, [c[0] - reach, c[0] + reach])
+            d = np.linalg.norm(self.probes[a:b] - c, axis=-1)
+            inside[a:b] |= d < r
+        return float(inside.sum()) * self.cell
 
 
 def fit_k(x: np.ndarray, K: int, iterations: int, rng: np.random.Generator, cost, restarts: int = 3) -> np.ndarray:
@@ -175,7 +198,10 @@ def evaluate_link(
     hi = np.maximum((spheres[:, :3] + spheres[:, 3:]).max(0), np.concatenate([h.vertices for h in hulls]).max(0))
     m = lo + rng.random((200_000, 3)) * (hi - lo)
     in_sph = (np.linalg.norm(m[:, None] - spheres[None, :, :3], axis=-1) < spheres[None, :, 3]).any(1)
-    in_hull = np.any([h.contains(m) for h in hulls], axis=0)
+    in_hull = np.zeros(len(m), dtype=bool)
+    for h in hulls:  # only the samples inside a hull's box (widened past rounding) can be inside the hull
+        near = np.flatnonzero(np.all((m >= h.vertices.min(0) - 1e-9) & (m <= h.vertices.max(0) + 1e-9), axis=1))
+        in_hull[near] |= h.contains(m[near])
     return LinkSphereReport(
         link=link,
         count=len(spheres),
