@@ -18,9 +18,9 @@ from .planning.rrt import RRTOptions as RRTOptions
 from .robots.registry import load_robot as load_robot
 from .robots.registry import robot_names as robot_names
 from .robots.robot import Robot as Robot
-from .scenes.scene import Problem as Problem
+from .scenes.problem import Problem as Problem
+from .scenes.problem import load_problems as load_problems
 from .scenes.scene import Scene as Scene
-from .scenes.scene import load_problems as load_problems
 
 
 __all__ = [

@@ -36,10 +36,8 @@ def goal(problem, peers, panda_checker):
     voxels reach up to a voxel beyond the obstacles: some goals touch them)."""
     assert not panda_checker.scene_collision(problem.start[None], problem.scene)[0]
     assert not panda_checker.self_collision(problem.start[None])[0]
-    exact = panda_checker.scene_collision(problem.goal_ik, problem.scene) | panda_checker.self_collision(
-        problem.goal_ik
-    )
-    for g, hit in zip(problem.goal_ik, exact):
+    exact = panda_checker.scene_collision(problem.goals, problem.scene) | panda_checker.self_collision(problem.goals)
+    for g, hit in zip(problem.goals, exact):
         if not hit and not any(p.collides(g) or p.collides(problem.start) for p in peers.values()):
             return g
     pytest.fail("no goal of robometrics problem 0 is free for both peers")

@@ -10,7 +10,7 @@ from cssdf.errors import DofMismatchError, EndpointError, InputWarning, InvalidI
 from cssdf.experiments.planning import collision_rate
 from cssdf.robots.motion import motion_limits
 from cssdf.planning.planner import MAX_STEP
-from cssdf.planning.problems import read_problems, write_problems
+from cssdf.scenes import read_problems, write_problems
 from cssdf.scenes.primitives import Circle
 from cssdf.scenes.scene import scene_2d
 
@@ -41,15 +41,15 @@ def _check_output(field, r, start, goal, scene):
 
 @pytest.mark.parametrize("method", ["sampling", "sampling+opt", "safe-opt", "ompl:RRTConnect"])
 def test_every_method_returns_a_verified_trajectory(field, problem, method):
-    scene = problem.scene()
-    r = cssdf.plan(field, problem.start, problem.goal, problem.points(scene), scene=scene, method=method, seed=0)
+    scene = problem.scene
+    r = cssdf.plan(field, problem.start, problem.goal, problem.points(), scene=scene, method=method, seed=0)
     _check_output(field, r, problem.start, problem.goal, scene)
     assert r.method == method and r.planning_time_s > 0
 
 
 def test_safe_optimisation_is_shorter_than_sampling(field, problem):
-    scene = problem.scene()
-    pts = problem.points(scene)
+    scene = problem.scene
+    pts = problem.points()
     a = cssdf.plan(field, problem.start, problem.goal, pts, scene=scene, method="sampling", seed=0)
     b = cssdf.plan(field, problem.start, problem.goal, pts, scene=scene, method="safe-opt", seed=0)
     assert b.length <= a.length * 1.001
@@ -61,8 +61,8 @@ def test_nonsafe_output_that_collides_is_replaced_by_the_verified_path(field, pl
     ch = cssdf.ExactChecker(field.robot)
     replaced = 0
     for p in planar_problems:
-        scene = p.scene()
-        r = cssdf.plan(field, p.start, p.goal, p.points(scene), scene=scene, method="sampling+opt", seed=0)
+        scene = p.scene
+        r = cssdf.plan(field, p.start, p.goal, p.points(), scene=scene, method="sampling+opt", seed=0)
         _check_output(field, r, p.start, p.goal, scene)
         if collision_rate(ch, r.info["candidates"][0], scene) > 0:
             assert "fell back to the verified sampling path" in r.info["repairs"]
@@ -144,11 +144,11 @@ def test_problem_file_round_trip(tmp_path, planar_problems):
     write_problems(probs, tmp_path / "p.json")
     back = read_problems(tmp_path / "p.json")
     assert [p.name for p in back] == [p.name for p in probs]
-    assert np.array_equal(back[0].start, probs[0].start) and len(back[0].scene()) == len(probs[0].scene())
+    assert np.array_equal(back[0].start, probs[0].start) and len(back[0].scene) == len(probs[0].scene)
     assert np.array_equal(back[0].points(), probs[0].points())
     ch = cssdf.ExactChecker(cssdf.load_robot("planar2"))
     for p in back:
-        sc = p.scene()
+        sc = p.scene
         assert not ch.scene_collision(np.stack([p.start, p.goal]), sc).any()
 
 

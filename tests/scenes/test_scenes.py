@@ -51,7 +51,7 @@ def test_robometrics_problems():
     problems = load_problems(shipped_data(BENCH / "robometrics" / "demo_set.yaml"))
     assert len(problems) == 5
     for pr in problems:
-        assert pr.start.shape == (7,) and pr.goal_ik.shape[1] == 7 and len(pr.scene) > 0
+        assert pr.start.shape == (7,) and pr.goals.shape[1] == 7 and len(pr.scene) > 0
     kinds = {type(o) for pr in problems for o in pr.scene.obstacles}
     assert Box in kinds and Cylinder in kinds
 

@@ -23,7 +23,7 @@ def _vector(text: str | None, name: str) -> np.ndarray | None:
 
 def _obstacles(args, field):
     """``(scene or None, points, start or None, goal or None)`` from the arguments."""
-    from ..scenes.scene import Scene, load_problems  # lazy: import time of the CLI
+    from ..scenes import Scene, load_problems  # lazy: import time of the CLI
 
     dim = field.robot.workspace_dim
     given = [x for x in (args.scene, args.benchmark, args.cloud, args.problem) if x]
@@ -36,8 +36,8 @@ def _obstacles(args, field):
         p = problems[args.index]
         from ..geometry.checker import ExactChecker  # lazy: import time of the CLI
 
-        d = np.asarray(ExactChecker(field.robot).min_distance(p.goal_ik, p.scene))
-        return p.scene, p.scene.point_cloud(args.spacing), p.start, p.goal_ik[int(np.argmax(d))]
+        d = np.asarray(ExactChecker(field.robot).min_distance(p.goals, p.scene))
+        return p.scene, p.scene.point_cloud(args.spacing), p.start, p.goals[int(np.argmax(d))]
     if args.scene:
         scene = Scene.from_yaml(args.scene)
         return scene, scene.point_cloud(args.spacing), None, None

@@ -27,7 +27,8 @@ from ..field.pretrained import load_field
 from ..groundtruth.oracle import Oracle
 from ..robots.registry import load_robot
 from ..scenes.benchmarks import scene_names
-from ..scenes.scene import Scene, load_problems
+from ..scenes.problem import load_problems
+from ..scenes.scene import Scene
 
 
 def _configurations(field, gen: torch.Generator) -> dict[str, torch.Tensor]:

@@ -15,7 +15,7 @@ from ..geometry.checker import ExactChecker
 from ..planning.figures import planar_figure, swept_spheres_figure
 from ..planning.planner import plan
 from ..planning.problems import PANDA_SPACING, make_problems
-from ..scenes.scene import load_problems
+from ..scenes.problem import load_problems
 from .mpc import DT, episode, make_runs, setting
 
 PANDA_PROBLEM = 2  # robometrics-demo: a goal inside the bookshelf
@@ -30,8 +30,8 @@ def run_planning_demo(out: Path) -> list[str]:
     lines = []
     field = load_field("planar2")
     p = make_problems("planar2", 1, seed=0)[0]
-    scene = p.scene()
-    pts = p.points(scene)
+    scene = p.scene
+    pts = p.points()
     results = {
         m: plan(field, p.start, p.goal, pts, scene=scene, method=m, seed=0)
         for m in ("sampling", "sampling+opt", "safe-opt")
@@ -41,8 +41,8 @@ def run_planning_demo(out: Path) -> list[str]:
     lines += [_line(m, r) for m, r in results.items()]
     field = load_field("panda")
     pr = load_problems("robometrics-demo")[PANDA_PROBLEM]
-    d = np.asarray(ExactChecker(field.robot).min_distance(pr.goal_ik, pr.scene))
-    goal = pr.goal_ik[int(np.argmax(d))]
+    d = np.asarray(ExactChecker(field.robot).min_distance(pr.goals, pr.scene))
+    goal = pr.goals[int(np.argmax(d))]
     pts = pr.scene.point_cloud(PANDA_SPACING)
     r = plan(field, pr.start, goal, pts, scene=pr.scene, method="safe-opt", seed=0)
     swept_spheres_figure(field.robot, pts, r, out / "planning_bookshelf.png")

@@ -33,7 +33,8 @@ from ..geometry.checker import ExactChecker
 from ..planning import ompl_planners
 from ..planning.figures import planar_figure, swept_spheres_figure
 from ..planning.planner import forget_cloud, plan
-from ..planning.problems import make_problems, read_problems, write_problems
+from ..planning.problems import make_problems
+from ..scenes.problem import read_problems, write_problems
 from ..robots.motion import densify
 from .planning_tables import OURS, write_tables
 
@@ -106,7 +107,7 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
         first.start,
         first.goal,
         first.points(),
-        scene=first.scene(),
+        scene=first.scene,
         method="safe-opt",
         time_limit=cfg.time_limit,
         seed=cfg.seed,
@@ -115,8 +116,8 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
     wrote = False
     with log.open("a") as fh:
         for k, p in enumerate(tqdm(problems, desc=f"planning {cfg.robot}", unit="problem")):
-            scene = p.scene()
-            pts = p.points(scene)
+            scene = p.scene
+            pts = p.points()
             methods = ["ompl:RRTConnect@solvable", *OURS]
             if k % cfg.compare_every == 0:
                 methods += [f"ompl:{n}" for n in cfg.compare]
@@ -170,8 +171,8 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
 def _figure(field, problem, out: Path, cfg: PlanningExperimentConfig) -> Path:
     """The paper's figure on the first problem: planar2, the three methods over the C-space field and in
     the workspace; Panda, the safe-opt trajectory's swept spheres over the scene."""
-    scene = problem.scene()
-    pts = problem.points(scene)
+    scene = problem.scene
+    pts = problem.points()
     path = out / f"planning_{cfg.robot}.png"
     if field.robot.workspace_dim == 2:
         res = {

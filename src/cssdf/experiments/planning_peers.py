@@ -33,7 +33,7 @@ from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from ..errors import EndpointError
 from ..planning.planner import forget_cloud, plan
-from ..planning.problems import read_problems
+from ..scenes.problem import read_problems
 from ..robots.motion import densify
 from .roboplan_peer import RoboplanOptions, RoboplanPeer
 
@@ -63,16 +63,16 @@ def run(problems_path: Path, out: Path, time_limit: float, seed: int, limit: int
                 d = json.loads(line)
                 done.add((d["problem"], d["method"]))
     first = problems[0]  # one untimed plan of each kind: one-off set-up costs (kernels, imports)
-    sc0 = first.scene()
-    plan(field, first.start, first.goal, first.points(sc0), scene=sc0, method="safe-opt", seed=seed)
+    sc0 = first.scene
+    plan(field, first.start, first.goal, first.points(), scene=sc0, method="safe-opt", seed=seed)
     RoboplanPeer.panda(sc0, RoboplanOptions(time_limit_s=time_limit)).plan(first.start, first.goal, seed=seed)
     peers: dict = {}
     signal.signal(signal.SIGINT, signal.default_int_handler)
     with log.open("a") as fh:
         for p in tqdm(problems, desc="planning peers", unit="problem"):
-            scene = p.scene()
-            pts = p.points(scene)
-            key = json.dumps(p.scene_spec, sort_keys=True)
+            scene = p.scene
+            pts = p.points()
+            key = json.dumps(p.source, sort_keys=True)
             for m in METHODS:
                 if (p.name, m) in done:
                     continue

@@ -6,10 +6,7 @@ from ..robots.motion import motion_limits as motion_limits
 from .optimize import OptimizerConfig as OptimizerConfig
 from .planner import methods as methods
 from .planner import plan as plan
-from .problems import PlanningProblem as PlanningProblem
 from .problems import make_problems as make_problems
-from .problems import read_problems as read_problems
-from .problems import write_problems as write_problems
 from .result import PlanResult as PlanResult
 from .rrt import RRTOptions as RRTOptions
 from .verify import PathCheck as PathCheck
@@ -20,13 +17,10 @@ __all__ = [
     "OptimizerConfig",
     "PathCheck",
     "PlanResult",
-    "PlanningProblem",
     "RRTOptions",
     "make_problems",
     "methods",
     "motion_limits",
     "plan",
-    "read_problems",
     "verify_path",
-    "write_problems",
 ]

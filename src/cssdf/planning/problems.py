@@ -1,4 +1,5 @@
-"""Planning problems that every planner of an experiment sees alike, written to and read from one JSON file.
+"""The planning experiment's problems (``cssdf.Problem``), drawn by seed; every planner sees them alike,
+through one JSON problem file (``scenes/problem.py``).
 
 - ``planar2``: seeded random scenes of circular obstacles in the paper's 12 x 12 m workspace (radii
   ``CIRCLE_RADII`` m, centres kept ``BASE_CLEAR`` m beyond the base so the arm is not walled in), start
@@ -9,27 +10,21 @@
   robometrics demo problems, each at the goal IK solution the mesh checker gives the most clearance.
   MotionBenchMaker's own queries (gripper poses at tagged offsets, solved by IK) are not used: cssdf has
   no IK solver; the seeded pairs with near-obstacle goals stand in for them.
-A problem names its scene (``{"benchmark": name}``, ``{"robometrics": set, "index": i}`` or
-``{"circles": [[x, y, r], ...]}``) and the cloud spacing, so a reader rebuilds the same obstacles.
 """
 
 from __future__ import annotations
 
-import json
-import os
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 
-from .._io import atomic_write_text
-from ..errors import FileFormatError, InvalidInputError
+from ..errors import InvalidInputError
 from ..geometry.checker import ExactChecker
 from ..robots.motion import densify
 from ..robots.registry import load_robot
 from ..scenes.benchmarks import scene_names
 from ..scenes.primitives import Circle
-from ..scenes.scene import Scene, load_problems, scene_2d
+from ..scenes.problem import Problem, load_problems
+from ..scenes.scene import Scene, scene_2d
 from .validity import ExactValidity
 
 CIRCLE_RADII = (0.4, 1.2)
@@ -39,70 +34,6 @@ PANDA_SPACING = 0.03  # m between cloud points on the primitives
 START_CLEARANCE = 0.02  # m
 GOAL_CLEARANCE = (0.005, 0.03)  # m
 LINE_RESOLUTION = 0.01  # rad: the straight line is judged at this resolution
-
-
-@dataclass(frozen=True)
-class PlanningProblem:
-    name: str
-    robot: str
-    scene_spec: dict
-    start: np.ndarray
-    goal: np.ndarray
-    spacing: float
-
-    def scene(self) -> Scene:
-        s = self.scene_spec
-        if "circles" in s:
-            return scene_2d(
-                [Circle(np.array(c[:2], float), float(c[2]), f"c{i}") for i, c in enumerate(s["circles"])], self.name
-            )
-        if "benchmark" in s:
-            return Scene.benchmark(s["benchmark"])
-        if "robometrics" in s:
-            return load_problems(s["robometrics"])[int(s["index"])].scene
-        raise FileFormatError(f"problem {self.name}: unknown scene {s}")
-
-    def points(self, scene: Scene | None = None) -> np.ndarray:
-        return (scene or self.scene()).point_cloud(self.spacing)
-
-    @property
-    def group(self) -> str:
-        s = self.scene_spec
-        return s.get("benchmark") or (s.get("robometrics") and "robometrics") or "circles"
-
-    def to_json(self) -> dict:
-        return {
-            "name": self.name,
-            "robot": self.robot,
-            "scene": self.scene_spec,
-            "start": self.start.tolist(),
-            "goal": self.goal.tolist(),
-            "spacing": self.spacing,
-        }
-
-
-def write_problems(problems: list[PlanningProblem], path: str | os.PathLike) -> None:
-    atomic_write_text(path, json.dumps({"problems": [p.to_json() for p in problems]}, indent=1))
-
-
-def read_problems(path: str | os.PathLike) -> list[PlanningProblem]:
-    try:
-        doc = json.loads(open(path).read())
-        return [
-            PlanningProblem(
-                d["name"],
-                d["robot"],
-                d["scene"],
-                np.asarray(d["start"], float),
-                np.asarray(d["goal"], float),
-                float(d["spacing"]),
-            )
-            for d in doc["problems"]
-        ]
-    except FileNotFoundError:
-        raise
-    except (KeyError, TypeError, ValueError) as exc:
-        raise FileFormatError(f"{path}: not a cssdf problem file ({exc!r})") from exc
 
 
 def _line_collides(validity, a: np.ndarray, b: np.ndarray) -> bool:
@@ -123,11 +54,11 @@ def _planar_components(robot, validity, cells: int) -> tuple[np.ndarray, np.ndar
     return labels, a0, a1
 
 
-def planar_problems(robot, checker, n: int, seed: int = 0) -> list[PlanningProblem]:
+def planar_problems(robot, checker, n: int, seed: int = 0) -> list[Problem]:
     """Start and goal are drawn in the same free component of a 256 x 256 grid of C-space (so that
     almost every problem is solvable: a 2-D scene of several circles often cuts the free space apart)."""
     rng = np.random.default_rng(seed)
-    out: list[PlanningProblem] = []
+    out: list[Problem] = []
     while len(out) < n:
         k = int(rng.integers(4, 9))
         circles = []
@@ -147,16 +78,14 @@ def planar_problems(robot, checker, n: int, seed: int = 0) -> list[PlanningProbl
             j = np.flatnonzero((comp == comp[i]) & (comp > 0) & (np.arange(len(q)) > i))
             hit = next((int(x) for x in j if _line_collides(v, q[i], q[x])), None)
             if hit is not None:
-                out.append(PlanningProblem(f"planar2/{len(out)}", "planar2", spec, q[i], q[hit], PLANAR_SPACING))
+                out.append(Problem.from_source(f"planar2/{len(out)}", "planar2", q[i], q[hit], spec, PLANAR_SPACING))
                 break
     return out
 
 
-def panda_problems(
-    robot, checker, per_scene: int, seed: int = 0, scenes: list[str] | None = None
-) -> list[PlanningProblem]:
+def panda_problems(robot, checker, per_scene: int, seed: int = 0, scenes: list[str] | None = None) -> list[Problem]:
     rng = np.random.default_rng(seed)
-    out: list[PlanningProblem] = []
+    out: list[Problem] = []
     for name in scenes or scene_names():
         scene = Scene.benchmark(name)
         v = ExactValidity(checker, scene=scene)
@@ -175,28 +104,20 @@ def panda_problems(
         for s in starts:
             for j, g in enumerate(goals):
                 if _line_collides(v, s, g):
-                    out.append(PlanningProblem(f"{name}/{k}", "panda", {"benchmark": name}, s, g, PANDA_SPACING))
+                    out.append(Problem(f"{name}/{k}", "panda", s, g, scene, PANDA_SPACING, {"benchmark": name}))
                     goals.pop(j)
                     k += 1
                     break
             if k == per_scene:
                 break
     for i, p in enumerate(load_problems("robometrics-demo")):
-        d = np.asarray(checker.min_distance(p.goal_ik, p.scene))
-        out.append(
-            PlanningProblem(
-                f"robometrics/{i}",
-                "panda",
-                {"robometrics": "robometrics-demo", "index": i},
-                p.start,
-                p.goal_ik[int(np.argmax(d))],
-                PANDA_SPACING,
-            )
-        )
+        d = np.asarray(checker.min_distance(p.goals, p.scene))
+        best = p.goals[int(np.argmax(d))]  # the IK solution with the most clearance
+        out.append(Problem(f"robometrics/{i}", "panda", p.start, best, p.scene, PANDA_SPACING, p.source))
     return out
 
 
-def make_problems(robot_name: str, n: int, seed: int = 0) -> list[PlanningProblem]:
+def make_problems(robot_name: str, n: int, seed: int = 0) -> list[Problem]:
     robot = load_robot(robot_name)
     checker = ExactChecker(robot)
     if robot_name == "planar2":

@@ -1,18 +1,18 @@
-"""``Scene``: obstacle primitives in the robot's base frame, read from MotionBenchMaker / robometrics."""
+"""``Scene``: obstacle primitives in the robot's base frame, read from MotionBenchMaker files."""
 
 from __future__ import annotations
 
 import math
 import numbers
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 from .._arrays import as_points, check_count
 from .._io import read_yaml
 from ..errors import FileFormatError, InvalidInputError
-from .benchmarks import problem_set_names, problem_set_path, scene_problem_path
+from .benchmarks import scene_problem_path
 from .primitives import Box, Circle, Cylinder, Pose, Primitive, Rectangle, Sphere
 
 
@@ -140,17 +140,6 @@ def _moveit_primitive(prim: dict, pose: dict, name: str, path) -> Primitive:
     raise FileFormatError(f"{path}: object '{name}' has unsupported type '{kind}' with dimensions {dims}")
 
 
-@dataclass(frozen=True)
-class Problem:
-    """A motion problem: start, goal IK solutions ``(K, dof)`` and the obstacles, in the base frame."""
-
-    name: str
-    start: np.ndarray
-    goal_ik: np.ndarray
-    scene: Scene
-    goal_pose: dict = field(default_factory=dict)
-
-
 def _surface_points_estimate(o, spacing: float) -> float:
     """About how many points ``o.surface_points(spacing)`` makes (its area or perimeter over the spacing)."""
     if isinstance(o, Box):
@@ -166,52 +155,6 @@ def _surface_points_estimate(o, spacing: float) -> float:
         a, b = (float(x) for x in np.asarray(o.size))
         return 2 * (a + b) / spacing + 4
     return 0.0
-
-
-def load_problems(path: str | os.PathLike) -> list[Problem]:
-    """robometrics problem sets: a shipped set by name (``"robometrics-demo"``) or a file in that format
-    (cuboids, cylinders and spheres with ``[x, y, z, qw, qx, qy, qz]`` poses). The obstacles are kept as
-    given, the robot's stand included: the checkers and the field leave the links that no joint moves
-    out of obstacle checks (docs/robots.md, "Mounts")."""
-    if not isinstance(path, (str, os.PathLike)):
-        raise InvalidInputError(
-            f"load_problems takes a shipped set's name ({', '.join(problem_set_names())}) or a YAML path, "
-            f"got {type(path).__name__}"
-        )
-    path = problem_set_path(path)
-    doc = read_yaml(path, "problem file")
-    if not isinstance(doc, dict):
-        raise FileFormatError(f"{path}: expected a mapping of problem-set names to lists of problems")
-    out = []
-    for set_name, problems in doc.items():
-        for i, pr in enumerate(problems or []):
-            name = f"{set_name}/{i}"
-            try:
-                start = np.asarray(pr["start"], dtype=float)
-                goals = np.asarray(pr["goal_ik"], dtype=float)
-                obs = pr.get("obstacles", {}) or {}
-                prims: list[Primitive] = []
-                for oname, o in (obs.get("cuboid") or {}).items():
-                    prims.append(Box(np.asarray(o["dims"], float), _wxyz_pose(o["pose"]), oname))
-                for oname, o in (obs.get("cylinder") or {}).items():
-                    prims.append(Cylinder(float(o["radius"]), float(o["height"]), _wxyz_pose(o["pose"]), oname))
-                for oname, o in (obs.get("sphere") or {}).items():
-                    prims.append(Sphere(float(o["radius"]), _wxyz_pose(o["pose"]), oname))
-            except (TypeError, KeyError, ValueError) as exc:
-                raise FileFormatError(f"{path}: problem {name} is malformed ({exc!r})") from exc
-            if goals.ndim != 2 or goals.shape[1] != start.shape[0]:
-                raise FileFormatError(
-                    f"{path}: problem {name} goal_ik must be a list of {start.shape[0]}-joint solutions"
-                )
-            out.append(Problem(name, start, goals, Scene(tuple(prims), 3, name), dict(pr.get("goal_pose", {}))))
-    return out
-
-
-def _wxyz_pose(v) -> Pose:
-    v = [float(x) for x in v]
-    if len(v) != 7:
-        raise ValueError(f"pose needs 7 numbers [x, y, z, qw, qx, qy, qz], got {len(v)}")
-    return Pose.from_wxyz(v[:3], v[3:])
 
 
 def scene_2d(obstacles: list[Circle | Rectangle], name: str = "") -> Scene:
