@@ -9,6 +9,18 @@ import time
 import pytest
 
 
+def _start(cmd):
+    """The job with Ctrl-C's default action restored: a suite started in the background (``nohup``, ``&``)
+    hands its children SIGINT ignored, and Python then installs no KeyboardInterrupt handler."""
+    return subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+
+
 @pytest.mark.timeout(300)
 def test_ctrl_c_during_generate_says_what_was_kept(tmp_path):
     out = tmp_path / "data"
@@ -26,7 +38,7 @@ def test_ctrl_c_during_generate_says_what_was_kept(tmp_path):
         "--out",
         str(out),
     ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = _start(cmd)
     deadline = time.time() + 240
     while time.time() < deadline and proc.poll() is None:
         try:
@@ -71,7 +83,7 @@ def test_ctrl_c_during_build_then_the_same_command_finishes(tmp_path):
         "--workers",
         "2",
     ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = _start(cmd)
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None and not list(out.glob("data/val/shard_*.npz")):
         time.sleep(0.2)

@@ -3,36 +3,57 @@
 ``make``'s install step runs it, so no query, test or demo pays the first compile. A user who installs
 with pip pays it at the first query instead (or runs ``cssdf warmup`` once); the cache is keyed by the
 kernels' source, so it is redone only after an edit or an upgrade.
+
+numba compiles on one thread, so the kernels are compiled in parts (``PARTS``), in as many processes at
+once as there are CPUs; a part loads from the on-disk cache what another has compiled already.
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from ..field.distance_field import FIRST_COMPILE
+from ..data.generate import GenerateConfig, generate
 from ..field.pretrained import load_field
-from ..groundtruth.oracle import cspace_distance
+from ..groundtruth.brute_force import point_grid, self_grid
+from ..groundtruth.oracle import cspace_distance, oracle_for, self_distance
+from ..groundtruth.validation import adversarial_point_check
 from ..planning.rrt import rrt_connect
+from ..robots.registry import load_robot
 from ..planning.sphere_checks import SphereChecks
 from ..planning.timing import time_polyline, time_states
 from ..scenes.primitives import Circle
 from ..scenes.scene import scene_2d
 
 
-def warm_up(quiet: bool = False) -> float:
-    """Compiles (or loads from the cache) the field's and the oracle's kernels; returns the seconds spent."""
+def field_kernels() -> float:
+    """The query engine, the reach filter and the separated minima; returns the seconds spent."""
     t0 = time.perf_counter()
-    if not quiet:
-        print(f"cssdf: compiling the CPU kernels ({FIRST_COMPILE} the first time, then cached)", flush=True)
-    field = load_field("planar2")
-    field.warmup(quiet=True)  # the query engine, the reach filter, the separated minima
-    robot = field.robot
+    load_field("planar2").warmup(quiet=True)
+    return time.perf_counter() - t0
+
+
+def oracle_kernels() -> float:
+    """The exact oracle's drivers; returns the seconds spent."""
+    t0 = time.perf_counter()
+    robot = load_robot("planar2")
     q = robot.sample_configurations(4).double().numpy()
-    cspace_distance(robot, q, np.array([[3.0, 0.5], [-2.0, 1.0]]))  # the exact oracle's drivers
-    # the planners' sphere-model checks, proximity structure, RRTConnect and timing
-    # (a circle on the straight line's sweep: the search, its connect and the shortcut all run)
+    cspace_distance(robot, q, np.array([[3.0, 0.5], [-2.0, 1.0]]))
+    self_distance(robot, q)
+    return time.perf_counter() - t0
+
+
+def planning_kernels() -> float:
+    """The planners' sphere-model checks, proximity structure, RRTConnect and timing, the MPC's screen;
+    returns the seconds spent."""
+    t0 = time.perf_counter()
+    robot = load_robot("planar2")
+    # a circle on the straight line's sweep: the search, its connect and the shortcut all run
     scene = scene_2d([Circle(5.5 * np.array([np.cos(0.5), np.sin(0.5)]), 0.3)])
     checks = SphereChecks(robot, scene.point_cloud(0.2), scene)
     a, b = np.array([0.0, 0.0]), np.array([1.0, 0.0])
@@ -46,9 +67,57 @@ def warm_up(quiet: bool = False) -> float:
     checks.distance_bounds(path, 0.1)
     checks.gaps(a, 0.1)  # the MPC's screen (control/screen.py)
     checks.proximity.near(np.zeros((1, 3)), np.ones(1))
+    checks.proximity.clearances(np.zeros((2, 3)), np.ones(2), 0.1)
     time_polyline(path, np.ones(2), np.ones(2), 0.05)
     time_states(path, np.ones(2), np.ones(2), 0.05)
+    return time.perf_counter() - t0
+
+
+def data_kernels() -> float:
+    """A tiny planar2 dataset (exact labels): the sampler, the spatial hash, the oracle's point and self
+    distances, the robot's sphere and overlap kernels; returns the seconds spent."""
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = GenerateConfig(samples=64, shard_size=64, hash_configs=256)
+        generate(load_robot("planar2"), tmp, cfg, progress=False)
+    return time.perf_counter() - t0
+
+
+def validation_kernels() -> float:
+    """The oracle's checks (the adversarial search, the brute-force grids the oracle experiments compare
+    with); returns the seconds spent."""
+    t0 = time.perf_counter()
+    robot = load_robot("planar2")
+    q = robot.sample_configurations(2).double().numpy()
+    adversarial_point_check(oracle_for(robot), q, np.array([[3.0, 0.5, 0.0], [-2.0, 1.0, 0.0]]), samples=8)
+    point_grid(robot, np.array([3.0, 0.5]), 4)
+    self_grid(robot, 4)
+    return time.perf_counter() - t0
+
+
+# every kernel with an empty cache, as measured (2 processes on a 2-core machine: 285 s; the parts alone 196, 160,
+# 118 and 7 s in the order of ``PARTS``)
+WARMUP_TIME = "about 5 min on 2 cores"
+
+# longest first: two processes take the first two, the one that ends first the next
+PARTS = (oracle_kernels, field_kernels, planning_kernels, data_kernels, validation_kernels)
+
+
+def warm_up(quiet: bool = False, processes: int | None = None) -> float:
+    """Compiles (or loads from the cache) every kernel, ``PARTS`` in up to ``processes`` processes at once
+    (default: one per part, at most the CPUs); returns the wall-clock seconds spent."""
+    t0 = time.perf_counter()
+    if not quiet:
+        print(f"cssdf: compiling the CPU kernels ({WARMUP_TIME} the first time, then cached)", flush=True)
+    n = min(len(PARTS), processes or os.cpu_count() or 1)
+    if n <= 1:
+        spent = [part() for part in PARTS]
+    else:
+        # spawn: a fresh interpreter per part (a forked one would share this process's threads and state)
+        with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
+            spent = [job.result() for job in [pool.submit(part) for part in PARTS]]
     dt = time.perf_counter() - t0
     if not quiet:
-        print(f"cssdf: kernels ready ({dt:.1f} s)", flush=True)
+        parts = ", ".join(f"{p.__name__} {s:.0f} s" for p, s in zip(PARTS, spent))
+        print(f"cssdf: kernels ready ({dt:.1f} s; {parts})", flush=True)
     return dt

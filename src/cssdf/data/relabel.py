@@ -53,38 +53,37 @@ def relabel(folder: str | os.PathLike, progress: bool = True, robot=None) -> dic
     hashed = SpatialHash.build(robot, cfg["hash_configs"], cfg["hash_resolution"], seed=cfg["seed"])
     oracle = Oracle(robot, OracleConfig(), spatial_hash=hashed)
     names = sorted(doc["shards"])
-    bar = tqdm(
+    with tqdm(
         total=sum(doc["shards"][n]["count"] for n in names),
         unit="samples",
         disable=not progress,
         desc=f"relabel {out.name}",
-    )
-    for name in names:
-        rec = doc["shards"][name]
-        if rec.get("relabelled"):
+    ) as bar:  # closed before a Ctrl-C's message, which is then the last line
+        for name in names:
+            rec = doc["shards"][name]
+            if rec.get("relabelled"):
+                bar.update(rec["count"])
+                continue
+            shard = load_shard(out / name, rec["sha256"])
+            x = shard["x"].astype(np.float64)  # the stored inputs, exactly
+            d, grad = label_exact(oracle, x[:, : robot.dof], x[:, robot.dof :])
+            grad = np.where((np.abs(d) < GRAD_TRUST)[:, None], shard["grad"], grad)
+            shard.update(d=d.astype(np.float32), label=(d < 0).astype(np.uint8), grad=grad.astype(np.float32))
+            shard = without_unknown(shard)
+            tmp = out / (name + ".tmp")
+            with open(tmp, "wb") as f:
+                np.savez(f, **shard)
+            os.replace(tmp, out / name)
+            failed = rec.get("failed_searches", 0) + rec["count"] - len(shard["d"])
+            doc["shards"][name] = {
+                "count": len(shard["d"]),
+                "failed_searches": failed,
+                "sha256": file_sha256(out / name),
+                **_stats([shard]),
+                "relabelled": True,
+            }
+            atomic_write_json(out / MANIFEST, doc)
             bar.update(rec["count"])
-            continue
-        shard = load_shard(out / name, rec["sha256"])
-        x = shard["x"].astype(np.float64)  # the stored inputs, exactly
-        d, grad = label_exact(oracle, x[:, : robot.dof], x[:, robot.dof :])
-        grad = np.where((np.abs(d) < GRAD_TRUST)[:, None], shard["grad"], grad)
-        shard.update(d=d.astype(np.float32), label=(d < 0).astype(np.uint8), grad=grad.astype(np.float32))
-        shard = without_unknown(shard)
-        tmp = out / (name + ".tmp")
-        with open(tmp, "wb") as f:
-            np.savez(f, **shard)
-        os.replace(tmp, out / name)
-        failed = rec.get("failed_searches", 0) + rec["count"] - len(shard["d"])
-        doc["shards"][name] = {
-            "count": len(shard["d"]),
-            "failed_searches": failed,
-            "sha256": file_sha256(out / name),
-            **_stats([shard]),
-            "relabelled": True,
-        }
-        atomic_write_json(out / MANIFEST, doc)
-        bar.update(rec["count"])
-    bar.close()
     w = np.array([r["count"] for r in doc["shards"].values()], float)
     doc["bsr"] = float(np.dot(w, [r["bsr"] for r in doc["shards"].values()]) / w.sum())
     doc["class_ratio"] = float(np.dot(w, [r["class_ratio"] for r in doc["shards"].values()]) / w.sum())

@@ -233,31 +233,33 @@ def fit_link_spheres(urdf_model, config: SphereFitConfig | None = None, progress
     saturated: set[str] = set()  # links where one more sphere no longer lowers the volume
     # the bar counts the budget's spheres (with an ETA); it ends early where every link saturates
     bar = tqdm(total=cfg.budget, unit="steps", desc="spheres", disable=not progress)
-    for _ in range(cfg.budget - len(hulls)):
-        gains = {}
-        for link, k in counts.items():
-            if k < cfg.max_per_link and link not in saturated:
-                if k + 1 not in fits[link]:
-                    fits[link][k + 1] = fit_k(samples[link], k + 1, cfg.iterations, rng, volume[link])
-                gains[link] = volume[link](fits[link][k]) - volume[link](fits[link][k + 1])
-                if gains[link] <= 0:
-                    saturated.add(link)
-        gains = {k: v for k, v in gains.items() if v > 0}
-        if not gains:
-            break
-        best = max(gains, key=gains.get)
-        counts[best] += 1
-        bar.update()
-        bar.set_postfix_str(f"{sum(counts.values())} spheres, +1 on {best}")
-    bar.total = bar.n + len(hulls)  # growing and checking each link's spheres: the last steps
-    bar.refresh()
-    spheres, reports = {}, []
-    for link, hs in hulls.items():
-        s = _grow_to_cover(fits[link][counts[link]], _surface(hs, cfg.check_samples, rng), cfg.padding)
-        spheres[link] = s
-        reports.append(evaluate_link(s, hs, cfg.report_samples, rng, link))
-        bar.update()
-    bar.close()
+    try:  # closed before a Ctrl-C's message, which is then the last line
+        for _ in range(cfg.budget - len(hulls)):
+            gains = {}
+            for link, k in counts.items():
+                if k < cfg.max_per_link and link not in saturated:
+                    if k + 1 not in fits[link]:
+                        fits[link][k + 1] = fit_k(samples[link], k + 1, cfg.iterations, rng, volume[link])
+                    gains[link] = volume[link](fits[link][k]) - volume[link](fits[link][k + 1])
+                    if gains[link] <= 0:
+                        saturated.add(link)
+            gains = {k: v for k, v in gains.items() if v > 0}
+            if not gains:
+                break
+            best = max(gains, key=gains.get)
+            counts[best] += 1
+            bar.update()
+            bar.set_postfix_str(f"{sum(counts.values())} spheres, +1 on {best}")
+        bar.total = bar.n + len(hulls)  # growing and checking each link's spheres: the last steps
+        bar.refresh()
+        spheres, reports = {}, []
+        for link, hs in hulls.items():
+            s = _grow_to_cover(fits[link][counts[link]], _surface(hs, cfg.check_samples, rng), cfg.padding)
+            spheres[link] = s
+            reports.append(evaluate_link(s, hs, cfg.report_samples, rng, link))
+            bar.update()
+    finally:
+        bar.close()
     return SphereFitResult(spheres=spheres, reports=reports)
 
 
