@@ -9,7 +9,7 @@ from cssdf.robots.motion import MotionLimits
 import torch
 
 from cssdf.planning import spline
-from cssdf.planning.objective import SplineObjective, knot_accelerations
+from cssdf.planning.objective import REASK, SplineObjective, knot_accelerations
 from cssdf.planning.optimize import OptimizerConfig, initial_knots, optimize, penalty
 
 LIMITS = MotionLimits(np.full(2, -3.0), np.full(2, 3.0), np.full(2, 2.0), np.full(2, 4.0))
@@ -41,6 +41,7 @@ class _Exact(SplineObjective):
     differentiate in a finite-difference test."""
 
     def __call__(self, x):
+        self._linear = None  # every sample asked again, not only the moved ones
         self.linearise(x)
         return super().__call__(x)
 
@@ -121,3 +122,31 @@ def test_config_checks_and_reads_dicts(tmp_path):
     p = tmp_path / "opt.yaml"
     p.write_text("safety: 5.0\nmax_iterations: 3\n")
     assert OptimizerConfig.from_yaml(p).safety == 5.0
+
+
+def test_a_relinearisation_asks_only_the_samples_that_moved():
+    """Input: ``_setup``'s trajectory on the truncated disc; then one interior control point moved by 0.2 rad.
+    Outcome: the second call asks the field exactly at the samples more than ``REASK * reach`` from their
+    expansion points; every other sample keeps its expansion point, value and gradient."""
+    cfg, knots, x, v = _setup()
+    asked = []
+
+    def field(q):
+        asked.append(q.copy())
+        return truncated_disc(0.5)(q)
+
+    obj = SplineObjective(knots, LIMITS, cfg, field, 0.0, v, -v)
+    obj.linearise(x)
+    first = tuple(a.copy() for a in obj._linear)
+    assert len(asked[0]) == len(first[0]) and obj.asked == len(first[0])
+    y = x.copy()
+    y[2:4] += 0.2  # the second interior control point: the samples of its two segments move
+    moved = np.linalg.norm(obj._samples_of(y) - first[0], axis=1) > REASK * cfg.reach
+    assert 0 < moved.sum() < len(moved)
+    obj.linearise(y)
+    assert np.array_equal(asked[1], obj._samples_of(y)[moved])
+    assert obj.asked == len(first[0]) + moved.sum() and obj.linearisations == 2
+    for kept, now in zip(first, obj._linear):
+        assert np.array_equal(kept[~moved], now[~moved])
+    phi, g = truncated_disc(0.5)(obj._samples_of(y)[moved])
+    assert np.array_equal(obj._linear[1][moved], phi)

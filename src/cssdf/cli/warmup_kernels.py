@@ -23,7 +23,9 @@ from ..field.pretrained import load_field
 from ..groundtruth.brute_force import point_grid, self_grid
 from ..groundtruth.oracle import cspace_distance, oracle_for, self_distance
 from ..groundtruth.validation import adversarial_point_check
+from ..planning.optimize import OptimizerConfig, optimize
 from ..planning.rrt import rrt_connect
+from ..robots.motion import motion_limits
 from ..robots.registry import load_robot
 from ..planning.sphere_checks import SphereChecks
 from ..planning.timing import time_polyline, time_states
@@ -70,6 +72,9 @@ def planning_kernels() -> float:
     checks.proximity.clearances(np.zeros((2, 3)), np.ones(2), 0.1)
     time_polyline(path, np.ones(2), np.ones(2), 0.05)
     time_states(path, np.ones(2), np.ones(2), 0.05)
+    limits = motion_limits(robot)  # the optimiser's compiled objective, with and without the safety term
+    optimize(path, limits, OptimizerConfig(max_iterations=1), clearance=lambda x: (np.ones(len(x)), np.zeros(x.shape)))
+    optimize(path, limits, OptimizerConfig(max_iterations=1, safety=0.0))
     return time.perf_counter() - t0
 
 
@@ -95,9 +100,9 @@ def validation_kernels() -> float:
     return time.perf_counter() - t0
 
 
-# every kernel with an empty cache, as measured (2 processes on a 2-core machine: 285 s; the parts alone 196, 160,
-# 118 and 7 s in the order of ``PARTS``)
-WARMUP_TIME = "about 5 min on 2 cores"
+# every kernel with an empty cache, as measured (2 processes on a 2-core machine: 235 s in a fresh `bash .ci/run`,
+# 285 s beside other work; the parts 170, 120, 109, 6 and 53 s in the order of ``PARTS``)
+WARMUP_TIME = "about 4-5 min on 2 cores"
 
 # longest first: two processes take the first two, the one that ends first the next
 PARTS = (oracle_kernels, field_kernels, planning_kernels, data_kernels, validation_kernels)

@@ -1,22 +1,26 @@
-"""The optimiser's objective (planning/optimize.py) and its exact gradient in numpy.
+"""The optimiser's objective (planning/optimize.py) and its exact gradient, compiled.
 
-Why not autograd: an evaluation of the spline objective is ~100 small tensor operations, and torch's
-per-operation cost made one evaluation ~10 ms on the 2-core machine (forward and backward) -- more than
-the field calls it was meant to sit beside. The same terms in numpy with a hand-written adjoint are
-~1 ms. The torch spline (planning/spline.py) stays the reference: tests/planning/test_optimize.py feeds
-both the same input and checks this gradient against finite differences.
+Why compiled: an evaluation is ~100 operations on arrays of a few dozen samples, so per-operation cost
+is the whole of it: torch's made one evaluation ~10 ms on the 2-core machine, and an optimisation makes
+~40-60 of them. The torch spline
+(planning/spline.py) stays the reference: tests/planning/test_optimize.py feeds both the same input and
+checks this gradient against finite differences.
 
 The gradient through the knot accelerations ``m = A(T)^-1 r(q, T)`` (spline.knot_accelerations) uses
 the adjoint: with ``G = dL/dm``, ``lam = A^-1 G`` (A is symmetric), ``dL/dr = lam`` and ``dL/dA = -lam
-m^T``.
+m^T``. A is tridiagonal and diagonally dominant, so both solves are the Thomas algorithm.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 
 CLIP = 20.0  # the exponent beyond which the penalty inside the margin grows linearly
+REASK = 0.25  # a re-linearisation asks the field again at the samples moved more than this share of ``reach``
 
 
 def penalty(x: np.ndarray, alpha: float, d0: float) -> tuple[np.ndarray, np.ndarray]:
@@ -57,6 +61,173 @@ def knot_accelerations(
     return np.linalg.solve(A, r), A, dq
 
 
+TERMS = ("smooth", "time", "time_reg", "length", "limits", "safety")  # the order of the kernel's terms
+
+
+@njit(cache=True)
+def _tridiagonal_solve(T, rhs, out):  # pragma: no cover
+    """``A(T) out = rhs`` (``_matrix``: diagonal ``(T_{k-1} + T_k) / 3``, off-diagonal ``T_k / 6``)."""
+    n1, dof = rhs.shape
+    c = np.empty(n1)
+    for j in range(dof):
+        b0 = T[0] / 3.0
+        c[0] = (T[0] / 6.0) / b0
+        out[0, j] = rhs[0, j] / b0
+        for k in range(1, n1):
+            diag = T[k - 1] / 3.0 + (T[k] / 3.0 if k < n1 - 1 else 0.0)
+            low = T[k - 1] / 6.0
+            den = diag - low * c[k - 1]
+            c[k] = (T[k] / 6.0) / den if k < n1 - 1 else 0.0
+            out[k, j] = (rhs[k, j] - low * out[k - 1, j]) / den
+        for k in range(n1 - 2, -1, -1):
+            out[k, j] -= c[k] * out[k + 1, j]
+
+
+@njit(cache=True)
+def _cost_nb(
+    q, T, vs, ve, lo, hi, vmax, amax, weights, fr, lin_x0, lin_phi0, lin_g0, lin_far, safe, terms, gq, gT
+):  # pragma: no cover
+    """The objective at control points ``q (n + 1, dof)`` and durations ``T (n,)``: fills ``terms (6,)``
+    (``TERMS``), ``gq`` and ``gT`` (its gradient). ``weights``: smooth, time, time_reg, length, limits,
+    safety, alpha, d0, margin; ``fr (6, S)``: the per-sample fractions u, s, alpha, beta, gamma, delta
+    (``SplineObjective``); the expansion ``lin_*`` is used when ``safe``."""
+    n1, dof = q.shape
+    n = n1 - 1
+    S = fr.shape[1]
+    w_smooth, w_time, w_reg, w_len, w_lim, w_safe = (
+        weights[0],
+        weights[1],
+        weights[2],
+        weights[3],
+        weights[4],
+        weights[5],
+    )
+    alpha, d0, margin = weights[6], weights[7], weights[8]
+    dq = np.empty((n, dof))
+    for i in range(n):
+        for j in range(dof):
+            dq[i, j] = (q[i + 1, j] - q[i, j]) / T[i]
+    r = np.empty((n1, dof))
+    for j in range(dof):
+        r[0, j] = dq[0, j] - vs[j]
+        for k in range(1, n):
+            r[k, j] = dq[k, j] - dq[k - 1, j]
+        r[n, j] = ve[j] - dq[n - 1, j]
+    m = np.empty((n1, dof))
+    _tridiagonal_solve(T, r, m)
+    gm = np.zeros((n1, dof))
+    gq[:] = 0.0
+    gT[:] = 0.0
+    g_dq = np.zeros((n, dof))
+    for t in range(6):
+        terms[t] = 0.0
+    a_pen = 1.0 / (alpha * d0)
+    for i in range(n):
+        Ti = T[i]
+        # smoothness: T_i / 3 (|a|^2 + a.b + |b|^2), a, b the segment's knot accelerations
+        quad = 0.0
+        for j in range(dof):
+            a, b = m[i, j], m[i + 1, j]
+            quad += a * a + a * b + b * b
+            gm[i, j] += w_smooth * Ti / 3.0 * (2.0 * a + b)
+            gm[i + 1, j] += w_smooth * Ti / 3.0 * (a + 2.0 * b)
+        terms[0] += w_smooth * Ti / 3.0 * quad
+        gT[i] += w_smooth * quad / 3.0 + w_time
+        terms[1] += w_time * Ti
+        # length
+        ell2 = 1e-12
+        for j in range(dof):
+            d = q[i + 1, j] - q[i, j]
+            ell2 += d * d
+        ell = math.sqrt(ell2)
+        terms[3] += w_len * ell
+        for j in range(dof):
+            g = w_len * (q[i + 1, j] - q[i, j]) / ell
+            gq[i + 1, j] += g
+            gq[i, j] -= g
+        # the samples: limits and safety, then their adjoint into q, m, T
+        T2 = Ti * Ti / 6.0
+        for s in range(S):
+            fu, fs, fa, fb, fg, fd = fr[0, s], fr[1, s], fr[2, s], fr[3, s], fr[4, s], fr[5, s]
+            row = i * S + s
+            phi = 0.0
+            dist = 0.0
+            if safe:
+                if lin_far[row]:
+                    dd = 1e-18
+                    for j in range(dof):
+                        x = fu * q[i, j] + fs * q[i + 1, j] + T2 * (fa * m[i, j] + fb * m[i + 1, j])
+                        e = x - lin_x0[row, j]
+                        dd += e * e
+                    dist = math.sqrt(dd)
+                    phi = lin_phi0[row] - dist
+                else:
+                    phi = lin_phi0[row]
+                    for j in range(dof):
+                        x = fu * q[i, j] + fs * q[i + 1, j] + T2 * (fa * m[i, j] + fb * m[i + 1, j])
+                        phi += lin_g0[row, j] * (x - lin_x0[row, j])
+            dM = 0.0
+            if safe:
+                xm = phi - margin
+                if xm >= 0.0:
+                    M = a_pen * math.exp(-alpha * xm)
+                    dM = -alpha * M
+                else:
+                    z = -xm / d0
+                    e = math.exp(min(z, CLIP))
+                    M = e * (1.0 + max(z - CLIP, 0.0)) - 1.0 + a_pen
+                    dM = -e / d0
+                terms[5] += w_safe / S * M
+            gT_x = 0.0
+            gT_v = 0.0
+            for j in range(dof):
+                x = fu * q[i, j] + fs * q[i + 1, j] + T2 * (fa * m[i, j] + fb * m[i + 1, j])
+                v = dq[i, j] + Ti / 6.0 * (fg * m[i, j] + fd * m[i + 1, j])
+                below, above = max(lo[j] - x, 0.0), max(x - hi[j], 0.0)
+                ov = max(abs(v) / vmax[j] - 1.0, 0.0)
+                terms[4] += w_lim * (100.0 * below * below + 100.0 * above * above + ov * ov)
+                gx = w_lim * 200.0 * (above - below)
+                gv = w_lim * 2.0 * ov * (1.0 if v > 0 else (-1.0 if v < 0 else 0.0)) / vmax[j]
+                if safe:
+                    if lin_far[row]:
+                        gx += w_safe / S * dM * (-(x - lin_x0[row, j]) / dist)
+                    else:
+                        gx += w_safe / S * dM * lin_g0[row, j]
+                gq[i, j] += fu * gx
+                gq[i + 1, j] += fs * gx
+                gm[i, j] += T2 * fa * gx + Ti / 6.0 * fg * gv
+                gm[i + 1, j] += T2 * fb * gx + Ti / 6.0 * fd * gv
+                gT_x += Ti / 3.0 * (fa * m[i, j] + fb * m[i + 1, j]) * gx
+                gT_v += (fg * m[i, j] + fd * m[i + 1, j]) / 6.0 * gv
+                g_dq[i, j] += gv
+            gT[i] += gT_x + gT_v
+    for i in range(n - 1):
+        dT = T[i + 1] - T[i]
+        terms[2] += w_reg * dT * dT
+        gT[i + 1] += 2.0 * w_reg * dT
+        gT[i] -= 2.0 * w_reg * dT
+    for k in range(n1):  # the knot accelerations' own limit
+        for j in range(dof):
+            om = max(abs(m[k, j]) / amax[j] - 1.0, 0.0)
+            terms[4] += w_lim * om * om
+            gm[k, j] += w_lim * 2.0 * om * (1.0 if m[k, j] > 0 else (-1.0 if m[k, j] < 0 else 0.0)) / amax[j]
+    # through m = A^-1 r
+    lam = np.empty((n1, dof))
+    _tridiagonal_solve(T, gm, lam)
+    for i in range(n):
+        lm_i, lm_n, cross, gdq_d = 0.0, 0.0, 0.0, 0.0
+        for j in range(dof):
+            g_dq[i, j] += lam[i, j] - lam[i + 1, j]
+            lm_i += lam[i, j] * m[i, j]
+            lm_n += lam[i + 1, j] * m[i + 1, j]
+            cross += lam[i, j] * m[i + 1, j] + lam[i + 1, j] * m[i, j]
+            gdq_d += g_dq[i, j] * (q[i + 1, j] - q[i, j])
+        gT[i] -= (lm_i + lm_n) / 3.0 + cross / 6.0 + gdq_d / (T[i] * T[i])
+        for j in range(dof):
+            gq[i + 1, j] += g_dq[i, j] / T[i]
+            gq[i, j] -= g_dq[i, j] / T[i]
+
+
 class SplineObjective:
     """``__call__(x) -> (value, gradient)`` over ``x = [interior control points (n - 1) * dof, log T (n)]``
     (the layout optimize.py's L-BFGS-B works in). ``clearance``: ``states -> (phi, grad phi)`` or None
@@ -77,6 +248,13 @@ class SplineObjective:
         self.s, self.u = s, u
         self.alpha, self.beta = u**3 - u, s**3 - s
         self.gamma, self.delta = 1 - 3 * u**2, 3 * s**2 - 1
+        self._fr = np.ascontiguousarray(np.stack([u, s, self.alpha, self.beta, self.gamma, self.delta]))
+        c = config
+        self._weights = np.array(
+            [c.smooth, c.time, c.time_reg, c.length, c.limits, c.safety, c.alpha, c.d0, self.margin], np.float64
+        )
+        rows = (len(knots) - 1) * S
+        self._none = (np.zeros((rows, self.dof)), np.zeros(rows), np.zeros((rows, self.dof)), np.zeros(rows, bool))
         self.evaluations = self.asked = self.linearisations = 0
         self._linear: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None  # x0, phi0, grad0, far
         self.last_terms: dict[str, float] = {}
@@ -109,12 +287,24 @@ class SplineObjective:
         return self.samples(q, m, T).reshape(-1, self.dof)
 
     def linearise(self, x: np.ndarray) -> None:
-        """Ask the field once at the samples of ``x``: the expansion point until the next call."""
+        """Ask the field at the samples of ``x``: the expansion points until the next call. The first call
+        asks every sample; a later one only those more than ``REASK * reach`` from their expansion point
+        (the others keep theirs: within that distance the first-order expansion's error is second order,
+        and the bound about a truncated answer is exact in its argument)."""
         flat = self._samples_of(x)
-        phi, grad = self.clearance(flat)
-        far = phi >= self.margin + self.c.reach  # answered at the truncation (``expansion``)
-        self._linear = (flat, phi, np.where(far[:, None], 0.0, grad), far)
-        self.asked += len(flat)
+        if self._linear is None:
+            ask = np.ones(len(flat), bool)
+            x0, phi0, g0, far0 = flat.copy(), np.empty(len(flat)), np.zeros(flat.shape), np.zeros(len(flat), bool)
+        else:
+            x0, phi0, g0, far0 = (a.copy() for a in self._linear)
+            ask = np.linalg.norm(flat - x0, axis=1) > REASK * self.c.reach
+        if ask.any():
+            phi, grad = self.clearance(flat[ask])
+            far = phi >= self.margin + self.c.reach  # answered at the truncation (``expansion``)
+            x0[ask], phi0[ask], far0[ask] = flat[ask], phi, far
+            g0[ask] = np.where(far[:, None], 0.0, grad)
+        self._linear = (x0, phi0, g0, far0)
+        self.asked += int(ask.sum())
         self.linearisations += 1
 
     def expansion(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -135,71 +325,27 @@ class SplineObjective:
 
     def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         self.evaluations += 1
-        c, dof = self.c, self.dof
         q, T = self.unpack(x)
-        m, A, dq = knot_accelerations(q, T, self.vs, self.ve)
-        X = self.samples(q, m, T)
-        V = self.velocities(q, m, T, dq)
-        gq, gm, gT = np.zeros_like(q), np.zeros_like(m), np.zeros_like(T)
-        gX, gV = np.zeros_like(X), np.zeros_like(V)
-        terms = {}
-        # smoothness: sum_i T_i / 3 |a|^2 + a.b + |b|^2 (a, b: the segment's knot accelerations)
-        a, b = m[:-1], m[1:]
-        quad = (a * a + a * b + b * b).sum(1)
-        terms["smooth"] = c.smooth * float((T / 3 * quad).sum())
-        gm[:-1] += c.smooth * (T / 3)[:, None] * (2 * a + b)
-        gm[1:] += c.smooth * (T / 3)[:, None] * (a + 2 * b)
-        gT += c.smooth * quad / 3
-        terms["time"] = c.time * float(T.sum())
-        gT += c.time
-        dT = T[1:] - T[:-1]
-        terms["time_reg"] = c.time_reg * float((dT**2).sum())
-        gT[1:] += 2 * c.time_reg * dT
-        gT[:-1] -= 2 * c.time_reg * dT
-        d = q[1:] - q[:-1]
-        ell = np.sqrt((d**2).sum(1) + 1e-12)
-        terms["length"] = c.length * float(ell.sum())
-        gq[1:] += c.length * d / ell[:, None]
-        gq[:-1] -= c.length * d / ell[:, None]
-        below, above = np.maximum(self.lo - X, 0.0), np.maximum(X - self.hi, 0.0)
-        ov, om = np.maximum(np.abs(V) / self.vmax - 1, 0.0), np.maximum(np.abs(m) / self.amax - 1, 0.0)
-        terms["limits"] = c.limits * float(
-            100 * (below**2).sum() + 100 * (above**2).sum() + (ov**2).sum() + (om**2).sum()
+        safe = self.clearance is not None and self.c.safety > 0
+        lin = self._linear if safe else self._none
+        terms, gq, gT = np.empty(6), np.empty_like(q), np.empty_like(T)
+        _cost_nb(
+            q,
+            T,
+            self.vs,
+            self.ve,
+            self.lo,
+            self.hi,
+            self.vmax,
+            self.amax,
+            self._weights,
+            self._fr,
+            *lin,
+            safe,
+            terms,
+            gq,
+            gT,
         )
-        gX += c.limits * 200 * (above - below)
-        gV += c.limits * 2 * ov * np.sign(V) / self.vmax
-        gm += c.limits * 2 * om * np.sign(m) / self.amax
-        terms["safety"] = 0.0
-        if self.clearance is not None and c.safety > 0:
-            phi, dphi = self.expansion(X.reshape(-1, dof))
-            M, dM = penalty(phi - self.margin, c.alpha, c.d0)
-            w = c.safety / c.samples_per_segment
-            terms["safety"] = w * float(M.sum())
-            gX += (w * dM[:, None] * dphi).reshape(X.shape)
-        # positions: X = u q_i + s q_{i+1} + T_i^2 / 6 (alpha m_i + beta m_{i+1})
-        u, s = self.u[None, :, None], self.s[None, :, None]
-        al, be = self.alpha[None, :, None], self.beta[None, :, None]
-        T2 = (T**2 / 6)[:, None, None]
-        gq[:-1] += (u * gX).sum(1)
-        gq[1:] += (s * gX).sum(1)
-        gm[:-1] += (T2 * al * gX).sum(1)
-        gm[1:] += (T2 * be * gX).sum(1)
-        gT += (T[:, None, None] / 3 * (al * m[:-1, None] + be * m[1:, None]) * gX).sum((1, 2))
-        # velocities: V = dq_i + T_i / 6 (gamma m_i + delta m_{i+1}), dq_i = (q_{i+1} - q_i) / T_i
-        ga, de = self.gamma[None, :, None], self.delta[None, :, None]
-        g_dq = gV.sum(1)
-        gm[:-1] += ((T / 6)[:, None, None] * ga * gV).sum(1)
-        gm[1:] += ((T / 6)[:, None, None] * de * gV).sum(1)
-        gT += ((ga * m[:-1, None] + de * m[1:, None]) / 6 * gV).sum((1, 2))
-        # through m = A^-1 r: lam = A^-1 dL/dm; r_0 = dq_0 - v_s, r_k = dq_k - dq_{k-1}, r_n = v_e - dq_{n-1}
-        lam = np.linalg.solve(A, gm)
-        g_dq += lam[:-1] - lam[1:]
-        lm = (lam * m).sum(1)  # lam_k . m_k
-        cross = (lam[:-1] * m[1:]).sum(1) + (lam[1:] * m[:-1]).sum(1)
-        gT -= (lm[:-1] + lm[1:]) / 3 + cross / 6
-        gT -= (g_dq * (q[1:] - q[:-1])).sum(1) / T**2
-        gq[1:] += g_dq / T[:, None]
-        gq[:-1] -= g_dq / T[:, None]
-        self.last_terms = terms
+        self.last_terms = dict(zip(TERMS, terms.tolist()))
         grad = np.concatenate([gq[1:-1].ravel(), gT * T])  # d/dlog T = T d/dT
-        return float(sum(terms.values())), grad
+        return float(terms.sum()), grad

@@ -20,13 +20,16 @@ Decisions, and why:
   the penalty treats it as at the truncation, gradient 0.
 - The field is asked at most ``linearisations`` times, not at every evaluation: once at the start
   (one batched call at every sample), then again after an iteration that left some sample more than
-  ``reach / 2`` from where it was asked. In between, ``phi`` is its expansion about those answers
+  ``reach / 2`` from where it was asked, at the samples more than ``REASK * reach`` (a quarter) from
+  their expansion points only (planning/objective.py): within that the expansion's error is second
+  order, and a re-linearisation's network rows drop by about two thirds. In between, ``phi`` is its
+  expansion about those answers
   (planning/objective.py ``expansion``: first order below the truncation, the 1-Lipschitz bound
   ``phi0 - |x - x0|`` at it). A field call costs 10-25 ms near a shelf; asking at every evaluation
   (~40 calls) made the field 90 % of the optimiser's time. The expansion is wrong far from its point;
   the re-linearisations and the verification of the output (planning/verify.py) answer for it.
-- The objective and its gradient are numpy with a hand-written adjoint (planning/objective.py): torch's
-  per-operation cost made an evaluation ~10 ms.
+- The objective and its gradient are one compiled kernel with a hand-written adjoint
+  (planning/objective.py): per-operation cost is all an evaluation this small pays (~10 ms in torch).
 """
 
 from __future__ import annotations
