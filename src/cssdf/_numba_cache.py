@@ -27,6 +27,7 @@ def kernel_digest() -> str:
 
 
 def configure() -> None:
+    _locked_saves()
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
     import numba
@@ -37,6 +38,33 @@ def configure() -> None:
     except OSError:
         return  # unwritable home: numba falls back to __pycache__ next to the sources
     numba.config.CACHE_DIR = str(base)
+
+
+def _locked_saves() -> None:
+    """numba saves a cache entry by reading its function's index, adding the entry and writing the index
+    back, with no lock: two processes compiling the same function at once (``cssdf warmup``'s parts, a
+    test's subprocess) could lose an entry or give one the other's data file. Each save holds an
+    exclusive lock on a file beside the index for that read-modify-write."""
+    try:
+        import fcntl
+
+        from numba.core.caching import IndexDataCacheFile
+    except ImportError:  # not POSIX, or another numba layout: numba's own behaviour
+        return
+    save = IndexDataCacheFile.save
+    if getattr(save, "_cssdf_locked", False):
+        return
+
+    def locked(self, key, data):
+        with open(self._index_path + ".lock", "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            try:
+                return save(self, key, data)
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+
+    locked._cssdf_locked = True
+    IndexDataCacheFile.save = locked
 
 
 configure()

@@ -1,6 +1,6 @@
-"""``cssdf warmup``: every part runs and says what it spent; the parts can be sent to spawned processes."""
+"""``cssdf warmup``: every part runs and says what it spent, in this process or in spawned ones."""
 
-import pickle
+import os
 
 from cssdf.cli import warmup_kernels
 
@@ -15,6 +15,14 @@ def test_warm_up_runs_every_part_and_reports_each(capsys):
     ]
 
 
-def test_the_parts_are_module_level_functions_a_spawned_process_can_run():
-    for part in warmup_kernels.PARTS:
-        assert pickle.loads(pickle.dumps(part)) is part
+def pid_part() -> float:
+    """A stand-in part: returns the id of the process that ran it."""
+    return float(os.getpid())
+
+
+def test_parts_run_in_spawned_processes_and_report_in_order(capsys):
+    warmup_kernels.warm_up(processes=2, parts=(pid_part, pid_part))
+    said = capsys.readouterr().out.splitlines()[1].split("; ")[1].rstrip(")").split(", ")
+    pids = [int(s.split(" ")[1]) for s in said]
+    assert [s.split(" ")[0] for s in said] == ["pid_part", "pid_part"]
+    assert os.getpid() not in pids

@@ -32,10 +32,10 @@ def test_tracking_collides_and_the_safe_mpc_mostly_does_not(planar_setup):
 
     Input: the three planar2 runs ``planar_setup`` draws (seed 5, the square moving across the arm's
     motion), 500 steps of DT each; blind tracking at the 2 rad/s limit vs SafeMPC(horizon=5, dt=DT), the
-    sensor's noise seeded 0. Outcome (collided steps per run), measured: blind 9, 12, 20; safe 0, 1, 0 on
-    the CI's CPU, 0, 2, 0 on an AMD EPYC (the network's machine code follows the CPU, and a closed loop
-    turns its last-bit differences into a different step; the blind runs use no network). Asserted: at
-    least 90 % of the blind collided steps removed, and fewer in every run."""
+    sensor's noise seeded 0. Outcome (collided steps per run), measured: blind 9, 12, 20; safe 0, 1, 0 or
+    0, 2, 0 by the CPU (the network's machine code follows the CPU, and a closed loop turns its last-bit
+    differences into a different step; the blind runs use no network). Asserted: at most 2 of the 41
+    blind collided steps left, and fewer in every run."""
     field, checker, st, runs = planar_setup
     blind_steps, safe_steps = [], []
     for r in runs:
@@ -47,7 +47,7 @@ def test_tracking_collides_and_the_safe_mpc_mostly_does_not(planar_setup):
         blind_steps.append(blind.collided_steps)
         safe_steps.append(safe.collided_steps)
     assert blind_steps == [9, 12, 20]
-    assert sum(safe_steps) <= 0.1 * sum(blind_steps)
+    assert sum(safe_steps) <= 2
     assert all(s < b for s, b in zip(safe_steps, blind_steps))
 
 

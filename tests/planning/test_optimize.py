@@ -9,7 +9,7 @@ from cssdf.robots.motion import MotionLimits
 import torch
 
 from cssdf.planning import spline
-from cssdf.planning.objective import REASK, SplineObjective, knot_accelerations
+from cssdf.planning.objective import CLIP, REASK, SplineObjective, knot_accelerations
 from cssdf.planning.optimize import OptimizerConfig, initial_knots, optimize, penalty
 
 LIMITS = MotionLimits(np.full(2, -3.0), np.full(2, 3.0), np.full(2, 2.0), np.full(2, 4.0))
@@ -58,7 +58,8 @@ def truncated_disc(cap):
 
 def _setup(vel=(0.0, 0.0)):
     cfg = OptimizerConfig(alpha=10.0)  # a smooth penalty over this test's scale
-    path = np.array([[-1.0, 0.47], [1.0, 0.47]])  # grazing the disc: both branches of the penalty are met
+    path = np.array([[-1.0, 0.47], [1.0, 0.47]])  # grazing the disc, outside the margin (the branches inside
+    # it: test_the_kernel_off_its_expansion_points_matches_the_numpy_references)
     knots = initial_knots(path, 0.5, 16)
     rng = np.random.default_rng(0)
     x = np.concatenate(
@@ -97,6 +98,54 @@ def test_numpy_spline_matches_the_torch_reference():
     assert np.allclose(obj.velocities(q, m, T, dq), spline.velocities(qt, m_ref, Tt, s).numpy(), atol=1e-12)
     obj(x)
     assert np.isclose(obj.last_terms["smooth"], cfg.smooth * float(spline.smoothness(m_ref, Tt)), rtol=1e-12)
+
+
+def _numpy_terms(obj, x, cfg, limits, v):
+    """The limits and safety terms from the numpy references (samples, velocities, expansion, penalty)."""
+    q, T = obj.unpack(x)
+    m, _, dq = knot_accelerations(q, T, v, -v)
+    X, V = obj.samples(q, m, T), obj.velocities(q, m, T, dq)
+    lim = cfg.limits * (
+        100 * (np.maximum(limits.lower - X, 0) ** 2).sum()
+        + 100 * (np.maximum(X - limits.upper, 0) ** 2).sum()
+        + (np.maximum(np.abs(V) / limits.velocity - 1, 0) ** 2).sum()
+        + (np.maximum(np.abs(m) / limits.acceleration - 1, 0) ** 2).sum()
+    )
+    phi, _ = obj.expansion(X.reshape(-1, len(v)))
+    return lim, cfg.safety / cfg.samples_per_segment * penalty(phi - obj.margin, cfg.alpha, cfg.d0)[0].sum()
+
+
+def test_the_kernel_off_its_expansion_points_matches_the_numpy_references():
+    """Input: a path straight through the disc (every branch of the penalty: outside, inside the margin,
+    past CLIP), the field asked once, then the trajectory moved 0.15 rad off it (near and far samples
+    both evaluated away from their expansion points), tight limits. Outcome: the kernel's limits and safety
+    terms are the numpy references' to 1e-12, and its gradient, with the expansion held, is the finite
+    difference of its value."""
+    limits = MotionLimits(np.full(2, -1.2), np.full(2, 1.2), np.full(2, 0.8), np.full(2, 1.0))
+    cfg = OptimizerConfig(alpha=10.0)
+    knots = initial_knots(np.array([[-1.0, 0.1], [1.0, 0.1]]), 0.5, 16)  # 5 cm beside the centre
+    rng = np.random.default_rng(1)
+    x = np.concatenate([knots[1:-1].ravel(), np.log(0.4 + 0.3 * rng.random(len(knots) - 1))])
+    v = np.array([0.3, -0.2])
+    obj = SplineObjective(knots, limits, cfg, truncated_disc(0.02 + cfg.reach), 0.02, v, -v)
+    obj.linearise(x)
+    far, phi0 = obj._linear[3], obj._linear[1]
+    assert far.any() and (~far).any() and (phi0 - 0.02 < -CLIP * cfg.d0).any()  # beyond CLIP inside
+    y = x + 0.15 * rng.standard_normal(len(x))
+    value, g = obj(y)
+    lim, safety = _numpy_terms(obj, y, cfg, limits, v)
+    assert np.isclose(obj.last_terms["limits"], lim, rtol=1e-12) and obj.last_terms["limits"] > 0
+    assert np.isclose(obj.last_terms["safety"], safety, rtol=1e-12) and safety > 0
+    h = 1e-6
+    fd = np.array([(obj(y + h * e)[0] - obj(y - h * e)[0]) / (2 * h) for e in np.eye(len(y))])
+    assert np.allclose(g, fd, rtol=1e-5, atol=1e-6)
+
+
+def test_the_objective_asked_before_a_linearisation_asks_the_field_itself():
+    cfg, knots, x, v = _setup()
+    obj = SplineObjective(knots, LIMITS, cfg, truncated_disc(0.5), 0.0, v, -v)
+    value, _ = obj(x)
+    assert obj.linearisations == 1 and obj.asked == len(obj._samples_of(x)) and obj.last_terms["safety"] > 0
 
 
 def test_safe_objective_leaves_the_obstacle_the_nonsafe_one_cuts():
@@ -149,4 +198,6 @@ def test_a_relinearisation_asks_only_the_samples_that_moved():
     for kept, now in zip(first, obj._linear):
         assert np.array_equal(kept[~moved], now[~moved])
     phi, g = truncated_disc(0.5)(obj._samples_of(y)[moved])
-    assert np.array_equal(obj._linear[1][moved], phi)
+    far = phi >= cfg.reach
+    assert np.array_equal(obj._linear[1][moved], phi) and np.array_equal(obj._linear[3][moved], far)
+    assert np.array_equal(obj._linear[2][moved], np.where(far[:, None], 0.0, g))

@@ -24,6 +24,12 @@ def test_a_robometrics_problem_round_trips_through_a_problem_file(tmp_path):
     assert [b.name for b in back] == [q.name for q in problems]
     assert all(np.array_equal(b.goals, q.goals) and np.array_equal(b.start, q.start) for b, q in zip(back, problems))
     assert np.array_equal(back[3].points(), p.points())  # the same scene rebuilt: the same cloud
+    assert back[3].goal_pose == p.goal_pose and back[3].source == p.source
+    doc = json.loads((tmp_path / "p.json").read_text())  # a file naming one "goal" (the earlier form) reads too
+    for d in doc["problems"]:
+        d["goal"] = d.pop("goals")[0]
+    (tmp_path / "one.json").write_text(json.dumps(doc))
+    assert all(np.array_equal(b.goals, q.goals[:1]) for b, q in zip(read_problems(tmp_path / "one.json"), problems))
 
 
 def test_a_problem_from_its_source_is_the_one_read_back(tmp_path):

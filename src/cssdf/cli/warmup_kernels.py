@@ -72,9 +72,8 @@ def planning_kernels() -> float:
     checks.proximity.clearances(np.zeros((2, 3)), np.ones(2), 0.1)
     time_polyline(path, np.ones(2), np.ones(2), 0.05)
     time_states(path, np.ones(2), np.ones(2), 0.05)
-    limits = motion_limits(robot)  # the optimiser's compiled objective, with and without the safety term
+    limits = motion_limits(robot)  # the optimiser's compiled objective (the safety term is a run-time switch)
     optimize(path, limits, OptimizerConfig(max_iterations=1), clearance=lambda x: (np.ones(len(x)), np.zeros(x.shape)))
-    optimize(path, limits, OptimizerConfig(max_iterations=1, safety=0.0))
     return time.perf_counter() - t0
 
 
@@ -100,29 +99,30 @@ def validation_kernels() -> float:
     return time.perf_counter() - t0
 
 
-# every kernel with an empty cache, as measured (2 processes on a 2-core machine: 235 s in a fresh `bash .ci/run`,
-# 285 s beside other work; the parts 170, 120, 109, 6 and 53 s in the order of ``PARTS``)
+# every kernel with an empty cache, as measured (2 processes on a 2-core machine: 235-285 s; the parts about 170,
+# 120, 109, 53 and 6 s in the order of ``PARTS``)
 WARMUP_TIME = "about 4-5 min on 2 cores"
 
 # longest first: two processes take the first two, the one that ends first the next
-PARTS = (oracle_kernels, field_kernels, planning_kernels, data_kernels, validation_kernels)
+PARTS = (oracle_kernels, field_kernels, planning_kernels, validation_kernels, data_kernels)
 
 
-def warm_up(quiet: bool = False, processes: int | None = None) -> float:
-    """Compiles (or loads from the cache) every kernel, ``PARTS`` in up to ``processes`` processes at once
-    (default: one per part, at most the CPUs); returns the wall-clock seconds spent."""
+def warm_up(quiet: bool = False, processes: int | None = None, parts: tuple = PARTS) -> float:
+    """Compiles (or loads from the cache) every kernel: ``parts`` (module-level functions returning the
+    seconds they spent) in up to ``processes`` processes at once (default: one per part, at most the
+    CPUs); returns the wall-clock seconds spent."""
     t0 = time.perf_counter()
     if not quiet:
         print(f"cssdf: compiling the CPU kernels ({WARMUP_TIME} the first time, then cached)", flush=True)
-    n = min(len(PARTS), processes or os.cpu_count() or 1)
+    n = min(len(parts), processes or os.cpu_count() or 1)
     if n <= 1:
-        spent = [part() for part in PARTS]
+        spent = [part() for part in parts]
     else:
         # spawn: a fresh interpreter per part (a forked one would share this process's threads and state)
         with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
-            spent = [job.result() for job in [pool.submit(part) for part in PARTS]]
+            spent = [job.result() for job in [pool.submit(part) for part in parts]]
     dt = time.perf_counter() - t0
     if not quiet:
-        parts = ", ".join(f"{p.__name__} {s:.0f} s" for p, s in zip(PARTS, spent))
-        print(f"cssdf: kernels ready ({dt:.1f} s; {parts})", flush=True)
+        said = ", ".join(f"{p.__name__} {s:.0f} s" for p, s in zip(parts, spent))
+        print(f"cssdf: kernels ready ({dt:.1f} s; {said})", flush=True)
     return dt

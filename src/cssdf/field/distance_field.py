@@ -62,9 +62,9 @@ AUTO_TORCH_MIN_POINTS = 1000
 # pairs per block of pointwise(): its temporaries (bounds per pair and sphere, network activations) stay
 # well under 1 GB (tests/field/test_pointwise.py) and the per-block overhead is < 2 % of the block's time
 POINTWISE_PAIRS = 32_768
-# the first compile of the field's kernels, as measured (``cssdf warmup`` with an empty cache, its field part: 160 s
-# on a 2-core machine)
-FIRST_COMPILE = "about 3 min on 2 cores"
+# the first compile of the field's kernels, as measured (``cssdf warmup`` with an empty cache, its field part:
+# 120-160 s on a 2-core machine)
+FIRST_COMPILE = "about 2-3 min on 2 cores"
 DEFAULT_MARGIN = 0.0  # rad: extra allowance in the culling rules; exactness does not need one (docs/query.md)
 
 
@@ -501,7 +501,7 @@ class DistanceField:
 
     def warmup(self, quiet: bool = False) -> float:
         """Compile (or load from numba's on-disk cache) the CPU kernels the queries use, now instead of in
-        the first query: about 3 min on 2 cores once after installing (``make`` does it at install: ``cssdf warmup``),
+        the first query: about 2-3 min on 2 cores once after installing (``make`` does it at install: ``cssdf warmup``),
         well under a second afterwards. One line is printed unless ``quiet``; returns the seconds spent. On
         another device there is nothing to do."""
         if self._device.type != "cpu":

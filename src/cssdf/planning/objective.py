@@ -24,7 +24,8 @@ REASK = 0.25  # a re-linearisation asks the field again at the samples moved mor
 
 
 def penalty(x: np.ndarray, alpha: float, d0: float) -> tuple[np.ndarray, np.ndarray]:
-    """``M(x)`` and ``dM/dx`` elementwise for ``x = phi - margin`` (module doc)."""
+    """``M(x)`` and ``dM/dx`` elementwise for ``x = phi - margin`` (optimize.py's module doc): the kernel's
+    penalty in numpy (its tested reference)."""
     a = 1.0 / (alpha * d0)
     out = a * np.exp(-alpha * np.maximum(x, 0.0))
     slope = -alpha * out
@@ -51,7 +52,8 @@ def _matrix(T: np.ndarray) -> np.ndarray:
 def knot_accelerations(
     q: np.ndarray, T: np.ndarray, v_start: np.ndarray, v_end: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(m (n + 1, dof), A, dq (n, dof))``: spline.knot_accelerations in numpy, with what the adjoint reuses."""
+    """``(m (n + 1, dof), A, dq (n, dof))``: spline.knot_accelerations in numpy (the optimiser's final time
+    scaling; the kernel solves the same system by Thomas)."""
     dq = (q[1:] - q[:-1]) / T[:, None]
     r = np.empty_like(q)
     r[0] = dq[0] - v_start
@@ -237,9 +239,11 @@ class SplineObjective:
         self.q0, self.q1 = np.asarray(knots[0], np.float64), np.asarray(knots[-1], np.float64)
         self.dof, self.n = knots.shape[1], len(knots) - 1
         self.c, self.clearance, self.margin = config, clearance, float(margin)
-        self.lo, self.hi = np.asarray(limits.lower, np.float64), np.asarray(limits.upper, np.float64)
-        self.vmax, self.amax = np.asarray(limits.velocity, np.float64), np.asarray(limits.acceleration, np.float64)
-        self.vs, self.ve = np.asarray(v_start, np.float64), np.asarray(v_end, np.float64)
+        # C-contiguous writable float64 copies: the kernel's one compiled signature, whatever the caller's layout
+        vec = lambda v: np.array(v, np.float64, order="C")  # noqa: E731
+        self.lo, self.hi = vec(limits.lower), vec(limits.upper)
+        self.vmax, self.amax = vec(limits.velocity), vec(limits.acceleration)
+        self.vs, self.ve = vec(v_start), vec(v_end)
         S = config.samples_per_segment
         s = np.arange(1, S + 1, dtype=np.float64) / S
         u = 1 - s
@@ -275,7 +279,7 @@ class SplineObjective:
         )
 
     def velocities(self, q: np.ndarray, m: np.ndarray, T: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """Velocities ``(n, S, dof)`` (spline.velocities)."""
+        """Velocities ``(n, S, dof)`` (spline.velocities): the kernel's, in numpy (its tested reference)."""
         return dq[:, None] + (T / 6)[:, None, None] * (
             self.gamma[None, :, None] * m[:-1, None] + self.delta[None, :, None] * m[1:, None]
         )
@@ -312,7 +316,7 @@ class SplineObjective:
         order about a sample the field answered below the truncation; about one it answered at the
         truncation, the 1-Lipschitz bound ``phi0 - |x - x0|`` (the true field cannot drop faster), so a
         sample that wanders far from where the field was asked meets the penalty instead of an unseen
-        obstacle."""
+        obstacle. The kernel computes the same; this numpy form is its tested reference."""
         x0, phi0, g0, far = self._linear
         d = flat - x0
         dist = np.sqrt((d * d).sum(1) + 1e-18)
@@ -327,6 +331,8 @@ class SplineObjective:
         self.evaluations += 1
         q, T = self.unpack(x)
         safe = self.clearance is not None and self.c.safety > 0
+        if safe and self._linear is None:  # asked before any linearisation: the field at x itself
+            self.linearise(x)
         lin = self._linear if safe else self._none
         terms, gq, gT = np.empty(6), np.empty_like(q), np.empty_like(T)
         _cost_nb(

@@ -24,7 +24,7 @@ Decisions, and why:
   their expansion points only (planning/objective.py): within that the expansion's error is second
   order, and a re-linearisation's network rows drop by about two thirds. In between, ``phi`` is its
   expansion about those answers
-  (planning/objective.py ``expansion``: first order below the truncation, the 1-Lipschitz bound
+  (planning/objective.py, ``SplineObjective.expansion``: first order below the truncation, the 1-Lipschitz bound
   ``phi0 - |x - x0|`` at it). A field call costs 10-25 ms near a shelf; asking at every evaluation
   (~40 calls) made the field 90 % of the optimiser's time. The expansion is wrong far from its point;
   the re-linearisations and the verification of the output (planning/verify.py) answer for it.

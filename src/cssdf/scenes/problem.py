@@ -92,6 +92,7 @@ class Problem:
             "start": self.start.tolist(),
             "goals": self.goals.tolist(),
             "spacing": self.spacing,
+            **({"goal_pose": self.goal_pose} if self.goal_pose else {}),
         }
 
 
@@ -121,10 +122,11 @@ def read_problems(path: str | os.PathLike) -> list[Problem]:
                     d["name"],
                     d["robot"],
                     np.asarray(d["start"], float),
-                    np.asarray(d["goals"], float),
+                    np.asarray(d["goals"] if "goals" in d else [d["goal"]], float),  # "goal": one goal
                     scenes[key],
                     float(d["spacing"]),
                     d["scene"],
+                    dict(d.get("goal_pose", {})),
                 )
             )
     except (KeyError, TypeError, ValueError, IndexError) as exc:
