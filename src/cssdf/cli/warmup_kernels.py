@@ -99,9 +99,9 @@ def validation_kernels() -> float:
     return time.perf_counter() - t0
 
 
-# every kernel with an empty cache, as measured (2 processes on a 2-core machine: 235-285 s; the parts about 170,
-# 120, 109, 53 and 6 s in the order of ``PARTS``)
-WARMUP_TIME = "about 4-5 min on 2 cores"
+# every kernel with an empty cache, as measured (2 processes on a 2-core machine: 197-285 s; the parts about 140-170,
+# 100-120, 90-110, 45-55 and 5 s in the order of ``PARTS``)
+WARMUP_TIME = "about 3-5 min on 2 cores"
 
 # longest first: two processes take the first two, the one that ends first the next
 PARTS = (oracle_kernels, field_kernels, planning_kernels, validation_kernels, data_kernels)
