@@ -86,6 +86,11 @@ def _tridiagonal_solve(T, rhs, out):  # pragma: no cover
 
 
 @njit(cache=True)
+def _sign(v):  # pragma: no cover
+    return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
+
+
+@njit(cache=True)
 def _cost_nb(
     q, T, vs, ve, lo, hi, vmax, amax, weights, fr, lin_x0, lin_phi0, lin_g0, lin_far, safe, terms, gq, gT
 ):  # pragma: no cover
@@ -124,6 +129,7 @@ def _cost_nb(
     for t in range(6):
         terms[t] = 0.0
     a_pen = 1.0 / (alpha * d0)
+    xs = np.empty(dof)
     for i in range(n):
         Ti = T[i]
         # smoothness: T_i / 3 (|a|^2 + a.b + |b|^2), a, b the segment's knot accelerations
@@ -152,24 +158,22 @@ def _cost_nb(
         for s in range(S):
             fu, fs, fa, fb, fg, fd = fr[0, s], fr[1, s], fr[2, s], fr[3, s], fr[4, s], fr[5, s]
             row = i * S + s
-            phi = 0.0
+            for j in range(dof):  # the sample's position, read by both terms
+                xs[j] = fu * q[i, j] + fs * q[i + 1, j] + T2 * (fa * m[i, j] + fb * m[i + 1, j])
+            dM = 0.0
             dist = 0.0
             if safe:
                 if lin_far[row]:
                     dd = 1e-18
                     for j in range(dof):
-                        x = fu * q[i, j] + fs * q[i + 1, j] + T2 * (fa * m[i, j] + fb * m[i + 1, j])
-                        e = x - lin_x0[row, j]
+                        e = xs[j] - lin_x0[row, j]
                         dd += e * e
                     dist = math.sqrt(dd)
                     phi = lin_phi0[row] - dist
                 else:
                     phi = lin_phi0[row]
                     for j in range(dof):
-                        x = fu * q[i, j] + fs * q[i + 1, j] + T2 * (fa * m[i, j] + fb * m[i + 1, j])
-                        phi += lin_g0[row, j] * (x - lin_x0[row, j])
-            dM = 0.0
-            if safe:
+                        phi += lin_g0[row, j] * (xs[j] - lin_x0[row, j])
                 xm = phi - margin
                 if xm >= 0.0:
                     M = a_pen * math.exp(-alpha * xm)
@@ -183,13 +187,13 @@ def _cost_nb(
             gT_x = 0.0
             gT_v = 0.0
             for j in range(dof):
-                x = fu * q[i, j] + fs * q[i + 1, j] + T2 * (fa * m[i, j] + fb * m[i + 1, j])
+                x = xs[j]
                 v = dq[i, j] + Ti / 6.0 * (fg * m[i, j] + fd * m[i + 1, j])
                 below, above = max(lo[j] - x, 0.0), max(x - hi[j], 0.0)
                 ov = max(abs(v) / vmax[j] - 1.0, 0.0)
                 terms[4] += w_lim * (100.0 * below * below + 100.0 * above * above + ov * ov)
                 gx = w_lim * 200.0 * (above - below)
-                gv = w_lim * 2.0 * ov * (1.0 if v > 0 else (-1.0 if v < 0 else 0.0)) / vmax[j]
+                gv = w_lim * 2.0 * ov * _sign(v) / vmax[j]
                 if safe:
                     if lin_far[row]:
                         gx += w_safe / S * dM * (-(x - lin_x0[row, j]) / dist)
@@ -212,7 +216,7 @@ def _cost_nb(
         for j in range(dof):
             om = max(abs(m[k, j]) / amax[j] - 1.0, 0.0)
             terms[4] += w_lim * om * om
-            gm[k, j] += w_lim * 2.0 * om * (1.0 if m[k, j] > 0 else (-1.0 if m[k, j] < 0 else 0.0)) / amax[j]
+            gm[k, j] += w_lim * 2.0 * om * _sign(m[k, j]) / amax[j]
     # through m = A^-1 r
     lam = np.empty((n1, dof))
     _tridiagonal_solve(T, gm, lam)
