@@ -31,6 +31,9 @@ def field():
         ("minima", -1),
         ("separation", 0.0),
         ("voxel", -0.02),
+        ("coarse_voxel", 0.0),
+        ("coarse_voxel", float("inf")),
+        ("moving_truncation", "fast"),
         ("lookahead", 0.0),
         ("deadline_s", -1.0),
         ("deadline_s", float("nan")),
@@ -55,6 +58,7 @@ def test_stall_solver_must_be_known():
 def test_defaults_and_derived_values():
     c = MPCConfig()
     assert c.horizon == 10 and c.dt == 0.01 and c.lookahead == 2.0
+    assert c.moving_truncation == "coarse" and c.coarse_voxel is None
     assert c.deadline == pytest.approx(0.008)  # 0.8 dt when not given
     assert MPCConfig(dt=0.05).deadline == pytest.approx(0.04)
     assert MPCConfig(deadline_s=0.002).deadline == 0.002

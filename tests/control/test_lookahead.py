@@ -142,6 +142,15 @@ def _brute_phi(field, look, X, seen):
     )
 
 
+def _candidates(look, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The straight line, standing still, a wait and 12 seeded detours from planar2's q = 0 towards (0.6, 0):
+    ``X (15, T, 2)`` at the look-ahead's sample times and their velocities ``u (15, 2)``."""
+    q, goal = np.zeros(2), np.array([0.6, 0.0])
+    u = np.concatenate([np.zeros((3, 2)), np.random.default_rng(seed).uniform(-1, 1, (12, 2)) * look.u_max])
+    detour = np.concatenate([[0.0, 2.0, 1.0], np.random.default_rng(seed + 1).uniform(0, 2, 12)])
+    return look._paths(q, goal, u, detour, look.times), u
+
+
 def test_survival_matches_every_state_asked_against_its_own_cloud(planar_setup):
     """The pruned, time-ordered asking (``_survival``) against a brute force: every candidate state asked
     alone against the clouds as predicted at its time. The samples each candidate keeps clear agree, and
@@ -150,10 +159,7 @@ def test_survival_matches_every_state_asked_against_its_own_cloud(planar_setup):
     (a still wall beside the moving square: both kinds of cloud in one query)."""
     field, _, st, _ = planar_setup
     look = _lookahead(field)
-    q, goal = np.zeros(2), np.array([0.6, 0.0])
-    u = np.concatenate([np.zeros((3, 2)), np.random.default_rng(3).uniform(-1, 1, (12, 2)) * look.u_max])
-    detour = np.concatenate([[0.0, 2.0, 1.0], np.random.default_rng(4).uniform(0, 2, 12)])
-    X = look._paths(q, goal, u, detour, look.times)
+    X, u = _candidates(look, 3)
     seen = _square_and_wall(st)
     clouds = PredictedClouds(field.robot, seen)
     clear, worst = _finish(look._survival(X, clouds))
@@ -170,6 +176,28 @@ def test_survival_matches_every_state_asked_against_its_own_cloud(planar_setup):
     assert np.all(upto[held] < 0.0)
     filled = look._worst_at_contact(X, clear, worst, np.arange(len(u)), clouds)
     np.testing.assert_allclose(filled, upto, atol=1e-6)
+
+
+def test_states_clear_of_every_cloud_are_asked_of_the_self_term_alone(planar_setup):
+    """The shortcut of ``_survival``: a state whose moving spheres have no point within ``r_s + gamma
+    lip_s`` is asked without the clouds; the answers are those of asking every state with its clouds
+    (``_clear`` None), and the shortcut is taken for most samples."""
+    field, _, st, _ = planar_setup
+    look = _lookahead(field)
+    X, _ = _candidates(look, 5)
+    seen = _square_and_wall(st)
+    asked = []
+    phi = look._phi
+    look._phi = lambda states, points: (asked.append((len(states), len(points))), phi(states, points))[1]
+    fast = _finish(look._survival(X, PredictedClouds(field.robot, seen)))
+    alone = sum(n for n, pts in asked if pts == 0)
+    assert alone > sum(n for n, pts in asked if pts > 0)
+    look._clear = None
+    asked.clear()
+    slow = _finish(look._survival(X, PredictedClouds(field.robot, seen)))
+    assert all(pts > 0 for _, pts in asked)
+    assert np.array_equal(fast[0], slow[0])
+    np.testing.assert_array_equal(fast[1], slow[1])
 
 
 def _choice_over_every_candidate(field, look, q, goal, seen):

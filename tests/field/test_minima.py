@@ -35,7 +35,8 @@ def test_the_torch_engine_agrees(bookshelf_panda):
     b = ref.minima(x, pts, away, 0.05, 3, 0.3)  # the masked queries on the torch engine
     same = a.index == b.index
     # float32 round-off may decide a near-tie differently on the two engines: 5 % allowed (measured: none)
-    assert same.mean() >= 0.95 and (a.index >= 0).sum() == 17  # of 16 x 3 minima
+    # of 16 x 3 minima, 15 within the truncation (the certified lower bound clamps the rest above it)
+    assert same.mean() >= 0.95 and (a.index >= 0).sum() == 15
     assert np.allclose(a.distance[same], b.distance[same], atol=1e-5)
     assert np.allclose(a.gradient[same], b.gradient[same], atol=1e-4)
 

@@ -9,7 +9,9 @@ term's distance at the measured state: **near** (a term within its truncation: r
 steps. The stages: the field at the measured state (the geometric screen, then the queries it leaves:
 ``query``), the QPs (``solve``), the look-ahead's choice (``look``, after the answer, within the
 deadline), and the rest (inputs, the rows over the horizon, bookkeeping). Beside each: the paper's CF at
-that H (on a GPU) and the issue's target.
+that H (on a GPU) and the issue's target. The ``moving_truncation cap`` rows: the same runs with a moving
+cloud asked out to ``max_distance`` at every step (``MPCConfig(moving_truncation="cap")``) instead of from
+need with a coarse copy's closing speed (the default), in the same run.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ from ..geometry.checker import ExactChecker
 
 RUNS = {"planar2": 5, "panda": 2}
 HORIZONS = (1, 10, 50, 100)
+# the other moving-cloud rule beside the default, in the same run: (horizons, MPCConfig keys)
+VARIANTS = {"panda": ((1, 10), {"moving_truncation": "cap"})}
 PAPER_HZ = {1: 280.275, 10: 204.23, 50: 56.425, 100: 39.098}
 TARGET_HZ = {1: 1000, 10: 500, 50: 200, 100: 200}
 
@@ -79,38 +83,43 @@ def step_stats(rows: list) -> dict:
     return out
 
 
-def measure(robot: str, horizons: tuple, runs: int) -> dict:
+def measure(robot: str, horizons: tuple, runs: int, variant: tuple = ((), {})) -> dict:
     """Per horizon, ``step_stats`` of the first ``runs`` runs closed loop (the field loaded and the runs
-    drawn once for all)."""
+    drawn once for all); ``variant``: (horizons, MPCConfig keys) of another config, keyed ``(H, "variant")``."""
     field = load_field(robot)
     field.warmup()
     checker = ExactChecker(field.robot)
     st = setting(robot)
     drawn = make_runs(field, checker, st, runs, 0)
     out = {}
-    for H in horizons:
-        timed = _Timed(SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel))
+    jobs = [(H, H, {}) for H in horizons] + [((H, "variant"), H, variant[1]) for H in variant[0]]
+    for key, H, keys in jobs:
+        timed = _Timed(SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel, **keys))
         rng = sensor_generator(st, [], 0, H)  # the experiment's, from its first run
         for r in drawn:
             episode(timed, checker, st, r, rng)
-        out[H] = step_stats(timed.rows)
+        out[key] = step_stats(timed.rows)
     return out
 
 
 def run() -> str:
     rate, stages = [], []
     for robot, runs in RUNS.items():
-        for H, s in measure(robot, HORIZONS, runs).items():
+        variant = VARIANTS.get(robot, ((), {}))
+        for key, s in measure(robot, HORIZONS, runs, variant).items():
+            H = key if isinstance(key, int) else key[0]
+            keys = ", ".join(f"{k} {v}" for k, v in variant[1].items())
+            name = robot if isinstance(key, int) else f"{robot} ({keys})"
             rate.append(
                 [
-                    robot, H, f"{s['near_steps']} / {s['steps']}", round(s["points"]), s["mean_ms"],
+                    name, H, f"{s['near_steps']} / {s['steps']}", round(s["points"]), s["mean_ms"],
                     round(1e3 / s["mean_ms"]), s["p99_ms"], s["near_mean_ms"], f"{100 * s['cut']:.0f} %",
                     PAPER_HZ[H], TARGET_HZ[H],
                 ]
             )  # fmt: skip
             stages.append(
                 [
-                    robot, H, s["query_ms"], s["query_p99_ms"], round(s["queries"], 2), s["solve_ms"],
+                    name, H, s["query_ms"], s["query_p99_ms"], round(s["queries"], 2), s["solve_ms"],
                     s["solve_p99_ms"], s["look_ms"], s["look_p99_ms"], s["rest_ms"],
                 ]
             )  # fmt: skip

@@ -18,6 +18,10 @@ FORWARDED = {
         "cssdf.experiments.answer_digest",
         "hash the shipped fields' answers (a refactor must leave them unchanged)",
     ),
+    "coarse-copy": (
+        "cssdf.experiments.coarse_copy",
+        "a moving cloud's coarse copy beside the cloud in the MPC: network rows and error",
+    ),
     "culling-routes": (
         "cssdf.experiments.culling_routes",
         "which culling route decides how many points (results/culling_routes.md)",

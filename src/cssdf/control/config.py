@@ -21,7 +21,10 @@ from .qp import MAX_ITER, STALL_SOLVERS
 GAMMA = 0.05  # rad: the barrier's margin
 ANTICIPATION = 0.1  # s: the margin grows by rho * anticipation while a term closes in
 TRUNCATION_MARGIN = 0.1  # rad: a term is asked this far beyond where its k = 0 row could first bind
-MOVING_TRUNCATIONS = ("cap", "need")  # a moving cloud asked out to max_distance, or from need as the others
+# a moving cloud asked from need with its closing speed also measured on a coarse copy out to max_distance
+# ("coarse"), asked out to max_distance itself ("cap"), or from need as the others ("need")
+MOVING_TRUNCATIONS = ("coarse", "cap", "need")
+COARSE_SHARE = 0.75  # coarse_voxel's default: this share of the median radius of the robot's moving spheres
 MAX_DISTANCE_ABOVE = 0.3  # rad above gamma: the most any term's truncation grows to (max_distance default)
 MINIMA = 3  # further minima per cloud with rows of their own (control/barrier.py nearby_minima)
 LOOKAHEAD = 2.0  # s: the look-ahead's span; None: off
@@ -59,8 +62,10 @@ class MPCConfig:
     ``Q``, ``R`` the tracking and input weights (None: ``I`` and ``1e-3 I``; a number, a diagonal or a
     matrix); ``u_max`` (rad/s; None: the URDF's velocity limits; a number or one per joint);
     ``truncation_margin`` (rad) how far beyond where a term's row could first bind it is asked of the
-    field, for every term but a cloud that moved since the last step, which ``moving_truncation="cap"``
-    asks out to ``max_distance`` (``"need"``: as the others); ``max_distance`` (rad; None: ``gamma +
+    field; a cloud that moved since the last step is asked so too with ``moving_truncation="coarse"``, its
+    closing speed also measured out to ``max_distance`` on a copy downsampled to ``coarse_voxel`` (m; None:
+    0.75 of the median radius of the robot's moving spheres), ``"cap"`` asks it out to ``max_distance``
+    itself, ``"need"`` as the others (docs/control.md, "Truncation"); ``max_distance`` (rad; None: ``gamma +
     0.3``, or ``gamma + 2 dt |u_max|`` where that is more) the most a term's truncation grows to;
     ``anticipation`` (s); ``minima`` further minima per cloud and their ``separation`` (m; None: the
     median radius of the robot's moving spheres); ``voxel`` (m; None: off) the cloud's downsampling;
@@ -75,7 +80,8 @@ class MPCConfig:
     R: object = None
     u_max: object = None
     truncation_margin: float = TRUNCATION_MARGIN
-    moving_truncation: str = "cap"
+    moving_truncation: str = "coarse"
+    coarse_voxel: float | None = None
     max_distance: float | None = None
     anticipation: float = ANTICIPATION
     minima: int = MINIMA
@@ -99,6 +105,7 @@ class MPCConfig:
             raise InvalidInputError(
                 f"moving_truncation must be one of {', '.join(MOVING_TRUNCATIONS)}, got {self.moving_truncation!r}"
             )
+        _optional_positive("coarse_voxel", self.coarse_voxel, "m")
         _optional_positive("max_distance", self.max_distance, "rad")
         check_number("anticipation", self.anticipation, False, "s")
         check_count("minima", self.minima, 0)

@@ -45,6 +45,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..groundtruth.bounds import kinematic_bounds
+
 WINDOW = (
     20  # frames the centroid fit spans (0.2 s at 100 Hz): a depth camera's dropout moves a centroid by ~1 cm a frame
 )
@@ -58,6 +60,7 @@ LATE_STEPS = 2
 # m/s: a cloud slower is predicted where it is (a static map's fit is ~1e-31, rounding, not 0;
 # 2 mm over 2 s is below a camera's noise)
 STILL_SPEED = 1e-3
+CLEAR_SLACK = 1e-3  # m added to the reach where a state counts as clear of a cloud: float32 kinematics and GAP_TOL
 
 
 class CloudMotion:
@@ -135,6 +138,7 @@ class Lookahead:
         # under it, so truncating at gamma leaves every choice as it is (150 captured Panda choices: the
         # same as at gamma + 0.02, with 0.7x the worst choice's time; docs/control.md)
         self.tau = gamma
+        self._clear = _clear_reach(field, gamma)
         self._static_tree: tuple | None = None  # (the static map, its k-d tree): the same map every step
         self.motion = CloudMotion(dt)
         self.reset()
@@ -298,7 +302,14 @@ class Lookahead:
         without asking: the field's sign is the sphere model's there (docs/query.md "Certified signs":
         ``phi <= UB < 0 < gamma``), and such states were most of a choice's network rows (the Panda's
         costliest sample: 6 410 rows for 64 states, 609 without its 17 held ones). Its value, needed only
-        to rank candidates when none is safe, is left NaN for ``_worst_at_contact``."""
+        to rank candidates when none is safe, is left NaN for ``_worst_at_contact``.
+
+        A state whose moving spheres have no point within ``r_s + gamma lip_s`` (``_clear``) is asked of
+        the self term alone: every point's certified lower bound is then at least gamma, and so is its
+        value (rule 3, docs/query.md), and the truncated answer is the self term's, the same number the
+        query over the clouds gives (most samples of a choice are such states, and the query over the
+        Panda's ~1e4 points pays passes over all of them for its one or two network rows). While the field has
+        ``fixed_links`` (the mount's spheres checked too) there is no such shortcut."""
         C, T, _ = X.shape
         clear = np.full(C, T)
         worst = np.full(C, np.inf)
@@ -311,9 +322,12 @@ class Lookahead:
                 yield  # the step's time is up: go on in the next step
             t = float(self.times[j])
             phi = np.full(alive.size, np.nan)
-            ask = ~clouds.held(centres[alive, j], t)
-            if ask.any():
-                phi[ask] = self._phi(X[alive[ask], j], clouds.at(t))
+            held, far = clouds.near(centres[alive, j], t, None if self.field.fixed_links else self._clear)
+            ask = ~held
+            if (ask & far).any():  # no point within the spheres' reach of gamma: the self term alone decides
+                phi[ask & far] = self._phi(X[alive[ask & far], j], clouds.at(t)[:0])
+            if (ask & ~far).any():
+                phi[ask & ~far] = self._phi(X[alive[ask & ~far], j], clouds.at(t))
             worst[alive] = np.where(ask, np.minimum(worst[alive], phi), np.nan)
             hit = ~ask | (phi < self.gamma)
             clear[alive[hit]] = j
@@ -331,6 +345,16 @@ class Lookahead:
             c = todo[clear[todo] == j]
             worst[c] = self._phi(X[c, j], clouds.at(float(self.times[j])))
         return worst
+
+
+def _clear_reach(field, gamma: float) -> np.ndarray:
+    """Per moving sphere, ``r_s + gamma lip_s + CLEAR_SLACK`` (m): a point farther than that from its centre
+    has a certified lower bound above gamma (``gap / lip``, docs/query.md). Not used while the field has
+    ``fixed_links`` (a point in a mount sphere is a collision whatever the moving spheres' distance)."""
+    robot = field.robot
+    moving = np.flatnonzero(robot.sphere_body.numpy() >= 0)
+    lip = kinematic_bounds(robot).lip[moving]
+    return robot.sphere_radius.numpy()[moving].astype(np.float64) + gamma * lip + CLEAR_SLACK
 
 
 class PredictedClouds:
@@ -363,11 +387,21 @@ class PredictedClouds:
     def held(self, centres: np.ndarray, t: float) -> np.ndarray:
         """``centres (B, S, dim)`` (``centres``) -> ``(B,)`` bool: a point of the clouds predicted at ``t``
         lies inside one of the state's moving spheres by more than ``HELD_DEPTH``."""
+        return self.near(centres, t, None)[0]
+
+    def near(self, centres: np.ndarray, t: float, clear: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """``centres (B, S, dim)``, ``clear (S,)`` (m, or None) -> ``held (B,)`` (``held``) and ``far (B,)``:
+        no point of the clouds predicted at ``t`` lies within ``clear[s]`` of sphere s's centre, for every
+        moving sphere s (all False where ``clear`` is None). One k-d tree query a cloud answers both."""
         if self._trees is None:
             self._trees = [(self._tree_of(self._fixed), np.zeros(self._dim))] if len(self._fixed) else []
             self._trees += [(cKDTree(c), v.astype(np.float64)) for c, v in self.moving if len(c)]
-        out = np.zeros(centres.shape[:2], bool)  # (B, S)
+        reach = float(self._depth.max()) if clear is None else float(max(self._depth.max(), clear.max()))
+        held = np.zeros(centres.shape[:2], bool)  # (B, S)
+        far = np.ones(centres.shape[:2], bool) if clear is not None else np.zeros(centres.shape[:2], bool)
         for tree, v in self._trees:  # a centre at c meets the cloud moved by v t where c - v t meets the cloud
-            d, _ = tree.query(centres - t * v, distance_upper_bound=float(self._depth.max()))
-            out |= d < self._depth
-        return out.any(axis=1)
+            d, _ = tree.query(centres - t * v, distance_upper_bound=reach)
+            held |= d < self._depth
+            if clear is not None:
+                far &= d >= clear
+        return held.any(axis=1), far.all(axis=1)

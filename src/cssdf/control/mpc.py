@@ -35,7 +35,7 @@ from ..field.rules.composite import FAR
 from ..robots.motion import motion_limits
 from ..scenes.voxel import voxel_downsample, voxel_size
 from .barrier import ClosingSpeed, MinimaRows, TermRows, nearby_minima, term_rows, unit_directions
-from .config import KEYWORDS, LOOKAHEAD, MAX_DISTANCE_ABOVE, MPCConfig
+from .config import COARSE_SHARE, KEYWORDS, LOOKAHEAD, MAX_DISTANCE_ABOVE, MPCConfig
 from .lookahead import Lookahead
 from .qp import Answer, SparseQP, solved
 from .screen import Screen
@@ -46,6 +46,11 @@ CLOSING_LAG = 0.1  # s of closing a term's truncation covers beyond its row's re
 MINIMA_SHARE = 0.5  # the further minima are asked only while the step has used less of its deadline
 ONE_STEP_S = 1e-3  # s of the deadline the horizon QP leaves for the one-step QP that answers if it fails
 HORIZON_MIN_S = 2e-3  # s the horizon QP always gets, however late the step (its answer keeps the plan)
+# points: a moving cloud smaller than this is asked out to max_distance itself under moving_truncation
+# "coarse": a copy's query pays its first round (up to FIRST_ROUND network rows) beside the cloud's own, about
+# what the whole query of so small a cloud costs (a 377-point circle passing 0.25-0.3 rad from planar2's arm, 120 steps:
+# 2 018 network rows with a copy, 3 911 without; tests/control/test_mpc.py)
+COARSE_FROM = 256
 
 __all__ = ["LOOKAHEAD", "MPCConfig", "MPCInfo", "SafeMPC"]
 
@@ -197,11 +202,12 @@ class SafeMPC:
                 f"step at the speed limit cross the margin unseen), got {cfg.max_distance!r}"
             )
         self.voxel = None if cfg.voxel is None else voxel_size(cfg.voxel)
-        separation = cfg.separation
-        if separation is None:  # points closer than a sphere's radius give nearly the same row
-            body = robot.sphere_body.numpy()
-            separation = float(np.median(robot.sphere_radius.numpy()[body >= 0]))
+        body = robot.sphere_body.numpy()
+        median_radius = float(np.median(robot.sphere_radius.numpy()[body >= 0]))
+        # points closer than a sphere's radius give nearly the same row
+        separation = median_radius if cfg.separation is None else cfg.separation
         self.minima, self.separation = cfg.minima, float(separation)
+        self.coarse_voxel = voxel_size(COARSE_SHARE * median_radius if cfg.coarse_voxel is None else cfg.coarse_voxel)
         self.anticipation, self.deadline_s = cfg.anticipation, cfg.deadline
         if cfg.stall_solver == "clarabel":
             try:
@@ -213,6 +219,7 @@ class SafeMPC:
         self._ahead = np.arange(self.H) * self.dt < CLOSING_AHEAD - 1e-9  # (H,): rows that ask the closing speed
         self._lower, self._upper = lim.lower, lim.upper
         self._closing = ClosingSpeed(self.dt, RHO_SMOOTHING)
+        self._coarse_closing = ClosingSpeed(self.dt, RHO_SMOOTHING)  # the moving clouds' coarse copies
         self._screen = Screen(robot, field.fixed_links)
         self._screen.warm()
         self.lookahead = (
@@ -229,6 +236,7 @@ class SafeMPC:
         everything"); after ``reset`` the answers depend on the episode's own inputs only, on one machine."""
         self._u_prev: np.ndarray | None = None  # (H, n), the last solution
         self._closing.reset(0)
+        self._coarse_closing.reset(0)
         self._screen.reset()
         self._last_clouds: list | None = None  # the last step's clouds (a term's closing speed where it enters)
         self._entry: np.ndarray | None = None
@@ -308,7 +316,7 @@ class SafeMPC:
         info.rho = 0.0 if near is None else float(rows.rho[near])
         info.index = -2 if near is None else int(terms.index[near])
         info.cloud = -1 if near is None else near - 1
-        info.asked = terms.asked + extra.asked
+        info.asked = terms.asked + extra.asked + self._coarse_asked
         info.deadline_hits += bool(info.cut)
         info.steps += 1
         return u
@@ -336,11 +344,21 @@ class SafeMPC:
         return np.minimum(self.reach + lag * np.asarray(rho) + self.config.truncation_margin, self.max_distance)
 
     def _measured_rows(self, q: np.ndarray, clouds: list, minima_until: float) -> tuple[TermRows, MinimaRows]:
-        tau = self.truncations(self._closing.current(1 + len(clouds)))
-        if self.config.moving_truncation == "cap":
-            # a cloud that moved since the last step can close in at any speed: it is asked out to
-            # max_distance, so its closing speed is known before its row binds (docs/control.md, "Truncation")
-            tau = np.where(self._screen.changed(clouds), self.max_distance, tau)
+        rho = self._closing.current(1 + len(clouds))
+        mode = self.config.moving_truncation
+        moved = self._screen.changed(clouds)
+        coarse, self._coarse_asked = None, 0
+        if mode == "coarse":
+            # a cloud that moved can close in at any speed: its closing speed is measured out to
+            # max_distance on a coarse copy, and it is asked from need with the larger of the two speeds
+            coarse = self._coarse_rho(q, clouds, moved)
+            tau = np.where(self._small_moving, self.max_distance, self.truncations(np.maximum(rho, coarse)))
+        elif mode == "cap":
+            # a cloud that moved since the last step is asked out to max_distance, so its closing speed is
+            # known before its row binds (docs/control.md, "Truncation")
+            tau = np.where(moved, self.max_distance, self.truncations(rho))
+        else:
+            tau = self.truncations(rho)
         terms = term_rows(self.field, q, clouds, tau, self._screen, self.max_distance)
         # past the minima's share of the deadline they are asked of no cloud: their rows stay, inactive, so
         # that the QP keeps its size (and its warm start)
@@ -350,8 +368,41 @@ class SafeMPC:
         extra = nearby_minima(self.field, q, clouds, terms, tau, self.separation, self.minima, skip=late)
         self._tau = tau
         self._entry = self._entry_closing(q, clouds, terms, tau)
+        if coarse is not None:  # a moving cloud entering its truncation starts from its coarse speed at least
+            entering = self._closing.entering(terms.far) & moved
+            if entering.any():
+                entry = np.full(len(tau), np.nan) if self._entry is None else self._entry
+                self._entry = np.where(entering, np.fmax(entry, coarse), entry)
         self._last_clouds = clouds
         return terms, extra
+
+    def _coarse_rho(self, q: np.ndarray, clouds: list, moved: np.ndarray) -> np.ndarray:
+        """``(T,)``: per term the closing speed of a moving cloud's copy downsampled to ``coarse_voxel``
+        (``scenes/voxel.py``), measured as the terms' own (``ClosingSpeed``) from its answers truncated at
+        ``max_distance``; 0 for the self term, every cloud that did not move and every one smaller than
+        ``COARSE_FROM`` points (``_small_moving``: asked out to ``max_distance`` itself). The copy's value is its
+        points' minimum, at least the cloud's; only its change from step to step is used: it sets how far
+        out the cloud itself is asked (``truncations``) and where the cloud's term enters, its first
+        closing speed (docs/control.md, "Truncation")."""
+        T = 1 + len(clouds)
+        phi, grad, far = np.full(T, self.max_distance), np.zeros((T, self.n)), np.ones(T, bool)
+        tau_cap = self._small_moving = np.zeros(T, bool)
+        x32 = q[None].astype(np.float32)
+        for c, cloud in enumerate(clouds):
+            if cloud is None or not moved[1 + c]:
+                continue
+            if len(cloud) < COARSE_FROM:  # asked out to max_distance itself: cheaper than a copy's query
+                tau_cap[1 + c] = True
+                continue
+            o = self.field.query(
+                x32, voxel_downsample(cloud, self.coarse_voxel), max_distance=self.max_distance, self_term=False
+            )
+            self._coarse_asked += 1
+            if int(np.asarray(o.index)[0]) != FAR:
+                phi[1 + c] = float(np.asarray(o.distance, np.float64)[0])
+                grad[1 + c] = np.asarray(o.gradient, np.float64)[0]
+                far[1 + c] = False
+        return self._coarse_closing.update(q, phi, unit_directions(grad), far)
 
     def _entry_closing(self, q: np.ndarray, clouds: list, terms: TermRows, tau: np.ndarray) -> np.ndarray | None:
         """Per cloud term entering its truncation this step: its closing speed from the last step's cloud,

@@ -29,7 +29,8 @@ CONTROLLER_FLAGS = {
     ),
     "moving_truncation": (
         str,
-        "SafeMPC moving_truncation: 'cap' asks a moving cloud out to max_distance, 'need' as the others (default cap)",
+        "SafeMPC moving_truncation: 'coarse' asks a moving cloud from need, its closing speed measured out to "
+        "max_distance on a coarse copy; 'cap' asks it out to max_distance; 'need' as the others (default coarse)",
     ),
     "stall_solver": (str, "SafeMPC stall_solver: 'clarabel' solves a QP where OSQP stopped short (default: none)"),
 }

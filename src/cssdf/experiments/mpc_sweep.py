@@ -7,7 +7,7 @@ worst run's), runs with a collision and CR (share of steps in collision, the exa
 and between steps), goal reached after the obstacle passed, fallbacks and deadline hits (SafeMPC's
 ``last_info``), the paper's CF at that H (a GPU) and the issue's target.
 
-    cssdf experiment mpc-sweep --log panda=results/mpc_panda_a/mpc_panda.jsonl ... \\
+    cssdf experiment mpc-sweep --log panda=results/mpc_panda_c/mpc_panda.jsonl ... \\
         --peer panda=results/mpc_oink/oink_panda.jsonl --out results/mpc_sweep.md
 """
 

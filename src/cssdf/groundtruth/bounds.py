@@ -17,6 +17,19 @@ along a unit-speed C-space path ``|d d_k / dt| <= L_k = sqrt(sum_{j downstream o
 (Cauchy-Schwarz); a prismatic column has length 1 always (``L_k = 0``). By Minkowski's inequality
 ``|J_s(q(t))|_F <= |J_s(q(0))|_F + t * growth[s]`` with ``growth[s] = sqrt(sum_k L_k^2)``: a sphere whose
 speed at q is ``A`` moves at most ``A r + growth r^2 / 2`` over ``r`` rad (field/rules/culling.py).
+
+The same holds for the spectral norm ``|J_s|_2`` (the fastest the centre moves per unit of joint speed,
+at most ``|J_s|_F``) with its own growth, ``spectral_growth``. Along joint k it changes at ``u^T (dJ/dq_k)
+v`` (u, v: its top singular vectors). Column j's derivative along k is ``a_k x col_j`` where k is j or
+above it, ``a_j x col_k`` where j is above k: at most ``h[j, k] = rho[s, down(j, k)]`` long (down: the one
+of the two nearer the sphere; both are on the chain to its body). Because ``J v = |J|_2 u`` and
+``u . (a x u) = 0``, the first kind sums to minus ``sum_{j above k} v_j u . (a_k x col_j)``, so the same
+derivative is also ``sum_{j above k} v_j u . (a_j x col_k - a_k x col_j)``, entries at most ``h2[j, k] =
+rho[s, j] + rho[s, k]`` (and none for the root joint, which turns J rigidly). Per joint k either column
+bounds ``|d|J|_2/dq_k| <= sum_j |v_j| C[j, k]``; with C the shorter of the two per column, ``|J_s|_2``
+changes at most ``sigma_max(C)`` per radian along a unit-speed path. Neither growth is always the
+smaller (directions count here, lengths there), so the bounds use both (field/rules/culling.py). A
+prismatic column (``rho = 1``) follows the same rules.
 """
 
 from __future__ import annotations
@@ -37,6 +50,7 @@ class KinematicBounds:
     root: np.ndarray  # (3,): origin of the root joint (fixed in the base frame)
     pair_lip: np.ndarray  # (P,)
     growth: np.ndarray  # (S,): m/rad^2, how fast sphere s's speed bound |J_s|_F can grow along a unit-speed path
+    spectral_growth: np.ndarray  # (S,): m/rad^2, the same for |J_s|_2 (the module doc)
 
 
 def kinematic_bounds(robot: Robot) -> KinematicBounds:
@@ -86,6 +100,7 @@ def kinematic_bounds(robot: Robot) -> KinematicBounds:
         root=chain.joints[root].T_parent_joint[:3, 3].copy(),
         pair_lip=np.maximum(pair_lip, 1e-9),
         growth=_growth(chain, rho, moves),
+        spectral_growth=_spectral_growth(chain, rho, moves),
     )
 
 
@@ -99,4 +114,21 @@ def _growth(chain, rho: np.ndarray, moves: np.ndarray) -> np.ndarray:
     for s in range(len(rho)):
         L2 = [(rho[s, below[:, k] & moves[s]] ** 2).sum() for k in range(J) if moves[s, k] and revolute[k]]
         out[s] = np.sqrt(sum(L2))
+    return out
+
+
+def _spectral_growth(chain, rho: np.ndarray, moves: np.ndarray) -> np.ndarray:
+    """``(S,)``: the module doc's ``sigma_max(C)`` over the joints moving s."""
+    anc = chain.ancestors()  # anc[j, k]: joint k moves joint j's body (k is j or above it)
+    out = np.zeros(len(rho))
+    for s in range(len(rho)):
+        js = np.flatnonzero(moves[s])
+        if not len(js):
+            continue
+        r = rho[s, js]
+        moved_by = anc[np.ix_(js, js)]  # [a, b]: joint js[b] moves joint js[a]'s body
+        h = np.where(moved_by, r[:, None], r[None, :])  # rho of the lower of the two
+        h2 = np.where(moved_by.T & ~np.eye(len(js), dtype=bool), r[:, None] + r[None, :], 0.0)  # j above k
+        C = np.where(np.linalg.norm(h2, axis=0) < np.linalg.norm(h, axis=0), h2, h)
+        out[s] = float(np.linalg.svd(C, compute_uv=False)[0])
     return out

@@ -137,11 +137,11 @@ def certified_segments(
     checked = (robot.sphere_body >= 0) if not fixed_links else torch.ones(robot.num_spheres, dtype=torch.bool)
     s_idx = checked.nonzero()[:, 0]
     inv_lip = 1.0 / torch.as_tensor(kb.lip, dtype=torch.float64)[s_idx]  # base-fixed spheres do not move: lip 1e-9
-    growth = torch.as_tensor(kb.growth, dtype=torch.float64)[s_idx]
+    growth = torch.as_tensor(np.stack([kb.growth, kb.spectral_growth], 1), dtype=torch.float64)[s_idx]  # (S', 2)
     cloud = None if points is None or not len(points) else torch.as_tensor(points, dtype=torch.float64)
     if scene is None and cloud is None:
         return ok
-    speed = CullingBounds.speeds(robot.sphere_jacobian(w)[:, s_idx])  # (K, S'): each sphere's speed at each waypoint
+    speed = CullingBounds.speeds(robot.sphere_jacobian(w)[:, s_idx])  # (K, S', 2): each sphere's speeds, each waypoint
     for a in range(0, K - 1, chunk):  # segments a .. b-1 use waypoints a .. b
         b = min(K - 1, a + chunk)
         c = centres[a : b + 1, s_idx]  # (m + 1, S', dim)
@@ -156,7 +156,7 @@ def certified_segments(
             gap = (
                 torch.cdist(c.reshape(-1, dim), cloud).reshape(*c.shape[:2], -1) - (radius[s_idx] + PROTRUSION)[:, None]
             )  # (m + 1, S', N)
-            need = CullingBounds.lower(gap, inv_lip[:, None], A[..., None], growth[:, None])
+            need = CullingBounds.lower(gap, inv_lip[:, None], A[:, :, None], growth[:, None])
             ok[a:b] &= ((need[1:] + need[:-1]) > L[a:b, None, None]).all(2).all(1).numpy()
     return ok
 

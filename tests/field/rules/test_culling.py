@@ -154,22 +154,55 @@ def test_lower_bound_gradient_matches_finite_differences(packed):
     assert torch.allclose(g[local].double(), fd[local], atol=1e-5), (g[local] - fd[local]).abs().max()
 
 
-def test_speed_bound_grows_at_most_linearly(packed):
-    """groundtruth/bounds.py: ``|J_s(q')|_F <= |J_s(q)|_F + growth_s |q' - q|`` for every moving sphere,
-    and the local motion bound is never above the global ``lip_s r`` by more than it allows."""
+def test_speed_bounds_grow_at_most_linearly(packed):
+    """groundtruth/bounds.py: ``|J_s(q')|_F <= |J_s(q)|_F + growth_s |q' - q|`` and ``|J_s(q')|_2 <=
+    |J_s(q)|_2 + spectral_growth_s |q' - q|`` (both ways) for every moving sphere, and the local motion
+    bound is never above the global ``lip_s r`` by more than it allows."""
     field, _ = packed
     robot = field.robot
     kb = kinematic_bounds(robot)
     moving = field.bounds.moving
     gen = torch.Generator().manual_seed(4)
     q = configurations(robot, 200, 4).double()
-    J0 = torch.linalg.matrix_norm(robot._sphere_jacobian(q)[:, moving])
-    for r in (0.05, 0.3, 1.0, 3.0):
+    J = robot._sphere_jacobian(q)[:, moving]
+    F0, S0 = torch.linalg.matrix_norm(J), torch.linalg.matrix_norm(J, ord=2)
+    G, G2 = torch.as_tensor(kb.growth[moving]), torch.as_tensor(kb.spectral_growth[moving])
+    used = 0.0
+    for r in (1e-3, 0.05, 0.3, 1.0, 3.0):
         u = torch.randn(q.shape, generator=gen, dtype=torch.float64)
-        q1 = q + r * u / u.norm(dim=1, keepdim=True)
-        J1 = torch.linalg.matrix_norm(robot._sphere_jacobian(q1)[:, moving])
-        assert (J1 <= J0 + r * torch.as_tensor(kb.growth[moving]) + 1e-9).all(), r
-    assert (J0 <= torch.as_tensor(kb.lip[moving]) + 1e-9).all()
+        J1 = robot._sphere_jacobian(q + r * u / u.norm(dim=1, keepdim=True))[:, moving]
+        assert (torch.linalg.matrix_norm(J1) <= F0 + r * G + 1e-9).all(), r
+        change = (torch.linalg.matrix_norm(J1, ord=2) - S0).abs()
+        assert (change <= r * G2 + 1e-9).all(), r
+        used = max(used, float((change / (r * G2).clamp_min(1e-12))[:, G2 > 0].max()))
+    assert used > 0.1  # the spectral growth is met to within 10x somewhere: the test can see a wrong one
+    assert (F0 <= torch.as_tensor(kb.lip[moving]) + 1e-9).all() and (S0 <= F0 + 1e-12).all()
+
+
+def test_spectral_pair_decides_and_its_gradient_agrees(packed):
+    """The spectral speed pair gives the bound for a good share of pairs (else it is dead weight), and
+    where it does, the compiled gradient matches the torch autograd of the bound."""
+    field, arrays = packed
+    robot, bounds, cull = field.robot, field.bounds, arrays.culling
+    q, p, centres, speed = _inputs(field, 6, 0.02, 0.3)
+    gap = torch.linalg.vector_norm(p[:, None] - centres[:, bounds.moving], dim=-1) - bounds.radius - GAP_TOL
+    g = gap.clamp_min(0)[..., None]
+    local = 2 * g / (speed + torch.sqrt(speed * speed + 2 * bounds.growth * g))  # (M, S_m, 2)
+    each = torch.maximum(gap.clamp_min(0) * bounds.inv_lip, local.amax(-1))
+    s = each.argmin(1)
+    rows = torch.arange(len(q))
+    spectral = (local[rows, s, 1] > local[rows, s, 0]) & (local[rows, s, 1] > gap[rows, s] * bounds.inv_lip[s])
+    assert spectral.float().mean() > 0.2, spectral.float().mean()
+    sel = spectral.nonzero()[:, 0]
+    ref = bounds.fine_gradient(robot, q[sel], centres[sel], p[sel], False)
+    for k, m in enumerate(sel.tolist()):
+        pose = _pose(q[m].numpy(), arrays.kin, cull.moving)
+        g_nb = np.empty(robot.dof, np.float32)
+        lower_gradient_nb(
+            p[m].numpy(), pose.cm, int(s[m]), cull.radius, cull.inv_lip, pose.speed, cull.growth, cull.gap_tol,
+            cull.moving, arrays.kin, pose.R, pose.t, g_nb,
+        )  # fmt: skip
+        assert np.allclose(g_nb, ref[k].numpy(), atol=2e-4), (m, g_nb, ref[k])
 
 
 def test_lower_bound_is_certified(packed):

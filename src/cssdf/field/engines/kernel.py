@@ -79,7 +79,7 @@ class QueryRules(NamedTuple):
 
 class Pose(NamedTuple):
     """One configuration's joint frames ``R (J, 3, 3)``, ``t (J, 3)``, every sphere's centre ``call (S,
-    3)``, the moving spheres' ``cm (S_m, 3)`` and their speed bounds ``speed (S_m,)`` (rules/culling.py)."""
+    3)``, the moving spheres' ``cm (S_m, 3)`` and their speed bounds ``speed (S_m, 2)`` (rules/culling.py)."""
 
     R: np.ndarray
     t: np.ndarray
@@ -143,7 +143,7 @@ def _pose(q, kin, moving):  # pragma: no cover
     cm = np.empty((moving.shape[0], 3), dtype=np.float32)
     for k in range(moving.shape[0]):
         cm[k] = call[moving[k]]
-    speed = np.empty(moving.shape[0], dtype=np.float32)
+    speed = np.empty((moving.shape[0], 2), dtype=np.float32)
     speeds_nb(cm, moving, kin, R, t, speed)
     return Pose(R, t, call, cm, speed)
 

@@ -74,7 +74,7 @@ class Context:
     centres: torch.Tensor  # (B, S, dim)
     speed: (
         torch.Tensor | None
-    )  # (B, S_moving): the moving spheres' speed bounds at q (rules/culling.py); None without points
+    )  # (B, S_moving, 2): the moving spheres' speed bounds at q (rules/culling.py); None without points
     points: torch.Tensor  # (1|B, N, dim)
     margin: float
     cap: float

@@ -2,13 +2,18 @@
 
 Sphere s moves at most ``lip[s]`` metres per radian of joint motion (``groundtruth.bounds``: only the
 joints upstream of its link count). To touch p it must close its gap ``|p - c_s(q)| - r_s``, so
-``d_c(p, q) >= gap_s / lip[s]``. Near q the sphere is slower than that: its speed at q is ``A_s =
-|J_s(q)|_F`` (the centre's distances from the joint axes) and along a unit-speed path it grows by at
-most ``growth[s]`` per radian (groundtruth.bounds), so over ``r`` rad it moves at most ``A_s r + growth_s
-r^2 / 2``, and closing the gap needs ``r >= 2 gap / (A_s + sqrt(A_s^2 + 2 growth_s gap))``. The bound
-is the larger of the two, ``LB(p, q) = min_s lower(gap_s)`` over the moving spheres (``lower_nb``);
-measured on Panda MPC and planning states 2-3x fewer points fall below the answer than with
-``lip`` alone. ``A_s`` is raised by ``SPEED_ROUNDOFF`` so that float32 columns cannot understate it. Base-fixed spheres
+``d_c(p, q) >= gap_s / lip[s]``. Near q the sphere is slower than that: its speed at q is at most ``A_s``
+and along a unit-speed path it grows by at most ``G_s`` per radian (groundtruth.bounds), so over ``r``
+rad it moves at most ``A_s r + G_s r^2 / 2``, and closing the gap needs ``r >= 2 gap / (A_s + sqrt(A_s^2
++ 2 G_s gap))``. Two such pairs hold: the Frobenius norm ``|J_s(q)|_F`` (the centre's distances from
+the joint axes) with ``growth``, and the spectral norm ``|J_s(q)|_2`` (the fastest the centre moves per
+unit of joint speed) with ``spectral_growth``; the speeds are ``(..., 2)`` arrays in that order, as are
+the growths. The bound is the largest of the three, ``LB(p, q) = min_s lower(gap_s)`` over the moving
+spheres (``lower_nb``). Measured on Panda MPC and planning states, the Frobenius pair puts 2-3x fewer
+points below the answer than ``lip`` alone; the spectral pair beside it leaves 0.63-0.65x the network rows
+at 0.1-0.3 rad and 0.84-0.88x at 0.3-0.6 rad (obstacle-decided Panda states, 1e4 points:
+results/bench_near_obstacles.md). ``A_s`` is raised by ``SPEED_ROUNDOFF`` so that float32 columns cannot
+understate it. Base-fixed spheres
 never move: a point inside one collides in every configuration, a point outside it is never touched
 by it. The bound is exact geometry (no network), so culling with it is certified up to the network's
 own error (the margin). Gaps below ``GAP_TOL`` (0.01 mm) count as zero, so float32 round-off can never
@@ -49,8 +54,9 @@ SPEED_ROUNDOFF, SPEED_FLOOR = 1e-4, 1e-6
 
 class CullingArrays(NamedTuple):
     """The bounds as the compiled kernel reads them: the moving spheres' indices ``moving (S_m,)``,
-    ``radius``, ``inv_lip`` and ``growth (S_m,)``; ``group_of (S_m,)`` each one's link group, whose bounding
-    sphere has ``group_radius``, ``group_inv_lip`` and ``group_growth (G,)``; ``gap_tol``."""
+    ``radius``, ``inv_lip (S_m,)`` and ``growth (S_m, 2)`` (Frobenius, spectral); ``group_of (S_m,)`` each
+    one's link group, whose bounding sphere has ``group_radius``, ``group_inv_lip (G,)`` and ``group_growth
+    (G, 2)``; ``gap_tol``."""
 
     moving: np.ndarray
     radius: np.ndarray
@@ -72,7 +78,7 @@ class CullingBounds:
         self.moving = torch.as_tensor(moving)
         self.radius = robot.sphere_radius.float()[self.moving]
         self.inv_lip = torch.as_tensor(1.0 / kb.lip[moving], dtype=torch.float32)
-        self.growth = torch.as_tensor(kb.growth[moving], dtype=torch.float32)
+        self.growth = torch.as_tensor(np.stack([kb.growth, kb.spectral_growth], 1)[moving], dtype=torch.float32)
         self.dim = robot.workspace_dim
         centres = robot.spheres(robot.home[None].double().numpy())[0, moving, : self.dim]
         groups = [np.flatnonzero(body[moving] == b) for b in np.unique(body[moving])]
@@ -80,7 +86,7 @@ class CullingBounds:
         R = [max(np.linalg.norm(centres[g] - centres[g].mean(0), axis=1) + self.radius.numpy()[g]) for g in groups]
         self.group_radius = torch.tensor(R, dtype=torch.float32)
         self.group_inv_lip = torch.tensor([float(self.inv_lip[g].min()) for g in self.groups], dtype=torch.float32)
-        self.group_growth = torch.tensor([float(self.growth[g].max()) for g in self.groups], dtype=torch.float32)
+        self.group_growth = torch.stack([self.growth[g].amax(0) for g in self.groups])
         self._member = torch.zeros(len(groups), len(moving))
         for k, g in enumerate(groups):
             self._member[k, g] = 1.0 / len(g)  # group centre = mean of its (rigidly attached) centres
@@ -109,20 +115,25 @@ class CullingBounds:
 
     @staticmethod
     def speeds(jacobian: torch.Tensor) -> torch.Tensor:
-        """``jacobian (B, S_m, dim, dof)`` of the moving spheres -> their speed bounds at q ``(B, S_m)``
-        (``|J_s|_F`` raised by the round-off allowance; ``speeds_nb``)."""
-        return torch.linalg.matrix_norm(jacobian) * (1 + SPEED_ROUNDOFF) + SPEED_FLOOR
+        """``jacobian (B, S_m, dim, dof)`` of the moving spheres -> their speed bounds at q ``(B, S_m, 2)``:
+        ``|J_s|_F`` and ``|J_s|_2`` (at most the first), each raised by the round-off allowance
+        (``speeds_nb``)."""
+        frobenius = torch.linalg.matrix_norm(jacobian) * (1 + SPEED_ROUNDOFF) + SPEED_FLOOR
+        spectral = torch.linalg.matrix_norm(jacobian, ord=2) * (1 + SPEED_ROUNDOFF) + SPEED_FLOOR
+        return torch.stack([frobenius, torch.minimum(spectral, frobenius)], -1)
 
     def group_speeds(self, speed: torch.Tensor) -> torch.Tensor:
-        """``(B, S_m)`` -> each link's largest member speed ``(B, G)`` (``group_speeds_nb``)."""
+        """``(B, S_m, 2)`` -> each link's largest member speeds ``(B, G, 2)`` (``group_speeds_nb``)."""
         return torch.stack([speed[:, g].amax(1) for g in self.groups], 1)
 
     @staticmethod
     def lower(gap: torch.Tensor, inv_lip: torch.Tensor, speed: torch.Tensor, growth: torch.Tensor) -> torch.Tensor:
-        """The joint motion a sphere needs to close ``gap`` (0 where ``gap <= 0``), broadcast: the larger of
-        ``gap / lip`` and ``2 gap / (A + sqrt(A^2 + 2 growth gap))`` (the module doc; ``lower_nb``)."""
+        """The joint motion a sphere needs to close ``gap (...)`` (0 where ``gap <= 0``), broadcast, with
+        ``speed`` and ``growth`` of shape ``(..., 2)``: the largest of ``gap / lip`` and, per pair, ``2 gap /
+        (A + sqrt(A^2 + 2 G gap))`` (the module doc; ``lower_nb``)."""
         g = gap.clamp_min(0.0)
-        local = 2 * g / (speed + torch.sqrt(speed * speed + 2 * growth * g))
+        g2 = g[..., None]
+        local = (2 * g2 / (speed + torch.sqrt(speed * speed + 2 * growth * g2))).amax(-1)
         return torch.maximum(g * inv_lip, local)
 
     def coarse(self, centres: torch.Tensor, points: torch.Tensor, speed: torch.Tensor) -> torch.Tensor:
@@ -220,37 +231,75 @@ class CullingBounds:
 
 # ------------------------------------------------------------------ the compiled twins (numba)
 @njit(cache=True, inline="always")
+def _local_nb(gap, speed, growth):  # pragma: no cover
+    """``2 gap / (A + sqrt(A^2 + 2 G gap))``: the joint motion a sphere of speed ``A`` growing at ``G`` needs."""
+    return (gap + gap) / (speed + np.sqrt(speed * speed + (growth + growth) * gap))
+
+
+@njit(cache=True, inline="always")
 def lower_nb(gap, inv_lip, speed, growth):  # pragma: no cover
-    """``CullingBounds.lower`` for one sphere: the joint motion needed to close ``gap`` (0 if ``gap <= 0``)."""
+    """``CullingBounds.lower`` for one sphere (``speed``, ``growth``: its two pairs, ``(2,)``): the joint motion
+    needed to close ``gap`` (0 if ``gap <= 0``)."""
     if not gap > 0:
         return gap * 0
-    local = (gap + gap) / (speed + np.sqrt(speed * speed + (growth + growth) * gap))
-    return max(gap * inv_lip, local)
+    best = gap * inv_lip
+    for c in range(2):
+        best = max(best, _local_nb(gap, speed[c], growth[c]))
+    return best
+
+
+@njit(cache=True, inline="always")
+def _largest_eigenvalue(M):  # pragma: no cover
+    """The largest eigenvalue of the symmetric 3x3 float64 ``M`` (the trigonometric closed form)."""
+    p1 = M[0, 1] * M[0, 1] + M[0, 2] * M[0, 2] + M[1, 2] * M[1, 2]
+    q = (M[0, 0] + M[1, 1] + M[2, 2]) / 3.0
+    if p1 <= 1e-300:
+        return max(M[0, 0], max(M[1, 1], M[2, 2]))
+    a, b, c = M[0, 0] - q, M[1, 1] - q, M[2, 2] - q
+    p = np.sqrt((a * a + b * b + c * c + 2.0 * p1) / 6.0)
+    det = (
+        a * (b * c - M[1, 2] * M[1, 2])
+        - M[0, 1] * (M[0, 1] * c - M[1, 2] * M[0, 2])
+        + M[0, 2] * (M[0, 1] * M[1, 2] - b * M[0, 2])
+    )
+    r = min(1.0, max(-1.0, det / (2.0 * p * p * p)))
+    return q + 2.0 * p * np.cos(np.arccos(r) / 3.0)
 
 
 @njit(cache=True)
 def speeds_nb(cm, moving, kin, R, t, out):  # pragma: no cover
-    """``out (S_m,)``: each moving sphere's speed bound at q, ``|J_s|_F`` raised by the round-off
-    allowance (``CullingBounds.speeds``): the root sum of its Jacobian columns' squared lengths."""
+    """``out (S_m, 2)``: each moving sphere's speed bounds at q, ``|J_s|_F`` (the root sum of its Jacobian
+    columns' squared lengths) and ``|J_s|_2`` (the root of ``J J^T``'s largest eigenvalue, in float64; at
+    most the first), each raised by the round-off allowance (``CullingBounds.speeds``)."""
     J = R.shape[0]
     aw = np.empty((J, 3), dtype=np.float32)
     world_axes(R, kin.axis, aw)
     col = np.empty(3, dtype=np.float32)
+    M = np.empty((3, 3))
     for s in range(cm.shape[0]):
         acc = np.float32(0.0)
+        M[:] = 0.0
         for j in range(J):
             if kin.moves[moving[s], j]:
                 column_from(aw, t, kin.revolute, j, cm[s], col)
                 acc += col[0] * col[0] + col[1] * col[1] + col[2] * col[2]
-        out[s] = np.sqrt(acc) * np.float32(1 + SPEED_ROUNDOFF) + np.float32(SPEED_FLOOR)
+                for a in range(3):
+                    for b in range(3):
+                        M[a, b] += np.float64(col[a]) * np.float64(col[b])
+        frobenius = np.sqrt(acc) * np.float32(1 + SPEED_ROUNDOFF) + np.float32(SPEED_FLOOR)
+        lam = max(_largest_eigenvalue(M), 0.0)
+        spectral = np.float32(np.sqrt(lam) * (1 + SPEED_ROUNDOFF) + SPEED_FLOOR)
+        out[s, 0] = frobenius
+        out[s, 1] = min(spectral, frobenius)
 
 
 @njit(cache=True)
 def group_speeds_nb(speed, group_of, n_groups):  # pragma: no cover
-    """Each link's largest member speed (``CullingBounds.group_speeds``)."""
-    out = np.zeros(n_groups, dtype=np.float32)
+    """Each link's largest member speeds ``(G, 2)`` (``CullingBounds.group_speeds``)."""
+    out = np.zeros((n_groups, 2), dtype=np.float32)
     for k in range(speed.shape[0]):
-        out[group_of[k]] = max(out[group_of[k]], speed[k])
+        for c in range(2):
+            out[group_of[k], c] = max(out[group_of[k], c], speed[k, c])
     return out
 
 
@@ -323,55 +372,128 @@ def fine_gradient_nb(p, cm, s, inv_lip, moving, kin, R, t, g_out):  # pragma: no
         g_out[j] = -acc * inv_lip[s]
 
 
+@njit(cache=True, inline="always")
+def _top_singular(col, moved, J, u, v):  # pragma: no cover
+    """The top singular vectors of the Jacobian whose columns are ``col (J, 3)`` (``moved``: the joints
+    that move the sphere; the others' columns count as 0): ``u (3,)`` the eigenvector of ``J J^T``'s
+    largest eigenvalue (the cross product of two rows of ``J J^T - lambda I``; where the eigenvalue is
+    repeated, any vector of its space is a subgradient's) and ``v (J,) = J^T u / |J|_2``."""
+    M = np.zeros((3, 3))
+    for j in range(J):
+        if moved[j]:
+            for a in range(3):
+                for b in range(3):
+                    M[a, b] += np.float64(col[j, a]) * np.float64(col[j, b])
+    lam = _largest_eigenvalue(M)
+    for a in range(3):
+        M[a, a] -= lam
+    best = -1.0
+    for r0, r1 in ((0, 1), (0, 2), (1, 2)):
+        x0 = M[r0, 1] * M[r1, 2] - M[r0, 2] * M[r1, 1]
+        x1 = M[r0, 2] * M[r1, 0] - M[r0, 0] * M[r1, 2]
+        x2 = M[r0, 0] * M[r1, 1] - M[r0, 1] * M[r1, 0]
+        n2 = x0 * x0 + x1 * x1 + x2 * x2
+        if n2 > best:
+            best = n2
+            u[0], u[1], u[2] = x0, x1, x2
+    if not best > 1e-30:  # a repeated eigenvalue: the largest column's direction lies in its space
+        best = -1.0
+        for j in range(J):
+            n2 = np.float64(col[j, 0]) ** 2 + np.float64(col[j, 1]) ** 2 + np.float64(col[j, 2]) ** 2
+            if moved[j] and n2 > best:
+                best = n2
+                u[0], u[1], u[2] = col[j, 0], col[j, 1], col[j, 2]
+    norm = np.sqrt(max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2], 1e-300))
+    for a in range(3):
+        u[a] /= norm
+    sigma = 0.0
+    for j in range(J):
+        v[j] = (col[j, 0] * u[0] + col[j, 1] * u[1] + col[j, 2] * u[2]) if moved[j] else 0.0
+        sigma += v[j] * v[j]
+    sigma = np.sqrt(sigma)
+    for j in range(J):
+        v[j] /= max(sigma, 1e-300)
+
+
 @njit(cache=True)
 def lower_gradient_nb(p, cm, s, radius, inv_lip, speed, growth, gap_tol, moving, kin, R, t, g_out):  # pragma: no cover
     """``dLB/dq`` where ``LB = lower(gap_s)`` decides (``CullingBounds._lower_gradient``). Where ``gap /
-    lip`` gives it, ``fine_gradient_nb``. Where the local term ``f = 2 gap / (A + S)``, ``S = sqrt(A^2 + 2
-    growth gap)``, does: ``df = (dgap - f dA) / S`` with ``dgap_j = -n . col_j`` and ``dA_j = (1 +
-    SPEED_ROUNDOFF) / |J_s| sum_k (a_k x r_k) . (a_k x col_j)`` over the revolute joints k upstream of j
-    (a joint downstream of k moves the centre relative to k's axis; upstream ones and k itself rotate
-    both together: groundtruth/bounds.py)."""
+    lip`` gives it, ``fine_gradient_nb``. Where a local term ``f = 2 gap / (A + S)``, ``S = sqrt(A^2 + 2 G
+    gap)``, does: ``df = (dgap - f dA) / S`` with ``dgap_j = -n . col_j`` and, for the Frobenius pair,
+    ``dA_j = (1 + SPEED_ROUNDOFF) / |J_s| sum_k (a_k x r_k) . (a_k x col_j)`` over the revolute joints k
+    upstream of j (a joint downstream of k moves the centre relative to k's axis; upstream ones and k
+    itself rotate both together: groundtruth/bounds.py); for the spectral pair ``dA_j = (1 +
+    SPEED_ROUNDOFF) u^T (dJ/dq_j) v`` (u, v: J's top singular vectors; column k's derivative along j is
+    ``a_j x col_k`` where j is k or above it and j is revolute, ``a_k x col_j`` where k is above j and
+    revolute)."""
     J = g_out.shape[0]
     d2 = np.float32(0.0)
     for a in range(p.shape[0]):
         d2 += (p[a] - cm[s, a]) ** 2
     gap = np.sqrt(d2) - (radius[s] + gap_tol)
-    A, B = speed[s], growth[s]
-    S = np.sqrt(A * A + (B + B) * gap)
-    f = (gap + gap) / (A + S)
-    if not f > gap * inv_lip[s]:
+    pair, f = -1, gap * inv_lip[s]
+    if gap > 0:
+        for c in range(2):
+            local = _local_nb(gap, speed[s, c], growth[s, c])
+            if local > f:
+                pair, f = c, local
+    if pair < 0:
         fine_gradient_nb(p, cm, s, inv_lip, moving, kin, R, t, g_out)
         return
+    A, B = speed[s, pair], growth[s, pair]
+    S = np.sqrt(A * A + (B + B) * gap)
     n = np.zeros(3, dtype=np.float32)
     unit_towards(p, cm, s, n)
     aw = np.empty((J, 3), dtype=np.float32)
     w = np.zeros((J, 3), dtype=np.float32)  # a_k x (c - o_k), 0 where k is prismatic or does not move s
     col = np.zeros((J, 3), dtype=np.float32)
+    moved = np.zeros(J, dtype=np.bool_)
     a0 = np.float32(0.0)
     world_axes(R, kin.axis, aw)
     for j in range(J):
         if not kin.moves[moving[s], j]:
             continue
+        moved[j] = True
         column_from(aw, t, kin.revolute, j, cm[s], col[j])
         a0 += col[j, 0] ** 2 + col[j, 1] ** 2 + col[j, 2] ** 2
         if kin.revolute[j]:
             w[j] = col[j]
     a0 = np.sqrt(a0)
+    u = np.zeros(3)
+    v = np.zeros(J)
+    if pair == 1:
+        _top_singular(col, moved, J, u, v)
     for j in range(J):
         g_out[j] = 0.0
-        if not kin.moves[moving[s], j]:
+        if not moved[j]:
             continue
         dgap = -(n[0] * col[j, 0] + n[1] * col[j, 1] + n[2] * col[j, 2])  # n is 0 beyond dim
-        dA = np.float32(0.0)
-        for k in range(J):
-            if k == j or not kin.ancestors[j, k] or not kin.revolute[k] or not kin.moves[moving[s], k]:
-                continue
-            x0 = aw[k, 1] * col[j, 2] - aw[k, 2] * col[j, 1]  # a_k x col_j
-            x1 = aw[k, 2] * col[j, 0] - aw[k, 0] * col[j, 2]
-            x2 = aw[k, 0] * col[j, 1] - aw[k, 1] * col[j, 0]
-            dA += w[k, 0] * x0 + w[k, 1] * x1 + w[k, 2] * x2
-        dA *= np.float32(1 + SPEED_ROUNDOFF) / max(a0, np.float32(1e-12))
-        g_out[j] = (dgap - f * dA) / S
+        dA = 0.0
+        if pair == 0:
+            for k in range(J):
+                if k == j or not kin.ancestors[j, k] or not kin.revolute[k] or not moved[k]:
+                    continue
+                x0 = aw[k, 1] * col[j, 2] - aw[k, 2] * col[j, 1]  # a_k x col_j
+                x1 = aw[k, 2] * col[j, 0] - aw[k, 0] * col[j, 2]
+                x2 = aw[k, 0] * col[j, 1] - aw[k, 1] * col[j, 0]
+                dA += w[k, 0] * x0 + w[k, 1] * x1 + w[k, 2] * x2
+            dA /= max(a0, np.float32(1e-12))
+        else:
+            for k in range(J):
+                if not moved[k] or v[k] == 0.0:
+                    continue
+                if kin.ancestors[k, j] and kin.revolute[j]:  # j is k or above it: a_j x col_k
+                    ax, c = aw[j], col[k]
+                elif kin.ancestors[j, k] and k != j and kin.revolute[k]:  # k above j: a_k x col_j
+                    ax, c = aw[k], col[j]
+                else:
+                    continue
+                x0 = ax[1] * c[2] - ax[2] * c[1]
+                x1 = ax[2] * c[0] - ax[0] * c[2]
+                x2 = ax[0] * c[1] - ax[1] * c[0]
+                dA += v[k] * (u[0] * x0 + u[1] * x1 + u[2] * x2)
+        dA *= 1 + SPEED_ROUNDOFF
+        g_out[j] = (dgap - f * np.float32(dA)) / S
 
 
 @njit(cache=True)

@@ -11,9 +11,9 @@ nearby configurations instead and hands the engines only the points that can mat
   the run's first configuration (a planner's edge, an MPC horizon: neighbours in joint space);
 - a point is kept for a run when, for some moving sphere s, it lies within ``r_s + GAP_TOL + m_s +
   spread_s + SLACK`` of the sphere's centre at the run's first configuration (``spread_s``: how far that
-  centre moves over the run; ``m_s = min(lip_s l, A_s l + growth_s l^2 / 2)`` with ``l = tau + margin``,
-  the farthest the sphere can move within ``l`` rad, ``A_s`` its largest speed bound over the run:
-  rules/culling.py). Every point the engines would not skip at
+  centre moves over the run; ``m_s = min(lip_s l, A_s l + G_s l^2 / 2)`` with ``l = tau + margin``,
+  the smaller over the two speed-growth pairs, the farthest the sphere can move within ``l`` rad, ``A_s``
+  its largest speed bound over the run: rules/culling.py). Every point the engines would not skip at
   some configuration of the run passes (triangle inequality), so no answer changes; a link's bounding
   ball is tested first, and only the points in the grid cells that ball touches are tested at all
   (rules/cloud_grid.py: the cloud's grid is built once and kept for the next calls on the same cloud);
@@ -46,13 +46,13 @@ GRIDS_KEPT = 4  # clouds whose grids a filter keeps (rules/cloud_grid.py)
 
 @njit(cache=True)
 def _moving_centres(q, kin, moving):  # pragma: no cover
-    """``(B, S_m, 3)`` float32 centres of the moving spheres and their speed bounds ``(B, S_m)``, computed
+    """``(B, S_m, 3)`` float32 centres of the moving spheres and their speed bounds ``(B, S_m, 2)``, computed
     as the engines compute them."""
     B, J = q.shape
     R = np.empty((J, 3, 3), dtype=np.float32)
     t = np.empty((J, 3), dtype=np.float32)
     out = np.empty((B, moving.shape[0], 3), dtype=np.float32)
-    speed = np.empty((B, moving.shape[0]), dtype=np.float32)
+    speed = np.empty((B, moving.shape[0], 2), dtype=np.float32)
     for b in range(B):
         fk_of(q[b], kin, R, t)
         for k in range(moving.shape[0]):
@@ -91,14 +91,18 @@ def _run_reach(cm, speed, b0, b1, cull, limit, slack, reach, g_reach):  # pragma
     moving, group_of = cull.moving, cull.group_of
     G, S = cull.group_radius.shape[0], moving.shape[0]
     for s in range(S):
-        moved, fastest = np.float32(0.0), speed[b0, s]
+        moved, fast_f, fast_2 = np.float32(0.0), speed[b0, s, 0], speed[b0, s, 1]
         for b in range(b0 + 1, b1):
             d2 = np.float32(0.0)
             for a in range(3):
                 d2 += (cm[b, s, a] - cm[b0, s, a]) ** 2
             moved = max(moved, np.sqrt(d2))
-            fastest = max(fastest, speed[b, s])
-        motion = min(limit / cull.inv_lip[s], fastest * limit + cull.growth[s] * limit * limit / 2)
+            fast_f, fast_2 = max(fast_f, speed[b, s, 0]), max(fast_2, speed[b, s, 1])
+        half = limit * limit / 2
+        motion = min(
+            limit / cull.inv_lip[s],
+            min(fast_f * limit + cull.growth[s, 0] * half, fast_2 * limit + cull.growth[s, 1] * half),
+        )
         reach[s] = cull.radius[s] + cull.gap_tol + motion + moved + slack
     gc = link_centres_nb(cm[b0], group_of, G)
     g_reach[:] = 0.0
