@@ -353,10 +353,10 @@ def test_reset_forgets_the_last_episode(field):
 def test_a_moving_cloud_is_asked_from_need_with_the_closing_speed_of_a_coarse_copy(field, monkeypatch):
     """``moving_truncation="coarse"`` (the default): a circle closing in on the arm at 1.5 m/s is asked at
     the truncation its closing speed needs, that speed measured on a coarse copy out to ``max_distance``
-    before the circle's own term enters, and the arm keeps clear of it as with the cloud asked out to
-    ``max_distance`` itself (``"cap"``); a circle passing 0.25-0.3 rad away (no row can bind) costs fewer
-    network rows than asking it out to ``max_distance``. A cloud of fewer than ``COARSE_FROM`` points is
-    asked out to ``max_distance`` itself."""
+    before the circle's own term enters -- also where the camera holds each frame for 3 steps -- and the
+    arm keeps clear of it as with the cloud asked out to ``max_distance`` itself (``"cap"``); a circle
+    passing 0.25-0.3 rad away (no row can bind) costs fewer network rows than asking it out to
+    ``max_distance``. A cloud of fewer than ``COARSE_FROM`` points is asked out to ``max_distance`` itself."""
     from cssdf.field.distance_field import DistanceField
 
     rows = [0]
@@ -369,26 +369,32 @@ def test_a_moving_cloud_is_asked_from_need_with_the_closing_speed_of_a_coarse_co
 
     monkeypatch.setattr(DistanceField, "_query", counted)
     ch = cssdf.ExactChecker(field.robot)
-    entered, spent = None, {}
+    entered, spent = {}, {}
+    cases = (
+        ("closing", 1, lambda k: (6.5 - 0.015 * k, 0.5)),
+        ("closing, 33 Hz camera", 3, lambda k: (6.5 - 0.015 * k, 0.5)),
+        ("passing", 1, lambda k: (2.5 + 0.005 * k, 1.6)),
+    )
     for mode in ("coarse", "cap"):
-        cases = (("closing", lambda k: (6.5 - 0.015 * k, 0.5)), ("passing", lambda k: (2.5 + 0.005 * k, 1.6)))
-        for case, centre in cases:
+        for case, hold, centre in cases:
             mpc = SafeMPC(field, horizon=5, dt=0.01, deadline_s=10.0, lookahead=None, moving_truncation=mode)
             rows[0], q = 0, np.array([0.0, 0.0])
             base = float(mpc.truncations(np.zeros(2))[1])
             for k in range(120):
                 sc = scene_2d([Circle(np.array(centre(k)), 0.3)])
-                q = q + 0.01 * mpc.step(q, np.zeros(2), sc.point_cloud(0.005))  # 377 points
+                if k % hold == 0:  # a new frame (377 points)
+                    seen = scene_2d([Circle(np.array(centre(k)), 0.3)]).point_cloud(0.005)
+                q = q + 0.01 * mpc.step(q, np.zeros(2), seen)
                 assert not ch.scene_collision(q, sc), (mode, case, k)
-                assert mpc._tau[1] <= mpc.max_distance
-                if mode == "coarse" and case == "closing" and entered is None and mpc.last_info.index >= 0:
-                    entered = (float(mpc._coarse_closing.rho[1]), float(mpc._tau[1]))  # its own term is in
+                if mode == "coarse" and case not in entered and mpc.last_info.index >= 0:  # its own term is in
+                    entered[case] = (float(mpc._coarse_closing.rho[1]), float(mpc._tau[1]))
             spent[mode, case] = rows[0]
-    assert entered is not None and entered[0] > 0.5 and entered[1] > base  # the coarse copy saw it coming
+    for case in ("closing", "closing, 33 Hz camera"):  # the coarse copy saw it coming
+        assert entered[case][0] > 0.5 and entered[case][1] > base, (case, entered)
     assert spent["coarse", "passing"] < 0.8 * spent["cap", "passing"], spent
     mpc = SafeMPC(field, horizon=5, dt=0.01, deadline_s=10.0, lookahead=None)
     for k in range(3):
-        small = scene_2d([Circle(np.array([2.5 + 0.005 * k, 1.6]), 0.3)]).point_cloud(0.02)  # 94 points
+        small = scene_2d([Circle(np.array([2.5 + 0.005 * k, 1.6]), 0.3)]).point_cloud(0.02)  # 95 points
         assert len(small) < COARSE_FROM
         mpc.step(np.zeros(2), np.zeros(2), small)
-        assert k == 0 or mpc._tau[1] == mpc.max_distance  # moving from the second step on
+        assert mpc._tau[1] == mpc.max_distance  # a cloud new or moved: asked out to max_distance

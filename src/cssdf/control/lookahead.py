@@ -325,7 +325,7 @@ class Lookahead:
             held, far = clouds.near(centres[alive, j], t, None if self.field.fixed_links else self._clear)
             ask = ~held
             if (ask & far).any():  # no point within the spheres' reach of gamma: the self term alone decides
-                phi[ask & far] = self._phi(X[alive[ask & far], j], clouds.at(t)[:0])
+                phi[ask & far] = self._phi(X[alive[ask & far], j], clouds.none)
             if (ask & ~far).any():
                 phi[ask & ~far] = self._phi(X[alive[ask & ~far], j], clouds.at(t))
             worst[alive] = np.where(ask, np.minimum(worst[alive], phi), np.nan)
@@ -369,6 +369,7 @@ class PredictedClouds:
         self.moving = [(c, np.asarray(v, np.float32)) for c, v in seen if np.linalg.norm(v) >= STILL_SPEED]
         self._fixed = np.concatenate([np.zeros((0, dim), np.float32), *still]).astype(np.float32)
         self._robot, self._dim, self._tree_of = robot, dim, tree_of
+        self.none = np.zeros((0, dim), np.float32)  # no points: the self term alone
         # the spheres a joint moves (the mount's hold nothing: the field sets such points aside)
         moving = np.flatnonzero(robot.sphere_body.numpy() >= 0)
         self._moving_spheres = moving

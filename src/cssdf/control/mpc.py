@@ -51,6 +51,7 @@ HORIZON_MIN_S = 2e-3  # s the horizon QP always gets, however late the step (its
 # what the whole query of so small a cloud costs (a 377-point circle passing 0.25-0.3 rad from planar2's arm, 120 steps:
 # 2 018 network rows with a copy, 3 911 without; tests/control/test_mpc.py)
 COARSE_FROM = 256
+MOVING_S = 0.1  # s: a cloud whose content changed this recently counts as moving (its coarse copy is asked)
 
 __all__ = ["LOOKAHEAD", "MPCConfig", "MPCInfo", "SafeMPC"]
 
@@ -237,6 +238,7 @@ class SafeMPC:
         self._u_prev: np.ndarray | None = None  # (H, n), the last solution
         self._closing.reset(0)
         self._coarse_closing.reset(0)
+        self._unchanged = np.zeros(0, np.int64)  # per cloud, the steps since its content last changed
         self._screen.reset()
         self._last_clouds: list | None = None  # the last step's clouds (a term's closing speed where it enters)
         self._entry: np.ndarray | None = None
@@ -350,7 +352,10 @@ class SafeMPC:
         coarse, self._coarse_asked = None, 0
         if mode == "coarse":
             # a cloud that moved can close in at any speed: its closing speed is measured out to
-            # max_distance on a coarse copy, and it is asked from need with the larger of the two speeds
+            # max_distance on a coarse copy (at every step while the cloud changed within MOVING_S: a camera
+            # slower than the loop holds its frame for a few steps), and it is asked from need with the
+            # larger of the two speeds
+            moved = self._moving(moved)
             coarse = self._coarse_rho(q, clouds, moved)
             tau = np.where(self._small_moving, self.max_distance, self.truncations(np.maximum(rho, coarse)))
         elif mode == "cap":
@@ -376,14 +381,22 @@ class SafeMPC:
         self._last_clouds = clouds
         return terms, extra
 
+    def _moving(self, changed: np.ndarray) -> np.ndarray:
+        """``changed (T,)`` (``Screen.changed``) -> ``(T,)``: the clouds whose content changed within the last
+        ``MOVING_S`` (a new count where the number of clouds changed)."""
+        if len(self._unchanged) != len(changed):
+            self._unchanged = np.full(len(changed), np.iinfo(np.int64).max // 2)
+        self._unchanged = np.where(changed, 0, self._unchanged + 1)
+        return self._unchanged * self.dt < MOVING_S - 1e-9
+
     def _coarse_rho(self, q: np.ndarray, clouds: list, moved: np.ndarray) -> np.ndarray:
-        """``(T,)``: per term the closing speed of a moving cloud's copy downsampled to ``coarse_voxel``
-        (``scenes/voxel.py``), measured as the terms' own (``ClosingSpeed``) from its answers truncated at
-        ``max_distance``; 0 for the self term, every cloud that did not move and every one smaller than
-        ``COARSE_FROM`` points (``_small_moving``: asked out to ``max_distance`` itself). The copy's value is its
-        points' minimum, at least the cloud's; only its change from step to step is used: it sets how far
-        out the cloud itself is asked (``truncations``) and where the cloud's term enters, its first
-        closing speed (docs/control.md, "Truncation")."""
+        """``(T,)``: per term the closing speed of a moving (``moved``) cloud's copy downsampled to
+        ``coarse_voxel`` (``scenes/voxel.py``), measured as the terms' own (``ClosingSpeed``) from its answers
+        truncated at ``max_distance``; 0 for the self term, every cloud not moving and every one smaller
+        than ``COARSE_FROM`` points (``_small_moving``: asked out to ``max_distance`` itself). The copy's
+        value is its points' minimum, at least the cloud's; only its change from step to step is used: it
+        sets how far out the cloud itself is asked (``truncations``) and where the cloud's term enters, its
+        first closing speed (docs/control.md, "A moving cloud")."""
         T = 1 + len(clouds)
         phi, grad, far = np.full(T, self.max_distance), np.zeros((T, self.n)), np.ones(T, bool)
         tau_cap = self._small_moving = np.zeros(T, bool)

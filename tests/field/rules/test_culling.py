@@ -12,6 +12,7 @@ from cssdf.field.rules.culling import (
     fine_nb,
     group_speeds_nb,
     link_centres_nb,
+    _top_singular,
     lower_gradient_nb,
     moving_rows_nb,
 )
@@ -236,3 +237,21 @@ def test_lower_bound_is_certified(packed):
         assert (first[hit] >= lb[hit] * (1 - 1e-6)).all(), (first[hit] - lb[hit]).min()
         contacts += int(hit.sum())
     assert contacts > len(q) // 2  # the scans do meet the point: the bound is tested, not vacuous
+
+
+def test_top_singular_vectors_at_every_scale_and_at_a_repeated_value():
+    """``_top_singular`` (the spectral gradient's u, v): ``|J^T u| = |J|_2`` and ``v = J^T u / |J|_2`` for
+    random Jacobians from 1e-6 to 10 m/rad, and for ones whose top singular value is repeated (any vector
+    of its space will do, and only such a one)."""
+    rng = np.random.default_rng(7)
+    cases = [rng.normal(size=(7, 3)) * scale for scale in (1e-6, 3e-5, 1e-4, 1e-2, 1.0, 10.0) for _ in range(40)]
+    cases += [np.array([[1, 0, 0.5], [1, 0, -0.5], [0, 1, 0], [0, 1, 0]]), np.eye(3), np.eye(3) * 1e-5]
+    for col in cases:
+        col = col.astype(np.float32)
+        J = len(col)
+        u, v = np.zeros(3), np.zeros(J)
+        _top_singular(col, np.ones(J, dtype=np.bool_), J, u, v)
+        sigma = np.linalg.norm(col.astype(np.float64), 2)  # the columns' matrix: J^T, same singular values
+        assert abs(np.linalg.norm(u) - 1) < 1e-9
+        assert np.linalg.norm(col.astype(np.float64) @ u) >= sigma * (1 - 1e-6), (col, u)
+        np.testing.assert_allclose(v, col.astype(np.float64) @ u / sigma, rtol=1e-5, atol=1e-12)

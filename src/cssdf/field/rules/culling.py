@@ -50,6 +50,7 @@ GAP_TOL = 1e-5
 FIRST_ROUND = 16  # points of smallest coarse bound evaluated first (both engines)
 # relative and absolute (m/rad) raise of the speed at q: float32 columns are within ~1e-6 of the exact ones
 SPEED_ROUNDOFF, SPEED_FLOOR = 1e-4, 1e-6
+POWER_STEPS = 200  # power iterations for the top singular vector where J J^T's top eigenvalue is (nearly) repeated
 
 
 class CullingArrays(NamedTuple):
@@ -376,33 +377,42 @@ def fine_gradient_nb(p, cm, s, inv_lip, moving, kin, R, t, g_out):  # pragma: no
 def _top_singular(col, moved, J, u, v):  # pragma: no cover
     """The top singular vectors of the Jacobian whose columns are ``col (J, 3)`` (``moved``: the joints
     that move the sphere; the others' columns count as 0): ``u (3,)`` the eigenvector of ``J J^T``'s
-    largest eigenvalue (the cross product of two rows of ``J J^T - lambda I``; where the eigenvalue is
-    repeated, any vector of its space is a subgradient's) and ``v (J,) = J^T u / |J|_2``."""
+    largest eigenvalue and ``v (J,) = J^T u / |J|_2``. Where that eigenvalue is simple and apart from the
+    next, ``u`` is the cross product of two rows of ``J J^T - lambda I`` (exact); where the cross products
+    are small against ``|J J^T|^2`` (a repeated or nearly repeated eigenvalue), power iteration from the
+    largest column of ``J J^T`` gives a vector of its top eigenspace (any one is a subgradient's)."""
     M = np.zeros((3, 3))
     for j in range(J):
         if moved[j]:
             for a in range(3):
                 for b in range(3):
                     M[a, b] += np.float64(col[j, a]) * np.float64(col[j, b])
+    scale = M[0, 0] + M[1, 1] + M[2, 2]  # |J|_F^2 >= |M|_2
     lam = _largest_eigenvalue(M)
+    N = M.copy()
     for a in range(3):
-        M[a, a] -= lam
+        N[a, a] -= lam
     best = -1.0
     for r0, r1 in ((0, 1), (0, 2), (1, 2)):
-        x0 = M[r0, 1] * M[r1, 2] - M[r0, 2] * M[r1, 1]
-        x1 = M[r0, 2] * M[r1, 0] - M[r0, 0] * M[r1, 2]
-        x2 = M[r0, 0] * M[r1, 1] - M[r0, 1] * M[r1, 0]
+        x0 = N[r0, 1] * N[r1, 2] - N[r0, 2] * N[r1, 1]
+        x1 = N[r0, 2] * N[r1, 0] - N[r0, 0] * N[r1, 2]
+        x2 = N[r0, 0] * N[r1, 1] - N[r0, 1] * N[r1, 0]
         n2 = x0 * x0 + x1 * x1 + x2 * x2
         if n2 > best:
             best = n2
             u[0], u[1], u[2] = x0, x1, x2
-    if not best > 1e-30:  # a repeated eigenvalue: the largest column's direction lies in its space
-        best = -1.0
-        for j in range(J):
-            n2 = np.float64(col[j, 0]) ** 2 + np.float64(col[j, 1]) ** 2 + np.float64(col[j, 2]) ** 2
-            if moved[j] and n2 > best:
-                best = n2
-                u[0], u[1], u[2] = col[j, 0], col[j, 1], col[j, 2]
+    if not best > (1e-6 * scale * scale) ** 2:  # (nearly) repeated: power iteration
+        k = 0
+        for a in range(1, 3):
+            if M[a, a] > M[k, k]:
+                k = a
+        u[0], u[1], u[2] = M[0, k], M[1, k], M[2, k]
+        for _ in range(POWER_STEPS):
+            w0 = M[0, 0] * u[0] + M[0, 1] * u[1] + M[0, 2] * u[2]
+            w1 = M[1, 0] * u[0] + M[1, 1] * u[1] + M[1, 2] * u[2]
+            w2 = M[2, 0] * u[0] + M[2, 1] * u[1] + M[2, 2] * u[2]
+            norm = np.sqrt(max(w0 * w0 + w1 * w1 + w2 * w2, 1e-300))
+            u[0], u[1], u[2] = w0 / norm, w1 / norm, w2 / norm
     norm = np.sqrt(max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2], 1e-300))
     for a in range(3):
         u[a] /= norm
