@@ -399,13 +399,13 @@ class SafeMPC:
         first closing speed (docs/control.md, "A moving cloud")."""
         T = 1 + len(clouds)
         phi, grad, far = np.full(T, self.max_distance), np.zeros((T, self.n)), np.ones(T, bool)
-        tau_cap = self._small_moving = np.zeros(T, bool)
+        self._small_moving = np.zeros(T, bool)
         x32 = q[None].astype(np.float32)
         for c, cloud in enumerate(clouds):
             if cloud is None or not moved[1 + c]:
                 continue
             if len(cloud) < COARSE_FROM:  # asked out to max_distance itself: cheaper than a copy's query
-                tau_cap[1 + c] = True
+                self._small_moving[1 + c] = True
                 continue
             o = self.field.query(
                 x32, voxel_downsample(cloud, self.coarse_voxel), max_distance=self.max_distance, self_term=False

@@ -52,6 +52,11 @@ class KinematicBounds:
     growth: np.ndarray  # (S,): m/rad^2, how fast sphere s's speed bound |J_s|_F can grow along a unit-speed path
     spectral_growth: np.ndarray  # (S,): m/rad^2, the same for |J_s|_2 (the module doc)
 
+    @property
+    def growths(self) -> np.ndarray:
+        """``(S, 2)``: ``growth`` and ``spectral_growth``, the order of the speed pairs (field/rules/culling.py)."""
+        return np.stack([self.growth, self.spectral_growth], 1)
+
 
 def kinematic_bounds(robot: Robot) -> KinematicBounds:
     chain = robot.chain

@@ -137,7 +137,7 @@ def certified_segments(
     checked = (robot.sphere_body >= 0) if not fixed_links else torch.ones(robot.num_spheres, dtype=torch.bool)
     s_idx = checked.nonzero()[:, 0]
     inv_lip = 1.0 / torch.as_tensor(kb.lip, dtype=torch.float64)[s_idx]  # base-fixed spheres do not move: lip 1e-9
-    growth = torch.as_tensor(np.stack([kb.growth, kb.spectral_growth], 1), dtype=torch.float64)[s_idx]  # (S', 2)
+    growth = torch.as_tensor(kb.growths, dtype=torch.float64)[s_idx]  # (S', 2)
     cloud = None if points is None or not len(points) else torch.as_tensor(points, dtype=torch.float64)
     if scene is None and cloud is None:
         return ok

@@ -79,7 +79,7 @@ class CullingBounds:
         self.moving = torch.as_tensor(moving)
         self.radius = robot.sphere_radius.float()[self.moving]
         self.inv_lip = torch.as_tensor(1.0 / kb.lip[moving], dtype=torch.float32)
-        self.growth = torch.as_tensor(np.stack([kb.growth, kb.spectral_growth], 1)[moving], dtype=torch.float32)
+        self.growth = torch.as_tensor(kb.growths[moving], dtype=torch.float32)
         self.dim = robot.workspace_dim
         centres = robot.spheres(robot.home[None].double().numpy())[0, moving, : self.dim]
         groups = [np.flatnonzero(body[moving] == b) for b in np.unique(body[moving])]
@@ -267,6 +267,14 @@ def _largest_eigenvalue(M):  # pragma: no cover
     return q + 2.0 * p * np.cos(np.arccos(r) / 3.0)
 
 
+@njit(cache=True, inline="always")
+def _add_outer(M, c):  # pragma: no cover
+    """``M += c c^T`` in float64 (``M (3, 3)``, ``c (3,)`` a Jacobian column): ``J J^T`` a column at a time."""
+    for a in range(3):
+        for b in range(3):
+            M[a, b] += np.float64(c[a]) * np.float64(c[b])
+
+
 @njit(cache=True)
 def speeds_nb(cm, moving, kin, R, t, out):  # pragma: no cover
     """``out (S_m, 2)``: each moving sphere's speed bounds at q, ``|J_s|_F`` (the root sum of its Jacobian
@@ -284,9 +292,7 @@ def speeds_nb(cm, moving, kin, R, t, out):  # pragma: no cover
             if kin.moves[moving[s], j]:
                 column_from(aw, t, kin.revolute, j, cm[s], col)
                 acc += col[0] * col[0] + col[1] * col[1] + col[2] * col[2]
-                for a in range(3):
-                    for b in range(3):
-                        M[a, b] += np.float64(col[a]) * np.float64(col[b])
+                _add_outer(M, col)
         frobenius = np.sqrt(acc) * np.float32(1 + SPEED_ROUNDOFF) + np.float32(SPEED_FLOOR)
         lam = max(_largest_eigenvalue(M), 0.0)
         spectral = np.float32(np.sqrt(lam) * (1 + SPEED_ROUNDOFF) + SPEED_FLOOR)
@@ -384,9 +390,7 @@ def _top_singular(col, moved, J, u, v):  # pragma: no cover
     M = np.zeros((3, 3))
     for j in range(J):
         if moved[j]:
-            for a in range(3):
-                for b in range(3):
-                    M[a, b] += np.float64(col[j, a]) * np.float64(col[j, b])
+            _add_outer(M, col[j])
     scale = M[0, 0] + M[1, 1] + M[2, 2]  # |J|_F^2 >= |M|_2
     lam = _largest_eigenvalue(M)
     N = M.copy()
