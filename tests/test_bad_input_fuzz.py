@@ -501,6 +501,28 @@ def _cases(f, env) -> list[Case]:
             "corrupt.yaml",
         )
     )
+    # ---- cssdf.ik on planar2 (a position target): target forms, options
+    for what, target, err, names in (
+        ("target None", None, E.InvalidInputError, "target"),
+        ("target string", "1 2", E.InvalidInputError, "target"),
+        ("target NaN", np.array([np.nan, 1.0]), E.NonFiniteInputError, "target"),
+        ("target 3 numbers on a planar robot", np.zeros(3), E.ShapeError, "target"),
+        ("target 4x4 on a planar robot", np.eye(4), E.InvalidInputError, "planar robot"),
+        ("target a Pose of wrong shape", cssdf.Pose(np.zeros(2)), E.ShapeError, "position"),
+    ):
+        add(Case("ik", what, lambda t=target: cssdf.ik(f, t), err, names))
+    for what, kw, names in (
+        ("unknown frame", {"frame": "hand"}, "valid frames"),
+        ("seeds 0", {"seeds": 0}, "seeds"),
+        ("margin NaN", {"margin": float("nan")}, "margin"),
+        ("position_tol 0", {"position_tol": 0.0}, "position_tol"),
+        ("max_solutions bool", {"max_solutions": True}, "max_solutions"),
+        ("near wrong dof", {"near": np.zeros(3)}, "near"),
+        ("scene not a Scene", {"scene": "shelf"}, "scene"),
+        ("points wrong dim", {"points": np.zeros((4, 3))}, "points"),
+    ):
+        add(Case("ik", what, lambda kw=kw: cssdf.ik(f, np.array([3.0, 3.0]), **kw), E.InvalidInputError, names))
+    add(Case("ik", "unreachable", lambda: cssdf.ik(f, np.array([9.0, 0.0]), seeds=4), check=lambda r: not r.success))
     add(Case("load_problems", "None", lambda: cssdf.load_problems(None), E.InvalidInputError, "load_problems"))
     add(
         Case(

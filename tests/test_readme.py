@@ -32,7 +32,7 @@ def python_blocks(text: str) -> list[tuple[int, str]]:
 
 def test_python_blocks_are_found():
     blocks = python_blocks(README.read_text())
-    assert len(blocks) == 4 and all(code.strip() for _, code in blocks)
+    assert len(blocks) == 5 and all(code.strip() for _, code in blocks)
     assert python_blocks("a\n```python\nx = 1\n```\n```bash\nls\n```\n```python\ny = x\n```\n") == [
         (3, "x = 1\n"),
         (9, "y = x\n"),
@@ -60,4 +60,4 @@ def test_readme_python_blocks_run(tmp_path, monkeypatch):
         except Exception:
             pytest.fail(f"README.md block at line {line} failed:\n{traceback.format_exc()}", pytrace=False)
         ran += 1
-    assert ran == 3  # the fourth needs a field built by `cssdf build` (its marker says so)
+    assert ran == 4  # the fifth needs a field built by `cssdf build` (its marker says so)

@@ -11,6 +11,8 @@ from .field.result import FieldQuery as FieldQuery
 from .control.config import MPCConfig as MPCConfig
 from .control.mpc import SafeMPC as SafeMPC
 from .geometry.checker import ExactChecker as ExactChecker
+from .planning.ik.result import IKResult as IKResult
+from .planning.ik.solver import ik as ik
 from .planning.optimize import OptimizerConfig as OptimizerConfig
 from .planning.planner import plan as plan
 from .planning.result import PlanResult as PlanResult
@@ -20,6 +22,7 @@ from .robots.registry import robot_names as robot_names
 from .robots.robot import Robot as Robot
 from .scenes.problem import Problem as Problem
 from .scenes.problem import load_problems as load_problems
+from .scenes.primitives import Pose as Pose
 from .scenes.scene import Scene as Scene
 
 
@@ -27,10 +30,13 @@ __all__ = [
     "DistanceField",
     "ExactChecker",
     "FieldQuery",
+    "ik",
+    "IKResult",
     "load_field",
     "OptimizerConfig",
     "plan",
     "PlanResult",
+    "Pose",
     "Problem",
     "Robot",
     "RRTOptions",

@@ -79,6 +79,11 @@ class UnknownBenchmarkError(CssdfError, KeyError):
         return str(self.args[0]) if self.args else ""
 
 
+class UnsatisfiableProblemsError(CssdfError, RuntimeError):
+    """A problem generator drew its most draws without making the problems asked (queries that are almost
+    never reachable without collision in the drawn scenes)."""
+
+
 class InputWarning(UserWarning):
     """Input that cssdf repaired rather than refused, said once: e.g. cloud rows with NaN or inf, dropped."""
 

@@ -65,3 +65,41 @@ def test_plan_command_bad_arguments(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
     assert main(["plan", "--robot", "planar2", "--start", "0,0"]) == 2
     assert "--goal" in capsys.readouterr().err
+
+
+def test_plan_to_a_goal_pose_and_from_a_problems_pose(tmp_path, capsys):
+    import cssdf
+
+    p = cssdf.load_problems("robometrics-demo")[2]
+    pose, frame = p.pose_goal()
+    from scipy.spatial.transform import Rotation
+
+    xyzw = Rotation.from_matrix(pose.rotation).as_quat()
+    out = tmp_path / "pose.json"
+    start = ",".join(str(v) for v in p.start)
+    args = ["plan", "--problem", "robometrics-demo", "--index", "2", "--method", "sampling", "--out", str(out)]
+    assert main(args + ["--from-pose"]) == 0, capsys.readouterr()
+    doc = json.loads(out.read_text())
+    assert doc["success"] and doc["info"]["ik"]["frame"] == frame
+    goal_pose = [str(v) for v in [*pose.position, *xyzw]]
+    rc = main(["plan", "--benchmark", "bookshelf_small", "--start", start, "--goal-pose", *goal_pose,
+               "--goal-frame", frame, "--method", "sampling", "--out", str(out)])  # fmt: skip
+    assert rc in (0, 1), capsys.readouterr()  # a plan or a reason: the pose was read and solved
+    assert main(["plan", "--start", start, "--goal", start, "--goal-pose", *goal_pose, "--out", str(out)]) == 2
+    assert "one of --goal and --goal-pose" in capsys.readouterr().err
+    assert main(["plan", "--start", start, "--from-pose", "--out", str(out)]) == 2
+    assert "--from-pose plans to a problem's goal pose" in capsys.readouterr().err
+    bad = ["plan", "--start", start, "--goal-pose", "0.4", "0", "0.5", "0", "0", "0", "3", "--out", str(out)]
+    assert main(bad) == 2 and "norm" in capsys.readouterr().err
+
+
+def test_problems_make_motionbenchmaker(tmp_path, capsys):
+    out = tmp_path / "cage.json"
+    rc = main(["problems", "make", "motionbenchmaker", "--scene", "cage", "--samples", "2", "--out", str(out)])
+    assert rc == 0, capsys.readouterr()
+    from cssdf.scenes import read_problems
+
+    ps = read_problems(out)
+    assert len(ps) == 2 and ps[0].group == "cage" and len(ps[0].points()) > 1000
+    rc = main(["problems", "make", "motionbenchmaker", "--scene", "kitchen", "--out", str(out)])
+    assert rc == 2 and "shipped: bookshelf_small" in capsys.readouterr().err

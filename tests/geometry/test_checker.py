@@ -113,3 +113,19 @@ def test_demo_starts_are_free_by_the_mesh_checker(panda, demo_problems):
         assert bool(strict.scene_collision(pr.start, pr.scene))  # the stand touches the base link's mesh
         cloud = pr.scene.point_cloud(0.03)
         assert not bool(mount_free.points_collision(pr.start, cloud))
+
+
+def test_points_inside_a_large_cloud_is_the_brute_force_answer(panda, panda_checker, monkeypatch):
+    """A cloud above BALL_FROM points is cut to each hull's bounding ball first: the same answer as every
+    point against every hull, on a cloud through the arm's reach."""
+    import cssdf.geometry.checker as checker_module
+
+    rng = np.random.default_rng(4)
+    q = panda.sample_configurations(6, torch.Generator().manual_seed(4)).double().numpy()
+    near = panda.spheres(q).reshape(-1, 4)[:, :3]
+    pts = np.concatenate([near + rng.normal(0, 0.05, near.shape), rng.uniform(-0.9, 0.9, (3000, 3))])
+    assert len(pts) > checker_module.BALL_FROM
+    fast = np.asarray(panda_checker.points_inside(q, pts))
+    monkeypatch.setattr(checker_module, "BALL_FROM", 10**9)
+    slow = np.asarray(panda_checker.points_inside(q, pts))
+    assert fast.any() and np.array_equal(fast, slow)

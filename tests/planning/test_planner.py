@@ -165,3 +165,42 @@ def test_a_scene_of_the_wrong_dimension_and_endpoint_errors_pickle(field):
         cssdf.plan(field, np.zeros(2), np.ones(2), None, scene=cssdf.Scene.benchmark("box"))
     e = pickle.loads(pickle.dumps(EndpointError("goal", "outside the joint limits (joint 0)")))
     assert e.which == "goal" and str(e) == "goal is outside the joint limits (joint 0)"
+
+
+def test_a_goal_set_is_planned_to_its_first_valid_goal(field):
+    start = np.array([-1.0, 0.5])
+    scene = scene_2d(
+        [Circle(np.array([3.0 * np.cos(2.0) + 3.0 * np.cos(2.3), 3.0 * np.sin(2.0) + 3.0 * np.sin(2.3)]), 0.5)]
+    )
+    pts = scene.point_cloud(0.05)
+    goals = np.array([[2.0, 0.3], [1.0, 0.2]])  # the first puts the tip inside the circle
+    r = cssdf.plan(field, start, goals, pts, scene=scene, method="sampling", seed=0)
+    assert r.success and np.allclose(r.waypoints[-1], goals[1]) and r.info["goal"] == goals[1].tolist()
+    assert r.info["goal_index"] == 1 and list(r.info["skipped_goals"]) == [0]  # indices into the set given
+    with pytest.raises(EndpointError, match="every goal of the set"):
+        cssdf.plan(field, start, goals[:1].repeat(2, 0), pts, scene=scene)
+    with pytest.raises(InvalidInputError, match="goal_frame is for a pose goal"):
+        cssdf.plan(field, start, goals[1], goal_frame="tip")
+
+
+def test_a_4x4_array_that_looks_like_a_pose_is_refused():
+    panda = cssdf.load_field("panda")
+    q = panda.robot.home.double().numpy()
+    with pytest.raises(InvalidInputError, match="looks like a 4x4 pose: a pose goal is a cssdf.Pose"):
+        cssdf.plan(panda, q, panda.robot.frame_pose(q))
+
+
+def test_a_pose_goal_is_planned_to_through_ik(demo_problems):
+    panda = cssdf.load_field("panda")
+    p = demo_problems[2]
+    pose, frame = p.pose_goal()
+    pts = p.scene.point_cloud(0.02)
+    r = cssdf.plan(panda, p.start, pose, pts, scene=p.scene, goal_frame=frame, method="sampling")
+    assert r.success, r.info.get("reason")
+    T = panda.robot.frame_pose(r.waypoints[-1], frame)
+    assert np.linalg.norm(T[:3, 3] - pose.position) <= 1e-3 and r.info["ik"]["frame"] == frame
+    assert collision_rate(cssdf.ExactChecker(panda.robot), r.waypoints, p.scene) == 0.0
+    far = cssdf.Pose(np.array([3.0, 0.0, 0.5]))
+    with pytest.raises(EndpointError, match="no IK solution: unreachable") as e:
+        cssdf.plan(panda, p.start, far, pts, scene=p.scene)
+    assert e.value.which == "goal"

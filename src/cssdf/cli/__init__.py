@@ -14,6 +14,7 @@ from .build import add_build_command, parse_locks
 from .experiment import add_experiment_commands, forwarded_main
 from .net import add_net_commands
 from .plan import add_plan_command
+from .problems import add_problems_command
 from .._io import writable_path
 from ..errors import CssdfError
 
@@ -144,6 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_experiment_commands(sub)
 
     add_plan_command(sub)
+    add_problems_command(sub)
 
     add_build_command(sub)
 

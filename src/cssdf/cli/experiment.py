@@ -27,10 +27,15 @@ FORWARDED = {
         "which culling route decides how many points (results/culling_routes.md)",
     ),
     "escape": ("cssdf.experiments.escape", "escape runs of the MPC from a cornered start"),
+    "ik": ("cssdf.experiments.ik_table", "cssdf.ik beside roboplan's SimpleIk near obstacles (results/ik_panda.md)"),
     "label-audit": ("cssdf.experiments.label_audit", "the exact labels against brute force (results/label_audit.md)"),
     "net-choices": (
         "cssdf.experiments.net_choices",
         "the network choices of the build recipe (results/net_choices.md)",
+    ),
+    "mbm-planning": (
+        "cssdf.experiments.mbm_planning",
+        "ours and roboplan on MotionBenchMaker's problems and sensor clouds (results/planning_mbm.md)",
     ),
     "mpc-sweep": ("cssdf.experiments.mpc_sweep", "the safe MPC's H sweep, every robot and the peer, from run logs"),
     "oink-peer": ("cssdf.experiments.oink_peer", "roboplan's Oink one-step QP on the MPC experiment's Panda runs"),
@@ -73,6 +78,7 @@ def _experiment_planning(args: argparse.Namespace) -> int:
         compare=compare,
         compare_every=args.compare_every,
         out=args.out,
+        problem_file=args.problem_file,
     )
     path = run_planning_experiment(cfg)
     print(f"wrote {path}")
@@ -148,6 +154,10 @@ def add_experiment_commands(sub) -> None:
     )
     pl.add_argument("--seed", type=int, default=0)
     pl.add_argument("--out", default="results")
+    pl.add_argument(
+        "--problem-file",
+        help="a problem set to plan (cssdf problems make motionbenchmaker ...); outputs named by its file's stem",
+    )
     pl.set_defaults(func=_experiment_planning)
     mp = exs.add_parser(
         "mpc", help="safe MPC among a moving obstacle for H = 1, 10, 50, 100 (paper Table MPC online control)"

@@ -29,15 +29,21 @@ def _obstacles(args, field):
     given = [x for x in (args.scene, args.benchmark, args.cloud, args.problem) if x]
     if len(given) > 1:
         raise InvalidInputError("give one of --scene, --benchmark, --cloud, --problem")
+    if args.from_pose and not args.problem:
+        raise InvalidInputError("--from-pose plans to a problem's goal pose: give --problem SET --index I")
     if args.problem:
         problems = load_problems(args.problem)
         if not 0 <= args.index < len(problems):
             raise InvalidInputError(f"--index {args.index}: {args.problem} has problems 0 .. {len(problems) - 1}")
         p = problems[args.index]
+        # a MotionBenchMaker problem's cloud is its sensors' (scenes/sensors.py), others' the scene's surfaces
+        pts = p.points() if "motion_bench_maker" in p.source else p.scene.point_cloud(args.spacing)
+        if args.from_pose:
+            return p.scene, pts, p.start, p.pose_goal()
         from ..geometry.checker import ExactChecker  # lazy: import time of the CLI
 
         d = np.asarray(ExactChecker(field.robot).min_distance(p.goals, p.scene))
-        return p.scene, p.scene.point_cloud(args.spacing), p.start, p.goals[int(np.argmax(d))]
+        return p.scene, pts, p.start, p.goals[int(np.argmax(d))]
     if args.scene:
         scene = Scene.from_yaml(args.scene)
         return scene, scene.point_cloud(args.spacing), None, None
@@ -86,7 +92,9 @@ def _write(path: Path, field, result) -> None:
 def _plan(args: argparse.Namespace) -> int:
     from ..field.pretrained import load_field  # lazy: import time of the CLI
     from ..planning.figures import planar_figure, swept_spheres_figure  # lazy: import time of the CLI
+    from ..planning.ik.target import as_target  # lazy: import time of the CLI
     from ..planning.planner import plan  # lazy: import time of the CLI
+    from ..scenes.primitives import Pose  # lazy: import time of the CLI
 
     field = load_field(args.model or args.robot or "panda")
     if args.model and args.robot and field.robot.name != args.robot:
@@ -97,8 +105,15 @@ def _plan(args: argparse.Namespace) -> int:
     scene, pts, start, goal = _obstacles(args, field)
     start = _vector(args.start, "start") if args.start else start
     goal = _vector(args.goal, "goal") if args.goal else goal
+    frame = args.goal_frame
+    if args.goal_pose is not None:
+        if args.goal:
+            raise InvalidInputError("give one of --goal and --goal-pose")
+        goal = Pose.from_matrix(as_target(args.goal_pose, 3).matrix)  # a non-unit quaternion: normalised, warned
+    elif isinstance(goal, tuple):  # a problem's goal pose and its frame
+        goal, frame = goal[0], frame or goal[1]
     if start is None or goal is None:
-        raise InvalidInputError("give --start and --goal (or --problem with --index)")
+        raise InvalidInputError("give --start and --goal or --goal-pose (or --problem with --index)")
     r = plan(
         field,
         start,
@@ -109,6 +124,7 @@ def _plan(args: argparse.Namespace) -> int:
         margin=args.margin,
         time_limit=args.time_limit,
         seed=args.seed,
+        goal_frame=frame,
     )
     out = Path(args.out)
     _write(out, field, r)
@@ -138,6 +154,15 @@ def add_plan_command(sub) -> None:
     p.add_argument("--index", type=int, default=0)
     p.add_argument("--start", help="joint values, comma-separated")
     p.add_argument("--goal", help="joint values, comma-separated")
+    p.add_argument(
+        "--goal-pose",
+        type=float,
+        nargs=7,
+        metavar=("X", "Y", "Z", "QX", "QY", "QZ", "QW"),
+        help="a tool pose goal in the base frame (m; quaternion x y z w), planned to through cssdf.ik",
+    )
+    p.add_argument("--goal-frame", help="the frame --goal-pose places (default: the robot's tool frame; cssdf info)")
+    p.add_argument("--from-pose", action="store_true", help="with --problem: plan to its goal pose, not its joints")
     p.add_argument("--method", default="safe-opt", help=f"one of: {', '.join(methods())}")
     p.add_argument("--margin", type=float, default=0.01, help="rad of field clearance (ours)")
     p.add_argument("--time-limit", type=float, default=5.0)

@@ -23,9 +23,11 @@ from ..field.pretrained import load_field
 from ..groundtruth.brute_force import point_grid, self_grid
 from ..groundtruth.oracle import cspace_distance, oracle_for, self_distance
 from ..groundtruth.validation import adversarial_point_check
+from ..planning.ik import _kernels as ik_kernels_module
 from ..planning.optimize import OptimizerConfig, optimize
 from ..planning.rrt import rrt_connect
 from ..robots.motion import motion_limits
+from ..robots.kinematic_arrays import KinematicArrays
 from ..robots.registry import load_robot
 from ..planning.sphere_checks import SphereChecks
 from ..planning.timing import time_polyline, time_states
@@ -74,7 +76,21 @@ def planning_kernels() -> float:
     time_states(path, np.ones(2), np.ones(2), 0.05)
     limits = motion_limits(robot)  # the optimiser's compiled objective (the safety term is a run-time switch)
     optimize(path, limits, OptimizerConfig(max_iterations=1), clearance=lambda x: (np.ones(len(x)), np.zeros(x.shape)))
+    ik_kernels(robot)
     return time.perf_counter() - t0
+
+
+def ik_kernels(robot) -> None:
+    """The IK's Levenberg-Marquardt and frame Jacobian (planning/ik/_kernels.py) on ``robot``'s tool frame."""
+    kin = KinematicArrays.from_robot(robot, np.float64)
+    f = robot.frames[robot.tool_frame]
+    lo, hi = robot.lower.double().numpy(), robot.upper.double().numpy()
+    seeds = np.tile(0.5 * (lo + hi), (2, 1))
+    q, err, its = np.empty_like(seeds), np.empty((2, 2)), np.empty(2, np.int64)
+    args = (f.body, f.placement, np.eye(3), np.ones(3), 0.2, lo, hi, 5, 1e-3, 1e-2, 1, q, err, its)
+    ik_kernels_module.solve_seeds(seeds, kin, *args)
+    jac, pose = np.empty((6, robot.dof)), np.empty((4, 4))
+    ik_kernels_module.frame_jacobian(seeds[0], kin, f.body, f.placement, 0.2, jac, pose)
 
 
 def data_kernels() -> float:

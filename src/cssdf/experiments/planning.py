@@ -28,11 +28,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from ..errors import InvalidInputError, MissingFileError
 from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from ..planning import ompl_planners
 from ..planning.figures import planar_figure, swept_spheres_figure
-from ..planning.planner import forget_cloud, plan
+from ..planning.obstacles import forget_cloud
+from ..planning.planner import plan
 from ..planning.problems import make_problems
 from ..scenes.problem import read_problems, write_problems
 from ..robots.motion import densify
@@ -52,6 +54,18 @@ class PlanningExperimentConfig:
     compare: tuple[str, ...] = COMPARED
     compare_every: int = 1  # OMPL comparison planners on every k-th problem
     out: str = "results"
+    problem_file: str | None = None  # a problem set to read (cssdf problems make ...): outputs named by its stem
+
+    @property
+    def tag(self) -> str:
+        """What the outputs are named by: the robot, or the problem file's stem."""
+        return self.robot if self.problem_file is None else Path(self.problem_file).stem
+
+    @property
+    def problems_path(self) -> Path:
+        if self.problem_file is not None:
+            return Path(self.problem_file)
+        return Path(self.out) / f"planning_problems_{self.robot}.json"
 
 
 def collision_rate(checker, waypoints: np.ndarray, scene) -> float:
@@ -84,17 +98,23 @@ def _record(checker, problem, scene, method: str, r) -> dict:
 
 def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
     out = Path(cfg.out)
-    prob_path = out / f"planning_problems_{cfg.robot}.json"
+    prob_path = cfg.problems_path
     if prob_path.is_file():
         problems = read_problems(prob_path)
+    elif cfg.problem_file is not None:
+        raise MissingFileError(f"problem file {prob_path} not found (cssdf problems make ... writes one)")
     else:
         problems = make_problems(cfg.robot, cfg.problems, cfg.seed)
         write_problems(problems, prob_path)
     problems = problems[: cfg.problems]
+    others = sorted({p.robot for p in problems} - {cfg.robot})
+    if others:
+        robots = ", ".join(others)
+        raise InvalidInputError(f"{prob_path} holds problems for robot {robots}, not '{cfg.robot}' (--robot)")
     field = load_field(cfg.robot)
     field.warmup()
     checker = ExactChecker(field.robot)
-    log = out / f"planning_{cfg.robot}.jsonl"
+    log = out / f"planning_{cfg.tag}.jsonl"
     done: dict[tuple[str, str], bool] = {}  # what a killed run finished: (problem, method) -> success
     if log.is_file():
         for line in log.read_text().splitlines():
@@ -163,7 +183,7 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
                 fh.write(json.dumps(_record(checker, p, scene, m, r)) + "\n")
                 fh.flush()
                 wrote = True
-    if wrote or not (out / f"planning_{cfg.robot}.png").is_file():  # a rerun that finds all done redoes nothing
+    if wrote or not (out / f"planning_{cfg.tag}.png").is_file():  # a rerun that finds all done redoes nothing
         _figure(field, problems[0], out, cfg)
     return write_tables(cfg.robot, log, out, cfg)
 
@@ -173,7 +193,7 @@ def _figure(field, problem, out: Path, cfg: PlanningExperimentConfig) -> Path:
     the workspace; Panda, the safe-opt trajectory's swept spheres over the scene."""
     scene = problem.scene
     pts = problem.points()
-    path = out / f"planning_{cfg.robot}.png"
+    path = out / f"planning_{cfg.tag}.png"
     if field.robot.workspace_dim == 2:
         res = {
             m: plan(

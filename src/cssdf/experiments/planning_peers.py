@@ -32,7 +32,8 @@ from tqdm import tqdm
 from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from ..errors import EndpointError
-from ..planning.planner import forget_cloud, plan
+from ..planning.obstacles import forget_cloud
+from ..planning.planner import plan
 from ..scenes.problem import read_problems
 from ..robots.motion import densify
 from .roboplan_peer import RoboplanOptions, RoboplanPeer
@@ -133,19 +134,7 @@ def write_table(log: Path, path: Path, time_limit: float) -> Path:
         "| CR % |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for g in [*groups, "all"]:
-        for m in METHODS:
-            rs = [r for r in rows if r["method"] == m and (g == "all" or r["group"] == g)]
-            if not rs:
-                continue
-            ok = [r for r in rs if r["success"]]
-            t = [r["time_ms"] for r in ok]
-            clean = sum(r["cr"] == 0 for r in ok)
-            lines.append(
-                f"| {g} | {m} | {len(ok)} / {len(rs)} | {clean} / {len(rs)} | {_med(t)} | {_mean(t)} | "
-                f"{_med([r['duration_s'] for r in ok], 2)} | {_med([r['length'] for r in ok], 2)} | "
-                f"{100 * np.mean([r['cr'] for r in ok]) if ok else float('nan'):.3f} |"
-            )
+    lines += summary_rows(rows, groups, METHODS)
     # ratios on the problems both solve
     by = {}
     for r in rows:
@@ -163,6 +152,26 @@ def write_table(log: Path, path: Path, time_limit: float) -> Path:
             lines.append(f"- {ours} / {peer} ({len(both)} problems): AT {at:.2f}, duration {du:.2f}, TL {tl:.2f}")
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def summary_rows(rows: list[dict], groups: list[str], methods) -> list[str]:
+    """Per group (and "all") and method: success, collision-free, AT median / mean, duration, TL, CR -- the
+    rows of a peers table (``| scene | method | ... | CR % |``) from its log's records."""
+    out = []
+    for g in [*groups, "all"]:
+        for m in methods:
+            rs = [r for r in rows if r["method"] == m and (g == "all" or r["group"] == g)]
+            if not rs:
+                continue
+            ok = [r for r in rs if r["success"]]
+            t = [r["time_ms"] for r in ok]
+            clean = sum(r["cr"] == 0 for r in ok)
+            out.append(
+                f"| {g} | {m} | {len(ok)} / {len(rs)} | {clean} / {len(rs)} | {_med(t)} | {_mean(t)} | "
+                f"{_med([r['duration_s'] for r in ok], 2)} | {_med([r['length'] for r in ok], 2)} | "
+                f"{100 * np.mean([r['cr'] for r in ok]) if ok else float('nan'):.3f} |"
+            )
+    return out
 
 
 def _med(v, digits: int = 1) -> str:

@@ -95,8 +95,9 @@ def write_tables(robot: str, log: Path, out: Path, cfg) -> Path:
         "",
         f"Command: `cssdf experiment planning --robot {robot} --problems {cfg.problems} --time-limit {cfg.time_limit}`"
         + (f" `--compare-every {cfg.compare_every}`" if cfg.compare_every != 1 else "")
+        + (f" `--problem-file {cfg.problem_file}`" if getattr(cfg, "problem_file", None) else "")
         + f"; {platform.processor() or platform.machine()}, 2 cores. "
-        f"Problems: `{out.name}/planning_problems_{robot}.json` "
+        f"Problems: `{getattr(cfg, 'problem_file', None) or f'{out.name}/planning_problems_{robot}.json'}` "
         "(planning/problems.py says how they were drawn).",
         "",
         f"- problems: {len(problems)}; solvable (OMPL RRTConnect + exact checker within 5 s): {len(solvable)}",
@@ -183,7 +184,7 @@ def write_tables(robot: str, log: Path, out: Path, cfg) -> Path:
                 s = _stats(by.get(m, []), gp)
                 cells.append(f"{s['success']} / {_fmt(s['tl_med'], 2)} / {_fmt(s['at_med'], 0)}")
             L.append(f"| {g} | {len(gp)} | " + " | ".join(cells) + " |")
-    path = out / f"planning_{robot}.md"
+    path = out / f"planning_{getattr(cfg, 'tag', robot)}.md"
     atomic_write_text(path, "\n".join(L) + "\n")
     return path
 

@@ -155,12 +155,13 @@ def _roboplan():
     try:
         import roboplan.core as core
         import roboplan.rrt as rrt
+        import roboplan.simple_ik as sik
         import roboplan.toppra as toppra
     except ImportError as exc:
         raise MissingDependencyError(
             "the roboplan peer needs the roboplan package: pip install 'roboplan==0.7.0'"
         ) from exc
-    return core, rrt, toppra
+    return core, rrt, toppra, sik
 
 
 def cloud_spacing(points: np.ndarray) -> float:
@@ -213,8 +214,8 @@ class RoboplanPeer:
         package_paths: list[str | os.PathLike] | None = None,
         options: RoboplanOptions | None = None,
     ) -> None:
-        core, rrt, toppra = _roboplan()
-        self._core, self._rrt_mod, self._toppra_mod = core, rrt, toppra
+        core, rrt, toppra, sik = _roboplan()
+        self._core, self._rrt_mod, self._toppra_mod, self._sik = core, rrt, toppra, sik
         self.options = opt = options if options is not None else RoboplanOptions()
         if not isinstance(opt, RoboplanOptions):
             raise InvalidInputError(f"options must be RoboplanOptions, got {type(opt).__name__}")
@@ -376,6 +377,28 @@ class RoboplanPeer:
         out = np.empty_like(a)
         out[:, self._to_group] = a
         return out
+
+    def ik(self, pose: np.ndarray, frame: str, start, tol: tuple[float, float], seed: int, restarts: int = 20):
+        """roboplan's ``SimpleIk`` (damped pseudo-inverse steps with random restarts, collision-checked
+        against this peer's obstacles): ``pose (4, 4)`` of ``frame`` in the base frame, from ``start
+        (dof,)``, to ``tol`` (m, rad; its error norms), ``restarts`` random restarts after the start ->
+        ``(q (dof,) or None, seconds)``."""
+        core, sik = self._core, self._sik
+        opts = sik.SimpleIkOptions(
+            group_name=self.options.group, max_linear_error_norm=float(tol[0]),
+            max_angular_error_norm=float(tol[1]), max_restarts=int(restarts), max_time=10.0, check_collisions=True,
+        )  # fmt: skip
+        solver = sik.SimpleIk(self.scene, opts)
+        solver.setRngSeed(int(seed))
+        names = [self.joint_names[i] for i in self._to_group]
+        q0 = self._configuration(start, "start")
+        sol = core.JointConfiguration(names, q0[self._to_group])
+        goal = core.CartesianConfiguration(self.options.base_link, frame, np.asfortranarray(pose, dtype=np.float64))
+        self.scene.setJointPositions(self._q_full)
+        t = time.perf_counter()
+        ok = solver.solveIk(goal, core.JointConfiguration(names, q0[self._to_group]), sol)
+        dt = time.perf_counter() - t
+        return (self._from_group(sol.positions)[0] if ok else None), dt
 
     def plan(self, start, goal, seed: int | None = None) -> PeerResult:
         """RRT-Connect from ``start`` to ``goal`` (``(dof,)``, caller's order), then shortcutting and TOPP-RA

@@ -21,15 +21,16 @@ import time
 import numpy as np
 import torch
 
-from ..errors import EndpointError, InvalidInputError, PointDimensionError
+from ..errors import EndpointError, InvalidInputError, ShapeError
 from ..field.distance_field import DistanceField
-from ..geometry.checker import ExactChecker
-from ..geometry.proximity import CloudProximity
 from ..robots.motion import densify, motion_limits
 from ..scenes.scene import Scene
 from .._arrays import joint_vector, real_array
+from .ik.solver import ik
+from ..scenes.primitives import Pose
 from . import ompl_planners, spline
 from .approach import geometric_approach
+from .obstacles import cloud_proximity, exact_checker
 from .optimize import OptimizerConfig, optimize
 from .result import PlanResult
 from .rrt import RRTOptions, rrt_connect
@@ -44,18 +45,10 @@ DEFAULT_MARGIN = 0.01  # rad: real goals sit 0.02-0.03 rad from a shelf (robomet
 NEAR_PATH = 0.2  # m: the optimiser's penalty sees the points this close to the sampling path's spheres
 REPAIRS = 2
 EXACT_BOUND = 0.15  # m: how far the optimiser's sphere-model bound is exact (the Panda needs cap * lip = 0.15)
-_CHECKERS: dict[int, object] = {}
 
 
 def methods() -> list[str]:
     return list(METHODS) + [f"ompl:{n}" for n in ompl_planners.PLANNERS]
-
-
-def _checker(robot):
-    key = id(robot)
-    if key not in _CHECKERS:
-        _CHECKERS[key] = ExactChecker(robot)
-    return _CHECKERS[key]
 
 
 SEED_MAX = 2**32 - 2  # OMPL's seed is a 32-bit unsigned int, and it is given seed + 1 (OMPL rejects 0)
@@ -106,14 +99,21 @@ def plan(
     seed: int | None = None,
     config: OptimizerConfig | None = None,
     rrt: RRTOptions | None = None,
+    goal_frame: str | None = None,
 ) -> PlanResult:
-    """Plan from ``start`` to ``goal`` ``(dof,)`` among ``points (N, dim)`` (the obstacle cloud in the
+    """Plan from ``start (dof,)`` to ``goal`` among ``points (N, dim)`` (the obstacle cloud in the
     robot's base frame; None or empty: no obstacles; rows with NaN or inf are dropped with an
-    ``InputWarning``). ``scene`` (a ``Scene``), when given, is what the output is verified against (else
-    the cloud against the robot's meshes). ``margin`` (rad): the field clearance the optimisers keep;
-    ``rrt``: the sampling stage's options (its clearance on the sphere model, m); ``time_limit`` (s) for
-    the sampling stage; ``seed`` for its sampler (None: 0, so one call, one path). A start or goal outside
-    the joint limits or in collision by the exact checker raises ``EndpointError`` (``which``: "start" or "goal")."""
+    ``InputWarning``). ``goal``: a configuration ``(dof,)``, a goal set ``(K, dof)`` (the first reached in
+    that order is planned to), or a ``cssdf.Pose`` of ``goal_frame`` (None: the robot's tool frame): its
+    IK solutions (``cssdf.ik``: the field's distance kept ``>= margin`` where the pose allows, nearest to
+    the start first) are the goal set. ``scene`` (a ``Scene``), when given, is what the output is verified
+    against (else the cloud against the robot's meshes). ``margin`` (rad): the field clearance the
+    optimisers keep; ``rrt``: the sampling stage's options (its clearance on the sphere model, m);
+    ``time_limit`` (s) for the sampling stage, shared by a goal set's goals (each goal in turn gets an equal
+    part of what is left); ``seed`` for its sampler
+    (None: 0, so one call, one path). A start or goal outside the joint limits or in collision by the
+    exact checker, or a pose with no collision-free IK solution, raises ``EndpointError`` (``which``:
+    "start" or "goal"; a goal set: when every goal fails). ``info["goal"]`` is the goal reached."""
     t0 = time.perf_counter()
     _check_arguments(field, method, margin, time_limit, seed, config, scene)
     if rrt is not None and not isinstance(rrt, RRTOptions):
@@ -121,11 +121,11 @@ def plan(
     robot = field.robot
     if scene is not None and scene.dim != robot.workspace_dim:
         raise InvalidInputError(f"scene '{scene.name}' is {scene.dim}-D, the robot's workspace {robot.workspace_dim}-D")
-    q_s, q_g = joint_vector(start, robot.dof, "start"), joint_vector(goal, robot.dof, "goal")
-    proximity = _proximity(points, robot.workspace_dim)
+    q_s = joint_vector(start, robot.dof, "start")
+    proximity = cloud_proximity(points, robot.workspace_dim)
     ctx = _Context(
         field,
-        _checker(robot),
+        exact_checker(robot),
         proximity,
         scene,
         method,
@@ -136,40 +136,65 @@ def plan(
         rrt or RRTOptions(),
         motion_limits(robot),
     )
-    for q, name in ((q_s, "start"), (q_g, "goal")):
-        reason = ctx.endpoint_reason(q)
-        if reason:
-            raise EndpointError(name, reason)
-    try:
-        waypoints, times, info = ctx.run(q_s, q_g)
-    except _Failure as f:
-        return PlanResult(
-            False, np.stack([q_s]), np.zeros(1), time.perf_counter() - t0, method, ctx.info | {"reason": str(f)}
-        )
-    return PlanResult(True, waypoints, times, time.perf_counter() - t0, method, info)
+    reason = ctx.endpoint_reason(q_s)
+    if reason:
+        raise EndpointError("start", reason)
+    goals = _goal_set(ctx, goal, q_s, points, goal_frame)
+    failures: list[tuple[int, str]] = []
+    shared = {k: v for k, v in ctx.info.items() if k in ("ik", "skipped_goals")}
+    t_search = time.perf_counter()  # the goals share the search's limit (the checks' one-time set-up is not in it)
+    for i, (k, q_g) in enumerate(goals):
+        # the goals left share what is left: one hard goal does not use up the time of the others
+        ctx.time_limit = (float(time_limit) - (time.perf_counter() - t_search)) / (len(goals) - i)
+        if ctx.time_limit <= 0:
+            failures.append((k, "no time left"))
+            break
+        ctx.info = ctx.fresh_info() | shared | {"goal_index": k, "goal": q_g.tolist()}  # this goal's own record
+        try:
+            waypoints, times, info = ctx.run(q_s, q_g)
+        except _Failure as f:
+            failures.append((k, str(f)))
+            continue
+        return PlanResult(True, waypoints, times, time.perf_counter() - t0, method, info)
+    reason = failures[0][1] if len(goals) == 1 else "; ".join(f"goal {k}: {r}" for k, r in failures)
+    elapsed = time.perf_counter() - t0
+    return PlanResult(False, np.stack([q_s]), np.zeros(1), elapsed, method, ctx.info | {"reason": reason})
 
 
-_LAST: list = []  # the last cloud's proximity structure: a planner asked again on the same cloud reuses it
+GOAL_SOLUTIONS = 4  # a pose goal's IK solutions planned to, nearest the start first
 
 
-def _proximity(points, dim: int) -> CloudProximity:
-    """The cloud's ``CloudProximity`` (geometry/proximity.py), reused while the same cloud comes back; a
-    changed cloud (any byte) gets a new one."""
-    if points is None:
-        return CloudProximity(np.zeros((0, dim)))
-    arr = real_array(points, "points", f"an (N, {dim}) array of points", keep_float32=True)
-    if arr.ndim != 2 or arr.shape[1] != dim:
-        raise PointDimensionError(f"points must have shape (N, {dim}), got {arr.shape}")
-    if _LAST and _LAST[0].matches(arr):
-        return _LAST[0]
-    prox = CloudProximity(arr)
-    _LAST[:] = [prox]
-    return prox
-
-
-def forget_cloud() -> None:
-    """Drop the kept structure of the last cloud (what a timing that must include its build calls)."""
-    _LAST.clear()
+def _goal_set(ctx, goal, q_s: np.ndarray, points, goal_frame) -> list[tuple[int, np.ndarray]]:
+    """``(index in the set, configuration)`` of the goals to try, in order (``plan``'s doc): the valid ones
+    (``info["skipped_goals"]`` lists the others), or ``EndpointError`` when none is."""
+    robot = ctx.field.robot
+    if isinstance(goal, Pose):
+        res = ik(
+            ctx.field, goal, points, frame=goal_frame, scene=ctx.scene, margin=ctx.margin,
+            max_solutions=GOAL_SOLUTIONS, near=q_s, seed=ctx.seed,
+        )  # fmt: skip
+        ctx.info["ik"] = {k: v for k, v in res.info.items()} | {"solutions": len(res.solutions)}
+        if not res.success:
+            raise EndpointError("goal", f"a pose with no IK solution: {res.info['reason']}")
+        return list(enumerate(res.solutions))
+    if goal_frame is not None:
+        raise InvalidInputError("goal_frame is for a pose goal (a cssdf.Pose); the goal given is joint values")
+    g = real_array(goal, "goal", f"an array of {robot.dof} joint values, a (K, {robot.dof}) goal set or a cssdf.Pose")
+    if g.shape == (4, 4) and np.allclose(g[3], [0, 0, 0, 1]) and np.allclose(g[:3, :3].T @ g[:3, :3], np.eye(3)):
+        raise InvalidInputError("goal looks like a 4x4 pose: a pose goal is a cssdf.Pose (cssdf.Pose.from_matrix(T))")
+    if g.ndim == 2:
+        if len(g) == 0:
+            raise ShapeError(f"goal set must hold at least one goal, got shape {g.shape}")
+        goals = [joint_vector(row, robot.dof, f"goal {k}") for k, row in enumerate(g)]
+    else:
+        goals = [joint_vector(g, robot.dof, "goal")]
+    reasons = [ctx.endpoint_reason(q) for q in goals]
+    ok = [(k, q) for k, (q, r) in enumerate(zip(goals, reasons)) if not r]
+    if not ok:
+        raise EndpointError("goal", reasons[0] if len(goals) == 1 else f"every goal of the set fails: {reasons[0]}")
+    if len(ok) < len(goals):
+        ctx.info["skipped_goals"] = {k: r for k, r in enumerate(reasons) if r}
+    return ok
 
 
 class _Failure(Exception):
@@ -189,7 +214,12 @@ class _Context:
         self.judge = (
             SphereChecks(robot, None, scene, fixed_links=checker.fixed_links) if scene is not None else self.search
         )
-        self.info: dict = {"repairs": [], "approach": {"start": False, "goal": False}}
+        self.info: dict = self.fresh_info()
+
+    @staticmethod
+    def fresh_info() -> dict:
+        """What one attempt (one goal of a set) records, from nothing."""
+        return {"repairs": [], "approach": {"start": False, "goal": False}}
 
     # ---------------------------------------------------------------- checks
     def _obstacles(self) -> dict:

@@ -8,8 +8,8 @@ through one JSON problem file (``scenes/problem.py``).
   start free by ``START_CLEARANCE``, goal ``GOAL_CLEARANCE`` from the nearest obstacle by the mesh
   checker (real goals sit a few mm to cm from a shelf), the straight line colliding -- plus the five
   robometrics demo problems, each at the goal IK solution the mesh checker gives the most clearance.
-  MotionBenchMaker's own queries (gripper poses at tagged offsets, solved by IK) are not used: cssdf has
-  no IK solver; the seeded pairs with near-obstacle goals stand in for them.
+  MotionBenchMaker's own problems (its variations, IK goal queries and sensor clouds) are drawn by
+  planning/mbm_problems.py; these seeded pairs are the joint-space set of results/planning_panda.md.
 """
 
 from __future__ import annotations

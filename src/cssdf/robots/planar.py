@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from .chain import Chain, JointSpec
+from .frames import Frame, link_frames
 from .robot import LinkInfo, Robot, RobotDescription
 
 LINK_LENGTH = 3.0
@@ -59,4 +60,6 @@ def planar2() -> Robot:
         workspace_dim=2,
         workspace_margin=WORKSPACE_MARGIN,
         description=RobotDescription(),
+        frames=link_frames(links) | {"tip": Frame("tip", 1, _translation(LINK_LENGTH))},
+        tool_frame="tip",
     )

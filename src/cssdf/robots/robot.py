@@ -13,6 +13,7 @@ from ..errors import InvalidInputError, RobotModelError
 from ._fast_spheres import pairs_overlap_kernel, sphere_kernel, sphere_kernel_serial
 from .chain import Chain
 from .cspace import CSpace
+from .frames import Frame, default_tool_frame, link_frames, resolve_frame
 from .kinematic_arrays import KinematicArrays
 
 
@@ -70,9 +71,13 @@ class Robot:
         description: RobotDescription | None = None,
         urdf_model=None,
         srdf=None,
+        frames: dict[str, Frame] | None = None,
+        tool_frame: str | None = None,
     ) -> None:
         """``urdf_model`` (``urdf.UrdfModel``: pinocchio model and collision geometry, what the exact
-        checker judges against) and ``srdf`` (``srdf.Srdf``) for robots read from URDF; None otherwise."""
+        checker judges against) and ``srdf`` (``srdf.Srdf``) for robots read from URDF; None otherwise.
+        ``frames``: the named frames a pose can refer to (default: the links'); ``tool_frame`` the one a
+        pose goal means when it names none (robots/frames.py)."""
         dof = chain.dof
         if lower.shape != (dof,) or upper.shape != (dof,) or home.shape != (dof,):
             raise RobotModelError(f"robot '{name}': joint limits and home must have shape ({dof},)")
@@ -101,6 +106,10 @@ class Robot:
         self.self_collision_pairs = torch.as_tensor(self_collision_pairs, dtype=torch.long).reshape(-1, 2)
         self.sphere_local = np.asarray(sphere_local, dtype=np.float64).copy()  # (S, 3) in the body's joint frame
         self.sphere_local.setflags(write=False)
+        self.frames = dict(frames) if frames else link_frames(self.links)
+        self.tool_frame = tool_frame or default_tool_frame(name, self.frames, self.links, dof)
+        if self.tool_frame not in self.frames:
+            raise RobotModelError(f"robot '{name}': tool frame '{self.tool_frame}' is not one of its frames")
         self._cache: dict[tuple[torch.dtype, torch.device], tuple[torch.Tensor, ...]] = {}
         self.workspace_bounds = self._workspace_bounds(workspace_margin)
         self.cspace = CSpace.of(
@@ -222,6 +231,20 @@ class Robot:
         mask[fixed] = A[bodies[fixed]]
         return torch.as_tensor(mask, device=device)
 
+    def frame_pose(self, q: Any, frame: str | None = None) -> np.ndarray:
+        """``q (dof,) | (B, dof)`` -> the frame's pose in the base frame, ``(4, 4) | (B, 4, 4)`` float64
+        (``frame``: a name of ``frames``; None: ``tool_frame``)."""
+        f = resolve_frame(self, frame)
+        qt, kind = as_configurations(q, self.dof)
+        B = qt.shape[0]
+        T = np.tile(f.placement, (B, 1, 1))
+        if f.body >= 0:
+            R, t = self.chain.forward(qt.double())
+            Rb, tb = R[:, f.body].numpy(), t[:, f.body].numpy()
+            T[:, :3, :3] = Rb @ f.placement[:3, :3]
+            T[:, :3, 3] = np.einsum("bij,j->bi", Rb, f.placement[:3, 3]) + tb
+        return T[0] if kind.squeeze else T
+
     # ----------------------------------------------------------------- collisions and limits
     def self_collision(self, q: Any) -> Any:
         """``(B,)`` bool: some checked sphere pair overlaps (``self_collision_pairs``)."""
@@ -317,6 +340,7 @@ class Robot:
         ]
         for name, lo, hi, h in zip(self.joint_names, self.lower.tolist(), self.upper.tolist(), self.home.tolist()):
             lines.append(f"  {name:<24s} [{lo:+.4f}, {hi:+.4f}]  home {h:+.4f}")
+        lines.append(f"  tool frame {self.tool_frame}; frames (cssdf.ik's frame=): {', '.join(self.frames)}")
         if self.description.urdf:
             lines.append(f"  urdf {self.description.urdf}")
         if self.description.spheres:

@@ -17,6 +17,7 @@ import numpy as np
 from .._io import file_sha256
 from ..errors import FileFormatError, MissingFileError, RobotModelError
 from .chain import Chain, JointSpec
+from .frames import urdf_frames
 from .robot import LinkInfo, Robot, RobotDescription, sphere_pairs
 from .sphere_file import read_spheres
 from .srdf import read_srdf
@@ -187,6 +188,7 @@ def robot_from_urdf(
         ),
         urdf_model=um,  # the exact checker judges against the same pinocchio model
         srdf=sr,
+        frames=urdf_frames(um.model),
     )
 
 

@@ -45,6 +45,24 @@ class Pose:
     def from_wxyz(cls, position, quaternion_wxyz) -> "Pose":
         return cls(np.asarray(position, dtype=float), _quat_wxyz_to_matrix(np.asarray(quaternion_wxyz, dtype=float)))
 
+    @classmethod
+    def from_matrix(cls, T) -> "Pose":
+        """From a 4x4 homogeneous matrix (its rotation block taken as it is)."""
+        T = np.asarray(T, dtype=float)
+        if T.shape != (4, 4):
+            raise InvalidInputError(f"a pose matrix must be 4x4, got shape {T.shape}")
+        return cls(T[:3, 3].copy(), T[:3, :3].copy())
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """``(4, 4)`` homogeneous."""
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = self.rotation, self.position
+        return T
+
+    def inverse(self) -> "Pose":
+        return Pose(-self.rotation.T @ self.position, self.rotation.T.copy())
+
     def __matmul__(self, other: "Pose") -> "Pose":
         return Pose(self.rotation @ other.position + self.position, self.rotation @ other.rotation)
 

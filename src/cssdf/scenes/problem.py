@@ -17,11 +17,13 @@ import numpy as np
 from .._io import atomic_write_text, read_yaml
 from ..errors import FileFormatError, InvalidInputError, NonFiniteInputError, ShapeError
 from .benchmarks import problem_set_names, problem_set_path
+from .motion_bench_maker import sample_scene, sensor_cloud
 from .primitives import Box, Circle, Cylinder, Pose, Primitive, Sphere
 from .scene import Scene, scene_2d
 
 SPACING = 0.03  # m between cloud points of a problem whose file gives none (the robometrics sets)
-SOURCES = ("benchmark", "robometrics", "circles")  # the keys of Problem.source a JSON problem file may use
+# the keys of Problem.source a JSON problem file may use
+SOURCES = ("benchmark", "robometrics", "circles", "motion_bench_maker")
 
 
 @dataclass(frozen=True)
@@ -71,12 +73,28 @@ class Problem:
 
     @property
     def group(self) -> str:
-        """What a table groups the problem under: its benchmark scene, ``robometrics`` or ``circles``."""
+        """What a table groups the problem under: its benchmark scene (a MotionBenchMaker problem's too),
+        ``robometrics`` or ``circles``."""
         s = self.source
-        return s.get("benchmark") or ("robometrics" if "robometrics" in s else "circles" if "circles" in s else "")
+        named = s.get("benchmark") or s.get("motion_bench_maker")
+        return named or ("robometrics" if "robometrics" in s else "circles" if "circles" in s else "")
+
+    def pose_goal(self) -> tuple[Pose, str]:
+        """The goal as a pose and the frame it places (robometrics: ``panda_hand``), from ``goal_pose``."""
+        g = self.goal_pose
+        if not g:
+            raise InvalidInputError(f"problem {self.name} states no goal pose")
+        try:
+            return Pose.from_wxyz(g["position_xyz"], g["quaternion_wxyz"]), str(g["frame"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise FileFormatError(f"problem {self.name}: goal_pose needs frame, position_xyz, quaternion_wxyz") from exc
 
     def points(self) -> np.ndarray:
-        """``(N, dim)`` float32: the scene's surface cloud at ``spacing``."""
+        """``(N, dim)`` float32: what the planner sees of the scene -- a MotionBenchMaker problem's sensor
+        cloud (scenes/sensors.py), else the scene's surface cloud at ``spacing``."""
+        s = self.source
+        if "motion_bench_maker" in s:
+            return sensor_cloud(s["motion_bench_maker"], s["seed"], s["sample"])
         return self.scene.point_cloud(self.spacing)
 
     def to_json(self) -> dict:
@@ -142,6 +160,8 @@ def _scene_from(source: dict, name: str, path) -> Scene:
         return Scene.benchmark(source["benchmark"])
     if "robometrics" in source:
         return load_problems(source["robometrics"])[int(source["index"])].scene
+    if "motion_bench_maker" in source:
+        return sample_scene(source["motion_bench_maker"], source["seed"], source["sample"])[0]
     raise FileFormatError(f"{path}: problem {name} has an unknown scene {source} (expected one of {SOURCES})")
 
 

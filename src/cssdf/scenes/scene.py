@@ -90,7 +90,7 @@ class Scene:
         for obj in objects or []:
             for k, (prim, pose) in enumerate(zip(obj.get("primitives", []), obj.get("primitive_poses", []))):
                 name = f"{obj.get('id', 'object')}" + (f"_{k}" if k else "")
-                obstacles.append(_moveit_primitive(prim, pose, name, path))
+                obstacles.append(moveit_primitive(prim, pose, name, path))
         scene = cls(tuple(obstacles), 3, Path(path).stem)
         return scene.transformed(base_offset) if base_offset is not None else scene
 
@@ -124,7 +124,9 @@ class Scene:
         return replace(scene, name=path.stem)
 
 
-def _moveit_primitive(prim: dict, pose: dict, name: str, path) -> Primitive:
+def moveit_primitive(prim: dict, pose: dict, name: str, path) -> Primitive:
+    """One MoveIt primitive (``type``, ``dimensions``) at its pose (``position``, xyzw ``orientation``);
+    ``path`` names the file in errors."""
     try:
         kind = str(prim["type"]).lower()
         dims = [float(d) for d in prim["dimensions"]]
