@@ -129,3 +129,15 @@ def test_points_inside_a_large_cloud_is_the_brute_force_answer(panda, panda_chec
     monkeypatch.setattr(checker_module, "BALL_FROM", 10**9)
     slow = np.asarray(panda_checker.points_inside(q, pts))
     assert fast.any() and np.array_equal(fast, slow)
+
+
+def test_a_scene_moved_in_place_is_seen(panda, panda_checker):
+    """The checker keeps the last scene's geometry model; the same Scene object with a box moved (its pose
+    array edited in place) must be checked where the box now is."""
+    q = panda.home.double().numpy()[None]
+    hand = panda.frame_pose(q[0])[:3, 3]
+    box = Box(np.full(3, 0.1), Pose(np.array([2.0, 0.0, 0.0])), "box")
+    scene = Scene((box,), 3, "moving")
+    assert not bool(np.asarray(panda_checker.scene_collision(q, scene))[0])
+    box.pose.position[:] = hand
+    assert bool(np.asarray(panda_checker.scene_collision(q, scene))[0])

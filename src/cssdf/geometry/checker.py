@@ -9,6 +9,7 @@ is never used by the learned model at query time.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from typing import Any
 
@@ -19,7 +20,7 @@ from scipy.spatial import cKDTree
 from .._arrays import as_configurations, as_points
 from ..errors import InvalidInputError
 from ..robots.robot import Robot
-from ..scenes.primitives import Box, Cylinder, Sphere
+from ..scenes.primitives import Box, Cylinder, Pose, Sphere
 from ..scenes.scene import Scene
 from .hulls import robot_hulls
 
@@ -112,6 +113,20 @@ class _SphereChecker:
         return d.min(-1)
 
 
+def _fingerprint(obstacle) -> tuple:
+    """Every field of a primitive, arrays by their bytes: equal exactly when the geometry is."""
+    out: list = [type(obstacle).__name__]
+    for f in dataclasses.fields(obstacle):
+        v = getattr(obstacle, f.name)
+        if isinstance(v, Pose):
+            out += [v.position.tobytes(), v.rotation.tobytes()]
+        elif isinstance(v, np.ndarray):
+            out.append(v.tobytes())
+        else:
+            out.append(repr(v))
+    return tuple(out)
+
+
 def _coal_shape(obstacle):
     import coal
 
@@ -161,6 +176,7 @@ class _MeshChecker:
         self.n_robot = n
         self.checked = [a for a in range(n) if fixed_links or self.hulls[a].body >= 0]  # hulls against obstacles
         self._last_tree: tuple | None = None  # (the cloud's shape and hash, its k-d tree)
+        self._last_scene: tuple | None = None  # (the obstacles' key, their geometry model and data)
 
     def self_collision(self, q: np.ndarray) -> np.ndarray:
         pin = self.pin
@@ -200,6 +216,14 @@ class _MeshChecker:
         return self._last_tree[1]
 
     def _scene_model(self, scene: Scene):
+        """The robot's geometry with the scene's obstacles and the robot-obstacle pairs, built once while the
+        same obstacles (every pose and size) come back: building it took ~0.4 ms, more than a check."""
+        key = tuple(_fingerprint(o) for o in scene.obstacles)
+        if self._last_scene is None or self._last_scene[0] != key:
+            self._last_scene = (key, *self._build_scene_model(scene))
+        return self._last_scene[1], self._last_scene[2]
+
+    def _build_scene_model(self, scene: Scene):
         pin = self.pin
         gm = self.gm.copy()
         gm.removeAllCollisionPairs()
