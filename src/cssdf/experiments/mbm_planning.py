@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import signal
-import sys
 import time
 from pathlib import Path
 
@@ -41,7 +40,7 @@ from ..planning.obstacles import exact_checker, forget_cloud
 from ..planning.planner import plan
 from ..scenes.benchmarks import scene_names
 from ..scenes.problem import read_problems, write_problems
-from .planning_peers import _cr, _length, summary_rows
+from .planning_peers import _cr, _length, run_resumable, summary_rows
 from .roboplan_peer import RoboplanOptions, RoboplanPeer
 
 METHODS = ("sampling", "safe-opt", "roboplan:octree", "roboplan:primitives")
@@ -167,12 +166,7 @@ def main(argv=None) -> None:
     ap.add_argument("--time-limit", type=float, default=5.0)
     ap.add_argument("--out", default="results")
     a = ap.parse_args(argv)
-    try:
-        path = run(a.scenes or scene_names(), a.problems, a.seed, a.time_limit, Path(a.out))
-    except KeyboardInterrupt:
-        print("interrupted: the rows so far are in the log; the same command resumes", file=sys.stderr)
-        raise SystemExit(130)
-    print(f"wrote {path}")
+    run_resumable(lambda: run(a.scenes or scene_names(), a.problems, a.seed, a.time_limit, Path(a.out)))
 
 
 if __name__ == "__main__":

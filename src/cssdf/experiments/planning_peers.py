@@ -192,8 +192,14 @@ def main(argv=None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--limit", type=int, default=None, help="only the first N problems")
     a = ap.parse_args(argv)
+    run_resumable(lambda: run(Path(a.problems), Path(a.out), a.time_limit, a.seed, a.limit))
+
+
+def run_resumable(call) -> None:
+    """Runs an experiment that logs its rows as they come: prints the file it wrote, or on Ctrl-C one line
+    saying the rows are kept and exits 130."""
     try:
-        path = run(Path(a.problems), Path(a.out), a.time_limit, a.seed, a.limit)
+        path = call()
     except KeyboardInterrupt:
         print("interrupted: the rows so far are in the log; the same command resumes", file=sys.stderr)
         raise SystemExit(130)

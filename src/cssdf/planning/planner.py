@@ -173,7 +173,7 @@ def _goal_set(ctx, goal, q_s: np.ndarray, points, goal_frame) -> list[tuple[int,
             ctx.field, goal, points, frame=goal_frame, scene=ctx.scene, margin=ctx.margin,
             max_solutions=GOAL_SOLUTIONS, near=q_s, seed=ctx.seed,
         )  # fmt: skip
-        ctx.info["ik"] = {k: v for k, v in res.info.items()} | {"solutions": len(res.solutions)}
+        ctx.info["ik"] = dict(res.info, solutions=len(res.solutions))
         if not res.success:
             raise EndpointError("goal", f"a pose with no IK solution: {res.info['reason']}")
         return list(enumerate(res.solutions))

@@ -94,7 +94,9 @@ class _Search:
         checker = exact_checker(robot)
         self.spheres = SphereChecks(robot, proximity, scene, fixed_links=checker.fixed_links)
         self.lip = float(self.spheres.model.lip.max())  # m a sphere moves per rad, at most
-        self.exact = ExactValidity(checker, scene, None if scene is not None else self.cloud.astype(np.float64))
+        self.exact = ExactValidity(
+            checker, scene, None if scene is not None else proximity.points[:, : robot.workspace_dim]
+        )
         self.counts = {"seeds": 0, "converged": 0, "pushed": 0, "exact_checks": 0}
 
     def solve(self, seeds: np.ndarray, want: int, max_iter: int = MAX_ITER):
