@@ -30,7 +30,8 @@ BASE = ("errors", "_arrays", "_io", "_config", "_version", "_numba_cache", "_tab
 CLI = ("cli",)  # the cli/ package, and cssdf/__init__.py
 # lowest first: a module may import its own layer and the ranks before it; layers of one rank sit side by
 # side and import none of each other (control and build each use a field, neither the other; the MPC's
-# screen is planning's sphere-model checks, so control sits above planning)
+# screen is planning's sphere-model checks, so control sits above planning; the viewer and the benchmarks
+# each read the experiments' runs, neither the other)
 RANKS = (
     ("base",),
     ("robots",),
@@ -43,7 +44,7 @@ RANKS = (
     ("planning", "build"),
     ("control",),
     ("experiments",),
-    ("bench",),
+    ("bench", "viewer"),
     ("cli",),
 )
 LAYERS = tuple(name for rank in RANKS for name in rank)

@@ -26,6 +26,14 @@ from .scenes.primitives import Pose as Pose
 from .scenes.scene import Scene as Scene
 
 
+def view(target="panda", **kwargs):
+    """A running browser viewer of a field, robot or name (``cssdf.viewer.view``: scene, cloud, q,
+    trajectory, episode, port); needs the ``view`` extra. ``viewer.url`` to open, ``viewer.close()``."""
+    from .viewer import view as _view  # lazy: import time (viser, the view extra, loads only to view)
+
+    return _view(target, **kwargs)
+
+
 __all__ = [
     "DistanceField",
     "ExactChecker",
@@ -47,5 +55,6 @@ __all__ = [
     "load_problems",
     "load_robot",
     "robot_names",
+    "view",
     "__version__",
 ]

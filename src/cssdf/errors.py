@@ -60,6 +60,11 @@ class RobotModelError(CssdfError, ValueError):
     """A robot description that cssdf cannot model (unsupported joint, unknown link, ...)."""
 
 
+class RobotMismatchError(RobotModelError):
+    """A file made for another robot (a trajectory, a problem set, a recording) given with this one; the
+    message names both."""
+
+
 class SphereFitError(CssdfError, RuntimeError):
     """Sphere fitting could not meet its coverage guarantee."""
 

@@ -1,7 +1,8 @@
 """The ``cssdf`` command line, one module per command group: this one (``info``, ``spherize``,
 ``generate``, ``relabel``, ``package``, ``warmup``, ``demo``), ``net.py`` (``train``, ``eval``, ``export``),
-``plan.py``, ``build.py``, ``experiment.py`` (``experiment NAME``, ``bench NAME``). Each command imports
-what it runs when it runs (``# lazy: import time``): ``cssdf --help`` loads no field, oracle or planner."""
+``plan.py``, ``problems.py``, ``view.py``, ``build.py``, ``experiment.py`` (``experiment NAME``, ``bench
+NAME``). Each command imports what it runs when it runs (``# lazy: import time``): ``cssdf --help`` loads
+no field, oracle or planner."""
 
 from __future__ import annotations
 
@@ -15,8 +16,9 @@ from .experiment import add_experiment_commands, forwarded_main
 from .net import add_net_commands
 from .plan import add_plan_command
 from .problems import add_problems_command
+from .view import add_view_command
 from .._io import writable_path
-from ..errors import CssdfError
+from ..errors import CssdfError, MissingDependencyError
 
 
 def _info(args: argparse.Namespace) -> int:
@@ -95,7 +97,15 @@ def _warmup(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from ..experiments.demo import run_demo  # lazy: import time of the CLI
 
-    run_demo(Path(args.out))
+    demo = run_demo(Path(args.out))
+    from ..viewer.recordings import record_demo  # lazy: import time of the CLI
+
+    try:
+        paths = record_demo(demo, Path(args.out))
+    except MissingDependencyError as exc:  # no view extra: the rest of the demo stands
+        print(f"viewer recordings skipped: {exc}")
+        return 0
+    print("wrote " + " and ".join(map(str, paths)) + " (the viewer's recordings: open from disk in a browser)")
     return 0
 
 
@@ -146,6 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_plan_command(sub)
     add_problems_command(sub)
+    add_view_command(sub)
 
     add_build_command(sub)
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 
-from ..experiments.controller_flags import add_controller_flags  # a light module: no controller imported
+from ..experiments.controller_flags import add_mpc_run_flags  # a light module: no controller imported
 
 # measurements with their own parser: name -> (module, what it measures)
 FORWARDED = {
@@ -162,21 +162,7 @@ def add_experiment_commands(sub) -> None:
     mp = exs.add_parser(
         "mpc", help="safe MPC among a moving obstacle for H = 1, 10, 50, 100 (paper Table MPC online control)"
     )
-    mp.add_argument("--robot", default="planar2", choices=["planar2", "panda", "ur5"])
-    mp.add_argument("--runs", type=int, default=100)
-    mp.add_argument("--runs-long", type=int, default=None, help="runs for H = 50 and 100 (default: --runs)")
-    mp.add_argument("--horizons", type=int, nargs="+", default=[1, 10, 50, 100])
-    mp.add_argument("--seed", type=int, default=0)
-    add_controller_flags(mp)
-    mp.add_argument(
-        "--only",
-        type=int,
-        nargs="+",
-        metavar="RUN",
-        default=None,
-        help="run only these runs (0-based) of the draw, each with the sensor noise it has in the whole job",
-    )
-    mp.add_argument("--out", default="results")
+    add_mpc_run_flags(mp)
     mp.add_argument(
         "--table-from-log",
         nargs="*",

@@ -4,7 +4,6 @@ problem), start and goal -> a trajectory file (JSON or CSV with times) and a PNG
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -64,29 +63,12 @@ def _obstacles(args, field):
     return None, np.zeros((0, dim), np.float32), None, None
 
 
-def _write(path: Path, field, result) -> None:
-    from .._io import atomic_write_text  # lazy: import time of the CLI
-
-    names = field.robot.joint_names
-    if path.suffix == ".csv":
-        rows = ["t," + ",".join(names)] + [
-            f"{t:.6f}," + ",".join(f"{v:.9f}" for v in q) for t, q in zip(result.times, result.waypoints)
-        ]
-        atomic_write_text(path, "\n".join(rows) + "\n")
-        return
-    info = {k: v for k, v in result.info.items() if k != "candidates"}
-    doc = {
-        "robot": field.robot.name,
-        "joints": names,
-        "method": result.method,
-        "success": result.success,
-        "planning_time_s": result.planning_time_s,
-        "length_rad": result.length,
-        "times": result.times.tolist(),
-        "waypoints": result.waypoints.tolist(),
-        "info": info,
-    }
-    atomic_write_text(path, json.dumps(doc, indent=1, default=float))
+def _obstacle_source(args) -> dict:
+    """What the plan was given, as the command line named it (planning/trajectory_file.py)."""
+    named = {k: getattr(args, k) for k in ("scene", "benchmark", "cloud", "problem") if getattr(args, k)}
+    if args.problem:
+        named["index"] = args.index
+    return named | {"spacing": args.spacing} if named else {}
 
 
 def _plan(args: argparse.Namespace) -> int:
@@ -94,6 +76,7 @@ def _plan(args: argparse.Namespace) -> int:
     from ..planning.figures import planar_figure, swept_spheres_figure  # lazy: import time of the CLI
     from ..planning.ik.target import as_target  # lazy: import time of the CLI
     from ..planning.planner import plan  # lazy: import time of the CLI
+    from ..planning.trajectory_file import write_trajectory  # lazy: import time of the CLI
     from ..scenes.primitives import Pose  # lazy: import time of the CLI
 
     field = load_field(args.model or args.robot or "panda")
@@ -127,7 +110,7 @@ def _plan(args: argparse.Namespace) -> int:
         goal_frame=frame,
     )
     out = Path(args.out)
-    _write(out, field, r)
+    write_trajectory(out, field.robot, r, _obstacle_source(args))
     png = Path(args.png) if args.png else out.with_suffix(".png")
     if field.robot.workspace_dim == 2:
         planar_figure(field, np.asarray(pts, np.float32), {args.method: r}, png)

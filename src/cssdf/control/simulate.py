@@ -100,6 +100,10 @@ class Episode:
 
     trajectory: list = field(default_factory=list)
     constrained: list = field(default_factory=list)  # per step: a safety row bound with an obstacle point deciding phi
+    seen: list = field(default_factory=list)  # per step: the obstacle's points as the sensor saw them (keep_trajectory)
+    active_rows: list = field(default_factory=list)  # per step: the safety rows at their bound (MPCInfo.active)
+    phi: list = field(default_factory=list)  # per step: the field at the measured state (MPCInfo.phi, rad)
+    collided: list = field(default_factory=list)  # per step: the motion of that step collided (the exact checker)
 
     @property
     def any_collision(self) -> bool:
@@ -143,13 +147,18 @@ def run_episode(
         ep.loop_s.append(time.perf_counter() - t0)
         q_next = q + dt * u
         ep.max_speed = max(ep.max_speed, float(np.abs(u).max()))
-        if _collides(checker, q, q_next, obstacle, static, t, dt):
-            ep.collided_steps += 1
+        hit = _collides(checker, q, q_next, obstacle, static, t, dt)
+        ep.collided_steps += int(hit)
         ep.steps += 1
         q = q_next
         if keep_trajectory:
+            info = controller.last_info
             ep.trajectory.append(q.copy())
-            ep.constrained.append(bool(controller.last_info.active) and controller.last_info.index >= 0)
+            ep.constrained.append(bool(info.active) and info.index >= 0)
+            ep.seen.append(np.asarray(seen, np.float32))
+            ep.active_rows.append(len(info.active))
+            ep.phi.append(float(info.phi))
+            ep.collided.append(bool(hit))
         if ep.reached_at is None and np.linalg.norm(q - goal) < goal_tol and t + dt > obstacle.until:
             ep.reached_at = t + dt
     ep.fallbacks = controller.last_info.fallbacks

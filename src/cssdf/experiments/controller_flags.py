@@ -1,5 +1,6 @@
 """The SafeMPC keywords that ``cssdf experiment mpc`` and ``python -m cssdf.experiments.perturb`` take
-as flags, declared once (a light module: the CLI builds its parser without importing the controller)."""
+as flags, and the MPC experiment's run flags, declared once (a light module: the CLI builds its parser
+without importing the controller; a run log's header command is read back with the same flags)."""
 
 from __future__ import annotations
 
@@ -63,3 +64,23 @@ def controller_keywords(args) -> dict:
     ``off`` is None)."""
     given = {k: getattr(args, k) for k in CONTROLLER_FLAGS if getattr(args, k) is not None}
     return {k: None if v == OFF else v for k, v in given.items()}
+
+
+def add_mpc_run_flags(parser) -> None:
+    """``cssdf experiment mpc``'s flags that say which runs it draws and how its controller is set (its
+    log's header command holds exactly these: experiments/mpc_tables.py ``command_line``)."""
+    parser.add_argument("--robot", default="planar2", choices=["planar2", "panda", "ur5"])
+    parser.add_argument("--runs", type=int, default=100)
+    parser.add_argument("--runs-long", type=int, default=None, help="runs for H = 50 and 100 (default: --runs)")
+    parser.add_argument("--horizons", type=int, nargs="+", default=[1, 10, 50, 100])
+    parser.add_argument("--seed", type=int, default=0)
+    add_controller_flags(parser)
+    parser.add_argument(
+        "--only",
+        type=int,
+        nargs="+",
+        metavar="RUN",
+        default=None,
+        help="run only these runs (0-based) of the draw, each with the sensor noise it has in the whole job",
+    )
+    parser.add_argument("--out", default="results")

@@ -23,7 +23,7 @@ from ..groundtruth import cspace_distance
 from ..robots.registry import load_robot
 from ..robots.robot import Robot
 from ..scenes import Circle, Rectangle, Scene, scene_2d
-from .demo_planning import run_planning_demo
+from .demo_planning import PlanningDemo, run_planning_demo
 
 SCENE = "bookshelf_small"  # shipped in the package (scenes/benchmarks.py)
 
@@ -189,7 +189,7 @@ def field_check(robot: Robot, configs: int = 300) -> Check:
     )
 
 
-def run_demo(out: Path) -> None:
+def run_demo(out: Path) -> PlanningDemo:
     out.mkdir(parents=True, exist_ok=True)
     planar, panda = load_robot("planar2"), load_robot("panda")
     print(planar.summary())
@@ -200,5 +200,7 @@ def run_demo(out: Path) -> None:
     _plot_panda(panda, out / "panda_spheres.png")
     print(_plot_planar_cspace(planar, out / "planar2_cspace.png"))
     print(f"wrote {out / 'planar2.png'}, {out / 'panda_spheres.png'} and {out / 'planar2_cspace.png'}")
-    for line in run_planning_demo(out):
+    demo = run_planning_demo(out)
+    for line in demo.lines:
         print(line)
+    return demo

@@ -4,6 +4,7 @@ the safe MPC, with their figures and GIF."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +16,10 @@ from ..geometry.checker import ExactChecker
 from ..planning.figures import planar_figure, swept_spheres_figure
 from ..planning.planner import plan
 from ..planning.problems import PANDA_SPACING, make_problems
+from ..planning.result import PlanResult
 from ..scenes.problem import load_problems
-from .mpc import DT, episode, make_runs, setting
+from ..scenes.scene import Scene
+from .mpc import DT, Replay, episode, make_runs, setting
 
 PANDA_PROBLEM = 2  # robometrics-demo: a goal inside the bookshelf
 
@@ -26,7 +29,21 @@ def _line(label: str, r) -> str:
     return f"  {label}: {state}, {r.length:.2f} rad, {1e3 * r.planning_time_s:.0f} ms"
 
 
-def run_planning_demo(out: Path) -> list[str]:
+@dataclass(frozen=True)
+class PlanningDemo:
+    """What the demo printed (``lines``) and ran: the Panda's plan (``field``, ``scene``, ``cloud``,
+    ``plan``, ``problem``: its robometrics-demo index) and the planar MPC run (``mpc``), for recordings."""
+
+    lines: list
+    field: object
+    scene: Scene
+    cloud: np.ndarray
+    plan: PlanResult
+    problem: int
+    mpc: Replay
+
+
+def run_planning_demo(out: Path) -> PlanningDemo:
     lines = []
     field = load_field("planar2")
     p = make_problems("planar2", 1, seed=0)[0]
@@ -52,11 +69,11 @@ def run_planning_demo(out: Path) -> list[str]:
     )
     lines.append(_line("safe-opt", r))
     lines.append(f"wrote {out / 'planning_planar2.png'} and {out / 'planning_bookshelf.png'}")
-    lines += _mpc_demo(out)
-    return lines
+    mpc_lines, replay = _mpc_demo(out)
+    return PlanningDemo(lines + mpc_lines, field, pr.scene, pts, r, PANDA_PROBLEM, replay)
 
 
-def _mpc_demo(out: Path) -> list[str]:
+def _mpc_demo(out: Path) -> tuple[list[str], Replay]:
     """The planar dynamic scene: the paper's 0.3 m square crossing the arm's motion, H = 10."""
     field = load_field("planar2")
     checker = ExactChecker(field.robot)
@@ -67,9 +84,10 @@ def _mpc_demo(out: Path) -> list[str]:
     run_figure(field.robot, ep, run.obstacle, DT, out / "mpc_planar2.png")
     run_gif(field.robot, ep, run.obstacle, DT, out / "mpc_planar2.gif")
     reached = f"goal reached at {ep.reached_at:.2f} s" if ep.reached_at is not None else "goal not reached"
-    return [
+    lines = [
         f"safe MPC, planar2, H = 10, a 0.3 m square at {abs(run.obstacle.velocity[0]):.1f} m/s across the motion: "
         f"{ep.collided_steps} of {ep.steps} steps in collision (exact checker), {reached}, "
         f"{1 / np.mean(ep.loop_s):.0f} Hz",
         f"wrote {out / 'mpc_planar2.png'} and {out / 'mpc_planar2.gif'}",
     ]
+    return lines, Replay("cssdf demo", st, run, 10, 0, ep)

@@ -26,7 +26,9 @@ and QP included), goal reached after the obstacle has passed (within 0.02 rad), 
 
 from __future__ import annotations
 
+import argparse
 import json
+import shlex
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,11 +38,12 @@ from tqdm import tqdm
 
 from ..control.figures import run_figure, run_gif
 from ..control.mpc import LOOKAHEAD, SafeMPC
-from ..control.simulate import MovingObstacle, Sensor, run_episode, skip_episode
-from ..errors import InvalidInputError
+from ..control.simulate import Episode, MovingObstacle, Sensor, run_episode, skip_episode
+from ..errors import FileFormatError, InvalidInputError, MissingFileError
 from ..field.pretrained import load_field
 from ..geometry.checker import ExactChecker
 from ..scenes.scene import Scene
+from .controller_flags import add_mpc_run_flags, controller_keywords
 from .mpc_tables import (
     HORIZONS,
     Row,
@@ -284,3 +287,66 @@ def _figures(
     run_figure(field.robot, ep, run.obstacle, DT, fig, st.static_points)
     run_gif(field.robot, ep, run.obstacle, DT, gif, st.static_points)
     return [fig, gif]
+
+
+@dataclass(frozen=True)
+class Replay:
+    """One run of a logged job, simulated again with its trajectory kept: the job's ``command``, its
+    ``setting``, the drawn ``run``, ``horizon``, ``index`` (the run's place in the draw) and the ``episode``
+    (``Episode.trajectory``, ``seen``, ``active_rows``, ``phi``, ``collided`` per step)."""
+
+    command: str
+    setting: Setting
+    run: Run
+    horizon: int
+    index: int
+    episode: Episode
+
+
+def logged_command(log: str | Path) -> argparse.Namespace:
+    """The ``cssdf experiment mpc`` command a run log's header holds, parsed."""
+    log = Path(log)
+    if not log.is_file():
+        raise MissingFileError(f"MPC run log {log} does not exist")
+    try:
+        header = json.loads(log.read_text().splitlines()[0])
+        command = header["command"]
+    except (IndexError, json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise FileFormatError(
+            f"{log}: not an MPC run log (its first line is the job's command: cssdf experiment mpc writes one)"
+        ) from exc
+    words = shlex.split(command)
+    if words[:3] != ["cssdf", "experiment", "mpc"]:
+        raise FileFormatError(f"{log}: its header is not a cssdf experiment mpc command: {command!r}")
+    parser = argparse.ArgumentParser(prog="cssdf experiment mpc", add_help=False, exit_on_error=False)
+    add_mpc_run_flags(parser)
+    try:
+        args, _ = parser.parse_known_args(words[3:])
+    except argparse.ArgumentError as exc:
+        raise FileFormatError(f"{log}: its header command does not parse: {exc}") from exc
+    args.command = command
+    return args
+
+
+def replay_logged_run(log: str | Path, horizon: int | None = None, run: int = 0) -> Replay:
+    """Run ``run`` of the logged job at ``horizon`` (default: its first), simulated again as the job ran it:
+    the same draw, controller keywords and sensor noise (``only``'s rule); on another machine or load a
+    deadline cut can differ (docs/control.md, "Replays across machines")."""
+    args = logged_command(log)
+    H = args.horizons[0] if horizon is None else int(horizon)
+    if H not in args.horizons:
+        raise InvalidInputError(f"{log} ran horizons {args.horizons}, not H = {H}")
+    n = args.runs if args.runs_long is None or H <= 10 else args.runs_long
+    if not 0 <= run < n:
+        raise InvalidInputError(f"{log} ran runs 0 .. {n - 1} at H = {H}, not run {run}")
+    if args.only and run not in args.only:
+        raise InvalidInputError(f"{log} ran only runs {args.only} of its draw, not run {run}")
+    field = load_field(args.robot)
+    checker = ExactChecker(field.robot)
+    st = setting(args.robot)
+    runs = make_runs(field, checker, st, run + 1, args.seed)  # the draw is sequential: its first runs are the job's
+    controller = {"lookahead": LOOKAHEAD, **controller_keywords(args)}
+    mpc = SafeMPC(field, horizon=H, dt=DT, voxel=st.voxel, **controller)
+    rng = sensor_generator(st, runs[:run], args.seed, H)
+    ep = episode(mpc, checker, st, runs[run], rng, keep_trajectory=True)
+    return Replay(args.command, st, runs[run], H, run, ep)

@@ -1,0 +1,30 @@
+"""The browser viewer (``cssdf view``, ``cssdf.view``): viser scenes of robots, fields, plans and MPC
+episodes (viewer.py), their offline HTML recordings, and headless-Chromium screenshots (browser.py).
+Needs the ``view`` extra (viser)."""
+
+from __future__ import annotations
+
+from ..field.pretrained import load_field, pretrained_names
+from ..planning.trajectory_file import TrajectoryFile, read_trajectory
+from ..robots.registry import load_robot
+from .episode import MPCEpisode
+from .viewer import Viewer
+
+__all__ = ["MPCEpisode", "Viewer", "view"]
+
+
+def view(target="panda", *, scene=None, cloud=None, q=None, trajectory=None, episode=None, port=8080, **kwargs):
+    """A running ``Viewer`` of ``target`` (a ``DistanceField``, a ``Robot``, or a shipped field's / robot's
+    name), with ``scene``, ``cloud (N, dim)``, ``q (dof,)``, and a ``trajectory`` (a ``TrajectoryFile``,
+    or a path to what ``cssdf plan`` wrote) or an MPC ``episode`` (an ``MPCEpisode``, or a path to its
+    .npz); ``port``: the first port tried. Add to ``viewer.server`` (viser) as you like; ``viewer.close()``
+    stops it."""
+    if isinstance(target, str):
+        target = load_field(target) if target in pretrained_names() else load_robot(target)
+    v = Viewer(target, scene=scene, cloud=cloud, q=q, port=port, **kwargs)
+    robot = v.robot
+    if trajectory is not None:
+        v.show_trajectory(trajectory if isinstance(trajectory, TrajectoryFile) else read_trajectory(trajectory, robot))
+    if episode is not None:
+        v.show_episode(episode if isinstance(episode, MPCEpisode) else MPCEpisode.load(episode, robot))
+    return v
