@@ -309,15 +309,22 @@ def test_the_field_is_asked_at_the_measured_state_only(field, monkeypatch):
 
 
 def test_the_deadline_cuts_what_the_answer_does_not_rest_on(field):
-    """A deadline already past: the k = 0 rows are still asked (the answer's safety), the further minima
-    are not and the look-ahead's due choice is paused, counted; the QPs still answer (the horizon QP gets
+    """A deadline already past: the k = 0 rows and the further minima are still asked (the answer's
+    safety), the look-ahead's due choice is paused, counted; the QPs still answer (the horizon QP gets
     its minimum time, the one-step QP is never cut), and the leading row holds."""
     pts, q, goal = _near_case()
     mpc = SafeMPC(field, horizon=10, deadline_s=1e-7)
     moving = [pts, pts + np.float32([0.0, 0.01])]  # a cloud the look-ahead sees: its choice is due at step 0
-    u = mpc.step(q, goal, moving[0])
+    asked = []
+    minima = field.minima
+    field.minima = lambda *a, **k: asked.append(1) or minima(*a, **k)
+    try:
+        u = mpc.step(q, goal, moving[0])
+    finally:
+        del field.minima
     info = mpc.last_info
-    assert "minima" in info.cut and "lookahead" in info.cut and info.deadline_hits == 1
+    assert asked and "minima" not in info.cut  # the further minima: asked though the step is late
+    assert "lookahead" in info.cut and info.deadline_hits == 1
     assert info.status == "solved" or info.status.startswith("one-step")
     assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= mpc.u_max + 1e-9)
     d = field.query(q[None], moving[0])

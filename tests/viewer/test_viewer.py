@@ -84,7 +84,12 @@ def test_an_episode_steps(field):
         v.show_episode(ep)
         assert {"/mpc/seen", "/mpc/box"} <= _names(v)
         v.at_step(2)
-        np.testing.assert_allclose(v.q, ep.states[3])
+        np.testing.assert_allclose(v.q, ep.states[2])  # what step 2 measured (its seen points, box and phi)
+        assert "t = 0.02 s" in v._step_text.content
+        v.at_step(99)  # clamped to the last step
+        np.testing.assert_allclose(v.q, ep.states[k - 1])
+        with pytest.raises(InvalidInputError, match="step number"):
+            v.at_step(1.5)
         with pytest.raises(RobotMismatchError, match="episode is of robot 'panda'"):
             v.show_episode(MPCEpisode(**{**ep.__dict__, "robot": "panda"}))
 
@@ -116,17 +121,20 @@ def test_a_port_in_use_gives_the_next_free_one_and_says_so(capsys, field):
         assert f"on {v.url} (port {taken} is in use)" in out
 
 
-def test_the_cli_names_what_it_does_not_know(capsys):
+def test_the_cli_names_what_it_does_not_know(capsys, tmp_path):
     from cssdf.cli import main
 
     with pytest.raises(UnknownBenchmarkError):
         cssdf.Scene.benchmark("no_such_scene")
-    assert main(["view", "planar2", "--scene", "no_such_scene", "--record", "x.html"]) == 2
+    assert main(["view", "planar2", "--scene", "no_such_scene", "--record", str(tmp_path / "x.html")]) == 2
     assert "unknown benchmark scene 'no_such_scene'; shipped: bookshelf_small" in capsys.readouterr().err
     assert main(["view", "nobody"]) == 2
     assert "unknown robot 'nobody': valid names are panda, planar2, ur5" in capsys.readouterr().err
-    assert main(["view", "planar2", "--port", "0"]) == 2
+    assert main(["view", "planar2", "--port", "0", "--record", str(tmp_path / "x.html")]) == 2
     assert "--port must be 1 .. 65535" in capsys.readouterr().err
+    assert main(["view", "planar2", "--time", "1.0", "--record", str(tmp_path / "x.html")]) == 2
+    assert "--time goes with --plan" in capsys.readouterr().err
+    assert not (tmp_path / "x.html").exists()
 
 
 def test_play_runs_the_plan_to_its_end_and_close_stops_it(field):

@@ -8,13 +8,12 @@ import argparse
 import time
 from pathlib import Path
 
-from ..errors import InvalidInputError
+from ..errors import FileFormatError, InvalidInputError, RobotMismatchError, UnknownRobotError
 from .plan import _obstacles, _vector
 
 
 def _target(name: str):
     """A shipped field or checkpoint by name or path; else a robot (no field readout)."""
-    from ..errors import UnknownRobotError  # lazy: import time of the CLI
     from ..field.pretrained import load_field  # lazy: import time of the CLI
     from ..robots.registry import load_robot  # lazy: import time of the CLI
 
@@ -42,35 +41,51 @@ def _scene_arguments(args, dim: int) -> argparse.Namespace:
 def _view(args: argparse.Namespace) -> int:
     from ..planning.trajectory_file import read_trajectory  # lazy: import time of the CLI
     from ..viewer.episode import MPCEpisode  # lazy: import time of the CLI
+    from ..experiments.mpc import logged_command  # lazy: import time of the CLI
     from ..viewer.viewer import Viewer  # lazy: import time of the CLI
 
     if not 0 < args.port < 65536:
         raise InvalidInputError(f"--port must be 1 .. 65535, got {args.port}")
+    alone = [
+        f
+        for f, needs, v in (("--time", args.plan, args.time), ("--step", args.mpc, args.step))
+        if v is not None and not needs
+    ]
+    if alone:
+        raise InvalidInputError(f"{alone[0]} goes with {'--plan' if alone[0] == '--time' else '--mpc'}")
+    if args.q and (args.plan or args.mpc):
+        raise InvalidInputError(
+            "--q sets the configuration shown without a plan or episode (--time / --step with them)"
+        )
     trajectory = read_trajectory(args.plan) if args.plan else None
-    episode = None
-    if args.mpc:
-        if Path(args.mpc).suffix == ".npz":
-            episode = MPCEpisode.load(args.mpc)
-        else:
-            print(f"cssdf view: simulating run {args.run} of {args.mpc} again (its draw, controller and noise)")
-            episode = MPCEpisode.from_log(args.mpc, args.horizon, args.run)
-        if args.save_episode:
-            print(f"wrote {episode.save(args.save_episode)}")
-    name = args.target or (trajectory.robot if trajectory else None) or (episode.robot if episode else None) or "panda"
+    is_episode = bool(args.mpc) and Path(args.mpc).suffix.lower() == ".npz"
+    log_robot = logged_command(args.mpc).robot if args.mpc and not is_episode else None
+    name = args.target or (trajectory.robot if trajectory else None) or log_robot or "panda"
+    episode = MPCEpisode.load(args.mpc) if is_episode else None
+    if episode is not None and not args.target:
+        name = episode.robot
     target = _target(name)
     robot = getattr(target, "robot", target)
     if trajectory is not None:
         trajectory = read_trajectory(args.plan, robot)  # for another robot: a typed error naming both
+    if log_robot is not None and log_robot != robot.name:
+        raise RobotMismatchError(f"{args.mpc} is a run log of robot '{log_robot}', not of '{robot.name}'")
     if episode is not None and episode.robot != robot.name:
-        from ..errors import RobotMismatchError  # lazy: import time of the CLI
-
         raise RobotMismatchError(f"{args.mpc} is an MPC episode of robot '{episode.robot}', not of '{robot.name}'")
+    if log_robot is not None:
+        print(f"cssdf view: simulating run {args.run} of {args.mpc} again (its draw, controller and noise)")
+        episode = MPCEpisode.from_log(args.mpc, args.horizon, args.run)
+    if episode is not None and args.save_episode:
+        print(f"wrote {episode.save(args.save_episode)}")
     given = any((args.scene, args.cloud, args.problem))
     if not given and trajectory is not None and trajectory.obstacles:  # the cell the plan was made in
         o = trajectory.obstacles
         args.scene = o.get("scene") or o.get("benchmark")
         args.cloud, args.problem = o.get("cloud"), o.get("problem")
-        args.index, args.spacing = int(o.get("index", args.index)), float(o.get("spacing", args.spacing))
+        try:
+            args.index, args.spacing = int(o.get("index", args.index)), float(o.get("spacing", args.spacing))
+        except (TypeError, ValueError) as exc:
+            raise FileFormatError(f"{args.plan}: its obstacles' index and spacing must be numbers ({exc})") from exc
     scene, cloud, start, _ = _obstacles(_scene_arguments(args, robot.workspace_dim), _FieldLike(robot))
     if episode is not None and not any((args.scene, args.cloud, args.problem)):
         cloud = episode.static_points
@@ -126,7 +141,9 @@ def add_view_command(sub) -> None:
     p.add_argument("--problem", help="a problem set (robometrics-demo or a problem file); with --index")
     p.add_argument("--index", type=int, default=0)
     p.add_argument("--spacing", type=float, default=0.02, help="m between cloud points sampled on a scene")
-    p.add_argument("--q", help="the configuration shown first, joint values comma-separated (default: home)")
+    p.add_argument(
+        "--q", help="the configuration shown, joint values comma-separated (default: home, or the problem's start)"
+    )
     p.add_argument("--plan", help="a trajectory file cssdf plan wrote (.json): played back with its clearance")
     p.add_argument("--time", type=float, help="with --plan: the time shown first (s)")
     p.add_argument("--mpc", help="an MPC run log (cssdf experiment mpc's .jsonl: --run, --horizon) or an episode .npz")

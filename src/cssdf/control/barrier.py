@@ -111,7 +111,6 @@ def nearby_minima(
     tau: np.ndarray,
     separation: float,
     count: int,
-    skip: bool = False,
 ) -> MinimaRows:
     """Per cloud whose term is within its truncation ``tau[t]`` at ``q (n,)``: the minima of the cloud's
     points away from the one deciding it -- ``count`` more, each the deciding point of the cloud without
@@ -121,8 +120,7 @@ def nearby_minima(
     edge, points a few cm apart decide in turn with gradients up to 90 degrees apart, and one row on the
     minimum walks the arm into the next one. A row per separated minimum keeps them all in the problem
     (control/mpc.py gives each a non-leading term's row with its cloud's closing speed).
-    ``DistanceField.minima`` asks them all in one pass (each network row evaluated once). ``skip``: ask
-    none (every row inactive, the same shapes)."""
+    ``DistanceField.minima`` asks them all in one pass (each network row evaluated once)."""
     n = q.shape[0]
     E = count * len(clouds)
     phi = np.zeros(E)
@@ -134,7 +132,7 @@ def nearby_minima(
         t, rows = 1 + c, slice(c * count, (c + 1) * count)
         tt = float(tau[t])
         phi[rows] = tt
-        if skip or count == 0 or cloud is None or terms.far[t] or not terms.phi[t] < tt or terms.index[t] < 0:
+        if count == 0 or cloud is None or terms.far[t] or not terms.phi[t] < tt or terms.index[t] < 0:
             continue
         asked += 1
         kept = terms.points[c]  # the points the term was asked over: the others are beyond tt (the screen)

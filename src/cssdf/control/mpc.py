@@ -43,7 +43,6 @@ from .screen import Screen
 RHO_SMOOTHING = 0.5  # weight of the newest closing-speed estimate
 CLOSING_AHEAD = 0.2  # s: the closing speed is asked of the rows this far ahead only (docs/control.md)
 CLOSING_LAG = 0.1  # s of closing a term's truncation covers beyond its row's reach (``truncations``)
-MINIMA_SHARE = 0.5  # the further minima are asked only while the step has used less of its deadline
 ONE_STEP_S = 1e-3  # s of the deadline the horizon QP leaves for the one-step QP that answers if it fails
 HORIZON_MIN_S = 2e-3  # s the horizon QP always gets, however late the step (its answer keeps the plan)
 # points: a moving cloud smaller than this is asked out to max_distance itself under moving_truncation
@@ -62,7 +61,7 @@ class MPCInfo:
     stages' times ``look_s`` / ``query_s`` (field) / ``solve_s`` (QP) and ``step_s`` (all), ``active`` (the
     k of safety rows at their bound, any term), ``phi`` (field at the measured state: the smallest term),
     ``index`` and ``cloud`` (its deciding point), ``rho`` (that term's closing speed, rad/s), ``asked``
-    (field queries this step), ``cut`` (what the deadline cut this step: ``"minima"``, ``"lookahead"``,
+    (field queries this step), ``cut`` (what the deadline cut this step: ``"lookahead"``,
     ``"qp"``, or ""); since ``reset``: ``fallbacks``, ``deadline_hits`` (steps with a cut),
     ``interior_point`` (QPs the stall solver answered) and ``steps``."""
 
@@ -163,13 +162,12 @@ class SafeMPC:
        than ``u_max`` allows), or zero where it already holds (status ``fallback (...)``); joint limits are
        not enforced on this answer.
 
-    Answers 2 and 3 count in ``last_info.fallbacks`` and drop the plan. **Deadline**: a step spends at most
-    about ``config.deadline`` (default 0.8 dt): the field's k = 0 rows of every term are always asked (they
-    are what the answer's safety rests on); the further minima are skipped once half of it is used, the
-    look-ahead's choice gives up at its share, and the QPs stop at the deadline, each counted in
-    ``last_info.cut`` / ``deadline_hits``. What the rows guarantee is the learned field's barrier,
-    linearised, not the exact geometry's. ``reset`` sets the QPs up afresh, so an episode's answers depend
-    on its own inputs only (on one machine). Rules and measurements: docs/control.md.
+    Answers 2 and 3 count in ``last_info.fallbacks`` and drop the plan. **Deadline**: a step spends at most about
+    ``config.deadline`` (default 0.8 dt): the field's k = 0 rows of every term are always asked (they are what the
+    answer's safety rests on) and so are its cloud's further minima; the look-ahead's choice gives up at its share,
+    and the QPs stop at the deadline, each counted in ``last_info.cut`` / ``deadline_hits``. What the rows guarantee
+    is the learned field's barrier, linearised, not the exact geometry's. ``reset`` sets the QPs up afresh, so an
+    episode's answers depend on its own inputs only (on one machine). Rules and measurements: docs/control.md.
     """
 
     def __init__(self, field, config: MPCConfig | None = None, **keywords) -> None:
@@ -300,7 +298,7 @@ class SafeMPC:
             self.lookahead.observe(clouds)
             ref = self.lookahead.apply(q, ref)
         t1 = time.perf_counter()
-        measured, extra = self._measured_rows(q, clouds, t0 + MINIMA_SHARE * self.deadline_s)
+        measured, extra = self._measured_rows(q, clouds)
         u_prev = (
             np.zeros((self.H, self.n))
             if self._u_prev is None
@@ -345,7 +343,7 @@ class SafeMPC:
         lag = self.anticipation + self.dt + CLOSING_LAG
         return np.minimum(self.reach + lag * np.asarray(rho) + self.config.truncation_margin, self.max_distance)
 
-    def _measured_rows(self, q: np.ndarray, clouds: list, minima_until: float) -> tuple[TermRows, MinimaRows]:
+    def _measured_rows(self, q: np.ndarray, clouds: list) -> tuple[TermRows, MinimaRows]:
         rho = self._closing.current(1 + len(clouds))
         mode = self.config.moving_truncation
         moved = self._screen.changed(clouds)
@@ -365,12 +363,9 @@ class SafeMPC:
         else:
             tau = self.truncations(rho)
         terms = term_rows(self.field, q, clouds, tau, self._screen, self.max_distance)
-        # past the minima's share of the deadline they are asked of no cloud: their rows stay, inactive, so
-        # that the QP keeps its size (and its warm start)
-        late = time.perf_counter() >= minima_until
-        if late and self.minima and (~terms.far[1:]).any():
-            self._cut("minima")
-        extra = nearby_minima(self.field, q, clouds, terms, tau, self.separation, self.minima, skip=late)
+        # the further minima are asked at every step, late or not: with them skipped past half the deadline
+        # the UR5's arm met the table (docs/control.md, "Deadline")
+        extra = nearby_minima(self.field, q, clouds, terms, tau, self.separation, self.minima)
         self._tau = tau
         self._entry = self._entry_closing(q, clouds, terms, tau)
         if coarse is not None:  # a moving cloud entering its truncation starts from its coarse speed at least

@@ -34,10 +34,10 @@ class _Measured(SafeMPC):
         super().__init__(field, moving_truncation="cap", **keys)
         self.records: list[tuple] = []
 
-    def _measured_rows(self, q, clouds, minima_until):
+    def _measured_rows(self, q, clouds):
         moved = self._screen.changed(clouds)
         need = self.truncations(self._closing.current(1 + len(clouds)))
-        out = super()._measured_rows(q, clouds, minima_until)
+        out = super()._measured_rows(q, clouds)
         x32 = q[None].astype(np.float32)
         for c, cloud in enumerate(clouds):
             if cloud is None or not moved[1 + c]:

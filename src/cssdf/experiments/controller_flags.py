@@ -33,6 +33,7 @@ CONTROLLER_FLAGS = {
         "SafeMPC moving_truncation: 'coarse' asks a moving cloud from need, its closing speed measured out to "
         "max_distance on a coarse copy; 'cap' asks it out to max_distance; 'need' as the others (default coarse)",
     ),
+    "deadline_s": (float, "SafeMPC deadline_s (s): a step's time budget (default 0.8 dt; smaller stands in for load)"),
     "stall_solver": (str, "SafeMPC stall_solver: 'clarabel' solves a QP where OSQP stopped short (default: none)"),
 }
 

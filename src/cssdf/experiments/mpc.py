@@ -311,11 +311,11 @@ def logged_command(log: str | Path) -> argparse.Namespace:
     try:
         header = json.loads(log.read_text().splitlines()[0])
         command = header["command"]
-    except (IndexError, json.JSONDecodeError, KeyError, TypeError) as exc:
+        words = shlex.split(command)
+    except (IndexError, json.JSONDecodeError, KeyError, TypeError, AttributeError, ValueError) as exc:
         raise FileFormatError(
             f"{log}: not an MPC run log (its first line is the job's command: cssdf experiment mpc writes one)"
         ) from exc
-    words = shlex.split(command)
     if words[:3] != ["cssdf", "experiment", "mpc"]:
         raise FileFormatError(f"{log}: its header is not a cssdf experiment mpc command: {command!r}")
     parser = argparse.ArgumentParser(prog="cssdf experiment mpc", add_help=False, exit_on_error=False)
@@ -342,6 +342,7 @@ def replay_logged_run(log: str | Path, horizon: int | None = None, run: int = 0)
     if args.only and run not in args.only:
         raise InvalidInputError(f"{log} ran only runs {args.only} of its draw, not run {run}")
     field = load_field(args.robot)
+    field.warmup(quiet=True)  # as the job: no first-query compile inside a step's deadline
     checker = ExactChecker(field.robot)
     st = setting(args.robot)
     runs = make_runs(field, checker, st, run + 1, args.seed)  # the draw is sequential: its first runs are the job's

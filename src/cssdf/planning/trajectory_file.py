@@ -106,6 +106,10 @@ def read_trajectory(path: str | Path, robot=None) -> TrajectoryFile:
         )
     if not (np.all(np.isfinite(times)) and np.all(np.isfinite(waypoints))):
         raise FileFormatError(f"{path}: times or waypoints hold NaN or inf")
+    if np.any(np.diff(times) < 0):
+        raise FileFormatError(f"{path}: times must not decrease")
+    if not isinstance(doc.get("obstacles") or {}, dict) or not isinstance(doc.get("joints") or [], list):
+        raise FileFormatError(f"{path}: obstacles must be a mapping and joints a list of names")
     if robot is not None and (doc["robot"] != robot.name or waypoints.shape[1] != robot.dof):
         raise RobotMismatchError(
             f"{path} is a trajectory for robot '{doc['robot']}' ({waypoints.shape[1]} joints), "

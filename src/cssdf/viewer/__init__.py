@@ -15,16 +15,26 @@ __all__ = ["MPCEpisode", "Viewer", "view"]
 
 def view(target="panda", *, scene=None, cloud=None, q=None, trajectory=None, episode=None, port=8080, **kwargs):
     """A running ``Viewer`` of ``target`` (a ``DistanceField``, a ``Robot``, or a shipped field's / robot's
-    name), with ``scene``, ``cloud (N, dim)``, ``q (dof,)``, and a ``trajectory`` (a ``TrajectoryFile``,
-    or a path to what ``cssdf plan`` wrote) or an MPC ``episode`` (an ``MPCEpisode``, or a path to its
-    .npz); ``port``: the first port tried. Add to ``viewer.server`` (viser) as you like; ``viewer.close()``
-    stops it."""
+    name), with ``scene``, ``cloud (N, dim)``, ``q (dof,)``, and a ``trajectory`` (a ``TrajectoryFile``, or a
+    path to what ``cssdf plan`` wrote) or an MPC ``episode`` (an ``MPCEpisode``, or a path to its .npz; its
+    static map is the cloud unless one is given); ``port``: the first port tried. Add to ``viewer.server``
+    (viser) as you like; ``viewer.close()`` stops it."""
     if isinstance(target, str):
         target = load_field(target) if target in pretrained_names() else load_robot(target)
+    robot = getattr(target, "robot", target)
+    if trajectory is not None and not isinstance(trajectory, TrajectoryFile):  # read before a server starts
+        trajectory = read_trajectory(trajectory, robot)
+    if episode is not None and not isinstance(episode, MPCEpisode):
+        episode = MPCEpisode.load(episode, robot)
+    if episode is not None and cloud is None:
+        cloud = episode.static_points  # the cell's map, coloured by the field
     v = Viewer(target, scene=scene, cloud=cloud, q=q, port=port, **kwargs)
-    robot = v.robot
-    if trajectory is not None:
-        v.show_trajectory(trajectory if isinstance(trajectory, TrajectoryFile) else read_trajectory(trajectory, robot))
-    if episode is not None:
-        v.show_episode(episode if isinstance(episode, MPCEpisode) else MPCEpisode.load(episode, robot))
+    try:
+        if trajectory is not None:
+            v.show_trajectory(trajectory)
+        if episode is not None:
+            v.show_episode(episode)
+    except BaseException:
+        v.close()
+        raise
     return v

@@ -72,7 +72,21 @@ class HeadlessChromium:
         self._sync = require("websockets.sync.client")
         self.timeout = timeout
         self._profile = tempfile.mkdtemp(prefix="cssdf-chromium-")
-        self._proc = subprocess.Popen(
+        self._ws = self._proc = None
+        try:
+            self._proc = self._start(exe, width, height)
+        except OSError as exc:
+            shutil.rmtree(self._profile, ignore_errors=True)
+            raise MissingDependencyError(f"Chromium at {exe} could not be started: {exc}") from exc
+        self._ids = itertools.count(1)
+        try:
+            self._attach(width, height)
+        except BaseException:
+            self.close()
+            raise
+
+    def _start(self, exe: str, width: int, height: int) -> subprocess.Popen:
+        return subprocess.Popen(
             [
                 exe,
                 *FLAGS,
@@ -85,13 +99,6 @@ class HeadlessChromium:
             stderr=subprocess.DEVNULL,
             start_new_session=True,
         )
-        self._ids = itertools.count(1)
-        self._ws = None
-        try:
-            self._attach(width, height)
-        except BaseException:
-            self.close()
-            raise
 
     def _attach(self, width: int, height: int) -> None:
         self._ws = self._sync.connect(self._browser_endpoint(), max_size=None, open_timeout=self.timeout)
@@ -186,6 +193,8 @@ class HeadlessChromium:
         """End the browser and remove its profile (idempotent)."""
         proc, self._proc = getattr(self, "_proc", None), None
         if proc is None:
+            if getattr(self, "_profile", None):
+                shutil.rmtree(self._profile, ignore_errors=True)
             return
         try:
             if self._ws is not None:

@@ -34,10 +34,7 @@ def cspace_slice(field: DistanceField, cloud: np.ndarray, n: int = SLICE_CELLS) 
 def slice_image(sl: CSpaceSlice, q: np.ndarray | None = None, path: np.ndarray | None = None) -> np.ndarray:
     """``(H, W, 3)`` uint8: the slice coloured by distance (red in collision), the zero level set in black,
     ``path (K, 2)`` in blue and ``q (2,)`` as a white dot."""
-    import matplotlib  # a dependency; imported here for import time
-
-    matplotlib.use("Agg")
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # a dependency; imported here for import time
     from matplotlib.colors import TwoSlopeNorm
     from matplotlib.figure import Figure
 

@@ -18,6 +18,10 @@ from ..errors import FileFormatError, MissingFileError, RobotMismatchError
 from ..experiments.mpc import DT, Replay, replay_logged_run
 
 FORMAT = "cssdf-mpc-episode-1"
+FIELDS = (
+    "format", "robot", "label", "dt", "horizon", "states", "goal", "seen", "seen_counts", "static_points", "boxes",
+    "active_rows", "phi", "collided",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -109,16 +113,28 @@ class MPCEpisode:
         if not path.is_file():
             raise MissingFileError(f"MPC episode file {path} does not exist")
         try:
-            with np.load(path, allow_pickle=False) as z:
-                if str(z["format"]) != FORMAT:
-                    raise FileFormatError(f"{path}: format {str(z['format'])!r}, this cssdf reads {FORMAT!r}")
-                d = {k: z[k] for k in z.files}
-        except (ValueError, OSError, KeyError) as exc:
+            z = np.load(path, allow_pickle=False)
+        except (ValueError, OSError, EOFError) as exc:
             raise FileFormatError(f"{path}: not an MPC episode file ({exc}); MPCEpisode.save writes one") from exc
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise FileFormatError(f"{path}: an array, not an MPC episode file (MPCEpisode.save writes one)")
+        with z:
+            missing = [k for k in FIELDS if k not in z.files]
+            if missing:
+                raise FileFormatError(f"{path}: not an MPC episode file (no {', '.join(missing)})")
+            if str(z["format"]) != FORMAT:
+                raise FileFormatError(f"{path}: format {str(z['format'])!r}, this cssdf reads {FORMAT!r}")
+            d = {k: z[k] for k in FIELDS}
+        T, counts = len(d["seen_counts"]), d["seen_counts"]
+        lengths = {k: len(d[k]) for k in ("boxes", "active_rows", "phi", "collided")}
+        if len(d["states"]) != T + 1 or set(lengths.values()) != {T} or int(counts.sum()) != len(d["seen"]):
+            raise FileFormatError(
+                f"{path}: inconsistent episode ({T} steps, {len(d['states'])} states, {lengths}, "
+                f"{int(counts.sum())} counted points of {len(d['seen'])})"
+            )
         name = str(d["robot"])
         if robot is not None and name != robot.name:
             raise RobotMismatchError(f"{path} is an MPC episode of robot '{name}', not of '{robot.name}'")
-        counts = d["seen_counts"]
         seen = np.split(d["seen"], np.cumsum(counts)[:-1]) if len(counts) else []
         return cls(
             robot=name,

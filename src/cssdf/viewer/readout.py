@@ -36,8 +36,11 @@ class FieldReadout:
     asked: int
 
 
-def field_readout(field: DistanceField, q: np.ndarray, cloud: np.ndarray) -> FieldReadout:
-    """``q (dof,)``, ``cloud (N, dim)`` -> ``FieldReadout``."""
+def field_readout(
+    field: DistanceField, q: np.ndarray, cloud: np.ndarray, extra: np.ndarray | None = None
+) -> FieldReadout:
+    """``q (dof,)``, ``cloud (N, dim)`` -> ``FieldReadout``; ``extra (M, dim)``: points the field's value
+    and deciding point also count (an MPC step's camera points; ``index`` >= N is one of them), not coloured."""
     robot = field.robot
     q = np.asarray(q, np.float64).reshape(robot.dof)
     lo, hi = robot.lower.numpy().astype(np.float64), robot.upper.numpy().astype(np.float64)
@@ -46,16 +49,15 @@ def field_readout(field: DistanceField, q: np.ndarray, cloud: np.ndarray) -> Fie
     self_q = field.query(q)
     per_point = np.full(len(cloud), np.inf)
     asked = 0
+    both = cloud if extra is None or not len(extra) else np.concatenate([cloud, np.asarray(extra, cloud.dtype)])
+    full = field.query(q, both) if len(both) else self_q
     if len(cloud):
-        full = field.query(q, cloud)
         cand = field.candidates(q[None], cloud, DISTANCE_RANGE)
         idx = np.unique(np.asarray(cand.index)[0])
         idx = idx[idx >= 0]
         if len(idx):
             per_point[idx] = np.asarray(field.pointwise(q, cloud[idx])).reshape(-1)
             asked = len(idx)
-    else:
-        full = self_q
     index = int(full.index)
     return FieldReadout(
         distance=float(full.distance),

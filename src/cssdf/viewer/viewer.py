@@ -6,7 +6,7 @@ coloured by the field's per-point distance at the current configuration (eq. 3; 
 ``/deciding_point`` and ``/gradient`` (the point that decides eq. 4, and the workspace motion of the sphere
 nearest it when q moves up the field's gradient). A plan adds ``/trajectory/path`` (the tool frame's
 path) and ``/trajectory/waypoints``, a time scrubber and its clearance plot; an MPC episode adds
-``/mpc/static``, ``/mpc/seen`` (the camera's points at the step), ``/mpc/box`` (the true obstacle), a step
+``/mpc/seen`` (the camera's points at the step), ``/mpc/box`` (the true obstacle), a step
 scrubber and the active rows over time. A 2-DoF robot is drawn in the z = 0 plane, and its panel shows the
 C-space slice (viewer/cspace.py).
 
@@ -26,7 +26,7 @@ import numpy as np
 
 from .._arrays import joint_vector
 from .._io import atomic_write_text
-from ..errors import InvalidInputError, PointDimensionError, RobotMismatchError
+from ..errors import InvalidInputError, NonFiniteInputError, PointDimensionError, RobotMismatchError
 from ..field.distance_field import DistanceField
 from ..planning.trajectory_file import TrajectoryFile
 from ..robots.robot import Robot
@@ -105,7 +105,7 @@ class Viewer:
         self._lock = threading.RLock()
         self._playing = threading.Event()  # the play button's thread runs while set
         self._player: threading.Thread | None = None
-        self._syncing = False  # a slider set by the viewer itself: its callback does nothing
+        self._local = threading.local()  # .syncing: this thread sets a slider itself (its callback ignores it)
         with contextlib.redirect_stdout(io.StringIO()):  # viser's own banner: the line below says the same
             self.server = viser.ViserServer(host=host, port=int(port), verbose=False)
         self.port = int(self.server.get_port())
@@ -163,6 +163,7 @@ class Viewer:
         self.episode: MPCEpisode | None = None
         self._slice = cspace_slice(self.field, self.cloud) if self.field is not None and self.robot.dof == 2 else None
         self._path_q = None
+        self._extra = np.zeros((0, self.robot.workspace_dim), np.float32)  # points the field sees, not coloured
         self._recording = False  # save_html is stepping through frames: the panel's slice is left as it is
         self._gui()
         self.q = self.robot.home.numpy().astype(np.float64)
@@ -264,10 +265,15 @@ class Viewer:
                 self._slice_image = gui.add_image(slice_image(self._slice), label="C-space slice (eq. 4)")
         self._time_folder = None
 
+    @property
+    def _syncing(self) -> bool:
+        return getattr(self._local, "syncing", False)
+
     def _slider_moved(self, _event) -> None:
         if self._syncing:
             return
-        self.set_configuration(np.array([s.value for s in self._sliders]))
+        with self._lock:
+            self.set_configuration(np.array([s.value for s in self._sliders]))
 
     # ------------------------------------------------------------------ the configuration
     def set_configuration(self, q) -> FieldReadout | None:
@@ -282,7 +288,7 @@ class Viewer:
             if self.field is None:
                 self._panel.content = self._limits_text(q)
                 return None
-            r = field_readout(self.field, q, self.cloud)
+            r = field_readout(self.field, q, self.cloud, self._extra)
             self._show_readout(q, r)
             return r
 
@@ -318,7 +324,8 @@ class Viewer:
         ]
         self._panel.content = "\n\n".join(lines)
         if r.index >= 0:
-            p = _lift(self.cloud[r.index][None])[0]
+            both = self.cloud if not len(self._extra) else np.concatenate([self.cloud, self._extra])
+            p = _lift(both[r.index][None])[0]
             self._decider.position = p
             self._decider.visible = True
             self._gradient_arrow(q, p, r.gradient)
@@ -338,6 +345,8 @@ class Viewer:
         v = _lift(v[None])[0] if len(v) == 2 else v
         n = float(np.linalg.norm(v))
         if n < 1e-9:
+            if self._gradient is not None:
+                self._gradient.visible = False
             return
         length = 0.15 if self.robot.workspace_dim == 3 else 1.0
         seg = np.stack([c[k], c[k] + length * v / n])[None]
@@ -357,7 +366,8 @@ class Viewer:
             )
         if trajectory.robot != self.robot.name or trajectory.waypoints.shape[1] != self.robot.dof:
             raise RobotMismatchError(
-                f"the trajectory is for robot '{trajectory.robot}', the viewer shows '{self.robot.name}'"
+                f"the trajectory is for robot '{trajectory.robot}' ({trajectory.waypoints.shape[1]} joints), "
+                f"the viewer shows '{self.robot.name}' ({self.robot.dof} joints)"
             )
         self.trajectory = trajectory
         W, t = trajectory.waypoints, trajectory.times
@@ -384,7 +394,7 @@ class Viewer:
                 f"**{trajectory.method or 'plan'}**: {len(W)} waypoints, {t[-1]:.2f} s, {verified[trajectory.verified]}"
             )
             self._time = gui.add_slider("time (s)", min=0.0, max=max(float(t[-1]), 1e-3), step=0.01, initial_value=0.0)
-            self._time.on_update(lambda _: None if self._syncing else self._at_time(self._time.value))
+            self._time.on_update(lambda _: None if self._syncing else self._locked(self._at_time, self._time.value))
             gui.add_button("play / pause").on_click(lambda _: self._toggle_play())
             if self.field is not None:
                 pts = self.cloud if len(self.cloud) else None  # truncated: what a plot shows needs no more
@@ -402,17 +412,19 @@ class Viewer:
         """Show the plan at time ``t`` (s; clamped to its span), the scrubber with it."""
         if self.trajectory is None:
             raise InvalidInputError("at_time needs a plan: show_trajectory first")
+        if not isinstance(t, (int, float, np.integer, np.floating)) or not np.isfinite(t):
+            raise NonFiniteInputError(f"at_time takes a finite time in seconds, got {t!r}")
         t = float(np.clip(t, 0.0, self.trajectory.times[-1]))
         with self._lock:
             self._set_slider(self._time, t)
             self._at_time(t)
 
     def _set_slider(self, slider, value) -> None:
-        self._syncing = True
+        self._local.syncing = True
         try:
             slider.value = value
         finally:
-            self._syncing = False
+            self._local.syncing = False
 
     def _at_time(self, t: float) -> None:
         tr = self.trajectory
@@ -435,12 +447,7 @@ class Viewer:
         if episode.robot != self.robot.name:
             raise RobotMismatchError(f"the episode is of robot '{episode.robot}', the viewer shows '{self.robot.name}'")
         self.episode = episode
-        sc, gui = self.server.scene, self.server.gui
-        if len(episode.static_points):
-            sc.add_point_cloud(
-                "/mpc/static", _lift(_shown(episode.static_points)), colors=(150, 150, 150), point_size=0.01
-            )
-        self._box = None
+        gui = self.server.gui
         with gui.add_folder("MPC episode"):
             gui.add_markdown(
                 f"H = {episode.horizon}, {episode.steps} steps of {1e3 * episode.dt:.0f} ms; "
@@ -448,9 +455,11 @@ class Viewer:
             )
             self._step = gui.add_slider("step", min=0, max=max(episode.steps - 1, 1), step=1, initial_value=0)
             self._step_text = gui.add_markdown("")
-            self._step.on_update(lambda _: None if self._syncing else self._at_step(int(self._step.value)))
+            self._step.on_update(
+                lambda _: None if self._syncing else self._locked(self._at_step, int(self._step.value))
+            )
             gui.add_button("play / pause").on_click(lambda _: self._toggle_play())
-            t = episode.dt * np.arange(1, episode.steps + 1)
+            t = episode.dt * np.arange(episode.steps)  # step k: the state measured at k dt
             uplot = require("viser.uplot")
             gui.add_uplot(
                 (t, episode.active_rows.astype(np.float64), np.clip(episode.phi, -1.0, 1.0)),
@@ -468,6 +477,8 @@ class Viewer:
         """Show the MPC episode at step ``k`` (clamped), the scrubber with it."""
         if self.episode is None:
             raise InvalidInputError("at_step needs an MPC episode: show_episode first")
+        if not isinstance(k, (int, np.integer)):
+            raise InvalidInputError(f"at_step takes a step number (int), got {k!r}")
         k = int(np.clip(k, 0, self.episode.steps - 1))
         with self._lock:
             self._set_slider(self._step, k)
@@ -503,16 +514,22 @@ class Viewer:
         )
         if self._slice_image is not None and not self._recording:  # the slice of the cloud the step saw
             self._slice = cspace_slice(self.field, np.concatenate([self.cloud, np.asarray(seen, np.float32)]))
-        self.set_configuration(ep.states[k + 1])
+        self._extra = np.asarray(seen, np.float32).reshape(-1, self.robot.workspace_dim)
+        self.set_configuration(ep.states[k])  # what step k measured: seen[k], boxes[k] and phi[k] are of it
 
     # ------------------------------------------------------------------ playing in time
+    def _locked(self, method, *args) -> None:
+        with self._lock:
+            method(*args)
+
     def _toggle_play(self) -> None:
-        if self._playing.is_set():
-            self._stop_playing()
-            return
-        self._playing.set()
-        self._player = threading.Thread(target=self._play, daemon=True, name="cssdf-view-play")
-        self._player.start()
+        with self._lock:
+            if self._playing.is_set():
+                self._playing.clear()
+                return
+            self._playing.set()
+            self._player = threading.Thread(target=self._play, daemon=True, name="cssdf-view-play")
+            self._player.start()
 
     def _stop_playing(self) -> None:
         """Pause, and wait for the playing thread to finish its frame."""
@@ -522,25 +539,31 @@ class Viewer:
             player.join(timeout=5.0)
 
     def _play(self) -> None:
-        """Advance the plan's time or the episode's step in real time until the end or a pause."""
+        """Advance the plan's time or the episode's step in real time; the last frame is the end's."""
         frame = 1.0 / PLAYBACK_FPS
-        while self._playing.is_set() and self.server is not None:
-            t0 = time.monotonic()
-            with self._lock:
-                if self.trajectory is not None:
-                    t = float(self._time.value) + frame
-                    if t > self.trajectory.times[-1]:
+        try:
+            while self._playing.is_set():
+                t0 = time.monotonic()
+                with self._lock:
+                    if self.server is None or not self._playing.is_set():
                         break
-                    self.at_time(t)
-                elif self.episode is not None:
-                    k = int(self._step.value) + max(1, int(round(frame / self.episode.dt)))
-                    if k >= self.episode.steps:
+                    if self.trajectory is not None:
+                        end = float(self.trajectory.times[-1])
+                        t = min(float(self._time.value) + frame, end)
+                        self.at_time(t)
+                        if t >= end:
+                            break
+                    elif self.episode is not None:
+                        last = self.episode.steps - 1
+                        k = min(int(self._step.value) + max(1, int(round(frame / self.episode.dt))), last)
+                        self.at_step(k)
+                        if k >= last:
+                            break
+                    else:
                         break
-                    self.at_step(k)
-                else:
-                    break
-            time.sleep(max(0.0, frame - (time.monotonic() - t0)))
-        self._playing.clear()
+                time.sleep(max(0.0, frame - (time.monotonic() - t0)))
+        finally:
+            self._playing.clear()
 
     # ------------------------------------------------------------------ offline recording
     def save_html(self, path: str | Path) -> Path:
@@ -553,21 +576,26 @@ class Viewer:
             self._recording = True
             try:
                 if self.trajectory is not None:
-                    frames = np.arange(0.0, float(self.trajectory.times[-1]) + 1e-9, 1.0 / PLAYBACK_FPS)
+                    end = float(self.trajectory.times[-1])
+                    frames = np.append(np.arange(0.0, end, 1.0 / PLAYBACK_FPS), end)  # the goal is the last frame
                     for t in frames:
                         self._at_time(float(t))
                         serializer.insert_sleep(1.0 / PLAYBACK_FPS)
-                    self._at_time(float(self._time.value))
                 elif self.episode is not None:
-                    for k in range(0, self.episode.steps, MPC_EVERY):
+                    steps = list(range(0, self.episode.steps, MPC_EVERY))
+                    steps += [self.episode.steps - 1] if steps[-1] != self.episode.steps - 1 else []
+                    for k in steps:
                         self._at_step(k)
                         serializer.insert_sleep(MPC_EVERY * self.episode.dt)
-                    self._at_step(int(self._step.value))
                 else:
                     serializer.insert_sleep(0.1)
+                html = serializer.as_html()  # the recording ends here: what follows is the live view's
             finally:
                 self._recording = False
-            html = serializer.as_html()
+            if self.trajectory is not None:
+                self._at_time(float(self._time.value))
+            elif self.episode is not None:
+                self._at_step(int(self._step.value))
         atomic_write_text(path, html)
         return path
 
