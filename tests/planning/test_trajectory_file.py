@@ -65,3 +65,14 @@ def test_cssdf_plan_records_the_obstacles_it_was_given(tmp_path):
     assert main([*args, "--out", str(out)]) == 0
     t = read_trajectory(out, cssdf.load_robot("planar2"))
     assert t.obstacles == {} and t.verified is True and np.allclose(t.waypoints[-1], [0.5, 0.5])
+
+
+def test_cssdf_plan_records_a_cloud_file_by_absolute_path(tmp_path, monkeypatch):
+    from cssdf.cli import main
+
+    np.save(tmp_path / "cloud.npy", np.array([[4.0, 4.0]], np.float32))
+    monkeypatch.chdir(tmp_path)
+    args = ["plan", "--robot", "planar2", "--cloud", "cloud.npy", "--start", "0,0", "--goal", "0.5,0.5"]
+    assert main([*args, "--method", "sampling", "--out", "t.json"]) == 0
+    t = read_trajectory(tmp_path / "t.json")
+    assert t.obstacles["cloud"] == str((tmp_path / "cloud.npy").resolve()) and t.obstacles["spacing"] == 0.03

@@ -66,6 +66,9 @@ def _obstacles(args, field):
 def _obstacle_source(args) -> dict:
     """What the plan was given, as the command line named it (planning/trajectory_file.py)."""
     named = {k: getattr(args, k) for k in ("scene", "benchmark", "cloud", "problem") if getattr(args, k)}
+    for k in ("scene", "cloud", "problem"):  # files by absolute path: the viewer may run elsewhere
+        if k in named and Path(named[k]).is_file():
+            named[k] = str(Path(named[k]).resolve())
     if args.problem:
         named["index"] = args.index
     return named | {"spacing": args.spacing} if named else {}

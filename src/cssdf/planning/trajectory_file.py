@@ -1,10 +1,10 @@
 """The trajectory file ``cssdf plan`` writes and ``cssdf view --plan`` reads.
 
-JSON: ``robot``, ``joints``, ``method``, ``success``, ``planning_time_s``, ``length_rad``, ``times (K,)``
-(s), ``waypoints (K, dof)`` (rad), ``info`` (the plan's record, ``verification`` among it) and ``obstacles``
-(what the plan was given, as the command line named it: ``scene`` / ``benchmark`` / ``cloud`` / ``problem``
-+ ``index``, and ``spacing``; empty where the caller named none), so a viewer shows the same cell. CSV:
-``t`` and one column per joint (no record; ``read_trajectory`` reads the JSON form).
+JSON: ``robot``, ``joints``, ``method``, ``success``, ``planning_time_s``, ``length_rad``, ``times (K,)`` (s),
+``waypoints (K, dof)`` (rad), ``info`` (the plan's record, ``verification`` among it) and ``obstacles`` (what
+the plan was given, as the command line named it, files by absolute path: ``scene`` / ``benchmark`` /
+``cloud`` / ``problem`` + ``index``, and ``spacing``; empty where the caller named none), so a viewer shows
+the same cell. CSV: ``t`` and one column per joint (no record; ``read_trajectory`` reads the JSON form).
 """
 
 from __future__ import annotations
