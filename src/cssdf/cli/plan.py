@@ -20,11 +20,11 @@ def _vector(text: str | None, name: str) -> np.ndarray | None:
         raise InvalidInputError(f"--{name} must be joint values separated by commas, got '{text}'") from exc
 
 
-def _obstacles(args, field):
+def _obstacles(args, robot):
     """``(scene or None, points, start or None, goal or None)`` from the arguments."""
     from ..scenes import Scene, load_problems  # lazy: import time of the CLI
 
-    dim = field.robot.workspace_dim
+    dim = robot.workspace_dim
     given = [x for x in (args.scene, args.benchmark, args.cloud, args.problem) if x]
     if len(given) > 1:
         raise InvalidInputError("give one of --scene, --benchmark, --cloud, --problem")
@@ -41,7 +41,7 @@ def _obstacles(args, field):
             return p.scene, pts, p.start, p.pose_goal()
         from ..geometry.checker import ExactChecker  # lazy: import time of the CLI
 
-        d = np.asarray(ExactChecker(field.robot).min_distance(p.goals, p.scene))
+        d = np.asarray(ExactChecker(robot).min_distance(p.goals, p.scene))
         return p.scene, pts, p.start, p.goals[int(np.argmax(d))]
     if args.scene:
         scene = Scene.from_yaml(args.scene)
@@ -88,7 +88,7 @@ def _plan(args: argparse.Namespace) -> int:
             f"--robot {args.robot} and --model {args.model} disagree: the model is for robot '{field.robot.name}' "
             "(give one of them)"
         )
-    scene, pts, start, goal = _obstacles(args, field)
+    scene, pts, start, goal = _obstacles(args, field.robot)
     start = _vector(args.start, "start") if args.start else start
     goal = _vector(args.goal, "goal") if args.goal else goal
     frame = args.goal_frame

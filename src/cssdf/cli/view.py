@@ -8,22 +8,11 @@ import argparse
 import time
 from pathlib import Path
 
-from ..errors import FileFormatError, InvalidInputError, RobotMismatchError, UnknownRobotError
+from ..errors import FileFormatError, InvalidInputError, RobotMismatchError
 from .plan import _obstacles, _vector
 
 
-def _target(name: str):
-    """A shipped field or checkpoint by name or path; else a robot (no field readout)."""
-    from ..field.pretrained import load_field  # lazy: import time of the CLI
-    from ..robots.registry import load_robot  # lazy: import time of the CLI
-
-    try:
-        return load_field(name)
-    except UnknownRobotError:
-        return load_robot(name)  # an unknown name: its error lists the robots
-
-
-def _scene_arguments(args, dim: int) -> argparse.Namespace:
+def _scene_arguments(args) -> argparse.Namespace:
     """``--scene NAME|YAML`` / ``--cloud`` / ``--problem`` as ``cssdf plan``'s obstacle arguments."""
     scene = args.scene
     is_file = scene is not None and (Path(scene).suffix in (".yaml", ".yml") or Path(scene).is_file())
@@ -42,6 +31,7 @@ def _view(args: argparse.Namespace) -> int:
     from ..planning.trajectory_file import read_trajectory  # lazy: import time of the CLI
     from ..viewer.episode import MPCEpisode  # lazy: import time of the CLI
     from ..experiments.mpc import logged_command  # lazy: import time of the CLI
+    from ..viewer import view_target  # lazy: import time of the CLI
     from ..viewer.viewer import Viewer  # lazy: import time of the CLI
 
     if not 0 < args.port < 65536:
@@ -64,7 +54,7 @@ def _view(args: argparse.Namespace) -> int:
     episode = MPCEpisode.load(args.mpc) if is_episode else None
     if episode is not None and not args.target:
         name = episode.robot
-    target = _target(name)
+    target = view_target(name)
     robot = getattr(target, "robot", target)
     if trajectory is not None:
         trajectory = read_trajectory(args.plan, robot)  # for another robot: a typed error naming both
@@ -86,7 +76,7 @@ def _view(args: argparse.Namespace) -> int:
             args.index, args.spacing = int(o.get("index", args.index)), float(o.get("spacing", args.spacing))
         except (TypeError, ValueError) as exc:
             raise FileFormatError(f"{args.plan}: its obstacles' index and spacing must be numbers ({exc})") from exc
-    scene, cloud, start, _ = _obstacles(_scene_arguments(args, robot.workspace_dim), _FieldLike(robot))
+    scene, cloud, start, _ = _obstacles(_scene_arguments(args), robot)
     if episode is not None and not any((args.scene, args.cloud, args.problem)):
         cloud = episode.static_points
     q = _vector(args.q, "q") if args.q else start
@@ -122,13 +112,6 @@ def _view(args: argparse.Namespace) -> int:
         return 0
     finally:
         viewer.close()
-
-
-class _FieldLike:
-    """What ``cssdf plan``'s obstacle reader asks of a field: its robot."""
-
-    def __init__(self, robot) -> None:
-        self.robot = robot
 
 
 def add_view_command(sub) -> None:

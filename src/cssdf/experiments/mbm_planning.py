@@ -40,7 +40,7 @@ from ..planning.obstacles import exact_checker, forget_cloud
 from ..planning.planner import plan
 from ..scenes.benchmarks import scene_names
 from ..scenes.problem import read_problems, write_problems
-from .planning_peers import _cr, _length, run_resumable, summary_rows
+from .planning_peers import _cr, _length, logged_pairs, run_resumable, summary_rows
 from .roboplan_peer import RoboplanOptions, RoboplanPeer
 
 METHODS = ("sampling", "safe-opt", "roboplan:octree", "roboplan:primitives")
@@ -79,9 +79,7 @@ def run(scenes: list[str], n: int, seed: int, time_limit: float, out: Path) -> P
     field.warmup(quiet=True)
     checker = exact_checker(field.robot)
     log = out / "planning_mbm.jsonl"
-    done = set()
-    if log.is_file():
-        done = {(d["problem"], d["method"]) for d in map(json.loads, filter(str.strip, log.read_text().splitlines()))}
+    done = logged_pairs(log)
     all_problems = [(s, problems_for(field, s, n, seed, out)) for s in scenes]
     first = all_problems[0][1][0]  # one untimed plan of each kind: one-off set-up costs
     plan(field, first.start, first.goals, first.points(), method="safe-opt", seed=seed)

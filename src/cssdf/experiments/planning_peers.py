@@ -57,12 +57,7 @@ def run(problems_path: Path, out: Path, time_limit: float, seed: int, limit: int
     field.warmup(quiet=True)
     checker = ExactChecker(field.robot)
     log = out / "planning_peers_panda.jsonl"
-    done = set()
-    if log.is_file():
-        for line in log.read_text().splitlines():
-            if line.strip():
-                d = json.loads(line)
-                done.add((d["problem"], d["method"]))
+    done = logged_pairs(log)
     first = problems[0]  # one untimed plan of each kind: one-off set-up costs (kernels, imports)
     sc0 = first.scene
     plan(field, first.start, first.goal, first.points(), scene=sc0, method="safe-opt", seed=seed)
@@ -193,6 +188,14 @@ def main(argv=None) -> None:
     ap.add_argument("--limit", type=int, default=None, help="only the first N problems")
     a = ap.parse_args(argv)
     run_resumable(lambda: run(Path(a.problems), Path(a.out), a.time_limit, a.seed, a.limit))
+
+
+def logged_pairs(log: Path) -> set:
+    """The ``(problem, method)`` rows a resumable log already holds (none without a log)."""
+    if not log.is_file():
+        return set()
+    rows = map(json.loads, filter(str.strip, log.read_text().splitlines()))
+    return {(d["problem"], d["method"]) for d in rows}
 
 
 def run_resumable(call) -> None:

@@ -63,18 +63,18 @@ def write_trajectory(path: str | Path, robot, result: PlanResult, obstacles: dic
         ]
         atomic_write_text(path, "\n".join(rows) + "\n")
         return path
-    info = {k: v for k, v in result.info.items() if k != "candidates"}
+    t = trajectory_of(robot, result, obstacles)
     doc = {
-        "robot": robot.name,
-        "joints": names,
-        "method": result.method,
-        "success": result.success,
+        "robot": t.robot,
+        "joints": t.joints,
+        "method": t.method,
+        "success": t.success,
         "planning_time_s": result.planning_time_s,
         "length_rad": result.length,
-        "times": np.asarray(result.times).tolist(),
-        "waypoints": np.asarray(result.waypoints).tolist(),
-        "obstacles": dict(obstacles or {}),
-        "info": info,
+        "times": t.times.tolist(),
+        "waypoints": t.waypoints.tolist(),
+        "obstacles": t.obstacles,
+        "info": t.info,
     }
     atomic_write_text(path, json.dumps(doc, indent=1, default=float))
     return path

@@ -4,13 +4,23 @@ Needs the ``view`` extra (viser)."""
 
 from __future__ import annotations
 
-from ..field.pretrained import load_field, pretrained_names
+from ..errors import UnknownRobotError
+from ..field.pretrained import load_field
 from ..planning.trajectory_file import TrajectoryFile, read_trajectory
 from ..robots.registry import load_robot
 from .episode import MPCEpisode
 from .viewer import Viewer
 
-__all__ = ["MPCEpisode", "Viewer", "view"]
+__all__ = ["MPCEpisode", "Viewer", "view", "view_target"]
+
+
+def view_target(name: str):
+    """A shipped field or checkpoint (by name or path) to view; else a robot (no field readout). An
+    unknown name is the robot registry's error, which lists the names."""
+    try:
+        return load_field(name)
+    except UnknownRobotError:
+        return load_robot(name)
 
 
 def view(target="panda", *, scene=None, cloud=None, q=None, trajectory=None, episode=None, port=8080, **kwargs):
@@ -20,7 +30,7 @@ def view(target="panda", *, scene=None, cloud=None, q=None, trajectory=None, epi
     static map is the cloud unless one is given); ``port``: the first port tried. Add to ``viewer.server``
     (viser) as you like; ``viewer.close()`` stops it."""
     if isinstance(target, str):
-        target = load_field(target) if target in pretrained_names() else load_robot(target)
+        target = view_target(target)
     robot = getattr(target, "robot", target)
     if trajectory is not None and not isinstance(trajectory, TrajectoryFile):  # read before a server starts
         trajectory = read_trajectory(trajectory, robot)

@@ -36,6 +36,14 @@ class FieldReadout:
     asked: int
 
 
+def nearest_limit(robot, q: np.ndarray) -> tuple[float, str]:
+    """``q (dof,)`` -> (rad to the nearest joint limit, that joint's name)."""
+    lo, hi = robot.lower.numpy().astype(np.float64), robot.upper.numpy().astype(np.float64)
+    margins = np.minimum(q - lo, hi - q)
+    j = int(np.argmin(margins))
+    return float(margins[j]), robot.joint_names[j]
+
+
 def field_readout(
     field: DistanceField, q: np.ndarray, cloud: np.ndarray, extra: np.ndarray | None = None
 ) -> FieldReadout:
@@ -43,9 +51,7 @@ def field_readout(
     and deciding point also count (an MPC step's camera points; ``index`` >= N is one of them), not coloured."""
     robot = field.robot
     q = np.asarray(q, np.float64).reshape(robot.dof)
-    lo, hi = robot.lower.numpy().astype(np.float64), robot.upper.numpy().astype(np.float64)
-    margins = np.minimum(q - lo, hi - q)
-    j = int(np.argmin(margins))
+    limit_margin, limit_joint = nearest_limit(robot, q)
     self_q = field.query(q)
     per_point = np.full(len(cloud), np.inf)
     asked = 0
@@ -64,8 +70,8 @@ def field_readout(
         index=index if index != SELF else -1,
         gradient=np.asarray(full.gradient, np.float64),
         self_term=float(self_q.distance),
-        limit_margin=float(margins[j]),
-        limit_joint=robot.joint_names[j],
+        limit_margin=limit_margin,
+        limit_joint=limit_joint,
         point_distance=per_point,
         asked=asked,
     )

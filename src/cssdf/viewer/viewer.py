@@ -37,7 +37,7 @@ from ._deps import require
 from .cspace import cspace_slice, slice_image
 from .episode import MPCEpisode
 from .meshes import mesh_poses, robot_meshes
-from .readout import DISTANCE_RANGE, FieldReadout, distance_colors, field_readout
+from .readout import DISTANCE_RANGE, FieldReadout, distance_colors, field_readout, nearest_limit
 
 MAX_POINTS_SHOWN = 40_000  # a larger cloud is drawn voxel-downsampled (the field still sees all of it)
 PLAYBACK_FPS = 20  # frames a second of a recording's playback
@@ -263,7 +263,6 @@ class Viewer:
             self._slice_image = None
             if self._slice is not None:
                 self._slice_image = gui.add_image(slice_image(self._slice), label="C-space slice (eq. 4)")
-        self._time_folder = None
 
     @property
     def _syncing(self) -> bool:
@@ -305,10 +304,8 @@ class Viewer:
         return _lift(s[:, : self.robot.workspace_dim]).astype(np.float64)
 
     def _limits_text(self, q: np.ndarray) -> str:
-        lo, hi = self.robot.lower.numpy(), self.robot.upper.numpy()
-        m = np.minimum(q - lo, hi - q)
-        j = int(np.argmin(m))
-        return f"**joint limits**: {m[j]:.3f} rad from the nearest ({self.robot.joint_names[j]})"
+        margin, joint = nearest_limit(self.robot, q)
+        return f"**joint limits**: {margin:.3f} rad from the nearest ({joint})"
 
     def _show_readout(self, q: np.ndarray, r: FieldReadout) -> None:
         if self._cloud_node is not None:
