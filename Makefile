@@ -10,7 +10,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	# torch pinned first: the CPU wheel on disk; an unpinned torch would pull a multi-GB CUDA build
 	$(PY) -m pip install --quiet "torch==2.13.0"
-	$(PY) -m pip install --quiet -e ".[dev,ray,bench,view]"
+	$(PY) -m pip install --quiet -e ".[dev,ray,bench,peers,view]"
 	# the CPU kernels compiled now, into numba's on-disk cache, not at the first query of a test or the demo
 	$(VENV)/bin/cssdf warmup
 	touch $(STAMP)

@@ -42,3 +42,28 @@ def test_planning_experiment_reads_a_problem_file(tmp_path):
         run_planning_experiment(PlanningExperimentConfig(robot="planar2", out=str(tmp_path), problem_file=str(path)))
     with pytest.raises(MissingFileError, match="cssdf problems make"):
         run_planning_experiment(PlanningExperimentConfig(robot="panda", problem_file=str(tmp_path / "none.json")))
+
+
+def test_the_baselines_get_their_rows_and_table(tmp_path):
+    """``--compare chomp stomp`` on planar2: four rows a problem, judged like ours, and their table."""
+    import pytest
+
+    from cssdf.errors import InvalidInputError
+
+    cfg = PlanningExperimentConfig(
+        robot="planar2", problems=1, compare=("chomp", "stomp"), out=str(tmp_path), time_limit=2.0
+    )
+    text = run_planning_experiment(cfg).read_text()
+    rows = [json.loads(x) for x in (tmp_path / "planning_planar2.jsonl").read_text().splitlines()]
+    mine = {r["method"]: r for r in rows}
+    assert {"chomp", "chomp@sampling", "stomp", "stomp@sampling"} <= set(mine)
+    for m in ("chomp", "chomp@sampling", "stomp", "stomp@sampling"):
+        r = mine[m]
+        assert (r["cr"] is None) == (not r["success"]) and r["build_ms"] > 0
+        if r["success"]:
+            assert r["time_ms"] > 0 and r["duration_s"] > 0 and r["length"] > 0
+    assert "## Optimisation baselines" in text and "| chomp@sampling |" in text and "- CHOMP: `waypoints=64" in text
+    with pytest.raises(InvalidInputError, match="unknown trajopt"):
+        run_planning_experiment(PlanningExperimentConfig(robot="planar2", compare=("trajopt",), out=str(tmp_path)))
+    with pytest.raises(InvalidInputError, match="takes a 3-D robot"):
+        run_planning_experiment(PlanningExperimentConfig(robot="planar2", compare=("drake-kto",), out=str(tmp_path)))

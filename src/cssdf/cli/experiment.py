@@ -14,6 +14,10 @@ from ..experiments.controller_flags import add_mpc_run_flags  # a light module: 
 
 # measurements with their own parser: name -> (module, what it measures)
 FORWARDED = {
+    "baseline-settings": (
+        "cssdf.experiments.baseline_settings",
+        "the parameter check behind CHOMP's and STOMP's defaults (results/baseline_settings_panda.md)",
+    ),
     "answer-digest": (
         "cssdf.experiments.answer_digest",
         "hash the shipped fields' answers (a refactor must leave them unchanged)",
@@ -63,13 +67,23 @@ def _experiment(args: argparse.Namespace) -> int:
 
 def _experiment_planning(args: argparse.Namespace) -> int:
     from ..experiments.planning import (
+        BASELINE_FAMILIES,
         COMPARED,
         PlanningExperimentConfig,
         run_planning_experiment,
     )  # lazy: import time of the CLI
+    from ..experiments.planning_baselines import drake_installed  # lazy: import time of the CLI
 
     n = args.problems or (100 if args.robot == "planar2" else 205)
-    compare = COMPARED if args.robot == "panda" else ("InformedRRTstar",)  # planar: the length reference only
+    if args.compare is not None:
+        compare = tuple(args.compare)
+    elif args.robot == "panda":
+        compare = (*COMPARED, *BASELINE_FAMILIES)
+        if not drake_installed():
+            compare = tuple(c for c in compare if c != "drake-kto")
+            print("cssdf: drake-kto left out: drake is not installed (pip install 'drake==1.51.1')")
+    else:  # planar: the length reference, and the baselines that take a 2-D robot
+        compare = ("InformedRRTstar", "chomp", "stomp")
     cfg = PlanningExperimentConfig(
         robot=args.robot,
         problems=n,
@@ -150,7 +164,18 @@ def add_experiment_commands(sub) -> None:
     pl.add_argument("--problems", type=int, default=None, help="default: 100 (planar2), 205 (panda)")
     pl.add_argument("--time-limit", type=float, default=5.0, help="s, sampling stage and first-solution planners")
     pl.add_argument(
-        "--compare-every", type=int, default=1, help="run the OMPL comparison planners on every k-th problem"
+        "--compare",
+        nargs="*",
+        default=None,
+        metavar="NAME",
+        help="comparison planners: OMPL planner names and the baselines chomp, stomp, drake-kto "
+        "(default: every one the robot takes)",
+    )
+    pl.add_argument(
+        "--compare-every",
+        type=int,
+        default=1,
+        help="run the OMPL comparison planners on every k-th problem (the baselines on every one)",
     )
     pl.add_argument("--seed", type=int, default=0)
     pl.add_argument("--out", default="results")

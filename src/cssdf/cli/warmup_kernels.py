@@ -20,10 +20,12 @@ import numpy as np
 
 from ..data.generate import GenerateConfig, generate
 from ..field.pretrained import load_field
+from ..geometry.distance_grid import DistanceGrid
 from ..groundtruth.brute_force import point_grid, self_grid
 from ..groundtruth.oracle import cspace_distance, oracle_for, self_distance
 from ..groundtruth.validation import adversarial_point_check
 from ..planning.ik import _kernels as ik_kernels_module
+from ..planning.baselines import CHOMPOptions, STOMPOptions, chomp, stomp
 from ..planning.optimize import OptimizerConfig, optimize
 from ..planning.rrt import rrt_connect
 from ..robots.motion import motion_limits
@@ -103,6 +105,19 @@ def data_kernels() -> float:
     return time.perf_counter() - t0
 
 
+def baseline_kernels() -> float:
+    """The optimisation baselines' distance grid and sphere-cost kernels (CHOMP and STOMP, two iterations
+    each on planar2); returns the seconds spent."""
+    t0 = time.perf_counter()
+    robot = load_robot("planar2")
+    scene = scene_2d([Circle(np.array([4.0, 0.0]), 0.5)])
+    grid = DistanceGrid.from_scene(scene, np.array([[2.0, -2.0], [6.0, 2.0]]), 0.1)
+    a, b = np.array([-0.5, 0.0]), np.array([0.5, 0.0])
+    chomp(robot, a, b, grid, CHOMPOptions(iterations=2))
+    stomp(robot, a, b, grid, STOMPOptions(iterations=2, rollouts=2))
+    return time.perf_counter() - t0
+
+
 def validation_kernels() -> float:
     """The oracle's checks (the adversarial search, the brute-force grids the oracle experiments compare
     with); returns the seconds spent."""
@@ -120,7 +135,7 @@ def validation_kernels() -> float:
 WARMUP_TIME = "about 3-5 min on 2 cores"
 
 # longest first: two processes take the first two, the one that ends first the next
-PARTS = (oracle_kernels, field_kernels, planning_kernels, validation_kernels, data_kernels)
+PARTS = (oracle_kernels, field_kernels, planning_kernels, validation_kernels, data_kernels, baseline_kernels)
 
 
 def warm_up(quiet: bool = False, processes: int | None = None, parts: tuple = PARTS) -> float:

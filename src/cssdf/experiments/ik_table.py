@@ -33,7 +33,7 @@ from ..planning.validity import ExactValidity
 from ..scenes.benchmarks import scene_names
 from ..scenes.problem import load_problems
 from ..scenes.scene import Scene
-from .planning import collision_rate
+from .judge import collision_rate
 from .roboplan_peer import RoboplanOptions, RoboplanPeer
 
 NEAR = 0.05  # m

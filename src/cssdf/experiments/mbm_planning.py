@@ -40,7 +40,8 @@ from ..planning.obstacles import exact_checker, forget_cloud
 from ..planning.planner import plan
 from ..scenes.benchmarks import scene_names
 from ..scenes.problem import read_problems, write_problems
-from .planning_peers import _cr, _length, logged_pairs, run_resumable, summary_rows
+from .judge import collision_rate
+from .planning_peers import _length, logged_pairs, run_resumable, summary_rows
 from .roboplan_peer import RoboplanOptions, RoboplanPeer
 
 METHODS = ("sampling", "safe-opt", "roboplan:octree", "roboplan:primitives")
@@ -106,7 +107,9 @@ def run(scenes: list[str], n: int, seed: int, time_limit: float, out: Path) -> P
                             rec |= {
                                 "duration_s": float(r.duration_s),
                                 "length": _length(r.path),
-                                "cr": max(_cr(checker, r.path, p.scene), _cr(checker, traj, p.scene)),
+                                "cr": max(
+                                    collision_rate(checker, r.path, p.scene), collision_rate(checker, traj, p.scene)
+                                ),
                             }
                         else:
                             rec["reason"] = r.reason if r is not None else "no time left"
@@ -124,7 +127,7 @@ def run(scenes: list[str], n: int, seed: int, time_limit: float, out: Path) -> P
                                 rec |= {
                                     "duration_s": float(r.times[-1]),
                                     "length": _length(r.waypoints),
-                                    "cr": _cr(checker, r.waypoints, p.scene),
+                                    "cr": collision_rate(checker, r.waypoints, p.scene),
                                 }
                     fh.write(json.dumps(rec) + "\n")
                     fh.flush()

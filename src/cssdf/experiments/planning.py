@@ -25,7 +25,6 @@ import signal
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
 from ..errors import InvalidInputError, MissingFileError
@@ -37,10 +36,12 @@ from ..planning.obstacles import forget_cloud
 from ..planning.planner import plan
 from ..planning.problems import make_problems
 from ..scenes.problem import read_problems, write_problems
-from ..robots.motion import densify
+from .judge import collision_rate
+from .planning_baselines import FAMILIES, BaselineRunner, baseline_rows, check_available
 from .planning_tables import OURS, write_tables
 
 COMPARED = ("RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM", "RRTstar", "InformedRRTstar", "BITstar", "AORRTC")
+BASELINE_FAMILIES = tuple(FAMILIES)
 ANYTIME_S = 0.5
 SOLVABLE_S = 5.0
 
@@ -51,8 +52,8 @@ class PlanningExperimentConfig:
     problems: int = 100
     seed: int = 0
     time_limit: float = 5.0
-    compare: tuple[str, ...] = COMPARED
-    compare_every: int = 1  # OMPL comparison planners on every k-th problem
+    compare: tuple[str, ...] = COMPARED  # OMPL planners' names and baseline families (planning_baselines.FAMILIES)
+    compare_every: int = 1  # the OMPL comparison planners on every k-th problem (the baselines on every one)
     out: str = "results"
     problem_file: str | None = None  # a problem set to read (cssdf problems make ...): outputs named by its stem
 
@@ -68,12 +69,6 @@ class PlanningExperimentConfig:
         return Path(self.out) / f"planning_problems_{self.robot}.json"
 
 
-def collision_rate(checker, waypoints: np.ndarray, scene) -> float:
-    states, _ = densify(np.asarray(waypoints, np.float64), 0.01)
-    bad = np.asarray(checker.scene_collision(states, scene)) | np.asarray(checker.self_collision(states))
-    return float(bad.mean())
-
-
 def _record(checker, problem, scene, method: str, r) -> dict:
     rec = {
         "problem": problem.name,
@@ -85,6 +80,7 @@ def _record(checker, problem, scene, method: str, r) -> dict:
         "reason": r.info.get("reason", ""),
         "repairs": len(r.info.get("repairs", [])),
         "approach": sum(r.info.get("approach", {}).values()),
+        "duration_s": float(r.times[-1]) if r.success and len(r.times) else None,
     }
     rec["cr"] = collision_rate(checker, r.waypoints, scene) if r.success else None
     cands = r.info.get("candidates", [])
@@ -111,9 +107,17 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
     if others:
         robots = ", ".join(others)
         raise InvalidInputError(f"{prob_path} holds problems for robot {robots}, not '{cfg.robot}' (--robot)")
+    unknown = [c for c in cfg.compare if c not in FAMILIES and c not in ompl_planners.PLANNERS]
+    if unknown:
+        raise InvalidInputError(
+            f"--compare: unknown {', '.join(unknown)}; OMPL planners ({', '.join(sorted(ompl_planners.PLANNERS))}) "
+            f"or baselines ({', '.join(FAMILIES)})"
+        )
     field = load_field(cfg.robot)
+    check_available(cfg.compare, field.robot)
     field.warmup()
     checker = ExactChecker(field.robot)
+    baselines = BaselineRunner(field, checker, cfg.time_limit, cfg.seed)
     log = out / f"planning_{cfg.tag}.jsonl"
     done: dict[tuple[str, str], bool] = {}  # what a killed run finished: (problem, method) -> success
     if log.is_file():
@@ -132,6 +136,7 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
         time_limit=cfg.time_limit,
         seed=cfg.seed,
     )
+    baselines.warm_up(first, baseline_rows(cfg.compare))
     signal.signal(signal.SIGINT, signal.default_int_handler)
     wrote = False
     with log.open("a") as fh:
@@ -139,8 +144,9 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
             scene = p.scene
             pts = p.points()
             methods = ["ompl:RRTConnect@solvable", *OURS]
+            methods += list(baseline_rows(cfg.compare))  # the baselines on every problem
             if k % cfg.compare_every == 0:
-                methods += [f"ompl:{n}" for n in cfg.compare]
+                methods += [f"ompl:{n}" for n in cfg.compare if n not in FAMILIES]
             solvable = done.get((p.name, methods[0]))
             for m in methods:
                 if (p.name, m) in done:
@@ -162,6 +168,12 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
                         )
                         + "\n"
                     )
+                    continue
+                if m in baseline_rows(FAMILIES):
+                    rec = {"problem": p.name, "group": p.group, "method": m} | baselines.run(m, p)
+                    fh.write(json.dumps(rec) + "\n")
+                    fh.flush()
+                    wrote = True
                     continue
                 forget_cloud()  # every plan's AT includes its cloud's structure
                 if m.endswith("@solvable"):

@@ -35,16 +35,10 @@ from ..errors import EndpointError
 from ..planning.obstacles import forget_cloud
 from ..planning.planner import plan
 from ..scenes.problem import read_problems
-from ..robots.motion import densify
+from .judge import collision_rate
 from .roboplan_peer import RoboplanOptions, RoboplanPeer
 
 METHODS = ("sampling", "safe-opt", "roboplan:primitives", "roboplan:octree")
-
-
-def _cr(checker, states: np.ndarray, scene) -> float:
-    s, _ = densify(np.asarray(states, np.float64), 0.01)
-    bad = np.asarray(checker.scene_collision(s, scene)) | np.asarray(checker.self_collision(s))
-    return float(bad.mean())
 
 
 def _length(w: np.ndarray) -> float:
@@ -87,7 +81,7 @@ def run(problems_path: Path, out: Path, time_limit: float, seed: int, limit: int
                         rec |= {
                             "duration_s": float(r.duration_s),
                             "length": _length(r.path),
-                            "cr": max(_cr(checker, r.path, scene), _cr(checker, traj, scene)),
+                            "cr": max(collision_rate(checker, r.path, scene), collision_rate(checker, traj, scene)),
                             "build_ms": 1e3 * r.build_time_s,
                         }
                 else:
@@ -103,7 +97,7 @@ def run(problems_path: Path, out: Path, time_limit: float, seed: int, limit: int
                         rec |= {
                             "duration_s": float(r.times[-1]),
                             "length": _length(r.waypoints),
-                            "cr": _cr(checker, r.waypoints, scene),
+                            "cr": collision_rate(checker, r.waypoints, scene),
                             "sampling_ms": 1e3 * r.info["sampling"]["seconds"],
                             "verification_ms": 1e3 * r.info["verification"]["seconds"],
                         }

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import json
 import platform
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 from .._io import atomic_write_text
+from .planning_baselines import GRID_RESOLUTION, BaselineOptions
 
 SOLVABLE = "ompl:RRTConnect@solvable"
 OURS = ("sampling", "sampling+opt", "safe-opt")
@@ -39,7 +41,13 @@ PAPER_COMPARISON = {
     "ours (safe-opt)": (0.561, 16.758, 161.117),
 }
 NOT_IN_WHEEL = ("BiEST", "EST", "LazyPRM", "PDST")
-NOT_RUN = ("CHOMP", "STOMP", "TrajOpt")
+BASELINE_LABELS = {  # our row -> the paper's row it stands for
+    "chomp": "CHOMP",
+    "chomp@sampling": "CHOMP",
+    "stomp": "STOMP",
+    "stomp@sampling": "STOMP",
+    "drake-kto": "TrajOpt",
+}
 
 
 def _load(log: Path) -> list[dict]:
@@ -145,12 +153,13 @@ def write_tables(robot: str, log: Path, out: Path, cfg) -> Path:
         names = (
             [("RRTConnect", SOLVABLE)]
             + [(m[5:], m) for m in sorted(by) if m.startswith("ompl:") and m != SOLVABLE]
+            + [(f"{BASELINE_LABELS[m]} ({m})", m) for m in BASELINE_LABELS if m in by]
             + [("ours (safe-opt)", "safe-opt")]
         )
         for label, m in names:
             ran = {r["problem"] for r in by.get(m, [])} & solvable
             s = _stats(by.get(m, []), ran)
-            pc = PAPER_COMPARISON.get(label)
+            pc = PAPER_COMPARISON.get(BASELINE_LABELS.get(m, label))
             L.append(
                 f"| {label} | {_fmt(s['cr'])} | {_fmt(s['tl_med'], 2)} "
                 f"| {_fmt(s['at_mean'], 1)} / {_fmt(s['at_med'], 1)} | "
@@ -159,9 +168,10 @@ def write_tables(robot: str, log: Path, out: Path, cfg) -> Path:
         for label in NOT_IN_WHEEL:
             pc = PAPER_COMPARISON[label]
             L.append(f"| {label} | not in the ompl 2.0.1 wheel | | | | {pc[0]} / {pc[1]} / {pc[2]} |")
-        for label in NOT_RUN:
+        for label in sorted(set(BASELINE_LABELS.values()) - {BASELINE_LABELS[m] for m in by if m in BASELINE_LABELS}):
             pc = PAPER_COMPARISON[label]
             L.append(f"| {label} | not run (paper's numbers only) | | | | {pc[0]} / {pc[1]} / {pc[2]} |")
+    L += _baseline_section(robot, by, solvable, BaselineOptions.of(cfg.time_limit, getattr(cfg, "seed", 0)))
     L += ["", "## Length against OMPL (median over problems both solved of TL ours / TL theirs)", ""]
     for m in OURS:
         for other in (SOLVABLE, "ompl:InformedRRTstar"):
@@ -187,6 +197,80 @@ def write_tables(robot: str, log: Path, out: Path, cfg) -> Path:
     path = out / f"planning_{getattr(cfg, 'tag', robot)}.md"
     atomic_write_text(path, "\n".join(L) + "\n")
     return path
+
+
+def _baseline_section(robot: str, by: dict, solvable: set[str], options: BaselineOptions) -> list[str]:
+    """The optimisation baselines beside ours: success, collision-free, CR, TL, duration, AT, the paper's
+    numbers, the paired ratios and the parameters they ran with."""
+    rows = [m for m in BASELINE_LABELS if m in by]
+    if not rows:
+        return []
+    L = [
+        "",
+        "## Optimisation baselines: CHOMP, STOMP, a TrajOpt-class optimiser"
+        + (" (paper Table 7-DoF comparison)" if robot != "planar2" else ""),
+        "",
+        "CHOMP and STOMP: ours, written from their papers (planning/baselines/), on the sphere model against a "
+        f"signed distance grid of the scene's primitives ({GRID_RESOLUTION[3 if robot != 'planar2' else 2]} m); "
+        "TrajOpt-class: Drake 1.51.1's KinematicTrajectoryOptimization with minimum-distance constraints "
+        "(SNOPT) on the sphere model and the scene's primitives. '@sampling': started from our verified "
+        "sampling path (its AT included). Success as each reports it; collision-free: successes with no "
+        "state in collision by the exact checker at 0.01 rad; CR over successes. The grid / Drake plant is "
+        "built once per scene, outside AT (as roboplan's scene). Over the solvable problems each ran on.",
+        "",
+        "| method | success | collision-free | CR % | any | TL median rad | duration median s "
+        "| AT median / mean ms | paper CR % / TL / AT ms |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m in ("sampling", "safe-opt", *rows):
+        ran = {r["problem"] for r in by.get(m, [])} & solvable
+        rs = [r for r in by.get(m, []) if r["problem"] in ran]
+        s = _stats(rs, ran)
+        ok = [r for r in rs if r["success"]]
+        clean = sum(r["cr"] == 0 for r in ok)
+        dur = [r["duration_s"] for r in ok if r.get("duration_s") is not None]
+        pc = PAPER_COMPARISON.get(BASELINE_LABELS.get(m, "ours (safe-opt)" if m == "safe-opt" else "RRTConnect"))
+        paper = "-" if m == "sampling" or pc is None or robot == "planar2" else f"{pc[0]} / {pc[1]} / {pc[2]}"
+        L.append(
+            f"| {m} | {s['success']} / {len(ran)} | {clean} / {len(ran)} | {_fmt(s['cr'])} | {s['any']} | "
+            f"{_fmt(s['tl_med'], 2)} | {_fmt(float(np.median(dur)) if dur else None, 2)} | "
+            f"{_fmt(s['at_med'], 1)} / {_fmt(s['at_mean'], 1)} | {paper} |"
+        )
+    L += ["", "Medians over the solvable problems both solve, collision-free (safe-opt / baseline):", ""]
+    mine = {r["problem"]: r for r in by.get("safe-opt", []) if r["success"] and r["cr"] == 0}
+    for m in rows:
+        theirs = {r["problem"]: r for r in by[m] if r["success"] and r["cr"] == 0 and r["problem"] in solvable}
+        both = sorted(set(mine) & set(theirs))
+        if not both:
+            continue
+
+        def ratio(k: str) -> str:
+            v = [mine[p][k] / max(theirs[p][k], 1e-9) for p in both if mine[p].get(k) and theirs[p].get(k)]
+            return f"{np.median(v):.2f}" if v else "-"
+
+        L.append(
+            f"- {m} ({len(both)} problems): AT {ratio('time_ms')}, TL {ratio('length')}, duration {ratio('duration_s')}"
+        )
+    L += [
+        "",
+        "Parameters (planning/baselines/, experiments/drake_peer.py; docs/planning.md says why):",
+        "",
+        f"- CHOMP: `{_params(asdict(options.chomp))}`",
+        f"- STOMP: `{_params(asdict(options.stomp))}`",
+    ]
+    if "drake-kto" in rows:
+        L.append(f"- Drake KTO: `{_params(asdict(options.drake))}`")
+    return L
+
+
+def _params(d: dict, prefix: str = "") -> str:
+    items = []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            items.append(_params(v, f"{k}."))
+        else:
+            items.append(f"{prefix}{k}={v}")
+    return ", ".join(items)
 
 
 def _pct(a: int, b: int) -> str:
