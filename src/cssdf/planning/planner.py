@@ -30,7 +30,7 @@ from .ik.solver import ik
 from ..scenes.primitives import Pose
 from . import ompl_planners, spline
 from .approach import geometric_approach
-from .obstacles import cloud_proximity, exact_checker
+from .obstacles import cloud_proximity, exact_checker, planning_cell
 from .optimize import OptimizerConfig, optimize
 from .result import PlanResult
 from .rrt import RRTOptions, rrt_connect
@@ -122,7 +122,7 @@ def plan(
     if scene is not None and scene.dim != robot.workspace_dim:
         raise InvalidInputError(f"scene '{scene.name}' is {scene.dim}-D, the robot's workspace {robot.workspace_dim}-D")
     q_s = joint_vector(start, robot.dof, "start")
-    proximity = cloud_proximity(points, robot.workspace_dim)
+    proximity = cloud_proximity(points, robot.workspace_dim, planning_cell(robot))
     ctx = _Context(
         field,
         exact_checker(robot),

@@ -29,7 +29,7 @@ import numpy as np
 from ..._arrays import check_count, check_number, joint_vector
 from ...errors import InvalidInputError
 from ...field.distance_field import DistanceField
-from ..obstacles import cloud_proximity, exact_checker
+from ..obstacles import cloud_proximity, exact_checker, planning_cell
 from ..sphere_checks import SphereChecks
 from ..validity import ExactValidity
 from ...robots.frames import resolve_frame
@@ -89,7 +89,7 @@ class _Search:
         self.pos_tol, self.rot_tol = tols
         self.rot_weight = ROTATION_WEIGHT if target.rotation is not None else 0.0
         self.Rg = target.rotation if target.rotation is not None else np.eye(3)
-        proximity = cloud_proximity(points, robot.workspace_dim)
+        proximity = cloud_proximity(points, robot.workspace_dim, planning_cell(robot))
         self.cloud = np.ascontiguousarray(proximity.points[:, : robot.workspace_dim], dtype=np.float32)
         checker = exact_checker(robot)
         self.spheres = SphereChecks(robot, proximity, scene, fixed_links=checker.fixed_links)
