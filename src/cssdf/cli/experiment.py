@@ -67,18 +67,17 @@ def _experiment(args: argparse.Namespace) -> int:
 
 def _experiment_planning(args: argparse.Namespace) -> int:
     from ..experiments.planning import (
-        BASELINE_FAMILIES,
         COMPARED,
         PlanningExperimentConfig,
         run_planning_experiment,
     )  # lazy: import time of the CLI
-    from ..experiments.planning_baselines import drake_installed  # lazy: import time of the CLI
+    from ..experiments.planning_baselines import FAMILIES, drake_installed  # lazy: import time of the CLI
 
     n = args.problems or (100 if args.robot == "planar2" else 205)
     if args.compare is not None:
         compare = tuple(args.compare)
     elif args.robot == "panda":
-        compare = (*COMPARED, *BASELINE_FAMILIES)
+        compare = (*COMPARED, *FAMILIES)
         if not drake_installed():
             compare = tuple(c for c in compare if c != "drake-kto")
             print("cssdf: drake-kto left out: drake is not installed (pip install 'drake==1.51.1')")

@@ -37,11 +37,10 @@ from ..planning.planner import plan
 from ..planning.problems import make_problems
 from ..scenes.problem import read_problems, write_problems
 from .judge import collision_rate
-from .planning_baselines import FAMILIES, BaselineRunner, baseline_rows, check_available
+from .planning_baselines import BASELINE_ROWS, FAMILIES, BaselineRunner, baseline_rows, check_available
 from .planning_tables import OURS, write_tables
 
 COMPARED = ("RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM", "RRTstar", "InformedRRTstar", "BITstar", "AORRTC")
-BASELINE_FAMILIES = tuple(FAMILIES)
 ANYTIME_S = 0.5
 SOLVABLE_S = 5.0
 
@@ -169,7 +168,7 @@ def run_planning_experiment(cfg: PlanningExperimentConfig) -> Path:
                         + "\n"
                     )
                     continue
-                if m in baseline_rows(FAMILIES):
+                if m in BASELINE_ROWS:
                     rec = {"problem": p.name, "group": p.group, "method": m} | baselines.run(m, p)
                     fh.write(json.dumps(rec) + "\n")
                     fh.flush()

@@ -58,6 +58,9 @@ def baseline_rows(families) -> tuple[str, ...]:
     return tuple(row for f in families if f in FAMILIES for row in FAMILIES[f])
 
 
+BASELINE_ROWS = frozenset(baseline_rows(FAMILIES))  # every row a family gives
+
+
 def check_available(families, robot: Robot) -> None:
     """Before any problem runs, not at the first: Drake's family needs drake (``MissingDependencyError``) and
     a 3-D robot (``InvalidInputError``)."""

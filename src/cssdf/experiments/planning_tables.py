@@ -211,7 +211,7 @@ def _baseline_section(robot: str, by: dict, solvable: set[str], options: Baselin
         + (" (paper Table 7-DoF comparison)" if robot != "planar2" else ""),
         "",
         "CHOMP and STOMP: ours, written from their papers (planning/baselines/), on the sphere model against a "
-        f"signed distance grid of the scene's primitives ({GRID_RESOLUTION[3 if robot != 'planar2' else 2]} m); "
+        f"signed distance grid of the scene's primitives ({GRID_RESOLUTION[2 if robot == 'planar2' else 3]} m); "
         "TrajOpt-class: Drake 1.51.1's KinematicTrajectoryOptimization with minimum-distance constraints "
         "(SNOPT) on the sphere model and the scene's primitives. '@sampling': started from our verified "
         "sampling path (its AT included). Success as each reports it; collision-free: successes with no "
@@ -253,7 +253,7 @@ def _baseline_section(robot: str, by: dict, solvable: set[str], options: Baselin
         )
     L += [
         "",
-        "Parameters (planning/baselines/, experiments/drake_peer.py; docs/planning.md says why):",
+        "Parameters (planning/baselines/, experiments/drake_peer.py; docs/baselines.md says why):",
         "",
         f"- CHOMP: `{_params(asdict(options.chomp))}`",
         f"- STOMP: `{_params(asdict(options.stomp))}`",

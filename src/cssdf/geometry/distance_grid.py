@@ -16,7 +16,7 @@ obstacle lies inside (``covering_bounds``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -36,6 +36,7 @@ class DistanceGrid:
     resolution: float
     values: np.ndarray
     gradient: np.ndarray
+    _kernel_arrays: tuple = field(init=False, repr=False)  # values (n,), gradients (n, dim), shape: C order
 
     def __post_init__(self) -> None:
         if self.values.ndim not in (2, 3) or self.gradient.shape != (self.values.ndim, *self.values.shape):
@@ -44,7 +45,13 @@ class DistanceGrid:
                 f"and {self.gradient.shape}"
             )
         for a in (self.origin, self.values, self.gradient):
-            a.setflags(write=False)  # the kernel's flat copies are made once
+            a.setflags(write=False)  # the kernel's flat copies below stay those of these arrays
+        flat = (
+            np.ascontiguousarray(self.values.ravel()),
+            np.ascontiguousarray(self.gradient.reshape(self.values.ndim, -1).T),
+            np.asarray(self.values.shape, dtype=np.int64),
+        )
+        object.__setattr__(self, "_kernel_arrays", flat)
 
     @property
     def dim(self) -> int:
@@ -79,20 +86,9 @@ class DistanceGrid:
         flat = np.ascontiguousarray(x.reshape(-1, self.dim))
         d = np.empty(len(flat))
         g = np.empty((len(flat), self.dim))
-        _query_nb(self._flat[0], self._flat[1], self.origin, self.resolution, np.asarray(self.shape), flat, d, g)
+        values, gradient, shape = self._kernel_arrays
+        _query_nb(values, gradient, self.origin, self.resolution, shape, flat, d, g)
         return d.reshape(lead), g.reshape(*lead, self.dim)
-
-    @property
-    def _flat(self) -> tuple[np.ndarray, np.ndarray]:
-        """The values ``(n,)`` and gradients ``(n, dim)`` in C order, as the kernel reads them."""
-        cached = self.__dict__.get("_flat_cache")
-        if cached is None:
-            cached = (
-                np.ascontiguousarray(self.values.ravel()),
-                np.ascontiguousarray(self.gradient.reshape(self.dim, -1).T),
-            )
-            object.__setattr__(self, "_flat_cache", cached)
-        return cached
 
 
 @njit(cache=True)

@@ -184,6 +184,7 @@ def prepare(robot: Robot, start, goal, grid: DistanceGrid, weights: CostWeights)
 
 def check_ends(robot: Robot, start, goal) -> tuple[np.ndarray, np.ndarray]:
     """``start`` and ``goal`` as ``(dof,)`` float64, finite and within the limits, else typed errors."""
+    lim = motion_limits(robot)
     out = []
     for name, q in (("start", start), ("goal", goal)):
         a = np.asarray(q, dtype=np.float64)
@@ -191,7 +192,6 @@ def check_ends(robot: Robot, start, goal) -> tuple[np.ndarray, np.ndarray]:
             raise ShapeError(f"{name} must be ({robot.dof},) for robot '{robot.name}', got {a.shape}")
         if not np.isfinite(a).all():
             raise NonFiniteInputError(f"{name} holds NaN or inf")
-        lim = motion_limits(robot)
         if ((a < lim.lower - 1e-9) | (a > lim.upper + 1e-9)).any():
             raise InvalidInputError(f"{name} is outside the joint limits")
         out.append(a)
